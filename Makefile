@@ -1,0 +1,11 @@
+# The two commands of the README. Both set up what is missing first (scripts/setup.sh).
+.PHONY: demo test setup avr
+
+setup:
+	@scripts/setup.sh
+
+demo: setup
+	.venv/bin/wristctl sim
+
+test: setup
+	.venv/bin/python -m pytest -q

@@ -1,0 +1,311 @@
+"""The wrist configuration: one TOML format, validated, hashed.
+
+Every other part of the product (model, plant, controllers, firmware tables) reads its
+numbers from a `WristConfig`; nothing else holds a copy of them.
+"""
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import tomllib
+from dataclasses import dataclass, field
+from importlib import resources
+from pathlib import Path
+from typing import Any, Mapping
+
+DEFAULT_CONFIG_NAME = "prisma-wrist"
+
+
+class ConfigError(ValueError):
+    """A config file is missing, unreadable or has a value out of its allowed range."""
+
+
+@dataclass(frozen=True)
+class Spec:
+    """One key: its type and its allowed closed range."""
+
+    kind: type
+    lo: float | None = None
+    hi: float | None = None
+    required: bool = True
+    default: Any = None
+
+
+_POS = 1e-12  # "strictly positive" lower bound for physical quantities
+
+# section -> key -> Spec. This table is the schema; the error messages quote it.
+SCHEMA: dict[str, dict[str, Spec]] = {
+    "wrist": {"name": Spec(str)},
+    "geometry": {
+        "section_length_m": Spec(float, 0.005, 1.0),
+        "disc_count": Spec(int, 1, 50),
+        "disc_pitch_m": Spec(float, 0.0005, 0.5),
+        "tendon_radius_m": Spec(float, 0.0005, 0.1),
+        "backbone_diameter_m": Spec(float, 0.0005, 0.2),
+    },
+    "material": {
+        "youngs_modulus_pa": Spec(float, 1e3, 1e12),
+        "shear_modulus_pa": Spec(float, 1e2, 1e12),
+        "shear_coefficient": Spec(float, 0.1, 1.0),
+        "density_kg_m3": Spec(float, 1.0, 30000.0),
+    },
+    "dynamics": {
+        "effective_inertia_kg": Spec(float, 1e-6, 100.0),
+        "stiffness_n_per_rad": Spec(float, 0.0, 1e4),
+        "damping_n_s_per_rad": Spec(float, 0.0, 1e4),
+        "coulomb_friction_n": Spec(float, 0.0, 100.0, required=False, default=0.0),
+        "friction_smoothing_rad_s": Spec(float, 1e-6, 10.0, required=False, default=0.01),
+    },
+    "actuation": {
+        "spool_radius_m": Spec(float, 0.0005, 0.1),
+        "steps_per_rev": Spec(int, 1, 100000),
+        "microsteps": Spec(int, 1, 512),
+        "tendon_stiffness_n_per_m": Spec(float, 1.0, 1e8),
+        "pretension_n": Spec(float, 0.0, 1000.0),
+        "min_tension_n": Spec(float, 0.0, 1000.0),
+    },
+    "limits": {
+        "angle_max_deg": Spec(float, 1.0, 89.0),
+        "force_max_n": Spec(float, _POS, 1e4),
+        "tension_max_n": Spec(float, _POS, 1e4),
+        "tendon_speed_max_m_s": Spec(float, _POS, 100.0),
+        "tendon_accel_max_m_s2": Spec(float, _POS, 1e5),
+    },
+}
+
+# Controllers: gains per controller name. Unknown controller sections are refused.
+GAIN_SCHEMA: dict[str, dict[str, Spec]] = {
+    "smc-paper": {"p1": Spec(float, 0.0, 1e5), "p2": Spec(float, 1e-6, 1e5), "p3": Spec(float, 0.0, 1e5)},
+    "smc-sgn": {"p1": Spec(float, 0.0, 1e5), "p2": Spec(float, 1e-6, 1e5), "p3": Spec(float, 0.0, 1e5)},
+    "smc": {
+        "lam": Spec(float, 0.0, 1e4, required=False, default=20.0),
+        "ki": Spec(float, 0.0, 1e6, required=False, default=100.0),
+        "eta": Spec(float, 0.0, 1e4, required=False, default=40.0),
+        "phi": Spec(float, 1e-4, 1e3, required=False, default=0.5),
+    },
+    "pid": {
+        "kp": Spec(float, 0.0, 1e5),
+        "ki": Spec(float, 0.0, 1e5),
+        "kd": Spec(float, 0.0, 1e5),
+        "derivative_filter_s": Spec(float, 1e-5, 1.0, required=False, default=0.005),
+    },
+}
+
+
+@dataclass(frozen=True)
+class Geometry:
+    section_length_m: float
+    disc_count: int
+    disc_pitch_m: float
+    tendon_radius_m: float
+    backbone_diameter_m: float
+
+    @property
+    def area_m2(self) -> float:
+        return math.pi * self.backbone_diameter_m**2 / 4.0
+
+    @property
+    def second_moment_m4(self) -> float:
+        return math.pi * self.backbone_diameter_m**4 / 64.0
+
+
+@dataclass(frozen=True)
+class Material:
+    youngs_modulus_pa: float
+    shear_modulus_pa: float
+    shear_coefficient: float
+    density_kg_m3: float
+
+
+@dataclass(frozen=True)
+class Dynamics:
+    effective_inertia_kg: float
+    stiffness_n_per_rad: float
+    damping_n_s_per_rad: float
+    coulomb_friction_n: float = 0.0
+    friction_smoothing_rad_s: float = 0.01
+
+
+@dataclass(frozen=True)
+class Actuation:
+    spool_radius_m: float
+    steps_per_rev: int
+    microsteps: int
+    tendon_stiffness_n_per_m: float
+    pretension_n: float
+    min_tension_n: float
+
+    @property
+    def steps_per_m(self) -> float:
+        """Motor microsteps per metre of tendon wound onto the spool."""
+        return self.steps_per_rev * self.microsteps / (2.0 * math.pi * self.spool_radius_m)
+
+
+@dataclass(frozen=True)
+class Limits:
+    angle_max_deg: float
+    force_max_n: float
+    tension_max_n: float
+    tendon_speed_max_m_s: float
+    tendon_accel_max_m_s2: float
+
+    @property
+    def angle_max_rad(self) -> float:
+        return math.radians(self.angle_max_deg)
+
+
+@dataclass(frozen=True)
+class WristConfig:
+    name: str
+    geometry: Geometry
+    material: Material
+    dynamics: Dynamics
+    actuation: Actuation
+    limits: Limits
+    gains: Mapping[str, Mapping[str, float]] = field(default_factory=dict)
+    source: str = "<memory>"
+    raw: Mapping[str, Any] = field(default_factory=dict, repr=False, compare=False)
+
+    @property
+    def hash(self) -> str:
+        """First 16 hex digits of SHA-256 over the canonical JSON of the validated values.
+
+        Comments and key order in the file do not change it; any value does. The firmware
+        reports the hash its tables were generated from, and the host compares.
+        """
+        return config_hash(self.raw)
+
+    @property
+    def hash32(self) -> int:
+        return int(self.hash[:8], 16)
+
+    def gains_for(self, controller: str) -> dict[str, float]:
+        if controller not in GAIN_SCHEMA:
+            raise ConfigError(f"unknown controller {controller!r}; known: {', '.join(GAIN_SCHEMA)}")
+        out = {k: s.default for k, s in GAIN_SCHEMA[controller].items()}
+        out.update(self.gains.get(controller, {}))
+        missing = [k for k, v in out.items() if v is None]
+        if missing:
+            raise ConfigError(f"{self.source}: [controller.{controller}] lacks {', '.join(missing)}")
+        return out
+
+    def with_overrides(self, **sections: Mapping[str, Any]) -> "WristConfig":
+        """A new config with some values replaced, validated like a file."""
+        raw = json.loads(json.dumps(self.raw))
+        for sec, values in sections.items():
+            raw.setdefault(sec, {}).update(values)
+        return parse_config(raw, source=self.source + " (overridden)")
+
+
+def config_hash(raw: Mapping[str, Any]) -> str:
+    canon = json.dumps(raw, sort_keys=True, separators=(",", ":"))
+    return hashlib.sha256(canon.encode()).hexdigest()[:16]
+
+
+def _check(section: str, key: str, value: Any, spec: Spec, source: str) -> Any:
+    where = f"{source}: [{section}] {key} = {value!r}"
+    if spec.kind is str:
+        if not isinstance(value, str) or not value:
+            raise ConfigError(f"{where}: expected a non-empty string")
+        return value
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ConfigError(f"{where}: expected a number")
+    if spec.kind is int:
+        if isinstance(value, float) and not value.is_integer():
+            raise ConfigError(f"{where}: expected an integer")
+        value = int(value)
+    else:
+        value = float(value)
+        if not math.isfinite(value):
+            raise ConfigError(f"{where}: must be finite")
+    if (spec.lo is not None and value < spec.lo) or (spec.hi is not None and value > spec.hi):
+        raise ConfigError(f"{where}: out of range, allowed {spec.lo:g} .. {spec.hi:g}")
+    return value
+
+
+def _section(raw: Mapping[str, Any], name: str, schema: Mapping[str, Spec], source: str) -> dict[str, Any]:
+    values = raw.get(name)
+    if not isinstance(values, Mapping):
+        raise ConfigError(f"{source}: missing section [{name}]")
+    unknown = sorted(set(values) - set(schema))
+    if unknown:
+        raise ConfigError(f"{source}: [{name}] has unknown key(s) {', '.join(unknown)}; known: {', '.join(schema)}")
+    out = {}
+    for key, spec in schema.items():
+        if key not in values:
+            if spec.required:
+                raise ConfigError(f"{source}: [{name}] lacks required key {key}")
+            out[key] = spec.default
+        else:
+            out[key] = _check(name, key, values[key], spec, source)
+    return out
+
+
+def parse_config(raw: Mapping[str, Any], source: str = "<memory>") -> WristConfig:
+    unknown = sorted(set(raw) - set(SCHEMA) - {"controller"})
+    if unknown:
+        raise ConfigError(f"{source}: unknown section(s) {', '.join(unknown)}")
+    sec = {name: _section(raw, name, schema, source) for name, schema in SCHEMA.items()}
+    gains: dict[str, dict[str, float]] = {}
+    ctrl = raw.get("controller", {})
+    if not isinstance(ctrl, Mapping):
+        raise ConfigError(f"{source}: [controller] must be a table of controller sections")
+    for cname, values in ctrl.items():
+        if cname not in GAIN_SCHEMA:
+            raise ConfigError(f"{source}: unknown controller section [controller.{cname}]; known: {', '.join(GAIN_SCHEMA)}")
+        gains[cname] = _section(ctrl, cname, GAIN_SCHEMA[cname], source)
+    g = Geometry(**sec["geometry"])
+    if abs(g.disc_pitch_m * g.disc_count - g.section_length_m) > 1e-6 * g.section_length_m + 1e-9:
+        raise ConfigError(
+            f"{source}: [geometry] disc_pitch_m = {g.disc_pitch_m} times disc_count = {g.disc_count} "
+            f"must equal section_length_m = {g.section_length_m}"
+        )
+    if g.tendon_radius_m >= g.section_length_m:
+        raise ConfigError(f"{source}: [geometry] tendon_radius_m = {g.tendon_radius_m} must be below section_length_m")
+    a = Actuation(**sec["actuation"])
+    lim = Limits(**sec["limits"])
+    if a.min_tension_n > a.pretension_n:
+        raise ConfigError(f"{source}: [actuation] min_tension_n = {a.min_tension_n} must not exceed pretension_n = {a.pretension_n}")
+    if a.pretension_n >= lim.tension_max_n:
+        raise ConfigError(f"{source}: [actuation] pretension_n = {a.pretension_n} must be below [limits] tension_max_n = {lim.tension_max_n}")
+    canonical = dict(sec)
+    canonical["controller"] = gains
+    return WristConfig(
+        name=sec["wrist"]["name"],
+        geometry=g,
+        material=Material(**sec["material"]),
+        dynamics=Dynamics(**sec["dynamics"]),
+        actuation=a,
+        limits=lim,
+        gains=gains,
+        source=source,
+        raw=canonical,
+    )
+
+
+def builtin_config_path(name: str = DEFAULT_CONFIG_NAME) -> Path:
+    return Path(str(resources.files("wristctl") / "configs" / f"{name}.toml"))
+
+
+def builtin_names() -> list[str]:
+    folder = resources.files("wristctl") / "configs"
+    return sorted(p.name[:-5] for p in folder.iterdir() if p.name.endswith(".toml"))
+
+
+def load_config(path_or_name: str | Path | None = None) -> WristConfig:
+    """Load a config from a file path, or a shipped config by name (default: prisma-wrist)."""
+    if path_or_name is None:
+        path_or_name = DEFAULT_CONFIG_NAME
+    p = Path(path_or_name)
+    if not p.exists() and isinstance(path_or_name, str) and path_or_name in builtin_names():
+        p = builtin_config_path(path_or_name)
+    if not p.exists():
+        raise ConfigError(f"config {str(path_or_name)!r} not found: give a TOML file path or one of {', '.join(builtin_names())}")
+    try:
+        raw = tomllib.loads(p.read_text(encoding="utf-8"))
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"{p}: not valid TOML: {exc}") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ConfigError(f"{p}: cannot read: {exc}") from None
+    return parse_config(raw, source=str(p))
