@@ -1,0 +1,31 @@
+"""Reference controllers in double precision: the oracles the firmware's fixed point is checked against.
+
+Each controller acts on one axis; `make_controller(name, cfg)` builds one per axis.
+"""
+from __future__ import annotations
+
+from ..config import WristConfig
+from .pid import Pid
+from .smc_paper import SmcPaper
+
+CONTROLLERS = {
+    "smc-paper": "the paper's SMC: sigma = P1 e + P2 theta', U = -(m/P2)(P1 theta' + P3 tanh(sigma))",
+    "smc-sgn": "the paper's SMC with sgn(sigma) in place of tanh",
+    "pid": "PID on the angle error, filtered derivative, clamping anti-windup",
+}
+
+
+def make_controller(name: str, cfg: WristConfig, gains: dict[str, float] | None = None):
+    g = dict(cfg.gains_for(name))
+    if gains:
+        unknown = sorted(set(gains) - set(g))
+        if unknown:
+            raise ValueError(f"controller {name} has no gain(s) {', '.join(unknown)}; it takes {', '.join(g)}")
+        g.update(gains)
+    umax = cfg.limits.force_max_n
+    m = cfg.dynamics.effective_inertia_kg
+    if name in ("smc-paper", "smc-sgn"):
+        return SmcPaper(p1=g["p1"], p2=g["p2"], p3=g["p3"], inertia=m, force_max=umax, switching="tanh" if name == "smc-paper" else "sgn")
+    if name == "pid":
+        return Pid(kp=g["kp"], ki=g["ki"], kd=g["kd"], tf=g["derivative_filter_s"], force_max=umax)
+    raise ValueError(f"no reference controller {name!r}; known: {', '.join(CONTROLLERS)}")

@@ -1,0 +1,89 @@
+"""Run metrics: RMSE, settling time, steady-state error, overshoot, chattering, peak force.
+
+Conventions (the README states them too):
+* error e = theta_o - theta_ref, on both axes; RMSE = sqrt(mean(|e|^2)) with |e| the error
+  vector's length, so a one-axis run gives that axis' RMSE.
+* settling time: the first time after which the output stays within 2 % of the final
+  reference (band = 0.02 |final reference|, on the axis that moves most). For a reference
+  that is still moving at the end (sine, circle) the band is 2 % of the peak reference and
+  is applied to the tracking error instead.
+* steady-state error: mean |e| over the last 0.5 s.
+* overshoot: the largest excursion of the output past the final reference, in rad (>= 0).
+* chattering: total variation of the control signal per second, sum |du| / T, in N/s.
+* peak force: max |u|.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+KEYS = ("rmse_rad", "settling_time_s", "steady_state_error_rad", "overshoot_rad", "chattering", "peak_force_n")
+
+# The paper's SMC simulation figures (Table 2), the reference `wristctl sim` prints beside ours.
+PAPER_SMC_SIMULATION = {"rmse_rad": 0.0167, "settling_time_s": 1.9, "steady_state_error_rad": 0.00373}
+PAPER_TABLE_2 = {
+    "GVSC (paper)": {"rmse_rad": 0.029, "settling_time_s": 3.18, "steady_state_error_rad": 0.014},
+    "PID (paper)": {"rmse_rad": 0.266, "settling_time_s": 5.74, "steady_state_error_rad": 1.21},
+    "SMC (paper, simulation)": PAPER_SMC_SIMULATION,
+    "SMC (paper, experiment)": {"rmse_rad": 0.2, "settling_time_s": 2.95, "steady_state_error_rad": 0.02},
+}
+
+
+def _as2(a) -> np.ndarray:
+    a = np.asarray(a, dtype=float)
+    return a[:, None] if a.ndim == 1 else a
+
+
+def settling_time(t, y, y_ref, band_frac: float = 0.02) -> float:
+    """First time after which |y - target| stays inside the band (NaN if it never settles)."""
+    t = np.asarray(t, dtype=float)
+    y, y_ref = _as2(y), _as2(y_ref)
+    axis = int(np.argmax(np.max(np.abs(y_ref), axis=0)))
+    yr, ya = y_ref[:, axis], y[:, axis]
+    tail = yr[t >= t[-1] - 0.1 * (t[-1] - t[0])]
+    # 'still moving' = the last 10 % of the reference spans more than a tenth of the band
+    step_like = np.ptp(tail) <= 0.1 * band_frac * float(np.max(np.abs(yr)))
+    if step_like:
+        band = band_frac * abs(yr[-1])
+        dev = np.abs(ya - yr[-1])
+    else:
+        band = band_frac * float(np.max(np.abs(yr)))
+        dev = np.abs(ya - yr)
+    if band == 0.0:
+        return float("nan")
+    outside = np.nonzero(dev > band)[0]
+    if len(outside) == 0:
+        return float(t[0])
+    last = outside[-1]
+    if last == len(t) - 1:
+        return float("nan")
+    return float(t[last + 1])
+
+
+def overshoot(y, y_ref) -> float:
+    y, y_ref = _as2(y), _as2(y_ref)
+    axis = int(np.argmax(np.max(np.abs(y_ref), axis=0)))
+    final = y_ref[-1, axis]
+    if final == 0.0:
+        return 0.0
+    past = (y[:, axis] - final) * math.copysign(1.0, final)
+    return float(max(0.0, np.max(past)))
+
+
+def compute(t, theta, theta_ref, u, ss_window_s: float = 0.5) -> dict[str, float]:
+    t = np.asarray(t, dtype=float)
+    theta, theta_ref, u = _as2(theta), _as2(theta_ref), _as2(u)
+    if not (len(t) == len(theta) == len(theta_ref) == len(u)) or len(t) < 2:
+        raise ValueError("metrics need equally long series of at least 2 samples")
+    err = np.linalg.norm(theta - theta_ref, axis=1)
+    duration = float(t[-1] - t[0])
+    tail = t >= t[-1] - ss_window_s
+    return {
+        "rmse_rad": float(np.sqrt(np.mean(err**2))),
+        "settling_time_s": settling_time(t, theta, theta_ref),
+        "steady_state_error_rad": float(np.mean(err[tail])),
+        "overshoot_rad": overshoot(theta, theta_ref),
+        "chattering": float(np.sum(np.abs(np.diff(u, axis=0))) / duration) if duration > 0 else 0.0,
+        "peak_force_n": float(np.max(np.abs(u))),
+    }

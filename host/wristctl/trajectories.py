@@ -1,0 +1,189 @@
+"""Named reference trajectories for both axes, with analytic velocity and acceleration.
+
+A trajectory spec is a name with optional parameters: "sine:freq_hz=1,amp_deg=20".
+Every controller is measured on the same named work (PAPER.md: the paper's own trajectory
+is not printed exactly; `ulnar-30` is this project's reading of its figures).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Callable
+
+import numpy as np
+
+from .config import WristConfig
+
+AXES = ("ulnar_radial", "flexion_extension")
+
+
+class TrajectoryError(ValueError):
+    pass
+
+
+@dataclass(frozen=True)
+class Trajectory:
+    name: str
+    duration_s: float
+    # t (array) -> (pos, vel, acc), each of shape (len(t), 2) in rad, rad/s, rad/s^2
+    _fn: Callable[[np.ndarray], tuple[np.ndarray, np.ndarray, np.ndarray]]
+    description: str = ""
+
+    def evaluate(self, t):
+        t = np.atleast_1d(np.asarray(t, dtype=float))
+        return self._fn(t)
+
+    def max_abs_angle(self, n: int = 2001) -> float:
+        pos, _, _ = self.evaluate(np.linspace(0.0, self.duration_s, n))
+        return float(np.max(np.abs(pos)))
+
+
+def _first_order(amp: float, tau: float, axis: int):
+    """amp (1 - exp(-t/tau)) on one axis: the paper's smooth rise."""
+
+    def fn(t):
+        z = np.zeros((len(t), 2))
+        pos, vel, acc = z.copy(), z.copy(), z.copy()
+        ex = np.exp(-np.clip(t, 0, None) / tau)
+        pos[:, axis] = amp * (1 - ex)
+        vel[:, axis] = amp * ex / tau
+        acc[:, axis] = -amp * ex / tau**2
+        return pos, vel, acc
+
+    return fn
+
+
+def _ramp(final: float, ramp_s: float, axis: int):
+    """Constant-velocity ramp to `final`, then hold; the corners' impulsive acceleration is left out."""
+
+    def fn(t):
+        tt = np.clip(t, 0.0, ramp_s)
+        rate = final / ramp_s
+        z = np.zeros((len(t), 2))
+        pos, vel, acc = z.copy(), z.copy(), z.copy()
+        pos[:, axis] = rate * tt
+        vel[:, axis] = np.where((t >= 0) & (t < ramp_s), rate, 0.0)
+        return pos, vel, acc
+
+    return fn
+
+
+def _sine(amp: float, freq: float, axis: int):
+    w = 2 * math.pi * freq
+
+    def fn(t):
+        z = np.zeros((len(t), 2))
+        pos, vel, acc = z.copy(), z.copy(), z.copy()
+        pos[:, axis] = amp * np.sin(w * t)
+        vel[:, axis] = amp * w * np.cos(w * t)
+        acc[:, axis] = -amp * w * w * np.sin(w * t)
+        return pos, vel, acc
+
+    return fn
+
+
+def _circle(amp: float, freq: float, tau: float):
+    """A cone: radius rises as amp (1 - exp(-t/tau)) while the bend direction turns at freq."""
+    w = 2 * math.pi * freq
+
+    def fn(t):
+        ex = np.exp(-t / tau)
+        r, dr, ddr = amp * (1 - ex), amp * ex / tau, -amp * ex / tau**2
+        c, s = np.cos(w * t), np.sin(w * t)
+        pos = np.stack([r * c, r * s], axis=1)
+        vel = np.stack([dr * c - r * w * s, dr * s + r * w * c], axis=1)
+        acc = np.stack(
+            [ddr * c - 2 * dr * w * s - r * w * w * c, ddr * s + 2 * dr * w * c - r * w * w * s], axis=1
+        )
+        return pos, vel, acc
+
+    return fn
+
+
+# name -> (defaults, builder(params, cfg) -> (fn, duration), description)
+def _axis_step(axis: int, sign: float):
+    def build(p, cfg):
+        return _first_order(sign * math.radians(p["amp_deg"]), p["tau_s"], axis), p["duration_s"]
+
+    return build
+
+
+def _force_step(p, cfg):
+    # The paper's own input mode: a desired force profile through the TMB to theta_b.
+    from .model import Beam
+
+    beam = Beam.from_config(cfg)
+    theta = float(beam.tmb_angle(p["force_n"]))
+    return _first_order(theta, p["tau_s"], 0), p["duration_s"]
+
+
+STEP = {"amp_deg": 30.0, "tau_s": 0.5, "duration_s": 6.0}
+CATALOGUE: dict[str, tuple[dict, Callable, str]] = {
+    "ulnar-30": (STEP, _axis_step(0, +1), "ulnar 30 deg (1 - exp(-t/0.5 s)), 6 s: the benchmark"),
+    "radial-30": (STEP, _axis_step(0, -1), "radial 30 deg, same shape"),
+    "flexion-30": (STEP, _axis_step(1, +1), "flexion 30 deg, same shape"),
+    "extension-30": (STEP, _axis_step(1, -1), "extension 30 deg, same shape"),
+    "ramp": (
+        {"final_rad": 0.6, "ramp_s": 2.0, "duration_s": 6.0},
+        lambda p, cfg: (_ramp(p["final_rad"], p["ramp_s"], 0), p["duration_s"]),
+        "ulnar ramp 0 -> 0.6 rad in 2 s, then hold",
+    ),
+    "sine": (
+        {"amp_deg": 20.0, "freq_hz": 0.5, "duration_s": 6.0},
+        lambda p, cfg: (_sine(math.radians(p["amp_deg"]), p["freq_hz"], 0), p["duration_s"]),
+        "ulnar sine, amplitude 20 deg, 0.5 Hz",
+    ),
+    "circle": (
+        {"amp_deg": 20.0, "freq_hz": 0.25, "tau_s": 0.5, "duration_s": 8.0},
+        lambda p, cfg: (_circle(math.radians(p["amp_deg"]), p["freq_hz"], p["tau_s"]), p["duration_s"]),
+        "both axes: bend of 20 deg whose direction turns at 0.25 Hz",
+    ),
+    "force-ulnar": (
+        {"force_n": 0.3220, "tau_s": 0.5, "duration_s": 6.0},
+        _force_step,
+        "the paper's input mode: desired force F (1 - exp(-t/0.5)) through the TMB (0.322 N ~ 30 deg)",
+    ),
+}
+
+
+def names() -> list[str]:
+    return list(CATALOGUE)
+
+
+def parse_spec(spec: str) -> tuple[str, dict[str, float]]:
+    name, _, rest = spec.partition(":")
+    params: dict[str, float] = {}
+    for item in filter(None, (s.strip() for s in rest.split(","))):
+        key, eq, value = item.partition("=")
+        if not eq:
+            raise TrajectoryError(f"trajectory parameter {item!r} in {spec!r} is not key=value")
+        try:
+            params[key.strip()] = float(value)
+        except ValueError:
+            raise TrajectoryError(f"trajectory parameter {key}={value!r} in {spec!r} is not a number") from None
+    return name.strip(), params
+
+
+def get_trajectory(spec: str, cfg: WristConfig, duration_s: float | None = None) -> Trajectory:
+    """Build a trajectory from its spec, refusing one that leaves the wrist's angle range."""
+    name, params = parse_spec(spec)
+    if name not in CATALOGUE:
+        raise TrajectoryError(f"unknown trajectory {name!r}; known: {', '.join(CATALOGUE)}")
+    defaults, build, desc = CATALOGUE[name]
+    unknown = sorted(set(params) - set(defaults))
+    if unknown:
+        raise TrajectoryError(f"trajectory {name!r} has no parameter(s) {', '.join(unknown)}; it takes {', '.join(defaults)}")
+    p = {**defaults, **params}
+    if duration_s is not None:
+        p["duration_s"] = duration_s
+    if not (0.0 < p["duration_s"] <= 3600.0):
+        raise TrajectoryError(f"duration {p['duration_s']} s is out of range (0, 3600]")
+    fn, duration = build(p, cfg)
+    traj = Trajectory(name=spec, duration_s=float(duration), _fn=fn, description=desc)
+    peak = traj.max_abs_angle()
+    if peak > cfg.limits.angle_max_rad + 1e-12:
+        raise TrajectoryError(
+            f"trajectory {spec!r} reaches {math.degrees(peak):.1f} deg, beyond the wrist's "
+            f"+-{cfg.limits.angle_max_deg:g} deg range"
+        )
+    return traj
