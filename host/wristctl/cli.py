@@ -1,15 +1,25 @@
-"""The wristctl command line."""
+"""The wristctl command line: the group and the registration of each command module."""
 from __future__ import annotations
 
 import click
 
 from . import __version__
+from .cmd_sim import sim
 
 
 @click.group(context_settings={"help_option_names": ["-h", "--help"]})
 @click.version_option(__version__, prog_name="wristctl")
 def main() -> None:
-    """Control stack for a tendon-driven soft continuum wrist (SMC after Sulaiman et al.)."""
+    """Control stack for a tendon-driven soft continuum wrist (SMC after Sulaiman et al.).
+
+    \b
+    Start with:
+      wristctl sim              simulate the paper's benchmark (ulnar-30) and report
+      wristctl sim --help       every option, with examples
+    """
+
+
+main.add_command(sim)
 
 
 if __name__ == "__main__":

@@ -36,22 +36,22 @@ class RunResult:
     def columns(self) -> dict[str, np.ndarray]:
         """Flat named columns for the CSV (axis suffixes _u ulnar, _f flexion)."""
         cols = {"t_s": self.t}
-        for name, arr in (
-            ("ref_rad", self.ref),
-            ("theta_rad", self.theta),
-            ("omega_rad_s", self.omega),
-            ("u_n", self.u),
-            ("sigma", self.sigma),
-            ("measured_rad", self.measured),
-            ("estimate_rad", self.estimate),
+        for base, unit, arr in (
+            ("ref", "rad", self.ref),
+            ("theta", "rad", self.theta),
+            ("omega", "rad_s", self.omega),
+            ("u", "n", self.u),
+            ("sigma", "", self.sigma),
+            ("measured", "rad", self.measured),
+            ("estimate", "rad", self.estimate),
         ):
             if arr is not None:
-                cols[f"{name[:name.index('_')]}_u{name[name.index('_'):]}"] = arr[:, 0]
-                cols[f"{name[:name.index('_')]}_f{name[name.index('_'):]}"] = arr[:, 1]
-        for name, arr in (("tension_n", self.tensions), ("motor_steps", self.motor_steps)):
+                for k, axis in enumerate("uf"):
+                    cols[f"{base}_{axis}" + (f"_{unit}" if unit else "")] = arr[:, k]
+        for base, unit, arr in (("tension", "_n", self.tensions), ("motor", "_steps", self.motor_steps)):
             if arr is not None:
-                for i, tendon in enumerate((1, 2, 4, 5)):
-                    cols[f"{name.split('_')[0]}{tendon}_{name.split('_', 1)[1]}"] = arr[:, i]
+                for k, tendon in enumerate((1, 2, 4, 5)):
+                    cols[f"{base}{tendon}{unit}"] = arr[:, k]
         return cols
 
 

@@ -1,0 +1,142 @@
+"""`wristctl sim`: one trajectory, one controller, one simulated wrist, and its run folder."""
+from __future__ import annotations
+
+import json
+import math
+import sys
+from pathlib import Path
+
+import click
+
+from . import metrics as metrics_mod
+from .config import ConfigError, WristConfig, load_config
+from .runs import RunRecorder, default_run_name, unique_folder
+from .sim.engine import RunResult, run_reference
+from .sim.plant import PlantOptions
+from .trajectories import TrajectoryError, get_trajectory
+from .trajectories import names as trajectory_names
+
+METRIC_ROWS = (
+    ("rmse_rad", "RMSE (rad)"),
+    ("settling_time_s", "settling time (s)"),
+    ("steady_state_error_rad", "steady-state error (rad)"),
+    ("overshoot_rad", "overshoot (rad)"),
+    ("chattering", "chattering (N/s)"),
+    ("peak_force_n", "peak force (N)"),
+)
+
+
+def parse_gains(items: tuple[str, ...]) -> dict[str, float]:
+    """`--gains p1=50 --gains p3=40` or `--gains p1=50,p3=40` or a tune result JSON file."""
+    out: dict[str, float] = {}
+    for item in items:
+        p = Path(item)
+        if p.suffix == ".json" and p.exists():
+            data = json.loads(p.read_text())
+            out.update({k: float(v) for k, v in data.get("gains", data).items()})
+            continue
+        for part in filter(None, item.split(",")):
+            key, eq, value = part.partition("=")
+            try:
+                if not eq:
+                    raise ValueError
+                out[key.strip()] = float(value)
+            except ValueError:
+                raise click.BadParameter(f"{part!r} is not NAME=NUMBER", param_hint="--gains") from None
+    return out
+
+
+def format_table(m: dict[str, float], reference: dict[str, float], ref_label: str) -> str:
+    lines = [f"{'metric':<26}{'ours':>12}{ref_label:>20}{'ours/paper':>12}"]
+    for key, label in METRIC_ROWS:
+        v = m.get(key)
+        ours = "n/a" if v is None or (isinstance(v, float) and math.isnan(v)) else f"{v:.4g}"
+        r = reference.get(key)
+        ratio = f"{v / r:.2f}" if r and v is not None and not math.isnan(v) else ""
+        lines.append(f"{label:<26}{ours:>12}{'' if r is None else f'{r:.4g}':>20}{ratio:>12}")
+    return "\n".join(lines)
+
+
+def simulate(cfg: WristConfig, trajectory: str, controller: str, engine: str, gains: dict[str, float],
+             plant_options: PlantOptions, duration: float | None, camera: str = "ideal") -> RunResult:
+    traj = get_trajectory(trajectory, cfg, duration)
+    if engine == "reference":
+        if camera != "ideal":
+            raise click.UsageError("the reference engine sees the true state (an ideal camera); use --engine firmware for --camera realistic")
+        return run_reference(cfg, traj, controller, gains or None, plant_options)
+    from . import sil  # the native firmware build
+
+    return sil.run_firmware(cfg, traj, controller, gains or None, plant_options, camera=camera)
+
+
+def save_run(result: RunResult, cfg: WristConfig, out_root: Path, name: str, meta: dict, m: dict) -> Path:
+    from .plots import paper_figures
+
+    folder = unique_folder(out_root, name)
+    cols = result.columns()
+    rec = RunRecorder(folder, list(cols), {"config": cfg.raw, "config_hash": cfg.hash, "config_source": cfg.source, **meta})
+    rec.append_columns(cols)
+    rec.finish("ok", m)
+    paper_figures(folder, result.t, result.ref, result.theta, result.u, cfg, title=f"{meta.get('trajectory')} / {meta.get('controller')}")
+    return folder
+
+
+EPILOG = """\b
+Examples:
+  wristctl sim                                   # ulnar-30, the paper's SMC, default wrist
+  wristctl sim --controller pid --json           # one JSON object with the metrics
+  wristctl sim --trajectory sine:freq_hz=1 --stiffness-scale 0.7
+  wristctl sim --gains p1=60,p3=45 --out /tmp/runs --name try1
+"""
+
+
+@click.command("sim", epilog=EPILOG)
+@click.option("--trajectory", "-t", default="ulnar-30", show_default=True,
+              help=f"NAME[:key=value,...]; names: {', '.join(trajectory_names())}")
+@click.option("--controller", "-c", default="smc-paper", show_default=True,
+              type=click.Choice(["smc-paper", "smc-sgn", "smc", "pid"]))
+@click.option("--engine", default="reference", show_default=True, type=click.Choice(["firmware", "reference"]),
+              help="firmware: the fixed-point firmware core (native build) drives the plant through its motors; "
+                   "reference: float controller, force applied directly")
+@click.option("--camera", default="ideal", show_default=True, type=click.Choice(["ideal", "realistic"]))
+@click.option("--config", "config_path", default=None, help="wrist config TOML (default: the shipped prisma-wrist)")
+@click.option("--gains", multiple=True, help="override gains: NAME=VALUE[,NAME=VALUE] or a tune result .json")
+@click.option("--stiffness-scale", default=1.0, show_default=True, type=float,
+              help="multiply the springs' stiffness in the plant only (the controller is not told)")
+@click.option("--payload", "payload_kg", default=0.0, show_default=True, type=float, help="tip payload (kg)")
+@click.option("--duration", default=None, type=float, help="override the trajectory's duration (s)")
+@click.option("--out", "out_root", default="runs", show_default=True, type=click.Path(file_okay=False, path_type=Path),
+              help="folder that receives the run folder")
+@click.option("--name", default=None, help="run folder name (default: time stamp + trajectory + controller)")
+@click.option("--no-save", is_flag=True, help="do not write a run folder")
+@click.option("--json", "as_json", is_flag=True, help="print one JSON object instead of the table")
+def sim(trajectory, controller, engine, camera, config_path, gains, stiffness_scale, payload_kg, duration,
+        out_root, name, no_save, as_json):
+    """Simulate one run of the wrist and print its metrics beside the paper's SMC figures."""
+    try:
+        cfg = load_config(config_path)
+        g = parse_gains(gains)
+        opts = PlantOptions(stiffness_scale=stiffness_scale, payload_kg=payload_kg)
+        result = simulate(cfg, trajectory, controller, engine, g, opts, duration, camera)
+    except (ConfigError, TrajectoryError, ValueError) as exc:
+        raise click.ClickException(str(exc)) from None
+    m = metrics_mod.compute(result.t, result.theta, result.ref, result.u)
+    meta = {"trajectory": trajectory, "controller": controller, "engine": engine, "camera": camera,
+            "gains": {**cfg.gains_for(controller), **g}, "stiffness_scale": stiffness_scale, "payload_kg": payload_kg,
+            "info": result.info}
+    folder = None
+    if not no_save:
+        folder = save_run(result, cfg, out_root, name or default_run_name(f"{trajectory.split(':')[0]}-{controller}"), meta, m)
+    if as_json:
+        out = {**m, **{k: v for k, v in meta.items() if k != "info"}, "config_hash": cfg.hash,
+               "run_folder": str(folder) if folder else None}
+        click.echo(json.dumps({k: (None if isinstance(v, float) and math.isnan(v) else v) for k, v in out.items()}))
+        return
+    click.echo(f"wristctl sim: {trajectory}, controller {controller}, engine {engine}, camera {camera}, "
+               f"config {cfg.name} ({cfg.hash[:8]})"
+               + (f", stiffness x{stiffness_scale:g}" if stiffness_scale != 1 else "")
+               + (f", payload {payload_kg:g} kg" if payload_kg else ""))
+    click.echo(format_table(m, metrics_mod.PAPER_SMC_SIMULATION, "paper SMC (sim)"))
+    if folder:
+        click.echo(f"run folder: {folder}  (timeseries.csv, meta.json, metrics.json, plots)")
+    sys.stdout.flush()

@@ -1,0 +1,158 @@
+"""Run folders: every run leaves `runs/<name>/` with its time series, metadata and metrics.
+
+Layout:
+  timeseries.csv  one row per control tick, appended while the run goes and flushed at least
+                  every 100 ms of wall time, so a crash loses at most that much
+  meta.json       config (values and hash), versions, command line, status
+  metrics.json    the metrics, written when the run ends (also for a run that ended badly)
+  *.png           the paper's figures
+
+CSV plus JSON: readable by anything (pandas, a spreadsheet, numpy.genfromtxt) and appendable
+row by row, which a binary format with a footer is not.
+"""
+from __future__ import annotations
+
+import csv
+import datetime as _dt
+import json
+import math
+import os
+import platform
+import subprocess
+import sys
+import time
+from pathlib import Path
+from typing import Any, Iterable, Mapping, Sequence
+
+import numpy as np
+
+from . import __version__
+
+FLUSH_INTERVAL_S = 0.1
+
+
+def default_run_name(prefix: str) -> str:
+    return f"{_dt.datetime.now().strftime('%Y%m%d-%H%M%S')}-{prefix}"
+
+
+def unique_folder(root: Path, name: str) -> Path:
+    folder = root / name
+    k = 1
+    while folder.exists():
+        k += 1
+        folder = root / f"{name}-{k}"
+    return folder
+
+
+def git_revision() -> str | None:
+    here = Path(__file__).resolve().parent
+    try:
+        out = subprocess.run(["git", "-C", str(here), "rev-parse", "--short", "HEAD"], capture_output=True, text=True, timeout=5)
+    except (OSError, subprocess.SubprocessError):
+        return None
+    return out.stdout.strip() or None if out.returncode == 0 else None
+
+
+def versions() -> dict[str, str]:
+    import click
+    import scipy
+
+    return {
+        "wristctl": __version__,
+        "python": platform.python_version(),
+        "numpy": np.__version__,
+        "scipy": scipy.__version__,
+        "click": click.__version__,
+        "platform": platform.platform(),
+    }
+
+
+def _jsonable(x: Any) -> Any:
+    if isinstance(x, float) and not math.isfinite(x):
+        return None
+    if isinstance(x, (np.floating, np.integer)):
+        return _jsonable(x.item())
+    if isinstance(x, Mapping):
+        return {str(k): _jsonable(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_jsonable(v) for v in x]
+    return x
+
+
+def write_json(path: Path, data: Mapping[str, Any]) -> None:
+    tmp = path.with_suffix(path.suffix + ".tmp")
+    tmp.write_text(json.dumps(_jsonable(data), indent=2, sort_keys=True) + "\n")
+    os.replace(tmp, path)
+
+
+class RunRecorder:
+    """Appends rows to timeseries.csv and keeps meta.json current."""
+
+    def __init__(self, folder: Path, columns: Sequence[str], meta: Mapping[str, Any]):
+        self.folder = Path(folder)
+        self.folder.mkdir(parents=True, exist_ok=False)
+        self.columns = list(columns)
+        self.meta = dict(meta)
+        self.meta.setdefault("started", _dt.datetime.now().isoformat(timespec="seconds"))
+        self.meta.setdefault("command_line", sys.argv)
+        self.meta.setdefault("versions", versions())
+        self.meta.setdefault("git_revision", git_revision())
+        self.meta["status"] = "running"
+        write_json(self.folder / "meta.json", self.meta)
+        self._fh = open(self.folder / "timeseries.csv", "w", newline="")
+        self._csv = csv.writer(self._fh)
+        self._csv.writerow(self.columns)
+        self._fh.flush()
+        self._last_flush = time.monotonic()
+        self.rows = 0
+
+    def append(self, rows: Iterable[Sequence[float]]) -> None:
+        for row in rows:
+            self._csv.writerow([f"{v:.9g}" for v in row])
+            self.rows += 1
+        now = time.monotonic()
+        if now - self._last_flush >= FLUSH_INTERVAL_S:
+            self.flush()
+
+    def append_columns(self, cols: Mapping[str, np.ndarray]) -> None:
+        data = np.column_stack([np.asarray(cols[c], dtype=float) for c in self.columns])
+        self.append(data.tolist())
+
+    def flush(self) -> None:
+        self._fh.flush()
+        os.fsync(self._fh.fileno())
+        self._last_flush = time.monotonic()
+
+    def finish(self, status: str, metrics: Mapping[str, Any] | None = None, **extra: Any) -> None:
+        """Close the series; write metrics and the final status ("ok", "interrupted", "fault: ...")."""
+        if not self._fh.closed:
+            self.flush()
+            self._fh.close()
+        self.meta.update(extra)
+        self.meta["status"] = status
+        self.meta["samples"] = self.rows
+        self.meta["ended"] = _dt.datetime.now().isoformat(timespec="seconds")
+        write_json(self.folder / "meta.json", self.meta)
+        if metrics is not None:
+            write_json(self.folder / "metrics.json", metrics)
+
+
+def read_timeseries(folder: Path) -> dict[str, np.ndarray]:
+    """Read a run's CSV back; a last line cut by a crash is dropped, never guessed."""
+    path = Path(folder) / "timeseries.csv"
+    with open(path, newline="") as fh:
+        reader = csv.reader(fh)
+        try:
+            header = next(reader)
+        except StopIteration:
+            raise ValueError(f"{path} is empty") from None
+        rows = []
+        for row in reader:
+            if len(row) != len(header):
+                break
+            try:
+                rows.append([float(v) for v in row])
+            except ValueError:
+                break
+    data = np.array(rows, dtype=float).reshape(-1, len(header))
+    return {name: data[:, i] for i, name in enumerate(header)}
