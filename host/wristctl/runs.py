@@ -13,6 +13,7 @@ row by row, which a binary format with a footer is not.
 from __future__ import annotations
 
 import csv
+import importlib.metadata
 import datetime as _dt
 import json
 import math
@@ -54,7 +55,6 @@ def git_revision() -> str | None:
 
 
 def versions() -> dict[str, str]:
-    import click
     import scipy
 
     return {
@@ -62,7 +62,7 @@ def versions() -> dict[str, str]:
         "python": platform.python_version(),
         "numpy": np.__version__,
         "scipy": scipy.__version__,
-        "click": click.__version__,
+        "click": importlib.metadata.version("click"),
         "platform": platform.platform(),
     }
 

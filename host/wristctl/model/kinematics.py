@@ -29,7 +29,7 @@ def planar_tip(theta, length_m):
     safe = np.where(small, 1.0, theta)
     r = length_m / safe
     xp = np.where(small, length_m * (1 - theta**2 / 6), r * np.sin(safe))
-    yp = np.where(small, length_m * theta / 2, r * (1 - np.cos(safe)))
+    yp = np.where(small, length_m * theta / 2, r * 2.0 * np.sin(safe / 2) ** 2)  # 1 - cos without cancellation
     return xp, yp
 
 
@@ -55,8 +55,8 @@ def rotation_from_angles(theta_u, theta_f):
 def angles_from_rotation(rot):
     """Inverse of rotation_from_angles from the tip axis; any torsion about it is ignored."""
     t = np.asarray(rot, dtype=float)[:, 2]
-    theta = math.acos(max(-1.0, min(1.0, float(t[2]))))
     s = math.hypot(float(t[0]), float(t[1]))
+    theta = math.atan2(s, float(t[2]))  # not acos: keeps precision for tiny bends
     if s < 1e-15:
         return 0.0, 0.0
     return theta * float(t[0]) / s, theta * float(t[1]) / s
@@ -81,3 +81,23 @@ def tendon_length_change(theta_u, theta_f, tendon, radius_m, length_m, disc_coun
     safe = np.where(small, 1.0, theta)
     chord = 2 * n * np.sin(safe / (2 * n)) * (length_m / safe - delta)
     return np.where(small, -delta * theta, chord - length_m)
+
+
+def tip_jacobian(theta_u: float, theta_f: float, length_m: float) -> np.ndarray:
+    """d tip_position / d (theta_u, theta_f) as a 2x3 array (rows: the two angles), analytic.
+
+    With p = L (theta_u f, theta_f f, g), f = (1 - cos t)/t^2, g = sin t / t, t = |theta|.
+    """
+    t = math.hypot(theta_u, theta_f)
+    if t < 1e-3:  # series: f = 1/2 - t^2/24, f' = -t/12, g' = -t/3 (errors below 1e-13)
+        f, fp_t, gp_t = 0.5 - t * t / 24.0, -1.0 / 12.0, -1.0 / 3.0  # fp_t = f'/t, gp_t = g'/t
+    else:
+        c, s = math.cos(t), math.sin(t)
+        f = (1.0 - c) / (t * t)
+        fp_t = (t * s - 2.0 * (1.0 - c)) / t**4
+        gp_t = (t * c - s) / t**3
+    u, v = theta_u, theta_f
+    return length_m * np.array([
+        [f + u * u * fp_t, u * v * fp_t, u * gp_t],
+        [u * v * fp_t, f + v * v * fp_t, v * gp_t],
+    ])

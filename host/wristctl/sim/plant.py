@@ -9,7 +9,8 @@ is r u_a, and m, c, k are the paper's values with that arm absorbed (m = J / r a
 s is the stiffness scale (the paper's experiment had softer springs), F_c Coulomb friction.
 
 Payload: a point mass p at the tip adds m_add = p |d tip / d theta_a|^2 / r (at the current
-bend) and the gravity force g_a = p (g_vec . d tip / d theta_a) / r (virtual work).
+bend) and the gravity force g_a = p (g_vec . d tip / d theta_a) / r (virtual work);
+d tip / d theta is model.kinematics.tip_jacobian (analytic).
 
 Two ways to drive it:
 * force mode: u = (u_0, u_1) is applied directly (the reference engine);
@@ -25,11 +26,10 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..config import WristConfig
-from ..model.kinematics import TENDONS, tendon_length_change, tip_position
+from ..model.kinematics import TENDONS, tendon_length_change, tip_jacobian
 
 TENDON_ORDER = (1, 2, 4, 5)  # motor 1..4 pull tendons 1, 2, 4, 5 (the paper's numbering)
 GRAVITY_DEFAULT = (-9.81, 0.0, 0.0)  # towards radial: it opposes ulnar motion
-_JAC_H = 1e-6
 
 
 @dataclass(frozen=True)
@@ -66,17 +66,11 @@ class Plant:
         self.sin = np.array([math.sin(TENDONS[i]) for i in TENDON_ORDER])
 
     # -- payload -----------------------------------------------------------------------
-    def _tip_jacobian(self, tu: float, tf: float) -> np.ndarray:
-        h = _JAC_H
-        ju = (tip_position(tu + h, tf, self.L) - tip_position(tu - h, tf, self.L)) / (2 * h)
-        jf = (tip_position(tu, tf + h, self.L) - tip_position(tu, tf - h, self.L)) / (2 * h)
-        return np.stack([ju, jf])
-
     def inertia_and_gravity(self, tu: float, tf: float) -> tuple[np.ndarray, np.ndarray]:
         p = self.options.payload_kg
         if p == 0.0:
             return np.array([self.m, self.m]), np.zeros(2)
-        jac = self._tip_jacobian(tu, tf)
+        jac = tip_jacobian(float(tu), float(tf), self.L)
         m_add = p * np.sum(jac * jac, axis=1) / self.r
         grav = p * (jac @ np.asarray(self.options.gravity_m_s2)) / self.r
         return self.m + m_add, grav

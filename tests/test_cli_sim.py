@@ -1,0 +1,54 @@
+"""`wristctl sim` end to end: the acceptance figures, the JSON keys, the run folder."""
+import json
+
+import pytest
+from click.testing import CliRunner
+
+from wristctl.cli import main
+from wristctl.metrics import PAPER_SMC_SIMULATION
+from wristctl.runs import read_timeseries
+
+KEYS = {"rmse_rad", "settling_time_s", "steady_state_error_rad", "overshoot_rad", "chattering", "peak_force_n"}
+
+
+def _sim(*args):
+    res = CliRunner().invoke(main, ["sim", *args], catch_exceptions=False)
+    assert res.exit_code == 0, res.output
+    return res.output
+
+
+def test_paper_smc_reproduces_the_paper_within_30_percent(tmp_path):
+    out = json.loads(_sim("--trajectory", "ulnar-30", "--controller", "smc-paper", "--engine", "reference",
+                          "--json", "--out", str(tmp_path), "--name", "r1"))
+    assert KEYS <= set(out)
+    for key, paper in PAPER_SMC_SIMULATION.items():
+        assert out[key] == pytest.approx(paper, rel=0.30), key
+    folder = tmp_path / "r1"
+    for name in ("timeseries.csv", "meta.json", "metrics.json", "angle.png", "error_time.png", "error_angle.png", "force.png"):
+        assert (folder / name).is_file(), name
+    meta = json.loads((folder / "meta.json").read_text())
+    assert meta["status"] == "ok" and meta["config_hash"] == out["config_hash"]
+    series = read_timeseries(folder)
+    assert len(series["t_s"]) == 6001 and series["theta_u_rad"][-1] > 0.5
+
+
+def test_table_output_and_pid(tmp_path):
+    text = _sim("--engine", "reference", "--controller", "pid", "--out", str(tmp_path))
+    assert "RMSE (rad)" in text and "paper SMC (sim)" in text and "run folder:" in text
+
+
+def test_bad_input_is_a_clear_error(tmp_path):
+    runner = CliRunner()
+    res = runner.invoke(main, ["sim", "--engine", "reference", "--trajectory", "ulnar-30:amp_deg=70", "--no-save"])
+    assert res.exit_code != 0 and "beyond the wrist's +-50 deg range" in res.output
+    res = runner.invoke(main, ["sim", "--engine", "reference", "--config", str(tmp_path / "x.toml"), "--no-save"])
+    assert res.exit_code != 0 and "not found" in res.output
+    res = runner.invoke(main, ["sim", "--engine", "reference", "--gains", "p1", "--no-save"])
+    assert res.exit_code != 0 and "NAME=NUMBER" in res.output
+    res = runner.invoke(main, ["sim", "--engine", "reference", "--gains", "kp=3", "--no-save"])
+    assert res.exit_code != 0 and "has no gain" in res.output
+
+
+def test_help_has_examples():
+    res = CliRunner().invoke(main, ["sim", "--help"])
+    assert "Examples:" in res.output and "--stiffness-scale" in res.output

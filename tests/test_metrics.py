@@ -1,0 +1,59 @@
+"""Metrics against python-control's step_info and hand-made signals."""
+import math
+
+import control
+import numpy as np
+import pytest
+
+from wristctl import metrics
+
+
+def _second_order(zeta, wn=4.0, T=8.0, dt=1e-3):
+    sys = control.tf([wn**2], [1, 2 * zeta * wn, wn**2])
+    t = np.arange(0, T + dt / 2, dt)
+    resp = control.step_response(sys, T=t)
+    return t, np.asarray(resp.outputs).ravel()
+
+
+@pytest.mark.parametrize("zeta", [0.2, 0.5, 0.9, 1.5])
+def test_settling_and_overshoot_match_python_control(zeta):
+    t, y = _second_order(zeta)
+    info = control.step_info(y, T=t, yfinal=1.0, SettlingTimeThreshold=0.02)
+    ref = np.ones_like(t)
+    u = np.zeros_like(t)
+    m = metrics.compute(t, y, ref, u)
+    assert m["settling_time_s"] == pytest.approx(info["SettlingTime"], abs=2e-3)
+    assert m["overshoot_rad"] * 100.0 == pytest.approx(info["Overshoot"], abs=1e-6)
+
+
+def test_rmse_steady_state_chattering_peak():
+    t = np.linspace(0, 2, 2001)
+    ref = np.zeros((len(t), 2))
+    theta = np.zeros((len(t), 2))
+    theta[:, 0] = 0.01  # constant error of 0.01 on one axis
+    u = np.zeros((len(t), 2))
+    u[::2, 1] = 1.0  # toggles every sample
+    m = metrics.compute(t, theta, ref, u)
+    assert m["rmse_rad"] == pytest.approx(0.01)
+    assert m["steady_state_error_rad"] == pytest.approx(0.01)
+    assert m["chattering"] == pytest.approx(2000 / 2.0)  # 2000 unit jumps over 2 s
+    assert m["peak_force_n"] == 1.0
+
+
+def test_never_settling_is_nan():
+    t = np.linspace(0, 1, 101)
+    m = metrics.compute(t, np.zeros_like(t), np.ones_like(t), np.zeros_like(t))
+    assert math.isnan(m["settling_time_s"])
+
+
+def test_tracking_reference_uses_the_error_band():
+    t = np.linspace(0, 4, 4001)
+    ref = 0.3 * np.sin(2 * np.pi * t)
+    theta = ref + np.where(t < 1.0, 0.05, 0.001)
+    m = metrics.compute(t, theta, ref, np.zeros_like(t))
+    assert m["settling_time_s"] == pytest.approx(1.0, abs=2e-3)
+
+
+def test_lengths_checked():
+    with pytest.raises(ValueError):
+        metrics.compute([0, 1], [0], [0, 1], [0, 1])

@@ -1,0 +1,27 @@
+import json
+
+import numpy as np
+
+from wristctl.runs import RunRecorder, read_timeseries
+
+
+def test_recorder_appends_and_a_cut_line_is_dropped(tmp_path):
+    rec = RunRecorder(tmp_path / "r", ["t_s", "x"], {"what": "test"})
+    rec.append([[0.0, 1.0], [0.001, 2.0]])
+    rec.flush()
+    meta = json.loads((tmp_path / "r" / "meta.json").read_text())
+    assert meta["status"] == "running"  # a crash now leaves a run marked as not finished
+    with open(tmp_path / "r" / "timeseries.csv", "a") as fh:
+        fh.write("0.002,3")  # what a kill mid-write leaves: no newline... then garbage
+        fh.write("\n0.003\n")
+    data = read_timeseries(tmp_path / "r")
+    assert np.allclose(data["x"], [1.0, 2.0, 3.0])
+
+
+def test_finish_writes_status_and_metrics(tmp_path):
+    rec = RunRecorder(tmp_path / "r", ["t_s"], {})
+    rec.append([[0.0]])
+    rec.finish("interrupted", {"rmse_rad": float("nan")})
+    meta = json.loads((tmp_path / "r" / "meta.json").read_text())
+    assert meta["status"] == "interrupted" and meta["samples"] == 1
+    assert json.loads((tmp_path / "r" / "metrics.json").read_text()) == {"rmse_rad": None}

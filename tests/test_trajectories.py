@@ -1,0 +1,59 @@
+import math
+
+import numpy as np
+import pytest
+
+from wristctl.trajectories import TrajectoryError, get_trajectory, names
+
+
+def test_ulnar_30_is_the_benchmark(cfg):
+    tr = get_trajectory("ulnar-30", cfg)
+    assert tr.duration_s == 6.0
+    pos, _, _ = tr.evaluate([0.0, 0.5, 6.0])
+    target = math.radians(30)
+    assert pos[0, 0] == 0.0
+    assert pos[1, 0] == pytest.approx(target * (1 - math.exp(-1)))
+    assert np.all(pos[:, 1] == 0.0)
+
+
+@pytest.mark.parametrize("name", [n for n in names() if n != "ramp"])
+def test_derivatives_are_consistent(cfg, name):
+    tr = get_trajectory(name, cfg)
+    t = np.linspace(0.01, tr.duration_s - 0.01, 400)
+    h = 1e-6
+    p1, v1, a1 = tr.evaluate(t + h)
+    p0, v0, a0 = tr.evaluate(t - h)
+    _, v, a = tr.evaluate(t)
+    assert np.allclose((p1 - p0) / (2 * h), v, atol=1e-6)
+    assert np.allclose((v1 - v0) / (2 * h), a, atol=1e-4)
+
+
+def test_ramp_and_directions(cfg):
+    pos, vel, _ = get_trajectory("ramp", cfg).evaluate([1.0, 2.0, 5.0])
+    assert pos[0, 0] == pytest.approx(0.3) and pos[2, 0] == pytest.approx(0.6) and vel[2, 0] == 0.0
+    assert get_trajectory("radial-30", cfg).evaluate([6.0])[0][0, 0] < 0
+    assert get_trajectory("flexion-30", cfg).evaluate([6.0])[0][0, 1] > 0
+    assert get_trajectory("extension-30", cfg).evaluate([6.0])[0][0, 1] < 0
+    circle = get_trajectory("circle", cfg).evaluate(np.linspace(0, 8, 100))[0]
+    assert np.max(np.abs(circle[:, 0])) > 0.2 and np.max(np.abs(circle[:, 1])) > 0.2
+
+
+def test_force_mode_goes_through_the_tmb(cfg):
+    from wristctl.model import Beam
+    tr = get_trajectory("force-ulnar:force_n=0.2", cfg)
+    final = tr.evaluate([60.0])[0][0, 0]
+    assert final == pytest.approx(float(Beam.from_config(cfg).tmb_angle(0.2)))
+
+
+def test_parameters_and_errors(cfg):
+    tr = get_trajectory("sine:freq_hz=1,amp_deg=10", cfg, duration_s=3)
+    assert tr.duration_s == 3
+    assert tr.max_abs_angle() == pytest.approx(math.radians(10), rel=1e-3)
+    with pytest.raises(TrajectoryError, match="beyond the wrist's"):
+        get_trajectory("ulnar-30:amp_deg=60", cfg)
+    with pytest.raises(TrajectoryError, match="unknown trajectory"):
+        get_trajectory("zigzag", cfg)
+    with pytest.raises(TrajectoryError, match="has no parameter"):
+        get_trajectory("sine:speed=3", cfg)
+    with pytest.raises(TrajectoryError, match="not a number"):
+        get_trajectory("sine:freq_hz=fast", cfg)
