@@ -5,6 +5,7 @@ import click
 
 from . import __version__
 from .cmd_sim import sim
+from .cmd_tune import tune
 
 
 @click.group(context_settings={"help_option_names": ["-h", "--help"]})
@@ -20,6 +21,7 @@ def main() -> None:
 
 
 main.add_command(sim)
+main.add_command(tune)
 
 
 if __name__ == "__main__":

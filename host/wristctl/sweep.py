@@ -1,0 +1,102 @@
+"""A sweep is a list of independent simulated runs: run them on all local cores, or on a
+Dask cluster (`scheduler="tcp://host:8786"`, needs the optional `dask[distributed]`)."""
+from __future__ import annotations
+
+import math
+import os
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import asdict, dataclass, field
+from typing import Iterable, Sequence
+
+from . import metrics
+from .config import WristConfig
+from .sim.plant import PlantOptions
+
+
+@dataclass(frozen=True)
+class Job:
+    trajectory: str
+    controller: str
+    gains: dict = field(default_factory=dict)
+    plant: PlantOptions = field(default_factory=PlantOptions)
+    camera: str = "ideal"  # "ideal", "realistic", or a dict of camera settings for the firmware engine
+    engine: str = "firmware"
+    duration_s: float | None = None
+    tag: str = ""
+
+
+def run_job(cfg: WristConfig, job: Job) -> dict:
+    """One run -> its metrics; a diverged or failed run gets infinite cost, never an exception."""
+    from .cmd_sim import simulate
+
+    try:
+        result = simulate(cfg, job.trajectory, job.controller, job.engine, dict(job.gains), job.plant,
+                          job.duration_s, job.camera)
+        m = metrics.compute(result.t, result.theta, result.ref, result.u)
+        if not all(math.isfinite(m[k]) for k in ("rmse_rad", "chattering")):
+            m["failed"] = "non-finite metrics"
+    except (FloatingPointError, ArithmeticError, ValueError) as exc:
+        m = {k: math.inf for k in metrics.KEYS}
+        m["failed"] = str(exc)
+    return {**m, "tag": job.tag}
+
+
+def _run_chunk(args) -> list[dict]:
+    cfg, jobs = args
+    return [run_job(cfg, j) for j in jobs]
+
+
+def default_workers() -> int:
+    return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
+
+
+class Sweeper:
+    """Runs lists of jobs; keeps its process pool (or Dask client) between calls."""
+
+    def __init__(self, cfg: WristConfig, workers: int | None = None, scheduler: str | None = None):
+        self.cfg = cfg
+        self.workers = workers or default_workers()
+        self.scheduler = scheduler
+        self._pool = None
+        self._client = None
+        if scheduler:
+            try:
+                from dask.distributed import Client
+            except ImportError:
+                raise RuntimeError("--scheduler needs dask.distributed: pip install 'dask[distributed]'") from None
+            self._client = Client(scheduler) if isinstance(scheduler, str) else scheduler
+
+    def run(self, jobs: Sequence[Job]) -> list[dict]:
+        jobs = list(jobs)
+        if not jobs:
+            return []
+        if self._client is not None:
+            futures = self._client.map(run_job, [self.cfg] * len(jobs), jobs, pure=False)
+            return self._client.gather(futures)
+        if self.workers <= 1 or len(jobs) == 1:
+            return [run_job(self.cfg, j) for j in jobs]
+        if self._pool is None:
+            self._pool = ProcessPoolExecutor(max_workers=self.workers)
+        n = max(1, math.ceil(len(jobs) / (self.workers * 4)))
+        chunks = [(self.cfg, jobs[i:i + n]) for i in range(0, len(jobs), n)]
+        out: list[dict] = []
+        for part in self._pool.map(_run_chunk, chunks):
+            out.extend(part)
+        return out
+
+    def close(self) -> None:
+        if self._pool is not None:
+            self._pool.shutdown()
+            self._pool = None
+        if self._client is not None and isinstance(self.scheduler, str):
+            self._client.close()
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+
+def jobs_as_dicts(jobs: Iterable[Job]) -> list[dict]:
+    return [asdict(j) for j in jobs]

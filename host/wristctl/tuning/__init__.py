@@ -1,0 +1,1 @@
+"""Gain tuning: particle swarm (numpy) and differential evolution (scipy) over SIL runs."""

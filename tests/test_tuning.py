@@ -1,0 +1,76 @@
+"""PSO on functions with known minima, its resumability, and the sweep runners."""
+import json
+
+import numpy as np
+import pytest
+from click.testing import CliRunner
+
+from wristctl.cli import main
+from wristctl.sweep import Job, Sweeper
+from wristctl.tuning import pso
+
+
+def rosenbrock(x):
+    x = np.atleast_2d(x)
+    return np.sum(100.0 * (x[:, 1:] - x[:, :-1] ** 2) ** 2 + (1 - x[:, :-1]) ** 2, axis=1)
+
+
+def test_pso_finds_the_rosenbrock_minimum():
+    st = pso.minimize(rosenbrock, [-2, -2], [2, 2], n_particles=30, iterations=150, seed=1)
+    assert np.allclose(st.gbest_x, [1, 1], atol=2e-2)
+    assert st.gbest_f < 1e-3
+    assert all(b <= a for a, b in zip(st.history, st.history[1:]))  # the best never gets worse
+
+
+def test_pso_respects_bounds_and_handles_failures():
+    def f(x):
+        out = np.sum((x - 5.0) ** 2, axis=1)  # minimum outside the box
+        out[0] = np.nan  # a failed evaluation is never the best
+        return out
+    st = pso.minimize(f, [0, 0], [1, 1], n_particles=8, iterations=30, seed=0)
+    assert np.all(st.x >= 0) and np.all(st.x <= 1)
+    assert np.allclose(st.gbest_x, [1, 1], atol=1e-6)
+
+
+def test_resume_is_identical_to_an_uninterrupted_run():
+    full = pso.minimize(rosenbrock, [-2, -2], [2, 2], 10, 12, seed=7)
+    half = pso.minimize(rosenbrock, [-2, -2], [2, 2], 10, 6, seed=7)
+    restored = pso.SwarmState.from_json(json.loads(json.dumps(half.to_json())))
+    resumed = pso.minimize(rosenbrock, [-2, -2], [2, 2], 10, 12, seed=7, state=restored)
+    assert np.array_equal(full.gbest_x, resumed.gbest_x) and full.history == resumed.history
+
+
+def _jobs():
+    return [Job("ulnar-30", "smc-paper", {"p1": p1}, engine="reference", duration_s=0.5) for p1 in (20.0, 50.0, 80.0)]
+
+
+def test_local_pool_equals_serial(cfg):
+    serial = Sweeper(cfg, workers=1).run(_jobs())
+    with Sweeper(cfg, workers=2) as sw:
+        parallel = sw.run(_jobs())
+    assert [r["rmse_rad"] for r in serial] == [r["rmse_rad"] for r in parallel]
+
+
+def test_dask_path_with_a_local_cluster(cfg):
+    distributed = pytest.importorskip("distributed")
+    with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=False, dashboard_address=None) as cluster:
+        with distributed.Client(cluster) as client:
+            got = Sweeper(cfg, scheduler=client).run(_jobs())
+    serial = Sweeper(cfg, workers=1).run(_jobs())
+    assert [r["rmse_rad"] for r in got] == [r["rmse_rad"] for r in serial]
+
+
+def test_tune_cli_writes_a_result_that_sim_accepts(tmp_path):
+    out = tmp_path / "r.json"
+    res = CliRunner().invoke(main, ["tune", "--engine", "reference", "--particles", "3", "--iterations", "1",
+                                    "--start", "50,1,40", "--workers", "1", "-t", "ulnar-30:duration_s=1",
+                                    "--out", str(out), "--json"])
+    assert res.exit_code == 0, res.output
+    result = json.loads(out.read_text())
+    assert set(result["gains"]) == {"p1", "p2", "p3"} and result["finished"]
+    res = CliRunner().invoke(main, ["sim", "--engine", "reference", "--gains", str(out), "--duration", "1",
+                                    "--no-save", "--json"])
+    assert res.exit_code == 0, res.output
+    assert json.loads(res.output)["gains"]["p1"] == pytest.approx(result["gains"]["p1"])
+    res = CliRunner().invoke(main, ["tune", "--bounds", "p9=0:1", "--engine", "reference"])
+    assert res.exit_code != 0 and "NAME=LO:HI" in res.output
