@@ -183,8 +183,8 @@ class CameraRenderer:
             ys = y0 + (np.arange(shape[0]) + 0.5) / ss - 0.5
             gx, gy = np.meshgrid(xs, ys)
             pix = np.stack([gx.ravel(), gy.ravel()], axis=1)
-            norm = cv2.undistortPointsIter(
-                pix.reshape(-1, 1, 2), k, d, None, None, (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 40, 1e-10)
+            norm = cv2.undistortPoints(
+                pix.reshape(-1, 1, 2), k, d, criteria=(cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 40, 1e-10)
             ).reshape(-1, 2)
             q = np.column_stack([norm, np.ones(len(norm))]) @ to_tex.T
             mu = (q[:, 0] / q[:, 2]).reshape(shape).astype(np.float32)

@@ -46,14 +46,18 @@ def all_solutions(corners_px: np.ndarray, size_m: float, camera_matrix: np.ndarr
     """Both IPPE_SQUARE solutions (R, t, rms px) for undistorted corners, finite ones only, best first."""
     obj = marker_object_points(size_m)
     img = np.asarray(corners_px, dtype=np.float64).reshape(4, 1, 2)
-    n, rvecs, tvecs, errs = cv2.solvePnPGeneric(obj, img, camera_matrix, None, flags=cv2.SOLVEPNP_IPPE_SQUARE)
     out = []
-    if not n:
-        return out
-    for r, t, e in zip(rvecs, tvecs, np.asarray(errs).ravel()):
-        r, t = np.asarray(r, float).ravel(), np.asarray(t, float).ravel()
-        if np.all(np.isfinite(r)) and np.all(np.isfinite(t)) and math.isfinite(float(e)) and t[2] > 0:
-            out.append((cv2.Rodrigues(r)[0], t, float(e)))
+    # IPPE_SQUARE returns NaN for a trapezoid exactly mirror-symmetric about the principal
+    # point's column (it happens in renders, e.g. pure ulnar bends); general IPPE, the same
+    # two-solution planar method without the square shortcut, handles it.
+    for flag in (cv2.SOLVEPNP_IPPE_SQUARE, cv2.SOLVEPNP_IPPE):
+        n, rvecs, tvecs, errs = cv2.solvePnPGeneric(obj, img, camera_matrix, None, flags=flag)
+        for r, t, e in zip(rvecs, tvecs, np.asarray(errs).ravel()) if n else ():
+            r, t = np.asarray(r, float).ravel(), np.asarray(t, float).ravel()
+            if np.all(np.isfinite(r)) and np.all(np.isfinite(t)) and math.isfinite(float(e)) and t[2] > 0:
+                out.append((cv2.Rodrigues(r)[0], t, float(e)))
+        if out:
+            break
     out.sort(key=lambda s: s[2])
     return out
 

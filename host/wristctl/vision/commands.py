@@ -1,0 +1,229 @@
+"""The vision CLI edge: `track`, `camera calibrate`, `markers`, and `bench vision`.
+
+Angles are radians inside; here they are printed in degrees, labelled. The lead registers
+these on the main group: main.add_command(track); main.add_command(camera);
+main.add_command(markers); and bench_vision_cmd (named "vision") on the `bench` group.
+"""
+from __future__ import annotations
+
+import csv
+import json
+import math
+import sys
+import time
+from pathlib import Path
+
+import click
+
+CSV_COLUMNS = [
+    "capture_time_s", "ok", "theta_ulnar_rad", "theta_flexion_rad", "reason",
+    "base_reprojection_px", "tip_reprojection_px", "fit_rms_px", "base_size_px", "tip_size_px",
+    "true_theta_ulnar_rad", "true_theta_flexion_rad",
+]
+
+
+def _load_calibration(path: str | None, source: str):
+    from .calibration import Calibration, CalibrationError, default_calibration
+
+    if path is None:
+        if source != "sim":
+            click.echo("warning: no --calibration given; using the default sim intrinsics (700 px focal length, "
+                       "no distortion). Angles from a real camera will be biased: run 'wristctl camera calibrate'.", err=True)
+        return default_calibration()
+    try:
+        return Calibration.load(path)
+    except CalibrationError as exc:
+        raise click.ClickException(str(exc)) from None
+
+
+def _fmt(v: float, spec: str = "+7.2f") -> str:
+    return format(v, spec) if math.isfinite(v) else "   -   "
+
+
+@click.command("track", epilog="""\b
+Examples:
+  wristctl track                                 rendered camera, slow sweep, 300 frames
+  wristctl track --source 0 -c camera.json       first camera, live, until Ctrl-C
+  wristctl track -s run.avi -c camera.json --record angles.csv
+  wristctl track -s shots/ --every 1             a folder of images, in name order
+""")
+@click.option("--source", "-s", default="sim", show_default=True,
+              help="'sim', a camera index (0), a device path (/dev/video0), a video file or an image folder.")
+@click.option("--calibration", "-c", "calibration_path", type=click.Path(exists=True, dir_okay=False),
+              help="Camera calibration JSON from 'wristctl camera calibrate' (default: the sim camera's).")
+@click.option("--record", type=click.Path(dir_okay=False), help="Save every frame's result as CSV (angles in rad).")
+@click.option("--frames", "-n", type=int, default=None, help="Stop after N frames (default: 300 for sim, else until the source ends or Ctrl-C).")
+@click.option("--fps", type=float, default=30.0, show_default=True, help="Frame rate that timestamps sim and image-folder frames.")
+@click.option("--every", type=int, default=10, show_default=True, help="Print one line every N frames.")
+@click.option("--model-fit/--no-model-fit", default=False, show_default=True,
+              help="Refine the angles jointly over both markers through the constant-curvature kinematics.")
+@click.option("--json", "as_json", is_flag=True, help="Print only a JSON summary at the end.")
+def track(source, calibration_path, record, frames, fps, every, model_fit, as_json):
+    """Live readout of the wrist's bending angles from the two ArUco markers.
+
+    Shows ulnar(+)/radial(-) and flexion(+)/extension(-) in degrees, the frame rate, and
+    the quality: each marker's reprojection error and size in pixels, or LOST with the
+    reason (a missing or cut-off marker never gives an angle).
+    """
+    from .sources import SourceError, open_source
+    from .tracker import Tracker, TrackerSettings
+
+    cal = _load_calibration(calibration_path, source)
+    if frames is None and source == "sim":
+        frames = 300
+    try:
+        src = open_source(source, fps=fps, n_frames=frames if source == "sim" else None)
+    except SourceError as exc:
+        raise click.ClickException(str(exc)) from None
+    tracker = Tracker(cal, settings=TrackerSettings(kinematic_refinement=model_fit))
+    out = None
+    writer = None
+    if record:
+        out = open(record, "w", newline="", encoding="utf-8")
+        writer = csv.writer(out)
+        writer.writerow(CSV_COLUMNS)
+    n = lost = 0
+    t_start = time.perf_counter()
+    t_win, n_win, rate = t_start, 0, math.nan
+    busy = 0.0
+    try:
+        with src:
+            for frame in src:
+                t0 = time.perf_counter()
+                m = tracker.process(frame.image, frame.capture_time)
+                busy += time.perf_counter() - t0
+                n += 1
+                n_win += 1
+                lost += not m.ok
+                now = time.perf_counter()
+                if now - t_win >= 0.5:
+                    rate, t_win, n_win = n_win / (now - t_win), now, 0
+                if writer:
+                    tu, tf = frame.truth if frame.truth else (math.nan, math.nan)
+                    writer.writerow([f"{m.capture_time:.6f}", int(m.ok), m.theta_u, m.theta_f, m.reason,
+                                     m.base_reprojection_px, m.tip_reprojection_px, m.fit_rms_px,
+                                     m.base_size_px, m.tip_size_px, tu, tf])
+                if not as_json and every > 0 and (n - 1) % every == 0:
+                    r = rate if math.isfinite(rate) else n / max(now - t_start, 1e-9)
+                    head = f"t {m.capture_time:8.3f} s | {r:6.1f} fps | "
+                    if m.ok:
+                        line = (f"ulnar/radial {_fmt(math.degrees(m.theta_u))} deg | flexion/extension "
+                                f"{_fmt(math.degrees(m.theta_f))} deg | reproj base/tip {m.base_reprojection_px:.3f}/"
+                                f"{m.tip_reprojection_px:.3f} px | size base/tip {m.base_size_px:.0f}/{m.tip_size_px:.0f} px")
+                        if frame.truth:
+                            line += f" | true {math.degrees(frame.truth[0]):+.2f}/{math.degrees(frame.truth[1]):+.2f} deg"
+                    else:
+                        line = f"LOST: {m.reason}"
+                    click.echo(head + line)
+                if frames is not None and n >= frames:
+                    break
+    except KeyboardInterrupt:
+        pass
+    finally:
+        if out:
+            out.close()
+    elapsed = time.perf_counter() - t_start
+    summary = {"source": source, "frames": n, "lost": lost, "fps": n / elapsed if elapsed > 0 else math.nan,
+               "pipeline_fps": n / busy if busy > 0 else math.nan, "record": record}
+    if as_json:
+        click.echo(json.dumps(summary))
+    else:
+        click.echo(f"{n} frames, {lost} lost, {summary['fps']:.1f} fps overall, tracker alone "
+                   f"{summary['pipeline_fps']:.1f} fps" + (f"; recorded to {record}" if record else ""))
+
+
+@click.group("camera")
+def camera():
+    """Camera setup: intrinsic calibration from a ChArUco board."""
+
+
+@camera.command("calibrate", epilog="""\b
+Examples:
+  wristctl camera calibrate -s shots/ -o camera.json      from a folder of board photos
+  wristctl camera calibrate -s 0 --views 20 -o camera.json   live: a view every second
+The board is on the sheet from 'wristctl markers'.
+""")
+@click.option("--source", "-s", required=True, help="An image folder, a video file, or a camera index / device path (live).")
+@click.option("--out", "-o", default="camera.json", show_default=True, type=click.Path(dir_okay=False), help="Calibration file to write.")
+@click.option("--views", type=int, default=20, show_default=True, help="Live/video: board views to collect.")
+@click.option("--interval", type=float, default=1.0, show_default=True, help="Live: seconds between collected views.")
+@click.option("--min-views", type=int, default=8, show_default=True, help="Refuse with fewer usable views.")
+@click.option("--max-rms", type=float, default=1.0, show_default=True, help="Refuse above this RMS reprojection error (px).")
+def calibrate_cmd(source, out, views, interval, min_views, max_rms):
+    """Compute intrinsics and distortion from ChArUco board views and save them with their
+    RMS reprojection error; a bad calibration is refused and nothing is written."""
+    from .calibration import CalibrationError, calibrate, detect_board
+    from .layout import CharucoSpec
+    from .sources import CameraSource, SourceError, open_source
+
+    spec = CharucoSpec()
+    try:
+        src = open_source(source)
+    except SourceError as exc:
+        raise click.ClickException(str(exc)) from None
+    images = []
+    live = isinstance(src, CameraSource)
+    last = -math.inf
+    with src:
+        for frame in src:
+            if live:
+                if frame.capture_time - last < interval:
+                    continue
+                if detect_board(frame.image, spec) is None:
+                    continue
+                last = frame.capture_time
+                click.echo(f"view {len(images) + 1}/{views}: board found")
+            images.append(frame.image)
+            if (live or not Path(source).is_dir()) and len(images) >= views:
+                break
+    try:
+        cal = calibrate(images, spec, min_views=min_views, max_rms_px=max_rms, source=str(source))
+    except CalibrationError as exc:
+        raise click.ClickException(f"calibration refused: {exc}") from None
+    cal.save(out)
+    click.echo(f"saved {out}: fx {cal.fx:.1f} px, fy {cal.fy:.1f} px, principal point ({cal.cx:.1f}, {cal.cy:.1f}) px, "
+               f"RMS reprojection error {cal.rms_px:.3f} px over {cal.n_views} views")
+
+
+@click.command("markers", epilog="""\b
+Example:
+  wristctl markers -o sheet      writes sheet.png (300 dpi) and sheet.pdf
+""")
+@click.option("--out", "-o", default="wristctl-markers", show_default=True, help="Output path without suffix.")
+def markers(out):
+    """Write the printable marker sheet (PNG and PDF, A4): the base and disc-5 markers at their
+    physical size, a 50 mm scale bar and the ChArUco calibration board."""
+    from .sheet import write_sheet
+
+    png, pdf = write_sheet(out)
+    click.echo(f"wrote {png} and {pdf}: print at 100 % and check the 50 mm scale bar")
+
+
+@click.command("vision", epilog="""\b
+Examples:
+  wristctl bench vision --json
+  wristctl bench vision --frames 2000 --noise 2
+""")
+@click.option("--frames", type=int, default=600, show_default=True, help="Rendered poses (11x11 grid, then random).")
+@click.option("--seed", type=int, default=0, show_default=True)
+@click.option("--noise", type=float, default=0.0, show_default=True, help="Sensor noise sigma, grey levels.")
+@click.option("--blur", type=float, default=0.0, show_default=True, help="Optical blur sigma, px.")
+@click.option("--model-fit/--no-model-fit", default=False, show_default=True, help="Use the joint kinematic refinement.")
+@click.option("--json", "as_json", is_flag=True, help="Print one JSON object.")
+def bench_vision_cmd(frames, seed, noise, blur, model_fit, as_json):
+    """Frame rate, latency and angle error of the full vision pipeline (one core, 640x480)."""
+    from .bench import bench_vision
+
+    r = bench_vision(n_frames=frames, seed=seed, noise_sigma=noise, blur_sigma_px=blur, kinematic_refinement=model_fit)
+    if as_json:
+        click.echo(json.dumps(r))
+        return
+    click.echo(f"vision pipeline ({r['method']}, {r['frames']} frames {r['image_px'][0]}x{r['image_px'][1]}, 1 thread): "
+               f"{r['fps']:.0f} fps, latency {r['latency_ms']:.2f} ms (p99 {r['latency_p99_ms']:.2f} ms)")
+    click.echo(f"angle error: median {r['median_abs_error_deg']:.3f} deg, p99 {r['p99_abs_error_deg']:.3f} deg, "
+               f"max {r['max_abs_error_deg']:.3f} deg, lost {r['lost']}")
+
+
+__all__ = ["track", "camera", "markers", "bench_vision_cmd"]
+if __name__ == "__main__":  # pragma: no cover - lets the commands run before they are registered
+    sys.exit(track())
