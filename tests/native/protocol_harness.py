@@ -82,3 +82,20 @@ def flatten_raw(name: str, raw: dict) -> list[int]:
         for item in raw[s.var_name]:
             out += list(item)
     return out
+
+
+def random_raw(name: str, rng) -> dict:
+    """Random raw field values of a message (enums from their known values), for tests."""
+    s = messages.spec(name)
+
+    def one(f):
+        if f.enum:
+            return rng.choice(list(messages.enum_values(f.enum).values()))
+        lo, hi = f.raw_range
+        return rng.choice((lo, hi, 0, rng.randint(lo, hi)))
+
+    out = {f.name: [one(f) for _ in range(f.count)] if f.array else one(f) for f in s.fields}
+    if s.var_name:
+        n = rng.randint(s.var_min, s.var_max)
+        out[s.var_name] = [tuple(one(f) for f in s.var_fields) for _ in range(n)]
+    return out
