@@ -4,6 +4,7 @@ from __future__ import annotations
 import click
 
 from . import __version__
+from .cmd_compare import compare
 from .cmd_sim import sim
 from .cmd_tune import tune
 
@@ -22,6 +23,7 @@ def main() -> None:
 
 main.add_command(sim)
 main.add_command(tune)
+main.add_command(compare)
 
 
 if __name__ == "__main__":

@@ -8,9 +8,12 @@ u_a is the generalised "tendon force" of the paper (N): with a tendon at radius 
 is r u_a, and m, c, k are the paper's values with that arm absorbed (m = J / r and so on).
 s is the stiffness scale (the paper's experiment had softer springs), F_c Coulomb friction.
 
-Payload: a point mass p at the tip adds m_add = p |d tip / d theta_a|^2 / r (at the current
-bend) and the gravity force g_a = p (g_vec . d tip / d theta_a) / r (virtual work);
-d tip / d theta is model.kinematics.tip_jacobian (analytic).
+Payload: a point mass p at the tip. The paper writes its dynamics for a force at the tip
+(rho A y'' = F_t with theta = y / L), so a tip load enters through the tip's motion per unit
+of angle divided by L: m_add = p |d tip / d theta_a|^2 / L^2 and the gravity force
+g_a = p (g_vec . d tip / d theta_a) / L (virtual work); d tip / d theta is
+model.kinematics.tip_jacobian (analytic). For small bends |d tip / d theta| = L / 2, so 50 g
+adds 12.5 g of effective inertia and up to 0.245 N of load.
 
 Two ways to drive it:
 * force mode: u = (u_0, u_1) is applied directly (the reference engine);
@@ -71,8 +74,8 @@ class Plant:
         if p == 0.0:
             return np.array([self.m, self.m]), np.zeros(2)
         jac = tip_jacobian(float(tu), float(tf), self.L)
-        m_add = p * np.sum(jac * jac, axis=1) / self.r
-        grav = p * (jac @ np.asarray(self.options.gravity_m_s2)) / self.r
+        m_add = p * np.sum(jac * jac, axis=1) / self.L**2
+        grav = p * (jac @ np.asarray(self.options.gravity_m_s2)) / self.L
         return self.m + m_add, grav
 
     # -- tendons -----------------------------------------------------------------------

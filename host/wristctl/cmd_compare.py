@@ -1,0 +1,190 @@
+"""`wristctl compare`: every controller on a benchmark set, nominal and disturbed, in the layout of
+the paper's Table 2, with the paper's own rows for reference."""
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass, replace
+from pathlib import Path
+
+import click
+import numpy as np
+
+from .config import ConfigError, load_config
+from .metrics import PAPER_TABLE_2
+from .sim.plant import PlantOptions
+from .sweep import Job, Sweeper
+
+CONTROLLERS = ("smc-paper", "smc-sgn", "smc", "pid")
+BENCHMARKS = ("ulnar-30", "radial-30", "ramp", "sine:freq_hz=0.5", "sine:freq_hz=1", "circle")
+COLUMNS = ("rmse_rad", "settling_time_s", "steady_state_error_rad", "chattering", "peak_force_n")
+
+
+@dataclass(frozen=True)
+class Condition:
+    name: str
+    plant: PlantOptions = PlantOptions()
+    camera: object = "ideal"  # "ideal" or a dict for the firmware engine's camera model
+
+
+CONDITIONS = (
+    Condition("nominal"),
+    Condition("springs 30% softer", PlantOptions(stiffness_scale=0.7)),
+    Condition("springs 20% stiffer", PlantOptions(stiffness_scale=1.2)),
+    Condition("50 g payload", PlantOptions(payload_kg=0.05)),
+    Condition("camera 30 Hz, 60 ms", camera={"rate_hz": 30.0, "latency_s": 0.060, "noise_deg": 0.0}),
+    Condition("camera noise 0.3 deg", camera={"rate_hz": 60.0, "latency_s": 0.030, "noise_deg": 0.3}),
+)
+
+
+def _fmt(v) -> str:
+    if v is None or (isinstance(v, float) and (math.isnan(v) or math.isinf(v))):
+        return "n/a"
+    return f"{v:.4g}"
+
+
+def _table(rows: list[tuple[str, dict]]) -> str:
+    head = f"{'controller':<26}" + "".join(f"{c:>16}" for c in ("RMSE (rad)", "settling (s)", "sse (rad)", "chatter (N/s)", "peak F (N)"))
+    lines = [head, "-" * len(head)]
+    for label, m in rows:
+        lines.append(f"{label:<26}" + "".join(f"{_fmt(m.get(c)):>16}" for c in COLUMNS))
+    return "\n".join(lines)
+
+
+def monte_carlo_jobs(base: list[Job], n: int, seed: int) -> list[Job]:
+    """n draws of a plant spread per job: springs 0.7 .. 1.2 x, payload 0 .. 50 g."""
+    rng = np.random.default_rng(seed)
+    out = []
+    for j in base:
+        for k in range(n):
+            p = PlantOptions(stiffness_scale=float(rng.uniform(0.7, 1.2)), payload_kg=float(rng.uniform(0.0, 0.05)))
+            out.append(replace(j, plant=p, tag=f"{j.tag}|mc{k}"))
+    return out
+
+
+def _bar_chart(path: Path, summary: dict, conditions: list[str], controllers: list[str]) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4))
+    width = 0.8 / len(controllers)
+    x = np.arange(len(conditions))
+    for i, c in enumerate(controllers):
+        for ax, key, label in ((axes[0], "rmse_rad", "RMSE (rad)"), (axes[1], "steady_state_error_rad", "steady-state error (rad)")):
+            vals = [summary[cond][c][key] for cond in conditions]
+            ax.bar(x + i * width, vals, width, label=c)
+            ax.set_ylabel(label)
+            ax.set_yscale("log")
+    for ax in axes:
+        ax.set_xticks(x + width * (len(controllers) - 1) / 2)
+        ax.set_xticklabels(conditions, rotation=25, ha="right", fontsize=8)
+        ax.grid(True, axis="y", alpha=0.3)
+    axes[0].legend(fontsize=8)
+    fig.suptitle("controllers on ulnar-30 (lower is better)")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+EPILOG = """\b
+Examples:
+  wristctl compare                          # Table 2 layout, every condition, on ulnar-30 and the set
+  wristctl compare --json > compare.json
+  wristctl compare -c smc -c smc-paper --condition nominal --benchmark ulnar-30
+  wristctl compare --monte-carlo 50 --seed 1 --chart compare.png
+  wristctl compare --scheduler tcp://cluster:8786
+"""
+
+
+@click.command("compare", epilog=EPILOG)
+@click.option("--controller", "-c", "controllers", multiple=True, type=click.Choice(CONTROLLERS),
+              help="controllers to compare (default: all)")
+@click.option("--benchmark", "-b", "benchmarks", multiple=True, help=f"trajectories (default: {', '.join(BENCHMARKS)})")
+@click.option("--condition", "conditions", multiple=True, type=click.Choice([c.name for c in CONDITIONS]),
+              help="conditions (default: all)")
+@click.option("--engine", default="firmware", show_default=True, type=click.Choice(["firmware", "reference"]))
+@click.option("--monte-carlo", "mc", default=0, show_default=True, type=click.IntRange(0, 100000),
+              help="draws of a plant spread (springs 0.7-1.2 x, payload 0-50 g) per run: mean and 95th percentile")
+@click.option("--seed", default=0, show_default=True, type=int)
+@click.option("--gains", "gain_files", multiple=True, type=click.Path(exists=True, dir_okay=False, path_type=Path),
+              help="tune result files (wristctl tune --out) to use for their controller")
+@click.option("--config", "config_path", default=None)
+@click.option("--workers", default=None, type=int)
+@click.option("--scheduler", default=None, help="Dask scheduler address")
+@click.option("--chart", "chart_path", default=None, type=click.Path(dir_okay=False, path_type=Path),
+              help="write a PNG bar chart (RMSE and steady-state error per condition)")
+@click.option("--json", "as_json", is_flag=True)
+def compare(controllers, benchmarks, conditions, engine, mc, seed, gain_files, config_path, workers, scheduler,
+            chart_path, as_json):
+    """Compare controllers on a benchmark set under nominal and disturbed conditions."""
+    try:
+        cfg = load_config(config_path)
+    except ConfigError as exc:
+        raise click.ClickException(str(exc)) from None
+    controllers = list(controllers) or list(CONTROLLERS)
+    benchmarks = list(benchmarks) or list(BENCHMARKS)
+    conds = [c for c in CONDITIONS if not conditions or c.name in conditions]
+    if engine == "reference":
+        dropped = [c.name for c in conds if c.camera != "ideal"]
+        conds = [c for c in conds if c.camera == "ideal"]
+        if dropped and not as_json:
+            click.echo(f"note: the reference engine has no camera model; skipped: {', '.join(dropped)}", err=True)
+    gains: dict[str, dict] = {}
+    for f in gain_files:
+        data = json.loads(f.read_text())
+        gains[data["controller"]] = data["gains"]
+    jobs = [Job(b, c, gains.get(c, {}), cond.plant, cond.camera, engine, tag=f"{cond.name}|{c}|{b}")
+            for cond in conds for c in controllers for b in benchmarks]
+    if mc:
+        jobs = monte_carlo_jobs(jobs, mc, seed)
+    if not as_json:
+        click.echo(f"compare: {len(controllers)} controllers x {len(benchmarks)} benchmarks x {len(conds)} conditions"
+                   + (f" x {mc} Monte Carlo draws" if mc else "") + f" = {len(jobs)} runs", err=True)
+    with Sweeper(cfg, workers=workers, scheduler=scheduler) as sw:
+        results = sw.run(jobs)
+    groups: dict[tuple, list[dict]] = {}
+    for r in results:
+        cond, c, b = r["tag"].split("|")[:3]
+        groups.setdefault((cond, c, b), []).append(r)
+
+    def agg(rs: list[dict], q: str) -> dict:
+        out = {}
+        for k in COLUMNS:
+            v = np.array([r[k] for r in rs], dtype=float)
+            v = v[np.isfinite(v)]
+            out[k] = (float(np.mean(v)) if q == "mean" else float(np.percentile(v, 95))) if len(v) else float("nan")
+        out["failed_runs"] = sum(1 for r in rs if r.get("failed"))
+        return out
+
+    rows = []
+    for (cond, c, b), rs in groups.items():
+        row = {"condition": cond, "controller": c, "benchmark": b, **agg(rs, "mean")}
+        if mc:
+            row["p95"] = agg(rs, "p95")
+            row["draws"] = len(rs)
+        rows.append(row)
+    main_bench = benchmarks[0]
+    summary = {cond.name: {c: next(r for r in rows if r["condition"] == cond.name and r["controller"] == c and r["benchmark"] == main_bench)
+                           for c in controllers} for cond in conds}
+    if chart_path:
+        _bar_chart(chart_path, summary, [c.name for c in conds], controllers)
+    if as_json:
+        click.echo(json.dumps({"engine": engine, "config_hash": cfg.hash, "monte_carlo": mc, "rows": rows,
+                               "paper_table_2": PAPER_TABLE_2},
+                              default=lambda o: None))
+        return
+    for cond in conds:
+        click.echo(f"\n{main_bench}, {cond.name}" + (" (mean over draws)" if mc else ""))
+        table_rows = [(c, summary[cond.name][c]) for c in controllers]
+        if cond.name == "nominal":
+            table_rows += list(PAPER_TABLE_2.items())
+        click.echo(_table(table_rows))
+    if len(benchmarks) > 1:
+        click.echo(f"\nmean over the benchmark set ({', '.join(benchmarks)}), nominal:")
+        nominal = conds[0].name
+        click.echo(_table([(c, {k: float(np.mean([r[k] for r in rows if r["controller"] == c and r["condition"] == nominal]))
+                                for k in COLUMNS}) for c in controllers]))
+    if chart_path:
+        click.echo(f"\nchart: {chart_path}")
