@@ -4,6 +4,7 @@ from __future__ import annotations
 import click
 
 from . import __version__
+from .cmd_bench import bench
 from .cmd_compare import compare
 from .cmd_sim import sim
 from .cmd_tune import tune
@@ -24,6 +25,7 @@ def main() -> None:
 main.add_command(sim)
 main.add_command(tune)
 main.add_command(compare)
+main.add_command(bench)
 
 
 if __name__ == "__main__":
