@@ -1,0 +1,84 @@
+"""The vision commands through click's runner (not yet registered on the main CLI)."""
+import csv
+import json
+import math
+
+import cv2
+import numpy as np
+import pytest
+from click.testing import CliRunner
+
+from wristctl.vision.commands import bench_vision_cmd, camera, markers, track
+from wristctl.vision.layout import default_layout
+
+
+def test_track_sim_records_csv(tmp_path):
+    out = tmp_path / "angles.csv"
+    r = CliRunner().invoke(track, ["-n", "6", "--every", "3", "--record", str(out)])
+    assert r.exit_code == 0, r.output
+    assert "ulnar/radial" in r.output and "deg" in r.output and "fps" in r.output
+    rows = list(csv.DictReader(out.open()))
+    assert len(rows) == 6
+    for row in rows:
+        assert row["ok"] == "1"
+        assert abs(float(row["theta_ulnar_rad"]) - float(row["true_theta_ulnar_rad"])) < math.radians(0.5)
+        assert abs(float(row["theta_flexion_rad"]) - float(row["true_theta_flexion_rad"])) < math.radians(0.5)
+
+
+def test_track_json_summary():
+    r = CliRunner().invoke(track, ["-n", "3", "--json"])
+    assert r.exit_code == 0, r.output
+    s = json.loads(r.output.strip().splitlines()[-1])
+    assert s["frames"] == 3 and s["lost"] == 0
+
+
+def test_track_reports_lost_frames(tmp_path):
+    cv2.imwrite(str(tmp_path / "blank.png"), np.full((480, 640), 128, np.uint8))
+    r = CliRunner().invoke(track, ["-s", str(tmp_path), "--every", "1"])
+    assert r.exit_code == 0, r.output
+    assert "LOST: base marker (id 0) not detected" in r.output
+
+
+def test_markers_sheet_at_physical_size(tmp_path):
+    r = CliRunner().invoke(markers, ["-o", str(tmp_path / "sheet")])
+    assert r.exit_code == 0, r.output
+    assert (tmp_path / "sheet.pdf").read_bytes()[:4] == b"%PDF"
+    img = cv2.imread(str(tmp_path / "sheet.png"), cv2.IMREAD_GRAYSCALE)
+    assert abs(img.shape[0] - 3508) <= 1 and abs(img.shape[1] - 2480) <= 1  # A4 at 300 dpi
+    lay = default_layout()
+    det = cv2.aruco.ArucoDetector(lay.aruco_dictionary, cv2.aruco.DetectorParameters())
+    corners, ids, _ = det.detectMarkers(img)
+    found = {int(i): c.reshape(4, 2) for i, c in zip(ids.ravel(), corners)}
+    for mid in (lay.base_id, lay.tip_id):
+        side_px = np.linalg.norm(np.roll(found[mid], -1, axis=0) - found[mid], axis=1).mean()
+        assert side_px == pytest.approx(lay.size_of(mid) * 1000 / 25.4 * 300, rel=0.01)
+    # and the ChArUco board is on it
+    from wristctl.vision.calibration import detect_board
+
+    assert detect_board(cv2.resize(img, None, fx=0.3, fy=0.3, interpolation=cv2.INTER_AREA)) is not None
+
+
+def test_camera_calibrate_refuses_and_writes_nothing(tmp_path):
+    shots = tmp_path / "shots"
+    shots.mkdir()
+    cv2.imwrite(str(shots / "a.png"), np.full((480, 640), 128, np.uint8))
+    out = tmp_path / "camera.json"
+    r = CliRunner().invoke(camera, ["calibrate", "-s", str(shots), "-o", str(out)])
+    assert r.exit_code != 0
+    assert "calibration refused" in r.output and "need at least 8 views" in r.output
+    assert not out.exists()
+
+
+def test_bench_vision_json():
+    r = CliRunner().invoke(bench_vision_cmd, ["--frames", "12", "--json"])
+    assert r.exit_code == 0, r.output
+    d = json.loads(r.output)
+    for k in ("fps", "latency_ms", "median_abs_error_deg", "p99_abs_error_deg"):
+        assert math.isfinite(d[k])
+    assert d["frames"] == 12 and d["lost"] == 0
+
+
+def test_help_texts_have_examples():
+    for cmd in (track, markers, bench_vision_cmd):
+        assert "Example" in CliRunner().invoke(cmd, ["--help"]).output
+    assert "Example" in CliRunner().invoke(camera, ["calibrate", "--help"]).output
