@@ -14,6 +14,7 @@ from .table_gen import TABLE
 MAX_WIRE: int = TABLE["max_wire"]
 MAX_PAYLOAD: int = TABLE["max_payload"]
 MAX_RAW = MAX_PAYLOAD + 4  # id, seq, payload, crc
+OVERHEAD = 6  # wire bytes beyond the payload: id, seq, crc16, one COBS code byte, delimiter
 CRC_NAME: str = TABLE["crc"]
 CRC_INIT = 0xFFFF
 

@@ -136,7 +136,7 @@ def wire_size(name: str, count: int | None = None) -> int:
     """Bytes on the wire (COBS block + delimiter) of a message; count: variable-array length."""
     s = spec(name)
     n = s.fixed.size + (s.elem.size * (s.var_max if count is None else count) if s.elem else 0)
-    return n + 4 + 2  # id, seq, crc16; COBS code byte, delimiter
+    return n + frame.OVERHEAD
 
 
 # ---------------------------------------------------------------- SI <-> raw
