@@ -1,6 +1,7 @@
 """Build and drive tests/native/harness.cpp (the C++ codec) for the protocol tests."""
 from __future__ import annotations
 
+import atexit
 import functools
 import shutil
 import subprocess
@@ -20,7 +21,9 @@ ACCEPT = {"host->mcu": "h2m", "mcu->host": "m2h", "both": "both"}
 
 @functools.lru_cache(maxsize=None)
 def build_dir() -> Path:
-    return Path(tempfile.mkdtemp(prefix="wristctl-proto-"))
+    d = Path(tempfile.mkdtemp(prefix="wristctl-proto-"))
+    atexit.register(shutil.rmtree, d, ignore_errors=True)
+    return d
 
 
 @functools.lru_cache(maxsize=None)
