@@ -1,0 +1,81 @@
+"""firmware/core/stepper.*: the step-timing planner, natively (tests/native_stepper)."""
+from __future__ import annotations
+
+import functools
+import json
+import shutil
+import subprocess
+from pathlib import Path
+
+import pytest
+
+REPO = Path(__file__).resolve().parents[1]
+CORE = REPO / "firmware" / "core"
+HERE = Path(__file__).resolve().parent / "native_stepper"
+OUT = REPO / "build" / "native_stepper"
+STRICT = ["-Wall", "-Wextra", "-Wpedantic", "-Wshadow", "-Wconversion", "-Wsign-conversion",
+          "-Wdouble-promotion", "-Werror"]
+
+pytestmark = pytest.mark.skipif(shutil.which("g++") is None, reason="needs g++")
+
+
+@functools.lru_cache(maxsize=None)
+def program() -> Path:
+    OUT.mkdir(parents=True, exist_ok=True)
+    obj = OUT / "stepper.o"
+    # The planner itself under the core's strict warning set; the test program more leniently.
+    subprocess.run(["g++", "-std=c++14", "-O2", *STRICT, "-I", str(CORE), "-c",
+                    str(CORE / "stepper.cpp"), "-o", str(obj)], check=True)
+    exe = OUT / "test_stepper"
+    subprocess.run(["g++", "-std=c++14", "-O2", "-Wall", "-Wextra", "-Werror", "-I", str(CORE),
+                    str(HERE / "test_stepper.cpp"), str(obj), "-o", str(exe)], check=True)
+    return exe
+
+
+def run(name: str) -> dict:
+    r = subprocess.run([str(program()), name], capture_output=True, text=True, timeout=120)
+    assert r.stdout.strip(), r.stderr
+    out = json.loads(r.stdout.strip().splitlines()[-1])
+    assert r.returncode == 0 and out["ok"], out
+    return out
+
+
+def test_exact_division():
+    run("udiv")
+
+
+def test_point_to_point_reaches_target_without_overshoot():
+    out = run("point_to_point")
+    assert out["max_dv_q16"] <= out["a_q16"]          # |dv| <= a every window
+    assert out["min_gap_same"] >= 128                  # STEP high 4 us + low 4 us at 16 MHz
+
+
+def test_tracks_a_moving_target_with_small_lag():
+    out = run("tracking")
+    assert out["max_err_steps"] <= 12
+    assert out["reversals"] == 20                       # one per half period, no dithering
+    assert out["min_gap_rev"] >= 64 + 400              # STEP high + 25 us DIR slack
+
+
+def test_random_targets_keep_every_invariant():
+    out = run("fuzz")
+    assert out["edges"] > 1_000_000
+    assert out["min_gap_rev"] >= 64 + 400 and out["min_gap_same"] >= 128
+
+
+def test_top_speed_pulse_rate():
+    assert 49_000 <= run("top_speed")["rate_steps_s"] <= 50_100
+
+
+def test_speed_capped_by_pulse_spacing():
+    run("spacing_cap")
+
+
+def test_edge_times_match_ideal_crossings():
+    assert run("edge_times")["max_err_ticks"] <= 16
+
+
+def test_timing_honours_dm542():
+    """make_timing() at 16 MHz / 1 kHz: STEP high >= 2.5 us, DIR setup >= 5 us (in ticks)."""
+    src = (CORE / "stepper.h").read_text()
+    assert "kStepHighMinNs = 2500" in src and "kDirSetupMinNs = 5000" in src
