@@ -1,0 +1,73 @@
+#include "actuation.h"
+
+namespace wrist {
+
+void act_reset(MotorState m[kMotors]) {
+    for (int i = 0; i < kMotors; ++i) {
+        m[i].pos = Steps{0};
+        m[i].vel = Steps{0};
+    }
+}
+
+uint8_t act_tensions(const gen::Params& p, Force u0, Force u1, Force tension[kMotors]) {
+    uint8_t flags = 0;
+    const Force a0 = mulk<24>(u0, p.act_half_cos);
+    const Force a1 = mulk<24>(u1, p.act_half_cos);
+    tension[0] = p.act_pre - a0 - a1;  // tendon 1: radial + extension
+    tension[1] = p.act_pre - a0 + a1;  // tendon 2: radial + flexion
+    tension[2] = p.act_pre + a0 - a1;  // tendon 4: ulnar + extension
+    tension[3] = p.act_pre + a0 + a1;  // tendon 5: ulnar + flexion
+    Force lo = tension[0];
+    for (int i = 1; i < kMotors; ++i) lo = tension[i] < lo ? tension[i] : lo;
+    if (lo < p.act_tmin) {
+        const Force lift = p.act_tmin - lo;
+        for (int i = 0; i < kMotors; ++i) tension[i] = tension[i] + lift;
+        flags |= kActLifted;
+    }
+    for (int i = 0; i < kMotors; ++i) {
+        if (tension[i] > p.act_tmax) {
+            tension[i] = p.act_tmax;
+            flags |= kActTensionMax;
+        }
+    }
+    return flags;
+}
+
+uint8_t act_steps(const gen::Params& p, const Tables& t, const Force tension[kMotors], Angle theta_u,
+                  Angle theta_f, MotorState m[kMotors], int32_t steps[kMotors]) {
+    uint8_t flags = 0;
+    Length dl[kMotors];
+    tendon_dl(theta_u, theta_f, t, dl);
+    for (int i = 0; i < kMotors; ++i) {
+        const Steps target = mulk<16>(tension[i] - p.act_pre, p.act_steps_per_n) - mulk<16>(dl[i], p.act_steps_per_m);
+        MotorState& s = m[i];
+        const Steps d = target - s.pos;
+        Steps v = d;  // reach the target this tick if the limits allow
+        if ((s.vel.raw > 0 && d.raw > 0) || (s.vel.raw < 0 && d.raw < 0)) {
+            // braking: already too fast to stop within the distance left (v^2 >= 2 a |d|),
+            // in Q8.8 so that both products are 16x16 -> 32 bits
+            const int16_t v8 = static_cast<int16_t>(clamp32(abs32(s.vel.raw) >> 8, 0, 32767));
+            const int16_t d8 = static_cast<int16_t>(clamp32(abs32(d.raw) >> 8, 0, 32767));
+            const int16_t a8 = static_cast<int16_t>(clamp32(p.act_amax.raw >> 8, 1, 32767));
+            const int32_t v2 = static_cast<int32_t>(v8) * static_cast<int32_t>(v8);
+            const int32_t two_ad = sat_shl32<1>(static_cast<int32_t>(a8) * static_cast<int32_t>(d8));
+            if (v2 >= two_ad) v = s.vel.raw > 0 ? s.vel - p.act_amax : s.vel + p.act_amax;
+        }
+        const Steps vlo = s.vel - p.act_amax;
+        const Steps vhi = s.vel + p.act_amax;
+        if (v < vlo || v > vhi) {
+            v = clamp(v, vlo, vhi);
+            flags |= kActAccel;
+        }
+        if (v > p.act_vmax || v < -p.act_vmax) {
+            v = clamp(v, -p.act_vmax, p.act_vmax);
+            flags |= kActSpeed;
+        }
+        s.vel = v;
+        s.pos = s.pos + v;
+        steps[i] = rshr32<16>(s.pos.raw);
+    }
+    return flags;
+}
+
+}  // namespace wrist

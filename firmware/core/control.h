@@ -1,0 +1,46 @@
+// The control laws, one axis each, fixed point. All clip the force to +-force_max; the ones
+// with memory (smc's integral, PID's integrator) do not wind up.
+//
+// smc-paper / smc-sgn (Sulaiman et al.): e = theta - theta_b, sigma = P1 e + P2 theta',
+//     U = -(m/P2) (P1 theta' + P3 s(sigma)), s = tanh (table) or sgn.
+// smc (this project's default): e = theta - theta_r, e' = theta' - theta_r', z = int e dt,
+//     sigma = e' + lam e + ki z,
+//     U = k theta + c theta' + m theta_r'' - m lam e' - m ki e - m eta tanh(sigma / phi)
+//     (U_eq with the known stiffness and damping and the reference feedforward, U_sw with a
+//     boundary layer phi; the integral in the surface removes the steady-state offset that
+//     model error leaves; z only integrates when the output is not saturated in the direction
+//     the error pushes it, and is clamped so that m ki |z| <= force_max).
+// pid: e = theta_r - theta, u = kp e + ki I + kd d, d = first-order filtered -theta',
+//     differentiated from the angle (no kick), clamping anti-windup (as wristctl.control.Pid).
+#pragma once
+#include <stdint.h>
+#include "fixed.h"
+#include "lookup.h"
+#include "tables_gen.h"
+
+namespace wrist {
+
+enum class ControllerKind : uint8_t { SmcPaper = 0, SmcSgn = 1, Smc = 2, Pid = 3 };
+
+struct AxisControl {
+    Angle z;  // smc: integral of the error (rad s)
+    Angle pid_i;  // pid: integral of the error (rad s)
+    Angle pid_prev;
+    Rate pid_d;
+    uint8_t pid_init;
+};
+
+struct AxisRef {
+    Angle pos;
+    Rate vel;
+    Accel acc;
+};
+
+void control_reset(AxisControl& c);
+
+// One control step. Returns the clipped force; sigma_out gets the sliding variable (the
+// error e for the PID); *saturated is set when the force was clipped.
+Force control_step(ControllerKind kind, const gen::Params& p, const Tables& t, AxisControl& c,
+                   const AxisRef& ref, Angle theta, Rate omega, Sigma& sigma_out, bool& saturated);
+
+}  // namespace wrist

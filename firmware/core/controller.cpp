@@ -1,0 +1,71 @@
+#include "controller.h"
+
+namespace wrist {
+
+void Controller::init(const gen::Params* p, const Tables* t, ControllerKind kind) {
+    p_ = p;
+    t_ = t;
+    kind_ = kind;
+    reset();
+}
+
+void Controller::reset() {
+    started_ = 0;
+    for (int a = 0; a < kAxes; ++a) {
+        est_reset(est_[a], Angle{0});
+        control_reset(ctl_[a]);
+        u_last_[a] = Force{0};
+        u_last2_[a] = Force{0};
+    }
+    act_reset(motors_);
+}
+
+void Controller::set_kind(ControllerKind kind) {
+    if (kind != kind_) {
+        kind_ = kind;
+        for (int a = 0; a < kAxes; ++a) control_reset(ctl_[a]);
+    }
+}
+
+void Controller::tick(const TickInput& in, TickOutput& out) {
+    const gen::Params& p = *p_;
+    uint8_t flags = 0;
+    // (1) estimate
+    for (int a = 0; a < kAxes; ++a) {
+        if (started_) {
+            const Force mean{rshr32<1>(u_last_[a].raw) + rshr32<1>(u_last2_[a].raw)};
+            est_predict(est_[a], p, mean);
+        }
+    }
+    if (in.camera.valid) {
+        const uint32_t age = in.now_us - in.camera.capture_us;
+        bool ok = true;
+        for (int a = 0; a < kAxes; ++a) ok = est_correct(est_[a], p, in.camera.angle[a], age) && ok;
+        flags = static_cast<uint8_t>(flags | (ok ? kTickSampleUsed : kTickSampleRejected));
+    }
+    started_ = 1;
+    // (2) control
+    Angle next[kAxes];
+    for (int a = 0; a < kAxes; ++a) {
+        bool sat = false;
+        const Force u = control_step(kind_, p, *t_, ctl_[a], in.ref[a], est_[a].theta, est_[a].omega, out.sigma[a], sat);
+        if (sat) flags |= kTickForceClipped;
+        out.force[a] = u;
+        out.theta[a] = est_[a].theta;
+        out.omega[a] = est_[a].omega;
+        u_last2_[a] = u_last_[a];
+        u_last_[a] = u;
+        next[a] = est_[a].theta + mulk<28>(est_[a].omega, p.est_dt);  // at the end of this tick
+    }
+    // (3) actuate
+    const uint8_t ft = act_tensions(p, out.force[0], out.force[1], out.tension);
+    const uint8_t fs = act_steps(p, *t_, out.tension, next[0], next[1], motors_, out.steps);
+    const uint8_t fa = static_cast<uint8_t>(ft | fs);
+    if (fa & kActLifted) flags |= kTickLifted;
+    if (fa & kActTensionMax) flags |= kTickTensionMax;
+    if (fa & kActSpeed) flags |= kTickSpeedLimit;
+    if (fa & kActAccel) flags |= kTickAccelLimit;
+    out.flags = flags;
+}
+
+}  // namespace wrist

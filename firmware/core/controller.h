@@ -1,0 +1,77 @@
+// wrist::Controller: the one per-tick entry point of the firmware core (1 kHz).
+//
+// Each tick: (1) the estimator advances both axes over the last tick with the mean force the
+// actuation delivered during it, and applies the latest camera sample if there is a new one;
+// (2) the selected control law computes the force per axis from the estimate and the
+// reference; (3) the actuation turns the two forces into tensions and spool step targets at
+// the angle predicted for the end of this tick (when the motors reach their targets).
+// No heap, no floating point, no hardware: the command layer and the SIL call it alike.
+#pragma once
+#include <stdint.h>
+#include "actuation.h"
+#include "control.h"
+#include "estimator.h"
+#include "fixed.h"
+#include "lookup.h"
+#include "tables_gen.h"
+
+namespace wrist {
+
+constexpr int kAxes = 2;  // 0 = ulnar_radial, 1 = flexion_extension
+
+struct CameraSample {
+    uint8_t valid;        // 1 when this tick brings a new sample
+    uint32_t capture_us;  // capture time on the controller's clock
+    Angle angle[kAxes];
+};
+
+struct TickInput {
+    uint32_t now_us;  // this tick's time
+    AxisRef ref[kAxes];
+    CameraSample camera;
+};
+
+enum TickFlags : uint8_t {
+    kTickForceClipped = 1,
+    kTickSampleUsed = 2,
+    kTickSampleRejected = 4,
+    kTickLifted = 8,
+    kTickTensionMax = 16,
+    kTickSpeedLimit = 32,
+    kTickAccelLimit = 64,
+};
+
+struct TickOutput {
+    Force force[kAxes];
+    Sigma sigma[kAxes];
+    Angle theta[kAxes];  // the estimate at this tick
+    Rate omega[kAxes];
+    Force tension[kMotors];  // tendons 1, 2, 4, 5
+    int32_t steps[kMotors];  // step target per motor, reached at the end of this tick
+    uint8_t flags;
+};
+
+class Controller {
+public:
+    // p and t must outlive the controller (they are not copied: flash/static on the AVR).
+    void init(const gen::Params* p, const Tables* t, ControllerKind kind);
+    void reset();
+    void set_kind(ControllerKind kind);
+    ControllerKind kind() const { return kind_; }
+    void tick(const TickInput& in, TickOutput& out);
+
+    const AxisEstimator& estimator(int axis) const { return est_[axis]; }
+
+private:
+    const gen::Params* p_;
+    const Tables* t_;
+    ControllerKind kind_;
+    uint8_t started_;
+    AxisEstimator est_[kAxes];
+    AxisControl ctl_[kAxes];
+    MotorState motors_[kMotors];
+    Force u_last_[kAxes];   // force of the previous tick
+    Force u_last2_[kAxes];  // and of the one before
+};
+
+}  // namespace wrist

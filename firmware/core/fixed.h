@@ -1,0 +1,156 @@
+// Fixed-point arithmetic of the firmware core: one named type per format, saturating.
+//
+// Formats (all stored in int32_t, value = raw * 2^-F):
+//   Q3_28   angles (rad) and tendon lengths (m)      range +-8,    LSB 3.7e-9
+//   Q7_24   rates (rad/s), forces and tensions (N)   range +-128,  LSB 6.0e-8
+//   Q11_20  accelerations (rad/s^2), sliding var.    range +-2048, LSB 9.5e-7
+//   Q15_16  generic, motor positions (steps)         range +-32768,LSB 1.5e-5
+// Coefficients (gains, model constants) are int16_t mantissas with a fixed number of
+// fractional bits per role: K<F>, value = raw * 2^-F (F may exceed 15 for small constants).
+//
+// Why: on the ATmega2560 a 32x32->64 product costs ~300 cycles, a 16x16->32 one ~20.
+// Every product in the per-tick path is state (int32) x coefficient (int16), computed exactly
+// from two 16x16->32 products (mulk below); no int64 and no float in the per-tick path.
+//
+// Rounding (stated and tested): every right shift rounds to nearest, ties towards +infinity,
+// i.e. result = floor(exact + 1/2). Every operation saturates to [INT32_MIN, INT32_MAX]
+// instead of wrapping. Identical bits on avr-g++ and host g++ (only int32/int16 arithmetic;
+// right shifts of negative values are arithmetic on both compilers).
+#pragma once
+#include <stdint.h>
+
+namespace wrist {
+
+static_assert(sizeof(int32_t) == 4 && sizeof(int16_t) == 2, "fixed-point needs exact-width ints");
+
+constexpr int32_t kI32Max = 2147483647;
+constexpr int32_t kI32Min = -2147483647 - 1;
+
+// ---- raw int32 helpers ---------------------------------------------------------------
+inline int32_t sat_add32(int32_t a, int32_t b) {
+    const int32_t r = static_cast<int32_t>(static_cast<uint32_t>(a) + static_cast<uint32_t>(b));
+    if (((a ^ r) & (b ^ r)) < 0) return a < 0 ? kI32Min : kI32Max;
+    return r;
+}
+inline int32_t sat_sub32(int32_t a, int32_t b) {
+    const int32_t r = static_cast<int32_t>(static_cast<uint32_t>(a) - static_cast<uint32_t>(b));
+    if (((a ^ b) & (a ^ r)) < 0) return a < 0 ? kI32Min : kI32Max;
+    return r;
+}
+inline int32_t sat_neg32(int32_t a) { return a == kI32Min ? kI32Max : -a; }
+inline int32_t abs32(int32_t a) { return a < 0 ? sat_neg32(a) : a; }
+inline int32_t clamp32(int32_t v, int32_t lo, int32_t hi) { return v < lo ? lo : (v > hi ? hi : v); }
+
+// Left shift with saturation (s compile-time, 0..31).
+template <int S>
+inline int32_t sat_shl32(int32_t a) {
+    static_assert(S >= 0 && S < 32, "shift out of range");
+    if (S == 0) return a;
+    if (a > (kI32Max >> S)) return kI32Max;
+    if (a < (kI32Min >> S)) return kI32Min;
+    return static_cast<int32_t>(static_cast<uint32_t>(a) << S);
+}
+// Right shift rounding to nearest, ties up: floor(a / 2^S + 1/2). No overflow possible.
+template <int S>
+inline int32_t rshr32(int32_t a) {
+    static_assert(S >= 0 && S < 32, "shift out of range");
+    if (S == 0) return a;
+    // (a >> S) + bit (S-1) of a: floor(a/2^S) plus 1 when the remainder is >= 2^(S-1).
+    return (a >> S) + ((a >> (S > 0 ? S - 1 : 0)) & 1);
+}
+
+// ---- the formats -----------------------------------------------------------------------
+template <int F>
+struct Fx {
+    static_assert(F >= 0 && F <= 30, "fractional bits out of range");
+    static constexpr int frac = F;
+    int32_t raw;
+    static constexpr Fx from_raw(int32_t r) { return Fx{r}; }
+};
+
+using Q3_28 = Fx<28>;
+using Q7_24 = Fx<24>;
+using Q11_20 = Fx<20>;
+using Q15_16 = Fx<16>;
+
+// Semantic names used by the controller.
+using Angle = Q3_28;   // rad
+using Length = Q3_28;  // m (tendon lengths, spool positions)
+using Rate = Q7_24;    // rad/s
+using Force = Q7_24;   // N
+using Accel = Q11_20;  // rad/s^2
+using Sigma = Q11_20;  // sliding variable (rad/s for the smc, mixed units for the paper's)
+using Steps = Q15_16;  // motor microsteps
+
+template <int F> inline Fx<F> operator+(Fx<F> a, Fx<F> b) { return Fx<F>{sat_add32(a.raw, b.raw)}; }
+template <int F> inline Fx<F> operator-(Fx<F> a, Fx<F> b) { return Fx<F>{sat_sub32(a.raw, b.raw)}; }
+template <int F> inline Fx<F> operator-(Fx<F> a) { return Fx<F>{sat_neg32(a.raw)}; }
+template <int F> inline bool operator<(Fx<F> a, Fx<F> b) { return a.raw < b.raw; }
+template <int F> inline bool operator>(Fx<F> a, Fx<F> b) { return a.raw > b.raw; }
+template <int F> inline bool operator==(Fx<F> a, Fx<F> b) { return a.raw == b.raw; }
+template <int F> inline Fx<F> clamp(Fx<F> v, Fx<F> lo, Fx<F> hi) { return Fx<F>{clamp32(v.raw, lo.raw, hi.raw)}; }
+template <int F> inline Fx<F> fabs_fx(Fx<F> v) { return Fx<F>{abs32(v.raw)}; }
+
+// Format conversion: rounding (ties up) when bits are dropped, saturating when added.
+template <int Fo, int Fi>
+inline Fx<Fo> convert(Fx<Fi> x) {
+    return Fx<Fo>{Fo >= Fi ? sat_shl32<(Fo >= Fi ? Fo - Fi : 0)>(x.raw) : rshr32<(Fi > Fo ? Fi - Fo : 0)>(x.raw)};
+}
+
+// ---- coefficients ---------------------------------------------------------------------------
+template <int F>
+struct K {
+    static constexpr int frac = F;
+    int16_t raw;
+};
+
+// x * k with the result in Fx<Fo>; S = Fi + Fk - Fo bits are dropped (0 <= S <= 31).
+// Exact: x = xh 2^16 + xl (xh signed, xl in [0, 65535]), so x k = (xh k) 2^16 + xl k, two
+// 16x16->32 products; then one rounding shift of the 48-bit sum, saturated to int32.
+template <int S>
+inline int32_t mulk_raw(int32_t x, int16_t k) {
+    static_assert(S >= 0 && S <= 31, "product shift out of range");
+    const int16_t xh = static_cast<int16_t>(x >> 16);
+    const uint16_t xl = static_cast<uint16_t>(static_cast<uint32_t>(x) & 0xFFFFu);
+    const int32_t ph = static_cast<int32_t>(xh) * static_cast<int32_t>(k);  // |ph| <= 2^30
+    const int32_t pl = static_cast<int32_t>(xl) * static_cast<int32_t>(k);  // |pl| < 2^31
+    // P = ph 2^16 + pl = hi 2^16 + lo with lo in [0, 65535]
+    const int32_t hi = ph + (pl >> 16);
+    const int32_t lo = pl & 0xFFFF;
+    if (S <= 16) {
+        constexpr int HS = S <= 16 ? 16 - S : 0;
+        constexpr int LS = S <= 16 ? S : 0;
+        const int32_t add = LS == 0 ? lo : ((lo + (LS > 0 ? (int32_t{1} << (LS > 0 ? LS - 1 : 0)) : 0)) >> LS);
+        if (HS > 0 && hi < (kI32Min >> HS)) return kI32Min;  // exact value <= INT32_MIN
+        return sat_add32(sat_shl32<HS>(hi), add);
+    }
+    constexpr int RS = S > 16 ? S - 16 : 0;
+    constexpr int HALF = S > 16 ? S - 17 : 0;
+    return (hi + (int32_t{1} << HALF)) >> RS;
+}
+
+template <int Fo, int Fi, int Fk>
+inline Fx<Fo> mulk(Fx<Fi> x, K<Fk> k) {
+    return Fx<Fo>{mulk_raw<Fi + Fk - Fo>(x.raw, k.raw)};
+}
+
+// u (unsigned 16-bit magnitude, Q0.16) times k, S bits dropped: one 16x16->32 product.
+template <int S>
+inline int32_t mul_u16k_raw(uint16_t u, int16_t k) {
+    static_assert(S >= 0 && S <= 31, "product shift out of range");
+    return rshr32<S>(static_cast<int32_t>(u) * static_cast<int32_t>(k));
+}
+
+// General state x state product (64-bit): for set-up and tests, never in the per-tick path.
+template <int Fo, int Fa, int Fb>
+inline Fx<Fo> mul_wide(Fx<Fa> a, Fx<Fb> b) {
+    constexpr int S = Fa + Fb - Fo;
+    static_assert(S >= 1 && S <= 62, "product shift out of range");
+    int64_t p = static_cast<int64_t>(a.raw) * static_cast<int64_t>(b.raw);
+    p = (p >> S) + ((p >> (S - 1)) & 1);
+    if (p > kI32Max) return Fx<Fo>{kI32Max};
+    if (p < kI32Min) return Fx<Fo>{kI32Min};
+    return Fx<Fo>{static_cast<int32_t>(p)};
+}
+
+}  // namespace wrist

@@ -1,0 +1,175 @@
+#include "sil.h"
+
+#include <math.h>
+#include <string.h>
+
+#include "../firmware/core/controller.h"
+
+namespace {
+
+const double kDt = 1e-3;
+
+struct Rng {  // splitmix64 + Box-Muller: deterministic noise per seed
+    uint64_t s;
+    bool has;
+    double spare;
+    uint64_t next() {
+        uint64_t z = (s += 0x9E3779B97F4A7C15ULL);
+        z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ULL;
+        z = (z ^ (z >> 27)) * 0x94D049BB133111EBULL;
+        return z ^ (z >> 31);
+    }
+    double uniform() { return (static_cast<double>(next() >> 11) + 0.5) * (1.0 / 9007199254740992.0); }
+    double gauss() {
+        if (has) {
+            has = false;
+            return spare;
+        }
+        const double u1 = uniform(), u2 = uniform();
+        const double r = sqrt(-2.0 * log(u1));
+        spare = r * sin(6.283185307179586 * u2);
+        has = true;
+        return r * cos(6.283185307179586 * u2);
+    }
+};
+
+int32_t to_fx(double v, int frac) {
+    const double s = floor(v * ldexp(1.0, frac) + 0.5);
+    if (s >= 2147483647.0) return 2147483647;
+    if (s <= -2147483648.0) return -2147483647 - 1;
+    return static_cast<int32_t>(s);
+}
+double from_fx(int32_t raw, int frac) { return ldexp(static_cast<double>(raw), -frac); }
+
+struct Pending {
+    double t_capture;
+    double t_deliver;
+    double angle[2];
+};
+
+const int kQueue = 64;
+
+}  // namespace
+
+extern "C" int wr_sil_run(const wr_plant* plant, const wr_camera* cam, wr_sil* run) {
+    if (!plant || !cam || !run || run->n <= 0 || run->substeps <= 0 || !run->ref_pos || !run->ref_vel || !run->ref_acc)
+        return 1;
+    if (run->params && run->nparams != wrist::gen::kParamCount) return 1;
+    if (!cam->ideal && (cam->rate_hz <= 0.0 || cam->latency_s < 0.0)) return 1;
+
+    wrist::gen::Params params = wrist::gen::kDefaultParams;
+    if (run->params) wrist::gen::params_from_array(params, run->params);
+    wrist::Tables tables = wrist::default_tables();
+    if (run->tanh) tables.tanh = run->tanh;
+    if (run->dl) tables.dl = run->dl;
+    if (run->tmb) tables.tmb = run->tmb;
+    tables.dl_half = static_cast<int16_t>(params.dl_half);
+    tables.tmb_half = static_cast<int16_t>(params.tmb_half);
+
+    wrist::Controller ctl;
+    ctl.init(&params, &tables, static_cast<wrist::ControllerKind>(run->controller));
+
+    Rng rng = {cam->seed, false, 0.0};
+    Pending queue[kQueue];
+    int q_head = 0, q_len = 0;
+    long captures = 0;
+    double next_capture = cam->phase_s;
+
+    double x[4] = {0.0, 0.0, 0.0, 0.0};
+    int32_t steps_prev[4] = {0, 0, 0, 0};
+    const int S = run->substeps;
+    const double h = kDt / S;
+    const double inv_spm = 1.0 / run->steps_per_m;
+
+    wrist::TickInput in;
+    wrist::TickOutput out;
+    memset(&in, 0, sizeof in);
+    memset(&out, 0, sizeof out);
+
+    for (int k = 0; k < run->n; ++k) {
+        const double t = k * kDt;
+        in.now_us = static_cast<uint32_t>(static_cast<uint64_t>(k) * 1000u);
+        for (int a = 0; a < 2; ++a) {
+            in.ref[a].pos.raw = to_fx(run->ref_pos[2 * k + a], 28);
+            in.ref[a].vel.raw = to_fx(run->ref_vel[2 * k + a], 24);
+            in.ref[a].acc.raw = to_fx(run->ref_acc[2 * k + a], 20);
+        }
+        in.camera.valid = 0;
+        double meas[2] = {NAN, NAN};
+        if (cam->ideal) {
+            in.camera.valid = 1;
+            in.camera.capture_us = in.now_us;
+            for (int a = 0; a < 2; ++a) {
+                in.camera.angle[a].raw = to_fx(x[a], 28);
+                meas[a] = x[a];
+            }
+        } else {
+            // the newest sample delivered by now
+            while (q_len > 0 && queue[q_head].t_deliver <= t + 1e-12) {
+                const Pending& s = queue[q_head];
+                in.camera.valid = 1;
+                in.camera.capture_us = static_cast<uint32_t>(static_cast<int64_t>(floor(s.t_capture * 1e6 + 0.5)));
+                for (int a = 0; a < 2; ++a) {
+                    in.camera.angle[a].raw = to_fx(s.angle[a], 28);
+                    meas[a] = s.angle[a];
+                }
+                q_head = (q_head + 1) % kQueue;
+                --q_len;
+            }
+        }
+        ctl.tick(in, out);
+
+        double tp[4], up[2];
+        {
+            double sp[4];
+            for (int i = 0; i < 4; ++i) sp[i] = steps_prev[i] * inv_spm;
+            wr_plant_tensions(plant, x, sp, tp);
+            wr_plant_force_from_tensions(plant, tp, up);
+        }
+        for (int a = 0; a < 2; ++a) {
+            if (run->theta) run->theta[2 * k + a] = x[a];
+            if (run->omega) run->omega[2 * k + a] = x[2 + a];
+            if (run->u) run->u[2 * k + a] = from_fx(out.force[a].raw, 24);
+            if (run->u_plant) run->u_plant[2 * k + a] = up[a];
+            if (run->sigma) run->sigma[2 * k + a] = from_fx(out.sigma[a].raw, 20);
+            if (run->measured) run->measured[2 * k + a] = meas[a];
+            if (run->estimate) run->estimate[2 * k + a] = from_fx(out.theta[a].raw, 28);
+            if (run->est_omega) run->est_omega[2 * k + a] = from_fx(out.omega[a].raw, 24);
+        }
+        for (int i = 0; i < 4; ++i) {
+            if (run->tensions) run->tensions[4 * k + i] = tp[i];
+            if (run->tensions_cmd) run->tensions_cmd[4 * k + i] = from_fx(out.tension[i].raw, 24);
+            if (run->steps) run->steps[4 * k + i] = out.steps[i];
+        }
+        if (run->flags) run->flags[k] = out.flags;
+
+        // the plant over this tick: each motor spreads its steps evenly over the tick
+        for (int j = 0; j < S; ++j) {
+            double sp[4];
+            for (int i = 0; i < 4; ++i) {
+                const double d = static_cast<double>(out.steps[i] - steps_prev[i]);
+                sp[i] = (steps_prev[i] + floor(d * (j + 0.5) / S + 0.5)) * inv_spm;
+            }
+            double x0[4];
+            memcpy(x0, x, sizeof x);
+            wr_plant_rk4(plant, x, sp, h, 1);
+            const double t0 = t + j * h, t1 = t0 + h;
+            while (!cam->ideal && next_capture < t1 && next_capture >= t0 - 1e-15) {
+                const double w = (next_capture - t0) / h;
+                if (q_len < kQueue) {
+                    Pending& s = queue[(q_head + q_len) % kQueue];
+                    s.t_capture = next_capture;
+                    s.t_deliver = next_capture + cam->latency_s;
+                    for (int a = 0; a < 2; ++a)
+                        s.angle[a] = x0[a] + w * (x[a] - x0[a]) + cam->noise_rad * rng.gauss();
+                    ++q_len;
+                }
+                ++captures;
+                next_capture = cam->phase_s + static_cast<double>(captures) / cam->rate_hz;
+            }
+        }
+        for (int i = 0; i < 4; ++i) steps_prev[i] = out.steps[i];
+        if (!(isfinite(x[0]) && isfinite(x[1]) && isfinite(x[2]) && isfinite(x[3]))) return 2;
+    }
+    return 0;
+}
