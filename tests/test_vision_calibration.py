@@ -6,7 +6,7 @@ import cv2
 import numpy as np
 import pytest
 
-from wristctl.sim.camera import CameraRenderer, Effects, board_plane
+from wristctl.sim.camera import CameraRenderer, board_plane, charuco_views
 from wristctl.vision.calibration import Calibration, CalibrationError, calibrate, default_calibration, detect_board
 from wristctl.vision.layout import CharucoSpec
 
@@ -15,16 +15,7 @@ TRUE = Calibration(np.array([[650.0, 0, 322.0], [0, 655.0, 236.0], [0, 0, 1]]), 
 
 
 def board_views(cal, n, seed):
-    r = CameraRenderer(calibration=cal, supersample=2, seed=seed)
-    w, h = SPEC.size_m
-    rng = np.random.default_rng(seed)
-    out = []
-    for _ in range(n):
-        rot = cv2.Rodrigues(np.array([rng.uniform(-0.55, 0.55), rng.uniform(-0.55, 0.55), rng.uniform(-0.3, 0.3)]))[0]
-        centre = np.array([rng.uniform(-0.03, 0.03), rng.uniform(-0.02, 0.02), rng.uniform(0.22, 0.30)])
-        t = centre - rot @ np.array([w / 2, h / 2, 0])
-        out.append(r.render_planes([board_plane(SPEC, cv2.Rodrigues(rot)[0], t)], Effects(noise_sigma=1.0)))
-    return out
+    return charuco_views(cal, n, seed, SPEC)
 
 
 @pytest.fixture(scope="module")

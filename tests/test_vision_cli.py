@@ -82,3 +82,19 @@ def test_help_texts_have_examples():
     for cmd in (track, markers, bench_vision_cmd):
         assert "Example" in CliRunner().invoke(cmd, ["--help"]).output
     assert "Example" in CliRunner().invoke(camera, ["calibrate", "--help"]).output
+
+
+def test_camera_calibrate_from_a_folder(tmp_path):
+    from wristctl.sim.camera import charuco_views
+    from wristctl.vision.calibration import Calibration, default_calibration
+
+    shots = tmp_path / "shots"
+    shots.mkdir()
+    for i, img in enumerate(charuco_views(default_calibration(), 9, seed=3)):
+        cv2.imwrite(str(shots / f"view_{i:02d}.png"), img)
+    out = tmp_path / "camera.json"
+    r = CliRunner().invoke(camera, ["calibrate", "-s", str(shots), "-o", str(out)])
+    assert r.exit_code == 0, r.output
+    cal = Calibration.load(out)
+    assert cal.n_views == 9 and cal.rms_px < 0.5
+    assert cal.fx == pytest.approx(700.0, rel=0.01)

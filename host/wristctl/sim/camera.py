@@ -219,3 +219,22 @@ def board_plane(spec, rvec, tvec, px_per_square: int = 100) -> Plane:
     rot = r_board @ flip
     centre = r_board @ np.array([w / 2, h / 2, 0.0]) + np.asarray(tvec, float).ravel()
     return Plane(tex, w, h, rot, centre)
+
+
+def charuco_views(calibration: Calibration, n: int, seed: int = 0, spec=None, noise_sigma: float = 1.0,
+                  max_tilt_rad: float = 0.55, distance_m: tuple[float, float] = (0.22, 0.30)) -> list[np.ndarray]:
+    """n rendered views of the ChArUco board at random tilts and distances, for calibration tests and demos."""
+    from ..vision.layout import CharucoSpec
+
+    spec = spec or CharucoSpec()
+    r = CameraRenderer(calibration=calibration, supersample=2, seed=seed)
+    w, h = spec.size_m
+    rng = np.random.default_rng(seed)
+    out = []
+    for _ in range(n):
+        rv = np.array([rng.uniform(-max_tilt_rad, max_tilt_rad), rng.uniform(-max_tilt_rad, max_tilt_rad), rng.uniform(-0.3, 0.3)])
+        rot = cv2.Rodrigues(rv)[0]
+        centre = np.array([rng.uniform(-0.03, 0.03), rng.uniform(-0.02, 0.02), rng.uniform(*distance_m)])
+        t = centre - rot @ np.array([w / 2, h / 2, 0.0])
+        out.append(r.render_planes([board_plane(spec, rv, t)], Effects(noise_sigma=noise_sigma)))
+    return out

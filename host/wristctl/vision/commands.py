@@ -146,7 +146,7 @@ The board is on the sheet from 'wristctl markers'.
 @click.option("--source", "-s", required=True, help="An image folder, a video file, or a camera index / device path (live).")
 @click.option("--out", "-o", default="camera.json", show_default=True, type=click.Path(dir_okay=False), help="Calibration file to write.")
 @click.option("--views", type=int, default=20, show_default=True, help="Live/video: board views to collect.")
-@click.option("--interval", type=float, default=1.0, show_default=True, help="Live: seconds between collected views.")
+@click.option("--interval", type=float, default=1.0, show_default=True, help="Live/video: seconds between collected views.")
 @click.option("--min-views", type=int, default=8, show_default=True, help="Refuse with fewer usable views.")
 @click.option("--max-rms", type=float, default=1.0, show_default=True, help="Refuse above this RMS reprojection error (px).")
 def calibrate_cmd(source, out, views, interval, min_views, max_rms):
@@ -154,7 +154,7 @@ def calibrate_cmd(source, out, views, interval, min_views, max_rms):
     RMS reprojection error; a bad calibration is refused and nothing is written."""
     from .calibration import CalibrationError, calibrate, detect_board
     from .layout import CharucoSpec
-    from .sources import CameraSource, SourceError, open_source
+    from .sources import ImageFolderSource, SourceError, open_source
 
     spec = CharucoSpec()
     try:
@@ -162,19 +162,17 @@ def calibrate_cmd(source, out, views, interval, min_views, max_rms):
     except SourceError as exc:
         raise click.ClickException(str(exc)) from None
     images = []
-    live = isinstance(src, CameraSource)
+    timed = not isinstance(src, ImageFolderSource)  # live or video: one view per --interval, board visible
     last = -math.inf
     with src:
         for frame in src:
-            if live:
-                if frame.capture_time - last < interval:
-                    continue
-                if detect_board(frame.image, spec) is None:
+            if timed:
+                if frame.capture_time - last < interval or detect_board(frame.image, spec) is None:
                     continue
                 last = frame.capture_time
-                click.echo(f"view {len(images) + 1}/{views}: board found")
+                click.echo(f"view {len(images) + 1}/{views}: board found at t {frame.capture_time:.2f} s")
             images.append(frame.image)
-            if (live or not Path(source).is_dir()) and len(images) >= views:
+            if timed and len(images) >= views:
                 break
     try:
         cal = calibrate(images, spec, min_views=min_views, max_rms_px=max_rms, source=str(source))
