@@ -24,18 +24,18 @@ calibration, 49 deg horizontal field of view):
 * Disc-5 marker: 16 mm DICT_4X4_50 id 1 on a small flag fixed to disc 5, its centre 10 mm
   towards +x and 10 mm along the tip axis from disc 5's centre, its face normal along c in the
   tip frame (so at zero bend it faces the camera squarely), printed top edge horizontal.
-  Why a flag facing c and not a marker flat on the disc: the set of marker normals reached
-  over the +-50 deg x +-50 deg square of bends then stays within about 63 deg of the line of
-  sight (a flat disc-face marker seen along the axis reaches 71 deg + parallax at the
-  corners, where a 60 px ArUco marker is no longer decoded reliably).
+  Why a flag facing c and not a marker flat on the disc: over the +-50 deg x +-50 deg square
+  of bends its normal then stays within 67 deg of the line of sight (a flat disc-face marker
+  seen along the wrist axis reaches 71 deg + parallax, about 77 deg, at the corners, where a
+  60 px ArUco marker is no longer decoded reliably).
 * Base marker: 18 mm DICT_4X4_50 id 0 on a fixed bracket beside the wrist base, centre at
   (20, -45, 0) mm, its normal c turned 25 deg about +z away from the camera's line of sight so
-  it is seen obliquely (about 40 deg): an oblique marker has a well-determined orientation,
-  a square-on one does not (the two IPPE solutions nearly tie). It is outside the region the
+  it is seen obliquely (35 deg): an oblique marker has a well-determined orientation, a
+  square-on one does not (the two IPPE solutions nearly tie). It is outside the region the
   tip ever sweeps in the image.
 
-Both markers measure 55-70 px across (the longer side) in the rendered 640x480 image over
-the whole range, and stay inside the image with a margin.
+Both markers measure 56-75 px across (the longer side) in the rendered 640x480 image over
+the whole square of bends, and stay more than 10 px inside the image (tested).
 """
 from __future__ import annotations
 
