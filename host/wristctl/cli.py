@@ -8,6 +8,7 @@ from .cmd_bench import bench
 from .cmd_compare import compare
 from .cmd_sim import sim
 from .cmd_tune import tune
+from .vision.commands import camera, markers, track
 
 
 @click.group(context_settings={"help_option_names": ["-h", "--help"]})
@@ -26,6 +27,9 @@ main.add_command(sim)
 main.add_command(tune)
 main.add_command(compare)
 main.add_command(bench)
+main.add_command(track)
+main.add_command(camera)
+main.add_command(markers)
 
 
 if __name__ == "__main__":
