@@ -13,9 +13,10 @@ import numpy as np
 from .config import ConfigError, load_config
 from .metrics import PAPER_TABLE_2
 from .sim.plant import PlantOptions
+from .cmd_sim import HOST_ONLY
 from .sweep import Job, Sweeper
 
-CONTROLLERS = ("smc-paper", "smc-sgn", "smc", "pid")
+CONTROLLERS = ("smc-paper", "smc-sgn", "smc", "pid", "mpc")  # mpc: host-only, reference engine
 BENCHMARKS = ("ulnar-30", "radial-30", "ramp", "sine:freq_hz=0.5", "sine:freq_hz=1", "circle")
 COLUMNS = ("rmse_rad", "settling_time_s", "steady_state_error_rad", "chattering", "peak_force_n")
 
@@ -177,7 +178,7 @@ def compare(controllers, benchmarks, conditions, engine, mc, seed, gain_files, c
         return
     for cond in conds:
         click.echo(f"\n{main_bench}, {cond.name}" + (" (mean over draws)" if mc else ""))
-        table_rows = [(c, summary[cond.name][c]) for c in controllers]
+        table_rows = [(c + (" (host-only)" if c in HOST_ONLY else ""), summary[cond.name][c]) for c in controllers]
         if cond.name == "nominal":
             table_rows += list(PAPER_TABLE_2.items())
         click.echo(_table(table_rows))

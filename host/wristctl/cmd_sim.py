@@ -16,6 +16,9 @@ from .sim.plant import PlantOptions
 from .trajectories import TrajectoryError, get_trajectory
 from .trajectories import names as trajectory_names
 
+# Controllers that cannot fit the MCU: they run only in the reference engine (true state).
+HOST_ONLY = ("mpc",)
+
 METRIC_ROWS = (
     ("rmse_rad", "RMSE (rad)"),
     ("settling_time_s", "settling time (s)"),
@@ -60,6 +63,8 @@ def format_table(m: dict[str, float], reference: dict[str, float], ref_label: st
 def simulate(cfg: WristConfig, trajectory: str, controller: str, engine: str, gains: dict[str, float],
              plant_options: PlantOptions, duration: float | None, camera: str = "ideal") -> RunResult:
     traj = get_trajectory(trajectory, cfg, duration)
+    if controller in HOST_ONLY and engine != "reference":
+        raise click.UsageError(f"{controller} is host-only (it does not fit the MCU): use --engine reference")
     if engine == "reference":
         if camera != "ideal":
             raise click.UsageError("the reference engine sees the true state (an ideal camera); use --engine firmware for --camera realistic")
@@ -94,7 +99,8 @@ Examples:
 @click.option("--trajectory", "-t", default="ulnar-30", show_default=True,
               help=f"NAME[:key=value,...]; names: {', '.join(trajectory_names())}")
 @click.option("--controller", "-c", default="smc-paper", show_default=True,
-              type=click.Choice(["smc-paper", "smc-sgn", "smc", "pid"]))
+              type=click.Choice(["smc-paper", "smc-sgn", "smc", "pid", "mpc"]),
+              help="smc-paper: the paper's law; smc: this project's default; mpc: host-only, --engine reference")
 @click.option("--engine", default="reference", show_default=True, type=click.Choice(["firmware", "reference"]),
               help="firmware: the fixed-point firmware core (native build) drives the plant through its motors; "
                    "reference: float controller, force applied directly")

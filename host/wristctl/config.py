@@ -90,6 +90,14 @@ GAIN_SCHEMA: dict[str, dict[str, Spec]] = {
         "kd": Spec(float, 0.0, 1e5),
         "derivative_filter_s": Spec(float, 1e-5, 1.0, required=False, default=0.005),
     },
+    # host-only MPC (wristctl.control.mpc): weights of its QP; defaults tuned on ulnar-30
+    "mpc": {
+        "q": Spec(float, 0.0, 1e9, required=False, default=1.0e4),
+        "q_v": Spec(float, 0.0, 1e9, required=False, default=10.0),
+        "rho": Spec(float, 1e-9, 1e9, required=False, default=1.0),
+        "horizon": Spec(float, 2, 400, required=False, default=40),
+        "period_s": Spec(float, 1e-3, 0.1, required=False, default=0.01),
+    },
 }
 
 

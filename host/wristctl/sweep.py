@@ -27,10 +27,15 @@ class Job:
 
 def run_job(cfg: WristConfig, job: Job) -> dict:
     """One run -> its metrics; a diverged or failed run gets infinite cost, never an exception."""
-    from .cmd_sim import simulate
+    from .cmd_sim import HOST_ONLY, simulate
 
+    engine = job.engine
+    if job.controller in HOST_ONLY:
+        if job.camera != "ideal":
+            return {**{k: math.nan for k in metrics.KEYS}, "failed": "host-only controller: no camera model", "tag": job.tag}
+        engine = "reference"
     try:
-        result = simulate(cfg, job.trajectory, job.controller, job.engine, dict(job.gains), job.plant,
+        result = simulate(cfg, job.trajectory, job.controller, engine, dict(job.gains), job.plant,
                           job.duration_s, job.camera)
         m = metrics.compute(result.t, result.theta, result.ref, result.u)
         if not all(math.isfinite(m[k]) for k in ("rmse_rad", "chattering")):

@@ -12,6 +12,7 @@ CONTROLLERS = {
     "smc-paper": "the paper's SMC: sigma = P1 e + P2 theta', U = -(m/P2)(P1 theta' + P3 tanh(sigma))",
     "smc-sgn": "the paper's SMC with sgn(sigma) in place of tanh",
     "pid": "PID on the angle error, filtered derivative, clamping anti-windup",
+    "mpc": "box-constrained MPC on the reduced model with a disturbance estimate (host-only)",
 }
 
 
@@ -28,4 +29,10 @@ def make_controller(name: str, cfg: WristConfig, gains: dict[str, float] | None 
         return SmcPaper(p1=g["p1"], p2=g["p2"], p3=g["p3"], inertia=m, force_max=umax, switching="tanh" if name == "smc-paper" else "sgn")
     if name == "pid":
         return Pid(kp=g["kp"], ki=g["ki"], kd=g["kd"], tf=g["derivative_filter_s"], force_max=umax)
+    if name == "mpc":
+        from .mpc import Mpc
+
+        d = cfg.dynamics
+        return Mpc(inertia=m, stiffness=d.stiffness_n_per_rad, damping=d.damping_n_s_per_rad, force_max=umax,
+                   period=g["period_s"], horizon=int(g["horizon"]), q=g["q"], q_v=g["q_v"], rho=g["rho"])
     raise ValueError(f"no reference controller {name!r}; known: {', '.join(CONTROLLERS)}")
