@@ -34,9 +34,14 @@ def run_job(cfg: WristConfig, job: Job) -> dict:
         if job.camera != "ideal":
             return {**{k: math.nan for k in metrics.KEYS}, "failed": "host-only controller: no camera model", "tag": job.tag}
         engine = "reference"
+    camera = job.camera
     try:
+        if isinstance(camera, dict):  # camera settings for the firmware engine's camera model
+            from .sil import camera_model
+
+            camera = camera_model("realistic", **camera)
         result = simulate(cfg, job.trajectory, job.controller, engine, dict(job.gains), job.plant,
-                          job.duration_s, job.camera)
+                          job.duration_s, camera)
         m = metrics.compute(result.t, result.theta, result.ref, result.u)
         if not all(math.isfinite(m[k]) for k in ("rmse_rad", "chattering")):
             m["failed"] = "non-finite metrics"
