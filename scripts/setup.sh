@@ -5,7 +5,7 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
-DEBS=(g++ make pkg-config gcc-avr avr-libc binutils-avr avrdude simavr libsimavr-dev libelf-dev clang)
+DEBS=(g++ make pkg-config gcc-avr avr-libc binutils-avr avrdude simavr libsimavr-dev libelf-dev clang chromium)
 missing=()
 for p in "${DEBS[@]}"; do
   dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")

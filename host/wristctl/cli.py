@@ -6,6 +6,7 @@ import click
 from . import __version__
 from .cmd_bench import bench
 from .cmd_compare import compare
+from .cmd_report import report
 from .cmd_sim import sim
 from .cmd_tune import tune
 from .vision.commands import camera, markers, track
@@ -27,6 +28,7 @@ main.add_command(sim)
 main.add_command(tune)
 main.add_command(compare)
 main.add_command(bench)
+main.add_command(report)
 main.add_command(track)
 main.add_command(camera)
 main.add_command(markers)
