@@ -4,6 +4,7 @@
 #include <string.h>
 
 #include "../firmware/core/controller.h"
+#include "plant_impl.h"
 
 namespace {
 
@@ -33,13 +34,17 @@ struct Rng {  // splitmix64 + Box-Muller: deterministic noise per seed
     }
 };
 
-int32_t to_fx(double v, int frac) {
-    const double s = floor(v * ldexp(1.0, frac) + 0.5);
-    if (s >= 2147483647.0) return 2147483647;
+// double -> fixed point, round to nearest (ties up), saturated; scale = 2^frac
+inline int32_t to_fx(double v, double scale) {
+    const double s = v * scale + 0.5;
+    if (!(s < 2147483647.0)) return s != s ? 0 : 2147483647;
     if (s <= -2147483648.0) return -2147483647 - 1;
-    return static_cast<int32_t>(s);
+    int64_t r = static_cast<int64_t>(s);  // truncation; make it floor
+    if (static_cast<double>(r) > s) --r;
+    return static_cast<int32_t>(r);
 }
-double from_fx(int32_t raw, int frac) { return ldexp(static_cast<double>(raw), -frac); }
+const double kQ28 = 268435456.0, kQ24 = 16777216.0, kQ20 = 1048576.0;
+inline double from_fx(int32_t raw, double inv_scale) { return static_cast<double>(raw) * inv_scale; }
 
 struct Pending {
     double t_capture;
@@ -54,6 +59,7 @@ const int kQueue = 64;
 extern "C" int wr_sil_run(const wr_plant* plant, const wr_camera* cam, wr_sil* run) {
     if (!plant || !cam || !run || run->n <= 0 || run->substeps <= 0 || !run->ref_pos || !run->ref_vel || !run->ref_acc)
         return 1;
+    if (run->axes != 1 && run->axes != 2) return 1;
     if (run->params && run->nparams != wrist::gen::kParamCount) return 1;
     if (!cam->ideal && (cam->rate_hz <= 0.0 || cam->latency_s < 0.0)) return 1;
 
@@ -68,6 +74,8 @@ extern "C" int wr_sil_run(const wr_plant* plant, const wr_camera* cam, wr_sil* r
 
     wrist::Controller ctl;
     ctl.init(&params, &tables, static_cast<wrist::ControllerKind>(run->controller));
+    ctl.set_axes(static_cast<uint8_t>(run->axes));
+    const bool one_axis = run->axes == 1;
 
     Rng rng = {cam->seed, false, 0.0};
     Pending queue[kQueue];
@@ -75,6 +83,7 @@ extern "C" int wr_sil_run(const wr_plant* plant, const wr_camera* cam, wr_sil* r
     long captures = 0;
     double next_capture = cam->phase_s;
 
+    const wrsim::PlantK pk = wrsim::derive(plant);
     double x[4] = {0.0, 0.0, 0.0, 0.0};
     int32_t steps_prev[4] = {0, 0, 0, 0};
     const int S = run->substeps;
@@ -90,9 +99,9 @@ extern "C" int wr_sil_run(const wr_plant* plant, const wr_camera* cam, wr_sil* r
         const double t = k * kDt;
         in.now_us = static_cast<uint32_t>(static_cast<uint64_t>(k) * 1000u);
         for (int a = 0; a < 2; ++a) {
-            in.ref[a].pos.raw = to_fx(run->ref_pos[2 * k + a], 28);
-            in.ref[a].vel.raw = to_fx(run->ref_vel[2 * k + a], 24);
-            in.ref[a].acc.raw = to_fx(run->ref_acc[2 * k + a], 20);
+            in.ref[a].pos.raw = to_fx(run->ref_pos[2 * k + a], kQ28);
+            in.ref[a].vel.raw = to_fx(run->ref_vel[2 * k + a], kQ24);
+            in.ref[a].acc.raw = to_fx(run->ref_acc[2 * k + a], kQ20);
         }
         in.camera.valid = 0;
         double meas[2] = {NAN, NAN};
@@ -100,7 +109,7 @@ extern "C" int wr_sil_run(const wr_plant* plant, const wr_camera* cam, wr_sil* r
             in.camera.valid = 1;
             in.camera.capture_us = in.now_us;
             for (int a = 0; a < 2; ++a) {
-                in.camera.angle[a].raw = to_fx(x[a], 28);
+                in.camera.angle[a].raw = to_fx(x[a], kQ28);
                 meas[a] = x[a];
             }
         } else {
@@ -110,7 +119,7 @@ extern "C" int wr_sil_run(const wr_plant* plant, const wr_camera* cam, wr_sil* r
                 in.camera.valid = 1;
                 in.camera.capture_us = static_cast<uint32_t>(static_cast<int64_t>(floor(s.t_capture * 1e6 + 0.5)));
                 for (int a = 0; a < 2; ++a) {
-                    in.camera.angle[a].raw = to_fx(s.angle[a], 28);
+                    in.camera.angle[a].raw = to_fx(s.angle[a], kQ28);
                     meas[a] = s.angle[a];
                 }
                 q_head = (q_head + 1) % kQueue;
@@ -123,22 +132,22 @@ extern "C" int wr_sil_run(const wr_plant* plant, const wr_camera* cam, wr_sil* r
         {
             double sp[4];
             for (int i = 0; i < 4; ++i) sp[i] = steps_prev[i] * inv_spm;
-            wr_plant_tensions(plant, x, sp, tp);
-            wr_plant_force_from_tensions(plant, tp, up);
+            wrsim::tensions(pk, x, sp, tp);
+            wrsim::force(pk, tp, up);
         }
         for (int a = 0; a < 2; ++a) {
             if (run->theta) run->theta[2 * k + a] = x[a];
             if (run->omega) run->omega[2 * k + a] = x[2 + a];
-            if (run->u) run->u[2 * k + a] = from_fx(out.force[a].raw, 24);
+            if (run->u) run->u[2 * k + a] = from_fx(out.force[a].raw, 1.0 / kQ24);
             if (run->u_plant) run->u_plant[2 * k + a] = up[a];
-            if (run->sigma) run->sigma[2 * k + a] = from_fx(out.sigma[a].raw, 20);
+            if (run->sigma) run->sigma[2 * k + a] = from_fx(out.sigma[a].raw, 1.0 / kQ20);
             if (run->measured) run->measured[2 * k + a] = meas[a];
-            if (run->estimate) run->estimate[2 * k + a] = from_fx(out.theta[a].raw, 28);
-            if (run->est_omega) run->est_omega[2 * k + a] = from_fx(out.omega[a].raw, 24);
+            if (run->estimate) run->estimate[2 * k + a] = from_fx(out.theta[a].raw, 1.0 / kQ28);
+            if (run->est_omega) run->est_omega[2 * k + a] = from_fx(out.omega[a].raw, 1.0 / kQ24);
         }
         for (int i = 0; i < 4; ++i) {
             if (run->tensions) run->tensions[4 * k + i] = tp[i];
-            if (run->tensions_cmd) run->tensions_cmd[4 * k + i] = from_fx(out.tension[i].raw, 24);
+            if (run->tensions_cmd) run->tensions_cmd[4 * k + i] = from_fx(out.tension[i].raw, 1.0 / kQ24);
             if (run->steps) run->steps[4 * k + i] = out.steps[i];
         }
         if (run->flags) run->flags[k] = out.flags;
@@ -147,12 +156,16 @@ extern "C" int wr_sil_run(const wr_plant* plant, const wr_camera* cam, wr_sil* r
         for (int j = 0; j < S; ++j) {
             double sp[4];
             for (int i = 0; i < 4; ++i) {
-                const double d = static_cast<double>(out.steps[i] - steps_prev[i]);
-                sp[i] = (steps_prev[i] + floor(d * (j + 0.5) / S + 0.5)) * inv_spm;
+                // steps emitted by the middle of substep j: round(d (j + 1/2) / S), exactly
+                const int32_t d = out.steps[i] - steps_prev[i];
+                const int64_t num = static_cast<int64_t>(d) * (2 * j + 1) + S;  // + S: round half up
+                int64_t q = num / (2 * S);
+                if (num % (2 * S) != 0 && num < 0) --q;  // floor division
+                sp[i] = static_cast<double>(steps_prev[i] + q) * inv_spm;
             }
             double x0[4];
             memcpy(x0, x, sizeof x);
-            wr_plant_rk4(plant, x, sp, h, 1);
+            if (one_axis) wrsim::rk4_axis0(pk, x, sp, h); else wrsim::rk4<true>(pk, x, sp, h);
             const double t0 = t + j * h, t1 = t0 + h;
             while (!cam->ideal && next_capture < t1 && next_capture >= t0 - 1e-15) {
                 const double w = (next_capture - t0) / h;

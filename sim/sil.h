@@ -26,6 +26,7 @@ typedef struct wr_sil {
     int controller;           /* wrist::ControllerKind: 0 smc-paper, 1 smc-sgn, 2 smc, 3 pid */
     int substeps;             /* RK4 steps per 1 ms tick */
     int n;                    /* ticks */
+    int axes;                 /* 2: both axes; 1: ulnar only (firmware and plant; flexion held at 0) */
     double steps_per_m;       /* motor microsteps per metre of tendon (the plant's side) */
     const int32_t* params;    /* raw parameter block (wristctl.firmware.tables.PARAMS order), NULL: default */
     int nparams;

@@ -6,6 +6,7 @@ void Controller::init(const gen::Params* p, const Tables* t, ControllerKind kind
     p_ = p;
     t_ = t;
     kind_ = kind;
+    axes_ = kAxes;
     reset();
 }
 
@@ -31,7 +32,7 @@ void Controller::tick(const TickInput& in, TickOutput& out) {
     const gen::Params& p = *p_;
     uint8_t flags = 0;
     // (1) estimate
-    for (int a = 0; a < kAxes; ++a) {
+    for (int a = 0; a < axes_; ++a) {
         if (started_) {
             const Force mean{rshr32<1>(u_last_[a].raw) + rshr32<1>(u_last2_[a].raw)};
             est_predict(est_[a], p, mean);
@@ -40,13 +41,21 @@ void Controller::tick(const TickInput& in, TickOutput& out) {
     if (in.camera.valid) {
         const uint32_t age = in.now_us - in.camera.capture_us;
         bool ok = true;
-        for (int a = 0; a < kAxes; ++a) ok = est_correct(est_[a], p, in.camera.angle[a], age) && ok;
+        for (int a = 0; a < axes_; ++a) ok = est_correct(est_[a], p, in.camera.angle[a], age) && ok;
         flags = static_cast<uint8_t>(flags | (ok ? kTickSampleUsed : kTickSampleRejected));
     }
     started_ = 1;
     // (2) control
     Angle next[kAxes];
     for (int a = 0; a < kAxes; ++a) {
+        if (a >= axes_) {
+            out.force[a] = Force{0};
+            out.sigma[a] = Sigma{0};
+            out.theta[a] = est_[a].theta;
+            out.omega[a] = est_[a].omega;
+            next[a] = est_[a].theta;
+            continue;
+        }
         bool sat = false;
         const Force u = control_step(kind_, p, *t_, ctl_[a], in.ref[a], est_[a].theta, est_[a].omega, out.sigma[a], sat);
         if (sat) flags |= kTickForceClipped;

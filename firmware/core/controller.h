@@ -57,6 +57,8 @@ public:
     void init(const gen::Params* p, const Tables* t, ControllerKind kind);
     void reset();
     void set_kind(ControllerKind kind);
+    // 2: both axes (default); 1: the ulnar axis only (flexion force 0, its estimate held).
+    void set_axes(uint8_t n) { axes_ = n == 1 ? 1 : 2; }
     ControllerKind kind() const { return kind_; }
     void tick(const TickInput& in, TickOutput& out);
 
@@ -67,6 +69,7 @@ private:
     const Tables* t_;
     ControllerKind kind_;
     uint8_t started_;
+    uint8_t axes_;
     AxisEstimator est_[kAxes];
     AxisControl ctl_[kAxes];
     MotorState motors_[kMotors];

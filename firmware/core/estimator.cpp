@@ -15,6 +15,7 @@ inline int32_t wrap_sub(int32_t a, int32_t b) {
 void est_reset(AxisEstimator& e, Angle theta0) {
     e.theta = theta0;
     e.omega = Rate{0};
+    e.bias = Force{0};
     e.corr = 0;
     for (int i = 0; i < kHistory; ++i) e.hist[i] = theta0.raw;
     e.head = 0;
@@ -23,7 +24,7 @@ void est_reset(AxisEstimator& e, Angle theta0) {
 
 void est_predict(AxisEstimator& e, const gen::Params& p, Force u_mean) {
     const Rate w0 = e.omega;
-    Rate w1 = w0 + mulk<24>(u_mean, p.est_dt_m);
+    Rate w1 = w0 + mulk<24>(u_mean + e.bias, p.est_dt_m);
     w1 = w1 - mulk<24>(w0, p.est_cdt_m);
     w1 = w1 - mulk<24>(e.theta, p.est_kdt_m);
     const Rate wm{rshr32<1>(w0.raw) + rshr32<1>(w1.raw)};
@@ -72,6 +73,7 @@ bool est_correct(AxisEstimator& e, const gen::Params& p, Angle y, uint32_t age_u
     const Angle dth = mulk<28>(nu, p.est_l1);
     e.theta = e.theta + dth;
     e.omega = e.omega + mulk<24>(nu, p.est_l2);
+    e.bias = clamp(e.bias + mulk<24>(nu, p.est_l3), -p.force_max, p.force_max);
     e.corr = wrap_add(e.corr, dth.raw);
     return true;
 }

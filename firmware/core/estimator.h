@@ -3,12 +3,13 @@
 //
 // Prediction (every tick, the model m theta'' = u - c theta' - k theta, semi-implicit Euler
 // with a trapezoidal angle step):
-//     omega' = omega + (dt/m) u - (c dt/m) omega - (k dt/m) theta
+//     omega' = omega + (dt/m) (u + b) - (c dt/m) omega - (k dt/m) theta
 //     theta' = theta + dt (omega + omega') / 2
 // u is the mean force over the last tick (the actuation ramps from one tick's force to the next).
 // Correction (on each camera sample, angle y captured at time t_c <= now): the innovation
 // nu = y - theta_hat(t_c), theta_hat(t_c) interpolated in a 64-tick history of predictions;
-// theta += L1 nu, omega += L2 nu. The history is kept relative to the sum of all angle
+// theta += L1 nu, omega += L2 nu, b += L3 nu: b is a force the model misses (stiffness error,
+// payload, friction), added to u in the prediction, so model error leaves no bias in theta. The history is kept relative to the sum of all angle
 // corrections so that a correction also applies to the stored past (no double counting when
 // the latency spans several samples) at O(1) cost.
 #pragma once
@@ -23,6 +24,7 @@ constexpr int kHistory = 64;  // ticks of prediction history: latency up to 62 m
 struct AxisEstimator {
     Angle theta;
     Rate omega;
+    Force bias;
     int32_t corr;  // sum of angle corrections (Q3_28)
     int32_t hist[kHistory];  // predicted angle at each tick minus corr at the time it was stored
     uint8_t head;  // slot of the current tick

@@ -78,11 +78,14 @@ SCHEMA: dict[str, dict[str, Spec]] = {
 GAIN_SCHEMA: dict[str, dict[str, Spec]] = {
     "smc-paper": {"p1": Spec(float, 0.0, 1e5), "p2": Spec(float, 1e-6, 1e5), "p3": Spec(float, 0.0, 1e5)},
     "smc-sgn": {"p1": Spec(float, 0.0, 1e5), "p2": Spec(float, 1e-6, 1e5), "p3": Spec(float, 0.0, 1e5)},
+    # this project's default SMC (firmware/core/control.h): sigma = e' + lam e + ki int(e),
+    # U = k theta + c theta' + m theta_r'' - m lam e' - m ki e - m eta tanh(sigma / phi).
+    # Ranges: what the firmware's fixed-point formats hold (wristctl.firmware.tables.PARAMS).
     "smc": {
-        "lam": Spec(float, 0.0, 1e4, required=False, default=20.0),
-        "ki": Spec(float, 0.0, 1e6, required=False, default=100.0),
-        "eta": Spec(float, 0.0, 1e4, required=False, default=40.0),
-        "phi": Spec(float, 1e-4, 1e3, required=False, default=0.5),
+        "lam": Spec(float, 0.0, 127.0, required=False, default=30.0),
+        "ki": Spec(float, 0.0, 2047.0, required=False, default=225.0),
+        "eta": Spec(float, 0.0, 300.0, required=False, default=40.0),
+        "phi": Spec(float, 0.07, 1e3, required=False, default=1.0),
     },
     "pid": {
         "kp": Spec(float, 0.0, 1e5),

@@ -35,11 +35,11 @@ DL_FRAC_BITS = 21  # dl table entries: int16, metres * 2^21 (LSB 0.48 um)
 TMB_SHIFT = 5  # TMB table step 2^-5 N of desired force
 TMB_MAX_HALF = 64
 
-# Observer gains per camera (per-sample corrections theta += L1 nu, omega += L2 nu, nu the
-# innovation at the capture time). Tuned in SIL (tests/test_sil_estimator.py shows convergence).
+# Observer gains per camera (per-sample corrections theta += L1 nu, omega += L2 nu,
+# bias += L3 nu, nu the innovation at the capture time; the bias is a force the model misses). Tuned in SIL (tests/test_sil_estimator.py shows convergence).
 OBSERVER_GAINS = {
-    "ideal": {"l1": 1.0, "l2": 100.0},  # every tick, no latency: take the angle, trim the rate
-    "realistic": {"l1": 0.35, "l2": 6.0},  # 60 Hz, 30 ms latency, 0.1 deg noise (the default)
+    "ideal": {"l1": 1.0, "l2": 100.0, "l3": 0.0},  # every tick, no latency: take the angle, trim the rate
+    "realistic": {"l1": 0.35, "l2": 1.0, "l3": 2.0},  # 60 Hz, 30 ms latency, 0.1 deg noise (the default)
 }
 
 
@@ -58,7 +58,8 @@ PARAMS: list[tuple[str, str, int, str]] = [
     ("est_kdt_m", "k", 20, "k dt / m (rad/s per rad)"),
     ("est_dt", "k", 24, "dt (s)"),
     ("est_l1", "k", 14, "observer angle gain per sample"),
-    ("est_l2", "k", 6, "observer rate gain per sample (1/s)"),
+    ("est_l2", "k", 8, "observer rate gain per sample (1/s)"),
+    ("est_l3", "k", 10, "observer force-bias gain per sample (N/rad)"),
     # limits
     ("force_max", "q", 24, "control force clip (N)"),
     ("angle_max", "q", 28, "angle range (rad)"),
@@ -228,6 +229,7 @@ def derive(
         "est_dt": DT_S,
         "est_l1": obs["l1"],
         "est_l2": obs["l2"],
+        "est_l3": obs["l3"],
         "force_max": lim.force_max_n,
         "angle_max": lim.angle_max_rad,
         "sp_p1": sp["p1"],

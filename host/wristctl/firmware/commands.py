@@ -1,0 +1,49 @@
+"""`wristctl firmware ...`: the firmware's generated files.
+
+    wristctl firmware tables --config PATH --out PATH
+
+The lead registers the group on the main CLI: `main.add_command(firmware)` with
+`from .firmware.commands import firmware`.
+"""
+from __future__ import annotations
+
+from pathlib import Path
+
+import click
+
+from ..config import ConfigError, load_config
+from . import tables as fwtables
+
+
+@click.group(name="firmware")
+def firmware() -> None:
+    """Firmware build helpers: tables and parameters generated from a wrist config."""
+
+
+@firmware.command("tables")
+@click.option("--config", "config_path", default=None, metavar="PATH",
+              help="wrist config (TOML file or shipped name; default: prisma-wrist)")
+@click.option("--out", "out_path", type=click.Path(dir_okay=False, path_type=Path), default=None, metavar="PATH",
+              help="header to write (default: firmware/core/tables_gen.h of this source tree)")
+@click.option("--check", is_flag=True, help="do not write; fail if the header differs from what the config gives")
+def tables_cmd(config_path: str | None, out_path: Path | None, check: bool) -> None:
+    """Generate the firmware's tables_gen.h (tanh, TMB, tendon lengths, fixed-point parameters)."""
+    try:
+        cfg = load_config(config_path)
+        text = fwtables.render_header(cfg)
+    except ConfigError as exc:
+        raise click.ClickException(str(exc)) from None
+    out = out_path or fwtables.repo_header_path()
+    if check:
+        current = out.read_text(encoding="utf-8") if out.exists() else ""
+        if current != text:
+            raise click.ClickException(f"{out} does not match config {cfg.name} (hash {cfg.hash}): regenerate it")
+        click.echo(f"{out}: up to date with {cfg.name} (hash {cfg.hash})")
+        return
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(text, encoding="utf-8")
+    click.echo(f"wrote {out} from {cfg.name} (hash {cfg.hash})")
+
+
+if __name__ == "__main__":
+    firmware()

@@ -1,0 +1,160 @@
+// The plant's equations as inline code, shared by the C API (plant.cpp) and the SIL loop
+// (sil.cpp), so that the tests of the C API check the very code the SIL integrates with.
+// Constants that do not change during a run (reciprocals, r cos a, ...) are derived once.
+#pragma once
+#include <math.h>
+
+#include "plant.h"
+
+namespace wrsim {
+
+struct PlantK {
+    const wr_plant* p;
+    double inv_m, c, k, fc, inv_ws, L, inv4n2, kt, pre_kt;
+    double rc[4], rs[4], cos_a[4], sin_a[4];
+    bool payload;
+};
+
+inline PlantK derive(const wr_plant* p) {
+    PlantK d;
+    d.p = p;
+    d.inv_m = 1.0 / p->m;
+    d.c = p->c;
+    d.k = p->k;
+    d.fc = p->fc;
+    d.inv_ws = 1.0 / p->ws;
+    d.L = p->L;
+    d.inv4n2 = 1.0 / (4.0 * p->n * p->n);
+    d.kt = p->kt;
+    d.pre_kt = p->pre / p->kt;
+    for (int i = 0; i < 4; ++i) {
+        d.rc[i] = p->r * p->cos_a[i];
+        d.rs[i] = p->r * p->sin_a[i];
+        d.cos_a[i] = p->cos_a[i];
+        d.sin_a[i] = p->sin_a[i];
+    }
+    d.payload = p->payload != 0.0;
+    return d;
+}
+
+// sin(x)/x - 1 from x^2: a series accurate to ~1e-17 for x^2 <= 0.25, libm beyond.
+inline double sinc_m1_x2(double x2) {
+    if (x2 > 0.25) {
+        const double x = sqrt(x2);
+        return sin(x) / x - 1.0;
+    }
+    double s = -1.0 / 1307674368000.0;  // -1/15!
+    s = s * x2 + 1.0 / 6227020800.0;    //  1/13!
+    s = s * x2 - 1.0 / 39916800.0;      // -1/11!
+    s = s * x2 + 1.0 / 362880.0;        //  1/9!
+    s = s * x2 - 1.0 / 5040.0;          // -1/7!
+    s = s * x2 + 1.0 / 120.0;           //  1/5!
+    s = s * x2 - 1.0 / 6.0;             // -1/3!
+    return s * x2;
+}
+
+// The oracle's dl = 2n sin(theta/2n) (L/theta - delta) - L, delta = r cos(a - beta), rewritten
+// as S (L - theta delta) - L with S = sin(x)/x, x = theta/2n, theta delta = r (cos a tu + sin a tf):
+// the same function without a division or atan2, and exact at theta = 0 (dl = -theta delta).
+__attribute__((always_inline)) inline void dl(const PlantK& d, double tu, double tf, double out[4]) {
+    const double sm1 = sinc_m1_x2((tu * tu + tf * tf) * d.inv4n2);
+    for (int i = 0; i < 4; ++i) {
+        const double td = d.rc[i] * tu + d.rs[i] * tf;
+        out[i] = sm1 * (d.L - td) - td;
+    }
+}
+
+__attribute__((always_inline)) inline void tensions(const PlantK& d, const double x[4], const double sp[4], double t[4]) {
+    double l[4];
+    dl(d, x[0], x[1], l);
+    for (int i = 0; i < 4; ++i) {
+        const double stretch = d.pre_kt + sp[i] + l[i];
+        t[i] = d.kt * (stretch > 0.0 ? stretch : 0.0);
+    }
+}
+
+inline void force(const PlantK& d, const double t[4], double u[2]) {
+    u[0] = d.cos_a[0] * t[0] + d.cos_a[1] * t[1] + d.cos_a[2] * t[2] + d.cos_a[3] * t[3];
+    u[1] = d.sin_a[0] * t[0] + d.sin_a[1] * t[1] + d.sin_a[2] * t[2] + d.sin_a[3] * t[3];
+}
+
+// payload: inertia and gravity per axis (out of line, plant.cpp)
+void payload_terms(const wr_plant* p, double tu, double tf, double m[2], double g[2]);
+
+__attribute__((always_inline)) inline void deriv(const PlantK& d, const double x[4], const double u[2], double dx[4]) {
+    dx[0] = x[2];
+    dx[1] = x[3];
+    if (d.payload) {
+        double m[2], g[2];
+        payload_terms(d.p, x[0], x[1], m, g);
+        for (int a = 0; a < 2; ++a) {
+            const double w = x[2 + a];
+            const double fric = d.fc != 0.0 ? d.fc * tanh(w * d.inv_ws) : 0.0;
+            dx[2 + a] = (u[a] + g[a] - d.c * w - d.k * x[a] - fric) / m[a];
+        }
+        return;
+    }
+    for (int a = 0; a < 2; ++a) {
+        const double w = x[2 + a];
+        const double fric = d.fc != 0.0 ? d.fc * tanh(w * d.inv_ws) : 0.0;
+        dx[2 + a] = (u[a] - d.c * w - d.k * x[a] - fric) * d.inv_m;
+    }
+}
+
+__attribute__((always_inline)) inline void deriv_tendon(const PlantK& d, const double x[4], const double sp[4], double dx[4]) {
+    double t[4], u[2];
+    tensions(d, x, sp, t);
+    force(d, t, u);
+    deriv(d, x, u, dx);
+}
+
+template <bool Tendon>
+inline void rk4(const PlantK& d, double x[4], const double* in, double h) {
+    double k1[4], k2[4], k3[4], k4[4], y[4];
+    if (Tendon) deriv_tendon(d, x, in, k1); else deriv(d, x, in, k1);
+    for (int i = 0; i < 4; ++i) y[i] = x[i] + 0.5 * h * k1[i];
+    if (Tendon) deriv_tendon(d, y, in, k2); else deriv(d, y, in, k2);
+    for (int i = 0; i < 4; ++i) y[i] = x[i] + 0.5 * h * k2[i];
+    if (Tendon) deriv_tendon(d, y, in, k3); else deriv(d, y, in, k3);
+    for (int i = 0; i < 4; ++i) y[i] = x[i] + h * k3[i];
+    if (Tendon) deriv_tendon(d, y, in, k4); else deriv(d, y, in, k4);
+    for (int i = 0; i < 4; ++i) x[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
+}
+
+// One axis (ulnar) only: theta_f = omega_f = 0 held, the same equations restricted to axis 0
+// (the flexion force of the tendons is not integrated). For one-axis runs and the bench.
+__attribute__((always_inline)) inline double accel_axis0(const PlantK& d, double tu, double wu, const double sp[4]) {
+    const double sm1 = sinc_m1_x2(tu * tu * d.inv4n2);
+    double u = 0.0;
+    for (int i = 0; i < 4; ++i) {
+        const double td = d.rc[i] * tu;
+        const double stretch = d.pre_kt + sp[i] + (sm1 * (d.L - td) - td);
+        u += d.cos_a[i] * d.kt * (stretch > 0.0 ? stretch : 0.0);
+    }
+    double m = 1.0 / d.inv_m, g = 0.0;
+    if (d.payload) {
+        double mm[2], gg[2];
+        payload_terms(d.p, tu, 0.0, mm, gg);
+        m = mm[0];
+        g = gg[0];
+    }
+    const double fric = d.fc != 0.0 ? d.fc * tanh(wu * d.inv_ws) : 0.0;
+    return d.payload ? (u + g - d.c * wu - d.k * tu - fric) / m : (u - d.c * wu - d.k * tu - fric) * d.inv_m;
+}
+
+inline void rk4_axis0(const PlantK& d, double x[4], const double sp[4], double h) {
+    const double t0 = x[0], w0 = x[2];
+    const double a1 = accel_axis0(d, t0, w0, sp);
+    const double t2 = t0 + 0.5 * h * w0, w2 = w0 + 0.5 * h * a1;
+    const double a2 = accel_axis0(d, t2, w2, sp);
+    const double t3 = t0 + 0.5 * h * w2, w3 = w0 + 0.5 * h * a2;
+    const double a3 = accel_axis0(d, t3, w3, sp);
+    const double t4 = t0 + h * w3, w4 = w0 + h * a3;
+    const double a4 = accel_axis0(d, t4, w4, sp);
+    x[0] = t0 + h / 6.0 * (w0 + 2.0 * w2 + 2.0 * w3 + w4);
+    x[2] = w0 + h / 6.0 * (a1 + 2.0 * a2 + 2.0 * a3 + a4);
+    x[1] = 0.0;
+    x[3] = 0.0;
+}
+
+}  // namespace wrsim
