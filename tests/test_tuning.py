@@ -74,3 +74,15 @@ def test_tune_cli_writes_a_result_that_sim_accepts(tmp_path):
     assert json.loads(res.output)["gains"]["p1"] == pytest.approx(result["gains"]["p1"])
     res = CliRunner().invoke(main, ["tune", "--bounds", "p9=0:1", "--engine", "reference"])
     assert res.exit_code != 0 and "NAME=LO:HI" in res.output
+
+
+def test_pso_from_ones_beats_the_papers_gains_on_the_firmware_engine(cfg):
+    """Issue 8's acceptance at a CI-sized swarm: from (1, 1, 1) the swarm finds gains whose cost on
+    ulnar-30 (fixed-point firmware logic in SIL) is no worse than the paper's (50, 1, 40)."""
+    pytest.importorskip("wristctl.sil")
+    from wristctl.tuning.objective import Objective, Scenario
+    obj = Objective(cfg, "smc-paper", ["p1", "p2", "p3"], [Scenario("ulnar-30")], engine="firmware")
+    paper = float(obj(np.array([[50.0, 1.0, 40.0]]))[0])
+    st = pso.minimize(obj, [0.1, 0.1, 0.1], [200, 10, 200], n_particles=10, iterations=10, seed=0,
+                      start=np.array([1.0, 1.0, 1.0]))
+    assert st.gbest_f <= paper

@@ -16,7 +16,8 @@ from ..sweep import Job, Sweeper
 TUNED: dict[str, dict[str, tuple[float, float]]] = {
     "smc-paper": {"p1": (0.1, 200.0), "p2": (0.1, 10.0), "p3": (0.1, 200.0)},
     "smc-sgn": {"p1": (0.1, 200.0), "p2": (0.1, 10.0), "p3": (0.1, 200.0)},
-    "pid": {"kp": (0.0, 1000.0), "ki": (0.0, 1000.0), "kd": (0.0, 20.0)},
+    # inside the firmware's fixed-point formats (K<8> for kp and ki, K<10> for kd: wristctl.firmware.tables)
+    "pid": {"kp": (0.5, 127.0), "ki": (0.5, 127.0), "kd": (0.05, 31.0)},
 }
 
 
