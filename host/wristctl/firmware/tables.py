@@ -193,7 +193,7 @@ def tmb_table(cfg: WristConfig) -> np.ndarray:
     beam = Beam.from_config(cfg)
     half = tmb_half(cfg)
     f = np.arange(-half, half + 1) / float(1 << TMB_SHIFT)
-    theta = np.clip(beam.tmb_angle(f), -cfg.limits.angle_max_rad, cfg.limits.angle_max_rad)
+    theta = beam.tmb_angle(f)  # exact at every node: the last cell reaches just past the range
     return np.floor(theta * 2.0**28 + 0.5).astype(np.int32)
 
 
@@ -350,7 +350,7 @@ def render_header(cfg: WristConfig) -> str:
         "// row-major [i][j]; tendons 4, 2, 1 are its mirror images in theta_f, theta_u, both.",
         f"const int16_t kDlTable[kDlN * kDlN] WRIST_PROGMEM = {{\n{_c_array(fw.dl)}\n}};",
         "",
-        "// TMB: desired force (i - kTmbHalf) 2^-5 N -> theta_b (Q3_28 rad), clipped to the angle range.",
+        "// TMB: desired force (i - kTmbHalf) 2^-5 N -> theta_b (Q3_28 rad); forces beyond the table clip to its ends.",
         f"const int32_t kTmbTable[kTmbN] WRIST_PROGMEM = {{\n{_c_array(fw.tmb, 6)}\n}};",
         "",
         "}  // namespace gen",
