@@ -47,8 +47,8 @@ void payload_terms(const wr_plant* p, double tu, double tf, double m[2], double 
     for (int ax = 0; ax < 2; ++ax) {
         const double sq = jac[ax][0] * jac[ax][0] + jac[ax][1] * jac[ax][1] + jac[ax][2] * jac[ax][2];
         const double dot = jac[ax][0] * p->grav[0] + jac[ax][1] * p->grav[1] + jac[ax][2] * p->grav[2];
-        m[ax] = p->m + p->payload * sq / p->r;
-        g[ax] = p->payload * dot / p->r;
+        m[ax] = p->m + p->payload * sq / (p->L * p->L);
+        g[ax] = p->payload * dot / p->L;
     }
 }
 

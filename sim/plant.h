@@ -4,8 +4,9 @@
  *
  * force mode: u given; tendon mode: four spool positions (m wound in, 0 = pretensioned rest)
  * give T_i = k_t max(0, T_pre / k_t + s_i + dl_i(theta)), u_0 = sum cos(a_i) T_i,
- * u_1 = sum sin(a_i) T_i. Payload p at the tip: m_add = p |d tip/d theta_a|^2 / r,
- * g_a = p (g . d tip/d theta_a) / r (central differences, h = 1e-6, as the oracle).
+ * u_1 = sum sin(a_i) T_i. Payload p at the tip: m_add = p |d tip/d theta_a|^2 / L^2,
+ * g_a = p (g . d tip/d theta_a) / L (tip Jacobian by central differences, h = 1e-6; the
+ * oracle's is analytic, they agree to ~1e-9).
  * Plain C API so that the SIL library, the PIL harness and any C program can link it.
  */
 #ifndef WRIST_SIM_PLANT_H
