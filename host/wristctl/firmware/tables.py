@@ -39,7 +39,7 @@ TMB_MAX_HALF = 64
 # bias += L3 nu, nu the innovation at the capture time; the bias is a force the model misses). Tuned in SIL (tests/test_sil_estimator.py shows convergence).
 OBSERVER_GAINS = {
     "ideal": {"l1": 1.0, "l2": 100.0, "l3": 0.0},  # every tick, no latency: take the angle, trim the rate
-    "realistic": {"l1": 0.35, "l2": 1.0, "l3": 2.0},  # 60 Hz, 30 ms latency, 0.1 deg noise (the default)
+    "realistic": {"l1": 0.35, "l2": 3.0, "l3": 0.5},  # 60 Hz, 30 ms latency, 0.1 deg noise (the default)
 }
 
 
