@@ -1,0 +1,870 @@
+#include "device.h"
+
+namespace wrist {
+
+using proto::Error;
+using proto::Fault;
+using proto::Param;
+using proto::State;
+
+namespace {
+
+// ---- conversions (set-up time only: int64 allowed, never in the per-tick path) -----------------
+int64_t div_round(int64_t n, int64_t d) {  // d > 0
+  return n >= 0 ? (n + d / 2) / d : -((-n + d / 2) / d);
+}
+bool fit16(int64_t v, int16_t& out) {
+  if (v < -32768 || v > 32767) return false;
+  out = static_cast<int16_t>(v);
+  return true;
+}
+bool fit32(int64_t v, int32_t& out) {
+  if (v < static_cast<int64_t>(kI32Min) || v > static_cast<int64_t>(kI32Max)) return false;
+  out = static_cast<int32_t>(v);
+  return true;
+}
+constexpr int64_t p2(int n) { return static_cast<int64_t>(1) << n; }
+// q16 value -> K<F> mantissa, F <= 16: round(v / 2^(16-F)).
+template <int F>
+bool q16_to_k(int32_t v, K<F>& k) {
+  static_assert(F <= 16, "use a product for F > 16");
+  return fit16(div_round(v, p2(16 - F)), k.raw);
+}
+int32_t clamp_param(uint16_t id, int64_t v) {
+  proto::ParamInfo info;
+  if (!proto::param_info(id, info)) return 0;
+  if (v < info.min_raw) return info.min_raw;
+  if (v > info.max_raw) return info.max_raw;
+  return static_cast<int32_t>(v);
+}
+int64_t steps_per_m(const gen::Params& p) { return static_cast<int64_t>(p.act_steps_per_m.raw) * 8; }
+
+// The default raw value of a protocol parameter, derived from the controller's block (the
+// block is generated from the wrist config, so the config stays the one truth).
+int32_t default_raw(uint16_t id, const gen::Params& b) {
+  int32_t raw = 0;
+  if (proto::param_table_default(id, raw)) return raw;
+  const int64_t m = b.s_m.raw > 0 ? b.s_m.raw : 1;
+  int64_t v = 0;
+  switch (static_cast<Param>(id)) {
+    case Param::kSmcPaperP1:
+    case Param::kSmcSgnP1: v = static_cast<int64_t>(b.sp_p1.raw) * p2(10); break;
+    case Param::kSmcPaperP2:
+    case Param::kSmcSgnP2: v = static_cast<int64_t>(b.sp_p2.raw) * p2(6); break;
+    case Param::kSmcPaperP3:
+    case Param::kSmcSgnP3: v = div_round(static_cast<int64_t>(b.sp_b.raw) * b.sp_p2.raw * p2(6) * p2(7), m); break;
+    case Param::kSmcLam: v = static_cast<int64_t>(b.s_lam.raw) * p2(8); break;
+    case Param::kSmcKi: v = static_cast<int64_t>(b.s_ki.raw) * p2(12); break;
+    case Param::kSmcEta: v = div_round(static_cast<int64_t>(b.s_meta.raw) * p2(23), m); break;
+    case Param::kSmcPhi: v = b.s_inv_phi.raw > 0 ? div_round(p2(27), b.s_inv_phi.raw) : 0; break;
+    case Param::kPidKp: v = static_cast<int64_t>(b.pid_kp.raw) * p2(8); break;
+    case Param::kPidKi: v = static_cast<int64_t>(b.pid_ki.raw) * p2(8); break;
+    case Param::kPidKd: v = static_cast<int64_t>(b.pid_kd.raw) * p2(6); break;
+    case Param::kPidDerivativeFilterS:
+      v = b.pid_alpha.raw > 0 ? div_round(p2(16) * (p2(15) - b.pid_alpha.raw), 1000 * static_cast<int64_t>(b.pid_alpha.raw)) : 0;
+      break;
+    case Param::kLimitAngleMax: v = rshr32<12>(b.angle_max.raw); break;
+    case Param::kLimitForceMax: v = rshr32<8>(b.force_max.raw); break;
+    case Param::kLimitTensionMax: v = rshr32<8>(b.act_tmax.raw); break;
+    case Param::kLimitTendonSpeedMax: v = div_round(static_cast<int64_t>(b.act_vmax.raw) * 1000, steps_per_m(b)); break;
+    case Param::kLimitTendonAccelMax: v = div_round(static_cast<int64_t>(b.act_amax.raw) * 1000000, steps_per_m(b)); break;
+    case Param::kActuationPretension: v = rshr32<8>(b.act_pre.raw); break;
+    default: v = 0; break;
+  }
+  return clamp_param(id, v);
+}
+
+int32_t get(const int32_t* values, Param id) {
+  const int8_t i = param_index(static_cast<uint16_t>(id));
+  return i < 0 ? 0 : values[i];
+}
+
+bool apply_paper(const int32_t* values, bool sgn, gen::Params& p) {
+  const int64_t P1 = get(values, sgn ? Param::kSmcSgnP1 : Param::kSmcPaperP1);
+  const int64_t P2 = get(values, sgn ? Param::kSmcSgnP2 : Param::kSmcPaperP2);
+  const int64_t P3 = get(values, sgn ? Param::kSmcSgnP3 : Param::kSmcPaperP3);
+  if (P2 <= 0) return false;
+  bool ok = fit16(div_round(P1, p2(10)), p.sp_p1.raw);
+  ok = fit16(div_round(P2, p2(6)), p.sp_p2.raw) && ok;
+  ok = fit16(div_round(p.s_m.raw * P1, P2 * p2(7)), p.sp_a.raw) && ok;
+  ok = fit16(div_round(p.s_m.raw * P3, P2 * p2(7)), p.sp_b.raw) && ok;
+  return ok;
+}
+
+bool apply_z_max(const int32_t* values, gen::Params& p) {
+  const int64_t ki = get(values, Param::kSmcKi);
+  if (ki <= 0 || p.s_m.raw <= 0) {
+    p.s_z_max.raw = 0;
+    return true;
+  }
+  int64_t zq16 = div_round(static_cast<int64_t>(p.force_max.raw) * p2(26), static_cast<int64_t>(p.s_m.raw) * ki);
+  const int64_t lim = 2120640102LL;  // 7.9 rad s in Q28
+  int64_t z = zq16 > (lim >> 12) ? lim : zq16 * p2(12);
+  return fit32(z, p.s_z_max.raw);
+}
+
+inline int16_t sat16(int32_t v) {
+  return static_cast<int16_t>(v > 32767 ? 32767 : (v < -32768 ? -32768 : v));
+}
+inline Angle angle_from16(int16_t a) { return Angle{static_cast<int32_t>(a) * 16384}; }
+inline int16_t angle_to16(Angle a) { return sat16(rshr32<14>(a.raw)); }
+inline int32_t ms_to_us(int32_t ms) { return ms * 1000; }
+// q16 seconds -> microseconds
+inline uint32_t q16s_to_us(int32_t q) { return static_cast<uint32_t>((static_cast<int64_t>(q) * 1000000 + 32768) >> 16); }
+inline int32_t us_to_q16s(uint32_t us) { return static_cast<int32_t>((static_cast<int64_t>(us) << 16) / 1000000); }
+inline bool later(uint32_t a, uint32_t b) { return static_cast<int32_t>(a - b) > 0; }  // a after b
+
+}  // namespace
+
+// ---------------------------------------------------------------------------------------------
+Device::Device() : rx_(proto::Accept::kHostToMcu) {}
+
+void Device::init(const DeviceBoard& board) {
+  board_ = board;
+  p_ = board.params ? *board.params : gen::kDefaultParams;
+  tables_ = board.tables ? *board.tables : default_tables();
+  tables_.dl_half = static_cast<int16_t>(p_.dl_half);
+  tables_.tmb_half = static_cast<int16_t>(p_.tmb_half);
+  kind_ = ControllerKind::SmcPaper;
+  ctl_.init(&p_, &tables_, kind_);
+  rx_ = FrameParser(proto::Accept::kHostToMcu);
+  state_ = State::kIdle;
+  faults_ = 0;
+  drivers_ = false;
+  relax_disable_ = false;
+  fault_t_us_ = 0;
+  hold_phase_ = false;
+  now_us_ = 0;
+  tick_count_ = 0;
+  have_time_ = false;
+  last_frame_us_ = 0;
+  last_feedback_us_ = 0;
+  cam_.valid = 0;
+  cam_.capture_us = 0;
+  cam_.angle[0] = Angle{0};
+  cam_.angle[1] = Angle{0};
+  t_head_ = 0;
+  t_count_ = 0;
+  for (int a = 0; a < kAxes; ++a) {
+    hold_ref_[a].pos = Angle{0};
+    hold_ref_[a].vel = Rate{0};
+    hold_ref_[a].acc = Accel{0};
+    last_ref_[a] = hold_ref_[a];
+    prev_slope_[a] = Rate{0};
+  }
+  seg_t0_ = 0;
+  for (int a = 0; a < kAxes; ++a) {
+    out_.force[a] = Force{0};
+    out_.sigma[a] = Sigma{0};
+    out_.theta[a] = Angle{0};
+    out_.omega[a] = Rate{0};
+  }
+  for (int m = 0; m < kMotors; ++m) {
+    out_.tension[m] = p_.act_pre;
+    out_.steps[m] = 0;
+    steps_[m] = 0;
+  }
+  out_.flags = 0;
+  dup_valid_ = false;
+  dup_seq_ = 0;
+  dup_crc_ = 0;
+  dup_reply_id_ = 0;
+  dup_req_id_ = 0;
+  dup_error_ = 0;
+  dup_detail_ = 0;
+  duplicates_ = 0;
+  rx_overrun_ = 0;
+  tx_dropped_ = 0;
+  tx_head_ = 0;
+  tx_tail_ = 0;
+  tx_seq_ = 0;
+
+  load_defaults();
+  if (board_.storage.read) {
+    int32_t loaded[proto::kParamCount];
+    const StoreResult r = params_load(board_.storage, loaded);
+    if (r == StoreResult::kOk) {
+      for (uint8_t i = 0; i < proto::kParamCount; ++i) values_[i] = loaded[i];
+      apply_all();
+    } else if (r != StoreResult::kBlank) {
+      latch(Fault::kParamsDefault, 255, static_cast<int32_t>(r) * 65536, 0);
+    }
+  }
+}
+
+// ---- parameters --------------------------------------------------------------------------------
+void Device::load_defaults() {
+  const gen::Params& base = board_.params ? *board_.params : gen::kDefaultParams;
+  p_ = base;
+  for (uint8_t i = 0; i < proto::kParamCount; ++i) values_[i] = default_raw(proto::param_id_at(i), base);
+  refresh();
+}
+
+void Device::apply_all() {
+  const gen::Params& base = board_.params ? *board_.params : gen::kDefaultParams;
+  gen::Params p = base;
+  for (uint8_t i = 0; i < proto::kParamCount; ++i) {
+    const uint16_t id = proto::param_id_at(i);
+    if (values_[i] != default_raw(id, base)) {
+      if (!apply_param(id, values_, p)) return;  // keep the current block (values were range-checked)
+    }
+  }
+  p_ = p;
+  refresh();
+}
+
+int32_t Device::value(Param id) const { return get(values_, id); }
+
+void Device::refresh() {
+  host_us_ = static_cast<uint32_t>(ms_to_us(value(Param::kWatchdogHostMs)));
+  feedback_us_ = static_cast<uint32_t>(ms_to_us(value(Param::kWatchdogFeedbackMs)));
+  hold_us_ = static_cast<uint32_t>(ms_to_us(value(Param::kWatchdogHoldMs)));
+  underrun_us_ = static_cast<uint32_t>(ms_to_us(value(Param::kWatchdogTargetUnderrunMs)));
+  const int32_t div = value(Param::kTelemetryDivider);
+  divider_ = static_cast<uint16_t>(div > 0 ? div : 1);
+  min_quality_ = value(Param::kCameraMinQuality);
+  max_age_us_ = q16s_to_us(value(Param::kCameraMaxAgeS));
+  max_jump_ = value(Param::kCameraMaxJump) * 4096;  // q16 -> Q28
+}
+
+bool Device::param(uint16_t id, int32_t& raw) const {
+  const int8_t i = param_index(id);
+  if (i < 0) return false;
+  raw = values_[i];
+  return true;
+}
+
+bool Device::apply_param(uint16_t id, const int32_t* v, gen::Params& p) const {
+  const int32_t x = get(v, static_cast<Param>(id));
+  const int64_t m = p.s_m.raw;
+  const bool sgn = kind_ == ControllerKind::SmcSgn;
+  switch (static_cast<Param>(id)) {
+    case Param::kSmcPaperP1:
+    case Param::kSmcPaperP2:
+    case Param::kSmcPaperP3: {
+      gen::Params tmp = p;  // checks that the set fits even when it is not the active one
+      if (!apply_paper(v, false, tmp)) return false;
+      if (!sgn) p = tmp;
+      return true;
+    }
+    case Param::kSmcSgnP1:
+    case Param::kSmcSgnP2:
+    case Param::kSmcSgnP3: {
+      gen::Params tmp = p;
+      if (!apply_paper(v, true, tmp)) return false;
+      if (sgn) p = tmp;
+      return true;
+    }
+    case Param::kSmcLam:
+      return q16_to_k(x, p.s_lam) && fit16(div_round(m * x, p2(23)), p.s_mlam.raw);
+    case Param::kSmcKi:
+      return q16_to_k(x, p.s_ki) && fit16(div_round(m * x, p2(25)), p.s_mki.raw) && apply_z_max(v, p);
+    case Param::kSmcEta: return fit16(div_round(m * x, p2(23)), p.s_meta.raw);
+    case Param::kSmcPhi: return x > 0 && fit16(div_round(p2(27), x), p.s_inv_phi.raw);
+    case Param::kPidKp: return q16_to_k(x, p.pid_kp);
+    case Param::kPidKi: return q16_to_k(x, p.pid_ki);
+    case Param::kPidKd: return q16_to_k(x, p.pid_kd);
+    case Param::kPidDerivativeFilterS:
+      return fit16(div_round(p2(15) * p2(16), 1000 * static_cast<int64_t>(x) + p2(16)), p.pid_alpha.raw);
+    case Param::kLimitAngleMax: return fit32(static_cast<int64_t>(x) * p2(12), p.angle_max.raw);
+    case Param::kLimitForceMax:
+      return fit32(static_cast<int64_t>(x) * p2(8), p.force_max.raw) && apply_z_max(v, p);
+    case Param::kLimitTensionMax: return fit32(static_cast<int64_t>(x) * p2(8), p.act_tmax.raw);
+    case Param::kLimitTendonSpeedMax: return fit32(div_round(x * steps_per_m(p), 1000), p.act_vmax.raw);
+    case Param::kLimitTendonAccelMax: return fit32(div_round(x * steps_per_m(p), 1000000), p.act_amax.raw);
+    case Param::kActuationPretension: return fit32(static_cast<int64_t>(x) * p2(8), p.act_pre.raw);
+    default: return true;  // device-level parameters: read where they are used
+  }
+}
+
+// ---- receive and dispatch ------------------------------------------------------------------------
+void Device::rx_byte(uint8_t byte, uint32_t now_us) {
+  if (rx_.feed(byte)) on_frame(now_us);
+}
+
+void Device::on_frame(uint32_t now_us) {
+  last_frame_us_ = now_us;
+  const uint8_t id = rx_.id();
+  const uint8_t seq = rx_.seq();
+  const uint8_t* p = rx_.payload();
+  const uint8_t n = rx_.payload_len();
+  switch (id) {
+    case proto::Hello::kId: {
+      proto::Hello h;
+      if (!proto::decode(p, n, h)) return;
+      if (h.protocol_version != proto::kProtocolVersion) {
+        reply_nack(seq, id, Error::kVersionMismatch, proto::kProtocolVersion);
+        return;
+      }
+      dup_valid_ = false;
+      proto::HelloReply r;
+      r.req_seq = seq;
+      r.protocol_version = proto::kProtocolVersion;
+      r.protocol_hash = proto::kProtocolHash;
+      r.fw_major = kFwMajor;
+      r.fw_minor = kFwMinor;
+      r.fw_patch = kFwPatch;
+      r.build_id = board_.build_id;
+      r.build_flags = board_.build_flags;
+      r.board = board_.board;
+      r.mcu_clock_hz = board_.mcu_clock_hz;
+      r.config_hash = gen::kConfigHash32;
+      r.target_capacity = kTargetCapacity;
+      r.state = static_cast<uint8_t>(state_);
+      send(r, false);
+      return;
+    }
+    case proto::Ping::kId: {
+      proto::Ping q;
+      if (!proto::decode(p, n, q)) return;
+      proto::Pong r;
+      r.req_seq = seq;
+      r.host_time_us = q.host_time_us;
+      r.mcu_time_us = now_us;
+      send(r, false);
+      return;
+    }
+    case proto::GetParam::kId: {
+      proto::GetParam q;
+      if (!proto::decode(p, n, q)) return;
+      int32_t raw = 0;
+      if (!param(q.param_id, raw)) {
+        reply_nack(seq, id, Error::kUnknownParam, q.param_id);
+        return;
+      }
+      proto::ParamValue r;
+      r.req_seq = seq;
+      r.param_id = q.param_id;
+      r.value = raw;
+      send(r, false);
+      return;
+    }
+    case proto::GetCounters::kId: {
+      const FrameCounters& c = rx_.counters();
+      proto::ErrorCounters r;
+      r.req_seq = seq;
+      r.frames_ok = c.frames_ok;
+      r.bad_cobs = c.bad_cobs;
+      r.bad_length = c.bad_length;
+      r.bad_crc = c.bad_crc;
+      r.overflow = c.overflow;
+      r.unknown_id = c.unknown_id;
+      r.duplicates = duplicates_;
+      r.rx_overrun = rx_overrun_;
+      r.tx_dropped = tx_dropped_;
+      send(r, false);
+      return;
+    }
+    case proto::Feedback::kId:
+      on_feedback(p, n, now_us);
+      return;
+    default:
+      break;
+  }
+  if (!proto::is_acked(id)) return;  // (the parser accepts only ids of the table)
+  if (dup_valid_ && seq == dup_seq_ && rx_.crc() == dup_crc_) {
+    ++duplicates_;
+    send_cached();
+    return;
+  }
+  uint16_t detail = 0;
+  const Error e = exec_command(id, p, n, now_us, detail);
+  dup_valid_ = true;
+  dup_seq_ = seq;
+  dup_crc_ = rx_.crc();
+  dup_req_id_ = id;
+  dup_error_ = static_cast<uint8_t>(e);
+  if (e == Error::kOk) {
+    dup_reply_id_ = proto::Ack::kId;
+    dup_detail_ = static_cast<uint16_t>(kTargetCapacity - t_count_);
+  } else {
+    dup_reply_id_ = proto::Nack::kId;
+    dup_detail_ = detail;
+  }
+  send_cached();
+}
+
+void Device::send_cached() {
+  if (dup_reply_id_ == proto::Ack::kId) {
+    proto::Ack a;
+    a.req_seq = dup_seq_;
+    a.req_id = dup_req_id_;
+    a.target_free = dup_detail_;
+    send(a, false);
+  } else {
+    proto::Nack r;
+    r.req_seq = dup_seq_;
+    r.req_id = dup_req_id_;
+    r.error = dup_error_;
+    r.detail = dup_detail_;
+    send(r, false);
+  }
+}
+
+void Device::reply_nack(uint8_t req_seq, uint8_t req_id, Error e, uint16_t detail) {
+  proto::Nack r;
+  r.req_seq = req_seq;
+  r.req_id = req_id;
+  r.error = static_cast<uint8_t>(e);
+  r.detail = detail;
+  send(r, false);
+}
+
+void Device::reply_ack(uint8_t req_seq, uint8_t req_id) {
+  proto::Ack a;
+  a.req_seq = req_seq;
+  a.req_id = req_id;
+  a.target_free = static_cast<uint16_t>(kTargetCapacity - t_count_);
+  send(a, false);
+}
+
+namespace {
+constexpr uint16_t kStateFaultMask = static_cast<uint16_t>(~proto::mask_of(Fault::kParamsDefault));
+bool relaxed(const int32_t* s) {
+  for (int m = 0; m < kMotors; ++m)
+    if (s[m] != 0) return false;
+  return true;
+}
+}  // namespace
+
+Error Device::exec_command(uint8_t id, const uint8_t* p, uint8_t n, uint32_t now_us, uint16_t& detail) {
+  switch (id) {
+    case proto::SetParam::kId:
+      return cmd_set_param(p, n, detail);
+    case proto::ParamSave::kId: {
+      if (state_ == State::kArmed || state_ == State::kRunning) return Error::kBadState;
+      const StoreResult r = params_save(board_.storage, values_);
+      detail = static_cast<uint16_t>(r);
+      return r == StoreResult::kOk ? Error::kOk : Error::kEeprom;
+    }
+    case proto::ParamLoad::kId: {
+      proto::ParamLoad m;
+      if (!proto::decode(p, n, m)) return Error::kBadField;
+      if (state_ == State::kArmed || state_ == State::kRunning) return Error::kBadState;
+      if (m.source == static_cast<uint8_t>(proto::ParamSource::kDefaults)) {
+        load_defaults();
+        return Error::kOk;
+      }
+      if (m.source != static_cast<uint8_t>(proto::ParamSource::kEeprom)) return Error::kBadField;
+      int32_t loaded[proto::kParamCount];
+      const StoreResult r = params_load(board_.storage, loaded);
+      detail = static_cast<uint16_t>(r);
+      if (r != StoreResult::kOk) return Error::kEeprom;
+      for (uint8_t i = 0; i < proto::kParamCount; ++i) values_[i] = loaded[i];
+      apply_all();
+      return Error::kOk;
+    }
+    case proto::Arm::kId:
+      if (faults_ & kStateFaultMask) {
+        detail = faults_;
+        return Error::kFaultLatched;
+      }
+      if (state_ != State::kIdle) return Error::kBadState;
+      if (!relaxed(steps_)) return Error::kBadState;  // still relaxing after a disarm
+      enter_armed(true);
+      return Error::kOk;
+    case proto::Disarm::kId:
+      if (state_ == State::kFault) {
+        detail = faults_;
+        return Error::kFaultLatched;
+      }
+      if (state_ != State::kIdle) enter_idle();
+      return Error::kOk;
+    case proto::StartTrajectory::kId: {
+      proto::StartTrajectory m;
+      if (!proto::decode(p, n, m)) return Error::kBadField;
+      if (m.controller > static_cast<uint8_t>(proto::Controller::kPid)) {
+        detail = m.controller;
+        return Error::kBadField;
+      }
+      if (state_ == State::kFault) {
+        detail = faults_;
+        return Error::kFaultLatched;
+      }
+      if (state_ != State::kArmed) return Error::kBadState;
+      if (t_count_ == 0) return Error::kBadState;
+      const ControllerKind k = static_cast<ControllerKind>(m.controller);
+      const bool sgn_now = kind_ == ControllerKind::SmcSgn, sgn_new = k == ControllerKind::SmcSgn;
+      if (sgn_now != sgn_new) {
+        gen::Params tmp = p_;
+        if (!apply_paper(values_, sgn_new, tmp)) return Error::kOutOfRange;
+        p_ = tmp;
+      }
+      kind_ = k;
+      ctl_.set_kind(k);
+      if (!later(last_feedback_us_, now_us - feedback_us_)) last_feedback_us_ = now_us;
+      state_ = State::kRunning;
+      return Error::kOk;
+    }
+    case proto::Targets::kId:
+      return cmd_targets(p, n, now_us, detail);
+    case proto::Stop::kId:
+      if (state_ == State::kRunning) {
+        for (int a = 0; a < kAxes; ++a) {
+          hold_ref_[a].pos = last_ref_[a].pos;
+          hold_ref_[a].vel = Rate{0};
+          hold_ref_[a].acc = Accel{0};
+        }
+        t_count_ = 0;
+        state_ = State::kArmed;
+      }
+      return Error::kOk;
+    case proto::Estop::kId:
+      latch(Fault::kEstop, 255, 0, now_us);
+      return Error::kOk;
+    case proto::ClearFault::kId: {
+      proto::ClearFault m;
+      if (!proto::decode(p, n, m)) return Error::kBadField;
+      const uint16_t persist = static_cast<uint16_t>(m.mask & faults_);
+      if (fault_cause_persists(persist)) {
+        detail = persist;
+        return Error::kBadState;
+      }
+      faults_ = static_cast<uint16_t>(faults_ & ~m.mask);
+      if (state_ == State::kFault && (faults_ & kStateFaultMask) == 0) {
+        state_ = State::kIdle;
+        t_count_ = 0;
+      }
+      return Error::kOk;
+    }
+    default:
+      return Error::kUnsupported;
+  }
+}
+
+Error Device::cmd_set_param(const uint8_t* p, uint8_t n, uint16_t& detail) {
+  proto::SetParam m;
+  if (!proto::decode(p, n, m)) return Error::kBadField;
+  detail = m.param_id;
+  proto::ParamInfo info;
+  const int8_t i = param_index(m.param_id);
+  if (i < 0 || !proto::param_info(m.param_id, info)) return Error::kUnknownParam;
+  if (info.readonly) return Error::kReadonlyParam;
+  if (m.value < info.min_raw || m.value > info.max_raw) return Error::kOutOfRange;
+  if (state_ == State::kRunning) return Error::kBadState;
+  int32_t v[proto::kParamCount];
+  for (uint8_t k = 0; k < proto::kParamCount; ++k) v[k] = values_[k];
+  v[i] = m.value;
+  gen::Params tmp = p_;
+  if (!apply_param(m.param_id, v, tmp)) return Error::kOutOfRange;  // does not fit the firmware's format
+  p_ = tmp;
+  values_[i] = m.value;
+  refresh();
+  return Error::kOk;
+}
+
+Error Device::cmd_targets(const uint8_t* p, uint8_t n, uint32_t now_us, uint16_t& detail) {
+  proto::Targets m;
+  if (!proto::decode(p, n, m)) return Error::kBadField;
+  if (state_ == State::kFault) {
+    detail = faults_;
+    return Error::kFaultLatched;
+  }
+  if (state_ != State::kArmed && state_ != State::kRunning) return Error::kBadState;
+  if (m.points_count > 1 && m.dt_us == 0) return Error::kBadField;
+  const int32_t lim16 = rshr32<14>(p_.angle_max.raw);  // angle16 raw of the limit
+  for (uint8_t i = 0; i < m.points_count; ++i) {
+    const int32_t a = m.points[i].ulnar_radial, b = m.points[i].flexion_extension;
+    if (a > lim16 || a < -lim16 || b > lim16 || b < -lim16) {
+      detail = i;
+      return Error::kOutOfRange;
+    }
+  }
+  if (t_count_ > 0) {
+    const TargetPoint& last = targets_[(t_head_ + t_count_ - 1) % kTargetCapacity];
+    if (!later(m.t0_us, last.t_us)) {
+      detail = 0;
+      return Error::kBadField;  // not after the buffered ones
+    }
+  }
+  const uint32_t t_last = m.t0_us + static_cast<uint32_t>(m.dt_us) * (m.points_count - 1u);
+  if (later(now_us, t_last)) {
+    detail = static_cast<uint16_t>(m.points_count - 1u);
+    return Error::kTargetLate;
+  }
+  const uint16_t free_slots = static_cast<uint16_t>(kTargetCapacity - t_count_);
+  if (m.points_count > free_slots) {
+    detail = free_slots;
+    return Error::kBufferFull;
+  }
+  for (uint8_t i = 0; i < m.points_count; ++i) {
+    TargetPoint& t = targets_[(t_head_ + t_count_) % kTargetCapacity];
+    t.t_us = m.t0_us + static_cast<uint32_t>(m.dt_us) * i;
+    t.a[0] = m.points[i].ulnar_radial;
+    t.a[1] = m.points[i].flexion_extension;
+    ++t_count_;
+  }
+  return Error::kOk;
+}
+
+void Device::on_feedback(const uint8_t* p, uint8_t n, uint32_t now_us) {
+  proto::Feedback m;
+  if (!proto::decode(p, n, m)) return;
+  // quality gate: q / 255 < min_quality (q16)
+  if (static_cast<int32_t>(m.quality) * 65536 < min_quality_ * 255) return;
+  int32_t age = static_cast<int32_t>(now_us - m.capture_us);
+  uint32_t capture = m.capture_us;
+  if (age < -2000) return;  // from the future: the host's clock offset is wrong
+  if (age < 0) {
+    age = 0;
+    capture = now_us;
+  }
+  if (static_cast<uint32_t>(age) > max_age_us_) return;
+  const Angle y0 = angle_from16(m.ulnar_radial), y1 = angle_from16(m.flexion_extension);
+  if (state_ == State::kArmed || state_ == State::kRunning) {
+    const int32_t jump = max_jump_;
+    if (abs32((y0 - out_.theta[0]).raw) > jump || abs32((y1 - out_.theta[1]).raw) > jump) return;
+  }
+  cam_.valid = 1;
+  cam_.capture_us = capture;
+  cam_.angle[0] = y0;
+  cam_.angle[1] = y1;
+  last_feedback_us_ = now_us;
+}
+
+// ---- state machine ---------------------------------------------------------------------------------
+void Device::enter_armed(bool reset_controller) {
+  if (reset_controller) ctl_.reset();
+  for (int a = 0; a < kAxes; ++a) {
+    hold_ref_[a].pos = Angle{0};
+    hold_ref_[a].vel = Rate{0};
+    hold_ref_[a].acc = Accel{0};
+    last_ref_[a] = hold_ref_[a];
+    prev_slope_[a] = Rate{0};
+  }
+  t_count_ = 0;
+  drivers_ = true;
+  last_frame_us_ = now_us_;
+  state_ = State::kArmed;
+}
+
+void Device::enter_idle() {
+  t_count_ = 0;
+  state_ = State::kIdle;  // tick(): relax to the rest position, then disable the drivers
+  relax_disable_ = true;
+}
+
+void Device::note_tick_overrun() {
+  if (state_ == State::kArmed || state_ == State::kRunning) latch(Fault::kTickOverrun, 255, 0, now_us_);
+}
+
+void Device::latch(Fault f, uint8_t index, int32_t value_q16, uint32_t now_us) {
+  const uint16_t bit = proto::mask_of(f);
+  const bool is_new = (faults_ & bit) == 0;
+  faults_ = static_cast<uint16_t>(faults_ | bit);
+  if (bit & kStateFaultMask) {
+    if (state_ != State::kFault) {
+      state_ = State::kFault;
+      fault_t_us_ = now_us;
+      hold_phase_ = f != Fault::kEstop;
+      relax_disable_ = f == Fault::kEstop;
+      t_count_ = 0;
+    } else if (f == Fault::kEstop) {
+      hold_phase_ = false;
+      relax_disable_ = true;
+    }
+  }
+  if (is_new) {
+    proto::FaultReport r;
+    r.t_us = now_us;
+    r.fault = static_cast<uint8_t>(f);
+    r.latched = faults_;
+    r.state = static_cast<uint8_t>(state_);
+    r.index = index;
+    r.value = value_q16;
+    send(r, true);
+  }
+}
+
+bool Device::fault_cause_persists(uint16_t bits) const {
+  if (bits & proto::mask_of(Fault::kAngleLimit)) {
+    for (int a = 0; a < kAxes; ++a)
+      if (fabs_fx(out_.theta[a]) > p_.angle_max) return true;
+  }
+  return false;
+}
+
+void Device::reference_at(uint32_t now_us, AxisRef ref[kAxes]) {
+  while (t_count_ >= 2 && !later(targets_[(t_head_ + 1) % kTargetCapacity].t_us, now_us)) {
+    t_head_ = static_cast<uint16_t>((t_head_ + 1) % kTargetCapacity);
+    --t_count_;
+  }
+  if (t_count_ == 0) {
+    for (int a = 0; a < kAxes; ++a) ref[a] = hold_ref_[a];
+    return;
+  }
+  const TargetPoint& e0 = targets_[t_head_];
+  if (t_count_ == 1 || later(e0.t_us, now_us)) {
+    for (int a = 0; a < kAxes; ++a) {
+      ref[a].pos = angle_from16(e0.a[a]);
+      ref[a].vel = Rate{0};
+      ref[a].acc = Accel{0};
+    }
+    return;
+  }
+  const TargetPoint& e1 = targets_[(t_head_ + 1) % kTargetCapacity];
+  uint32_t T = e1.t_us - e0.t_us, dt = now_us - e0.t_us;
+  const bool new_segment = e0.t_us != seg_t0_;
+  for (int a = 0; a < kAxes; ++a) {
+    const int32_t d = static_cast<int32_t>(e1.a[a]) - static_cast<int32_t>(e0.a[a]);
+    if (new_segment) {  // once per segment: slope (Q24 rad/s) and the change of slope (Q20 rad/s^2)
+      int32_t slope = 0, acc = 0;
+      fit32(div_round(static_cast<int64_t>(d) * p2(10) * 1000000, static_cast<int64_t>(T)), slope);
+      fit32(div_round((static_cast<int64_t>(slope) - prev_slope_[a].raw) * 1000000, static_cast<int64_t>(T) * 16), acc);
+      ref[a].vel = Rate{slope};
+      ref[a].acc = Accel{acc};
+      prev_slope_[a] = Rate{slope};
+    } else {
+      ref[a].vel = last_ref_[a].vel;
+      ref[a].acc = last_ref_[a].acc;
+    }
+  }
+  seg_t0_ = e0.t_us;
+  while (T > (1UL << 19)) {
+    T >>= 1;
+    dt >>= 1;
+  }
+  const int32_t frac12 = static_cast<int32_t>((dt << 12) / T);  // 0 .. 4096
+  for (int a = 0; a < kAxes; ++a) {
+    const int32_t d = static_cast<int32_t>(e1.a[a]) - static_cast<int32_t>(e0.a[a]);
+    ref[a].pos = Angle{static_cast<int32_t>(e0.a[a]) * 16384 + d * frac12 * 4};
+  }
+}
+
+void Device::tick(uint32_t now_us) {
+  now_us_ = now_us;
+  if (!have_time_) {
+    have_time_ = true;
+    last_frame_us_ = now_us;
+    last_feedback_us_ = now_us;
+  }
+  if (state_ == State::kArmed || state_ == State::kRunning) {
+    const uint32_t since_frame = now_us - last_frame_us_;
+    if (since_frame > host_us_) {
+      latch(Fault::kHostWatchdog, 255, us_to_q16s(since_frame), now_us);
+    } else if (state_ == State::kRunning) {
+      const uint32_t since_fb = now_us - last_feedback_us_;
+      if (since_fb > feedback_us_)
+        latch(Fault::kFeedbackWatchdog, 255, us_to_q16s(since_fb), now_us);
+    }
+  }
+  if (state_ == State::kArmed || state_ == State::kRunning) {
+    TickInput in;
+    in.now_us = now_us;
+    if (state_ == State::kRunning) {
+      reference_at(now_us, in.ref);
+      // underrun: running past the last buffered point (reference_at keeps at least one)
+      const TargetPoint& last = targets_[(t_head_ + t_count_ - 1) % kTargetCapacity];
+      if (t_count_ <= 1 && later(now_us, last.t_us)) {
+        const uint32_t late = now_us - last.t_us;
+        if (late > underrun_us_) latch(Fault::kTargetUnderrun, 255, us_to_q16s(late), now_us);
+      }
+    } else {
+      for (int a = 0; a < kAxes; ++a) in.ref[a] = hold_ref_[a];
+    }
+    if (state_ != State::kFault) {
+      in.camera = cam_;
+      cam_.valid = 0;
+      ctl_.tick(in, out_);
+      for (int a = 0; a < kAxes; ++a) last_ref_[a] = in.ref[a];
+      // safety checks on what the controller asks for
+      for (int a = 0; a < kAxes; ++a) {
+        if (fabs_fx(out_.theta[a]) > p_.angle_max) {
+          latch(Fault::kAngleLimit, static_cast<uint8_t>(a), rshr32<12>(out_.theta[a].raw), now_us);
+          break;
+        }
+      }
+      const int32_t vmax = rshr32<16>(p_.act_vmax.raw) + 2;
+      for (int m = 0; m < kMotors && state_ != State::kFault; ++m) {
+        if (out_.tension[m] > p_.act_tmax) latch(Fault::kTensionLimit, static_cast<uint8_t>(m), rshr32<8>(out_.tension[m].raw), now_us);
+        const int32_t dv = out_.steps[m] - steps_[m];
+        if (dv > vmax || dv < -vmax) latch(Fault::kSpeedLimit, static_cast<uint8_t>(m), dv * 65536, now_us);
+      }
+      if (state_ != State::kFault) {
+        for (int m = 0; m < kMotors; ++m) steps_[m] = out_.steps[m];
+      }
+    }
+  } else {
+    tick_fault(now_us);
+  }
+  if (state_ != State::kIdle) {
+    if (++tick_count_ >= divider_) {
+      tick_count_ = 0;
+      send_telemetry(now_us);
+    }
+  } else {
+    tick_count_ = 0;
+  }
+}
+
+// fault and idle: hold (fault, watchdog.hold_ms), then move back to the rest position
+// (pretension) at the speed limit; then disable the drivers (idle, estop).
+void Device::tick_fault(uint32_t now_us) {
+  if (state_ == State::kFault && hold_phase_) {
+    if (now_us - fault_t_us_ < hold_us_) return;
+    hold_phase_ = false;
+  }
+  int32_t v = rshr32<16>(p_.act_vmax.raw);
+  if (v < 1) v = 1;
+  for (int m = 0; m < kMotors; ++m) {
+    if (steps_[m] > v) steps_[m] -= v;
+    else if (steps_[m] < -v) steps_[m] += v;
+    else steps_[m] = 0;
+  }
+  if (relaxed(steps_) && (state_ == State::kIdle || relax_disable_)) drivers_ = false;
+  for (int m = 0; m < kMotors; ++m) out_.tension[m] = p_.act_pre;  // the target of the relax
+}
+
+void Device::send_telemetry(uint32_t now_us) {
+  proto::Telemetry t;
+  t.t_us = now_us;
+  for (int a = 0; a < kAxes; ++a) {
+    t.reference[a] = angle_to16(last_ref_[a].pos);
+    t.estimate[a] = angle_to16(out_.theta[a]);
+    t.rate[a] = sat16(rshr32<14>(out_.omega[a].raw));
+    t.sigma[a] = sat16(rshr32<11>(out_.sigma[a].raw));
+    t.control[a] = state_ == State::kFault ? 0 : sat16(rshr32<14>(out_.force[a].raw));
+  }
+  for (int m = 0; m < kMotors; ++m) {
+    t.tension[m] = sat16(rshr32<14>(out_.tension[m].raw));
+    t.motor_steps[m] = steps_[m];
+  }
+  t.faults = faults_;
+  t.state = static_cast<uint8_t>(state_);
+  t.targets_buffered = t_count_;
+  send(t, true);
+}
+
+// ---- transmit ring --------------------------------------------------------------------------------
+bool Device::send_frame(uint8_t id, const uint8_t* payload, uint8_t len, bool stream) {
+  uint8_t buf[proto::kMaxWire];
+  const uint8_t n = encode_frame(id, tx_seq_, payload, len, buf);
+  if (n == 0) return false;
+  const uint16_t free_bytes = static_cast<uint16_t>(kTxRingSize - tx_pending());
+  const uint16_t need = static_cast<uint16_t>(n + (stream ? proto::kMaxWire : 0));  // streams leave room for a reply
+  if (free_bytes < need) {
+    ++tx_dropped_;
+    return false;
+  }
+  ++tx_seq_;
+  for (uint8_t i = 0; i < n; ++i) {
+    tx_[tx_head_ & (kTxRingSize - 1)] = buf[i];
+    ++tx_head_;
+  }
+  return true;
+}
+
+uint8_t Device::tx_pop() {
+  if (tx_head_ == tx_tail_) return 0;
+  const uint8_t b = tx_[tx_tail_ & (kTxRingSize - 1)];
+  ++tx_tail_;
+  return b;
+}
+
+uint16_t Device::tx_read(uint8_t* dst, uint16_t max) {
+  uint16_t n = 0;
+  while (n < max && tx_head_ != tx_tail_) dst[n++] = tx_pop();
+  return n;
+}
+
+}  // namespace wrist

@@ -1,0 +1,199 @@
+// wrist::Device: the firmware's command layer and safety state machine.
+//
+// It sits between the board layer (bytes, a 1 kHz tick, step targets, driver enables) and
+// the per-tick controller (controller.h). Portable C++14: no heap, STL, float or exceptions.
+//
+// Board-layer API (firmware/avr/main.cpp, firmware/native/native_device.cpp):
+//
+//   static wrist::Device dev;                    // one instance, static storage
+//   dev.init(board);                             // once, before the first tick (loads params)
+//   main loop:  while (uart_read(&b)) dev.rx_byte(b, micros_now);
+//               while (dev.tx_pending()) { if (!uart_tx_free()) break; uart_write(dev.tx_pop()); }
+//   every 1 ms: dev.tick(now_us); then give dev.steps()[m] to the step planner of motor m
+//               and dev.drivers_enabled() to the ENABLE pins.
+//   on a UART overrun / lost byte: dev.note_rx_overrun(n); on a late tick: dev.note_tick_overrun().
+//
+// State machine (proto::State):
+//   idle    drivers off. -> armed (arm), -> fault (estop)
+//   armed   drivers on, controller holding a constant reference (0 after arm, the last
+//           reference after stop); targets may be buffered. -> running (start_trajectory),
+//           -> idle (disarm), -> fault (any fault, estop)
+//   running controller following the target buffer. -> armed (stop), -> idle (disarm), -> fault
+//   fault   latched faults; motors first hold (watchdog.hold_ms, not for estop), then move back
+//           to their armed position (the pretensioned rest) at the speed limit; after an estop
+//           the drivers are then disabled. -> idle (clear_fault of every latched fault whose
+//           cause is gone).
+// Faults (proto::Fault), latched until clear_fault: feedback_watchdog (running, no accepted
+// camera sample for watchdog.feedback_ms), host_watchdog (armed/running, no valid frame for
+// watchdog.host_ms), angle_limit (|estimate| > limit.angle_max), tension_limit, speed_limit
+// (defensive: the actuation clips both, so these mean an internal error), target_underrun
+// (running past the last buffered target for watchdog.target_underrun_ms), estop,
+// tick_overrun (reported by the board). params_default is a warning bit: it latches when the
+// stored parameter block is bad (defaults in use) but does not change the state.
+//
+// Duplicates: the (seq, crc) of the last acknowledged command and its reply are kept; the
+// same (seq, crc) again is answered with the same reply and nothing is applied. hello clears it.
+#ifndef WRIST_DEVICE_H
+#define WRIST_DEVICE_H
+
+#include <stdint.h>
+
+#include "controller.h"
+#include "frame.h"
+#include "params_store.h"
+#include "protocol_gen.h"
+
+namespace wrist {
+
+constexpr uint16_t kTargetCapacity = 64;  // points (at 10 ms spacing: 640 ms ahead)
+constexpr uint16_t kTxRingSize = 256;     // bytes; must be a power of two
+constexpr uint8_t kFwMajor = 0;
+constexpr uint8_t kFwMinor = 4;
+constexpr uint8_t kFwPatch = 0;
+
+struct DeviceBoard {
+  ParamStorage storage;  // EEPROM or a byte array; storage.read == nullptr: none
+  uint32_t mcu_clock_hz;
+  uint8_t board;         // proto::Board
+  uint32_t build_id;
+  uint8_t build_flags;
+  // The controller's parameter block and tables; nullptr: the generated defaults. Must outlive
+  // the device (the block is copied, the tables are not).
+  const gen::Params* params;
+  const Tables* tables;
+};
+
+struct TargetPoint {
+  uint32_t t_us;
+  int16_t a[kAxes];  // angle16
+};
+
+class Device {
+ public:
+  Device();
+  void init(const DeviceBoard& board);
+
+  // One received byte at MCU time now_us.
+  void rx_byte(uint8_t byte, uint32_t now_us);
+  void note_rx_overrun(uint16_t lost) { rx_overrun_ += lost; }
+  void note_tick_overrun();
+  // The 1 kHz tick at MCU time now_us.
+  void tick(uint32_t now_us);
+
+  // Output of the last tick.
+  const int32_t* steps() const { return steps_; }
+  bool drivers_enabled() const { return drivers_; }
+  const TickOutput& last_output() const { return out_; }
+
+  // The transmit ring (the board layer drains it).
+  uint16_t tx_pending() const { return static_cast<uint16_t>(tx_head_ - tx_tail_); }
+  uint8_t tx_pop();
+  uint16_t tx_read(uint8_t* dst, uint16_t max);
+
+  proto::State state() const { return state_; }
+  uint16_t faults() const { return faults_; }
+  uint16_t targets_buffered() const { return t_count_; }
+  const FrameCounters& frame_counters() const { return rx_.counters(); }
+  uint32_t duplicates() const { return duplicates_; }
+  uint32_t tx_dropped() const { return tx_dropped_; }
+  // Protocol parameter value (raw) by id; false when unknown.
+  bool param(uint16_t id, int32_t& raw) const;
+
+ private:
+  // dispatch
+  void on_frame(uint32_t now_us);
+  void reply_ack(uint8_t req_seq, uint8_t req_id);
+  void reply_nack(uint8_t req_seq, uint8_t req_id, proto::Error e, uint16_t detail);
+  void send_cached();
+  proto::Error exec_command(uint8_t id, const uint8_t* p, uint8_t n, uint32_t now_us, uint16_t& detail);
+  proto::Error cmd_set_param(const uint8_t* p, uint8_t n, uint16_t& detail);
+  proto::Error cmd_targets(const uint8_t* p, uint8_t n, uint32_t now_us, uint16_t& detail);
+  void on_feedback(const uint8_t* p, uint8_t n, uint32_t now_us);
+  // state
+  void enter_armed(bool reset_controller);
+  void enter_idle();
+  void latch(proto::Fault f, uint8_t index, int32_t value_q16, uint32_t now_us);
+  bool fault_cause_persists(uint16_t bits) const;
+  void reference_at(uint32_t now_us, AxisRef ref[kAxes]);
+  void tick_fault(uint32_t now_us);
+  void send_telemetry(uint32_t now_us);
+  // params
+  void load_defaults();
+  void apply_all();
+  bool apply_param(uint16_t id, const int32_t* values, gen::Params& p) const;
+  int32_t value(proto::Param id) const;
+  void refresh();  // the cached device-level parameters below
+  // tx
+  bool send_frame(uint8_t id, const uint8_t* payload, uint8_t len, bool stream);
+  template <class M>
+  bool send(const M& m, bool stream) {
+    uint8_t payload[proto::kMaxPayload];
+    const uint8_t len = encode(m, payload);
+    if (len == proto::kEncodeError) return false;
+    return send_frame(M::kId, payload, len, stream);
+  }
+
+  DeviceBoard board_;
+  FrameParser rx_;
+  gen::Params p_;
+  Tables tables_;
+  Controller ctl_;
+  ControllerKind kind_;
+  int32_t values_[proto::kParamCount];
+  uint32_t host_us_, feedback_us_, hold_us_, underrun_us_, max_age_us_;
+  int32_t min_quality_, max_jump_;
+  uint16_t divider_;
+
+  proto::State state_;
+  uint16_t faults_;
+  bool drivers_;
+  bool relax_disable_;  // after the relax: disable the drivers (estop)
+  uint32_t fault_t_us_;
+  bool hold_phase_;
+  uint32_t now_us_;
+  uint16_t tick_count_;
+  bool have_time_;
+
+  // watchdogs
+  uint32_t last_frame_us_;
+  uint32_t last_feedback_us_;
+
+  // camera sample waiting for the next tick
+  CameraSample cam_;
+
+  // target buffer (ring)
+  TargetPoint targets_[kTargetCapacity];
+  uint16_t t_head_;
+  uint16_t t_count_;
+  AxisRef hold_ref_[kAxes];
+  AxisRef last_ref_[kAxes];
+  Rate prev_slope_[kAxes];
+  uint32_t seg_t0_;  // segment whose slope is prev_slope_
+
+  TickOutput out_;
+  int32_t steps_[kMotors];
+
+  // duplicate filter
+  bool dup_valid_;
+  uint8_t dup_seq_;
+  uint16_t dup_crc_;
+  uint8_t dup_reply_id_;  // Ack::kId or Nack::kId
+  uint8_t dup_req_id_;
+  uint8_t dup_error_;
+  uint16_t dup_detail_;
+
+  // counters
+  uint32_t duplicates_;
+  uint32_t rx_overrun_;
+  uint32_t tx_dropped_;
+
+  // tx ring
+  uint8_t tx_[kTxRingSize];
+  uint16_t tx_head_;
+  uint16_t tx_tail_;
+  uint8_t tx_seq_;
+};
+
+}  // namespace wrist
+
+#endif  // WRIST_DEVICE_H

@@ -1,0 +1,162 @@
+"""Byte transport of the link: pyserial for every port, and the simulated twins.
+
+`open_transport(spec)` takes
+  - any pyserial URL or device path: `/dev/ttyACM0`, `/dev/pts/7`, `loop://`, `socket://host:port`, ...
+  - `sim`: starts a virtual device (wristctl.vdev) in a subprocess and connects to its pty;
+  - `pil`: starts the AVR binary in simavr through `wristctl.pil.start_pil()` (when that module
+    exists) and connects to its pty.
+The returned Transport owns the twin it started and stops it on close().
+"""
+from __future__ import annotations
+
+import importlib
+import time
+from dataclasses import dataclass, field
+from typing import Any
+
+DEFAULT_BAUD = 1_000_000
+
+
+class LinkError(RuntimeError):
+    """The port cannot be opened, disappeared, or the device does not answer."""
+
+
+def _serial():
+    try:
+        import serial  # pyserial
+    except ImportError as exc:  # pragma: no cover
+        raise LinkError("pyserial is not installed: pip install pyserial") from exc
+    return serial
+
+
+@dataclass
+class Twin:
+    """A simulated device this process started: kind "sim" or "pil"."""
+
+    kind: str
+    port: str
+    handle: Any
+    pose_socket: str | None = None
+    info: dict = field(default_factory=dict)
+
+    def stop(self) -> None:
+        stop = getattr(self.handle, "stop", None) or getattr(self.handle, "close", None)
+        if stop:
+            stop()
+
+
+def start_twin(kind: str, **options: Any) -> Twin:
+    if kind == "sim":
+        from .. import vdev
+
+        v = vdev.spawn(speed=float(options.get("speed", 1.0)), observer=options.get("observer", "realistic"))
+        return Twin("sim", v.port, v, v.pose_socket, v.info)
+    if kind == "pil":
+        try:
+            pil = importlib.import_module("wristctl.pil")
+        except ImportError:
+            raise LinkError("--port pil needs wristctl.pil (the simavr twin), which this installation does not have") from None
+        start = getattr(pil, "start_pil", None)
+        if start is None:
+            raise LinkError("wristctl.pil has no start_pil(): the PIL twin is not available yet")
+        h = start()
+        port = getattr(h, "port", None) or (h.get("port") if isinstance(h, dict) else None)
+        if not port:
+            raise LinkError("start_pil() returned no port")
+        return Twin("pil", port, h, getattr(h, "pose_socket", None))
+    raise LinkError(f"unknown twin {kind!r}")
+
+
+class Transport:
+    """A pyserial port (any URL) with reopen; read() returns whatever arrived (b"" on timeout)."""
+
+    def __init__(self, url: str, baud: int = DEFAULT_BAUD, twin: Twin | None = None, read_timeout: float = 0.005):
+        self.url = url
+        self.baud = baud
+        self.twin = twin
+        self.read_timeout = read_timeout
+        self._ser = None
+
+    @property
+    def name(self) -> str:
+        return self.url if not self.twin else f"{self.twin.kind} ({self.url})"
+
+    def open(self) -> None:
+        serial = _serial()
+        try:
+            self._ser = serial.serial_for_url(self.url, baudrate=self.baud, timeout=self.read_timeout,
+                                              write_timeout=1.0, exclusive=None)
+        except (serial.SerialException, OSError, ValueError) as exc:
+            raise LinkError(f"cannot open {self.url}: {exc}") from None
+        try:
+            self._ser.reset_input_buffer()
+        except Exception:
+            pass
+
+    @property
+    def is_open(self) -> bool:
+        return self._ser is not None and self._ser.is_open
+
+    def reopen(self, deadline_s: float = 5.0) -> bool:
+        """Close and open again until deadline_s passes (the port may come back, e.g. a USB re-plug)."""
+        self.close_port()
+        t_end = time.monotonic() + deadline_s
+        while time.monotonic() < t_end:
+            try:
+                self.open()
+                return True
+            except LinkError:
+                time.sleep(0.1)
+        return False
+
+    def read(self) -> bytes:
+        serial = _serial()
+        s = self._ser
+        if s is None:
+            raise LinkError(f"{self.url} is closed")
+        try:
+            n = s.in_waiting
+            return s.read(n if n else 1)
+        except (serial.SerialException, OSError, TypeError, AttributeError) as exc:
+            raise LinkError(f"{self.url} disappeared: {exc}") from None
+
+    def write(self, data: bytes) -> None:
+        serial = _serial()
+        s = self._ser
+        if s is None:
+            raise LinkError(f"{self.url} is closed")
+        try:
+            s.write(data)
+        except (serial.SerialException, OSError, AttributeError) as exc:
+            raise LinkError(f"{self.url} disappeared: {exc}") from None
+
+    def close_port(self) -> None:
+        if self._ser is not None:
+            try:
+                self._ser.close()
+            except Exception:
+                pass
+            self._ser = None
+
+    def close(self) -> None:
+        self.close_port()
+        if self.twin:
+            self.twin.stop()
+            self.twin = None
+
+
+def open_transport(spec: str, baud: int = DEFAULT_BAUD, **twin_options: Any) -> Transport:
+    """Open a port by name or URL; `sim` / `pil` start the twin first (twin_options: speed, observer)."""
+    twin = None
+    url = spec
+    if spec in ("sim", "pil"):
+        twin = start_twin(spec, **twin_options)
+        url = twin.port
+    t = Transport(url, baud, twin)
+    try:
+        t.open()
+    except Exception:
+        if twin:
+            twin.stop()
+        raise
+    return t
