@@ -3,8 +3,9 @@
 
 namespace wrist {
 
+constexpr int32_t StepPlanner::kNoEdge;
+
 namespace {
-constexpr int32_t kNoEdge = -(static_cast<int32_t>(1) << 24);  // "no recent edge"
 constexpr int32_t kMaxDistance = 16383;                           // steps; keeps Q16 in 30 bits
 }  // namespace
 
@@ -53,7 +54,7 @@ void StepPlanner::requantize(uint32_t a_q16) {
   brake_ = (k > 0) ? a_q16 * ((k * (k - 1u)) / 2u) : 0u;
 }
 
-StepSegment StepPlanner::plan(int32_t target, const StepperLimits& lim, const StepperTiming& tim) {
+StepSegment StepPlanner::plan_moving(int32_t target, const StepperLimits& lim, const StepperTiming& tim) {
   const uint16_t window = tim.window;
   if (last_edge_ > kNoEdge) last_edge_ -= window;
   if (lim.a_q16 != a_) requantize(lim.a_q16);
@@ -92,7 +93,10 @@ StepSegment StepPlanner::plan(int32_t target, const StepperLimits& lim, const St
   if (dir_ < 0) vt = -vt;
   // Relative to a target at vt the braking distance is about B(k) - vt k / 2 when following
   // it (k near vt / a); k / 2 under-estimates the lead when faster than the target (safe).
-  int32_t lead = (static_cast<int32_t>(static_cast<int16_t>(vt)) * static_cast<int32_t>(k_)) / 2;  // steps
+  // (vt and k are small: one 16 x 16 -> 32 product; halved by shifts, no division.)
+  const uint32_t vk = static_cast<uint32_t>(static_cast<uint16_t>(vt < 0 ? -vt : vt)) * k_;
+  int32_t lead = static_cast<int32_t>(vk >> 1);
+  if (vt < 0) lead = -lead;
   if (lead > kMaxDistance) lead = kMaxDistance;
   if (lead < -kMaxDistance) lead = -kMaxDistance;
   int32_t ahead = along + lead * 65536;  // |.| < 2^31 by the two clamps
@@ -161,7 +165,7 @@ StepSegment StepPlanner::plan(int32_t target, const StepperLimits& lim, const St
                       static_cast<int32_t>(dir_ == last_dir_ ? tim.step_low_min : tim.dir_setup);
   int32_t first = static_cast<int32_t>(t1);
   if (first < last_edge_ + gap) first = last_edge_ + gap;
-  last_edge_ = first + static_cast<int32_t>(n - 1u) * static_cast<int32_t>(period);
+  last_edge_ = first + static_cast<int32_t>(static_cast<uint32_t>(static_cast<uint16_t>(n - 1u)) * period);
   last_dir_ = dir_;
   return StepSegment{static_cast<uint16_t>(first), period, static_cast<uint8_t>(n), dir_};
 }

@@ -49,14 +49,16 @@ struct StepperTiming {
                           // rising edge when the direction changes (DIR is written there)
 };
 
-// Defaults for a timer_hz timer and a tick_hz control tick: STEP high 4 us (DM542: 2.5),
-// low at least 4 us, and 25 us around a reversal (DM542 wants 5 us of DIR setup; the rest is
-// slack for the interrupt that writes DIR after the falling edge).
+// Defaults for a timer_hz timer and a tick_hz control tick: STEP high 16 us (DM542: 2.5; the
+// falling edge is loaded by the interrupt after the rising one, so the pulse must outlast that
+// interrupt's latency with all four motors and the USART busy), low at least 4 us, and 40 us
+// around a reversal (DM542: 5 us of DIR setup; the rest is slack for the interrupt that writes
+// DIR after the falling edge). Top speed per motor: 1 / 20 us = 50,000 steps/s.
 constexpr StepperTiming make_timing(uint32_t timer_hz, uint32_t tick_hz) {
   return StepperTiming{static_cast<uint16_t>(timer_hz / tick_hz),
+                       static_cast<uint16_t>(ns_to_ticks_ceil(16000, timer_hz)),
                        static_cast<uint16_t>(ns_to_ticks_ceil(4000, timer_hz)),
-                       static_cast<uint16_t>(ns_to_ticks_ceil(4000, timer_hz)),
-                       static_cast<uint16_t>(ns_to_ticks_ceil(25000, timer_hz))};
+                       static_cast<uint16_t>(ns_to_ticks_ceil(40000, timer_hz))};
 }
 
 // Limits in the planner's units; make them with make_limits().
@@ -106,7 +108,16 @@ class StepPlanner {
   void reset(int32_t position);
 
   // Plans the next window toward `target` (whole steps). Call once per control tick.
-  StepSegment plan(int32_t target, const StepperLimits& lim, const StepperTiming& tim);
+  // At rest on the target it returns at once (inline: no call, no register saves).
+  StepSegment plan(int32_t target, const StepperLimits& lim, const StepperTiming& tim) {
+    if (k_ == 0 && frac_ == 0 && target == pos_ && lim.a_q16 == a_) {
+      if (last_edge_ > kNoEdge) last_edge_ -= tim.window;
+      prev_target_ = target;
+      disp_ = 0;
+      return StepSegment{0, 0, 0, 0};
+    }
+    return plan_moving(target, lim, tim);
+  }
 
   int32_t position() const { return pos_; }  // whole steps at the end of the planned window
   uint16_t frac() const { return frac_; }    // sub-step part, Q16
@@ -118,6 +129,8 @@ class StepPlanner {
   int32_t last_edge() const { return last_edge_; }
 
  private:
+  static constexpr int32_t kNoEdge = -(static_cast<int32_t>(1) << 24);  // "no recent edge"
+  StepSegment plan_moving(int32_t target, const StepperLimits& lim, const StepperTiming& tim);
   void requantize(uint32_t a_q16);
 
   int32_t pos_;        // whole steps

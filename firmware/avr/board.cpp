@@ -1,0 +1,104 @@
+// Control tick (Timer2), EEPROM parameter block, watchdog, stack paint.
+#include <avr/eeprom.h>
+#include <avr/interrupt.h>
+#include <avr/io.h>
+#include <avr/wdt.h>
+
+#include "board.h"
+#include "frame.h"
+
+// ---- boot: paint the stack, stop a watchdog left running by a watchdog reset ----
+extern "C" {
+extern uint8_t _end;     // end of .data/.bss/.noinit (the heap is unused)
+extern uint8_t __stack;  // RAMEND
+uint8_t g_mcusr __attribute__((section(".noinit")));
+
+// .init1 runs before the stack is in use: fill [_end, RAMEND] with 0xC5 so the harness (or a
+// debugger) can find the deepest stack point as the first byte from _end that is not 0xC5.
+void wrist_paint_stack() __attribute__((naked, used, section(".init1")));
+void wrist_paint_stack() {
+  __asm__ volatile(
+      "    ldi r30, lo8(_end)\n"
+      "    ldi r31, hi8(_end)\n"
+      "    ldi r24, 0xC5\n"
+      "    ldi r25, hi8(__stack)\n"
+      "    rjmp 2f\n"
+      "1:  st Z+, r24\n"
+      "2:  cpi r30, lo8(__stack)\n"
+      "    cpc r31, r25\n"
+      "    brlo 1b\n"
+      "    breq 1b\n" ::);
+}
+
+// .init3: keep the reset cause, and disable the watchdog (it stays on after a watchdog reset).
+void wrist_wdt_off() __attribute__((naked, used, section(".init3")));
+void wrist_wdt_off() {
+  g_mcusr = MCUSR;
+  MCUSR = 0;
+  wdt_disable();
+}
+}
+
+namespace {
+volatile uint16_t g_ticks;
+}
+
+ISR(TIMER2_COMPA_vect) { g_ticks = static_cast<uint16_t>(g_ticks + 1u); }
+
+namespace board {
+
+void tick_init() {
+  TCCR2B = 0;
+  TCCR2A = _BV(WGM21);  // CTC, TOP = OCR2A
+  OCR2A = static_cast<uint8_t>(kCpuHz / 64 / kTickHz - 1);  // 249: 64 * 250 = 16,000 cycles
+  TIMSK2 = _BV(OCIE2A);
+  static_assert(kCpuHz / 64 / kTickHz * 64 == kStepTiming.window, "tick == window");
+}
+
+uint16_t tick_count() {
+  const uint8_t s = SREG;
+  cli();
+  const uint16_t t = g_ticks;
+  SREG = s;
+  return t;
+}
+
+// ---- EEPROM: [magic 'W' 'C'][length u16][CRC-16 u16][data] ----
+namespace {
+constexpr uint16_t kHeader = 6;
+uint16_t eeprom_crc(uint16_t len) {
+  uint16_t crc = wrist::kCrcInit;
+  for (uint16_t i = 0; i < len; ++i)
+    crc = wrist::crc16_update(crc, eeprom_read_byte(reinterpret_cast<const uint8_t*>(kHeader + i)));
+  return crc;
+}
+}  // namespace
+
+bool eeprom_load(void* dst, uint16_t len) {
+  if (len > kEepromSize - kHeader) return false;
+  if (eeprom_read_byte(reinterpret_cast<const uint8_t*>(0)) != 'W' ||
+      eeprom_read_byte(reinterpret_cast<const uint8_t*>(1)) != 'C')
+    return false;
+  if (eeprom_read_word(reinterpret_cast<const uint16_t*>(2)) != len) return false;
+  if (eeprom_read_word(reinterpret_cast<const uint16_t*>(4)) != eeprom_crc(len)) return false;
+  eeprom_read_block(dst, reinterpret_cast<const void*>(kHeader), len);
+  return true;
+}
+
+void eeprom_save(const void* src, uint16_t len) {
+  if (len > kEepromSize - kHeader) return;
+  eeprom_update_block(src, reinterpret_cast<void*>(kHeader), len);
+  const uint8_t* p = static_cast<const uint8_t*>(src);
+  uint16_t crc = wrist::kCrcInit;
+  for (uint16_t i = 0; i < len; ++i) crc = wrist::crc16_update(crc, p[i]);
+  eeprom_update_word(reinterpret_cast<uint16_t*>(2), len);
+  eeprom_update_word(reinterpret_cast<uint16_t*>(4), crc);
+  eeprom_update_byte(reinterpret_cast<uint8_t*>(0), 'W');
+  eeprom_update_byte(reinterpret_cast<uint8_t*>(1), 'C');
+}
+
+void watchdog_start() { wdt_enable(WDTO_120MS); }
+void watchdog_kick() { wdt_reset(); }
+uint8_t reset_cause() { return g_mcusr; }
+
+}  // namespace board

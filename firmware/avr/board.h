@@ -1,0 +1,83 @@
+// The ATmega2560 board layer: USART0, the 1 kHz control tick, STEP/DIR/ENABLE generation,
+// EEPROM, the watchdog. Thin: the planning lives in firmware/core (stepper.h).
+//
+// Timers (16 MHz clock, all started together):
+//   Timer2  CTC, clk/64, OCR2A = 249: the 1 kHz control tick (TIMER2_COMPA), 16,000 cycles.
+//   Timer1/3/4/5  normal mode, clk/1, free running 16-bit: one per motor. Channel A's output
+//     compare toggles that motor's STEP pin (OCnA) in hardware at the planned count, so an
+//     edge lands on its exact cycle even while another interrupt runs. The TIMERn_COMPA
+//     interrupt after each edge loads the next one: after a rising edge the falling edge
+//     (step_high ticks later), after a falling edge the next rising edge (and DIR, if the
+//     direction changes). Windows: control tick t plans the window that starts at count
+//     (t + 1) * 16000 mod 65536 on every motor timer.
+#ifndef WRIST_AVR_BOARD_H
+#define WRIST_AVR_BOARD_H
+
+#include <stdint.h>
+
+#include "pins.h"
+#include "stepper.h"
+
+namespace board {
+
+constexpr uint32_t kCpuHz = 16000000UL;
+constexpr uint32_t kTickHz = 1000;
+constexpr uint32_t kBaud = 1000000UL;
+constexpr wrist::StepperTiming kStepTiming = wrist::make_timing(kCpuHz, kTickHz);
+static_assert(kStepTiming.window == 16000, "one control tick = 16,000 timer ticks");
+static_assert(kStepTiming.step_high >= wrist::ns_to_ticks_ceil(wrist::dm542::kStepHighMinNs, kCpuHz),
+              "DM542: STEP high >= 2.5 us");
+static_assert(kStepTiming.dir_setup >= wrist::ns_to_ticks_ceil(wrist::dm542::kDirSetupMinNs, kCpuHz),
+              "DM542: DIR setup >= 5 us");
+
+// ---- USART0: interrupt-driven ring buffers (256 bytes each way) ----
+void uart_init();
+bool uart_read(uint8_t* byte);             // false when nothing is waiting
+bool uart_rx_pending();
+bool uart_write(uint8_t byte);             // false (byte dropped) when the TX ring is full
+uint8_t uart_write_buf(const uint8_t* p, uint8_t n);  // bytes queued
+uint8_t uart_tx_free();
+struct UartCounters {
+  uint16_t rx_overflow;  // bytes lost: RX ring full
+  uint16_t rx_errors;    // frame errors / data overruns seen by the USART
+  uint16_t tx_dropped;   // bytes refused: TX ring full
+};
+UartCounters uart_counters();
+
+// ---- control tick ----
+void tick_init();                      // configures Timer2 (started by timers_start())
+uint16_t tick_count();                 // ticks since start (wraps)
+
+// ---- steps ----
+void steps_init();                     // pins, timers 1/3/4/5 (started by timers_start())
+void timers_start();                   // starts the tick and the four step timers together
+// Queues one window's segment for motor m; `window_origin` is the window's start count.
+// Returns false if the motor's queue is full (the segment is dropped and counted).
+bool steps_queue(uint8_t m, const wrist::StepSegment& s, uint16_t window_origin);
+inline bool steps_push(uint8_t m, const wrist::StepSegment& s, uint16_t window_origin) {
+  return s.count == 0 || steps_queue(m, s, window_origin);  // nothing to queue: no call
+}
+int32_t steps_position(uint8_t m);     // steps emitted (counted at rising edges)
+bool steps_busy(uint8_t m);            // an edge is scheduled
+void steps_enable(uint8_t m, bool on); // DM542 ENABLE
+struct StepCounters {
+  uint16_t late_rise;    // rising edges that could not be placed at their planned count
+  uint16_t late_fall;    // falling edges placed late (pulse longer than step_high)
+  uint16_t queue_full;   // segments dropped
+};
+StepCounters steps_counters(uint8_t m);
+uint16_t window_origin(uint16_t tick);  // start count of the window planned at `tick`
+
+// ---- EEPROM: one parameter block with a header (magic, length, CRC-16) ----
+constexpr uint16_t kEepromSize = 4096;
+bool eeprom_load(void* dst, uint16_t len);          // false: no valid block of that length
+void eeprom_save(const void* src, uint16_t len);    // writes only bytes that change
+
+// ---- watchdog ----
+void watchdog_start();  // 120 ms
+void watchdog_kick();
+uint8_t reset_cause();  // MCUSR at boot (bit 3 WDRF: the watchdog fired)
+
+}  // namespace board
+
+#endif  // WRIST_AVR_BOARD_H

@@ -1,0 +1,92 @@
+// USART0 at 1,000,000 baud: U2X, UBRR = 1 (16 MHz / (8 * 2) = 1 MHz exactly, 0 % error),
+// 8N1, interrupt-driven 256-byte rings (8-bit indices wrap by themselves).
+#include <avr/interrupt.h>
+#include <avr/io.h>
+
+#include "board.h"
+
+namespace {
+uint8_t rx_buf[256];
+uint8_t tx_buf[256];
+volatile uint8_t rx_head, rx_tail;  // ISR writes head, main reads tail
+volatile uint8_t tx_head, tx_tail;  // main writes head, ISR reads tail
+volatile uint16_t rx_overflow, rx_errors, tx_dropped;
+}  // namespace
+
+static_assert(board::kCpuHz / (8UL * board::kBaud) - 1 == 1, "UBRR0 = 1 at 16 MHz, U2X");
+
+ISR(USART0_RX_vect) {
+  const uint8_t status = UCSR0A;
+  const uint8_t c = UDR0;
+  if (status & (_BV(FE0) | _BV(DOR0))) ++rx_errors;
+  const uint8_t h = rx_head;
+  const uint8_t n = static_cast<uint8_t>(h + 1u);
+  if (n == rx_tail) {
+    ++rx_overflow;
+    return;
+  }
+  rx_buf[h] = c;
+  rx_head = n;
+}
+
+ISR(USART0_UDRE_vect) {
+  const uint8_t t = tx_tail;
+  if (t == tx_head) {
+    UCSR0B &= static_cast<uint8_t>(~_BV(UDRIE0));
+    return;
+  }
+  UDR0 = tx_buf[t];
+  tx_tail = static_cast<uint8_t>(t + 1u);
+}
+
+namespace board {
+
+void uart_init() {
+  UBRR0H = 0;
+  UBRR0L = static_cast<uint8_t>(kCpuHz / (8UL * kBaud) - 1);
+  UCSR0A = _BV(U2X0);
+  UCSR0C = _BV(UCSZ01) | _BV(UCSZ00);  // 8N1
+  UCSR0B = _BV(RXEN0) | _BV(TXEN0) | _BV(RXCIE0);
+}
+
+bool uart_read(uint8_t* byte) {
+  const uint8_t t = rx_tail;
+  if (t == rx_head) return false;
+  *byte = rx_buf[t];
+  rx_tail = static_cast<uint8_t>(t + 1u);
+  return true;
+}
+
+bool uart_rx_pending() { return rx_tail != rx_head; }
+
+bool uart_write(uint8_t byte) {
+  const uint8_t h = tx_head;
+  const uint8_t n = static_cast<uint8_t>(h + 1u);
+  if (n == tx_tail) {
+    ++tx_dropped;
+    return false;
+  }
+  tx_buf[h] = byte;
+  tx_head = n;
+  // Not atomic, and benign: the UDRE interrupt only ever clears UDRIE0, which is set here.
+  UCSR0B |= _BV(UDRIE0);
+  return true;
+}
+
+uint8_t uart_tx_free() { return static_cast<uint8_t>(tx_tail - tx_head - 1u); }
+
+uint8_t uart_write_buf(const uint8_t* p, uint8_t n) {
+  uint8_t i = 0;
+  while (i < n && uart_write(p[i])) ++i;
+  return i;
+}
+
+UartCounters uart_counters() {
+  const uint8_t s = SREG;
+  cli();
+  const UartCounters c{rx_overflow, rx_errors, tx_dropped};
+  SREG = s;
+  return c;
+}
+
+}  // namespace board

@@ -1,0 +1,283 @@
+"""Processor-in-the-loop: the real AVR image in simavr (sim/pil/harness.c), driven from Python.
+
+    elf = build_avr()                 # make -f firmware/avr/Makefile (if anything changed)
+    with start_pil(elf) as pil:       # spawns build/pil/wristctl-pil, reads its pty path
+        serial.Serial(pil.pty)        # talk to the firmware like to a board
+        pil.pattern(1)                # run a built-in step pattern (PK0..PK5 of the Mega)
+        print(pil.summary())          # cycle-exact figures so far
+    bench_avr()                       # the budgets of issue 5 as one dict (wristctl bench avr)
+
+The harness prints JSON lines on stdout (ready first, summary last) and takes commands on
+stdin ("pattern N L", "summary", "quit"); all figures are in CPU cycles at 16 MHz, measured
+in the simulation, never in wall time.
+"""
+from __future__ import annotations
+
+import json
+import os
+import re
+import select
+import shutil
+import subprocess
+import time
+from pathlib import Path
+from typing import Any
+
+REPO = Path(__file__).resolve().parents[2]
+BUILD = REPO / "build"
+AVR_ELF = BUILD / "avr" / "wristctl.elf"
+AVR_HEX = BUILD / "avr" / "wristctl.hex"
+PIL_EXE = BUILD / "pil" / "wristctl-pil"
+F_CPU = 16_000_000
+
+
+class PilError(RuntimeError):
+    """The AVR toolchain, the harness or the simulated firmware failed."""
+
+
+def _make(makefile: str, what: str) -> str:
+    if shutil.which("make") is None:
+        raise PilError("make not found")
+    r = subprocess.run(["make", "-s", "-f", str(REPO / makefile)], cwd=REPO, capture_output=True, text=True)
+    if r.returncode:
+        raise PilError(f"building {what} failed:\n{r.stdout}\n{r.stderr}")
+    return r.stdout + r.stderr
+
+
+def build_avr() -> Path:
+    """Builds build/avr/wristctl.elf and .hex with avr-g++ (incremental); returns the ELF."""
+    if shutil.which("avr-g++") is None:
+        raise PilError("avr-g++ not found (Debian: gcc-avr avr-libc binutils-avr)")
+    _make("firmware/avr/Makefile", "the AVR image")
+    return AVR_ELF
+
+
+def build_pil() -> Path:
+    """Builds build/pil/wristctl-pil against the static simavr libraries; returns the path."""
+    _make("sim/pil/Makefile", "the PIL harness")
+    return PIL_EXE
+
+
+def avr_size(elf: Path | str = AVR_ELF) -> dict[str, int]:
+    """Flash and static RAM of an ELF, from avr-size -A."""
+    r = subprocess.run(["avr-size", "-A", str(elf)], capture_output=True, text=True, check=True)
+    sec = {m.group(1): int(m.group(2)) for m in re.finditer(r"^\.(\w+)\s+(\d+)", r.stdout, re.M)}
+    flash = sec.get("text", 0) + sec.get("data", 0)
+    ram = sec.get("data", 0) + sec.get("bss", 0) + sec.get("noinit", 0)
+    return {"flash_bytes": flash, "ram_static_bytes": ram, "flash_total": 253952, "ram_total": 8192}
+
+
+class PilProcess:
+    """A running harness: .pty is the firmware's USART0, .pid the harness's process id."""
+
+    def __init__(self, args: list[str], timeout: float = 20.0):
+        self.proc = subprocess.Popen(args, stdin=subprocess.PIPE, stdout=subprocess.PIPE,
+                                     stderr=subprocess.PIPE, cwd=REPO)
+        self._buf = b""
+        self.final: dict[str, Any] | None = None
+        ready = self._read_event(("ready",), timeout)
+        if ready is None:
+            err = self._stderr_tail()
+            self.kill()
+            raise PilError(f"the PIL harness did not start: {err}")
+        self.pty: str = ready["pty"]
+        self.pid: int = int(ready["pid"])
+
+    # -- JSON lines from the harness --
+    def _readline(self, deadline: float) -> bytes | None:
+        fd = self.proc.stdout.fileno()
+        while b"\n" not in self._buf:
+            left = deadline - time.monotonic()
+            if left <= 0:
+                return None
+            r, _, _ = select.select([fd], [], [], left)
+            if not r:
+                return None
+            chunk = os.read(fd, 65536)
+            if not chunk:
+                return None
+            self._buf += chunk
+        line, self._buf = self._buf.split(b"\n", 1)
+        return line
+
+    def _read_event(self, events: tuple[str, ...], timeout: float) -> dict[str, Any] | None:
+        deadline = time.monotonic() + timeout
+        while True:
+            line = self._readline(deadline)
+            if line is None:
+                return None
+            try:
+                ev = json.loads(line)
+            except json.JSONDecodeError:
+                continue
+            if ev.get("event") == "final":
+                self.final = ev
+            if ev.get("event") in events:
+                return ev
+
+    def _stderr_tail(self) -> str:
+        try:
+            r, _, _ = select.select([self.proc.stderr.fileno()], [], [], 0.2)
+            return os.read(self.proc.stderr.fileno(), 4096).decode(errors="replace") if r else ""
+        except (OSError, ValueError):
+            return ""
+
+    def _send(self, line: str) -> None:
+        if self.proc.poll() is not None:
+            raise PilError("the PIL harness has exited")
+        self.proc.stdin.write((line + "\n").encode())
+        self.proc.stdin.flush()
+
+    # -- control --
+    def pattern(self, number: int, level: int = 0) -> None:
+        """Selects a built-in step pattern (0 = none) as if PK0..PK5 were grounded."""
+        self._send(f"pattern {int(number)} {int(level)}")
+
+    def summary(self, timeout: float = 20.0) -> dict[str, Any]:
+        """The harness's figures so far (cycle counts, steps, timing, RAM)."""
+        self._send("summary")
+        ev = self._read_event(("summary", "final"), timeout)
+        if ev is None:
+            raise PilError("no summary from the PIL harness")
+        return ev
+
+    def close(self, timeout: float = 20.0) -> dict[str, Any] | None:
+        """Stops the simulation cleanly; returns the final summary."""
+        if self.proc.poll() is None:
+            try:
+                self._send("quit")
+                self.proc.stdin.close()
+            except (PilError, OSError):
+                pass
+            if self.final is None:
+                self._read_event(("final",), timeout)
+            try:
+                self.proc.wait(timeout=timeout)
+            except subprocess.TimeoutExpired:
+                self.kill()
+        else:
+            if self.final is None:
+                self._read_event(("final",), 1.0)
+        for f in (self.proc.stdout, self.proc.stderr):
+            try:
+                f.close()
+            except OSError:
+                pass
+        return self.final
+
+    def kill(self) -> None:
+        if self.proc.poll() is None:
+            self.proc.kill()  # this process only (by its own handle)
+            self.proc.wait(timeout=10)
+
+    def __enter__(self) -> "PilProcess":
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+def _harness_args(elf: Path | str | None, *, ms: float | None, pattern: int, level: int,
+                  realtime: bool, log: Path | str | None, stdin: bool) -> list[str]:
+    exe = PIL_EXE if PIL_EXE.exists() else build_pil()
+    args = [str(exe)]
+    if ms:
+        args += ["--ms", str(ms)]
+    if realtime:
+        args.append("--realtime")
+    if pattern:
+        args += ["--pattern", str(pattern), "--level", str(level)]
+    if log:
+        args += ["--log", str(log)]
+    if not stdin:
+        args.append("--no-stdin")
+    args.append(str(elf or build_avr()))
+    return args
+
+
+def start_pil(elf: Path | str | None = None, *, pattern: int = 0, level: int = 0, realtime: bool = True,
+              ms: float | None = None, log: Path | str | None = None) -> PilProcess:
+    """Starts the PIL twin on `elf` (default: the built image) and returns once its pty exists.
+
+    realtime=True paces the simulation to wall time while the firmware sleeps (for a host
+    talking to it); realtime=False runs as fast as the simulator can."""
+    if elf is None:
+        elf = build_avr()
+        build_pil()
+    return PilProcess(_harness_args(elf, ms=ms, pattern=pattern, level=level, realtime=realtime,
+                                    log=log, stdin=True))
+
+
+def run_pil(ms: float, *, elf: Path | str | None = None, pattern: int = 0, level: int = 0,
+            log: Path | str | None = None, timeout: float = 300.0) -> dict[str, Any]:
+    """Runs the firmware for `ms` simulated milliseconds at full speed; the final summary."""
+    args = _harness_args(elf, ms=ms, pattern=pattern, level=level, realtime=False, log=log, stdin=False)
+    r = subprocess.run(args, capture_output=True, timeout=timeout, cwd=REPO)
+    for line in reversed(r.stdout.decode().splitlines()):
+        try:
+            ev = json.loads(line)
+        except json.JSONDecodeError:
+            continue
+        if ev.get("event") == "final":
+            if r.returncode:
+                raise PilError(f"the firmware crashed in the PIL twin: {ev}")
+            return ev
+    raise PilError(f"the PIL harness failed: {r.stderr.decode(errors='replace')[-2000:]}")
+
+
+# Keys of issue 5's budgets that need the core's control layer (not in the image yet).
+PENDING_CORE = ("smc_law_cycles",)
+BUDGETS = {
+    "control_tick_cycles_max": 2000,
+    "smc_law_cycles": 400,
+    "step_isr_cycles_max": 150,
+    "step_error_cycles_max": 16,
+    "dm542_violations": 0,
+    "step_rate_min_required": 40000,
+    "ram_bytes_max": 4096,
+}
+
+
+def bench_avr(*, sweep_ms: float = 2000.0, level_ms: float = 600.0) -> dict[str, Any]:
+    """Cycle-exact figures of the AVR image in the PIL twin (`wristctl bench avr --json`).
+
+    Runs demo pattern 1 (all four motors sweeping, reversals included) for the tick, ISR,
+    timing and RAM figures, then pattern 2 (four motors ping-pong) at rising speed levels:
+    step_rate_max is the highest aggregate rate at which no rising edge was late and no DM542
+    limit was broken. Until the core's control layer is in the image, the control tick is the
+    demo's (targets + step planning of 4 motors); smc_law_cycles is pending."""
+    elf = build_avr()
+    build_pil()
+    size = avr_size(elf)
+    sweep = run_pil(sweep_ms, elf=elf, pattern=1)
+    levels = []
+    rate_max = 0
+    for level in range(8):
+        s = run_pil(level_ms, elf=elf, pattern=2, level=level)
+        rate = 4 * 5000 * (level + 1)
+        ok = s["step_edges_late"] == 0 and s["dm542_violations"] == 0 and s["step_edges_unplanned"] == 0
+        levels.append({"level": level, "aggregate_steps_s": rate, "ok": ok,
+                       "late": s["step_edges_late"], "step_error_cycles_max": s["step_error_cycles_max"],
+                       "step_isr_cycles_max": s["step_isr_cycles_max"], "cpu_load": s["cpu_load"]})
+        if ok:
+            rate_max = rate
+        else:
+            break
+    keys = ("control_tick_cycles_min", "control_tick_cycles_median", "control_tick_cycles_max",
+            "stepper_plan_cycles_min", "stepper_plan_cycles_median", "stepper_plan_cycles_max",
+            "step_isr_cycles_min", "step_isr_cycles_mean", "step_isr_cycles_max",
+            "tick_isr_cycles_max", "uart_rx_isr_cycles_max", "uart_udre_isr_cycles_max",
+            "step_error_cycles_max", "step_edges_measured", "step_edges_late",
+            "step_high_min_cycles", "step_low_min_cycles", "dir_setup_min_cycles",
+            "dm542_violations", "dm542", "cpu_load", "ram_static_bytes", "stack_max_bytes",
+            "ram_bytes_max", "ram_free_min_bytes", "tick_overruns")
+    out: dict[str, Any] = {"bench": "avr", "f_cpu": F_CPU, "source": "simavr 1.6 PIL twin, cycles",
+                           **{k: sweep[k] for k in keys}}
+    out["cpu_load_1khz"] = sweep["cpu_load"]
+    out["step_rate_max"] = rate_max
+    out["step_rate_levels"] = levels
+    out["flash_bytes"] = size["flash_bytes"]
+    out["smc_law_cycles"] = None
+    out["pending"] = list(PENDING_CORE) + ["control tick with the controller (demo planning only)"]
+    out["budgets"] = BUDGETS
+    return out

@@ -1,0 +1,96 @@
+"""The AVR image: builds with zero warnings, reports flash/RAM, platformio.ini agrees, flash CLI."""
+from __future__ import annotations
+
+import configparser
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+from click.testing import CliRunner
+
+REPO = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(REPO / "firmware" / "avr"))
+import pio_env  # noqa: E402
+
+needs_avr = pytest.mark.skipif(shutil.which("avr-g++") is None, reason="needs avr-g++ (gcc-avr)")
+
+
+@needs_avr
+def test_avr_image_builds_without_warnings_and_reports_size(tmp_path):
+    out = REPO / "build" / "avr"
+    for p in out.glob("obj/**/*.o"):
+        p.unlink()
+    r = subprocess.run(["make", "-f", str(REPO / "firmware/avr/Makefile")], cwd=REPO, capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    assert "warning" not in (r.stdout + r.stderr).lower()
+    assert "-Wall -Wextra -Werror" in r.stdout and "-Os" in r.stdout and "-std=gnu++14" in r.stdout
+    assert "-fno-exceptions -fno-rtti" in r.stdout and "-mmcu=atmega2560" in r.stdout
+    line = [ln for ln in r.stdout.splitlines() if ln.startswith("wristctl.elf: flash")]
+    assert line, r.stdout
+    from wristctl.pil import avr_size
+    size = avr_size(out / "wristctl.elf")
+    assert f"flash {size['flash_bytes']} bytes" in line[0]
+    assert f"RAM static {size['ram_static_bytes']} bytes" in line[0]
+    assert (out / "wristctl.hex").read_text().startswith(":")
+    assert size["ram_static_bytes"] < 2048 and size["flash_bytes"] < 64 * 1024
+
+
+@needs_avr
+def test_tables_are_in_flash():
+    """The demo's sine table and limit table live in .progmem (flash), not in RAM."""
+    r = subprocess.run(["avr-nm", "-C", str(REPO / "build/avr/wristctl.elf")], capture_output=True, text=True)
+    if r.returncode:
+        pytest.skip("image not built")
+    syms = {ln.split()[-1]: ln.split()[0] for ln in r.stdout.splitlines() if len(ln.split()) >= 3}
+    sine = [a for s, a in syms.items() if s.endswith("kSine")]
+    assert sine and int(sine[0], 16) < 0x800000  # program memory addresses are below 0x800000
+
+
+def test_platformio_ini_names_only_existing_files_and_the_makefile_flags():
+    cp = configparser.ConfigParser(inline_comment_prefixes=(";",))
+    cp.read(REPO / "platformio.ini")
+    env = cp["env:megaatmega2560"]
+    assert env["platform"] == "atmelavr" and env["board"] == "megaatmega2560"
+    assert "framework" not in env
+    assert cp["platformio"]["src_dir"] == "firmware"
+    srcs = pio_env.sources(cp)
+    assert srcs and all((REPO / s).is_file() for s in srcs)
+    assert "firmware/core/stepper.cpp" in srcs and "firmware/avr/main.cpp" in srcs
+    for pattern in pio_env.re.findall(r"[+-]<([^>]*)>", env["build_src_filter"]):
+        if pattern != "*":
+            assert list((REPO / "firmware").glob(pattern)), pattern
+    flags = pio_env.flags(cp)
+    for f in ("-Os", "-std=gnu++14", "-fno-exceptions", "-fno-rtti", "-Wall", "-Wextra", "-Werror"):
+        assert f in flags
+    for inc in (f[2:] for f in flags if f.startswith("-I")):
+        assert (REPO / inc).is_dir(), inc
+
+
+@pytest.mark.skipif(shutil.which("pio") is None, reason="PlatformIO not installed")
+def test_pio_project_config_parses():
+    r = subprocess.run(["pio", "project", "config", "--json-output"], cwd=REPO, capture_output=True,
+                       text=True, timeout=60)
+    assert r.returncode == 0, r.stderr
+    assert "megaatmega2560" in r.stdout
+
+
+def test_flash_dry_run_prints_the_avrdude_command():
+    from wristctl.flash import flash
+    r = CliRunner().invoke(flash, ["--port", "/dev/ttyACM7", "--dry-run"])
+    assert r.exit_code == 0, r.output
+    cmd = r.output.split()
+    assert cmd[0] == "avrdude"
+    assert " ".join(cmd[1:]).startswith("-p atmega2560 -c wiring -P /dev/ttyACM7 -b 115200 -D -U flash:w:")
+    assert cmd[-1].endswith("build/avr/wristctl.hex:i")
+    r = CliRunner().invoke(flash, ["--pio", "--dry-run", "--port", "/dev/ttyUSB0"])
+    assert r.exit_code == 0 and r.output.startswith("pio run -e megaatmega2560 -t upload")
+
+
+def test_pin_map_is_one_header_with_arduino_numbers():
+    src = (REPO / "firmware/avr/pins.h").read_text()
+    for pin in ("D11", "D5", "D6", "D46", "D22", "D23", "D28", "D29"):
+        assert pin in src
+    others = [p for p in (REPO / "firmware/avr").glob("*.cpp") if "PORTA" in p.read_text()]
+    assert not [p.name for p in others if p.name != "steps.cpp"]
