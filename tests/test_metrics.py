@@ -57,3 +57,14 @@ def test_tracking_reference_uses_the_error_band():
 def test_lengths_checked():
     with pytest.raises(ValueError):
         metrics.compute([0, 1], [0], [0, 1], [0, 1])
+
+
+def test_chattering_hf_ignores_a_smooth_transient_and_sees_oscillation():
+    t = np.linspace(0, 2, 2001)
+    smooth = np.tanh(5 * t)  # a deliberate, smooth change of force
+    m = metrics.compute(t, np.zeros_like(t), np.zeros_like(t), smooth)
+    assert m["chattering"] == pytest.approx(np.tanh(10.0) / 2, rel=1e-3)
+    assert m["chattering_hf"] < 0.01 * m["chattering"]
+    toggling = smooth + 0.01 * (-1.0) ** np.arange(len(t))  # 500 Hz chatter of 0.02 N peak to peak
+    m2 = metrics.compute(t, np.zeros_like(t), np.zeros_like(t), toggling)
+    assert m2["chattering_hf"] == pytest.approx(0.02 * 2000 / 2, rel=0.05)

@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pytest
 
-from wristctl.config import GAIN_SCHEMA, SCHEMA, load_config
+from wristctl.config import GAIN_SCHEMA, HOST_ONLY_CONTROLLERS, SCHEMA, load_config
 from wristctl.link import codegen, frame, messages, params, table_gen
 
 REPO = Path(__file__).resolve().parents[1]
@@ -61,10 +61,13 @@ def test_config_backed_params_name_real_config_keys():
 
 
 def test_every_controller_of_the_config_has_its_gains():
+    firmware_controllers = set(GAIN_SCHEMA) - set(HOST_ONLY_CONTROLLERS)
     covered = {p.config.split(".")[1] for p in params.PARAMS.values() if p.config and p.config.startswith("controller.")}
-    assert covered == set(GAIN_SCHEMA)
-    assert set(messages.enum_values("controller")) == set(GAIN_SCHEMA)
+    assert covered == firmware_controllers
+    assert set(messages.enum_values("controller")) == firmware_controllers
     for ctrl, gains in GAIN_SCHEMA.items():
+        if ctrl in HOST_ONLY_CONTROLLERS:
+            continue
         for key in gains:
             assert f"controller.{ctrl}.{key}" in {p.config for p in params.PARAMS.values()}
 

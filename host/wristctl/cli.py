@@ -9,6 +9,7 @@ from .cmd_compare import compare
 from .cmd_report import report
 from .cmd_sim import sim
 from .cmd_tune import tune
+from .firmware.commands import firmware
 from .vision.commands import camera, markers, track
 
 
@@ -29,6 +30,7 @@ main.add_command(tune)
 main.add_command(compare)
 main.add_command(bench)
 main.add_command(report)
+main.add_command(firmware)
 main.add_command(track)
 main.add_command(camera)
 main.add_command(markers)

@@ -18,7 +18,7 @@ from .sweep import Job, Sweeper
 
 CONTROLLERS = ("smc-paper", "smc-sgn", "smc", "pid", "mpc")  # mpc: host-only, reference engine
 BENCHMARKS = ("ulnar-30", "radial-30", "ramp", "sine:freq_hz=0.5", "sine:freq_hz=1", "circle")
-COLUMNS = ("rmse_rad", "settling_time_s", "steady_state_error_rad", "chattering", "peak_force_n")
+COLUMNS = ("rmse_rad", "settling_time_s", "steady_state_error_rad", "chattering", "chattering_hf", "peak_force_n")
 
 
 @dataclass(frozen=True)
@@ -45,7 +45,7 @@ def _fmt(v) -> str:
 
 
 def _table(rows: list[tuple[str, dict]]) -> str:
-    head = f"{'controller':<26}" + "".join(f"{c:>16}" for c in ("RMSE (rad)", "settling (s)", "sse (rad)", "chatter (N/s)", "peak F (N)"))
+    head = f"{'controller':<26}" + "".join(f"{c:>16}" for c in ("RMSE (rad)", "settling (s)", "sse (rad)", "chatter (N/s)", "chat>50Hz", "peak F (N)"))
     lines = [head, "-" * len(head)]
     for label, m in rows:
         lines.append(f"{label:<26}" + "".join(f"{_fmt(m.get(c)):>16}" for c in COLUMNS))

@@ -9,15 +9,14 @@ from pathlib import Path
 import click
 
 from . import metrics as metrics_mod
-from .config import ConfigError, WristConfig, load_config
+from .config import HOST_ONLY_CONTROLLERS, ConfigError, WristConfig, load_config
 from .runs import RunRecorder, default_run_name, unique_folder
 from .sim.engine import RunResult, run_reference
 from .sim.plant import PlantOptions
 from .trajectories import TrajectoryError, get_trajectory
 from .trajectories import names as trajectory_names
 
-# Controllers that cannot fit the MCU: they run only in the reference engine (true state).
-HOST_ONLY = ("mpc",)
+HOST_ONLY = HOST_ONLY_CONTROLLERS  # they run only in the reference engine (true state)
 
 METRIC_ROWS = (
     ("rmse_rad", "RMSE (rad)"),
@@ -25,18 +24,26 @@ METRIC_ROWS = (
     ("steady_state_error_rad", "steady-state error (rad)"),
     ("overshoot_rad", "overshoot (rad)"),
     ("chattering", "chattering (N/s)"),
+    ("chattering_hf", "chattering, >50 Hz (N/s)"),
     ("peak_force_n", "peak force (N)"),
 )
 
 
-def parse_gains(items: tuple[str, ...]) -> dict[str, float]:
-    """`--gains p1=50 --gains p3=40` or `--gains p1=50,p3=40` or a tune result JSON file."""
+def parse_gains(items: tuple[str, ...]) -> tuple[dict[str, float], str | None]:
+    """`--gains p1=50 --gains p3=40` or `--gains p1=50,p3=40` or a tune result JSON file.
+
+    Returns the gains and the controller a result file names (None if none does)."""
     out: dict[str, float] = {}
+    controller = None
     for item in items:
         p = Path(item)
         if p.suffix == ".json" and p.exists():
-            data = json.loads(p.read_text())
-            out.update({k: float(v) for k, v in data.get("gains", data).items()})
+            try:
+                data = json.loads(p.read_text())
+                out.update({k: float(v) for k, v in data.get("gains", data).items()})
+            except (json.JSONDecodeError, AttributeError, TypeError, ValueError) as exc:
+                raise click.BadParameter(f"{p}: not a gains file ({exc})", param_hint="--gains") from None
+            controller = data.get("controller", controller)
             continue
         for part in filter(None, item.split(",")):
             key, eq, value = part.partition("=")
@@ -46,7 +53,7 @@ def parse_gains(items: tuple[str, ...]) -> dict[str, float]:
                 out[key.strip()] = float(value)
             except ValueError:
                 raise click.BadParameter(f"{part!r} is not NAME=NUMBER", param_hint="--gains") from None
-    return out
+    return out, controller
 
 
 def format_table(m: dict[str, float], reference: dict[str, float], ref_label: str) -> str:
@@ -88,8 +95,11 @@ def save_run(result: RunResult, cfg: WristConfig, out_root: Path, name: str, met
 
 EPILOG = """\b
 Examples:
-  wristctl sim                                   # ulnar-30, the paper's SMC, default wrist
+  wristctl sim                                   # ulnar-30, the default SMC in the firmware, default wrist
+  wristctl sim --controller smc-paper            # the paper's SMC law and gains
   wristctl sim --controller pid --json           # one JSON object with the metrics
+  wristctl sim --camera realistic --latency-ms 60 --camera-rate 30
+  wristctl sim --engine reference -c mpc         # float controllers, force applied directly
   wristctl sim --trajectory sine:freq_hz=1 --stiffness-scale 0.7
   wristctl sim --gains p1=60,p3=45 --out /tmp/runs --name try1
 """
@@ -98,13 +108,17 @@ Examples:
 @click.command("sim", epilog=EPILOG)
 @click.option("--trajectory", "-t", default="ulnar-30", show_default=True,
               help=f"NAME[:key=value,...]; names: {', '.join(trajectory_names())}")
-@click.option("--controller", "-c", default="smc-paper", show_default=True,
+@click.option("--controller", "-c", default="smc", show_default=True,
               type=click.Choice(["smc-paper", "smc-sgn", "smc", "pid", "mpc"]),
               help="smc-paper: the paper's law; smc: this project's default; mpc: host-only, --engine reference")
-@click.option("--engine", default="reference", show_default=True, type=click.Choice(["firmware", "reference"]),
+@click.option("--engine", default="firmware", show_default=True, type=click.Choice(["firmware", "reference"]),
               help="firmware: the fixed-point firmware core (native build) drives the plant through its motors; "
                    "reference: float controller, force applied directly")
-@click.option("--camera", default="ideal", show_default=True, type=click.Choice(["ideal", "realistic"]))
+@click.option("--camera", default="ideal", show_default=True, type=click.Choice(["ideal", "realistic"]),
+              help="ideal: the true angle every tick; realistic: 60 Hz, 30 ms latency, 0.1 deg noise (firmware engine)")
+@click.option("--camera-rate", "camera_rate", type=float, default=None, help="camera frame rate (Hz), with --camera realistic")
+@click.option("--latency-ms", type=float, default=None, help="camera latency (ms), with --camera realistic")
+@click.option("--noise-deg", type=float, default=None, help="camera angle noise, 1 sigma (deg), with --camera realistic")
 @click.option("--config", "config_path", default=None, help="wrist config TOML (default: the shipped prisma-wrist)")
 @click.option("--gains", multiple=True, help="override gains: NAME=VALUE[,NAME=VALUE] or a tune result .json")
 @click.option("--stiffness-scale", default=1.0, show_default=True, type=float,
@@ -116,18 +130,33 @@ Examples:
 @click.option("--name", default=None, help="run folder name (default: time stamp + trajectory + controller)")
 @click.option("--no-save", is_flag=True, help="do not write a run folder")
 @click.option("--json", "as_json", is_flag=True, help="print one JSON object instead of the table")
-def sim(trajectory, controller, engine, camera, config_path, gains, stiffness_scale, payload_kg, duration,
-        out_root, name, no_save, as_json):
+def sim(trajectory, controller, engine, camera, camera_rate, latency_ms, noise_deg, config_path, gains, stiffness_scale,
+        payload_kg, duration, out_root, name, no_save, as_json):
     """Simulate one run of the wrist and print its metrics beside the paper's SMC figures."""
+    changes = {"rate_hz": camera_rate, "latency_s": None if latency_ms is None else latency_ms / 1e3, "noise_deg": noise_deg}
+    if any(v is not None for v in changes.values()):
+        if camera != "realistic":
+            raise click.UsageError("--camera-rate, --latency-ms and --noise-deg change the realistic camera: add --camera realistic")
+        from .sil import camera_model
+
+        camera_arg = camera_model("realistic", **changes)
+    else:
+        camera_arg = camera
     try:
         cfg = load_config(config_path)
-        g = parse_gains(gains)
+        g, file_controller = parse_gains(gains)
+        if file_controller:
+            explicit = click.get_current_context().get_parameter_source("controller") == click.core.ParameterSource.COMMANDLINE
+            if explicit and file_controller != controller:
+                raise click.UsageError(f"the gains file is for {file_controller}, not {controller}")
+            controller = file_controller
         opts = PlantOptions(stiffness_scale=stiffness_scale, payload_kg=payload_kg)
-        result = simulate(cfg, trajectory, controller, engine, g, opts, duration, camera)
-    except (ConfigError, TrajectoryError, ValueError) as exc:
+        result = simulate(cfg, trajectory, controller, engine, g, opts, duration, camera_arg)
+    except (ConfigError, TrajectoryError, ValueError, RuntimeError) as exc:
         raise click.ClickException(str(exc)) from None
     m = metrics_mod.compute(result.t, result.theta, result.ref, result.u)
-    meta = {"trajectory": trajectory, "controller": controller, "engine": engine, "camera": camera,
+    camera_meta = camera if isinstance(camera_arg, str) else {"name": camera, **{k: v for k, v in vars(camera_arg).items()}}
+    meta = {"trajectory": trajectory, "controller": controller, "engine": engine, "camera": camera_meta,
             "gains": {**cfg.gains_for(controller), **g}, "stiffness_scale": stiffness_scale, "payload_kg": payload_kg,
             "info": result.info}
     folder = None

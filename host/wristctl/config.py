@@ -74,6 +74,9 @@ SCHEMA: dict[str, dict[str, Spec]] = {
     },
 }
 
+# Controllers that do not fit the MCU: no firmware parameters, reference engine only.
+HOST_ONLY_CONTROLLERS = ("mpc",)
+
 # Controllers: gains per controller name. Unknown controller sections are refused.
 GAIN_SCHEMA: dict[str, dict[str, Spec]] = {
     "smc-paper": {"p1": Spec(float, 0.0, 1e5), "p2": Spec(float, 1e-6, 1e5), "p3": Spec(float, 0.0, 1e5)},

@@ -9,7 +9,10 @@ Conventions (the README states them too):
   is applied to the tracking error instead.
 * steady-state error: mean |e| over the last 0.5 s.
 * overshoot: the largest excursion of the output past the final reference, in rad (>= 0).
-* chattering: total variation of the control signal per second, sum |du| / T, in N/s.
+* chattering: total variation of the control signal per second, sum |du| / T, in N/s. It
+  counts every change of force, the deliberate catch-up at the start included.
+* chattering_hf: the same over u minus its 20 ms centred moving average: only the
+  oscillation faster than the loop's own motion (what "chattering" means for an SMC).
 * peak force: max |u|.
 """
 from __future__ import annotations
@@ -18,7 +21,9 @@ import math
 
 import numpy as np
 
-KEYS = ("rmse_rad", "settling_time_s", "steady_state_error_rad", "overshoot_rad", "chattering", "peak_force_n")
+KEYS = ("rmse_rad", "settling_time_s", "steady_state_error_rad", "overshoot_rad", "chattering", "chattering_hf",
+        "peak_force_n")
+HF_WINDOW_S = 0.02
 
 # The paper's SMC simulation figures (Table 2), the reference `wristctl sim` prints beside ours.
 PAPER_SMC_SIMULATION = {"rmse_rad": 0.0167, "settling_time_s": 1.9, "steady_state_error_rad": 0.00373}
@@ -71,6 +76,21 @@ def overshoot(y, y_ref) -> float:
     return float(max(0.0, np.max(past)))
 
 
+def chattering_hf(t, u, window_s: float = HF_WINDOW_S) -> float:
+    t, u = np.asarray(t, dtype=float), _as2(u)
+    dt = float(np.median(np.diff(t)))
+    n = max(1, int(round(window_s / dt)))
+    if len(t) <= 2 * n + 1:
+        return float("nan")
+    kernel = np.ones(n) / n
+    total = 0.0
+    for a in range(u.shape[1]):
+        smooth = np.convolve(u[:, a], kernel, mode="same")
+        resid = (u[:, a] - smooth)[n:-n]  # edges: the average is cut there
+        total += float(np.sum(np.abs(np.diff(resid))))
+    return total / float(t[-n - 1] - t[n])
+
+
 def compute(t, theta, theta_ref, u, ss_window_s: float = 0.5) -> dict[str, float]:
     t = np.asarray(t, dtype=float)
     theta, theta_ref, u = _as2(theta), _as2(theta_ref), _as2(u)
@@ -85,5 +105,6 @@ def compute(t, theta, theta_ref, u, ss_window_s: float = 0.5) -> dict[str, float
         "steady_state_error_rad": float(np.mean(err[tail])),
         "overshoot_rad": overshoot(theta, theta_ref),
         "chattering": float(np.sum(np.abs(np.diff(u, axis=0))) / duration) if duration > 0 else 0.0,
+        "chattering_hf": chattering_hf(t, u),
         "peak_force_n": float(np.max(np.abs(u))),
     }

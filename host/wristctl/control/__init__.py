@@ -11,6 +11,7 @@ from .smc_paper import SmcPaper
 CONTROLLERS = {
     "smc-paper": "the paper's SMC: sigma = P1 e + P2 theta', U = -(m/P2)(P1 theta' + P3 tanh(sigma))",
     "smc-sgn": "the paper's SMC with sgn(sigma) in place of tanh",
+    "smc": "this project's default SMC: error-derivative surface with an integral, model U_eq, boundary layer",
     "pid": "PID on the angle error, filtered derivative, clamping anti-windup",
     "mpc": "box-constrained MPC on the reduced model with a disturbance estimate (host-only)",
 }
@@ -27,6 +28,10 @@ def make_controller(name: str, cfg: WristConfig, gains: dict[str, float] | None 
     m = cfg.dynamics.effective_inertia_kg
     if name in ("smc-paper", "smc-sgn"):
         return SmcPaper(p1=g["p1"], p2=g["p2"], p3=g["p3"], inertia=m, force_max=umax, switching="tanh" if name == "smc-paper" else "sgn")
+    if name == "smc":
+        from ..firmware.smc_float import Smc
+
+        return Smc.from_config(cfg, gains)
     if name == "pid":
         return Pid(kp=g["kp"], ki=g["ki"], kd=g["kd"], tf=g["derivative_filter_s"], force_max=umax)
     if name == "mpc":
