@@ -9,3 +9,8 @@ demo: setup
 
 test: setup
 	.venv/bin/python -m pytest -q
+
+# The AVR image (build/avr/wristctl.elf, .hex; prints flash and RAM use) and the simavr twin.
+avr: setup
+	$(MAKE) -f firmware/avr/Makefile
+	$(MAKE) -f sim/pil/Makefile

@@ -10,6 +10,7 @@ from .cmd_report import report
 from .cmd_sim import sim
 from .cmd_tune import tune
 from .firmware.commands import firmware
+from .flash import flash
 from .vision.commands import camera, markers, track
 
 
@@ -31,6 +32,7 @@ main.add_command(compare)
 main.add_command(bench)
 main.add_command(report)
 main.add_command(firmware)
+main.add_command(flash)
 main.add_command(track)
 main.add_command(camera)
 main.add_command(markers)
