@@ -150,9 +150,12 @@ void Device::init(const DeviceBoard& board) {
     hold_ref_[a].vel = Rate{0};
     hold_ref_[a].acc = Accel{0};
     last_ref_[a] = hold_ref_[a];
-    prev_slope_[a] = Rate{0};
+    seg_s01_[a] = Rate{0};
+    seg_dv_[a] = 0;
+    seg_acc_[a] = Accel{0};
   }
   seg_t0_ = 0;
+  seg_has_next_ = false;
   for (int a = 0; a < kAxes; ++a) {
     out_.force[a] = Force{0};
     out_.sigma[a] = Sigma{0};
@@ -630,8 +633,9 @@ void Device::enter_armed(bool reset_controller) {
     hold_ref_[a].vel = Rate{0};
     hold_ref_[a].acc = Accel{0};
     last_ref_[a] = hold_ref_[a];
-    prev_slope_[a] = Rate{0};
   }
+  seg_t0_ = 0;
+  seg_has_next_ = false;
   t_count_ = 0;
   drivers_ = true;
   last_frame_us_ = now_us_;
@@ -704,22 +708,30 @@ void Device::reference_at(uint32_t now_us, AxisRef ref[kAxes]) {
   }
   const TargetPoint& e1 = targets_[(t_head_ + 1) % kTargetCapacity];
   uint32_t T = e1.t_us - e0.t_us, dt = now_us - e0.t_us;
-  const bool new_segment = e0.t_us != seg_t0_;
-  for (int a = 0; a < kAxes; ++a) {
-    const int32_t d = static_cast<int32_t>(e1.a[a]) - static_cast<int32_t>(e0.a[a]);
-    if (new_segment) {  // once per segment: slope (Q24 rad/s) and the change of slope (Q20 rad/s^2)
-      int32_t slope = 0, acc = 0;
-      fit32(div_round(static_cast<int64_t>(d) * p2(10) * 1000000, static_cast<int64_t>(T)), slope);
-      fit32(div_round((static_cast<int64_t>(slope) - prev_slope_[a].raw) * 1000000, static_cast<int64_t>(T) * 16), acc);
-      ref[a].vel = Rate{slope};
-      ref[a].acc = Accel{acc};
-      prev_slope_[a] = Rate{slope};
-    } else {
-      ref[a].vel = last_ref_[a].vel;
-      ref[a].acc = last_ref_[a].acc;
+  const bool has_next = t_count_ >= 3;
+  if (e0.t_us != seg_t0_ || (has_next && !seg_has_next_)) {
+    // once per segment: the slope s01 (Q24 rad/s) and, through a parabola over e0, e1, e2,
+    // the acceleration (Q20) and the velocity change dv across the segment (Q24)
+    const TargetPoint& e2 = targets_[(t_head_ + 2) % kTargetCapacity];
+    const uint32_t T2 = has_next ? e2.t_us - e1.t_us : T;
+    for (int a = 0; a < kAxes; ++a) {
+      const int64_t d01 = static_cast<int64_t>(e1.a[a]) - e0.a[a];
+      int32_t s01 = 0, s12 = 0, acc = 0, dv = 0;
+      fit32(div_round(d01 * p2(10) * 1000000, static_cast<int64_t>(T)), s01);
+      if (has_next) {
+        const int64_t d12 = static_cast<int64_t>(e2.a[a]) - e1.a[a];
+        fit32(div_round(d12 * p2(10) * 1000000, static_cast<int64_t>(T2)), s12);
+        const int64_t ds = static_cast<int64_t>(s12) - s01;
+        fit32(div_round(ds * 2 * 1000000, (static_cast<int64_t>(T) + T2) * 16), acc);
+        fit32(div_round(ds * 2 * static_cast<int64_t>(T), static_cast<int64_t>(T) + T2), dv);
+      }
+      seg_s01_[a] = Rate{s01};
+      seg_dv_[a] = dv;
+      seg_acc_[a] = Accel{acc};
     }
+    seg_t0_ = e0.t_us;
+    seg_has_next_ = has_next;
   }
-  seg_t0_ = e0.t_us;
   while (T > (1UL << 19)) {
     T >>= 1;
     dt >>= 1;
@@ -728,6 +740,8 @@ void Device::reference_at(uint32_t now_us, AxisRef ref[kAxes]) {
   for (int a = 0; a < kAxes; ++a) {
     const int32_t d = static_cast<int32_t>(e1.a[a]) - static_cast<int32_t>(e0.a[a]);
     ref[a].pos = Angle{static_cast<int32_t>(e0.a[a]) * 16384 + d * frac12 * 4};
+    ref[a].vel = Rate{sat_add32(seg_s01_[a].raw, mulk_raw<12>(seg_dv_[a], static_cast<int16_t>(frac12 - 2048)))};
+    ref[a].acc = seg_acc_[a];
   }
 }
 

@@ -167,8 +167,11 @@ class Device {
   uint16_t t_count_;
   AxisRef hold_ref_[kAxes];
   AxisRef last_ref_[kAxes];
-  Rate prev_slope_[kAxes];
-  uint32_t seg_t0_;  // segment whose slope is prev_slope_
+  Rate seg_s01_[kAxes];     // current segment: slope
+  int32_t seg_dv_[kAxes];   // velocity change across it (Q24)
+  Accel seg_acc_[kAxes];    // acceleration
+  uint32_t seg_t0_;         // its first point's time
+  bool seg_has_next_;       // computed with the point after it
 
   TickOutput out_;
   int32_t steps_[kMotors];
