@@ -8,7 +8,7 @@ demo: setup
 	.venv/bin/wristctl sim
 
 test: setup
-	.venv/bin/python -m pytest -q
+	PATH="$(CURDIR)/.venv/bin:$$PATH" .venv/bin/python -m pytest -q
 
 # The AVR image (build/avr/wristctl.elf, .hex; prints flash and RAM use) and the simavr twin.
 avr: setup
