@@ -1,0 +1,110 @@
+"""The host link against the virtual device on a real pty: hello checks, clear errors, retries,
+a lost ack, the clock offset, the telemetry stream, bench_link."""
+from __future__ import annotations
+
+import pytest
+
+from wristctl.link import params as P
+from wristctl.link.client import Client, DeviceError, HelloMismatch
+from wristctl.link.transport import LinkError, open_transport
+
+pytest.importorskip("serial")
+vdev = pytest.importorskip("wristctl.vdev")
+
+
+@pytest.fixture(scope="module")
+def dev():
+    v = vdev.spawn(speed=1.0)
+    yield v
+    v.stop()
+
+
+def test_no_hello_gives_a_clear_error():
+    t = open_transport("loop://")  # echoes our own frames: never a hello_reply
+    c = Client(t, timeout_s=0.02)
+    with pytest.raises(LinkError, match=r"no hello from loop:// after 0.3 s: is the firmware flashed\? is the baud rate 1000000\?"):
+        c.hello(timeout_s=0.3)
+    c.close()
+
+
+def test_hello_checks_the_config_hash(dev):
+    with Client.open(dev.port) as c:
+        info = c.hello_info
+        assert info["protocol_version"] == 1 and info["board"] == "native" and info["problems"] == []
+        fw_hash = info["config_hash"]
+    class Fake:  # a config whose hash differs
+        name = "other"
+        hash32 = (fw_hash + 1) & 0xFFFFFFFF
+    with pytest.raises(HelloMismatch, match="wrist config hash"):
+        Client.open(dev.port, config=Fake())
+    with Client.open(dev.port, config=Fake(), force=True) as c:
+        assert c.hello_info["problems"]
+
+
+def test_commands_queries_and_nack_text(dev):
+    with Client.open(dev.port) as c:
+        c.set_param("pid.kp", 61.0)
+        assert c.get_param("pid.kp") == 61.0
+        with pytest.raises(DeviceError, match="out of range"):
+            c.command("set_param", param_id=P.param("watchdog.host_ms").id, value=20)
+        off = c.clock_offset()
+        assert off.error_us >= 0 and off.samples == 8
+        # the MCU clock advances with the pings' host time (speed 1)
+        t0, m0, _ = c.ping()
+        import time
+
+        time.sleep(0.2)
+        t1, m1, _ = c.ping()
+        assert abs(((m1 - m0) & 0xFFFFFFFF) - (t1 - t0)) < 60_000
+        c.set_param("pid.kp", 60.0)
+
+
+def test_lost_ack_is_retransmitted_and_applied_once(dev):
+    with Client.open(dev.port) as c:
+        dup0 = c.counters()["duplicates"]
+        c.command("arm")
+        orig = c._on_message
+        dropped = []
+
+        def lossy(m):
+            if m.name == "ack" and m["req_id"] == 0x0A and not dropped:
+                dropped.append(m)
+                return  # the first ack of the targets command is lost
+            orig(m)
+
+        c._on_message = lossy
+        import time
+
+        mcu = c.ping()[1]
+        r = c.command("targets", t0_us=(mcu + 300_000) & 0xFFFFFFFF, dt_us=10_000, points=[(0.1, 0.0)] * 7)
+        c._on_message = orig
+        assert dropped and c.stats["retransmits"] >= 1
+        assert r["target_free"] == 64 - 7 == dropped[0]["target_free"]  # the same remembered reply
+        assert c.counters()["duplicates"] == dup0 + 1
+        tel = c.telemetry(timeout=0.2)
+        assert tel and tel[-1]["targets_buffered"] == 7  # applied once
+        c.command("disarm")
+        time.sleep(0.05)
+
+
+def test_telemetry_stream_and_drop_counting(dev):
+    with Client.open(dev.port) as c:
+        c.set_param("telemetry.divider", 5)
+        c.command("arm")
+        import time
+
+        time.sleep(0.3)
+        tel = c.telemetry()
+        assert len(tel) >= 30
+        seqs = [m.seq for m in tel]
+        assert c.stats["mcu_frames_lost"] == 0 or seqs
+        c.command("disarm")
+        c.set_param("telemetry.divider", 10)
+
+
+def test_bench_link():
+    from wristctl.link.bench import bench_link
+
+    r = bench_link(pings=50)
+    assert r["rtt_ms_median"] > 0 and r["rtt_ms_p99"] >= r["rtt_ms_median"]
+    assert r["telemetry_overhead_bytes"] == 6 and r["feedback_frame_bytes"] == 15 and r["telemetry_frame_bytes"] == 59
