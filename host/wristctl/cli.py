@@ -6,6 +6,7 @@ import click
 from . import __version__
 from .cmd_bench import bench
 from .cmd_compare import compare
+from .cmd_device import estop, hello, params, run, vdev
 from .cmd_report import report
 from .cmd_sim import sim
 from .cmd_tune import tune
@@ -21,8 +22,10 @@ def main() -> None:
 
     \b
     Start with:
-      wristctl sim              simulate the paper's benchmark (ulnar-30) and report
-      wristctl sim --help       every option, with examples
+      wristctl sim                         simulate the paper's benchmark (ulnar-30) and report
+      wristctl run --port sim              the same over the serial protocol, on the virtual device
+      wristctl compare                     every controller, nominal and disturbed (Table 2 layout)
+      wristctl COMMAND --help              every option, with examples
     """
 
 
@@ -33,6 +36,8 @@ main.add_command(bench)
 main.add_command(report)
 main.add_command(firmware)
 main.add_command(flash)
+for _cmd in (run, hello, params, estop, vdev):
+    main.add_command(_cmd)
 main.add_command(track)
 main.add_command(camera)
 main.add_command(markers)
