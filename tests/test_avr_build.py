@@ -34,18 +34,19 @@ def test_avr_image_builds_without_warnings_and_reports_size(tmp_path):
     assert f"flash {size['flash_bytes']} bytes" in line[0]
     assert f"RAM static {size['ram_static_bytes']} bytes" in line[0]
     assert (out / "wristctl.hex").read_text().startswith(":")
-    assert size["ram_static_bytes"] < 2048 and size["flash_bytes"] < 64 * 1024
+    assert size["ram_static_bytes"] < 3072 and size["flash_bytes"] < 64 * 1024
 
 
 @needs_avr
 def test_tables_are_in_flash():
-    """The demo's sine table and limit table live in .progmem (flash), not in RAM."""
+    """The step pattern's sine table and the controller's generated tables live in flash, not in RAM."""
     r = subprocess.run(["avr-nm", "-C", str(REPO / "build/avr/wristctl.elf")], capture_output=True, text=True)
     if r.returncode:
         pytest.skip("image not built")
     syms = {ln.split()[-1]: ln.split()[0] for ln in r.stdout.splitlines() if len(ln.split()) >= 3}
-    sine = [a for s, a in syms.items() if s.endswith("kSine")]
-    assert sine and int(sine[0], 16) < 0x800000  # program memory addresses are below 0x800000
+    for name in ("kSine", "kTanhTable", "kDlTable", "kTmbTable"):
+        found = [a for s, a in syms.items() if s.endswith(name)]
+        assert found and int(found[0], 16) < 0x800000, name  # program memory is below 0x800000
 
 
 def test_platformio_ini_names_only_existing_files_and_the_makefile_flags():

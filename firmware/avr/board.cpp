@@ -1,11 +1,9 @@
-// Control tick (Timer2), EEPROM parameter block, watchdog, stack paint.
-#include <avr/eeprom.h>
+// Control tick (Timer2), watchdog, stack paint.
 #include <avr/interrupt.h>
 #include <avr/io.h>
 #include <avr/wdt.h>
 
 #include "board.h"
-#include "frame.h"
 
 // ---- boot: paint the stack, stop a watchdog left running by a watchdog reset ----
 extern "C" {
@@ -40,10 +38,10 @@ void wrist_wdt_off() {
 }
 
 namespace {
-volatile uint16_t g_ticks;
+volatile uint32_t g_ticks;
 }
 
-ISR(TIMER2_COMPA_vect) { g_ticks = static_cast<uint16_t>(g_ticks + 1u); }
+ISR(TIMER2_COMPA_vect) { g_ticks = g_ticks + 1u; }
 
 namespace board {
 
@@ -55,46 +53,12 @@ void tick_init() {
   static_assert(kCpuHz / 64 / kTickHz * 64 == kStepTiming.window, "tick == window");
 }
 
-uint16_t tick_count() {
+uint32_t tick_count() {
   const uint8_t s = SREG;
   cli();
-  const uint16_t t = g_ticks;
+  const uint32_t t = g_ticks;
   SREG = s;
   return t;
-}
-
-// ---- EEPROM: [magic 'W' 'C'][length u16][CRC-16 u16][data] ----
-namespace {
-constexpr uint16_t kHeader = 6;
-uint16_t eeprom_crc(uint16_t len) {
-  uint16_t crc = wrist::kCrcInit;
-  for (uint16_t i = 0; i < len; ++i)
-    crc = wrist::crc16_update(crc, eeprom_read_byte(reinterpret_cast<const uint8_t*>(kHeader + i)));
-  return crc;
-}
-}  // namespace
-
-bool eeprom_load(void* dst, uint16_t len) {
-  if (len > kEepromSize - kHeader) return false;
-  if (eeprom_read_byte(reinterpret_cast<const uint8_t*>(0)) != 'W' ||
-      eeprom_read_byte(reinterpret_cast<const uint8_t*>(1)) != 'C')
-    return false;
-  if (eeprom_read_word(reinterpret_cast<const uint16_t*>(2)) != len) return false;
-  if (eeprom_read_word(reinterpret_cast<const uint16_t*>(4)) != eeprom_crc(len)) return false;
-  eeprom_read_block(dst, reinterpret_cast<const void*>(kHeader), len);
-  return true;
-}
-
-void eeprom_save(const void* src, uint16_t len) {
-  if (len > kEepromSize - kHeader) return;
-  eeprom_update_block(src, reinterpret_cast<void*>(kHeader), len);
-  const uint8_t* p = static_cast<const uint8_t*>(src);
-  uint16_t crc = wrist::kCrcInit;
-  for (uint16_t i = 0; i < len; ++i) crc = wrist::crc16_update(crc, p[i]);
-  eeprom_update_word(reinterpret_cast<uint16_t*>(2), len);
-  eeprom_update_word(reinterpret_cast<uint16_t*>(4), crc);
-  eeprom_update_byte(reinterpret_cast<uint8_t*>(0), 'W');
-  eeprom_update_byte(reinterpret_cast<uint8_t*>(1), 'C');
 }
 
 void watchdog_start() { wdt_enable(WDTO_120MS); }

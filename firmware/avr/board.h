@@ -30,7 +30,7 @@ static_assert(kStepTiming.step_high >= wrist::ns_to_ticks_ceil(wrist::dm542::kSt
 static_assert(kStepTiming.dir_setup >= wrist::ns_to_ticks_ceil(wrist::dm542::kDirSetupMinNs, kCpuHz),
               "DM542: DIR setup >= 5 us");
 
-// ---- USART0: interrupt-driven ring buffers (256 bytes each way) ----
+// ---- USART0: interrupt-driven ring buffers (RX 128 bytes, TX 64 bytes) ----
 void uart_init();
 bool uart_read(uint8_t* byte);             // false when nothing is waiting
 bool uart_rx_pending();
@@ -43,10 +43,11 @@ struct UartCounters {
   uint16_t tx_dropped;   // bytes refused: TX ring full
 };
 UartCounters uart_counters();
+uint16_t uart_take_rx_lost();              // bytes lost (ring full, USART overrun) since the last call
 
 // ---- control tick ----
 void tick_init();                      // configures Timer2 (started by timers_start())
-uint16_t tick_count();                 // ticks since start (wraps)
+uint32_t tick_count();                 // ticks since the timers started (MCU time = ticks x 1 ms)
 
 // ---- steps ----
 void steps_init();                     // pins, timers 1/3/4/5 (started by timers_start())
@@ -68,10 +69,8 @@ struct StepCounters {
 StepCounters steps_counters(uint8_t m);
 uint16_t window_origin(uint16_t tick);  // start count of the window planned at `tick`
 
-// ---- EEPROM: one parameter block with a header (magic, length, CRC-16) ----
+// ---- EEPROM: 4 KiB, the device's ParamStorage (params_store.h lays out the block) ----
 constexpr uint16_t kEepromSize = 4096;
-bool eeprom_load(void* dst, uint16_t len);          // false: no valid block of that length
-void eeprom_save(const void* src, uint16_t len);    // writes only bytes that change
 
 // ---- watchdog ----
 void watchdog_start();  // 120 ms

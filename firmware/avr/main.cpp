@@ -1,50 +1,96 @@
-// main() of the ATmega2560 image.
+// main() of the ATmega2560 image: the board layer around wrist::Device (firmware/core/device.h).
 //
-// Until the command layer exists this runs a self-contained demo: every valid frame received
-// (frame.h decoder, one byte at a time) is sent back unchanged (loopback), and the step
-// pattern selected on PK0..PK5 (demo.h) runs through the real planner and step timers.
-// Integration point for the core: control_tick() below, once per 1 ms tick.
+//   USART0 RX ring  -> dev.rx_byte(b, now_us)          (main loop, at most kRxBudget per pass)
+//   dev.tx_pop()    -> USART0 TX ring                   (while the ring has room)
+//   every 1 ms:        dev.tick(now_us); dev.steps()[m] -> step planner m -> STEP timer m;
+//                      dev.drivers_enabled() -> ENABLE of every DM542
+//   EEPROM          =  the device's ParamStorage (parameter block at address 0)
+//   MCU time        =  Timer2 ticks x 1000 us (the clock the host's targets and camera use)
+//
+// Step test pattern (for the step benchmarks, firmware/avr/demo.h): selected on PK0..PK2
+// (grounded = on; the pins have pull-ups, so an unwired board runs the device only). While a
+// pattern runs, the device still ticks (and its controller runs whenever it is armed), but the
+// motors follow the pattern instead of dev.steps().
+#include <avr/eeprom.h>
 #include <avr/interrupt.h>
 #include <avr/io.h>
 #include <avr/sleep.h>
 
 #include "board.h"
 #include "demo.h"
-#include "frame.h"
+#include "device.h"
 #include "stepper.h"
 #include "trace.h"
 
 namespace {
 
-wrist::StepPlanner g_planner[board::kMotors];
-wrist::FrameParser g_parser(wrist::proto::Accept::kBoth);
+constexpr uint8_t kRxBudget = 32;  // bytes per main-loop pass (a frame is at most 64)
 
-uint8_t g_pattern;      // running demo pattern (0: none)
+// Planner limits for the device's targets: above the actuation's own limits (params
+// act_vmax 17 steps/ms, act_amax 1.7 steps/ms^2), so the planner follows them closely.
+constexpr wrist::StepperLimits kDeviceLimits =
+    wrist::make_limits(30000UL, 4000000UL, board::kTickHz, board::kStepTiming);
+
+wrist::Device g_dev;
+wrist::StepPlanner g_planner[board::kMotors];
+
+uint8_t g_pattern;      // running step pattern (0: none, the device drives the motors)
 uint8_t g_level;
 uint32_t g_pattern_t;   // ticks since the pattern started
 int32_t g_target[board::kMotors];
-wrist::StepperLimits g_limits = demo::limits(0, 0);
+wrist::StepperLimits g_limits = kDeviceLimits;
+bool g_enabled;
 
-uint8_t read_demo_select() {
+bool ee_read(void*, uint16_t addr, uint8_t* dst, uint16_t n) {
+  if (static_cast<uint32_t>(addr) + n > board::kEepromSize) return false;
+  eeprom_read_block(dst, reinterpret_cast<const void*>(addr), n);
+  return true;
+}
+
+bool ee_write(void*, uint16_t addr, const uint8_t* src, uint16_t n) {
+  if (static_cast<uint32_t>(addr) + n > board::kEepromSize) return false;
+  // A byte write takes 3.4 ms on the chip: kick the watchdog per byte (a save stalls the loop).
+  for (uint16_t i = 0; i < n; ++i) {
+    board::watchdog_kick();
+    eeprom_update_byte(reinterpret_cast<uint8_t*>(addr + i), src[i]);
+  }
+  return true;
+}
+
+uint8_t read_pattern_select() {
   return static_cast<uint8_t>(~WRIST_DEMO_PIN & (board::kDemoPatternMask | board::kDemoLevelMask));
 }
 
-// One control tick: choose targets, plan the next window of every motor, queue it.
-void control_tick(uint16_t tick) {
-  const uint8_t sel = read_demo_select();
+void set_drivers(bool on) {
+  if (on == g_enabled) return;
+  g_enabled = on;
+  for (uint8_t m = 0; m < board::kMotors; ++m) board::steps_enable(m, on);
+}
+
+// One control tick: the device (command layer, safety, controller), then the step plans.
+void control_tick(uint32_t tick) {
+  g_dev.tick(tick * 1000UL);
+
+  const uint8_t sel = read_pattern_select();
   const uint8_t pattern = sel & board::kDemoPatternMask;
   const uint8_t level = static_cast<uint8_t>((sel & board::kDemoLevelMask) >> board::kDemoLevelShift);
   if (pattern != g_pattern || level != g_level) {
     g_pattern = pattern;
     g_level = level;
     g_pattern_t = 0;
-    g_limits = demo::limits(pattern, level);
-    for (uint8_t m = 0; m < board::kMotors; ++m) board::steps_enable(m, pattern != 0);
+    g_limits = pattern ? demo::limits(pattern, level) : kDeviceLimits;
   }
-  if (g_pattern) demo::targets(g_pattern, g_level, g_pattern_t++, g_target);
+  if (g_pattern) {
+    demo::targets(g_pattern, g_level, g_pattern_t++, g_target);
+    set_drivers(true);
+  } else {
+    const int32_t* s = g_dev.steps();
+    for (uint8_t m = 0; m < board::kMotors; ++m) g_target[m] = s[m];
+    set_drivers(g_dev.drivers_enabled());
+  }
 
   trace::mark(trace::kPlanBegin);
-  const uint16_t origin = board::window_origin(tick);
+  const uint16_t origin = board::window_origin(static_cast<uint16_t>(tick));
   for (uint8_t m = 0; m < board::kMotors; ++m) {
     const wrist::StepSegment s = g_planner[m].plan(g_target[m], g_limits, board::kStepTiming);
     board::steps_push(m, s, origin);
@@ -52,16 +98,12 @@ void control_tick(uint16_t tick) {
   trace::mark(trace::kPlanEnd);
 }
 
-// Frame loopback: at most `budget` bytes per call so a tick is never kept waiting long.
-void service_uart(uint8_t budget) {
+void service_uart(uint32_t now_us) {
   uint8_t b;
-  while (budget-- && board::uart_read(&b)) {
-    if (!g_parser.feed(b)) continue;
-    uint8_t out[wrist::proto::kMaxWire];
-    const uint8_t n = wrist::encode_frame(g_parser.id(), g_parser.seq(), g_parser.payload(),
-                                          g_parser.payload_len(), out);
-    if (n && board::uart_tx_free() >= n) board::uart_write_buf(out, n);
-  }
+  for (uint8_t n = kRxBudget; n && board::uart_read(&b); --n) g_dev.rx_byte(b, now_us);
+  const uint16_t lost = board::uart_take_rx_lost();
+  if (lost) g_dev.note_rx_overrun(lost);
+  while (g_dev.tx_pending() && board::uart_tx_free()) board::uart_write(g_dev.tx_pop());
 }
 
 }  // namespace
@@ -69,27 +111,48 @@ void service_uart(uint8_t budget) {
 int main() {
   trace::mark(trace::kBoot, board::reset_cause());
   WRIST_DEMO_DDR = 0;
-  WRIST_DEMO_PORT = 0xFF;  // pull-ups on the demo select inputs
+  WRIST_DEMO_PORT = 0xFF;  // pull-ups on the pattern select inputs
+
+  wrist::DeviceBoard b;
+  b.storage.ctx = nullptr;
+  b.storage.size = board::kEepromSize;
+  b.storage.read = ee_read;
+  b.storage.write = ee_write;
+  b.mcu_clock_hz = board::kCpuHz;
+  b.board = static_cast<uint8_t>(wrist::proto::Board::kAvrMega2560);
+  b.build_id = 0;
+  b.build_flags = 0;
+  b.params = nullptr;  // the generated defaults (tables_gen.h), overridden by the EEPROM block
+  b.tables = nullptr;  // the generated tables, in flash
+  g_dev.init(b);
+
   board::uart_init();
   board::steps_init();
   board::tick_init();
   board::watchdog_start();
   board::timers_start();
+  trace::mark(trace::kTimersStarted);
   sei();
 
   set_sleep_mode(SLEEP_MODE_IDLE);
-  uint16_t last = board::tick_count();
+  uint32_t last = board::tick_count();
   for (;;) {
     board::watchdog_kick();
-    service_uart(32);
-    const uint16_t now = board::tick_count();
+    service_uart(last * 1000UL);
+    const uint32_t now = board::tick_count();
     if (now != last) {
-      const uint16_t missed = static_cast<uint16_t>(now - last - 1u);
-      if (missed) trace::mark(trace::kOverrun, missed);
+      // Ticks the loop did not see (the previous tick's work, or a save, ran past them).
+      const uint32_t missed = now - last - 1u;
       last = now;
-      trace::mark(trace::kTickBegin);
+      trace::mark(trace::kTickBegin, static_cast<uint16_t>(now));
       control_tick(now);
       trace::mark(trace::kTickEnd);
+      // Overrun: this tick's work ran into the next tick, or ticks were missed before it.
+      const uint32_t after = board::tick_count();
+      if (missed || after != now) {
+        trace::mark(trace::kOverrun, static_cast<uint16_t>(missed + (after != now ? 1u : 0u)));
+        g_dev.note_tick_overrun();
+      }
       continue;
     }
     // Nothing to do: idle until the next interrupt (tick, byte, step edge).

@@ -14,12 +14,13 @@
 namespace trace {
 
 enum : uint8_t {
-  kTickBegin = 0x01,   // control tick work starts (main loop)
+  kTickBegin = 0x01,   // control tick work starts (main loop), value = tick number (low 16 bits)
   kTickEnd = 0x02,     // control tick work done
   kPlanBegin = 0x03,   // step planning of the tick starts
   kPlanEnd = 0x04,     // step planning done
   kBoot = 0x05,        // main() reached, value = MCUSR at reset
-  kOverrun = 0x06,     // a tick was missed, value = ticks missed
+  kOverrun = 0x06,     // tick boundaries passed while the previous tick's work ran, value = count
+  kTimersStarted = 0x07,  // the tick and step timers started together (MCU time 0)
   kPlanned = 0x10,     // | motor: a STEP rising edge is scheduled at timer count = value
   kLate = 0x20,        // | motor: that rising edge could not be placed in time, moved to value
   kLateFall = 0x30,    // | motor: a falling edge placed late (a longer pulse), at value

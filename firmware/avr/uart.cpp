@@ -1,16 +1,22 @@
 // USART0 at 1,000,000 baud: U2X, UBRR = 1 (16 MHz / (8 * 2) = 1 MHz exactly, 0 % error),
-// 8N1, interrupt-driven 256-byte rings (8-bit indices wrap by themselves).
+// 8N1, interrupt-driven rings: RX 128 bytes (holds more than a control tick's worth at full
+// rate: 100 bytes/ms), TX 64 bytes (the device keeps its own 256-byte TX ring behind it).
 #include <avr/interrupt.h>
 #include <avr/io.h>
 
 #include "board.h"
 
 namespace {
-uint8_t rx_buf[256];
-uint8_t tx_buf[256];
+constexpr uint8_t kRxSize = 128;  // powers of two
+constexpr uint8_t kTxSize = 64;
+constexpr uint8_t kRxMask = kRxSize - 1;
+constexpr uint8_t kTxMask = kTxSize - 1;
+uint8_t rx_buf[kRxSize];
+uint8_t tx_buf[kTxSize];
 volatile uint8_t rx_head, rx_tail;  // ISR writes head, main reads tail
 volatile uint8_t tx_head, tx_tail;  // main writes head, ISR reads tail
 volatile uint16_t rx_overflow, rx_errors, tx_dropped;
+volatile uint16_t rx_lost;  // overflow + USART data overruns, not yet reported
 }  // namespace
 
 static_assert(board::kCpuHz / (8UL * board::kBaud) - 1 == 1, "UBRR0 = 1 at 16 MHz, U2X");
@@ -19,10 +25,12 @@ ISR(USART0_RX_vect) {
   const uint8_t status = UCSR0A;
   const uint8_t c = UDR0;
   if (status & (_BV(FE0) | _BV(DOR0))) ++rx_errors;
+  if (status & _BV(DOR0)) ++rx_lost;
   const uint8_t h = rx_head;
-  const uint8_t n = static_cast<uint8_t>(h + 1u);
+  const uint8_t n = static_cast<uint8_t>((h + 1u) & kRxMask);
   if (n == rx_tail) {
     ++rx_overflow;
+    ++rx_lost;
     return;
   }
   rx_buf[h] = c;
@@ -36,7 +44,7 @@ ISR(USART0_UDRE_vect) {
     return;
   }
   UDR0 = tx_buf[t];
-  tx_tail = static_cast<uint8_t>(t + 1u);
+  tx_tail = static_cast<uint8_t>((t + 1u) & kTxMask);
 }
 
 namespace board {
@@ -53,7 +61,7 @@ bool uart_read(uint8_t* byte) {
   const uint8_t t = rx_tail;
   if (t == rx_head) return false;
   *byte = rx_buf[t];
-  rx_tail = static_cast<uint8_t>(t + 1u);
+  rx_tail = static_cast<uint8_t>((t + 1u) & kRxMask);
   return true;
 }
 
@@ -61,7 +69,7 @@ bool uart_rx_pending() { return rx_tail != rx_head; }
 
 bool uart_write(uint8_t byte) {
   const uint8_t h = tx_head;
-  const uint8_t n = static_cast<uint8_t>(h + 1u);
+  const uint8_t n = static_cast<uint8_t>((h + 1u) & kTxMask);
   if (n == tx_tail) {
     ++tx_dropped;
     return false;
@@ -73,12 +81,22 @@ bool uart_write(uint8_t byte) {
   return true;
 }
 
-uint8_t uart_tx_free() { return static_cast<uint8_t>(tx_tail - tx_head - 1u); }
+uint8_t uart_tx_free() { return static_cast<uint8_t>((tx_tail - tx_head - 1u) & kTxMask); }
 
 uint8_t uart_write_buf(const uint8_t* p, uint8_t n) {
   uint8_t i = 0;
   while (i < n && uart_write(p[i])) ++i;
   return i;
+}
+
+uint16_t uart_take_rx_lost() {
+  if (!rx_lost) return 0;
+  const uint8_t s = SREG;
+  cli();
+  const uint16_t n = rx_lost;
+  rx_lost = 0;
+  SREG = s;
+  return n;
 }
 
 UartCounters uart_counters() {

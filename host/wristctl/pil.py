@@ -2,10 +2,15 @@
 
     elf = build_avr()                 # make -f firmware/avr/Makefile (if anything changed)
     with start_pil(elf) as pil:       # spawns build/pil/wristctl-pil, reads its pty path
-        serial.Serial(pil.pty)        # talk to the firmware like to a board
+        serial.Serial(pil.port)       # talk to the firmware like to a board (pil.pty: the same)
+        pil.pose_socket               # the plant's true pose, the virtual device's side channel
         pil.pattern(1)                # run a built-in step pattern (PK0..PK5 of the Mega)
         print(pil.summary())          # cycle-exact figures so far
     bench_avr()                       # the budgets of issue 5 as one dict (wristctl bench avr)
+
+`--port pil` (wristctl.link.transport) calls start_pil() and uses .port, .pose_socket, .close().
+The harness moves the C++ plant of sim/ (the default wrist config, no payload) with every STEP
+edge the firmware emits and serves its true pose exactly like `wristctl vdev`.
 
 The harness prints JSON lines on stdout (ready first, summary last) and takes commands on
 stdin ("pattern N L", "summary", "quit"); all figures are in CPU cycles at 16 MHz, measured
@@ -19,6 +24,7 @@ import re
 import select
 import shutil
 import subprocess
+import tempfile
 import time
 from pathlib import Path
 from typing import Any
@@ -67,10 +73,53 @@ def avr_size(elf: Path | str = AVR_ELF) -> dict[str, int]:
     return {"flash_bytes": flash, "ram_static_bytes": ram, "flash_total": 253952, "ram_total": 8192}
 
 
-class PilProcess:
-    """A running harness: .pty is the firmware's USART0, .pid the harness's process id."""
+def plant_args(cfg=None, plant_options=None) -> list[str]:
+    """--plant/--steps-per-m of the harness: the C plant of `cfg` exactly as the SIL and vdev build it."""
+    from . import sil
+    from .config import load_config
 
-    def __init__(self, args: list[str], timeout: float = 20.0):
+    cfg = cfg or load_config()
+    p = sil.plant_struct(cfg, plant_options)
+    vals = [p.m, p.c, p.k, p.fc, p.ws, p.r, p.L, p.n, p.kt, p.pre, p.payload, *p.grav, *p.cos_a, *p.sin_a]
+    return ["--plant", ",".join(repr(float(v)) for v in vals), "--steps-per-m", repr(float(cfg.actuation.steps_per_m))]
+
+
+# Functions the harness times by program counter (demangled-name prefix -> JSON key).
+MEASURED = {"wrist::Controller::tick(": "controller_tick", "wrist::control_step(": "smc_law",
+            "wrist::Device::tick(": "device_tick", "wrist::StepPlanner::plan_moving(": "plan_moving",
+            "wrist::Device::send_telemetry(": "telemetry", "wrist::est_predict(": "est_predict",
+            "wrist::est_correct(": "est_correct", "wrist::act_tensions(": "act_tensions",
+            "wrist::(anonymous namespace)::motor_step(": "act_motor_step", "wrist::tmb_angle(": "tmb_angle",
+            "wrist::tendon_dl(": "tendon_dl", "wrist::tanh_q16(": "tanh_q16",
+            "wrist::(anonymous namespace)::target_of(": "act_target_of", "wrist::encode_frame(": "encode_frame"}
+
+
+def function_addresses(elf: Path | str = AVR_ELF) -> dict[str, int]:
+    """Byte addresses of the MEASURED functions in `elf` (avr-nm)."""
+    r = subprocess.run(["avr-nm", "-C", str(elf)], capture_output=True, text=True)
+    out: dict[str, int] = {}
+    for ln in r.stdout.splitlines():
+        parts = ln.split(" ", 2)
+        if len(parts) == 3 and parts[1] in ("T", "t"):
+            for prefix, key in MEASURED.items():
+                if parts[2].startswith(prefix) and key not in out:
+                    out[key] = int(parts[0], 16)
+    return out
+
+
+def measure_args(elf: Path | str) -> list[str]:
+    args: list[str] = []
+    for key, addr in function_addresses(elf).items():
+        args += ["--measure", f"{key}={addr:#x}"]
+    return args
+
+
+class PilProcess:
+    """A running harness: .port (= .pty) is the firmware's USART0, .pose_socket the plant's true
+    pose (or None), .pid the harness's process id."""
+
+    def __init__(self, args: list[str], timeout: float = 20.0, tmpdir: str | None = None):
+        self._tmpdir = tmpdir
         self.proc = subprocess.Popen(args, stdin=subprocess.PIPE, stdout=subprocess.PIPE,
                                      stderr=subprocess.PIPE, cwd=REPO)
         self._buf = b""
@@ -81,7 +130,10 @@ class PilProcess:
             self.kill()
             raise PilError(f"the PIL harness did not start: {err}")
         self.pty: str = ready["pty"]
+        self.port: str = self.pty
         self.pid: int = int(ready["pid"])
+        self.pose_socket: str | None = ready.get("pose_socket")
+        self.info: dict[str, Any] = {**ready, "board": "avr-mega2560 (simavr)", "port": self.pty}
 
     # -- JSON lines from the harness --
     def _readline(self, deadline: float) -> bytes | None:
@@ -163,7 +215,12 @@ class PilProcess:
                 f.close()
             except OSError:
                 pass
+        if self._tmpdir:
+            shutil.rmtree(self._tmpdir, ignore_errors=True)
+            self._tmpdir = None
         return self.final
+
+    stop = close
 
     def kill(self) -> None:
         if self.proc.poll() is None:
@@ -178,9 +235,17 @@ class PilProcess:
 
 
 def _harness_args(elf: Path | str | None, *, ms: float | None, pattern: int, level: int,
-                  realtime: bool, log: Path | str | None, stdin: bool) -> list[str]:
+                  realtime: bool, log: Path | str | None, stdin: bool, plant: bool = True,
+                  pose_socket: str | None = None, measure: bool = True) -> list[str]:
     exe = PIL_EXE if PIL_EXE.exists() else build_pil()
+    elf = elf or build_avr()
     args = [str(exe)]
+    if plant:
+        args += plant_args()
+    if pose_socket:
+        args += ["--pose-socket", pose_socket]
+    if measure:
+        args += measure_args(elf)
     if ms:
         args += ["--ms", str(ms)]
     if realtime:
@@ -191,21 +256,29 @@ def _harness_args(elf: Path | str | None, *, ms: float | None, pattern: int, lev
         args += ["--log", str(log)]
     if not stdin:
         args.append("--no-stdin")
-    args.append(str(elf or build_avr()))
+    args.append(str(elf))
     return args
 
 
 def start_pil(elf: Path | str | None = None, *, pattern: int = 0, level: int = 0, realtime: bool = True,
-              ms: float | None = None, log: Path | str | None = None) -> PilProcess:
+              ms: float | None = None, log: Path | str | None = None, pose: bool = True) -> PilProcess:
     """Starts the PIL twin on `elf` (default: the built image) and returns once its pty exists.
 
-    realtime=True paces the simulation to wall time while the firmware sleeps (for a host
-    talking to it); realtime=False runs as fast as the simulator can."""
+    realtime=True paces the simulated clock to wall time (for a host talking to it);
+    realtime=False runs as fast as the simulator can. pose=True serves the plant's true pose on
+    a Unix socket in a temporary folder (.pose_socket), removed on close()."""
     if elf is None:
         elf = build_avr()
         build_pil()
-    return PilProcess(_harness_args(elf, ms=ms, pattern=pattern, level=level, realtime=realtime,
-                                    log=log, stdin=True))
+    tmp = tempfile.mkdtemp(prefix="wristctl-pil-") if pose else None
+    sock = os.path.join(tmp, "pose.sock") if tmp else None
+    try:
+        return PilProcess(_harness_args(elf, ms=ms, pattern=pattern, level=level, realtime=realtime,
+                                        log=log, stdin=True, pose_socket=sock), tmpdir=tmp)
+    except Exception:
+        if tmp:
+            shutil.rmtree(tmp, ignore_errors=True)
+        raise
 
 
 def run_pil(ms: float, *, elf: Path | str | None = None, pattern: int = 0, level: int = 0,

@@ -1,23 +1,31 @@
 # wristctl-pil, the processor-in-the-loop harness: build/pil/wristctl-pil
 #   make -f sim/pil/Makefile            (or: make -C sim/pil)
-# Static simavr libraries (the shared parts library drags in libGL). PLANT_OBJS: objects of a
-# plant with a C API (strong pil_plant_step/pil_plant_tick), linked in when given.
+# Static simavr libraries (the shared parts library drags in libGL), and the C++ plant of sim/
+# (sim/plant.cpp, C API in sim/plant.h) compiled with the host g++.
 ROOT  := $(abspath $(dir $(lastword $(MAKEFILE_LIST)))/../..)
 OUT   := $(ROOT)/build/pil
 CC    ?= gcc
+CXX   ?= g++
 LIBDIR ?= /usr/lib/x86_64-linux-gnu
 SIMAVR_CFLAGS := $(shell pkg-config --cflags simavr simavrparts 2>/dev/null || echo -I/usr/include/simavr -I/usr/include/simavr/parts)
 CFLAGS ?= -O2 -g
 CFLAGS += -std=gnu11 -Wall -Wextra -Werror -Wno-unused-parameter $(SIMAVR_CFLAGS)
-LIBS  := $(LIBDIR)/libsimavrparts.a $(LIBDIR)/libsimavr.a -lelf -lutil -lpthread -lm
-PLANT_OBJS ?=
+CXXFLAGS ?= -O2 -g
+CXXFLAGS += -std=c++14 -Wall -Wextra -Werror
+LIBS  := $(LIBDIR)/libsimavrparts.a $(LIBDIR)/libsimavr.a -lelf -lutil -lpthread -lstdc++ -lm
+PLANT_SRC := $(ROOT)/sim/plant.cpp
+PLANT_OBJ := $(OUT)/plant.o
 
 .PHONY: all clean
 all: $(OUT)/wristctl-pil
 
-$(OUT)/wristctl-pil: $(ROOT)/sim/pil/harness.c $(PLANT_OBJS)
+$(PLANT_OBJ): $(PLANT_SRC) $(ROOT)/sim/plant.h $(ROOT)/sim/plant_impl.h
 	@mkdir -p $(OUT)
-	$(CC) $(CFLAGS) $< $(PLANT_OBJS) $(LIBS) -o $@ $(if $(PLANT_OBJS),-lstdc++)
+	$(CXX) $(CXXFLAGS) -c $< -o $@
+
+$(OUT)/wristctl-pil: $(ROOT)/sim/pil/harness.c $(ROOT)/sim/plant.h $(PLANT_OBJ)
+	@mkdir -p $(OUT)
+	$(CC) $(CFLAGS) $< $(PLANT_OBJ) $(LIBS) -o $@
 
 clean:
 	rm -rf $(OUT)

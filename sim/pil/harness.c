@@ -19,9 +19,20 @@
  *   summary         print a summary line now
  *   quit            stop and print the final summary
  *
- * Plant hook: pil_plant_step() is called at every STEP rising edge (motor, direction, cycle)
- * and pil_plant_tick() at every control tick; the defaults here are weak no-ops, a plant from
- * sim/ with a C API links strong versions in (sim/pil/Makefile PLANT_OBJS).
+ * The plant (sim/plant.h, the C++ wrist of sim/, linked in): with --plant, every STEP rising
+ * edge moves that motor's spool by one microstep at its cycle (spool = steps / steps_per_m, as
+ * the native device), and the plant is integrated by RK4 in 0.1 ms substeps aligned to the MCU
+ * clock, each with the spools as they stand at its midpoint. MCU time: the firmware's clock is
+ * Timer2 ticks x 1000 us from the cycle the timers start (trace marker 0x07), so the state at
+ * MCU time k ms is the plant at cycle start + 16,000 k.
+ * Pose side channel (--pose-socket PATH), the virtual device's format (wristctl/vdev.py): a
+ * Unix SOCK_SEQPACKET server; each packet is "WPOS" + u32 count + count records <I4d (MCU time
+ * in us, theta_ulnar, theta_flexion, omega_ulnar, omega_flexion), one record per tick.
+ * Function timing (--measure NAME=ADDR, byte address): cycles from the function's first
+ * instruction to its return, minus the interrupts taken meanwhile (min/median/max).
+ * Sleep: simavr 1.6 does not wake a sleeping core for an interrupt that became pending while
+ * another handler ran (until some further interrupt is raised); the run loop wakes it.
+ * --realtime paces the simulated clock to wall time (whether the firmware sleeps or not).
  */
 #define _GNU_SOURCE
 #include <errno.h>
@@ -30,6 +41,10 @@
 #include <libelf.h>
 #include <pthread.h>
 #include <signal.h>
+#include <sys/socket.h>
+#include <sys/un.h>
+#include <math.h>
+#include <time.h>
 #include <stdarg.h>
 #include <stdint.h>
 #include <stdio.h>
@@ -46,6 +61,8 @@
 #include "sim_io.h"
 #include "sim_irq.h"
 #include "uart_pty.h"
+
+#include "../plant.h"
 
 #define MOTORS 4
 #define F_CPU 16000000u
@@ -64,7 +81,10 @@ static const char kTimerName[MOTORS] = {'1', '3', '4', '5'};
 #define GPIOR0_ADDR 0x3E /* data-space addresses */
 #define GPIOR1_ADDR 0x4A
 #define GPIOR2_ADDR 0x4B
-enum { T_TICK_BEGIN = 1, T_TICK_END = 2, T_PLAN_BEGIN = 3, T_PLAN_END = 4, T_BOOT = 5, T_OVERRUN = 6 };
+enum { T_TICK_BEGIN = 1, T_TICK_END = 2, T_PLAN_BEGIN = 3, T_PLAN_END = 4, T_BOOT = 5, T_OVERRUN = 6,
+       T_TIMERS_STARTED = 7 };
+#define TICK_CYCLES 16000u
+#define SUBSTEP_CYCLES 1600u
 #define T_PLANNED 0x10
 #define T_LATE 0x20
 #define T_LATE_FALL 0x30
@@ -72,12 +92,6 @@ enum { T_TICK_BEGIN = 1, T_TICK_END = 2, T_PLAN_BEGIN = 3, T_PLAN_END = 4, T_BOO
 enum { V_TIMER2_COMPA = 13, V_TIMER1_COMPA = 17, V_USART0_RX = 25, V_USART0_UDRE = 26, V_TIMER3_COMPA = 32,
        V_TIMER4_COMPA = 42, V_TIMER5_COMPA = 47 };
 static const int kStepVector[MOTORS] = {V_TIMER1_COMPA, V_TIMER3_COMPA, V_TIMER4_COMPA, V_TIMER5_COMPA};
-
-/* ---- plant hook ---- */
-__attribute__((weak)) void pil_plant_step(int motor, int dir, uint64_t cycle) {
-  (void)motor, (void)dir, (void)cycle;
-}
-__attribute__((weak)) void pil_plant_tick(uint64_t cycle) { (void)cycle; }
 
 /* ---- statistics ---- */
 typedef struct {
@@ -118,7 +132,7 @@ static uint64_t stat_median(stat_t *s) {
 /* ---- state ---- */
 static avr_t *avr;
 static FILE *out;      /* JSON lines (the original stdout) */
-static FILE *logf;     /* optional cycle-exact event log */
+static FILE *g_logf;     /* optional cycle-exact event log */
 static volatile sig_atomic_t g_stop;
 static avr_timer_t *g_timer[MOTORS];
 
@@ -155,12 +169,120 @@ static uint64_t g_idle_cycles;
 static uint64_t g_uart_in, g_uart_out;
 static int g_realtime;
 
+/* ---- plant and pose side channel ---- */
+static int g_have_plant;
+static wr_plant g_plant;
+static double g_steps_per_m = 1.0;
+static double g_x[4];
+static int64_t g_spool_steps[MOTORS]; /* steps emitted (position) as the plant sees them */
+static int g_clock_started;
+static uint64_t g_clock0;     /* cycle of MCU time 0 */
+static uint64_t g_plant_t;    /* cycle up to which the plant is integrated */
+static uint64_t g_plant_substeps;
+static int g_pose_srv = -1;
+static int g_pose_cli[8];
+static int g_pose_ncli;
+static uint64_t g_pose_dropped, g_pose_sent;
+#define POSE_MAX 100
+static uint8_t g_pose_buf[8 + POSE_MAX * 36];
+static int g_pose_n;
+static double g_pose_flush_wall;
+static int g_diverged;
+
+static double wall_now(void) {
+  struct timespec ts;
+  clock_gettime(CLOCK_MONOTONIC, &ts);
+  return (double)ts.tv_sec + ts.tv_nsec * 1e-9;
+}
+
+static void pose_flush(void) {
+  if (!g_pose_n) return;
+  memcpy(g_pose_buf, "WPOS", 4);
+  const uint32_t n = (uint32_t)g_pose_n;
+  memcpy(g_pose_buf + 4, &n, 4);
+  const size_t len = 8 + (size_t)g_pose_n * 36;
+  for (int i = 0; i < g_pose_ncli;) {
+    ssize_t r = send(g_pose_cli[i], g_pose_buf, len, MSG_DONTWAIT | MSG_NOSIGNAL);
+    if (r < 0 && (errno == EAGAIN || errno == EWOULDBLOCK)) {
+      g_pose_dropped++;
+    } else if (r < 0) {
+      close(g_pose_cli[i]);
+      g_pose_cli[i] = g_pose_cli[--g_pose_ncli];
+      continue;
+    } else {
+      g_pose_sent++;
+    }
+    ++i;
+  }
+  g_pose_n = 0;
+  g_pose_flush_wall = wall_now();
+}
+
+static void pose_accept(void) {
+  if (g_pose_srv < 0) return;
+  for (;;) {
+    int c = accept(g_pose_srv, NULL, NULL);
+    if (c < 0) return;
+    if (g_pose_ncli >= 8) {
+      close(c);
+      continue;
+    }
+    g_pose_cli[g_pose_ncli++] = c;
+  }
+}
+
+static void pose_record(uint32_t t_us) {
+  if (!g_pose_ncli) return;
+  uint8_t *r = g_pose_buf + 8 + (size_t)g_pose_n * 36;
+  memcpy(r, &t_us, 4);
+  memcpy(r + 4, g_x, 32);
+  if (++g_pose_n >= POSE_MAX) pose_flush();
+}
+
+/* Integrate every substep whose midpoint lies before `upto` (the edges up to it are known). */
+static void plant_advance(uint64_t upto) {
+  if (!g_have_plant || !g_clock_started) return;
+  const double dt = (double)SUBSTEP_CYCLES / F_CPU;
+  while (g_plant_t + SUBSTEP_CYCLES / 2 <= upto) {
+    double sp[MOTORS];
+    for (int m = 0; m < MOTORS; ++m) sp[m] = (double)g_spool_steps[m] / g_steps_per_m;
+    wr_plant_rk4(&g_plant, g_x, sp, dt, 1);
+    g_plant_t += SUBSTEP_CYCLES;
+    g_plant_substeps++;
+    if (!(isfinite(g_x[0]) && isfinite(g_x[1]) && isfinite(g_x[2]) && isfinite(g_x[3]))) {
+      if (!g_diverged) fprintf(stderr, "wristctl-pil: the plant diverged at cycle %llu\n", (unsigned long long)g_plant_t);
+      g_diverged = 1;
+      memset(g_x, 0, sizeof g_x);
+    }
+    if ((g_plant_t - g_clock0) % TICK_CYCLES == 0) pose_record((uint32_t)(((g_plant_t - g_clock0) / TICK_CYCLES) * 1000u));
+  }
+}
+
+static void plant_step(int m, int dir, uint64_t cycle) {
+  plant_advance(cycle);
+  g_spool_steps[m] += dir;
+}
+
+/* ---- function timing by program counter ---- */
+#define MEASURE_MAX 16
+typedef struct {
+  char name[48];
+  uint32_t pc;      /* byte address of the first instruction */
+  int active;
+  uint32_t ret_pc;  /* where it returns to */
+  uint16_t ret_sp;  /* SP after the return */
+  uint64_t start, isr0;
+  stat_t st;
+} measure_t;
+static measure_t g_meas[MEASURE_MAX];
+static int g_nmeas;
+
 /* Demo selection requested from stdin, applied in the simulation thread. */
 static volatile int g_req_pattern = -1, g_req_level;
 static volatile int g_req_summary;
 
 static void logev(const char *ev, int motor, long long value) {
-  if (logf) fprintf(logf, "%llu,%s,%d,%lld\n", (unsigned long long)avr->cycle, ev, motor, value);
+  if (g_logf) fprintf(g_logf, "%llu,%s,%d,%lld\n", (unsigned long long)avr->cycle, ev, motor, value);
 }
 
 /* ---- pins ---- */
@@ -204,7 +326,7 @@ static void on_step(struct avr_irq_t *irq, uint32_t value, void *param) {
     }
     mo->rise = now;
     mo->have_rise = 1;
-    pil_plant_step(m, mo->dir ? 1 : -1, now);
+    plant_step(m, mo->dir ? 1 : -1, now);
   } else {
     if (mo->have_rise) {
       const uint64_t high = now - mo->rise;
@@ -260,7 +382,7 @@ static void on_marker(struct avr_irq_t *irq, uint32_t value, void *param) {
   const uint8_t code = (uint8_t)value;
   const uint16_t val = (uint16_t)(avr->data[GPIOR1_ADDR] | (avr->data[GPIOR2_ADDR] << 8));
   const uint64_t now = avr->cycle;
-  if (logf) fprintf(logf, "%llu,mark,%d,%u\n", (unsigned long long)now, code, val);
+  if (g_logf) fprintf(g_logf, "%llu,mark,%d,%u\n", (unsigned long long)now, code, val);
   if ((code & 0xF0) == T_PLANNED && (code & 0x0F) < MOTORS) {
     motor_t *mo = &M[code & 0x0F];
     if (mo->ph - mo->pt < 64) mo->planned[mo->ph++ & 63] = val;
@@ -280,7 +402,6 @@ static void on_marker(struct avr_irq_t *irq, uint32_t value, void *param) {
       g_tick_begin = now;
       g_tick_isr0 = g_isr_cycles;
       g_in_tick = 1;
-      pil_plant_tick(now);
       break;
     case T_TICK_END:
       if (g_in_tick) {
@@ -304,6 +425,14 @@ static void on_marker(struct avr_irq_t *irq, uint32_t value, void *param) {
       g_boot_mcusr = val;
       g_boots++;
       break;
+    case T_TIMERS_STARTED:
+      if (!g_clock_started) {
+        g_clock_started = 1;
+        g_clock0 = now;
+        g_plant_t = now;
+        pose_record(0);
+      }
+      break;
     case T_OVERRUN:
       g_overruns++;
       g_overrun_ticks += val;
@@ -322,11 +451,11 @@ static void on_uart_in(struct avr_irq_t *irq, uint32_t value, void *param) {
   g_uart_in++;
 }
 
-/* ---- sleep: count idle cycles; pace to wall time only with --realtime ---- */
-static void (*g_default_sleep)(struct avr_t *, avr_cycle_count_t);
+/* ---- sleep: count idle cycles (pacing to wall time is the run loop's, see --realtime) ---- */
+static uint64_t g_wakeups_fixed;
 static void on_sleep(struct avr_t *a, avr_cycle_count_t how_long) {
+  (void)a;
   g_idle_cycles += how_long + 1; /* the core adds 1 + how_long cycles */
-  if (g_realtime && g_default_sleep) g_default_sleep(a, how_long);
 }
 
 static void logger(avr_t *a, const int level, const char *format, va_list ap) {
@@ -449,6 +578,17 @@ static void summary(FILE *f, const char *event) {
           cycles > 0 ? (double)g_isr_cycles / cycles : 0.0);
   fprintf(f, "\"ram_static_bytes\":%u,\"stack_max_bytes\":%u,\"ram_bytes_max\":%u,\"ram_free_min_bytes\":%u,",
           static_ram, stack_max, static_ram + stack_max, deepest - (g_ram_end_of_data ? g_ram_end_of_data : deepest));
+  fprintf(f, "\"functions\":{");
+  for (int i = 0; i < g_nmeas; ++i) {
+    measure_t *me = &g_meas[i];
+    fprintf(f, "%s\"%s\":{\"calls\":%llu,\"min\":%llu,\"median\":%llu,\"max\":%llu}", i ? "," : "", me->name,
+            U(me->st.n), U(me->st.n ? me->st.min : 0), U(stat_median(&me->st)), U(me->st.max));
+  }
+  fprintf(f, "},\"plant\":%s,\"pose\":[%.9g,%.9g,%.9g,%.9g],\"plant_substeps\":%llu,\"plant_diverged\":%d,"
+          "\"pose_packets\":%llu,\"pose_dropped\":%llu,\"wakeups_fixed\":%llu,\"mcu_time_us\":%llu,",
+          g_have_plant ? "true" : "false", g_x[0], g_x[1], g_x[2], g_x[3], U(g_plant_substeps), g_diverged,
+          U(g_pose_sent), U(g_pose_dropped), U(g_wakeups_fixed),
+          U(g_clock_started ? (avr->cycle - g_clock0) / 16u : 0));
   fprintf(f, "\"uart_bytes_to_mcu\":%llu,\"uart_bytes_from_mcu\":%llu,\"boots\":%llu,\"reset_cause\":%lld}\n",
           U(g_uart_in), U(g_uart_out), U(g_boots), g_boot_mcusr == 0xFFFF ? -1LL : (long long)g_boot_mcusr);
   fflush(f);
@@ -481,12 +621,14 @@ static void on_signal(int sig) {
 static void usage(void) {
   fprintf(stderr,
           "usage: wristctl-pil [--ms N] [--realtime] [--pattern N] [--level L] [--summary FILE]\n"
-          "                    [--log FILE] [--no-stdin] firmware.elf\n");
+          "                    [--log FILE] [--no-stdin] [--plant P,...] [--steps-per-m X]\n"
+          "                    [--pose-socket PATH] [--measure NAME=ADDR]... firmware.elf\n"
+          "  --plant: m,c,k,fc,ws,r,L,n,kt,pre,payload,gx,gy,gz,cos1,cos2,cos4,cos5,sin1,sin2,sin4,sin5\n");
   exit(2);
 }
 
 int main(int argc, char **argv) {
-  const char *elf = NULL, *summary_path = NULL, *log_path = NULL;
+  const char *elf = NULL, *summary_path = NULL, *log_path = NULL, *plant_arg = NULL, *pose_path = NULL;
   double ms = 0;
   int pattern = 0, level = 0, use_stdin = 1;
   for (int i = 1; i < argc; ++i) {
@@ -497,21 +639,62 @@ int main(int argc, char **argv) {
     else if (!strcmp(argv[i], "--summary") && i + 1 < argc) summary_path = argv[++i];
     else if (!strcmp(argv[i], "--log") && i + 1 < argc) log_path = argv[++i];
     else if (!strcmp(argv[i], "--no-stdin")) use_stdin = 0;
+    else if (!strcmp(argv[i], "--plant") && i + 1 < argc) plant_arg = argv[++i];
+    else if (!strcmp(argv[i], "--steps-per-m") && i + 1 < argc) g_steps_per_m = atof(argv[++i]);
+    else if (!strcmp(argv[i], "--pose-socket") && i + 1 < argc) pose_path = argv[++i];
+    else if (!strcmp(argv[i], "--measure") && i + 1 < argc) {
+      const char *a = argv[++i], *eq = strchr(a, '=');
+      if (!eq || g_nmeas >= MEASURE_MAX || (size_t)(eq - a) >= sizeof g_meas[0].name) usage();
+      measure_t *me = &g_meas[g_nmeas++];
+      memcpy(me->name, a, (size_t)(eq - a));
+      me->pc = (uint32_t)strtoul(eq + 1, NULL, 0);
+    }
     else if (argv[i][0] == '-') usage();
     else elf = argv[i];
   }
   if (!elf) usage();
+  if (plant_arg) {
+    double v[22];
+    int n = 0;
+    const char *c = plant_arg;
+    while (n < 22 && *c) {
+      char *e;
+      v[n++] = strtod(c, &e);
+      if (e == c) usage();
+      c = *e == ',' ? e + 1 : e;
+    }
+    if (n != 22 || g_steps_per_m <= 0) usage();
+    g_plant.m = v[0], g_plant.c = v[1], g_plant.k = v[2], g_plant.fc = v[3], g_plant.ws = v[4];
+    g_plant.r = v[5], g_plant.L = v[6], g_plant.n = (int)v[7], g_plant.kt = v[8], g_plant.pre = v[9];
+    g_plant.payload = v[10];
+    for (int j = 0; j < 3; ++j) g_plant.grav[j] = v[11 + j];
+    for (int j = 0; j < 4; ++j) g_plant.cos_a[j] = v[14 + j], g_plant.sin_a[j] = v[18 + j];
+    g_have_plant = 1;
+  }
+  if (pose_path) {
+    struct sockaddr_un sa;
+    memset(&sa, 0, sizeof sa);
+    sa.sun_family = AF_UNIX;
+    if (strlen(pose_path) >= sizeof sa.sun_path) usage();
+    strcpy(sa.sun_path, pose_path);
+    unlink(pose_path);
+    g_pose_srv = socket(AF_UNIX, SOCK_SEQPACKET | SOCK_NONBLOCK, 0);
+    if (g_pose_srv < 0 || bind(g_pose_srv, (struct sockaddr *)&sa, sizeof sa) || listen(g_pose_srv, 8)) {
+      fprintf(stderr, "cannot serve %s: %s\n", pose_path, strerror(errno));
+      return 1;
+    }
+  }
 
   /* stdout carries JSON only: keep it, and send everything else written to fd 1 to stderr. */
   out = fdopen(dup(1), "w");
   dup2(2, 1);
   setvbuf(stdout, NULL, _IONBF, 0);
   avr_global_logger_set(logger);
-  if (log_path && !(logf = fopen(log_path, "w"))) {
+  if (log_path && !(g_logf = fopen(log_path, "w"))) {
     fprintf(stderr, "cannot write %s: %s\n", log_path, strerror(errno));
     return 1;
   }
-  if (logf) fprintf(logf, "cycle,event,motor,value\n");
+  if (g_logf) fprintf(g_logf, "cycle,event,motor,value\n");
 
   elf_firmware_t fw;
   memset(&fw, 0, sizeof fw);
@@ -529,7 +712,6 @@ int main(int argc, char **argv) {
   avr_init(avr);
   avr_load_firmware(avr, &fw);
   avr->frequency = F_CPU;
-  g_default_sleep = avr->sleep;
   avr->sleep = on_sleep;
 
   uint32_t end_sym;
@@ -592,18 +774,65 @@ int main(int argc, char **argv) {
     pthread_detach(th);
   }
 
-  fprintf(out, "{\"event\":\"ready\",\"pty\":\"%s\",\"pid\":%d,\"elf\":\"%s\",\"f_cpu\":%u}\n",
-          pty.port[0].slavename, (int)getpid(), elf, F_CPU);
+  fprintf(out, "{\"event\":\"ready\",\"pty\":\"%s\",\"pid\":%d,\"elf\":\"%s\",\"f_cpu\":%u,\"pose_socket\":%s%s%s,"
+          "\"plant\":%s,\"realtime\":%s}\n", pty.port[0].slavename, (int)getpid(), elf, F_CPU,
+          pose_path ? "\"" : "", pose_path ? pose_path : "null", pose_path ? "\"" : "", g_have_plant ? "true" : "false",
+          g_realtime ? "true" : "false");
   fflush(out);
 
   const uint64_t stop_at = ms > 0 ? (uint64_t)(ms * (F_CPU / 1000.0)) : UINT64_MAX;
   int state = cpu_Running;
+  const double wall0 = wall_now();
+  uint64_t pace_cycle0 = avr->cycle;
+  double pace_wall0 = wall0;
+  g_pose_flush_wall = wall0;
   while (!g_stop && avr->cycle < stop_at) {
-    for (int i = 0; i < 1000 && avr->cycle < stop_at; ++i) {
+    for (int i = 0; i < 2000 && avr->cycle < stop_at; ++i) {
+      /* simavr 1.6: an interrupt raised while a handler ran (I = 0) leaves the core asleep
+         after `sleep` until some other interrupt is raised; wake it as the chip would. */
+      if (avr->state == cpu_Sleeping && avr->sreg[S_I] && avr_has_pending_interrupts(avr)) {
+        avr->state = cpu_Running;
+        g_wakeups_fixed++;
+      }
+      for (int k = 0; k < g_nmeas; ++k) {
+        measure_t *me = &g_meas[k];
+        if (me->active) {
+          const uint16_t sp = (uint16_t)(avr->data[0x5D] | (avr->data[0x5E] << 8));
+          if (avr->pc == me->ret_pc && sp == me->ret_sp) {
+            me->active = 0;
+            stat_add(&me->st, avr->cycle - me->start - (g_isr_cycles - me->isr0), 1);
+          }
+        } else if (avr->pc == me->pc) {
+          const uint16_t sp = (uint16_t)(avr->data[0x5D] | (avr->data[0x5E] << 8));
+          me->ret_pc = 2u * (((uint32_t)avr->data[sp + 1] << 16) | ((uint32_t)avr->data[sp + 2] << 8) | avr->data[sp + 3]);
+          me->ret_sp = (uint16_t)(sp + 3);
+          me->start = avr->cycle;
+          me->isr0 = g_isr_cycles;
+          me->active = 1;
+        }
+      }
       state = avr_run(avr);
       if (state == cpu_Done || state == cpu_Crashed) break;
     }
     if (state == cpu_Done || state == cpu_Crashed) break;
+    plant_advance(avr->cycle);
+    pose_accept();
+    if (g_pose_n) {
+      const double w = wall_now();
+      if (g_realtime || w - g_pose_flush_wall > 0.002) pose_flush();
+    }
+    if (g_realtime) {
+      /* pace: simulated time never runs ahead of wall time (behind by > 0.2 s: do not catch up) */
+      const double sim = (double)(avr->cycle - pace_cycle0) / F_CPU;
+      const double w = wall_now() - pace_wall0;
+      if (sim > w + 0.0005) {
+        struct timespec ts = {0, (long)((sim - w) * 1e9)};
+        nanosleep(&ts, NULL);
+      } else if (w - sim > 0.2) {
+        pace_cycle0 = avr->cycle;
+        pace_wall0 = wall_now();
+      }
+    }
     if (g_req_pattern >= 0) {
       drive_demo(g_req_pattern, g_req_level);
       g_req_pattern = -1;
@@ -613,6 +842,7 @@ int main(int argc, char **argv) {
       summary(out, "summary");
     }
   }
+  pose_flush();
   if (state == cpu_Crashed) fprintf(stderr, "wristctl-pil: the firmware crashed at cycle %llu\n",
                                     (unsigned long long)avr->cycle);
   summary(out, "final");
@@ -623,7 +853,8 @@ int main(int argc, char **argv) {
       fclose(f);
     }
   }
-  if (logf) fclose(logf);
+  if (g_logf) fclose(g_logf);
+  if (pose_path) unlink(pose_path);
   fflush(NULL);
   _exit(state == cpu_Crashed ? 3 : 0); /* never uart_pty_stop(): it can hang in pthread_join */
 }
