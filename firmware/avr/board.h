@@ -58,7 +58,7 @@ bool steps_queue(uint8_t m, const wrist::StepSegment& s, uint16_t window_origin)
 inline bool steps_push(uint8_t m, const wrist::StepSegment& s, uint16_t window_origin) {
   return s.count == 0 || steps_queue(m, s, window_origin);  // nothing to queue: no call
 }
-int32_t steps_position(uint8_t m);     // steps emitted (counted at rising edges)
+int32_t steps_position(uint8_t m);     // steps queued (the planner's position; the ISR does not count)
 bool steps_busy(uint8_t m);            // an edge is scheduled
 void steps_enable(uint8_t m, bool on); // DM542 ENABLE
 struct StepCounters {

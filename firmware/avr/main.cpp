@@ -10,7 +10,9 @@
 // Step test pattern (for the step benchmarks, firmware/avr/demo.h): selected on PK0..PK2
 // (grounded = on; the pins have pull-ups, so an unwired board runs the device only). While a
 // pattern runs, the device still ticks (and its controller runs whenever it is armed), but the
-// motors follow the pattern instead of dev.steps().
+// motors follow the pattern instead of dev.steps(). PK6 grounded (bench only): tick overruns
+// are still traced but not reported to the device, so a controller slower than 1 kHz keeps
+// running and can be measured.
 #include <avr/eeprom.h>
 #include <avr/interrupt.h>
 #include <avr/io.h>
@@ -151,7 +153,7 @@ int main() {
       const uint32_t after = board::tick_count();
       if (missed || after != now) {
         trace::mark(trace::kOverrun, static_cast<uint16_t>(missed + (after != now ? 1u : 0u)));
-        g_dev.note_tick_overrun();
+        if (WRIST_DEMO_PIN & board::kBenchNoOverrunFault) g_dev.note_tick_overrun();
       }
       continue;
     }

@@ -11,6 +11,7 @@
 //  USART0  RXD0 PE0 D0, TXD0 PE1 D1 (the Mega's USB serial, 1,000,000 baud, U2X)
 //  demo    PK0..PK2 (A8..A10): demo pattern number, active low with pull-ups (0 = none)
 //          PK3..PK5 (A11..A13): speed level of pattern 2, active low (0 = slowest)
+//          PK6 (A14): bench only, grounded = tick overruns are not reported to the device
 //
 // Why these pins: each STEP pin is the channel-A output compare pin of its own 16-bit timer
 // (1, 3, 4, 5), so every STEP edge is placed by hardware on the exact timer tick planned,
@@ -49,6 +50,7 @@ constexpr bool kDirPositiveHigh = true;    // DIR high = positive steps
 constexpr uint8_t kDemoPatternMask = 0x07;
 constexpr uint8_t kDemoLevelShift = 3;
 constexpr uint8_t kDemoLevelMask = 0x38;
+constexpr uint8_t kBenchNoOverrunFault = 0x40;  // PK6 (A14): grounded = overruns not reported
 
 // Per-motor STEP timer registers; M is the motor index.
 template <uint8_t M> struct StepTimer;

@@ -27,7 +27,9 @@ struct Seg {
   uint16_t period;
   uint8_t count;
   int8_t dir;
+  uint8_t pad[2];  // 8 bytes: the queue is indexed by a shift, not a multiply
 };
+static_assert(sizeof(Seg) == 8, "Seg is 8 bytes");
 
 struct Motor {
   uint16_t rise;           // count of the current/next rising edge
@@ -35,7 +37,7 @@ struct Motor {
   uint8_t left;            // rising edges left in the current segment after `rise`
   int8_t dir;              // DIR pin state: +1 / -1
   volatile uint8_t busy;   // compare interrupt armed
-  volatile int32_t position;
+  int32_t position;        // steps queued (main only; the ISR does not count)
   volatile uint16_t late_rise, late_fall, queue_full;
   Seg q[kQueue];
   volatile uint8_t head, tail;  // main writes head, ISR (or main, interrupts off) reads tail
@@ -61,7 +63,7 @@ __attribute__((always_inline)) inline uint16_t load(uint16_t at, volatile uint16
     at = static_cast<uint16_t>(T::tcnt() + kLead);
     T::ocr() = at;
     late = static_cast<uint16_t>(late + 1u);
-    trace::mark(static_cast<uint8_t>(kLateCode | M), at);
+    trace::mark_isr(static_cast<uint8_t>(kLateCode | M), at);
   }
   return at;
 }
@@ -91,8 +93,7 @@ template <uint8_t M>
 __attribute__((always_inline)) inline void on_compare() {
   using T = board::StepTimer<M>;
   Motor& m = g_motor[M];
-  if (T::pin() & T::kPinBit) {  // rising edge done: one step
-    m.position = m.position + m.dir;
+  if (T::pin() & T::kPinBit) {  // rising edge done: load the falling edge
     load<M, trace::kLateFall>(static_cast<uint16_t>(m.rise + kStepHigh), m.late_fall);
     return;
   }
@@ -105,7 +106,7 @@ __attribute__((always_inline)) inline void on_compare() {
     m.busy = 0;
     return;
   }
-  trace::mark(static_cast<uint8_t>(trace::kPlanned | M), m.rise);
+  trace::mark_isr(static_cast<uint8_t>(trace::kPlanned | M), m.rise);
   m.rise = load<M, trace::kLate>(m.rise, m.late_rise);
 }
 
@@ -117,7 +118,7 @@ void arm() {
   if (m.busy || !next_segment<M>(m)) return;
   T::tccra() = static_cast<uint8_t>((T::tccra() & ~T::kComMask) | T::kComToggle);
   T::tifr() = T::kOcf;  // a stale match flag from the idle time
-  trace::mark(static_cast<uint8_t>(trace::kPlanned | M), m.rise);
+  trace::mark_isr(static_cast<uint8_t>(trace::kPlanned | M), m.rise);
   m.rise = load<M, trace::kLate>(m.rise, m.late_rise);
   T::timsk() = static_cast<uint8_t>(T::timsk() | T::kOcie);
   m.busy = 1;
@@ -196,8 +197,9 @@ bool steps_queue(uint8_t m, const wrist::StepSegment& s, uint16_t origin) {
     mo.queue_full = static_cast<uint16_t>(mo.queue_full + 1u);
     return false;
   }
-  mo.q[h] = Seg{static_cast<uint16_t>(origin + s.first), s.period, s.count, s.dir};
+  mo.q[h] = Seg{static_cast<uint16_t>(origin + s.first), s.period, s.count, s.dir, {0, 0}};
   mo.head = n;
+  mo.position += s.dir > 0 ? static_cast<int32_t>(s.count) : -static_cast<int32_t>(s.count);
   if (!mo.busy) {
     const uint8_t sreg = SREG;
     cli();
@@ -212,13 +214,7 @@ bool steps_queue(uint8_t m, const wrist::StepSegment& s, uint16_t origin) {
   return true;
 }
 
-int32_t steps_position(uint8_t m) {
-  const uint8_t s = SREG;
-  cli();
-  const int32_t p = g_motor[m].position;
-  SREG = s;
-  return p;
-}
+int32_t steps_position(uint8_t m) { return g_motor[m].position; }
 
 bool steps_busy(uint8_t m) { return g_motor[m].busy != 0; }
 

@@ -27,10 +27,18 @@ enum : uint8_t {
 };
 
 __attribute__((always_inline)) inline void mark(uint8_t code) { GPIOR0 = code; }
-__attribute__((always_inline)) inline void mark(uint8_t code, uint16_t value) {
+// With a value: the three writes must not be split by an interrupt that marks too (its value
+// would replace ours), so main-loop marks run with interrupts off; in an ISR (I = 0) use mark_isr.
+__attribute__((always_inline)) inline void mark_isr(uint8_t code, uint16_t value) {
   GPIOR2 = static_cast<uint8_t>(value >> 8);
   GPIOR1 = static_cast<uint8_t>(value & 0xFFu);
   GPIOR0 = code;
+}
+__attribute__((always_inline)) inline void mark(uint8_t code, uint16_t value) {
+  const uint8_t s = SREG;
+  __asm__ volatile("cli" ::: "memory");
+  mark_isr(code, value);
+  SREG = s;
 }
 
 }  // namespace trace

@@ -236,7 +236,8 @@ class PilProcess:
 
 def _harness_args(elf: Path | str | None, *, ms: float | None, pattern: int, level: int,
                   realtime: bool, log: Path | str | None, stdin: bool, plant: bool = True,
-                  pose_socket: str | None = None, measure: bool = True) -> list[str]:
+                  pose_socket: str | None = None, measure: bool = True,
+                  no_overrun_fault: bool = False) -> list[str]:
     exe = PIL_EXE if PIL_EXE.exists() else build_pil()
     elf = elf or build_avr()
     args = [str(exe)]
@@ -246,6 +247,8 @@ def _harness_args(elf: Path | str | None, *, ms: float | None, pattern: int, lev
         args += ["--pose-socket", pose_socket]
     if measure:
         args += measure_args(elf)
+    if no_overrun_fault:
+        args.append("--bench-no-overrun-fault")
     if ms:
         args += ["--ms", str(ms)]
     if realtime:
@@ -261,12 +264,14 @@ def _harness_args(elf: Path | str | None, *, ms: float | None, pattern: int, lev
 
 
 def start_pil(elf: Path | str | None = None, *, pattern: int = 0, level: int = 0, realtime: bool = True,
-              ms: float | None = None, log: Path | str | None = None, pose: bool = True) -> PilProcess:
+              ms: float | None = None, log: Path | str | None = None, pose: bool = True,
+              no_overrun_fault: bool = False) -> PilProcess:
     """Starts the PIL twin on `elf` (default: the built image) and returns once its pty exists.
 
     realtime=True paces the simulated clock to wall time (for a host talking to it);
     realtime=False runs as fast as the simulator can. pose=True serves the plant's true pose on
-    a Unix socket in a temporary folder (.pose_socket), removed on close()."""
+    a Unix socket in a temporary folder (.pose_socket), removed on close(). no_overrun_fault
+    (benches only) grounds PK6: tick overruns are traced but not latched as a fault."""
     if elf is None:
         elf = build_avr()
         build_pil()
@@ -274,7 +279,8 @@ def start_pil(elf: Path | str | None = None, *, pattern: int = 0, level: int = 0
     sock = os.path.join(tmp, "pose.sock") if tmp else None
     try:
         return PilProcess(_harness_args(elf, ms=ms, pattern=pattern, level=level, realtime=realtime,
-                                        log=log, stdin=True, pose_socket=sock), tmpdir=tmp)
+                                        log=log, stdin=True, pose_socket=sock,
+                                        no_overrun_fault=no_overrun_fault), tmpdir=tmp)
     except Exception:
         if tmp:
             shutil.rmtree(tmp, ignore_errors=True)
@@ -298,8 +304,6 @@ def run_pil(ms: float, *, elf: Path | str | None = None, pattern: int = 0, level
     raise PilError(f"the PIL harness failed: {r.stderr.decode(errors='replace')[-2000:]}")
 
 
-# Keys of issue 5's budgets that need the core's control layer (not in the image yet).
-PENDING_CORE = ("smc_law_cycles",)
 BUDGETS = {
     "control_tick_cycles_max": 2000,
     "smc_law_cycles": 400,
@@ -311,14 +315,46 @@ BUDGETS = {
 }
 
 
-def bench_avr(*, sweep_ms: float = 2000.0, level_ms: float = 600.0) -> dict[str, Any]:
+def _fn(s: dict[str, Any], key: str) -> dict[str, int] | None:
+    f = (s.get("functions") or {}).get(key)
+    return f if f and f.get("calls") else None
+
+
+def bench_controller(elf: Path | str | None = None, hold_s: float = 0.6) -> dict[str, Any]:
+    """The real controller in the image: the device armed (both axes, holding its reference,
+    camera silent) through the link, in real time; overruns are not latched (PK6) so that the
+    controller keeps running when it is slower than 1 kHz. Cycle figures from the harness."""
+    from .link.client import Client
+    from .link.transport import Transport
+
+    elf = elf or build_avr()
+    with start_pil(elf, no_overrun_fault=True, pose=False) as p:
+        t = Transport(p.port)
+        t.open()
+        c = Client(t)
+        try:
+            c.hello(force=True)
+            before = p.summary()
+            c.command("arm")
+            deadline = time.monotonic() + hold_s
+            while time.monotonic() < deadline:
+                c.ping()
+                time.sleep(0.05)
+            s = p.summary()
+            c.command("disarm")
+        finally:
+            c.close()
+    return {"before": before, "armed": s}
+
+
+def bench_avr(*, sweep_ms: float = 2000.0, level_ms: float = 600.0, controller: bool = True) -> dict[str, Any]:
     """Cycle-exact figures of the AVR image in the PIL twin (`wristctl bench avr --json`).
 
-    Runs demo pattern 1 (all four motors sweeping, reversals included) for the tick, ISR,
+    Step figures: step pattern 1 (all four motors sweeping, reversals included) for the ISR,
     timing and RAM figures, then pattern 2 (four motors ping-pong) at rising speed levels:
     step_rate_max is the highest aggregate rate at which no rising edge was late and no DM542
-    limit was broken. Until the core's control layer is in the image, the control tick is the
-    demo's (targets + step planning of 4 motors); smc_law_cycles is pending."""
+    limit was broken (the device idle: its controller does not run there). Controller figures:
+    bench_controller() (the device armed, both axes), functions timed by program counter."""
     elf = build_avr()
     build_pil()
     size = avr_size(elf)
@@ -331,26 +367,58 @@ def bench_avr(*, sweep_ms: float = 2000.0, level_ms: float = 600.0) -> dict[str,
         ok = s["step_edges_late"] == 0 and s["dm542_violations"] == 0 and s["step_edges_unplanned"] == 0
         levels.append({"level": level, "aggregate_steps_s": rate, "ok": ok,
                        "late": s["step_edges_late"], "step_error_cycles_max": s["step_error_cycles_max"],
-                       "step_isr_cycles_max": s["step_isr_cycles_max"], "cpu_load": s["cpu_load"]})
+                       "step_isr_cycles_max": s["step_isr_cycles_max"], "cpu_load": s["cpu_load"],
+                       "tick_overruns": s["tick_overruns"]})
         if ok:
             rate_max = rate
         else:
             break
-    keys = ("control_tick_cycles_min", "control_tick_cycles_median", "control_tick_cycles_max",
-            "stepper_plan_cycles_min", "stepper_plan_cycles_median", "stepper_plan_cycles_max",
+    keys = ("stepper_plan_cycles_min", "stepper_plan_cycles_median", "stepper_plan_cycles_max",
             "step_isr_cycles_min", "step_isr_cycles_mean", "step_isr_cycles_max",
             "tick_isr_cycles_max", "uart_rx_isr_cycles_max", "uart_udre_isr_cycles_max",
             "step_error_cycles_max", "step_edges_measured", "step_edges_late",
             "step_high_min_cycles", "step_low_min_cycles", "dir_setup_min_cycles",
-            "dm542_violations", "dm542", "cpu_load", "ram_static_bytes", "stack_max_bytes",
-            "ram_bytes_max", "ram_free_min_bytes", "tick_overruns")
+            "dm542_violations", "dm542", "ram_static_bytes", "stack_max_bytes",
+            "ram_bytes_max", "ram_free_min_bytes")
     out: dict[str, Any] = {"bench": "avr", "f_cpu": F_CPU, "source": "simavr 1.6 PIL twin, cycles",
                            **{k: sweep[k] for k in keys}}
-    out["cpu_load_1khz"] = sweep["cpu_load"]
+    out["step_pattern_tick_cycles_max"] = sweep["control_tick_cycles_max"]
+    out["step_pattern_cpu_load"] = sweep["cpu_load"]
+    out["step_pattern_tick_overruns"] = sweep["tick_overruns"]
+    pm = _fn(sweep, "plan_moving")
+    out["planner_cycles_per_motor_max"] = pm["max"] if pm else None
+    out["planner_cycles_per_motor_median"] = pm["median"] if pm else None
     out["step_rate_max"] = rate_max
+    out["step_rate_max_note"] = "device idle (controller not running)"
     out["step_rate_levels"] = levels
     out["flash_bytes"] = size["flash_bytes"]
     out["smc_law_cycles"] = None
-    out["pending"] = list(PENDING_CORE) + ["control tick with the controller (demo planning only)"]
+    if controller:
+        ctl = bench_controller(elf)["armed"]
+        for k in ("min", "median", "max"):
+            out[f"control_tick_cycles_{k}"] = ctl[f"control_tick_cycles_{k}"]
+        out["control_tick_overruns"] = ctl["tick_overruns"]
+        out["cpu_load_1khz"] = ctl["cpu_load"]
+        for key, name in (("controller_tick", "controller_tick_cycles"), ("smc_law", "smc_law_cycles_all"),
+                          ("device_tick", "device_tick_cycles"), ("telemetry", "telemetry_cycles"),
+                          ("est_predict", "estimator_predict_cycles"), ("act_tensions", "actuation_tensions_cycles"),
+                          ("tendon_dl", "tendon_dl_cycles"), ("tanh_q16", "tanh_cycles"),
+                          ("encode_frame", "encode_frame_cycles")):
+            f = _fn(ctl, key)
+            out[name] = {k: f[k] for k in ("min", "median", "max")} if f else None
+        f = _fn(ctl, "smc_law")
+        out["smc_law_cycles"] = f["max"] if f else None
+        out["ram_bytes_max"] = max(out["ram_bytes_max"], ctl["ram_bytes_max"])
+        out["stack_max_bytes"] = max(out["stack_max_bytes"], ctl["stack_max_bytes"])
+        out["controller_mode"] = "armed hold, both axes (ulnar-30 cannot run: the tick overruns, see control_tick_cycles)"
     out["budgets"] = BUDGETS
+    out["within_budget"] = {
+        "control_tick_cycles_max": (out.get("control_tick_cycles_max") or 10**9) <= 2000,
+        "smc_law_cycles": (out.get("smc_law_cycles") or 10**9) <= 400,
+        "step_isr_cycles_max": out["step_isr_cycles_max"] <= 150,
+        "step_error_cycles_max": out["step_error_cycles_max"] <= 16,
+        "dm542_violations": out["dm542_violations"] == 0,
+        "step_rate_max": rate_max >= 40000,
+        "ram_bytes_max": out["ram_bytes_max"] <= 4096,
+    }
     return out

@@ -464,8 +464,9 @@ static void logger(avr_t *a, const int level, const char *format, va_list ap) {
 }
 
 /* ---- demo pins (PK0..PK5, active low; the harness plays the pull-ups) ---- */
+static int g_no_overrun_fault;
 static void drive_demo(int pattern, int level) {
-  const int sel = (pattern & 7) | ((level & 7) << 3);
+  const int sel = (pattern & 7) | ((level & 7) << 3) | (g_no_overrun_fault ? 0x40 : 0);
   /* An external pull on the pins, so the firmware's PORTK pull-ups do not override it. */
   avr_ioport_external_t ext = {.name = 'K', .mask = 0xFF, .value = (uint8_t)~sel & 0xFF};
   avr_ioctl(avr, AVR_IOCTL_IOPORT_SET_EXTERNAL('K'), &ext);
@@ -622,7 +623,8 @@ static void usage(void) {
   fprintf(stderr,
           "usage: wristctl-pil [--ms N] [--realtime] [--pattern N] [--level L] [--summary FILE]\n"
           "                    [--log FILE] [--no-stdin] [--plant P,...] [--steps-per-m X]\n"
-          "                    [--pose-socket PATH] [--measure NAME=ADDR]... firmware.elf\n"
+          "                    [--pose-socket PATH] [--measure NAME=ADDR]... [--bench-no-overrun-fault]\n"
+          "                    firmware.elf\n"
           "  --plant: m,c,k,fc,ws,r,L,n,kt,pre,payload,gx,gy,gz,cos1,cos2,cos4,cos5,sin1,sin2,sin4,sin5\n");
   exit(2);
 }
@@ -639,6 +641,7 @@ int main(int argc, char **argv) {
     else if (!strcmp(argv[i], "--summary") && i + 1 < argc) summary_path = argv[++i];
     else if (!strcmp(argv[i], "--log") && i + 1 < argc) log_path = argv[++i];
     else if (!strcmp(argv[i], "--no-stdin")) use_stdin = 0;
+    else if (!strcmp(argv[i], "--bench-no-overrun-fault")) g_no_overrun_fault = 1;
     else if (!strcmp(argv[i], "--plant") && i + 1 < argc) plant_arg = argv[++i];
     else if (!strcmp(argv[i], "--steps-per-m") && i + 1 < argc) g_steps_per_m = atof(argv[++i]);
     else if (!strcmp(argv[i], "--pose-socket") && i + 1 < argc) pose_path = argv[++i];
