@@ -37,8 +37,16 @@ inline PlantK derive(const wr_plant* p) {
     return d;
 }
 
-// sin(x)/x - 1 from x^2: a series accurate to ~1e-17 for x^2 <= 0.25, libm beyond.
+// sin(x)/x - 1 from x^2: a series accurate to ~1e-17 for x^2 <= 0.25, libm beyond. For
+// x^2 <= 0.01 (|theta| <= 2n/10 rad: every bend of a wrist with 5 discs) four terms do: the
+// first one dropped, x^10/11!, is below 2.6e-18 there.
 inline double sinc_m1_x2(double x2) {
+    if (x2 <= 0.01) {  // Estrin: two short chains instead of one long one
+        const double x4 = x2 * x2;
+        const double lo = -1.0 / 6.0 + x2 * (1.0 / 120.0);
+        const double hi = -1.0 / 5040.0 + x2 * (1.0 / 362880.0);
+        return x2 * (lo + x4 * hi);
+    }
     if (x2 > 0.25) {
         const double x = sqrt(x2);
         return sin(x) / x - 1.0;
@@ -123,6 +131,66 @@ inline void rk4(const PlantK& d, double x[4], const double* in, double h) {
 
 // One axis (ulnar) only: theta_f = omega_f = 0 held, the same equations restricted to axis 0
 // (the flexion force of the tendons is not integrated). For one-axis runs and the bench.
+// The acceleration is split as a(theta, omega) = F(theta) - (c/m) omega (+ friction), F of the
+// angle only, so that within an RK4 step F at the next stage's angle can start before the
+// current stage's acceleration is known. Per step the spools are fixed: b_i = T_pre/k_t + s_i.
+struct Axis0 {
+    double b[4];          // T_pre/k_t + spool, per tendon
+    double rc[4];         // r cos a_i
+    double ck[4];         // cos a_i k_t / m
+    double kdm, cdm;      // k/m, c/m
+    double fcm, inv_ws;   // F_c/m, 1/w_s
+    double L, inv4n2;
+    // All four tendons taut: F = P + Q A - R B - (k/m) theta with P = sum ck_i b_i (per step),
+    // Q = sum ck_i, R = sum ck_i rc_i; as P + G(theta), G = sm1 (Q L - R theta) - (R + k/m) theta,
+    // G does not depend on the spools, so it need not wait for the controller's output.
+    double P, R, QL, RK;
+};
+
+// The run's constants (b_i = T_pre/k_t until axis0_spools sets the spools).
+inline Axis0 axis0(const PlantK& d) {
+    Axis0 a;
+    for (int i = 0; i < 4; ++i) {
+        a.b[i] = d.pre_kt;
+        a.rc[i] = d.rc[i];
+        a.ck[i] = d.cos_a[i] * d.kt * d.inv_m;
+    }
+    a.kdm = d.k * d.inv_m;
+    a.cdm = d.c * d.inv_m;
+    a.fcm = d.fc * d.inv_m;
+    a.inv_ws = d.inv_ws;
+    a.L = d.L;
+    a.inv4n2 = d.inv4n2;
+    const double Q = (a.ck[0] + a.ck[1]) + (a.ck[2] + a.ck[3]);
+    a.R = (a.ck[0] * a.rc[0] + a.ck[1] * a.rc[1]) + (a.ck[2] * a.rc[2] + a.ck[3] * a.rc[3]);
+    a.QL = Q * a.L;
+    a.RK = a.R + a.kdm;
+    a.P = Q * d.pre_kt;
+    return a;
+}
+
+inline void axis0_spools(const PlantK& d, Axis0& a, const double sp[4]) {
+    for (int i = 0; i < 4; ++i) a.b[i] = d.pre_kt + sp[i];
+    a.P = (a.ck[0] * a.b[0] + a.ck[1] * a.b[1]) + (a.ck[2] * a.b[2] + a.ck[3] * a.b[3]);
+}
+
+// G(theta) = F(theta) - P: the tendons' pull minus the spring, per unit inertia (no payload),
+// less its spool-dependent constant P, so that it can be evaluated before the spools are known.
+__attribute__((always_inline)) inline double pull_axis0(const Axis0& a, double tu) {
+    const double sm1 = sinc_m1_x2(tu * tu * a.inv4n2);
+    // stretch_i = b_i + dl_i, dl_i = S (L - rc_i tu) - L = sm1 L - (1 + sm1) rc_i tu
+    const double A = sm1 * a.L, B = tu + sm1 * tu;
+    double st[4];
+    for (int i = 0; i < 4; ++i) st[i] = (a.b[i] + A) - a.rc[i] * B;
+    const double m01 = st[0] < st[1] ? st[0] : st[1], m23 = st[2] < st[3] ? st[2] : st[3];
+    // No tendon slack (the pretension keeps them taut in normal use): sum ck_i st_i regrouped
+    // into per-step sums, the same function to rounding.
+    if ((m01 < m23 ? m01 : m23) > 0.0) return sm1 * (a.QL - a.R * tu) - a.RK * tu;
+    double f[4];
+    for (int i = 0; i < 4; ++i) f[i] = a.ck[i] * (st[i] > 0.0 ? st[i] : 0.0);
+    return (((f[0] + f[1]) + (f[2] + f[3])) - a.kdm * tu) - a.P;
+}
+
 __attribute__((always_inline)) inline double accel_axis0(const PlantK& d, double tu, double wu, const double sp[4]) {
     const double sm1 = sinc_m1_x2(tu * tu * d.inv4n2);
     double u = 0.0;
@@ -131,18 +199,59 @@ __attribute__((always_inline)) inline double accel_axis0(const PlantK& d, double
         const double stretch = d.pre_kt + sp[i] + (sm1 * (d.L - td) - td);
         u += d.cos_a[i] * d.kt * (stretch > 0.0 ? stretch : 0.0);
     }
-    double m = 1.0 / d.inv_m, g = 0.0;
-    if (d.payload) {
-        double mm[2], gg[2];
-        payload_terms(d.p, tu, 0.0, mm, gg);
-        m = mm[0];
-        g = gg[0];
-    }
+    double mm[2], gg[2];
+    payload_terms(d.p, tu, 0.0, mm, gg);
     const double fric = d.fc != 0.0 ? d.fc * tanh(wu * d.inv_ws) : 0.0;
-    return d.payload ? (u + g - d.c * wu - d.k * tu - fric) / m : (u - d.c * wu - d.k * tu - fric) * d.inv_m;
+    return (u + gg[0] - d.c * wu - d.k * tu - fric) / mm[0];
 }
 
-inline void rk4_axis0(const PlantK& d, double x[4], const double sp[4], double h) {
+// RK4 without friction, a = P + G(theta) - (c/m) omega. The stages are the textbook ones;
+// the sums are grouped so that what does not depend on the previous stage is done first
+// (t3 = t2 + h^2/4 a1 and so on): the chain from the spools (P) to the new state is short.
+inline void rk4_axis0_nofric(const Axis0& a, double x[4], double h) {
+    const double hh = 0.5 * h, c = a.cdm;
+    const double t0 = x[0], w0 = x[2];
+    const double t2 = t0 + hh * w0, t4b = t0 + h * w0;
+    const double G1 = pull_axis0(a, t0), G2 = pull_axis0(a, t2);
+    const double Pw = a.P - c * w0;  // P - c w0, common to every stage
+    const double a1 = Pw + G1;
+    const double a2 = (Pw + G2) - (c * hh) * a1;                 // w2 = w0 + hh a1
+    const double t3 = t2 + (hh * hh) * a1;                       // t0 + hh w2
+    const double t4 = t4b + (h * hh) * a2;                       // t0 + h w3, w3 = w0 + hh a2
+    const double a3 = (Pw - (c * hh) * a2) + pull_axis0(a, t3);
+    const double a4 = (Pw - (c * h) * a3) + pull_axis0(a, t4);   // w4 = w0 + h a3
+    const double w2 = w0 + hh * a1, w3 = w0 + hh * a2, w4 = w0 + h * a3;
+    x[0] = t0 + h / 6.0 * ((w0 + w4) + 2.0 * (w2 + w3));
+    x[2] = w0 + h / 6.0 * ((a1 + a4) + 2.0 * (a2 + a3));
+    x[1] = 0.0;
+    x[3] = 0.0;
+}
+
+// The same with Coulomb friction, a = P + G(theta) - (c/m) omega - (F_c/m) tanh(omega / w_s).
+inline void rk4_axis0_fric(const Axis0& a, double x[4], double h) {
+    const double hh = 0.5 * h;
+    const double t0 = x[0], w0 = x[2];
+    auto acc = [&a](double t, double w) { return (a.P + pull_axis0(a, t)) - a.cdm * w - a.fcm * tanh(w * a.inv_ws); };
+    const double a1 = acc(t0, w0);
+    const double t2 = t0 + hh * w0, w2 = w0 + hh * a1;
+    const double a2 = acc(t2, w2);
+    const double t3 = t0 + hh * w2, w3 = w0 + hh * a2;
+    const double a3 = acc(t3, w3);
+    const double t4 = t0 + h * w3, w4 = w0 + h * a3;
+    const double a4 = acc(t4, w4);
+    x[0] = t0 + h / 6.0 * ((w0 + w4) + 2.0 * (w2 + w3));
+    x[2] = w0 + h / 6.0 * ((a1 + a4) + 2.0 * (a2 + a3));
+    x[1] = 0.0;
+    x[3] = 0.0;
+}
+
+// a: axis0(d), its spools set to sp (axis0_spools); used without payload.
+inline void rk4_axis0(const PlantK& d, Axis0& a, double x[4], const double sp[4], double h) {
+    if (!d.payload) {
+        axis0_spools(d, a, sp);
+        if (d.fc != 0.0) rk4_axis0_fric(a, x, h); else rk4_axis0_nofric(a, x, h);
+        return;
+    }
     const double t0 = x[0], w0 = x[2];
     const double a1 = accel_axis0(d, t0, w0, sp);
     const double t2 = t0 + 0.5 * h * w0, w2 = w0 + 0.5 * h * a1;

@@ -84,24 +84,28 @@ extern "C" int wr_sil_run(const wr_plant* plant, const wr_camera* cam, wr_sil* r
     double next_capture = cam->phase_s;
 
     const wrsim::PlantK pk = wrsim::derive(plant);
+    wrsim::Axis0 a0 = wrsim::axis0(pk);
     double x[4] = {0.0, 0.0, 0.0, 0.0};
     int32_t steps_prev[4] = {0, 0, 0, 0};
     const int S = run->substeps;
     const double h = kDt / S;
     const double inv_spm = 1.0 / run->steps_per_m;
+    const bool want_tensions = run->tensions || run->u_plant;
 
     wrist::TickInput in;
     wrist::TickOutput out;
     memset(&in, 0, sizeof in);
     memset(&out, 0, sizeof out);
 
-    for (int k = 0; k < run->n; ++k) {
+    const wr_sil rs = *run;  // a local copy: the output stores cannot alias its pointers
+    const int nax = run->axes;
+    for (int k = 0; k < rs.n; ++k) {
         const double t = k * kDt;
         in.now_us = static_cast<uint32_t>(static_cast<uint64_t>(k) * 1000u);
-        for (int a = 0; a < 2; ++a) {
-            in.ref[a].pos.raw = to_fx(run->ref_pos[2 * k + a], kQ28);
-            in.ref[a].vel.raw = to_fx(run->ref_vel[2 * k + a], kQ24);
-            in.ref[a].acc.raw = to_fx(run->ref_acc[2 * k + a], kQ20);
+        for (int a = 0; a < nax; ++a) {  // the firmware reads no reference of an axis it does not run
+            in.ref[a].pos.raw = to_fx(rs.ref_pos[2 * k + a], kQ28);
+            in.ref[a].vel.raw = to_fx(rs.ref_vel[2 * k + a], kQ24);
+            in.ref[a].acc.raw = to_fx(rs.ref_acc[2 * k + a], kQ20);
         }
         in.camera.valid = 0;
         double meas[2] = {NAN, NAN};
@@ -109,7 +113,7 @@ extern "C" int wr_sil_run(const wr_plant* plant, const wr_camera* cam, wr_sil* r
             in.camera.valid = 1;
             in.camera.capture_us = in.now_us;
             for (int a = 0; a < 2; ++a) {
-                in.camera.angle[a].raw = to_fx(x[a], kQ28);
+                if (a < nax) in.camera.angle[a].raw = to_fx(x[a], kQ28);
                 meas[a] = x[a];
             }
         } else {
@@ -128,29 +132,29 @@ extern "C" int wr_sil_run(const wr_plant* plant, const wr_camera* cam, wr_sil* r
         }
         ctl.tick(in, out);
 
-        double tp[4], up[2];
-        {
+        double tp[4] = {0.0, 0.0, 0.0, 0.0}, up[2] = {0.0, 0.0};
+        if (want_tensions) {  // only recorded, never fed back: skipped when nobody reads it
             double sp[4];
             for (int i = 0; i < 4; ++i) sp[i] = steps_prev[i] * inv_spm;
             wrsim::tensions(pk, x, sp, tp);
             wrsim::force(pk, tp, up);
         }
         for (int a = 0; a < 2; ++a) {
-            if (run->theta) run->theta[2 * k + a] = x[a];
-            if (run->omega) run->omega[2 * k + a] = x[2 + a];
-            if (run->u) run->u[2 * k + a] = from_fx(out.force[a].raw, 1.0 / kQ24);
-            if (run->u_plant) run->u_plant[2 * k + a] = up[a];
-            if (run->sigma) run->sigma[2 * k + a] = from_fx(out.sigma[a].raw, 1.0 / kQ20);
-            if (run->measured) run->measured[2 * k + a] = meas[a];
-            if (run->estimate) run->estimate[2 * k + a] = from_fx(out.theta[a].raw, 1.0 / kQ28);
-            if (run->est_omega) run->est_omega[2 * k + a] = from_fx(out.omega[a].raw, 1.0 / kQ24);
+            if (rs.theta) rs.theta[2 * k + a] = x[a];
+            if (rs.omega) rs.omega[2 * k + a] = x[2 + a];
+            if (rs.u) rs.u[2 * k + a] = from_fx(out.force[a].raw, 1.0 / kQ24);
+            if (rs.u_plant) rs.u_plant[2 * k + a] = up[a];
+            if (rs.sigma) rs.sigma[2 * k + a] = from_fx(out.sigma[a].raw, 1.0 / kQ20);
+            if (rs.measured) rs.measured[2 * k + a] = meas[a];
+            if (rs.estimate) rs.estimate[2 * k + a] = from_fx(out.theta[a].raw, 1.0 / kQ28);
+            if (rs.est_omega) rs.est_omega[2 * k + a] = from_fx(out.omega[a].raw, 1.0 / kQ24);
         }
         for (int i = 0; i < 4; ++i) {
-            if (run->tensions) run->tensions[4 * k + i] = tp[i];
-            if (run->tensions_cmd) run->tensions_cmd[4 * k + i] = from_fx(out.tension[i].raw, 1.0 / kQ24);
-            if (run->steps) run->steps[4 * k + i] = out.steps[i];
+            if (rs.tensions) rs.tensions[4 * k + i] = tp[i];
+            if (rs.tensions_cmd) rs.tensions_cmd[4 * k + i] = from_fx(out.tension[i].raw, 1.0 / kQ24);
+            if (rs.steps) rs.steps[4 * k + i] = out.steps[i];
         }
-        if (run->flags) run->flags[k] = out.flags;
+        if (rs.flags) rs.flags[k] = out.flags;
 
         // the plant over this tick: each motor spreads its steps evenly over the tick
         for (int j = 0; j < S; ++j) {
@@ -158,14 +162,19 @@ extern "C" int wr_sil_run(const wr_plant* plant, const wr_camera* cam, wr_sil* r
             for (int i = 0; i < 4; ++i) {
                 // steps emitted by the middle of substep j: round(d (j + 1/2) / S), exactly
                 const int32_t d = out.steps[i] - steps_prev[i];
-                const int64_t num = static_cast<int64_t>(d) * (2 * j + 1) + S;  // + S: round half up
-                int64_t q = num / (2 * S);
-                if (num % (2 * S) != 0 && num < 0) --q;  // floor division
+                int64_t q;
+                if (S == 1) {
+                    q = (static_cast<int64_t>(d) + 1) >> 1;  // floor((d + 1) / 2), arithmetic shift
+                } else {
+                    const int64_t num = static_cast<int64_t>(d) * (2 * j + 1) + S;  // + S: round half up
+                    q = num / (2 * S);
+                    if (num % (2 * S) != 0 && num < 0) --q;  // floor division
+                }
                 sp[i] = static_cast<double>(steps_prev[i] + q) * inv_spm;
             }
             double x0[4];
             memcpy(x0, x, sizeof x);
-            if (one_axis) wrsim::rk4_axis0(pk, x, sp, h); else wrsim::rk4<true>(pk, x, sp, h);
+            if (one_axis) wrsim::rk4_axis0(pk, a0, x, sp, h); else wrsim::rk4<true>(pk, x, sp, h);
             const double t0 = t + j * h, t1 = t0 + h;
             while (!cam->ideal && next_capture < t1 && next_capture >= t0 - 1e-15) {
                 const double w = (next_capture - t0) / h;

@@ -69,6 +69,13 @@ inline Length bilinear(const int16_t* tab, int16_t n, int16_t iu, int16_t fu, in
     return Length{rshr32<(gen::kDlFracBits + 15) - 28>(v)};
 }
 
+// bilinear() with the f fraction 0, the same bits: a + mulk_raw<15>(b - a, 0) is a.
+inline Length linear_u(const int16_t* tab, int16_t n, int16_t iu, int16_t fu, int16_t jf) {
+    const int16_t r0 = static_cast<int16_t>(iu * n + jf);
+    const int32_t a = lerp36(rd_i16(&tab[r0]), rd_i16(&tab[r0 + n]), fu);
+    return Length{rshr32<(gen::kDlFracBits + 15) - 28>(a)};
+}
+
 }  // namespace
 
 void tendon_dl(Angle theta_u, Angle theta_f, const Tables& t, Length out[4]) {
@@ -77,6 +84,11 @@ void tendon_dl(Angle theta_u, Angle theta_f, const Tables& t, Length out[4]) {
     int16_t iu, fu, ju, gu, jf, ff, kf, hf;
     grid(theta_u.raw, half, iu, fu);
     grid(sat_neg32(theta_u.raw), half, ju, gu);
+    if (theta_f.raw == 0) {  // no flexion (one-axis runs): +f and -f are the same grid column
+        out[0] = out[1] = linear_u(t.dl, n, ju, gu, static_cast<int16_t>(half));
+        out[2] = out[3] = linear_u(t.dl, n, iu, fu, static_cast<int16_t>(half));
+        return;
+    }
     grid(theta_f.raw, half, jf, ff);
     grid(sat_neg32(theta_f.raw), half, kf, hf);
     out[0] = bilinear(t.dl, n, ju, gu, kf, hf);  // tendon 1 (225 deg): (-u, -f)
