@@ -60,7 +60,7 @@ def test_killing_the_host_mid_run_reaches_the_safe_state():
     v = vdev.spawn(speed=1.0, observer="ideal")
     try:
         host = subprocess.Popen([sys.executable, "-c", "from wristctl.cmd_device import run; run()", "--port", v.port,
-                                 "--pose-socket", v.pose_socket, "--no-save", "--json"],
+                                 "--pose-socket", v.pose_socket, "--no-save", "--json", "--yes"],
                                 stdout=subprocess.PIPE, stderr=subprocess.PIPE)
         watch = vdev.pose_client(v.pose_socket)
         t_end = time.monotonic() + 30

@@ -3,10 +3,11 @@
 virtual device, or the AVR binary in simavr)."""
 from __future__ import annotations
 
+import collections
 import json
 import math
 import os
-import socket
+import signal
 import sys
 import threading
 import time
@@ -24,15 +25,24 @@ from .link.transport import LinkError
 from .runs import RunRecorder, default_run_name, unique_folder
 from .trajectories import TrajectoryError, get_trajectory
 from .trajectories import names as trajectory_names
-from .vdev import unpack_poses
+from .device_camera import LiveCamera, PoseCamera, RenderedCamera
+from .live import LiveView, Progress, live_view_unavailable
 from .vdev import vdev  # noqa: F401  (exported for cli.py)
 
 CONTROLLERS = ("smc-paper", "smc-sgn", "smc", "pid")
-CAMERAS = ("ideal", "realistic")
+SIM_CAMERAS = ("ideal", "realistic", "sim")
 DEFAULT_PORT = os.environ.get("WRISTCTL_PORT", "sim")
-COLUMNS = ["t", "t_us", "ref_ulnar", "ref_flexion", "est_ulnar", "est_flexion", "rate_ulnar", "rate_flexion",
-           "sigma_ulnar", "sigma_flexion", "u_ulnar", "u_flexion", "tension_1", "tension_2", "tension_4", "tension_5",
-           "steps_1", "steps_2", "steps_3", "steps_4", "faults", "state", "targets_buffered", "theta_ulnar", "theta_flexion"]
+# timeseries.csv of a device run: the names of `wristctl sim`'s run folders where they mean the same
+# (t_s, ref_*, theta_*, u_*, sigma_*, tension*, motor*), so `wristctl report` and overlays read both.
+#   theta_*   the true angle: the plant's (twins' side channel) or, with a real camera, its last measurement
+#   camera_*  the last camera angle that reached the firmware, camera_age_ms its age at this tick
+#   estimate_*, omega_*  the firmware estimator; sigma_*, u_*  the controller; tensionN_n  tendon N;
+#   motorN_steps  the motor pulling tendon N (M1..M4 of firmware/avr/pins.h), microsteps from the armed position
+COLUMNS = ["t_s", "t_us", "ref_u_rad", "ref_f_rad", "theta_u_rad", "theta_f_rad", "camera_u_rad", "camera_f_rad",
+           "camera_age_ms", "estimate_u_rad", "estimate_f_rad", "omega_u_rad_s", "omega_f_rad_s", "sigma_u", "sigma_f",
+           "u_u_n", "u_f_n", "tension1_n", "tension2_n", "tension4_n", "tension5_n",
+           "motor1_steps", "motor2_steps", "motor4_steps", "motor5_steps", "faults", "state", "targets_buffered"]
+C = {name: i for i, name in enumerate(COLUMNS)}
 STATE_IDS = messages.enum_values("state")
 
 
@@ -51,75 +61,49 @@ def _open(port, baud, force, config=None, **twin) -> Client:
         raise click.ClickException(str(exc)) from None
 
 
-# ---- the simulated camera on the side channel ------------------------------------------------------
-class SimCamera(threading.Thread):
-    """Reads the virtual device's true pose (side channel), keeps it for the metrics and, when
-    enabled, sends it back as feedback: ideal (the newest pose as soon as it arrives) or
-    realistic (rate_hz captures, latency_s later, Gaussian noise), capture times in MCU time."""
-
-    def __init__(self, client: Client, pose_socket: str, mode: str, rate_hz: float = 60.0, latency_s: float = 0.030,
-                 noise_deg: float = 0.1, seed: int = 1):
-        super().__init__(name="wristctl-simcamera", daemon=True)
-        self.client, self.mode = client, mode
-        self.rate_hz, self.latency_us, self.noise = rate_hz, latency_s * 1e6, math.radians(noise_deg)
-        self.rng = np.random.default_rng(seed)
-        self.sock = socket.socket(socket.AF_UNIX, socket.SOCK_SEQPACKET)
-        self.sock.connect(pose_socket)
-        self.sock.settimeout(0.05)
-        self.truth: dict[int, tuple[float, float]] = {}
-        self.enabled = threading.Event()
-        self._halt = threading.Event()
-        self._next_capture: float | None = None
-        self._pending: list[tuple[float, int, float, float]] = []
-        self.sent = 0
-        self.latest_us: int | None = None
-
-    def stop(self) -> None:
-        self._halt.set()
-        self.join(1.0)
-        self.sock.close()
-
-    def _send(self, t_us: int, u: float, f: float) -> None:
-        lim = 1.99
-        try:
-            self.client.stream("feedback", capture_us=t_us & 0xFFFFFFFF, ulnar_radial=max(-lim, min(lim, u)),
-                               flexion_extension=max(-lim, min(lim, f)), quality=1.0)
-            self.sent += 1
-        except LinkError:
-            pass
-
-    def run(self) -> None:
-        while not self._halt.is_set():
-            try:
-                pkt = self.sock.recv(65536)
-            except socket.timeout:
-                continue
-            except OSError:
-                return
-            if not pkt:
-                return
-            recs = unpack_poses(pkt)
-            if not recs:
-                continue
-            for t_us, tu, tf, _wu, _wf in recs:
-                self.truth[t_us] = (tu, tf)
-                if self.mode == "realistic" and self.enabled.is_set():
-                    if self._next_capture is None:
-                        self._next_capture = float(t_us)
-                    if t_us >= self._next_capture:
-                        n = self.rng.normal(0.0, self.noise, 2)
-                        self._pending.append((t_us + self.latency_us, t_us, tu + n[0], tf + n[1]))
-                        self._next_capture += 1e6 / self.rate_hz
-                    while self._pending and self._pending[0][0] <= t_us:
-                        _, tc, u, f = self._pending.pop(0)
-                        self._send(tc, u, f)
-            self.latest_us = recs[-1][0]
-            if self.mode == "ideal" and self.enabled.is_set():
-                t_us, tu, tf = recs[-1][:3]
-                self._send(t_us, tu, tf)
-
-
 # ---- the run ---------------------------------------------------------------------------------------
+class RunInterrupted(Exception):
+    """The user (SIGINT, Ctrl-C) or the system (SIGTERM) asked the run to stop."""
+
+
+class StopSignals:
+    """While active, SIGINT and SIGTERM set `event` (and say so on stderr) instead of raising
+    KeyboardInterrupt in the middle of a link exchange: the run loop notices within one
+    iteration and brings the wrist to its safe state in order."""
+
+    def __init__(self, stream=None):
+        self.event = threading.Event()
+        self.signame: str | None = None
+        self.stream = stream or sys.stderr
+        self._old: dict = {}
+
+    def _handler(self, signum, _frame):
+        name = signal.Signals(signum).name
+        if self.event.is_set():
+            self.stream.write(f"\nwristctl run: {name} again: already stopping, waiting for the device to report its safe state "
+                              "(if this process dies, the device's host watchdog stops the wrist)\n")
+        else:
+            self.signame = name
+            self.stream.write(f"\nwristctl run: {name}: stopping, bringing the wrist to its safe state...\n")
+            self.event.set()
+        self.stream.flush()
+
+    def __enter__(self):
+        if threading.current_thread() is threading.main_thread():
+            for sig in (signal.SIGINT, signal.SIGTERM):
+                self._old[sig] = signal.signal(sig, self._handler)
+        return self
+
+    def __exit__(self, *exc):
+        for sig, h in self._old.items():
+            signal.signal(sig, h)
+        self._old.clear()
+
+    def check(self) -> None:
+        if self.event.is_set():
+            raise RunInterrupted(self.signame or "stop requested")
+
+
 @dataclass
 class DeviceRun:
     rows: list = field(default_factory=list)
@@ -127,34 +111,143 @@ class DeviceRun:
     status: str = "ok"
     faults: list = field(default_factory=list)
     stats: dict = field(default_factory=dict)
+    started: bool = False  # start_trajectory accepted
 
 
 def _wrap(d: int) -> int:
     return (d + 2**31) % 2**32 - 2**31
 
 
-def run_trajectory(client: Client, cfg, traj, controller: str, camera: SimCamera | None, recorder: RunRecorder | None = None,
-                   point_dt_s: float = 0.010, lead_s: float = 0.40, tail_s: float = 0.5, telemetry_divider: int = 1,
-                   timeout_s: float | None = None, on_row=None) -> DeviceRun:
-    """Stream `traj` as time-stamped targets to an idle device and record its telemetry until the
-    trajectory's end; then stop and disarm. Raises DeviceError if the device faults."""
-    res = DeviceRun()
+def _row(f: dict, t0: int, camera, truth) -> list:
+    rel = _wrap(f["t_us"] - t0)
+    cam = camera.last_ok if camera is not None else None
+    if cam is not None:
+        cam_vals = (cam.theta_u, cam.theta_f, _wrap(f["t_us"] - cam.capture_us) / 1000.0)
+    else:
+        cam_vals = (math.nan, math.nan, math.nan)
+    if truth is not None:
+        theta = truth
+    elif camera is not None and not camera.has_truth and cam is not None:
+        theta = cam_vals[:2]  # a real camera: the measured angle is the best truth there is
+    else:
+        theta = (math.nan, math.nan)
+    return [rel / 1e6, f["t_us"], *f["reference"], *theta, *cam_vals, *f["estimate"], *f["rate"], *f["sigma"],
+            *f["control"], *f["tension"], *f["motor_steps"], f["faults"], STATE_IDS.get(f["state"], -1), f["targets_buffered"]]
+
+
+def prepare(client: Client, camera, telemetry_divider: int = 1, home_tolerance_rad: float = math.radians(5.0),
+            wait_s: float = 3.0, log=None) -> dict:
+    """Pretension and home: check the device is idle, the camera sees both markers at the rest
+    pose, arm (drivers on, tendons to pretension), wait for the device to report `armed`, check
+    the rest pose again. Returns what it saw (for meta.json). Leaves the device armed."""
+    log = log or (lambda msg: None)
     client.set_param("telemetry.divider", telemetry_divider)
-    hello = client.hello_info or {}
-    if hello.get("state") == "fault" or (client.last_telemetry and client.last_telemetry["state"] == "fault"):
-        raise DeviceError("the device is in its fault state: clear it first (wristctl estop --clear)")
+    state, _ = client.device_state()
+    if state == "fault":
+        client.drain_telemetry()
+        tel = client.telemetry(timeout=0.3)
+        names = fault_names(tel[-1]["faults"]) if tel else []
+        raise DeviceError(f"the device is in its fault state (latched: {', '.join(names) or 'unknown'}): "
+                          "see docs/real-wrist.md, then clear it with wristctl estop --clear", "fault_latched")
+    if state != "idle":
+        raise DeviceError(f"the device is {state}, not idle: another host is driving it, or a run did not end "
+                          "(wristctl estop, then wristctl estop --clear)", "bad_state")
+    out: dict = {}
+
+    def home_check(when: str) -> None:
+        if camera is None:
+            return
+        t_end = time.monotonic() + wait_s
+        seen = camera.last_ok
+        while time.monotonic() < t_end:
+            s = camera.last
+            if s is not None and s.ok and (seen is None or s is not seen):
+                break
+            time.sleep(0.02)
+        s = camera.last
+        if s is None or not s.ok:
+            why = s.reason if s is not None else (camera.error or "no frame")
+            raise DeviceError(f"{when}: the camera does not see both markers ({why}): check the camera placement and "
+                              "lighting (docs/real-wrist.md)", "camera")
+        if max(abs(s.theta_u), abs(s.theta_f)) > home_tolerance_rad:
+            raise DeviceError(f"{when}: the wrist is not at its rest pose: the camera reads "
+                              f"{math.degrees(s.theta_u):+.1f} deg ulnar, {math.degrees(s.theta_f):+.1f} deg flexion "
+                              f"(tolerance {math.degrees(home_tolerance_rad):.1f} deg); straighten it or check the marker "
+                              "mounts and the calibration", "camera")
+        out[when.replace(" ", "_")] = {"theta_u_rad": s.theta_u, "theta_f_rad": s.theta_f}
+
+    home_check("home before arming")
+    client.drain_telemetry()
+    client.command("arm")
+    log("armed: drivers enabled, tendons going to pretension")
+    t_end = time.monotonic() + 2.0
+    tel = None
+    while time.monotonic() < t_end:
+        msgs = client.telemetry(timeout=0.1)
+        if msgs and msgs[-1]["state"] in ("armed", "running"):
+            tel = msgs[-1]
+            break
+        if msgs and msgs[-1]["state"] == "fault":
+            raise DeviceError(f"the device faulted while arming: {', '.join(fault_names(msgs[-1]['faults']))}", "fault")
+    if tel is None:
+        raise LinkError("no telemetry in 2 s after arm: the device does not report its state")
+    out["pretension_n"] = list(tel["tension"])
+    home_check("home after pretension")
+    return out
+
+
+def bring_to_safe_state(client: Client, timeout_s: float = 3.0) -> dict:
+    """Stop and disarm (relax to pretension, drivers off), then wait until the device itself
+    reports idle or fault; in fault, also wait for the relax (motor steps back to 0).
+    Returns {"state", "confirmed", ...}; raises LinkError when the device does not answer."""
+    for cmd in ("stop", "disarm"):
+        try:
+            client.command(cmd)
+        except DeviceError:
+            pass  # bad_state (not running) or fault_latched (the device is already in its safe state)
+    t_end = time.monotonic() + timeout_s
+    state = "?"
+    while time.monotonic() < t_end:
+        state, faults = client.device_state()
+        if state == "idle":
+            return {"state": "idle", "confirmed": True, "how": "disarmed: relaxing to pretension, then drivers disabled"}
+        if state == "fault":
+            tel = client.telemetry(timeout=0.1)
+            if tel and all(v == 0 for v in tel[-1]["motor_steps"]):
+                return {"state": "fault", "confirmed": True, "faults": fault_names(tel[-1]["faults"]),
+                        "how": "the firmware's fault state: held, then relaxed to pretension"}
+        time.sleep(0.05)
+    return {"state": state, "confirmed": False}
+
+
+def run_trajectory(client: Client, cfg, traj, controller: str, camera=None, recorder: RunRecorder | None = None,
+                   point_dt_s: float = 0.010, lead_s: float = 0.40, tail_s: float = 0.5, telemetry_divider: int = 1,
+                   timeout_s: float | None = None, on_row=None, res: DeviceRun | None = None, stop: StopSignals | None = None,
+                   silence_s: float = 0.5, arm: bool = True, finish: bool = True) -> DeviceRun:
+    """Stream `traj` as time-stamped targets and record the telemetry until the trajectory's
+    end; then (finish) stop and disarm. Rows go to `res.rows` (pass `res` to keep them when this
+    raises) and to `recorder` as they come. Raises DeviceError if the device faults, LinkError if
+    it goes silent for `silence_s` or stops answering, RunInterrupted on a stop signal."""
+    res = res if res is not None else DeviceRun()
+    if arm:
+        client.set_param("telemetry.divider", telemetry_divider)
+        hello = client.hello_info or {}
+        if hello.get("state") == "fault" or (client.last_telemetry and client.last_telemetry["state"] == "fault"):
+            raise DeviceError("the device is in its fault state: clear it first (wristctl estop --clear)")
     n = int(round((traj.duration_s + tail_s) / point_dt_s)) + 1
     tp = np.arange(n) * point_dt_s
     pos, _, _ = traj.evaluate(np.minimum(tp, traj.duration_s))
     pos = np.asarray(pos, dtype=float).reshape(n, 2)
     if camera:
         camera.enabled.set()
-    client.drain_telemetry()
-    client.command("arm")
-    # MCU time now: from the first telemetry frame after arming
-    tel = client.telemetry(timeout=2.0)
+    if arm:
+        client.drain_telemetry()
+        client.command("arm")
+        tel = client.telemetry(timeout=2.0)
+    else:
+        tel = client.telemetry(timeout=0.5)
     if not tel:
-        raise LinkError("no telemetry after arm")
+        raise LinkError("no telemetry from the armed device")
     mcu_now = tel[-1]["t_us"]
     t0 = (mcu_now + 150_000) & 0xFFFFFFFF
     res.t_start_us = t0
@@ -179,33 +272,56 @@ def run_trajectory(client: Client, cfg, traj, controller: str, camera: SimCamera
         if not send_batch():
             break
     client.command("start_trajectory", controller=controller)
+    res.started = True
     end_us = int(round(traj.duration_s * 1e6))
     wall_end = time.monotonic() + (timeout_s if timeout_s else 60.0 + 4 * traj.duration_s)
-    pending_rows = []
+    held: collections.deque = collections.deque()  # telemetry waiting (<= 50 ms) for its true pose
+    last_tel = time.monotonic()
     done = False
+
+    def emit(final: bool = False) -> None:
+        nonlocal done, mcu_now
+        out = []
+        now = time.monotonic()
+        while held:
+            f, t_rx = held[0]
+            truth = None
+            if camera is not None and camera.has_truth:
+                truth = camera.truth.get(f["t_us"])
+                if truth is None and not final and now - t_rx < 0.05 and \
+                        (camera.latest_us is None or _wrap(camera.latest_us - f["t_us"]) < 0):
+                    break  # its pose has not arrived yet
+            held.popleft()
+            row = _row(f, t0, camera, truth)
+            res.rows.append(row)
+            out.append(row)
+        if recorder and out:
+            recorder.append(out)
+
     try:
         while not done:
-            if time.monotonic() > wall_end:
+            if stop:
+                stop.check()
+            now = time.monotonic()
+            if now > wall_end:
                 raise LinkError("the run did not finish in time (no telemetry?)")
+            if tel:
+                last_tel = now
+            elif now - last_tel > silence_s:
+                why = client.link_down or f"no telemetry for {silence_s:g} s"
+                raise LinkError(f"the device on {client.transport.url} went silent mid-run ({why})")
             for m in tel:
                 f = m.fields
-                rel = _wrap(f["t_us"] - t0)
-                truth = camera.truth.get(f["t_us"]) if camera else None
-                row = [rel / 1e6, f["t_us"], *f["reference"], *f["estimate"], *f["rate"], *f["sigma"], *f["control"],
-                       *f["tension"], *f["motor_steps"], f["faults"], STATE_IDS.get(f["state"], -1), f["targets_buffered"],
-                       *(truth if truth else (math.nan, math.nan))]
-                res.rows.append(row)
-                pending_rows.append(row)
+                held.append((f, now))
                 mcu_now = f["t_us"]
                 if f["state"] == "fault":
+                    emit(final=True)
                     res.status = "fault: " + ",".join(fault_names(f["faults"]))
-                    raise DeviceError(f"the device faulted during the run: {', '.join(fault_names(f['faults']))}")
-                if rel >= end_us:
+                    raise DeviceError(f"the device faulted during the run: {', '.join(fault_names(f['faults']))}", "fault")
+                if _wrap(f["t_us"] - t0) >= end_us:
                     done = True
-            if recorder and pending_rows:
-                recorder.append(pending_rows)
-                pending_rows = []
-            if on_row:
+            emit(final=done)
+            if on_row and res.rows:
                 on_row(res)
             rel_now = _wrap(mcu_now - t0) / 1e6
             while not done and nxt < n and tp[nxt] < rel_now + lead_s:
@@ -215,10 +331,15 @@ def run_trajectory(client: Client, cfg, traj, controller: str, camera: SimCamera
                 tel = client.telemetry(timeout=0.02)
     finally:
         try:
-            client.command("stop")
-            client.command("disarm")
-        except (DeviceError, LinkError):
+            emit(final=True)
+        except Exception:
             pass
+        if finish:
+            try:
+                client.command("stop")
+                client.command("disarm")
+            except (DeviceError, LinkError):
+                pass
         if camera:
             camera.enabled.clear()
         res.faults = list(client.faults_seen)
@@ -227,29 +348,104 @@ def run_trajectory(client: Client, cfg, traj, controller: str, camera: SimCamera
 
 
 def run_metrics(res: DeviceRun, duration_s: float) -> tuple[dict, dict]:
-    a = np.asarray(res.rows, dtype=float)
+    """Metrics of the recorded rows over [0, duration] (or what was recorded of it)."""
+    a = np.asarray(res.rows, dtype=float).reshape(-1, len(COLUMNS))
     keep = (a[:, 0] >= 0.0) & (a[:, 0] <= duration_s + 1e-9)
     a = a[keep]
+    if len(a) < 2:
+        return {}, {"theta_source": None, "samples": int(len(a)), "recorded_s": 0.0}
     t = a[:, 0]
-    ref = a[:, 2:4]
-    truth = a[:, 23:25]
-    use_truth = np.isfinite(truth).all(axis=1).mean() > 0.95
-    theta = truth if use_truth else a[:, 4:6]
-    if use_truth and not np.isfinite(truth).all():  # fill the few missing by interpolation
+    ref = a[:, C["ref_u_rad"]:C["ref_u_rad"] + 2]
+    truth = a[:, C["theta_u_rad"]:C["theta_u_rad"] + 2].copy()
+    ok = np.isfinite(truth).all(axis=1)
+    use_truth = ok.mean() > 0.95
+    theta = truth if use_truth else a[:, C["estimate_u_rad"]:C["estimate_u_rad"] + 2]
+    if use_truth and not ok.all():  # fill the few missing by interpolation
         for j in range(2):
-            ok = np.isfinite(theta[:, j])
-            theta[:, j] = np.interp(t, t[ok], theta[ok, j])
-    u = a[:, 10:12]
+            okj = np.isfinite(theta[:, j])
+            theta[:, j] = np.interp(t, t[okj], theta[okj, j])
+    u = a[:, C["u_u_n"]:C["u_u_n"] + 2]
     m = metrics_mod.compute(t, theta, ref, u)
-    return m, {"theta_source": "plant (side channel)" if use_truth else "firmware estimate", "samples": int(len(t))}
+    return m, {"theta_source": "plant (side channel)" if use_truth else "firmware estimate", "samples": int(len(t)),
+               "recorded_s": float(t[-1])}
 
 
 EPILOG = """\b
 Examples:
   wristctl run --port sim --json                    # ulnar-30 over the protocol on the virtual device
+  wristctl run --port sim --camera sim              # closed through rendered markers and the real detector
   wristctl run --port sim --speed 4 --camera realistic
-  wristctl run --port /dev/ttyACM0 --trajectory sine:freq_hz=1
+  wristctl run --port /dev/ttyACM0 --camera 0 --calibration cam.json     # the real wrist (asks first)
+\b
+Ctrl-C stops a run: the wrist is brought to its safe state (stop, disarm: relax to
+pretension, drivers off) and the device's report of it is waited for before exiting.
+The run folder keeps everything recorded up to then (see docs/real-wrist.md).
 """
+
+
+def _camera_spec(value: str) -> str:
+    return value
+
+
+def _is_real_camera(spec: str) -> bool:
+    return spec not in SIM_CAMERAS
+
+
+def _open_camera(spec: str, client: Client, pose_socket: str | None, calibration_path: str | None, cfg):
+    if spec in ("ideal", "realistic", "sim"):
+        if not pose_socket:
+            raise click.ClickException(
+                f"--camera {spec} is simulated from a twin's pose side channel; {client.transport.name} has none "
+                "(use --port sim or --port pil, or --pose-socket of a virtual device started elsewhere; a real camera: --camera 0)")
+        if spec == "sim":
+            return RenderedCamera(client, pose_socket)
+        return PoseCamera(client, pose_socket, spec)
+    # a real camera: index or /dev/video* path
+    from .vision.calibration import Calibration, CalibrationError
+    from .vision.layout import default_layout
+    from .vision.sources import SourceError
+
+    if not calibration_path:
+        raise click.ClickException(f"--camera {spec} is a real camera: it needs its calibration, --calibration FILE "
+                                   "(make one with wristctl camera calibrate; docs/real-wrist.md)")
+    try:
+        calib = Calibration.load(calibration_path)
+    except CalibrationError as exc:
+        raise click.ClickException(f"--calibration: {exc}") from None
+    if not math.isfinite(calib.rms_px) or calib.rms_px > 1.0:
+        raise click.ClickException(f"--calibration {calibration_path}: its RMS reprojection error "
+                                   f"{calib.rms_px:.3f} px is above 1 px (or unknown): recalibrate (wristctl camera calibrate)")
+    device = int(spec) if spec.isdigit() else spec
+    if not (isinstance(device, int) or str(device).startswith("/dev/")):
+        raise click.ClickException(f"--camera {spec!r}: not ideal, realistic, sim, a camera index (0) or a /dev/video* path")
+    try:
+        cam = LiveCamera(client, device, calib, default_layout(cfg), calibration_path)
+        w, h = cam.check_frame_size()
+    except (SourceError, LinkError) as exc:
+        raise click.ClickException(str(exc)) from None
+    if (w, h) != tuple(calib.image_size):
+        cam.source.close()
+        raise click.ClickException(f"camera {spec} delivers {w}x{h} px but {calibration_path} was made at "
+                                   f"{calib.image_size[0]}x{calib.image_size[1]} px: use the same camera mode, or recalibrate")
+    return cam
+
+
+def confirm_arm(port: str, traj_name: str, traj, yes: bool, stream_in=None) -> None:
+    """The user says yes before anything moves: --yes, or an interactive y on a terminal."""
+    if yes:
+        return
+    stream_in = stream_in or sys.stdin
+    try:
+        interactive = stream_in.isatty()
+    except (AttributeError, ValueError):
+        interactive = False
+    if not interactive:
+        raise click.ClickException(f"refusing to arm the wrist on {port} without confirmation: stdin is not a terminal, "
+                                   "so nobody can answer; pass --yes to confirm non-interactively")
+    peak = float(np.max(np.abs(np.asarray(traj.evaluate(np.linspace(0, traj.duration_s, 200))[0]))))
+    if not click.confirm(f"Arm the wrist on {port} and run {traj_name} ({traj.duration_s:g} s, up to "
+                         f"{math.degrees(peak):.0f} deg)? Keep a hand near the power switch.", default=False, err=True):
+        raise click.ClickException("not confirmed: the wrist was not armed")
 
 
 @click.command("run", epilog=EPILOG)
@@ -257,72 +453,180 @@ Examples:
 @click.option("--trajectory", "-t", default="ulnar-30", show_default=True,
               help=f"NAME[:key=value,...]; names: {', '.join(trajectory_names())}")
 @click.option("--controller", "-c", default="smc", show_default=True, type=click.Choice(CONTROLLERS))
-@click.option("--camera", default="ideal", show_default=True, type=click.Choice(CAMERAS),
-              help="simulated from the virtual device's side channel (--port sim)")
+@click.option("--camera", default="ideal", show_default=True, callback=lambda c, p, v: _camera_spec(v),
+              help="ideal / realistic: the twin's true pose; sim: rendered markers -> the real detector (twin side channel); "
+                   "0, 1, ... or /dev/videoN: a real camera (needs --calibration)")
+@click.option("--calibration", "calibration_path", default=None, type=click.Path(dir_okay=False),
+              help="camera calibration (wristctl camera calibrate): required with a real camera")
 @click.option("--config", "config_path", default=None, help="wrist config TOML (default: the shipped prisma-wrist)")
 @click.option("--speed", default=1.0, show_default=True, type=float, help="--port sim: simulated seconds per wall second")
 @click.option("--pose-socket", default=None, help="pose side channel of a virtual device started elsewhere (wristctl vdev --json)")
 @click.option("--duration", default=None, type=float, help="override the trajectory's duration (s)")
 @click.option("--telemetry-divider", default=1, show_default=True, type=int, help="telemetry every N ticks (1: 1 kHz)")
+@click.option("--home-tolerance", "home_tol_deg", default=5.0, show_default=True, type=float,
+              help="camera feeds: the rest pose must read within this many deg before and after pretension")
+@click.option("--yes", "-y", is_flag=True, help="arm without asking (a real device asks for confirmation on a terminal)")
+@click.option("--confirm", "force_confirm", is_flag=True, help="ask for confirmation even on a simulated twin")
+@click.option("--live", is_flag=True, help="a live plot window (when a display is available; otherwise it says why not)")
+@click.option("--no-progress", is_flag=True, help="no progress line on stderr")
 @click.option("--out", "out_root", default="runs", show_default=True, type=click.Path(file_okay=False, path_type=Path))
 @click.option("--name", default=None, help="run folder name")
 @click.option("--no-save", is_flag=True, help="do not write a run folder")
 @click.option("--json", "as_json", is_flag=True, help="print one JSON object (the keys of `wristctl sim --json`)")
-def run(port, baud, force, trajectory, controller, camera, config_path, speed, pose_socket, duration, telemetry_divider, out_root,
-        name, no_save, as_json):
+def run(port, baud, force, trajectory, controller, camera, calibration_path, config_path, speed, pose_socket, duration,
+        telemetry_divider, home_tol_deg, yes, force_confirm, live, no_progress, out_root, name, no_save, as_json):
     """Run a trajectory on a device over the serial protocol, record it, print its metrics."""
+    err = sys.stderr
+
+    def log(msg: str) -> None:
+        err.write(f"wristctl run: {msg}\n")
+        err.flush()
+
     try:
         cfg = load_config(config_path)
         traj = get_trajectory(trajectory, cfg, duration)
     except (ConfigError, TrajectoryError, ValueError) as exc:
         raise click.ClickException(str(exc)) from None
-    client = _open(port, baud, force, cfg, speed=speed, observer=camera)
+    if _is_real_camera(camera) and not calibration_path:
+        raise click.ClickException(f"--camera {camera} is a real camera: it needs its calibration, --calibration FILE "
+                                   "(make one with wristctl camera calibrate; docs/real-wrist.md)")
+    observer = "ideal" if camera == "ideal" else "realistic"
+    client = _open(port, baud, force, cfg, speed=speed, observer=observer)
     cam = None
     folder = None
     rec = None
+    view = None
     try:
         twin = client.twin
         pose_socket = pose_socket or (twin.pose_socket if twin is not None else None)
-        if pose_socket:
-            cam = SimCamera(client, pose_socket, camera)
-            cam.start()
-        else:
-            raise click.ClickException(f"--camera {camera} is simulated from the virtual device's pose side channel; "
-                                       f"{port} has none (use --port sim)")
+        cam = _open_camera(camera, client, pose_socket, calibration_path, cfg)
+        hello_info = {k: v for k, v in (client.hello_info or {}).items()}
+        if twin is None or force_confirm:
+            confirm_arm(port, trajectory, traj, yes)
         meta = {"trajectory": trajectory, "controller": controller, "engine": "device", "camera": camera, "port": port,
-                "speed": speed, "hello": {k: v for k, v in (client.hello_info or {}).items() if k != "problems"}}
+                "speed": speed if twin is not None and twin.kind == "sim" else None,
+                "twin": ({"kind": twin.kind, "port": twin.port, **{k: v for k, v in twin.info.items() if k in ("pid", "board")}}
+                         if twin is not None else None),
+                "hello": hello_info, "config_matches_firmware": not hello_info.get("problems"),
+                "config_source": cfg.source, "camera_feed": cam.describe()}
+        if isinstance(cam, LiveCamera):
+            meta["camera_calibration"] = cam.calibration.to_json()
+            meta["camera_calibration_file"] = str(Path(calibration_path).resolve())
         if not no_save:
             folder = unique_folder(out_root, name or default_run_name(f"{trajectory.split(':')[0]}-{controller}-device"))
             rec = RunRecorder(folder, COLUMNS, {"config": cfg.raw, "config_hash": cfg.hash, **meta})
-        try:
-            res = run_trajectory(client, cfg, traj, controller, cam, rec, telemetry_divider=telemetry_divider)
-        except (DeviceError, LinkError) as exc:
-            if rec:
-                rec.finish(f"fault: {exc}")
-            raise click.ClickException(str(exc)) from None
+            log(f"recording to {folder}")
+        if live:
+            why = live_view_unavailable()
+            if why:
+                log(f"--live: no live plot window: {why}; the progress line stays on")
+            else:
+                try:
+                    view = LiveView(traj.duration_s)
+                except Exception as exc:  # a window that cannot open is no reason to stop a run
+                    log(f"--live: the live plot window did not open ({exc}); the progress line stays on")
+                    view = None
+        cam.start()
+        progress = Progress(traj.duration_s, err, enabled=not no_progress)
+        axis = int(np.argmax(np.max(np.abs(np.asarray(traj.evaluate(np.linspace(0, traj.duration_s, 50))[0])), axis=0)))
+        n_seen = 0
+
+        def on_row(r: DeviceRun) -> None:
+            nonlocal n_seen
+            row = r.rows[-1]
+            ang = row[C["theta_u_rad"] + axis]
+            if not math.isfinite(ang):
+                ang = row[C["estimate_u_rad"] + axis]
+            st = client.stats
+            progress.update((row[0], traj.duration_s, row[C["ref_u_rad"] + axis], ang, fault_names(int(row[C["faults"]])),
+                             st.get("mcu_frames_lost", 0), st.get("retransmits", 0),
+                             (cam.sent, cam.lost) if cam.kind in ("sim", "camera") else None))
+            if view is not None:
+                for rr in r.rows[n_seen:]:
+                    a = rr[C["theta_u_rad"] + axis]
+                    view.add(rr[0], rr[C["ref_u_rad"] + axis], a if math.isfinite(a) else rr[C["estimate_u_rad"] + axis])
+                n_seen = len(r.rows)
+                view.refresh()
+
+        res = DeviceRun()
+        status = "ok"
+        failure = None
+        exit_code = 0
+        safe = None
+        prep = {}
+        with StopSignals(err) as stop:
+            try:
+                if isinstance(cam, LiveCamera):
+                    cam.set_clock_offset(client.clock_offset().offset_us)
+                prep = prepare(client, cam, telemetry_divider, math.radians(home_tol_deg), log=log)
+                if rec:
+                    rec.update_meta(prepare=prep)
+                stop.check()
+                last_sync = [time.monotonic()]
+
+                def on_row_sync(r):
+                    on_row(r)
+                    if isinstance(cam, LiveCamera) and time.monotonic() - last_sync[0] > 1.0:
+                        last_sync[0] = time.monotonic()
+                        cam.set_clock_offset(client.clock_offset(n=3).offset_us)
+
+                run_trajectory(client, cfg, traj, controller, cam, rec, telemetry_divider=telemetry_divider,
+                               on_row=on_row_sync, res=res, stop=stop, arm=False, finish=False)
+            except RunInterrupted as exc:
+                status, failure, exit_code = f"interrupted: {exc}", f"interrupted by {exc}", 130
+            except DeviceError as exc:
+                status, failure, exit_code = (f"fault: {exc}" if res.started or exc.error == "fault" else f"refused: {exc}"), str(exc), 1
+            except LinkError as exc:
+                status, failure, exit_code = f"link lost: {exc}", str(exc), 1
+            finally:
+                progress.close()
+                try:
+                    safe = bring_to_safe_state(client)
+                except (LinkError, DeviceError) as exc:
+                    safe = {"state": "unknown", "confirmed": False, "error": str(exc)}
+        if failure or not safe.get("confirmed"):
+            if safe.get("confirmed"):
+                log(f"safe state: the device reports {safe['state']} ({safe['how']})")
+            else:
+                log(f"safe state NOT confirmed: {safe.get('error') or 'the device did not report idle'}; the device's "
+                    "host watchdog stops the wrist on its own within watchdog.host_ms (500 ms) of the last frame")
         m, info = run_metrics(res, traj.duration_s)
+        res.stats = dict(client.stats)
         link = {"telemetry": res.stats.get("telemetry", 0), "mcu_frames_lost": res.stats.get("mcu_frames_lost", 0),
-                "retransmits": res.stats.get("retransmits", 0), "feedback_sent": cam.sent if cam else 0}
+                "retransmits": res.stats.get("retransmits", 0), "reconnects": res.stats.get("reconnects", 0),
+                "feedback_sent": cam.sent, "camera_frames_lost": cam.lost}
         if rec:
-            rec.finish("ok", m, link=link, **info)
+            rec.finish(status, m if m else None, link=link, safe_state=safe, camera_feed=cam.describe(),
+                       faults_reported=[dict(f.fields) for f in client.faults_seen], **info)
     finally:
+        if view is not None:
+            view.close()
         if cam:
             cam.stop()
         client.close()
-    out = {**m, "trajectory": trajectory, "controller": controller, "engine": "device", "camera": camera,
+    out = {**m, "status": status, "trajectory": trajectory, "controller": controller, "engine": "device", "camera": camera,
            "gains": cfg.gains_for(controller), "stiffness_scale": 1.0, "payload_kg": 0.0, "config_hash": cfg.hash,
-           "run_folder": str(folder) if folder else None, "port": port, "link": link, **info}
+           "run_folder": str(folder) if folder else None, "port": port, "link": link, "safe_state": safe, **info}
     if as_json:
         click.echo(json.dumps({k: (None if isinstance(v, float) and math.isnan(v) else v) for k, v in out.items()}))
-        return
-    from .cmd_sim import format_table
+    elif m:
+        from .cmd_sim import format_table
 
-    click.echo(f"wristctl run: {trajectory}, controller {controller}, port {port}, camera {camera}, config {cfg.name} ({cfg.hash[:8]})")
-    click.echo(format_table(m, metrics_mod.PAPER_SMC_SIMULATION, "paper SMC (sim)"))
-    click.echo(f"link: {link['telemetry']} telemetry frames, {link['mcu_frames_lost']} lost, {link['retransmits']} retransmits")
-    if folder:
-        click.echo(f"run folder: {folder}")
+        click.echo(f"wristctl run: {trajectory}, controller {controller}, port {port}, camera {camera}, config {cfg.name} ({cfg.hash[:8]})"
+                   + ("" if status == "ok" else f"  [{status}; metrics from the {info['samples']} samples recorded, "
+                                                f"{info['recorded_s']:.2f} s]"))
+        click.echo(format_table(m, metrics_mod.PAPER_SMC_SIMULATION, "paper SMC (sim)"))
+        click.echo(f"link: {link['telemetry']} telemetry frames, {link['mcu_frames_lost']} lost, {link['retransmits']} retransmits"
+                   + (f"; camera: {cam.sent} frames sent, {cam.lost} lost" if cam.kind in ("sim", "camera") else ""))
+        if folder:
+            click.echo(f"run folder: {folder}")
     sys.stdout.flush()
+    if failure:
+        where = f"; run folder: {folder}" if folder else ""
+        if exit_code == 130:
+            log(f"stopped ({failure}); the wrist is in its safe state{where}")
+            sys.exit(130)
+        raise click.ClickException(f"{failure}{where}")
 
 
 # ---- small commands ----------------------------------------------------------------------------------

@@ -2,8 +2,12 @@
 
 Layout:
   timeseries.csv  one row per control tick, appended while the run goes and flushed at least
-                  every 100 ms of wall time, so a crash loses at most that much
-  meta.json       config (values and hash), versions, command line, status
+                  every 100 ms of wall time (a background thread flushes every 50 ms, also
+                  when the writer is blocked), so a crash, a kill or a pulled cable loses at
+                  most the last 100 ms
+  meta.json       config (values and hash), versions, command line, status ("running" until
+                  the run closes it: a run killed with SIGKILL keeps "running"; "ok",
+                  "interrupted: ...", "fault: ...", "link lost: ..." otherwise)
   metrics.json    the metrics, written when the run ends (also for a run that ended badly)
   *.png           the paper's figures
 
@@ -21,6 +25,7 @@ import os
 import platform
 import subprocess
 import sys
+import threading
 import time
 from pathlib import Path
 from typing import Any, Iterable, Mapping, Sequence
@@ -29,7 +34,8 @@ import numpy as np
 
 from . import __version__
 
-FLUSH_INTERVAL_S = 0.1
+FLUSH_INTERVAL_S = 0.1  # the promise: rows reach the OS at most this long after append()
+FLUSH_PERIOD_S = 0.05  # the background flusher's period (half the promise, for margin)
 
 
 def default_run_name(prefix: str) -> str:
@@ -86,9 +92,14 @@ def write_json(path: Path, data: Mapping[str, Any]) -> None:
 
 
 class RunRecorder:
-    """Appends rows to timeseries.csv and keeps meta.json current."""
+    """Appends rows to timeseries.csv and keeps meta.json current.
 
-    def __init__(self, folder: Path, columns: Sequence[str], meta: Mapping[str, Any]):
+    Rows written by append() reach the operating system (and are fsync'ed) within
+    FLUSH_INTERVAL_S: append() flushes when the last flush is that old, and a daemon thread
+    flushes pending rows every FLUSH_PERIOD_S, so rows appended just before the writer stops
+    appending (a blocked loop, a kill) are not left in the buffer."""
+
+    def __init__(self, folder: Path, columns: Sequence[str], meta: Mapping[str, Any], background_flush: bool = True):
         self.folder = Path(folder)
         self.folder.mkdir(parents=True, exist_ok=False)
         self.columns = list(columns)
@@ -97,21 +108,38 @@ class RunRecorder:
         self.meta.setdefault("command_line", sys.argv)
         self.meta.setdefault("versions", versions())
         self.meta.setdefault("git_revision", git_revision())
+        self.meta.setdefault("pid", os.getpid())
         self.meta["status"] = "running"
         write_json(self.folder / "meta.json", self.meta)
+        self._lock = threading.Lock()
         self._fh = open(self.folder / "timeseries.csv", "w", newline="")
         self._csv = csv.writer(self._fh)
         self._csv.writerow(self.columns)
         self._fh.flush()
         self._last_flush = time.monotonic()
+        self._dirty = False
         self.rows = 0
+        self._halt = threading.Event()
+        self._flusher = None
+        if background_flush:
+            self._flusher = threading.Thread(target=self._flush_loop, name="wristctl-run-flush", daemon=True)
+            self._flusher.start()
+
+    def _flush_loop(self) -> None:
+        while not self._halt.wait(FLUSH_PERIOD_S):
+            if self._dirty:
+                self.flush()
 
     def append(self, rows: Iterable[Sequence[float]]) -> None:
-        for row in rows:
-            self._csv.writerow([f"{v:.9g}" for v in row])
-            self.rows += 1
-        now = time.monotonic()
-        if now - self._last_flush >= FLUSH_INTERVAL_S:
+        with self._lock:
+            if self._fh.closed:
+                raise ValueError("the run is finished: no more rows")
+            for row in rows:
+                self._csv.writerow([f"{v:.9g}" for v in row])
+                self.rows += 1
+                self._dirty = True
+            due = time.monotonic() - self._last_flush >= FLUSH_INTERVAL_S
+        if due:
             self.flush()
 
     def append_columns(self, cols: Mapping[str, np.ndarray]) -> None:
@@ -119,15 +147,36 @@ class RunRecorder:
         self.append(data.tolist())
 
     def flush(self) -> None:
-        self._fh.flush()
-        os.fsync(self._fh.fileno())
-        self._last_flush = time.monotonic()
+        with self._lock:
+            if self._fh.closed:
+                return
+            self._fh.flush()
+            self._dirty = False
+            self._last_flush = time.monotonic()
+            fd = self._fh.fileno()
+        try:
+            os.fsync(fd)  # for a power cut; a killed process only needs the flush above
+        except OSError:
+            pass
+
+    def update_meta(self, **extra: Any) -> None:
+        """Add to meta.json while the run goes (e.g. the firmware's hello once known)."""
+        self.meta.update(extra)
+        write_json(self.folder / "meta.json", self.meta)
 
     def finish(self, status: str, metrics: Mapping[str, Any] | None = None, **extra: Any) -> None:
         """Close the series; write metrics and the final status ("ok", "interrupted", "fault: ...")."""
-        if not self._fh.closed:
-            self.flush()
-            self._fh.close()
+        self._halt.set()
+        if self._flusher is not None and self._flusher is not threading.current_thread():
+            self._flusher.join(1.0)
+        with self._lock:
+            if not self._fh.closed:
+                self._fh.flush()
+                try:
+                    os.fsync(self._fh.fileno())
+                except OSError:
+                    pass
+                self._fh.close()
         self.meta.update(extra)
         self.meta["status"] = status
         self.meta["samples"] = self.rows

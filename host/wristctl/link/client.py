@@ -133,6 +133,24 @@ class Client:
     def twin(self):
         return self.transport.twin
 
+    @property
+    def link_down(self) -> str | None:
+        """Why the reader cannot read the port right now (it keeps trying to reopen), else None."""
+        return self._down
+
+    def device_state(self) -> tuple[str, int]:
+        """Ask the device for its state now (a hello exchange): (state name, latched fault bits or 0).
+
+        Works in every state (telemetry stops when the device is idle). Raises LinkError when
+        the device does not answer."""
+        r = self.request("hello", protocol_version=PROTOCOL_VERSION)
+        if r.name != "hello_reply":
+            raise DeviceError(f"hello refused by the device: {r['error']}", r["error"], r["detail"])
+        if self.hello_info is not None and "state" in self.hello_info:
+            self.hello_info["state"] = r["state"]
+        faults = self.last_telemetry["faults"] if self.last_telemetry is not None else 0
+        return r["state"], faults
+
     def __enter__(self) -> "Client":
         return self
 
