@@ -60,7 +60,8 @@
 #include "sim_interrupts.h"
 #include "sim_io.h"
 #include "sim_irq.h"
-#include "uart_pty.h"
+#include <pty.h>
+#include <termios.h>
 
 #include "../plant.h"
 
@@ -135,6 +136,7 @@ static FILE *out;      /* JSON lines (the original stdout) */
 static FILE *g_logf;     /* optional cycle-exact event log */
 static volatile sig_atomic_t g_stop;
 static avr_timer_t *g_timer[MOTORS];
+static avr_uart_t *g_uart0;
 
 typedef struct {
   int step, dir, en;   /* pin levels */
@@ -442,9 +444,41 @@ static void on_marker(struct avr_irq_t *irq, uint32_t value, void *param) {
   }
 }
 
+static int g_pty_master = -1;
+static uint8_t g_pty_rx[8192], g_pty_tx[65536];
+static size_t g_pty_rx_r, g_pty_rx_n, g_pty_tx_n;
+static uint64_t g_pty_tx_dropped;
+
 static void on_uart_out(struct avr_irq_t *irq, uint32_t value, void *param) {
-  (void)irq, (void)value, (void)param;
+  (void)irq, (void)param;
   g_uart_out++;
+  if (g_pty_tx_n < sizeof g_pty_tx) g_pty_tx[g_pty_tx_n++] = (uint8_t)value;
+  else g_pty_tx_dropped++;
+}
+
+/* Moves bytes between the pty and USART0 (this thread only): host bytes enter the UART's input
+   FIFO while it has room (the UART then delivers them at the baud rate), output goes out. */
+static void pty_service(void) {
+  if (g_pty_master < 0) return;
+  if (g_pty_rx_r == g_pty_rx_n) {
+    ssize_t r = read(g_pty_master, g_pty_rx, sizeof g_pty_rx);
+    g_pty_rx_r = 0;
+    g_pty_rx_n = r > 0 ? (size_t)r : 0;
+  }
+  avr_irq_t *in = avr_io_getirq(avr, AVR_IOCTL_UART_GETIRQ('0'), UART_IRQ_INPUT);
+  while (g_pty_rx_r < g_pty_rx_n && avr_regbit_get(avr, g_uart0->rxen) &&
+         (uint16_t)(g_uart0->input.write - g_uart0->input.read) % 64u < 48u) {
+    avr_raise_irq(in, g_pty_rx[g_pty_rx_r++]);
+  }
+  if (g_pty_tx_n) {
+    ssize_t w = write(g_pty_master, g_pty_tx, g_pty_tx_n);
+    if (w > 0) {
+      memmove(g_pty_tx, g_pty_tx + w, g_pty_tx_n - (size_t)w);
+      g_pty_tx_n -= (size_t)w;
+    } else if (w < 0 && errno == EIO) {
+      g_pty_tx_n = 0; /* nobody has the pty open */
+    }
+  }
 }
 static void on_uart_in(struct avr_irq_t *irq, uint32_t value, void *param) {
   (void)irq, (void)value, (void)param;
@@ -721,6 +755,7 @@ int main(int argc, char **argv) {
   if (elf_symbol(elf, "_end", &end_sym)) g_ram_end_of_data = end_sym & 0xFFFF; /* 0x800000 + addr */
 
   for (avr_io_t *p = avr->io_port; p; p = p->next) {
+    if (!strcmp(p->kind, "uart") && ((avr_uart_t *)p)->name == '0') g_uart0 = (avr_uart_t *)p;
     if (strcmp(p->kind, "timer")) continue;
     avr_timer_t *t = (avr_timer_t *)p;
     for (int m = 0; m < MOTORS; ++m)
@@ -748,18 +783,25 @@ int main(int argc, char **argv) {
   avr_irq_register_notify(avr_iomem_getirq(avr, GPIOR0_ADDR, "gpior0", AVR_IOMEM_IRQ_ALL), on_marker, NULL);
   drive_demo(pattern, level);
 
-  /* USART0 <-> a pty of our own. */
-  static uart_pty_t pty;
-  uart_pty_init(avr, &pty);
-  uart_pty_connect(&pty, '0');
+  /* USART0 <-> a pty of our own, served from this (the simulation) thread: simavr's uart_pty
+     part raises the UART's IRQs from its own thread (unsafe: input stalled under load). */
+  if (!g_uart0) {
+    fprintf(stderr, "USART0 not found\n");
+    return 1;
+  }
+  char slave[256];
   {
-    /* uart_pty_connect() always points /tmp/simavr-uart0 at us; nobody may rely on it. */
-    char link[256];
-    ssize_t n = readlink("/tmp/simavr-uart0", link, sizeof link - 1);
-    if (n > 0) {
-      link[n] = 0;
-      if (!strcmp(link, pty.port[0].slavename)) unlink("/tmp/simavr-uart0");
+    int s_fd;
+    if (openpty(&g_pty_master, &s_fd, slave, NULL, NULL) < 0) {
+      fprintf(stderr, "cannot create a pty: %s\n", strerror(errno));
+      return 1;
     }
+    struct termios tio;
+    tcgetattr(s_fd, &tio);
+    cfmakeraw(&tio);
+    tcsetattr(s_fd, TCSANOW, &tio);
+    close(s_fd); /* the host opens it by name; EIO on the master until then is expected */
+    fcntl(g_pty_master, F_SETFL, fcntl(g_pty_master, F_GETFL) | O_NONBLOCK);
   }
   uint32_t flags = 0;
   avr_ioctl(avr, AVR_IOCTL_UART_GET_FLAGS('0'), &flags);
@@ -778,7 +820,7 @@ int main(int argc, char **argv) {
   }
 
   fprintf(out, "{\"event\":\"ready\",\"pty\":\"%s\",\"pid\":%d,\"elf\":\"%s\",\"f_cpu\":%u,\"pose_socket\":%s%s%s,"
-          "\"plant\":%s,\"realtime\":%s}\n", pty.port[0].slavename, (int)getpid(), elf, F_CPU,
+          "\"plant\":%s,\"realtime\":%s}\n", slave, (int)getpid(), elf, F_CPU,
           pose_path ? "\"" : "", pose_path ? pose_path : "null", pose_path ? "\"" : "", g_have_plant ? "true" : "false",
           g_realtime ? "true" : "false");
   fflush(out);
@@ -818,6 +860,7 @@ int main(int argc, char **argv) {
       if (state == cpu_Done || state == cpu_Crashed) break;
     }
     if (state == cpu_Done || state == cpu_Crashed) break;
+    pty_service();
     plant_advance(avr->cycle);
     pose_accept();
     if (g_pose_n) {
