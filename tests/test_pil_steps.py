@@ -40,9 +40,9 @@ def test_dm542_timing_never_violated(sweep, pingpong):
         assert s["dm542"]["steps_while_disabled"] == 0
 
 
-KNOWN = ("open: the step ISR costs 102-197 cycles (budget 150), and simavr 1.6 does not wake a "
-         "sleeping core for an interrupt that became pending inside an ISR, so a motor's next edge "
-         "can wait for another interrupt (late edges); see the report of issue 5")
+KNOWN = ("open: the step ISR costs 85-197 cycles (budget 150; two interrupts per step), and the 4-motor "
+         "planner (1,000-1,800 cycles per moving motor) plus those ISRs overload the CPU above "
+         "20,000 steps/s, so edges come late; see the report of issue 5")
 
 
 @pytest.mark.xfail(reason=KNOWN, strict=False)

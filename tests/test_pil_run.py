@@ -1,0 +1,32 @@
+"""Acceptance of issue 5: `wristctl run --port pil --trajectory ulnar-30` on the real AVR image
+agrees with `--port sim` within 10 %. Open until the core's AVR cost fits the 1 ms tick."""
+from __future__ import annotations
+
+import shutil
+from pathlib import Path
+
+import pytest
+
+pytestmark = pytest.mark.skipif(
+    shutil.which("avr-g++") is None or not Path("/usr/lib/x86_64-linux-gnu/libsimavr.a").exists(),
+    reason="needs gcc-avr and libsimavr-dev")
+
+SLOW_CORE = ("open: on the AVR, Controller::tick costs ~15,000 cycles and a telemetry frame ~11,900, "
+             "so the device tick overruns the 16,000-cycle period and latches tick_overrun (issue 5 report)")
+
+
+@pytest.mark.xfail(reason=SLOW_CORE, strict=False)
+def test_ulnar30_pil_agrees_with_sim():
+    import json
+
+    from click.testing import CliRunner
+
+    from wristctl.cmd_device import run
+
+    res = {}
+    for port in ("sim", "pil"):
+        r = CliRunner().invoke(run, ["--port", port, "--trajectory", "ulnar-30", "--json", "--no-save"])
+        assert r.exit_code == 0, r.output
+        res[port] = json.loads(r.output.strip().splitlines()[-1])
+    for k in ("rmse_rad", "settling_time_s", "peak_force_n"):
+        assert abs(res["pil"][k] - res["sim"][k]) <= 0.10 * abs(res["sim"][k]), (k, res)
