@@ -86,3 +86,14 @@ def test_pso_from_ones_beats_the_papers_gains_on_the_firmware_engine(cfg):
     st = pso.minimize(obj, [0.1, 0.1, 0.1], [200, 10, 200], n_particles=10, iterations=10, seed=0,
                       start=np.array([1.0, 1.0, 1.0]))
     assert st.gbest_f <= paper
+
+
+def test_differential_evolution_method(tmp_path):
+    pytest.importorskip("wristctl.sil")
+    out = tmp_path / "de.json"
+    res = CliRunner().invoke(main, ["tune", "--method", "de", "--particles", "6", "--iterations", "2", "--workers", "1",
+                                    "--seed", "1", "--out", str(out), "--json"])
+    assert res.exit_code == 0, res.output
+    result = json.loads(out.read_text())
+    assert result["method"] == "de" and result["finished"] and np.isfinite(result["cost"])
+    assert 0.1 <= result["gains"]["p1"] <= 200
