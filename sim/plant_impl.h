@@ -182,10 +182,9 @@ __attribute__((always_inline)) inline double pull_axis0(const Axis0& a, double t
     const double A = sm1 * a.L, B = tu + sm1 * tu;
     double st[4];
     for (int i = 0; i < 4; ++i) st[i] = (a.b[i] + A) - a.rc[i] * B;
-    const double m01 = st[0] < st[1] ? st[0] : st[1], m23 = st[2] < st[3] ? st[2] : st[3];
     // No tendon slack (the pretension keeps them taut in normal use): sum ck_i st_i regrouped
     // into per-step sums, the same function to rounding.
-    if ((m01 < m23 ? m01 : m23) > 0.0) return sm1 * (a.QL - a.R * tu) - a.RK * tu;
+    if ((st[0] > 0.0) & (st[1] > 0.0) & (st[2] > 0.0) & (st[3] > 0.0)) return sm1 * (a.QL - a.R * tu) - a.RK * tu;
     double f[4];
     for (int i = 0; i < 4; ++i) f[i] = a.ck[i] * (st[i] > 0.0 ? st[i] : 0.0);
     return (((f[0] + f[1]) + (f[2] + f[3])) - a.kdm * tu) - a.P;
@@ -246,7 +245,7 @@ inline void rk4_axis0_fric(const Axis0& a, double x[4], double h) {
 }
 
 // a: axis0(d), its spools set to sp (axis0_spools); used without payload.
-inline void rk4_axis0(const PlantK& d, Axis0& a, double x[4], const double sp[4], double h) {
+__attribute__((always_inline)) inline void rk4_axis0(const PlantK& d, Axis0& a, double x[4], const double sp[4], double h) {
     if (!d.payload) {
         axis0_spools(d, a, sp);
         if (d.fc != 0.0) rk4_axis0_fric(a, x, h); else rk4_axis0_nofric(a, x, h);

@@ -46,6 +46,19 @@ inline int32_t to_fx(double v, double scale) {
 const double kQ28 = 268435456.0, kQ24 = 16777216.0, kQ20 = 1048576.0;
 inline double from_fx(int32_t raw, double inv_scale) { return static_cast<double>(raw) * inv_scale; }
 
+// Mean over substep j of S of the steps a motor has emitted when it spreads d steps evenly over
+// the tick (step m of |d| at (m - 1/2)/|d|): with M(tau) = floor(|d| tau + 1/2) steps by tau, the
+// integral of M is H(tau) = M tau - M^2 / (2 |d|), so the mean is S (H(b) - H(a)).
+inline double staircase_mean(int32_t d, int j, int S) {
+    if (d == 0) return 0.0;
+    const int64_t D = d < 0 ? -static_cast<int64_t>(d) : d;
+    const int64_t ma = (2 * D * j + S) / (2 * S), mb = (2 * D * (j + 1) + S) / (2 * S);
+    const double a = static_cast<double>(j) / S, b = static_cast<double>(j + 1) / S;
+    const double h = (static_cast<double>(mb) * b - static_cast<double>(ma) * a) -
+                     static_cast<double>(mb * mb - ma * ma) / (2.0 * static_cast<double>(D));
+    return d < 0 ? -h * S : h * S;
+}
+
 struct Pending {
     double t_capture;
     double t_deliver;
@@ -156,21 +169,15 @@ extern "C" int wr_sil_run(const wr_plant* plant, const wr_camera* cam, wr_sil* r
         }
         if (rs.flags) rs.flags[k] = out.flags;
 
-        // the plant over this tick: each motor spreads its steps evenly over the tick
+        // the plant over this tick: each motor spreads its steps evenly over the tick (its m-th
+        // of |d| steps at (m - 1/2)/|d| of the tick); each RK4 substep sees the mean position of
+        // that staircase over the substep (exact for the tendons' mean pull; d/2 for one substep)
         for (int j = 0; j < S; ++j) {
             double sp[4];
             for (int i = 0; i < 4; ++i) {
-                // steps emitted by the middle of substep j: round(d (j + 1/2) / S), exactly
                 const int32_t d = out.steps[i] - steps_prev[i];
-                int64_t q;
-                if (S == 1) {
-                    q = (static_cast<int64_t>(d) + 1) >> 1;  // floor((d + 1) / 2), arithmetic shift
-                } else {
-                    const int64_t num = static_cast<int64_t>(d) * (2 * j + 1) + S;  // + S: round half up
-                    q = num / (2 * S);
-                    if (num % (2 * S) != 0 && num < 0) --q;  // floor division
-                }
-                sp[i] = static_cast<double>(steps_prev[i] + q) * inv_spm;
+                const double mean = S == 1 ? 0.5 * static_cast<double>(d) : staircase_mean(d, j, S);
+                sp[i] = (static_cast<double>(steps_prev[i]) + mean) * inv_spm;
             }
             double x0[4];
             memcpy(x0, x, sizeof x);

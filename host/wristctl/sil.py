@@ -29,7 +29,13 @@ from .trajectories import Trajectory, get_trajectory
 
 CONTROLLERS = tuple(fwtables.CONTROLLER_IDS)  # smc-paper, smc-sgn, smc, pid
 DEFAULT_CONTROLLER = "smc"
-DEFAULT_SUBSTEPS = 10
+# RK4 steps per 1 ms tick. One is enough: the plant's fastest mode (the tendons' stiffness through
+# the geometry, about 19 rad/s) is slow next to 1 kHz, and each substep sees the mean of the
+# motors' step staircase over it. Driven open loop by a recorded 6 s ulnar-30 step sequence, the
+# angle differs from scipy's DOP853 (rtol 1e-12, exact staircase) by at most 5e-6 rad with 1
+# substep (1.3e-6 with 2, 5e-8 with 10), a hundredth of one microstep's effect (~5e-4 rad) and
+# below the camera's noise (1.7e-3 rad); closed loop the runs differ by step flips, not by this.
+DEFAULT_SUBSTEPS = 1
 
 
 class NativeLibraryError(RuntimeError):
