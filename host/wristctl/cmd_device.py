@@ -320,7 +320,7 @@ def run_trajectory(client: Client, cfg, traj, controller: str, camera=None, reco
                     raise DeviceError(f"the device faulted during the run: {', '.join(fault_names(f['faults']))}", "fault")
                 if _wrap(f["t_us"] - t0) >= end_us:
                     done = True
-            emit(final=done)
+            emit()
             if on_row and res.rows:
                 on_row(res)
             rel_now = _wrap(mcu_now - t0) / 1e6
@@ -329,6 +329,10 @@ def run_trajectory(client: Client, cfg, traj, controller: str, camera=None, reco
                     break
             if not done:
                 tel = client.telemetry(timeout=0.02)
+        t_end = time.monotonic() + 0.1
+        while held and time.monotonic() < t_end:  # the last rows' true poses
+            time.sleep(0.005)
+            emit()
     finally:
         try:
             emit(final=True)
@@ -383,10 +387,6 @@ The run folder keeps everything recorded up to then (see docs/real-wrist.md).
 """
 
 
-def _camera_spec(value: str) -> str:
-    return value
-
-
 def _is_real_camera(spec: str) -> bool:
     return spec not in SIM_CAMERAS
 
@@ -401,23 +401,11 @@ def _open_camera(spec: str, client: Client, pose_socket: str | None, calibration
             return RenderedCamera(client, pose_socket)
         return PoseCamera(client, pose_socket, spec)
     # a real camera: index or /dev/video* path
-    from .vision.calibration import Calibration, CalibrationError
     from .vision.layout import default_layout
     from .vision.sources import SourceError
 
-    if not calibration_path:
-        raise click.ClickException(f"--camera {spec} is a real camera: it needs its calibration, --calibration FILE "
-                                   "(make one with wristctl camera calibrate; docs/real-wrist.md)")
-    try:
-        calib = Calibration.load(calibration_path)
-    except CalibrationError as exc:
-        raise click.ClickException(f"--calibration: {exc}") from None
-    if not math.isfinite(calib.rms_px) or calib.rms_px > 1.0:
-        raise click.ClickException(f"--calibration {calibration_path}: its RMS reprojection error "
-                                   f"{calib.rms_px:.3f} px is above 1 px (or unknown): recalibrate (wristctl camera calibrate)")
+    calib = check_calibration(spec, calibration_path)
     device = int(spec) if spec.isdigit() else spec
-    if not (isinstance(device, int) or str(device).startswith("/dev/")):
-        raise click.ClickException(f"--camera {spec!r}: not ideal, realistic, sim, a camera index (0) or a /dev/video* path")
     try:
         cam = LiveCamera(client, device, calib, default_layout(cfg), calibration_path)
         w, h = cam.check_frame_size()
@@ -428,6 +416,25 @@ def _open_camera(spec: str, client: Client, pose_socket: str | None, calibration
         raise click.ClickException(f"camera {spec} delivers {w}x{h} px but {calibration_path} was made at "
                                    f"{calib.image_size[0]}x{calib.image_size[1]} px: use the same camera mode, or recalibrate")
     return cam
+
+
+def check_calibration(spec: str, calibration_path: str | None):
+    """A real camera needs a calibration file that loads and is good enough (checked before the port opens)."""
+    from .vision.calibration import Calibration, CalibrationError
+
+    if not (spec.isdigit() or spec.startswith("/dev/")):
+        raise click.ClickException(f"--camera {spec!r}: not ideal, realistic, sim, a camera index (0, 1, ...) or a /dev/video* path")
+    if not calibration_path:
+        raise click.ClickException(f"--camera {spec} is a real camera: it needs its calibration, --calibration FILE "
+                                   "(make one with wristctl camera calibrate; docs/real-wrist.md)")
+    try:
+        calib = Calibration.load(calibration_path)
+    except CalibrationError as exc:
+        raise click.ClickException(f"--calibration: {exc}") from None
+    if not math.isfinite(calib.rms_px) or calib.rms_px > 1.0:
+        raise click.ClickException(f"--calibration {calibration_path}: its RMS reprojection error "
+                                   f"{calib.rms_px:.3f} px is above 1 px (or unknown): recalibrate (wristctl camera calibrate)")
+    return calib
 
 
 def confirm_arm(port: str, traj_name: str, traj, yes: bool, stream_in=None) -> None:
@@ -453,7 +460,7 @@ def confirm_arm(port: str, traj_name: str, traj, yes: bool, stream_in=None) -> N
 @click.option("--trajectory", "-t", default="ulnar-30", show_default=True,
               help=f"NAME[:key=value,...]; names: {', '.join(trajectory_names())}")
 @click.option("--controller", "-c", default="smc", show_default=True, type=click.Choice(CONTROLLERS))
-@click.option("--camera", default="ideal", show_default=True, callback=lambda c, p, v: _camera_spec(v),
+@click.option("--camera", default="ideal", show_default=True,
               help="ideal / realistic: the twin's true pose; sim: rendered markers -> the real detector (twin side channel); "
                    "0, 1, ... or /dev/videoN: a real camera (needs --calibration)")
 @click.option("--calibration", "calibration_path", default=None, type=click.Path(dir_okay=False),
@@ -487,9 +494,8 @@ def run(port, baud, force, trajectory, controller, camera, calibration_path, con
         traj = get_trajectory(trajectory, cfg, duration)
     except (ConfigError, TrajectoryError, ValueError) as exc:
         raise click.ClickException(str(exc)) from None
-    if _is_real_camera(camera) and not calibration_path:
-        raise click.ClickException(f"--camera {camera} is a real camera: it needs its calibration, --calibration FILE "
-                                   "(make one with wristctl camera calibrate; docs/real-wrist.md)")
+    if _is_real_camera(camera):
+        check_calibration(camera, calibration_path)
     observer = "ideal" if camera == "ideal" else "realistic"
     client = _open(port, baud, force, cfg, speed=speed, observer=observer)
     cam = None

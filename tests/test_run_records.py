@@ -1,0 +1,310 @@
+"""`wristctl run` as a lab runs it: records that survive a kill, Ctrl-C and a vanished device
+bring the wrist to its safe state, the loop closed through rendered markers and the real
+detector, and no arming without confirmation.
+
+The device is a twin started here (the virtual device, or the AVR binary in simavr when the
+PIL twin can run a trajectory) and given to `wristctl run` by its pty path, as a real board
+would be: so the run takes the hardware path (confirmation, pretension and home checks,
+safe state), and the test can watch the device's true pose on its side channel and its
+state after the host is gone."""
+from __future__ import annotations
+
+import json
+import math
+import os
+import signal
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+from click.testing import CliRunner
+
+from wristctl.link.client import Client
+from wristctl.runs import read_timeseries
+
+pytest.importorskip("serial")
+vdev = pytest.importorskip("wristctl.vdev")
+from wristctl.cmd_device import run  # noqa: E402
+from wristctl.cmd_report import report  # noqa: E402
+
+HOST = [sys.executable, "-c", "from wristctl.cli import main; main()"]
+
+
+# ---- twins -------------------------------------------------------------------------------------
+class Twin:
+    def __init__(self, kind: str):
+        self.kind = kind
+        if kind == "sim":
+            self.h = vdev.spawn(speed=1.0, observer="ideal")
+            self.port, self.pose_socket = self.h.port, self.h.pose_socket
+            self.pid = self.h.process.pid
+        else:
+            from wristctl import pil
+
+            self.h = pil.start_pil()
+            self.port, self.pose_socket = self.h.port, self.h.pose_socket
+            self.pid = self.h.proc.pid if hasattr(self.h, "proc") else None
+
+    def stop(self):
+        if self.kind == "sim":
+            self.h.stop()
+        else:
+            self.h.kill() if hasattr(self.h, "kill") else self.h.close()
+
+
+_PIL_REASON: list = []
+
+
+def _pil_problem() -> str | None:
+    """None when the PIL twin can arm and hold (else why not, once per session)."""
+    if _PIL_REASON:
+        return _PIL_REASON[0]
+    why = None
+    try:
+        from wristctl import pil  # noqa: F401
+
+        with Client.open("pil") as c:
+            c.set_param("telemetry.divider", 10)
+            c.command("arm")
+            time.sleep(0.5)
+            tel = c.telemetry(timeout=0.5)
+            if not tel or tel[-1]["state"] != "armed":
+                from wristctl.link.client import fault_names
+
+                why = ("the PIL twin (simavr) does not stay armed: "
+                       + (f"state {tel[-1]['state']}, faults {','.join(fault_names(tel[-1]['faults']))}" if tel else "no telemetry")
+                       + " (firmware/avr and sim/pil are being finished in parallel)")
+            else:
+                c.command("disarm")
+    except Exception as exc:  # noqa: BLE001 - any reason is a reason to skip, stated
+        why = f"--port pil is not available: {exc}"
+    _PIL_REASON.append(why)
+    return why
+
+
+@pytest.fixture(params=["sim", "pil"])
+def twin(request):
+    if request.param == "pil":
+        why = _pil_problem()
+        if why:
+            pytest.skip(why)
+    t = Twin(request.param)
+    yield t
+    t.stop()
+
+
+def _latest_pose(sock: socket.socket, wait_s: float = 0.0) -> tuple[int, float] | None:
+    """The newest (MCU time us, theta_ulnar) on the side channel (drains it)."""
+    last = None
+    sock.settimeout(wait_s if wait_s > 0 else 0.0)
+    while True:
+        try:
+            pkt = sock.recv(65536)
+        except (socket.timeout, BlockingIOError):
+            break
+        recs = vdev.unpack_poses(pkt)
+        if recs:
+            last = recs[-1][:2]
+        sock.settimeout(0.0)
+    return last
+
+
+def _start_host(twin: Twin, out: Path, *extra: str, stdin=subprocess.DEVNULL) -> subprocess.Popen:
+    return subprocess.Popen([*HOST, "run", "--port", twin.port, "--pose-socket", twin.pose_socket, "--out", str(out),
+                             "--name", "r", *extra], stdin=stdin, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+
+
+def _wait_moving(watch: socket.socket, host: subprocess.Popen, deg: float = 8.0, timeout_s: float = 30.0) -> None:
+    t_end = time.monotonic() + timeout_s
+    while time.monotonic() < t_end:
+        p = _latest_pose(watch, 0.2)
+        if p and p[1] > math.radians(deg):
+            return
+        if host.poll() is not None:
+            pytest.fail(f"the run ended before moving: {host.stderr.read()}")
+    pytest.fail("the run did not start moving")
+
+
+def _state_after(port: str) -> tuple[str, int]:
+    with Client.open(port, force=True) as c:
+        state = c.hello_info["state"]
+        tel = c.telemetry(timeout=0.1)
+        return state, (tel[-1]["faults"] if tel else 0)
+
+
+# ---- SIGKILL: the record survives ---------------------------------------------------------------
+def test_sigkill_keeps_every_sample_up_to_100ms_before_the_kill(twin, tmp_path):
+    watch = vdev.pose_client(twin.pose_socket)
+    host = _start_host(twin, tmp_path, "--yes", "--camera", "ideal", "--no-progress")
+    _wait_moving(watch, host)
+    time.sleep(0.3)  # well into the run
+    host.send_signal(signal.SIGKILL)
+    host.wait()
+    t_kill = _latest_pose(watch, 0.05)[0]  # MCU time at (just after) the kill
+    folder = tmp_path / "r"
+    meta = json.loads((folder / "meta.json").read_text())
+    assert meta["status"] == "running"  # nobody closed the run: it says it did not finish
+    ts = read_timeseries(folder)
+    t_us = ts["t_us"].astype(np.int64)
+    gap_ms = ((t_kill - int(t_us[-1])) & 0xFFFFFFFF) / 1000.0
+    print(f"\n{twin.kind}: {len(t_us)} samples on disk, the last {gap_ms:.1f} ms before the kill")
+    assert gap_ms <= 100.0
+    # every sample up to the last one: one per 1 ms tick, none missing
+    assert np.all(np.diff(t_us) == 1000)
+    assert ts["t_s"][-1] > 0.3
+    # and wristctl report reports them (metrics computed from the partial run)
+    r = CliRunner().invoke(report, [str(folder), "--json"])
+    assert r.exit_code == 0, r.output
+    out = json.loads(r.output.strip().splitlines()[-1])
+    assert out["status"] == "running" and out["computed_from_partial_run"] is True
+    assert math.isfinite(out["rmse_rad"]) and (folder / "report.html").is_file() and (folder / "angle.png").is_file()
+    # the device, left alone, trips its watchdog and relaxes (the firmware's safe state)
+    time.sleep(0.8)
+    state, faults = _state_after(twin.port)
+    assert state == "fault" and faults & 0b11
+
+
+# ---- SIGINT: safe state first, then exit --------------------------------------------------------
+def test_sigint_mid_run_reaches_the_safe_state_before_exit(twin, tmp_path):
+    watch = vdev.pose_client(twin.pose_socket)
+    host = _start_host(twin, tmp_path, "--yes", "--camera", "ideal", "--json")
+    _wait_moving(watch, host)
+    time.sleep(0.3)
+    host.send_signal(signal.SIGINT)
+    out, err = host.communicate(timeout=20)
+    t_exit = time.monotonic()
+    assert host.returncode == 130, err
+    assert "SIGINT: stopping, bringing the wrist to its safe state" in err
+    assert "the wrist is in its safe state" in err and f"run folder: {tmp_path / 'r'}" in err
+    # the device reported idle to the host before it exited (recorded in meta.json) ...
+    meta = json.loads((tmp_path / "r" / "meta.json").read_text())
+    assert meta["status"] == "interrupted: SIGINT"
+    assert meta["safe_state"]["confirmed"] and meta["safe_state"]["state"] == "idle"
+    # ... and it is idle with no fault latched: disarmed by the host, not tripped by a watchdog
+    state, faults = _state_after(twin.port)
+    assert time.monotonic() - t_exit < 0.5  # within the host watchdog: a dead host would show as fault later
+    assert state == "idle" and faults == 0
+    # what was recorded is reported
+    res = json.loads(out.strip().splitlines()[-1])
+    assert res["status"] == "interrupted: SIGINT" and res["samples"] > 300 and math.isfinite(res["rmse_rad"])
+    assert json.loads((tmp_path / "r" / "metrics.json").read_text())["rmse_rad"] == pytest.approx(res["rmse_rad"])
+
+
+# ---- the device disappears mid-run ------------------------------------------------------------
+def test_device_vanishing_mid_run_is_a_clear_error_and_keeps_the_samples(tmp_path):
+    t = Twin("sim")
+    try:
+        watch = vdev.pose_client(t.pose_socket)
+        host = _start_host(t, tmp_path, "--yes", "--camera", "ideal", "--no-progress")
+        _wait_moving(watch, host)
+        os.kill(t.pid, signal.SIGKILL)  # the board is gone (pulled cable, dead USB)
+        t.h.process.wait()
+        _, err = host.communicate(timeout=30)
+    finally:
+        t.stop()
+    assert host.returncode == 1
+    assert "mid-run" in err and t.port in err, err
+    assert "safe state NOT confirmed" in err and "host watchdog" in err
+    meta = json.loads((tmp_path / "r" / "meta.json").read_text())
+    assert meta["status"].startswith("link lost:") and t.port in meta["status"]
+    assert meta["safe_state"]["confirmed"] is False
+    ts = read_timeseries(tmp_path / "r")
+    assert len(ts["t_s"]) == meta["samples"] > 300
+    m = json.loads((tmp_path / "r" / "metrics.json").read_text())
+    assert m["rmse_rad"] is not None
+
+
+# ---- confirmation ---------------------------------------------------------------------------------
+def test_no_tty_and_no_yes_refuses_to_arm(tmp_path):
+    t = Twin("sim")
+    try:
+        host = _start_host(t, tmp_path, "--camera", "ideal")
+        _, err = host.communicate(timeout=30)
+        assert host.returncode == 1
+        assert "refusing to arm the wrist" in err and "stdin is not a terminal" in err and "--yes" in err
+        assert not (tmp_path / "r").exists()  # nothing ran, nothing recorded
+        with Client.open(t.port) as c:
+            assert c.hello_info["state"] == "idle"
+            assert c.telemetry(timeout=0.2) == []  # never armed
+    finally:
+        t.stop()
+
+
+def test_real_camera_needs_a_good_calibration(tmp_path):
+    r = CliRunner().invoke(run, ["--port", "loop://", "--camera", "0"])
+    assert r.exit_code != 0 and "needs its calibration, --calibration FILE" in r.output
+    bad = tmp_path / "cal.json"
+    bad.write_text('{"format": "something else"}')
+    r = CliRunner().invoke(run, ["--port", "loop://", "--camera", "0", "--calibration", str(bad)])
+    assert r.exit_code != 0 and "not a wristctl camera calibration" in r.output
+    from wristctl.vision.calibration import Calibration, default_calibration
+
+    c = default_calibration()
+    Calibration(c.camera_matrix, c.dist_coeffs, c.image_size, 2.5, 10, "test").save(bad)
+    r = CliRunner().invoke(run, ["--port", "loop://", "--camera", "0", "--calibration", str(bad)])
+    assert r.exit_code != 0 and "above 1 px" in r.output
+    r = CliRunner().invoke(run, ["--port", "loop://", "--camera", "webcam"])
+    assert r.exit_code != 0 and "not ideal, realistic, sim, a camera index" in r.output
+
+
+# ---- a fault mid-run ---------------------------------------------------------------------------------
+def test_fault_mid_run_is_recorded_and_the_device_relaxes(tmp_path, monkeypatch):
+    from wristctl import device_camera
+
+    orig = device_camera.PoseCamera._send
+    t_first = []
+
+    def camera_dies(self, s):  # the camera stops after 1 s of MCU time: the feedback watchdog trips
+        if self.enabled.is_set():
+            t_first.append(s.capture_us) if not t_first else None
+            if ((s.capture_us - t_first[0]) & 0xFFFFFFFF) > 1_000_000:
+                return
+        orig(self, s)
+
+    monkeypatch.setattr(device_camera.PoseCamera, "_send", camera_dies)
+    r = CliRunner().invoke(run, ["--port", "sim", "--camera", "ideal", "--json", "--out", str(tmp_path), "--name", "f",
+                                 "--speed", "2", "--no-progress"])
+    assert r.exit_code == 1
+    assert "the device faulted during the run: feedback_watchdog" in r.output
+    meta = json.loads((tmp_path / "f" / "meta.json").read_text())
+    assert meta["status"].startswith("fault: the device faulted during the run: feedback_watchdog")
+    assert meta["safe_state"] == {"state": "fault", "confirmed": True, "faults": ["feedback_watchdog"],
+                                  "how": "the firmware's fault state: held, then relaxed to pretension"}
+    assert meta["faults_reported"][0]["fault"] == 0
+    ts = read_timeseries(tmp_path / "f")
+    assert ts["faults"][-1] == 1 and ts["state"][-1] == 3  # the fault is in the series too
+    assert 0.8 < ts["t_s"][-1] < 1.6
+
+
+# ---- --camera sim: closed through rendered images and the real detector -------------------------
+def test_camera_sim_closes_the_loop_through_the_detector(tmp_path, monkeypatch):
+    monkeypatch.delenv("DISPLAY", raising=False)
+    monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
+    r = CliRunner().invoke(run, ["--port", "sim", "--camera", "sim", "--trajectory", "ulnar-30", "--json", "--live",
+                                 "--out", str(tmp_path), "--name", "c"], catch_exceptions=False)
+    assert r.exit_code == 0, r.output
+    assert "--live: no live plot window: no display" in r.output  # said why, and ran anyway
+    assert "t  5." in r.output and "camera" in r.output  # the progress line (stderr, not a tty: one per second)
+    res = json.loads([ln for ln in r.output.splitlines() if ln.startswith("{")][-1])
+    print("\n--camera sim ulnar-30:", json.dumps({k: res[k] for k in ("rmse_rad", "settling_time_s", "steady_state_error_rad",
+                                                                        "overshoot_rad", "peak_force_n", "link")}))
+    assert res["status"] == "ok" and res["camera"] == "sim" and res["theta_source"].startswith("plant")
+    assert res["rmse_rad"] < 0.02
+    assert res["settling_time_s"] < 3.0
+    assert res["steady_state_error_rad"] < math.radians(0.5)
+    assert res["link"]["feedback_sent"] > 300  # ~60 Hz for 6 s, through the detector
+    assert res["link"]["camera_frames_lost"] <= 3
+    meta = json.loads((tmp_path / "c" / "meta.json").read_text())
+    assert meta["camera_feed"]["kind"] == "sim" and meta["camera_feed"]["source"].endswith("Tracker")
+    assert meta["hello"]["config_hash"] and meta["config_matches_firmware"] is True
+    assert meta["git_revision"] is not None and meta["command_line"]
+    ts = read_timeseries(tmp_path / "c")
+    cam = np.isfinite(ts["camera_u_rad"])
+    # the camera angle the firmware got: within 0.5 deg of the true one (age-corrected comparison would be tighter)
+    late = ts["t_s"] > 3.0
+    assert np.median(np.abs(ts["camera_u_rad"][cam & late] - ts["theta_u_rad"][cam & late])) < math.radians(0.5)
+    assert np.all(ts["camera_age_ms"][cam & late] < 60)
