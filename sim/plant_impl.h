@@ -145,6 +145,7 @@ struct Axis0 {
     // Q = sum ck_i, R = sum ck_i rc_i; as P + G(theta), G = sm1 (Q L - R theta) - (R + k/m) theta,
     // G does not depend on the spools, so it need not wait for the controller's output.
     double P, R, QL, RK;
+    double Pc;            // Q T_pre/k_t: P = Pc + sum ck_i s_i
 };
 
 // The run's constants (b_i = T_pre/k_t until axis0_spools sets the spools).
@@ -165,13 +166,14 @@ inline Axis0 axis0(const PlantK& d) {
     a.R = (a.ck[0] * a.rc[0] + a.ck[1] * a.rc[1]) + (a.ck[2] * a.rc[2] + a.ck[3] * a.rc[3]);
     a.QL = Q * a.L;
     a.RK = a.R + a.kdm;
-    a.P = Q * d.pre_kt;
+    a.Pc = Q * d.pre_kt;
+    a.P = a.Pc;
     return a;
 }
 
 inline void axis0_spools(const PlantK& d, Axis0& a, const double sp[4]) {
     for (int i = 0; i < 4; ++i) a.b[i] = d.pre_kt + sp[i];
-    a.P = (a.ck[0] * a.b[0] + a.ck[1] * a.b[1]) + (a.ck[2] * a.b[2] + a.ck[3] * a.b[3]);
+    a.P = a.Pc + ((a.ck[0] * sp[0] + a.ck[1] * sp[1]) + (a.ck[2] * sp[2] + a.ck[3] * sp[3]));
 }
 
 // G(theta) = F(theta) - P: the tendons' pull minus the spring, per unit inertia (no payload),
@@ -212,13 +214,13 @@ inline void rk4_axis0_nofric(const Axis0& a, double x[4], double h) {
     const double t0 = x[0], w0 = x[2];
     const double t2 = t0 + hh * w0, t4b = t0 + h * w0;
     const double G1 = pull_axis0(a, t0), G2 = pull_axis0(a, t2);
-    const double Pw = a.P - c * w0;  // P - c w0, common to every stage
-    const double a1 = Pw + G1;
-    const double a2 = (Pw + G2) - (c * hh) * a1;                 // w2 = w0 + hh a1
+    const double cw = c * w0;
+    const double a1 = a.P + (G1 - cw);
+    const double a2 = (a.P + (G2 - cw)) - (c * hh) * a1;         // w2 = w0 + hh a1
     const double t3 = t2 + (hh * hh) * a1;                       // t0 + hh w2
     const double t4 = t4b + (h * hh) * a2;                       // t0 + h w3, w3 = w0 + hh a2
-    const double a3 = (Pw - (c * hh) * a2) + pull_axis0(a, t3);
-    const double a4 = (Pw - (c * h) * a3) + pull_axis0(a, t4);   // w4 = w0 + h a3
+    const double a3 = ((a.P - cw) - (c * hh) * a2) + pull_axis0(a, t3);
+    const double a4 = ((a.P - cw) - (c * h) * a3) + pull_axis0(a, t4);  // w4 = w0 + h a3
     const double w2 = w0 + hh * a1, w3 = w0 + hh * a2, w4 = w0 + h * a3;
     x[0] = t0 + h / 6.0 * ((w0 + w4) + 2.0 * (w2 + w3));
     x[2] = w0 + h / 6.0 * ((a1 + a4) + 2.0 * (a2 + a3));

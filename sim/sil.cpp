@@ -102,8 +102,9 @@ extern "C" int wr_sil_run(const wr_plant* plant, const wr_camera* cam, wr_sil* r
     int32_t steps_prev[4] = {0, 0, 0, 0};
     const int S = run->substeps;
     const double h = kDt / S;
-    const double inv_spm = 1.0 / run->steps_per_m;
+    const double inv_spm = 1.0 / run->steps_per_m, half_inv_spm = 0.5 * inv_spm;
     const bool want_tensions = run->tensions || run->u_plant;
+    const bool ideal = cam->ideal != 0;
 
     wrist::TickInput in;
     wrist::TickOutput out;
@@ -143,6 +144,8 @@ extern "C" int wr_sil_run(const wr_plant* plant, const wr_camera* cam, wr_sil* r
                 --q_len;
             }
         }
+        double prev_m[4];
+        for (int i = 0; i < 4; ++i) prev_m[i] = static_cast<double>(steps_prev[i]) * inv_spm;
         ctl.tick(in, out);
 
         double tp[4] = {0.0, 0.0, 0.0, 0.0}, up[2] = {0.0, 0.0};
@@ -176,14 +179,16 @@ extern "C" int wr_sil_run(const wr_plant* plant, const wr_camera* cam, wr_sil* r
             double sp[4];
             for (int i = 0; i < 4; ++i) {
                 const int32_t d = out.steps[i] - steps_prev[i];
-                const double mean = S == 1 ? 0.5 * static_cast<double>(d) : staircase_mean(d, j, S);
-                sp[i] = (static_cast<double>(steps_prev[i]) + mean) * inv_spm;
+                if (S == 1)  // (prev + d/2) / steps_per_m, prev's part known before the tick
+                    sp[i] = prev_m[i] + static_cast<double>(d) * half_inv_spm;
+                else
+                    sp[i] = (static_cast<double>(steps_prev[i]) + staircase_mean(d, j, S)) * inv_spm;
             }
-            double x0[4];
-            memcpy(x0, x, sizeof x);
+            double x0[4] = {0.0, 0.0, 0.0, 0.0};  // the state before the substep, for the camera
+            if (!ideal) memcpy(x0, x, sizeof x);
             if (one_axis) wrsim::rk4_axis0(pk, a0, x, sp, h); else wrsim::rk4<true>(pk, x, sp, h);
             const double t0 = t + j * h, t1 = t0 + h;
-            while (!cam->ideal && next_capture < t1 && next_capture >= t0 - 1e-15) {
+            while (!ideal && next_capture < t1 && next_capture >= t0 - 1e-15) {
                 const double w = (next_capture - t0) / h;
                 if (q_len < kQueue) {
                     Pending& s = queue[(q_head + q_len) % kQueue];

@@ -23,10 +23,11 @@ uint8_t act_tensions(const gen::Params& p, Force u0, Force u1, Force tension[kMo
         tension[2] = uln - a1;  // tendon 4: ulnar + extension
         tension[3] = uln + a1;  // tendon 5: ulnar + flexion
     }
-    Force lo = tension[0];
-    for (int i = 1; i < kMotors; ++i) lo = tension[i] < lo ? tension[i] : lo;
-    if (lo < p.act_tmin) {
-        const Force lift = p.act_tmin - lo;
+    // the lowest tension, on the raw values (a select of Fx structs compiles to a chain through memory)
+    int32_t lo = tension[0].raw;
+    for (int i = 1; i < kMotors; ++i) lo = tension[i].raw < lo ? tension[i].raw : lo;
+    if (lo < p.act_tmin.raw) {
+        const Force lift = p.act_tmin - Force{lo};
         for (int i = 0; i < kMotors; ++i) tension[i] = tension[i] + lift;
         flags |= kActLifted;
     }
@@ -43,7 +44,10 @@ namespace {
 
 // One motor: move towards its target within the speed and acceleration limits.
 // a8 = the acceleration limit in Q8.8, clamped to [1, 32767] (the same for every motor).
-inline uint8_t motor_step(const gen::Params& p, int16_t a8, Steps target, MotorState& s, int32_t& steps) {
+// Always inlined (twice per pair): the state stays in registers, and copying it to the pair's
+// twin does not read back what was just stored field by field (a stalled store forward).
+__attribute__((always_inline)) inline uint8_t motor_step(const gen::Params& p, int16_t a8, Steps target,
+                                                         MotorState& s, int32_t& steps) {
     uint8_t flags = 0;
     const Steps d = target - s.pos;
     Steps v = d;  // reach the target this tick if the limits allow
@@ -92,10 +96,14 @@ uint8_t act_steps(const gen::Params& p, const Tables& t, const Force tension[kMo
         // makes the same move, bit for bit.
         const int j = i + 1;
         const bool same = tension[j] == tension[i] && dl[j] == dl[i] && m[j].pos == m[i].pos && m[j].vel == m[i].vel;
-        flags = static_cast<uint8_t>(flags | motor_step(p, a8, target_of(p, tension[i], dl[i]), m[i], steps[i]));
+        MotorState s = m[i];
+        int32_t st = 0;
+        flags = static_cast<uint8_t>(flags | motor_step(p, a8, target_of(p, tension[i], dl[i]), s, st));
+        m[i] = s;
+        steps[i] = st;
         if (same) {
-            m[j] = m[i];
-            steps[j] = steps[i];  // and the same flags
+            m[j] = s;
+            steps[j] = st;  // and the same flags
         } else {
             flags = static_cast<uint8_t>(flags | motor_step(p, a8, target_of(p, tension[j], dl[j]), m[j], steps[j]));
         }
