@@ -237,13 +237,13 @@ class LiveCamera(Feed):
 
     kind = "camera"
 
-    def __init__(self, client, device, calibration, layout, calibration_path: str):
+    def __init__(self, client, device, calibration, layout, calibration_path: str, source=None):
         super().__init__(client, "wristctl-livecamera")
         from .vision.sources import CameraSource
         from .vision.tracker import Tracker
 
         w, h = calibration.image_size
-        self.source = CameraSource(device, width=w, height=h)
+        self.source = source if source is not None else CameraSource(device, width=w, height=h)
         self.device = device
         self.calibration = calibration
         self.calibration_path = calibration_path

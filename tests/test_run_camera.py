@@ -1,0 +1,90 @@
+"""The real-camera feed of `wristctl run` (frames -> Tracker -> FEEDBACK in MCU time) with a
+rendered frame source in place of the camera, and the progress line."""
+from __future__ import annotations
+
+import math
+import time
+
+import pytest
+from click.testing import CliRunner
+
+from wristctl.device_camera import LiveCamera
+from wristctl.live import Progress, live_view_unavailable
+from wristctl.vision.layout import default_layout
+from wristctl.vision.sources import Frame, FrameSource
+
+
+class FakeClient:
+    def __init__(self):
+        self.sent = []
+
+    def stream(self, name, **fields):
+        self.sent.append((name, fields))
+
+
+class Poses(FrameSource):
+    """Rendered frames of given poses (None: a frame with the disc-5 marker covered), host clock times."""
+
+    def __init__(self, poses):
+        from wristctl.sim.camera import CameraRenderer
+
+        self.r = CameraRenderer()
+        self.poses = list(poses)
+        self.i = 0
+
+    def read(self):
+        if self.i >= len(self.poses):
+            time.sleep(0.01)
+            return None
+        p = self.poses[self.i]
+        img = self.r.render(*(p or (0.0, 0.0)))
+        if p is None:
+            img[:, :] = 255  # nothing to see
+        self.i += 1
+        return Frame(img, 100.0 + 0.02 * self.i, self.i - 1)
+
+
+def test_live_camera_sends_tracked_angles_in_mcu_time_and_nothing_when_lost():
+    from wristctl.vision.calibration import default_calibration
+
+    poses = [(math.radians(30), 0.0), None, (0.0, math.radians(-20))]
+    cl = FakeClient()
+    cam = LiveCamera(cl, 0, default_calibration(), default_layout(), "cal.json", source=Poses(poses))
+    assert cam.check_frame_size() == (640, 480)
+    cam.source.i = 0
+    cam.set_clock_offset(5_000_000.0)  # MCU = host + 5 s
+    cam.enabled.set()
+    cam.start()
+    cam.join(5.0)
+    assert cam.error and "stopped delivering frames" in cam.error  # the end of the source is reported
+    assert cam.frames == 3 and cam.lost == 1 and cam.sent == 2 == len(cl.sent)
+    (n1, f1), (n2, f2) = cl.sent
+    assert n1 == n2 == "feedback"
+    assert f1["ulnar_radial"] == pytest.approx(math.radians(30), abs=math.radians(0.3))
+    assert f2["flexion_extension"] == pytest.approx(math.radians(-20), abs=math.radians(0.3))
+    assert f1["capture_us"] == round((100.0 + 0.02) * 1e6 + 5_000_000)  # host capture time -> MCU time
+    assert cam.describe()["calibration_file"] == "cal.json"
+
+
+def test_unopenable_camera_is_a_clear_error(tmp_path):
+    from wristctl.cmd_device import run
+    from wristctl.vision.calibration import default_calibration
+
+    cal = tmp_path / "cal.json"
+    c = default_calibration()
+    type(c)(c.camera_matrix, c.dist_coeffs, c.image_size, 0.3, 12, "test").save(cal)
+    r = CliRunner().invoke(run, ["--port", "sim", "--camera", "/dev/video-none", "--calibration", str(cal), "--yes"])
+    assert r.exit_code == 1 and "cannot open camera '/dev/video-none'" in r.output
+
+
+def test_progress_line_and_live_view_reason(monkeypatch):
+    s = Progress.format(1.5, 6.0, math.radians(20), math.radians(19.5), [], 2, 1, (90, 3))
+    assert s == ("t  1.50/6.00 s  ref +20.00 deg  angle +19.50 deg  err -0.50 deg  faults none  "
+                 "link lost 2 retx 1  camera 90 sent 3 lost")
+    assert "faults feedback_watchdog" in Progress.format(1, 6, 0, 0, ["feedback_watchdog"], 0, 0)
+    monkeypatch.delenv("DISPLAY", raising=False)
+    monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
+    assert live_view_unavailable().startswith("no display")
+    monkeypatch.setenv("DISPLAY", ":99")
+    why = live_view_unavailable()  # here: matplotlib has no GUI toolkit (or it has one: None)
+    assert why is None or "headless" in why
