@@ -106,6 +106,19 @@ bool apply_z_max(const int32_t* values, gen::Params& p) {
 inline int16_t sat16(int32_t v) {
   return static_cast<int16_t>(v > 32767 ? 32767 : (v < -32768 ? -32768 : v));
 }
+// sat16(rshr32<S>(v)) without a 32-bit shift loop: the saturated cases first, then the rounded
+// value fits 16 bits after a short left shift (S >= 9: at most 7 one-bit steps).
+template <int S>
+int16_t sat16_rshr(int32_t v) {
+  static_assert(S >= 9 && S <= 16, "shift range");
+  constexpr int32_t half = static_cast<int32_t>(1) << (S - 1);
+  constexpr int32_t hi = (static_cast<int32_t>(32768) << S) - half;     // round(v / 2^S) > 32767 from here
+  constexpr int32_t lo = -(static_cast<int32_t>(32768) << S) - half;    // < -32768 below this
+  if (v >= hi) return 32767;
+  if (v < lo) return -32768;
+  const uint32_t u = static_cast<uint32_t>(v + half) << (16 - S);
+  return static_cast<int16_t>(static_cast<uint16_t>(u >> 16));
+}
 inline Angle angle_from16(int16_t a) { return Angle{static_cast<int32_t>(a) * 16384}; }
 inline int16_t angle_to16(Angle a) { return sat16(rshr32<14>(a.raw)); }
 inline int32_t ms_to_us(int32_t ms) { return ms * 1000; }
@@ -181,6 +194,13 @@ void Device::init(const DeviceBoard& board) {
   tx_head_ = 0;
   tx_tail_ = 0;
   tx_seq_ = 0;
+  tel_pending_ = false;
+  tel_seq_ = 0;
+  tel_pos_ = 0;
+  tel_t_us_ = 0;
+  tel_faults_ = 0;
+  tel_state_ = State::kIdle;
+  tel_targets_ = 0;
 
   load_defaults();
   if (board_.storage.read) {
@@ -286,6 +306,7 @@ void Device::rx_byte(uint8_t byte, uint32_t now_us) {
 }
 
 void Device::on_frame(uint32_t now_us) {
+  flush_telemetry();  // before a command changes what the queued frame reports
   last_frame_us_ = now_us;
   const uint8_t id = rx_.id();
   const uint8_t seq = rx_.seq();
@@ -746,6 +767,7 @@ void Device::reference_at(uint32_t now_us, AxisRef ref[kAxes]) {
 }
 
 void Device::tick(uint32_t now_us) {
+  flush_telemetry();  // normally done long before, by the board draining the ring
   now_us_ = now_us;
   if (!have_time_) {
     have_time_ = true;
@@ -804,7 +826,7 @@ void Device::tick(uint32_t now_us) {
   if (state_ != State::kIdle) {
     if (++tick_count_ >= divider_) {
       tick_count_ = 0;
-      send_telemetry(now_us);
+      queue_telemetry(now_us);
     }
   } else {
     tick_count_ = 0;
@@ -829,24 +851,59 @@ void Device::tick_fault(uint32_t now_us) {
   for (int m = 0; m < kMotors; ++m) out_.tension[m] = p_.act_pre;  // the target of the relax
 }
 
-void Device::send_telemetry(uint32_t now_us) {
+// The telemetry frame: COBS adds a code byte and the delimiter to id, seq, payload and CRC
+// (one block), so its length is fixed and its place in the ring can be reserved in the tick.
+constexpr uint8_t kTelemetryWire = static_cast<uint8_t>(proto::Telemetry::kMaxSize + 6);
+static_assert(proto::Telemetry::kMinSize == proto::Telemetry::kMaxSize, "fixed-size telemetry");
+static_assert(kTelemetryWire <= proto::kMaxWire, "telemetry fits a frame");
+
+// In the tick: only the ring check (as send_frame does), the seq, and the few fields that a
+// command or a latched fault can change before the frame is encoded; out_, steps_ and
+// last_ref_ change only in tick(), init() and command handlers, which flush first.
+void Device::queue_telemetry(uint32_t now_us) {
+  const uint16_t free_bytes = static_cast<uint16_t>(kTxRingSize - tx_pending());
+  if (free_bytes < static_cast<uint16_t>(kTelemetryWire + proto::kMaxWire)) {  // a stream leaves room for a reply
+    ++tx_dropped_;
+    return;
+  }
+  tel_pending_ = true;
+  tel_seq_ = tx_seq_++;
+  tel_pos_ = tx_head_;
+  tx_head_ = static_cast<uint16_t>(tx_head_ + kTelemetryWire);
+  tel_t_us_ = now_us;
+  tel_faults_ = faults_;
+  tel_state_ = state_;
+  tel_targets_ = t_count_;
+}
+
+void Device::encode_telemetry() {
+  tel_pending_ = false;
   proto::Telemetry t;
-  t.t_us = now_us;
+  t.t_us = tel_t_us_;
   for (int a = 0; a < kAxes; ++a) {
-    t.reference[a] = angle_to16(last_ref_[a].pos);
-    t.estimate[a] = angle_to16(out_.theta[a]);
-    t.rate[a] = sat16(rshr32<14>(out_.omega[a].raw));
-    t.sigma[a] = sat16(rshr32<11>(out_.sigma[a].raw));
-    t.control[a] = state_ == State::kFault ? 0 : sat16(rshr32<14>(out_.force[a].raw));
+    t.reference[a] = sat16_rshr<14>(last_ref_[a].pos.raw);  // angle_to16
+    t.estimate[a] = sat16_rshr<14>(out_.theta[a].raw);
+    t.rate[a] = sat16_rshr<14>(out_.omega[a].raw);
+    t.sigma[a] = sat16_rshr<11>(out_.sigma[a].raw);
+    t.control[a] = tel_state_ == State::kFault ? 0 : sat16_rshr<14>(out_.force[a].raw);
   }
   for (int m = 0; m < kMotors; ++m) {
-    t.tension[m] = sat16(rshr32<14>(out_.tension[m].raw));
+    t.tension[m] = sat16_rshr<14>(out_.tension[m].raw);
     t.motor_steps[m] = steps_[m];
   }
-  t.faults = faults_;
-  t.state = static_cast<uint8_t>(state_);
-  t.targets_buffered = t_count_;
-  send(t, true);
+  t.faults = tel_faults_;
+  t.state = static_cast<uint8_t>(tel_state_);
+  t.targets_buffered = tel_targets_;
+  uint8_t payload[proto::kMaxPayload];
+  const uint8_t len = encode(t, payload);
+  uint8_t buf[proto::kMaxWire];
+  const uint8_t n = encode_frame(proto::Telemetry::kId, tel_seq_, payload, len, buf);
+  (void)n;  // == kTelemetryWire (one COBS block)
+  uint16_t pos = tel_pos_;
+  for (uint8_t i = 0; i < kTelemetryWire; ++i) {
+    tx_[pos & (kTxRingSize - 1)] = buf[i];
+    ++pos;
+  }
 }
 
 // ---- transmit ring --------------------------------------------------------------------------------
@@ -869,6 +926,7 @@ bool Device::send_frame(uint8_t id, const uint8_t* payload, uint8_t len, bool st
 }
 
 uint8_t Device::tx_pop() {
+  flush_telemetry();
   if (tx_head_ == tx_tail_) return 0;
   const uint8_t b = tx_[tx_tail_ & (kTxRingSize - 1)];
   ++tx_tail_;
@@ -876,6 +934,7 @@ uint8_t Device::tx_pop() {
 }
 
 uint16_t Device::tx_read(uint8_t* dst, uint16_t max) {
+  flush_telemetry();
   uint16_t n = 0;
   while (n < max && tx_head_ != tx_tail_) dst[n++] = tx_pop();
   return n;

@@ -89,6 +89,12 @@ class Device {
   uint16_t tx_pending() const { return static_cast<uint16_t>(tx_head_ - tx_tail_); }
   uint8_t tx_pop();
   uint16_t tx_read(uint8_t* dst, uint16_t max);
+  // Telemetry is queued by tick() (its place in the ring and its seq reserved there) and
+  // encoded here, at the first tx_pop/tx_read/received frame/tick after it: the frame's
+  // CRC and COBS never run inside the control tick. Idempotent; the bytes are the same.
+  void flush_telemetry() {
+    if (tel_pending_) encode_telemetry();
+  }
 
   proto::State state() const { return state_; }
   uint16_t faults() const { return faults_; }
@@ -116,7 +122,8 @@ class Device {
   bool fault_cause_persists(uint16_t bits) const;
   void reference_at(uint32_t now_us, AxisRef ref[kAxes]);
   void tick_fault(uint32_t now_us);
-  void send_telemetry(uint32_t now_us);
+  void queue_telemetry(uint32_t now_us);
+  void encode_telemetry();
   // params
   void load_defaults();
   void apply_all();
@@ -195,6 +202,15 @@ class Device {
   uint16_t tx_head_;
   uint16_t tx_tail_;
   uint8_t tx_seq_;
+
+  // the telemetry frame queued by the last tick (encoded by flush_telemetry)
+  bool tel_pending_;
+  uint8_t tel_seq_;
+  uint16_t tel_pos_;       // its first byte in the ring (tx_head_ when queued)
+  uint32_t tel_t_us_;      // what may change between the tick and the encoding
+  uint16_t tel_faults_;
+  proto::State tel_state_;
+  uint16_t tel_targets_;
 };
 
 }  // namespace wrist

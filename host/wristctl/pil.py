@@ -87,11 +87,13 @@ def plant_args(cfg=None, plant_options=None) -> list[str]:
 # Functions the harness times by program counter (demangled-name prefix -> JSON key).
 MEASURED = {"wrist::Controller::tick(": "controller_tick", "wrist::control_step(": "smc_law",
             "wrist::Device::tick(": "device_tick", "wrist::StepPlanner::plan_moving(": "plan_moving",
-            "wrist::Device::send_telemetry(": "telemetry", "wrist::est_predict(": "est_predict",
+            "wrist::Device::queue_telemetry(": "telemetry_queue",
+            "wrist::Device::encode_telemetry(": "telemetry", "wrist::est_predict(": "est_predict",
             "wrist::est_correct(": "est_correct", "wrist::act_tensions(": "act_tensions",
             "wrist::(anonymous namespace)::motor_step(": "act_motor_step", "wrist::tmb_angle(": "tmb_angle",
             "wrist::tendon_dl(": "tendon_dl", "wrist::tanh_q16(": "tanh_q16",
-            "wrist::(anonymous namespace)::target_of(": "act_target_of", "wrist::encode_frame(": "encode_frame"}
+            "wrist::(anonymous namespace)::target_of(": "act_target_of", "wrist::encode_frame(": "encode_frame",
+            "wrist::udiv_q16(": "udiv_q16", "board::steps_queue(": "steps_queue"}
 
 
 def function_addresses(elf: Path | str = AVR_ELF) -> dict[str, int]:
