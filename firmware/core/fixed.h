@@ -27,15 +27,29 @@ constexpr int32_t kI32Max = 2147483647;
 constexpr int32_t kI32Min = -2147483647 - 1;
 
 // ---- raw int32 helpers ---------------------------------------------------------------
+// On the AVR the overflow tests are spelled out; elsewhere (the native build: SIL, tests) the
+// compilers' overflow builtins give the same values in fewer instructions.
 inline int32_t sat_add32(int32_t a, int32_t b) {
+#if defined(__AVR__)
     const int32_t r = static_cast<int32_t>(static_cast<uint32_t>(a) + static_cast<uint32_t>(b));
     if (((a ^ r) & (b ^ r)) < 0) return a < 0 ? kI32Min : kI32Max;
     return r;
+#else
+    int32_t r;
+    if (__builtin_add_overflow(a, b, &r)) return a < 0 ? kI32Min : kI32Max;
+    return r;
+#endif
 }
 inline int32_t sat_sub32(int32_t a, int32_t b) {
+#if defined(__AVR__)
     const int32_t r = static_cast<int32_t>(static_cast<uint32_t>(a) - static_cast<uint32_t>(b));
     if (((a ^ b) & (a ^ r)) < 0) return a < 0 ? kI32Min : kI32Max;
     return r;
+#else
+    int32_t r;
+    if (__builtin_sub_overflow(a, b, &r)) return a < 0 ? kI32Min : kI32Max;
+    return r;
+#endif
 }
 inline int32_t sat_neg32(int32_t a) { return a == kI32Min ? kI32Max : -a; }
 inline int32_t abs32(int32_t a) { return a < 0 ? sat_neg32(a) : a; }
@@ -106,10 +120,18 @@ struct K {
 
 // x * k with the result in Fx<Fo>; S = Fi + Fk - Fo bits are dropped (0 <= S <= 31).
 // Exact: x = xh 2^16 + xl (xh signed, xl in [0, 65535]), so x k = (xh k) 2^16 + xl k, two
-// 16x16->32 products; then one rounding shift of the 48-bit sum, saturated to int32.
+// 16x16->32 products; then one rounding shift of the 48-bit sum, saturated to int32. Off the
+// AVR, where a 64-bit product is one instruction, the same value from the 48-bit product itself.
 template <int S>
 inline int32_t mulk_raw(int32_t x, int16_t k) {
     static_assert(S >= 0 && S <= 31, "product shift out of range");
+#if !defined(__AVR__)
+    const int64_t p = static_cast<int64_t>(x) * static_cast<int64_t>(k);  // |p| < 2^46
+    const int64_t q = S == 0 ? p : (p + (int64_t{1} << (S > 0 ? S - 1 : 0))) >> S;  // floor(p/2^S + 1/2)
+    if (q > kI32Max) return kI32Max;
+    if (q < kI32Min) return kI32Min;
+    return static_cast<int32_t>(q);
+#else
     const int16_t xh = static_cast<int16_t>(x >> 16);
     const uint16_t xl = static_cast<uint16_t>(static_cast<uint32_t>(x) & 0xFFFFu);
     const int32_t ph = static_cast<int32_t>(xh) * static_cast<int32_t>(k);  // |ph| <= 2^30
@@ -127,6 +149,7 @@ inline int32_t mulk_raw(int32_t x, int16_t k) {
     constexpr int RS = S > 16 ? S - 16 : 0;
     constexpr int HALF = S > 16 ? S - 17 : 0;
     return (hi + (int32_t{1} << HALF)) >> RS;
+#endif
 }
 
 template <int Fo, int Fi, int Fk>
