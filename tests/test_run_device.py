@@ -99,4 +99,9 @@ def test_stopped_camera_trips_the_feedback_watchdog():
             time.sleep(0.02)
         f = c.faults_seen[0]
         assert f["fault"] == 0 and 0.19 < f["value"] < 0.25
-        assert c.telemetry(timeout=0.5)[-1]["state"] == "fault"
+        t_end = time.monotonic() + 2
+        state = None
+        while time.monotonic() < t_end and state != "fault":  # telemetry after the report (queued older ones say running)
+            tel = c.telemetry(timeout=0.1)
+            state = tel[-1]["state"] if tel else state
+        assert state == "fault"

@@ -35,7 +35,8 @@ DEFAULT_PORT = os.environ.get("WRISTCTL_PORT", "sim")
 # timeseries.csv of a device run: the names of `wristctl sim`'s run folders where they mean the same
 # (t_s, ref_*, theta_*, u_*, sigma_*, tension*, motor*), so `wristctl report` and overlays read both.
 #   theta_*   the true angle: the plant's (twins' side channel) or, with a real camera, its last measurement
-#   camera_*  the last camera angle that reached the firmware, camera_age_ms its age at this tick
+#   camera_*  the newest camera angle sent as feedback with a capture time at or before this tick,
+#             camera_age_ms its age (tick time - capture time)
 #   estimate_*, omega_*  the firmware estimator; sigma_*, u_*  the controller; tensionN_n  tendon N;
 #   motorN_steps  the motor pulling tendon N (M1..M4 of firmware/avr/pins.h), microsteps from the armed position
 COLUMNS = ["t_s", "t_us", "ref_u_rad", "ref_f_rad", "theta_u_rad", "theta_f_rad", "camera_u_rad", "camera_f_rad",
@@ -120,7 +121,7 @@ def _wrap(d: int) -> int:
 
 def _row(f: dict, t0: int, camera, truth) -> list:
     rel = _wrap(f["t_us"] - t0)
-    cam = camera.last_ok if camera is not None else None
+    cam = camera.sample_at(f["t_us"]) if camera is not None else None
     if cam is not None:
         cam_vals = (cam.theta_u, cam.theta_f, _wrap(f["t_us"] - cam.capture_us) / 1000.0)
     else:
@@ -249,7 +250,7 @@ def run_trajectory(client: Client, cfg, traj, controller: str, camera=None, reco
     if not tel:
         raise LinkError("no telemetry from the armed device")
     mcu_now = tel[-1]["t_us"]
-    t0 = (mcu_now + 150_000) & 0xFFFFFFFF
+    t0 = (mcu_now + 300_000) & 0xFFFFFFFF  # margin for a loaded host: the first targets must not arrive late
     res.t_start_us = t0
     nxt = 0
     dt_us = int(round(point_dt_s * 1e6))

@@ -57,6 +57,7 @@ class Feed(threading.Thread):
         self.lost = 0
         self.last: CameraSample | None = None
         self.last_ok: CameraSample | None = None
+        self.history: collections.deque[CameraSample] = collections.deque(maxlen=256)  # recent ok samples
         self.truth: dict[int, tuple[float, float]] = {}
         self.latest_us: int | None = None
         self.error: str | None = None
@@ -71,6 +72,7 @@ class Feed(threading.Thread):
             self.lost += 1
             return
         self.last_ok = s
+        self.history.append(s)
         if not self.enabled.is_set():
             return
         try:
@@ -80,6 +82,13 @@ class Feed(threading.Thread):
             self.sent += 1
         except LinkError:
             pass
+
+    def sample_at(self, t_us: int) -> CameraSample | None:
+        """The newest ok sample captured at or before MCU time t_us (what the firmware could have had)."""
+        for s in reversed(list(self.history)):  # a copy: the feed thread appends
+            if ((t_us - s.capture_us + 2**31) % 2**32 - 2**31) >= 0:
+                return s
+        return None
 
     def describe(self) -> dict:
         return {"kind": self.kind}

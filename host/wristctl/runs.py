@@ -70,7 +70,16 @@ def versions() -> dict[str, str]:
         "scipy": scipy.__version__,
         "click": importlib.metadata.version("click"),
         "platform": platform.platform(),
+        **{name: v for name, v in ((n, _dist_version(n)) for n in ("opencv-python-headless", "opencv-python", "pyserial",
+                                                                 "matplotlib")) if v},
     }
+
+
+def _dist_version(name: str) -> str | None:
+    try:
+        return importlib.metadata.version(name)
+    except importlib.metadata.PackageNotFoundError:
+        return None
 
 
 def _jsonable(x: Any) -> Any:
