@@ -306,3 +306,22 @@ def test_camera_sim_closes_the_loop_through_the_detector(tmp_path, monkeypatch):
     late = ts["t_s"] > 3.0
     assert np.median(np.abs(ts["camera_u_rad"][cam & late] - ts["theta_u_rad"][cam & late])) < math.radians(0.5)
     assert np.all(ts["camera_age_ms"][cam] >= 0)  # capture times are MCU times of poses already rendered
+
+
+def test_config_hash_mismatch_refuses_before_arming(tmp_path):
+    from importlib import resources
+
+    src = (resources.files("wristctl") / "configs" / "prisma-wrist.toml").read_text()
+    other = tmp_path / "other.toml"
+    other.write_text(src.replace("pretension_n = 1.0", "pretension_n = 1.5"))
+    t = Twin("sim")
+    try:
+        host = _start_host(t, tmp_path, "--yes", "--config", str(other))
+        _, err = host.communicate(timeout=30)
+        assert host.returncode == 1
+        assert "refusing to run against" in err and "wrist config hash" in err and "--force" in err
+        assert not (tmp_path / "r").exists()
+        with Client.open(t.port) as c:
+            assert c.hello_info["state"] == "idle" and c.telemetry(timeout=0.2) == []
+    finally:
+        t.stop()

@@ -137,7 +137,7 @@ def _row(f: dict, t0: int, camera, truth) -> list:
 
 
 def prepare(client: Client, camera, telemetry_divider: int = 1, home_tolerance_rad: float = math.radians(5.0),
-            wait_s: float = 3.0, log=None) -> dict:
+            wait_s: float = 3.0, log=None, out: dict | None = None) -> dict:
     """Pretension and home: check the device is idle, the camera sees both markers at the rest
     pose, arm (drivers on, tendons to pretension), wait for the device to report `armed`, check
     the rest pose again. Returns what it saw (for meta.json). Leaves the device armed."""
@@ -153,7 +153,7 @@ def prepare(client: Client, camera, telemetry_divider: int = 1, home_tolerance_r
     if state != "idle":
         raise DeviceError(f"the device is {state}, not idle: another host is driving it, or a run did not end "
                           "(wristctl estop, then wristctl estop --clear)", "bad_state")
-    out: dict = {}
+    out = out if out is not None else {}
 
     def home_check(when: str) -> None:
         if camera is None:
@@ -565,7 +565,7 @@ def run(port, baud, force, trajectory, controller, camera, calibration_path, con
             try:
                 if isinstance(cam, LiveCamera):
                     cam.set_clock_offset(client.clock_offset().offset_us)
-                prep = prepare(client, cam, telemetry_divider, math.radians(home_tol_deg), log=log)
+                prepare(client, cam, telemetry_divider, math.radians(home_tol_deg), log=log, out=prep)
                 if rec:
                     rec.update_meta(prepare=prep)
                 stop.check()
@@ -603,7 +603,7 @@ def run(port, baud, force, trajectory, controller, camera, calibration_path, con
                 "retransmits": res.stats.get("retransmits", 0), "reconnects": res.stats.get("reconnects", 0),
                 "feedback_sent": cam.sent, "camera_frames_lost": cam.lost}
         if rec:
-            rec.finish(status, m if m else None, link=link, safe_state=safe, camera_feed=cam.describe(),
+            rec.finish(status, m if m else None, link=link, safe_state=safe, camera_feed=cam.describe(), prepare=prep,
                        faults_reported=[dict(f.fields) for f in client.faults_seen], **info)
     finally:
         if view is not None:
