@@ -146,6 +146,12 @@ struct Axis0 {
     // G does not depend on the spools, so it need not wait for the controller's output.
     double P, R, QL, RK;
     double Pc;            // Q T_pre/k_t: P = Pc + sum ck_i s_i
+    // sm1 = u (d1 + d2 u + d3 u^2 + d4 u^3), u = theta^2, d_k = c_k / (4n^2)^k: the four-term series
+    // of sinc_m1_x2 for theta^2 <= umax (x^2 <= 0.01), without the scaling on the chain
+    double d1, d2, d3, d4, umax;
+    // |d stretch_i / d theta| <= K where x^2 <= 0.01 (|s| < 1.7e-3, |theta s'| < 3.4e-3,
+    // |s'| < 0.034 / sqrt(4n^2)): a tendon taut by smin at t0 stays taut within smin / K of it
+    double K;
 };
 
 // The run's constants (b_i = T_pre/k_t until axis0_spools sets the spools).
@@ -168,6 +174,15 @@ inline Axis0 axis0(const PlantK& d) {
     a.RK = a.R + a.kdm;
     a.Pc = Q * d.pre_kt;
     a.P = a.Pc;
+    const double k = d.inv4n2;
+    a.d1 = -1.0 / 6.0 * k;
+    a.d2 = 1.0 / 120.0 * k * k;
+    a.d3 = -1.0 / 5040.0 * k * k * k;
+    a.d4 = 1.0 / 362880.0 * k * k * k * k;
+    a.umax = 0.01 / k;
+    double rcmax = 0.0;
+    for (int i = 0; i < 4; ++i) rcmax = fabs(a.rc[i]) > rcmax ? fabs(a.rc[i]) : rcmax;
+    a.K = 1.01 * rcmax + 0.034 * sqrt(k) * a.L;
     return a;
 }
 
@@ -178,15 +193,28 @@ inline void axis0_spools(const PlantK& d, Axis0& a, const double sp[4]) {
 
 // G(theta) = F(theta) - P: the tendons' pull minus the spring, per unit inertia (no payload),
 // less its spool-dependent constant P, so that it can be evaluated before the spools are known.
-__attribute__((always_inline)) inline double pull_axis0(const Axis0& a, double tu) {
-    const double sm1 = sinc_m1_x2(tu * tu * a.inv4n2);
+// smin (optional): the smallest stretch at tu when the fast form applies there, else 0.
+__attribute__((always_inline)) inline double pull_axis0(const Axis0& a, double tu, double* smin = nullptr) {
+    const double u = tu * tu;
+    double sm1, G = 0.0;
+    const bool small = u <= a.umax;
+    if (small) {  // Estrin in u; G = (lin u) p - RK theta keeps the chain from theta short
+        const double p = (a.d1 + a.d2 * u) + (u * u) * (a.d3 + a.d4 * u);
+        sm1 = u * p;
+        G = ((a.QL - a.R * tu) * u) * p - a.RK * tu;
+    } else {
+        sm1 = sinc_m1_x2(u * a.inv4n2);
+    }
     // stretch_i = b_i + dl_i, dl_i = S (L - rc_i tu) - L = sm1 L - (1 + sm1) rc_i tu
     const double A = sm1 * a.L, B = tu + sm1 * tu;
     double st[4];
     for (int i = 0; i < 4; ++i) st[i] = (a.b[i] + A) - a.rc[i] * B;
     // No tendon slack (the pretension keeps them taut in normal use): sum ck_i st_i regrouped
     // into per-step sums, the same function to rounding.
-    if ((st[0] > 0.0) & (st[1] > 0.0) & (st[2] > 0.0) & (st[3] > 0.0)) return sm1 * (a.QL - a.R * tu) - a.RK * tu;
+    const double m01 = st[0] < st[1] ? st[0] : st[1], m23 = st[2] < st[3] ? st[2] : st[3];
+    const double mn = m01 < m23 ? m01 : m23;
+    if (smin) *smin = small && mn > 0.0 ? mn : 0.0;
+    if (mn > 0.0) return small ? G : sm1 * (a.QL - a.R * tu) - a.RK * tu;
     double f[4];
     for (int i = 0; i < 4; ++i) f[i] = a.ck[i] * (st[i] > 0.0 ? st[i] : 0.0);
     return (((f[0] + f[1]) + (f[2] + f[3])) - a.kdm * tu) - a.P;
@@ -206,6 +234,17 @@ __attribute__((always_inline)) inline double accel_axis0(const PlantK& d, double
     return (u + gg[0] - d.c * wu - d.k * tu - fric) / mm[0];
 }
 
+// G near t0 where every tendon had a stretch of at least smin0 > 0 (pull_axis0's smin): taut
+// for sure while K |tu - t0| < smin0, so the stretches need not be computed again.
+__attribute__((always_inline)) inline double pull_near(const Axis0& a, double tu, double t0, double smin0) {
+    const double u = tu * tu;
+    if (u <= a.umax && a.K * fabs(tu - t0) < smin0) {
+        const double p = (a.d1 + a.d2 * u) + (u * u) * (a.d3 + a.d4 * u);
+        return ((a.QL - a.R * tu) * u) * p - a.RK * tu;
+    }
+    return pull_axis0(a, tu);
+}
+
 // RK4 without friction, a = P + G(theta) - (c/m) omega. The stages are the textbook ones;
 // the sums are grouped so that what does not depend on the previous stage is done first
 // (t3 = t2 + h^2/4 a1 and so on): the chain from the spools (P) to the new state is short.
@@ -213,14 +252,15 @@ inline void rk4_axis0_nofric(const Axis0& a, double x[4], double h) {
     const double hh = 0.5 * h, c = a.cdm;
     const double t0 = x[0], w0 = x[2];
     const double t2 = t0 + hh * w0, t4b = t0 + h * w0;
-    const double G1 = pull_axis0(a, t0), G2 = pull_axis0(a, t2);
+    double smin0;
+    const double G1 = pull_axis0(a, t0, &smin0), G2 = pull_near(a, t2, t0, smin0);
     const double cw = c * w0;
     const double a1 = a.P + (G1 - cw);
     const double a2 = (a.P + (G2 - cw)) - (c * hh) * a1;         // w2 = w0 + hh a1
     const double t3 = t2 + (hh * hh) * a1;                       // t0 + hh w2
     const double t4 = t4b + (h * hh) * a2;                       // t0 + h w3, w3 = w0 + hh a2
-    const double a3 = ((a.P - cw) - (c * hh) * a2) + pull_axis0(a, t3);
-    const double a4 = ((a.P - cw) - (c * h) * a3) + pull_axis0(a, t4);  // w4 = w0 + h a3
+    const double a3 = ((a.P - cw) - (c * hh) * a2) + pull_near(a, t3, t0, smin0);
+    const double a4 = ((a.P - cw) - (c * h) * a3) + pull_near(a, t4, t0, smin0);  // w4 = w0 + h a3
     const double w2 = w0 + hh * a1, w3 = w0 + hh * a2, w4 = w0 + h * a3;
     x[0] = t0 + h / 6.0 * ((w0 + w4) + 2.0 * (w2 + w3));
     x[2] = w0 + h / 6.0 * ((a1 + a4) + 2.0 * (a2 + a3));
