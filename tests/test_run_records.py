@@ -39,7 +39,7 @@ class Twin:
     def __init__(self, kind: str):
         self.kind = kind
         if kind == "sim":
-            self.h = vdev.spawn(speed=1.0, observer="ideal")
+            self.h = vdev.spawn(speed=1.0, observer="realistic")  # estimator gains for a 60 Hz camera
             self.port, self.pose_socket = self.h.port, self.h.pose_socket
             self.pid = self.h.process.pid
         else:
@@ -139,7 +139,8 @@ def _state_after(port: str) -> tuple[str, int]:
 # ---- SIGKILL: the record survives ---------------------------------------------------------------
 def test_sigkill_keeps_every_sample_up_to_100ms_before_the_kill(twin, tmp_path):
     watch = vdev.pose_client(twin.pose_socket)
-    host = _start_host(twin, tmp_path, "--yes", "--camera", "ideal", "--no-progress")
+    cam = "sim" if twin.kind == "pil" else "ideal"  # the pil + rendered camera; the cheap camera on the vdev
+    host = _start_host(twin, tmp_path, "--yes", "--camera", cam, "--no-progress")
     _wait_moving(watch, host)
     time.sleep(0.3)  # well into the run
     host.send_signal(signal.SIGKILL)
@@ -171,7 +172,7 @@ def test_sigkill_keeps_every_sample_up_to_100ms_before_the_kill(twin, tmp_path):
 # ---- SIGINT: safe state first, then exit --------------------------------------------------------
 def test_sigint_mid_run_reaches_the_safe_state_before_exit(twin, tmp_path):
     watch = vdev.pose_client(twin.pose_socket)
-    host = _start_host(twin, tmp_path, "--yes", "--camera", "ideal", "--json")
+    host = _start_host(twin, tmp_path, "--yes", "--camera", "sim", "--json")  # the full vision path, as with a camera
     _wait_moving(watch, host)
     time.sleep(0.3)
     host.send_signal(signal.SIGINT)
