@@ -51,9 +51,8 @@ inline void split_age(uint32_t age_us, uint16_t& q, uint16_t& r) {
 inline int32_t hist_at(const AxisEstimator& e, uint16_t back) {
     return wrap_add(e.hist[(e.head - back) & (kHistory - 1)], e.corr);
 }
-}  // namespace
 
-Angle est_history(const AxisEstimator& e, uint32_t age_us) {
+inline Angle history(const AxisEstimator& e, uint32_t age_us) {
     if (age_us >= uint32_t{65536}) age_us = uint32_t{65535};
     uint16_t q, r;
     split_age(age_us, q, r);
@@ -66,9 +65,13 @@ Angle est_history(const AxisEstimator& e, uint32_t age_us) {
     return Angle{a + mulk_raw<15>(b - a, fr)};
 }
 
+}  // namespace
+
+Angle est_history(const AxisEstimator& e, uint32_t age_us) { return history(e, age_us); }
+
 bool est_correct(AxisEstimator& e, const gen::Params& p, Angle y, uint32_t age_us) {
     if (age_us >= static_cast<uint32_t>(kHistory - 2) * uint32_t{1000}) return false;
-    const Angle pred = est_history(e, age_us);
+    const Angle pred = history(e, age_us);
     const Angle nu = y - pred;
     const Angle dth = mulk<28>(nu, p.est_l1);
     e.theta = e.theta + dth;

@@ -12,24 +12,6 @@ Tables default_tables() {
     return t;
 }
 
-int32_t tanh_q16(Q11_20 x, const Tables& t) {
-    constexpr int SH = 20 - gen::kTanhShift;  // fraction bits below one table step
-    const int32_t a = abs32(x.raw);
-    const int32_t idx = a >> SH;
-    int32_t mag;
-    if (idx >= static_cast<int32_t>(gen::kTanhN - 1)) {
-        mag = static_cast<int32_t>(rd_u16(&t.tanh[gen::kTanhN - 1]));
-    } else {
-        const int16_t i = static_cast<int16_t>(idx);
-        const int32_t t0 = static_cast<int32_t>(rd_u16(&t.tanh[i]));
-        const int32_t t1 = static_cast<int32_t>(rd_u16(&t.tanh[i + 1]));
-        const int16_t d = static_cast<int16_t>(t1 - t0);  // <= 2048
-        const int16_t fr = static_cast<int16_t>(a & ((int32_t{1} << SH) - 1));
-        mag = t0 + rshr32<SH>(static_cast<int32_t>(d) * static_cast<int32_t>(fr));
-    }
-    return x.raw < 0 ? -mag : mag;
-}
-
 Angle tmb_angle(Force f, const Tables& t) {
     constexpr int SH = 24 - gen::kTmbShift;  // raw force units per table cell = 2^SH
     const int32_t half = static_cast<int32_t>(t.tmb_half);
@@ -41,60 +23,6 @@ Angle tmb_angle(Force f, const Tables& t) {
     const int32_t t0 = rd_i32(&t.tmb[i]);
     const int32_t t1 = rd_i32(&t.tmb[i + 1]);
     return Angle{t0 + mulk_raw<15>(t1 - t0, fr)};
-}
-
-namespace {
-
-// Grid coordinate of an angle: cell index and Q15 fraction, clipped to the grid.
-inline void grid(int32_t theta_raw, int32_t half, int16_t& idx, int16_t& fr) {
-    constexpr int SH = 28 - gen::kDlShift;  // raw angle units per cell
-    const int32_t lim = half << SH;
-    int32_t p = clamp32(theta_raw, -lim, lim - 1);
-    p += lim;
-    idx = static_cast<int16_t>(p >> SH);
-    fr = static_cast<int16_t>((p & ((int32_t{1} << SH) - 1)) >> (SH - 15));
-}
-
-inline int32_t lerp36(int16_t a, int16_t b, int16_t fr) {
-    // a 2^15 + (b - a) fr: Q(21+15) in int32 (|a| < 2^15, |b - a| fr < 2^30 for smooth tables)
-    return static_cast<int32_t>(a) * 32768 + static_cast<int32_t>(static_cast<int16_t>(b - a)) * static_cast<int32_t>(fr);
-}
-
-inline Length bilinear(const int16_t* tab, int16_t n, int16_t iu, int16_t fu, int16_t jf, int16_t ff) {
-    const int16_t r0 = static_cast<int16_t>(iu * n + jf);
-    const int16_t r1 = static_cast<int16_t>(r0 + n);
-    const int32_t a = lerp36(rd_i16(&tab[r0]), rd_i16(&tab[r1]), fu);          // along u at f_j
-    const int32_t b = lerp36(rd_i16(&tab[r0 + 1]), rd_i16(&tab[r1 + 1]), fu);  // along u at f_j+1
-    const int32_t v = a + mulk_raw<15>(b - a, ff);                           // Q36 (m * 2^36)
-    return Length{rshr32<(gen::kDlFracBits + 15) - 28>(v)};
-}
-
-// bilinear() with the f fraction 0, the same bits: a + mulk_raw<15>(b - a, 0) is a.
-inline Length linear_u(const int16_t* tab, int16_t n, int16_t iu, int16_t fu, int16_t jf) {
-    const int16_t r0 = static_cast<int16_t>(iu * n + jf);
-    const int32_t a = lerp36(rd_i16(&tab[r0]), rd_i16(&tab[r0 + n]), fu);
-    return Length{rshr32<(gen::kDlFracBits + 15) - 28>(a)};
-}
-
-}  // namespace
-
-void tendon_dl(Angle theta_u, Angle theta_f, const Tables& t, Length out[4]) {
-    const int32_t half = static_cast<int32_t>(t.dl_half);
-    const int16_t n = static_cast<int16_t>(2 * t.dl_half + 1);
-    int16_t iu, fu, ju, gu, jf, ff, kf, hf;
-    grid(theta_u.raw, half, iu, fu);
-    grid(sat_neg32(theta_u.raw), half, ju, gu);
-    if (theta_f.raw == 0) {  // no flexion (one-axis runs): +f and -f are the same grid column
-        out[0] = out[1] = linear_u(t.dl, n, ju, gu, static_cast<int16_t>(half));
-        out[2] = out[3] = linear_u(t.dl, n, iu, fu, static_cast<int16_t>(half));
-        return;
-    }
-    grid(theta_f.raw, half, jf, ff);
-    grid(sat_neg32(theta_f.raw), half, kf, hf);
-    out[0] = bilinear(t.dl, n, ju, gu, kf, hf);  // tendon 1 (225 deg): (-u, -f)
-    out[1] = bilinear(t.dl, n, ju, gu, jf, ff);  // tendon 2 (135 deg): (-u, +f)
-    out[2] = bilinear(t.dl, n, iu, fu, kf, hf);  // tendon 4 (315 deg): (+u, -f)
-    out[3] = bilinear(t.dl, n, iu, fu, jf, ff);  // tendon 5 (45 deg): (+u, +f)
 }
 
 }  // namespace wrist
