@@ -556,6 +556,7 @@ def run(port, baud, force, trajectory, controller, camera, calibration_path, con
                 view.refresh()
 
         res = DeviceRun()
+        unexpected = None
         status = "ok"
         failure = None
         exit_code = 0
@@ -585,6 +586,9 @@ def run(port, baud, force, trajectory, controller, camera, calibration_path, con
                 status, failure, exit_code = (f"fault: {exc}" if res.started or exc.error == "fault" else f"refused: {exc}"), str(exc), 1
             except LinkError as exc:
                 status, failure, exit_code = f"link lost: {exc}", str(exc), 1
+            except Exception as exc:  # a bug: still stop the wrist and close the record, then show it
+                status, failure, exit_code = f"error: {type(exc).__name__}: {exc}", str(exc), 1
+                unexpected = exc
             finally:
                 progress.close()
                 try:
@@ -630,8 +634,11 @@ def run(port, baud, force, trajectory, controller, camera, calibration_path, con
     sys.stdout.flush()
     if failure:
         where = f"; run folder: {folder}" if folder else ""
+        if unexpected is not None:
+            raise unexpected
         if exit_code == 130:
-            log(f"stopped ({failure}); the wrist is in its safe state{where}")
+            how = "the wrist is in its safe state" if safe.get("confirmed") else "the safe state was NOT confirmed"
+            log(f"stopped ({failure}); {how}{where}")
             sys.exit(130)
         raise click.ClickException(f"{failure}{where}")
 
