@@ -60,22 +60,28 @@ _PIL_REASON: list = []
 
 
 def _pil_problem() -> str | None:
-    """None when the PIL twin can arm and hold (else why not, once per session)."""
+    """None when the PIL twin can run the controller for a while (else why not, once per session)."""
     if _PIL_REASON:
         return _PIL_REASON[0]
     why = None
     try:
         from wristctl import pil  # noqa: F401
+        from wristctl.link.client import fault_names
 
         with Client.open("pil") as c:
             c.set_param("telemetry.divider", 10)
             c.command("arm")
-            time.sleep(0.5)
-            tel = c.telemetry(timeout=0.5)
-            if not tel or tel[-1]["state"] != "armed":
-                from wristctl.link.client import fault_names
-
-                why = ("the PIL twin (simavr) does not stay armed: "
+            tel = c.telemetry(timeout=1.0)
+            if tel and tel[-1]["state"] == "armed":
+                mcu = tel[-1]["t_us"]
+                c.command("targets", t0_us=(mcu + 50_000) & 0xFFFFFFFF, dt_us=50_000, points=[(0.0, 0.0)] * 13)
+                c.command("start_trajectory", controller="smc")
+                t_end = time.monotonic() + 0.6
+                while time.monotonic() < t_end:  # running, with camera feedback of the rest pose
+                    tel = c.telemetry(timeout=0.02) or tel
+                    c.stream("feedback", capture_us=tel[-1]["t_us"], ulnar_radial=0.0, flexion_extension=0.0, quality=1.0)
+            if not tel or tel[-1]["state"] not in ("armed", "running"):
+                why = ("the PIL twin (simavr) cannot run the controller: "
                        + (f"state {tel[-1]['state']}, faults {','.join(fault_names(tel[-1]['faults']))}" if tel else "no telemetry")
                        + " (firmware/avr and sim/pil are being finished in parallel)")
             else:

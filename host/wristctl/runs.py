@@ -60,6 +60,17 @@ def git_revision() -> str | None:
     return out.stdout.strip() or None if out.returncode == 0 else None
 
 
+def git_dirty() -> bool | None:
+    """True when tracked files differ from the revision (the run used uncommitted code or config)."""
+    here = Path(__file__).resolve().parent
+    try:
+        out = subprocess.run(["git", "-C", str(here), "status", "--porcelain", "--untracked-files=no"], capture_output=True,
+                             text=True, timeout=5)
+    except (OSError, subprocess.SubprocessError):
+        return None
+    return bool(out.stdout.strip()) if out.returncode == 0 else None
+
+
 def versions() -> dict[str, str]:
     import scipy
 
@@ -117,6 +128,7 @@ class RunRecorder:
         self.meta.setdefault("command_line", sys.argv)
         self.meta.setdefault("versions", versions())
         self.meta.setdefault("git_revision", git_revision())
+        self.meta.setdefault("git_dirty", git_dirty())
         self.meta.setdefault("pid", os.getpid())
         self.meta["status"] = "running"
         write_json(self.folder / "meta.json", self.meta)
