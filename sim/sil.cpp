@@ -123,7 +123,7 @@ extern "C" int wr_sil_run(const wr_plant* plant, const wr_camera* cam, wr_sil* r
         }
         in.camera.valid = 0;
         double meas[2] = {NAN, NAN};
-        if (cam->ideal) {
+        if (ideal) {
             in.camera.valid = 1;
             in.camera.capture_us = in.now_us;
             for (int a = 0; a < 2; ++a) {
@@ -155,21 +155,19 @@ extern "C" int wr_sil_run(const wr_plant* plant, const wr_camera* cam, wr_sil* r
             wrsim::tensions(pk, x, sp, tp);
             wrsim::force(pk, tp, up);
         }
-        for (int a = 0; a < 2; ++a) {
-            if (rs.theta) rs.theta[2 * k + a] = x[a];
-            if (rs.omega) rs.omega[2 * k + a] = x[2 + a];
-            if (rs.u) rs.u[2 * k + a] = from_fx(out.force[a].raw, 1.0 / kQ24);
-            if (rs.u_plant) rs.u_plant[2 * k + a] = up[a];
-            if (rs.sigma) rs.sigma[2 * k + a] = from_fx(out.sigma[a].raw, 1.0 / kQ20);
-            if (rs.measured) rs.measured[2 * k + a] = meas[a];
-            if (rs.estimate) rs.estimate[2 * k + a] = from_fx(out.theta[a].raw, 1.0 / kQ28);
-            if (rs.est_omega) rs.est_omega[2 * k + a] = from_fx(out.omega[a].raw, 1.0 / kQ24);
-        }
-        for (int i = 0; i < 4; ++i) {
-            if (rs.tensions) rs.tensions[4 * k + i] = tp[i];
-            if (rs.tensions_cmd) rs.tensions_cmd[4 * k + i] = from_fx(out.tension[i].raw, 1.0 / kQ24);
-            if (rs.steps) rs.steps[4 * k + i] = out.steps[i];
-        }
+        // the records, one test per series
+        if (rs.theta) for (int a = 0; a < 2; ++a) rs.theta[2 * k + a] = x[a];
+        if (rs.omega) for (int a = 0; a < 2; ++a) rs.omega[2 * k + a] = x[2 + a];
+        if (rs.u) for (int a = 0; a < 2; ++a) rs.u[2 * k + a] = from_fx(out.force[a].raw, 1.0 / kQ24);
+        if (rs.u_plant) for (int a = 0; a < 2; ++a) rs.u_plant[2 * k + a] = up[a];
+        if (rs.sigma) for (int a = 0; a < 2; ++a) rs.sigma[2 * k + a] = from_fx(out.sigma[a].raw, 1.0 / kQ20);
+        if (rs.measured) for (int a = 0; a < 2; ++a) rs.measured[2 * k + a] = meas[a];
+        if (rs.estimate) for (int a = 0; a < 2; ++a) rs.estimate[2 * k + a] = from_fx(out.theta[a].raw, 1.0 / kQ28);
+        if (rs.est_omega) for (int a = 0; a < 2; ++a) rs.est_omega[2 * k + a] = from_fx(out.omega[a].raw, 1.0 / kQ24);
+        if (rs.tensions) for (int i = 0; i < 4; ++i) rs.tensions[4 * k + i] = tp[i];
+        if (rs.tensions_cmd)
+            for (int i = 0; i < 4; ++i) rs.tensions_cmd[4 * k + i] = from_fx(out.tension[i].raw, 1.0 / kQ24);
+        if (rs.steps) for (int i = 0; i < 4; ++i) rs.steps[4 * k + i] = out.steps[i];
         if (rs.flags) rs.flags[k] = out.flags;
 
         // the plant over this tick: each motor spreads its steps evenly over the tick (its m-th
