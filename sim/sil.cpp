@@ -173,15 +173,7 @@ extern "C" int wr_sil_run(const wr_plant* plant, const wr_camera* cam, wr_sil* r
         // the plant over this tick: each motor spreads its steps evenly over the tick (its m-th
         // of |d| steps at (m - 1/2)/|d| of the tick); each RK4 substep sees the mean position of
         // that staircase over the substep (exact for the tendons' mean pull; d/2 for one substep)
-        for (int j = 0; j < S; ++j) {
-            double sp[4];
-            for (int i = 0; i < 4; ++i) {
-                const int32_t d = out.steps[i] - steps_prev[i];
-                if (S == 1)  // (prev + d/2) / steps_per_m, prev's part known before the tick
-                    sp[i] = prev_m[i] + static_cast<double>(d) * half_inv_spm;
-                else
-                    sp[i] = (static_cast<double>(steps_prev[i]) + staircase_mean(d, j, S)) * inv_spm;
-            }
+        auto substep = [&](int j, const double sp[4]) {
             double x0[4] = {0.0, 0.0, 0.0, 0.0};  // the state before the substep, for the camera
             if (!ideal) memcpy(x0, x, sizeof x);
             if (one_axis) wrsim::rk4_axis0(pk, a0, x, sp, h); else wrsim::rk4<true>(pk, x, sp, h);
@@ -198,6 +190,20 @@ extern "C" int wr_sil_run(const wr_plant* plant, const wr_camera* cam, wr_sil* r
                 }
                 ++captures;
                 next_capture = cam->phase_s + static_cast<double>(captures) / cam->rate_hz;
+            }
+        };
+        double sp[4];
+        if (S == 1) {  // (prev + d/2) / steps_per_m, prev's part known before the tick
+            for (int i = 0; i < 4; ++i)
+                sp[i] = prev_m[i] + static_cast<double>(out.steps[i] - steps_prev[i]) * half_inv_spm;
+            substep(0, sp);
+        } else {
+            for (int j = 0; j < S; ++j) {
+                for (int i = 0; i < 4; ++i) {
+                    const int32_t d = out.steps[i] - steps_prev[i];
+                    sp[i] = (static_cast<double>(steps_prev[i]) + staircase_mean(d, j, S)) * inv_spm;
+                }
+                substep(j, sp);
             }
         }
         for (int i = 0; i < 4; ++i) steps_prev[i] = out.steps[i];

@@ -69,12 +69,12 @@ void Controller::tick(const TickInput& in, TickOutput& out) {
     // (3) actuate
     const uint8_t ft = act_tensions(p, out.force[0], out.force[1], out.tension);
     const uint8_t fs = act_steps(p, *t_, out.tension, next[0], next[1], motors_, out.steps);
-    const uint8_t fa = static_cast<uint8_t>(ft | fs);
-    if (fa & kActLifted) flags |= kTickLifted;
-    if (fa & kActTensionMax) flags |= kTickTensionMax;
-    if (fa & kActSpeed) flags |= kTickSpeedLimit;
-    if (fa & kActAccel) flags |= kTickAccelLimit;
-    out.flags = flags;
+    // the actuation's four flags are the tick's, three bits up
+    static_assert(kActLifted << 3 == kTickLifted && kActTensionMax << 3 == kTickTensionMax &&
+                      kActSpeed << 3 == kTickSpeedLimit && kActAccel << 3 == kTickAccelLimit,
+                  "actuation and tick flags line up");
+    const uint8_t fa = static_cast<uint8_t>((ft | fs) & (kActLifted | kActTensionMax | kActSpeed | kActAccel));
+    out.flags = static_cast<uint8_t>(flags | (fa << 3));
 }
 
 }  // namespace wrist
