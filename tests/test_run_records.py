@@ -332,3 +332,26 @@ def test_config_hash_mismatch_refuses_before_arming(tmp_path):
             assert c.hello_info["state"] == "idle" and c.telemetry(timeout=0.2) == []
     finally:
         t.stop()
+
+
+def test_confirmation_on_a_terminal(tmp_path):
+    import pty
+
+    t = Twin("sim")
+    try:
+        for answer, out in (("n", tmp_path / "no"), ("y", tmp_path / "yes")):
+            master, slave = pty.openpty()
+            host = _start_host(t, out, "--camera", "ideal", "--duration", "0.5", "--no-progress", stdin=slave)
+            os.close(slave)
+            os.write(master, answer.encode() + b"\n")  # typed ahead: the terminal keeps it until the prompt reads it
+            _, err = host.communicate(timeout=30)
+            os.close(master)
+            assert "Arm the wrist on " + t.port in err
+            if answer == "n":
+                assert host.returncode == 1 and "not confirmed: the wrist was not armed" in err
+                assert not (out / "r").exists()
+            else:
+                assert host.returncode == 0, err
+                assert json.loads((out / "r" / "meta.json").read_text())["status"] == "ok"
+    finally:
+        t.stop()
