@@ -87,4 +87,10 @@ void wr_plant_rk4(const wr_plant* p, double x[4], const double* input, double dt
     if (tendon) wrsim::rk4<true>(d, x, input, dt); else wrsim::rk4<false>(d, x, input, dt);
 }
 
+void wr_plant_rk4_axis0(const wr_plant* p, double x[4], const double spools[4], double dt) {
+    const wrsim::PlantK d = wrsim::derive(p);
+    wrsim::Axis0 a = wrsim::axis0(d);
+    wrsim::rk4_axis0(d, a, x, spools, dt);
+}
+
 }  // extern "C"

@@ -40,6 +40,9 @@ void wr_plant_derivative(const wr_plant* p, const double x[4], const double u[2]
 void wr_plant_derivative_tendon(const wr_plant* p, const double x[4], const double spools[4], double dx[4]);
 /* One RK4 step in place; input = u[2] (tendon == 0) or spools[4] (tendon != 0). */
 void wr_plant_rk4(const wr_plant* p, double x[4], const double* input, double dt, int tendon);
+/* The SIL's one-axis step (tendon mode, flexion held at 0): the same equations restricted to the
+ * ulnar axis, integrated the way the lockstep runner does it. */
+void wr_plant_rk4_axis0(const wr_plant* p, double x[4], const double spools[4], double dt);
 
 #if defined(__GNUC__)
 #pragma GCC visibility pop

@@ -51,3 +51,28 @@ def test_rk4_runs_agree():
         xp = py.rk4(xp, sp, 1e-4, tendon=True)
     assert xp[0] > 0.05
     assert np.allclose(xc, xp, rtol=1e-9, atol=1e-12)
+
+
+@pytest.mark.parametrize("opt", OPTIONS)
+def test_one_axis_step_is_the_two_axis_step_restricted(opt):
+    """The SIL's one-axis RK4 (its own grouping of the sums, tautness checked once per step)
+    against the general RK4 with the flexion at rest and paired spools: taut and slack tendons,
+    small and large bends."""
+    f = L.wr_plant_rk4_axis0
+    f.argtypes = [ctypes.POINTER(sil._Plant), ctypes.c_void_p, ctypes.c_void_p, ctypes.c_double]
+    f.restype = None
+    c = sil.plant_struct(CFG, opt)
+    rng = np.random.default_rng(11)
+    worst = 0.0
+    for i in range(3000):
+        th = rng.uniform(-0.2, 0.2) if i % 3 == 0 else rng.uniform(-1.4, 1.4)
+        x1 = _arr(th, 0.0, rng.uniform(-5, 5), 0.0)
+        x2 = x1.copy()
+        s01, s23 = rng.uniform(-3e-3, 3e-3, 2)
+        sp = _arr(s01, s01, s23, s23)
+        f(ctypes.byref(c), sil.ptr(x1), sil.ptr(sp), 1e-3)
+        L.wr_plant_rk4(ctypes.byref(c), sil.ptr(x2), sil.ptr(sp), 1e-3, 1)
+        worst = max(worst, abs(x1[0] - x2[0]) + abs(x1[2] - x2[2]) * 1e-3)
+        assert x1[1] == 0.0 and x1[3] == 0.0
+    tol = 1e-9 if opt.payload_kg else 1e-13  # with payload: finite-difference Jacobian per path
+    assert worst <= tol, worst
