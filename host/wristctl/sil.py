@@ -312,9 +312,11 @@ def run_firmware(
 
 
 def bench_sil(cfg: WristConfig | None = None, simulated_s: float = 60.0, controller: str = DEFAULT_CONTROLLER,
-              substeps: int = DEFAULT_SUBSTEPS, repeats: int = 3) -> dict:
+              substeps: int = DEFAULT_SUBSTEPS, repeats: int = 7) -> dict:
     """realtime_factor: simulated seconds per wall second of the firmware engine (one core,
-    one axis moving: ulnar-30 held for `simulated_s`, ideal camera, 1 kHz). Best of `repeats`."""
+    one axis moving: ulnar-30 held for `simulated_s`, ideal camera, 1 kHz). Best of `repeats`
+    (a run of 60 s takes about 6 ms: the best of several is the machine's figure when other
+    processes share its cores)."""
     from .config import load_config
 
     cfg = cfg or load_config()
