@@ -157,7 +157,9 @@ def test_sigkill_keeps_every_sample_up_to_100ms_before_the_kill(twin, tmp_path):
     assert meta["status"] == "running"  # nobody closed the run: it says it did not finish
     ts = read_timeseries(folder)
     t_us = ts["t_us"].astype(np.int64)
-    gap_ms = ((t_kill - int(t_us[-1])) & 0xFFFFFFFF) / 1000.0
+    # signed, wrap-aware: the pose read after the kill can be a packet older than the last recorded
+    # sample (the side channel is read, not the device's clock); negative means nothing is missing
+    gap_ms = ((((t_kill - int(t_us[-1])) + (1 << 31)) & 0xFFFFFFFF) - (1 << 31)) / 1000.0
     print(f"\n{twin.kind}: {len(t_us)} samples on disk, the last {gap_ms:.1f} ms before the kill")
     assert gap_ms <= 100.0
     # every sample up to the last one: one per 1 ms tick, none missing
