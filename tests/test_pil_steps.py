@@ -40,12 +40,6 @@ def test_dm542_timing_never_violated(sweep, pingpong):
         assert s["dm542"]["steps_while_disabled"] == 0
 
 
-KNOWN = ("open: the step ISR costs 85-197 cycles (budget 150; two interrupts per step), and the 4-motor "
-         "planner (1,000-1,800 cycles per moving motor) plus those ISRs overload the CPU above "
-         "20,000 steps/s, so edges come late; see the report of issue 5")
-
-
-@pytest.mark.xfail(reason=KNOWN, strict=False)
 def test_edges_land_on_the_planned_cycle(pingpong):
     """Hardware output compare: an edge that is not late is exactly on its planned cycle."""
     s = pingpong
@@ -54,7 +48,6 @@ def test_edges_land_on_the_planned_cycle(pingpong):
     assert s["step_edges_late"] == 0 and s["step_error_cycles_max"] <= 4
 
 
-@pytest.mark.xfail(reason=KNOWN, strict=False)
 def test_budgets(pingpong):
     """Issue 5: step ISR <= 150 cycles, step error <= 16 cycles, 40,000 steps/s aggregate."""
     s = pingpong
@@ -62,3 +55,11 @@ def test_budgets(pingpong):
     assert s["step_isr_cycles_max"] <= 150, s
     assert s["step_error_cycles_max"] <= 16, s
     assert s["step_edges_late"] == 0, s
+
+
+def test_one_interrupt_per_step_and_no_lost_steps(sweep, pingpong):
+    """Both edges of a pulse come from the compare unit: one step interrupt per step; every
+    motor of the ping-pong emits every step (an edge planned at count 0 is not lost)."""
+    for s in (sweep, pingpong):
+        assert s["step_isrs"] == s["steps_total"], s
+    assert len(set(pingpong["steps"])) == 1, pingpong["steps"]

@@ -1,14 +1,16 @@
 // STEP/DIR generation with the output-compare units of timers 1, 3, 4, 5 (see board.h).
 //
 // Each motor's timer runs free at clk/1; channel A is in toggle mode while the motor has
-// edges to emit and disconnected when idle (the pin then reads the PORT bit: low). The
-// compare interrupt after an edge reads the STEP pin to know which edge it was:
-//   pin high (rising edge done): count the step, load the falling edge at rise + step_high;
-//   pin low (falling edge done): load the next rising edge from the current segment or the
-//   next queued one, writing DIR first if the direction changes.
-// An edge whose count has already passed when it is loaded (checked after the write, with
-// the compare flag, so an edge that matched in between is not mistaken for a miss) is moved
-// to "now + kLead" and counted late; the harness measures every edge against its plan.
+// edges to emit and disconnected when idle (the pin then reads the PORT bit: low). Both
+// edges of a pulse are placed by the compare unit (exact cycles); one interrupt per step:
+// the compare interrupt of a rising edge loads the falling edge kPulse ticks after it, works
+// out the next rising edge (the current segment or the next queued one) meanwhile, waits
+// for the falling edge's compare flag (a few cycles: the pulse is 3 us), writes DIR if the
+// direction changes (then at least kDirMin before the next rising edge), and loads the
+// next rising edge. An edge whose count has already passed when it is loaded (checked
+// after the write, with the compare flag, so an edge that matched in between is not
+// mistaken for a miss) is moved to "now + lead" and counted late; the harness measures
+// every edge against its plan.
 #include <avr/interrupt.h>
 #include <avr/io.h>
 
@@ -18,7 +20,17 @@
 namespace {
 
 constexpr uint16_t kLead = 24;                         // ticks from "now" for a forced edge
-constexpr uint16_t kStepHigh = board::kStepTiming.step_high;
+constexpr uint16_t kFallLead = 16;                     // the same for a falling edge
+// STEP high, placed by the compare unit: 3.5 us (DM542: >= 2.5 us). The planner's spacing
+// (kStepTiming: step_high + step_low_min = 20 us) is longer, so a pulse (even a late one)
+// always ends long before the next rising edge.
+constexpr uint16_t kPulse = 56;
+static_assert(kPulse >= wrist::ns_to_ticks_ceil(wrist::dm542::kStepHighMinNs, board::kCpuHz), "DM542: STEP high");
+static_assert(kPulse + kFallLead + 160 < board::kStepTiming.step_high + board::kStepTiming.step_low_min,
+              "a pulse and its interrupt end before the next rising edge");
+// A count up to 1 ms behind "now" is in the past (late); anything else is ahead (up to 3 ms:
+// a queued segment can start two windows and a spill after now, beyond the signed 2 ms).
+constexpr uint16_t kLateWindow = 0x4000;
 constexpr uint16_t kDirMin = 96;                       // DIR write -> rising edge, ticks (6 us)
 constexpr uint8_t kQueue = 4;                          // segments per motor (power of two)
 
@@ -58,8 +70,9 @@ __attribute__((always_inline)) inline void write_dir(int8_t dir) {
 template <uint8_t M, uint8_t kLateCode>
 __attribute__((always_inline)) inline uint16_t load(uint16_t at, volatile uint16_t& late) {
   using T = board::StepTimer<M>;
+  if (at == 0) at = 1;  // simavr 1.6 misses a compare at count 0 (a wrap late); 1/16 us later
   T::ocr() = at;
-  if (static_cast<int16_t>(T::tcnt() - at) >= 0 && !(T::tifr() & T::kOcf)) {
+  if (static_cast<uint16_t>(T::tcnt() - at) < kLateWindow && !(T::tifr() & T::kOcf)) {
     at = static_cast<uint16_t>(T::tcnt() + kLead);
     T::ocr() = at;
     late = static_cast<uint16_t>(late + 1u);
@@ -68,59 +81,241 @@ __attribute__((always_inline)) inline uint16_t load(uint16_t at, volatile uint16
   return at;
 }
 
-// Takes the next segment into the motor's state; false when the queue is empty.
+// Takes the next segment into the motor's state; false when the queue is empty. DIR is
+// written by the caller (after the falling edge); returns the new direction in *dir_change.
 template <uint8_t M>
-__attribute__((always_inline)) inline bool next_segment(Motor& m) {
+__attribute__((always_inline)) inline bool next_segment(Motor& m, bool& dir_change) {
   const uint8_t t = m.tail;
   if (t == m.head) return false;
   const Seg& s = m.q[t];
-  uint16_t at = s.start;
+  m.rise = s.start;
   m.period = s.period;
   m.left = static_cast<uint8_t>(s.count - 1u);
-  if (s.dir != m.dir) {
-    m.dir = s.dir;
-    write_dir<M>(s.dir);
-    using T = board::StepTimer<M>;
-    const uint16_t now = T::tcnt();
-    if (static_cast<int16_t>(at - now) < static_cast<int16_t>(kDirMin)) at = static_cast<uint16_t>(now + kDirMin);
-  }
-  m.rise = at;
+  dir_change = s.dir != m.dir;
+  m.dir = s.dir;
   m.tail = static_cast<uint8_t>((t + 1u) & (kQueue - 1u));
   return true;
 }
 
+// DIR for the next rising edge at `at` (after the falling edge): at least kDirMin later.
 template <uint8_t M>
-__attribute__((always_inline)) inline void on_compare() {
+__attribute__((always_inline)) inline uint16_t apply_dir(const Motor& m, uint16_t at) {
+  write_dir<M>(m.dir);
   using T = board::StepTimer<M>;
-  Motor& m = g_motor[M];
-  if (T::pin() & T::kPinBit) {  // rising edge done: load the falling edge
-    load<M, trace::kLateFall>(static_cast<uint16_t>(m.rise + kStepHigh), m.late_fall);
-    return;
-  }
-  if (m.left) {  // falling edge done: next rising edge
-    m.left = static_cast<uint8_t>(m.left - 1u);
-    m.rise = static_cast<uint16_t>(m.rise + m.period);
-  } else if (!next_segment<M>(m)) {
-    T::tccra() = static_cast<uint8_t>(T::tccra() & ~T::kComMask);  // idle: pin reads PORT (low)
-    T::timsk() = static_cast<uint8_t>(T::timsk() & ~T::kOcie);
-    m.busy = 0;
-    return;
-  }
-  trace::mark_isr(static_cast<uint8_t>(trace::kPlanned | M), m.rise);
-  m.rise = load<M, trace::kLate>(m.rise, m.late_rise);
+  const uint16_t now = T::tcnt();
+  const uint16_t earliest = static_cast<uint16_t>(now + kDirMin);
+  if (static_cast<uint16_t>(earliest - at) < kLateWindow) at = earliest;
+  return at;
 }
+
+// The compare interrupt of a rising edge (the compare unit has just raised STEP at m.rise),
+// in assembly: five registers saved (r24-r27, SREG), about 100 cycles a step, 150 with a
+// segment switch and a DIR change (avr-gcc 5.4 saves 13 registers and needs 170).
+//   1. falling edge at max(rise + kPulse, now + kFallLead) (now + kFallLead: this interrupt
+//      came late; the OCR write follows the TCNT read within 10 cycles, so it cannot pass);
+//   2. next rising edge: rise + period in the segment, else the next queued segment (new
+//      period, count, DIR; none: idle after the fall);
+//   3. wait for the falling edge's compare flag, clear it; DIR if it changes (then at least
+//      kDirMin before the rising edge); count 0 becomes 1 (simavr 1.6 misses a compare at 0
+//      until the next wrap; 1/16 us on the chip); trace the planned edge, load it; if its count has
+//      passed meanwhile (and it did not match), move it to now + kLead and count it late.
+// Motor layout offsets come in as operands (addresses of the fields of g_motor[M]).
+// Literal in the assembly (the operand count is limited): keep in step with the constants.
+static_assert(kPulse == 56 && kFallLead == 16 && kLead == 24 && kDirMin == 96, "literals in the ISR assembly");
+static_assert(_SFR_IO_ADDR(GPIOR0) == 0x1e && _SFR_IO_ADDR(GPIOR1) == 0x2a && _SFR_IO_ADDR(GPIOR2) == 0x2b,
+              "GPIOR I/O addresses in the ISR assembly");
+static_assert(board::kDirPositiveHigh, "the assembly writes DIR high for +1");
+static_assert(kLateWindow == 0x4000, "the assembly tests the high byte against 0x40 / 0xc0");
+static_assert(kQueue == 4 && sizeof(Seg) == 8, "the assembly indexes the queue by << 3, & 3");
+
+#define WRIST_STEP_ISR(M, N)                                                                          \
+  ISR(TIMER##N##_COMPA_vect, ISR_NAKED) {                                                             \
+    __asm__ volatile(                                                                                 \
+        "push r24\n\t"                                                                                \
+        "in   r24, __SREG__\n\t"                                                                      \
+        "push r24\n\t"                                                                                \
+        "push r25\n\t"                                                                                \
+        "push r26\n\t"                                                                                \
+        "push r27\n\t"                                                                                \
+        /* 1. falling edge */                                                                         \
+        "lds  r24, %[rise]\n\t"                                                                       \
+        "lds  r25, %[rise]+1\n\t"                                                                     \
+        "adiw r24, 56\n\t"                                                                      \
+        "lds  r26, %[tcntl]\n\t"                                                                      \
+        "lds  r27, %[tcnth]\n\t"                                                                      \
+        "adiw r26, 16\n\t"                                                                      \
+        "cp   r24, r26\n\t"                                                                           \
+        "cpc  r25, r27\n\t"                                                                           \
+        "brpl 1f\n\t"                                                                                 \
+        "movw r24, r26\n\t"                                                                           \
+        "1:\n\t"                                                                                      \
+        "sts  %[ocrh], r25\n\t"                                                                       \
+        "sts  %[ocrl], r24\n\t"                                                                       \
+        /* 2. next rising edge */                                                                     \
+        "lds  r24, %[left]\n\t"                                                                       \
+        "tst  r24\n\t"                                                                                \
+        "brne 11f\n\t"                                                                                \
+        "rjmp 2f\n\t"                                                                                 \
+        "11:\n\t"                                                                                     \
+        "dec  r24\n\t"                                                                                \
+        "sts  %[left], r24\n\t"                                                                       \
+        "lds  r24, %[rise]\n\t"                                                                       \
+        "lds  r25, %[rise]+1\n\t"                                                                     \
+        "lds  r26, %[period]\n\t"                                                                     \
+        "lds  r27, %[period]+1\n\t"                                                                   \
+        "add  r24, r26\n\t"                                                                           \
+        "adc  r25, r27\n\t"                                                                           \
+        "clt\n\t"                                                                                     \
+        /* 3. wait for the fall */                                                                    \
+        "3:\n\t"                                                                                      \
+        "sbis %[tifr], %[ocfbit]\n\t"                                                                 \
+        "rjmp 3b\n\t"                                                                                 \
+        "ldi  r26, %[ocfmask]\n\t"                                                                    \
+        "out  %[tifr], r26\n\t"                                                                       \
+        "brtc 4f\n\t"                                                                                 \
+        "lds  r26, %[dir]\n\t"                                                                        \
+        "sbrc r26, 7\n\t"                                                                             \
+        "rjmp 5f\n\t"                                                                                 \
+        "sbi  %[dirport], %[dirbit]\n\t"                                                              \
+        "rjmp 6f\n\t"                                                                                 \
+        "5:\n\t"                                                                                      \
+        "cbi  %[dirport], %[dirbit]\n\t"                                                              \
+        "6:\n\t"                                                                                      \
+        "lds  r26, %[tcntl]\n\t"                                                                      \
+        "lds  r27, %[tcnth]\n\t"                                                                      \
+        "subi r26, lo8(-(96))\n\t"                                                                   \
+        "sbci r27, hi8(-(96))\n\t"                                                                   \
+        "sub  r26, r24\n\t"                                                                           \
+        "sbc  r27, r25\n\t"                                                                           \
+        "cpi  r27, 0x40\n\t"                                                                          \
+        "brsh 4f\n\t"                                                                                 \
+        "add  r24, r26\n\t"                                                                           \
+        "adc  r25, r27\n\t"                                                                           \
+        "4:\n\t"                                                                                      \
+        "mov  r26, r24\n\t"                                                                           \
+        "or   r26, r25\n\t"                                                                           \
+        "brne 12f\n\t"                                                                                \
+        "ldi  r24, 1\n\t"                                                                             \
+        "12:\n\t"                                                                                     \
+        "out  0x2b, r25\n\t"                                                                        \
+        "out  0x2a, r24\n\t"                                                                        \
+        "ldi  r26, %[planned]\n\t"                                                                    \
+        "out  0x1e, r26\n\t"                                                                        \
+        "sts  %[ocrh], r25\n\t"                                                                       \
+        "sts  %[ocrl], r24\n\t"                                                                       \
+        "lds  r26, %[tcntl]\n\t"                                                                      \
+        "lds  r27, %[tcnth]\n\t"                                                                      \
+        "sub  r26, r24\n\t"                                                                           \
+        "sbc  r27, r25\n\t"                                                                           \
+        "cpi  r27, 0x40\n\t"                                                                          \
+        "brsh 7f\n\t"                                                                                 \
+        "sbic %[tifr], %[ocfbit]\n\t"                                                                 \
+        "rjmp 7f\n\t"                                                                                 \
+        "lds  r24, %[tcntl]\n\t"                                                                      \
+        "lds  r25, %[tcnth]\n\t"                                                                      \
+        "adiw r24, 24\n\t"                                                                       \
+        "sts  %[ocrh], r25\n\t"                                                                       \
+        "sts  %[ocrl], r24\n\t"                                                                       \
+        "lds  r26, %[lrise]\n\t"                                                                      \
+        "lds  r27, %[lrise]+1\n\t"                                                                    \
+        "adiw r26, 1\n\t"                                                                             \
+        "sts  %[lrise]+1, r27\n\t"                                                                    \
+        "sts  %[lrise], r26\n\t"                                                                      \
+        "out  0x2b, r25\n\t"                                                                        \
+        "out  0x2a, r24\n\t"                                                                        \
+        "ldi  r26, %[late]\n\t"                                                                       \
+        "out  0x1e, r26\n\t"                                                                        \
+        "7:\n\t"                                                                                      \
+        "sts  %[rise]+1, r25\n\t"                                                                     \
+        "sts  %[rise], r24\n\t"                                                                       \
+        "8:\n\t"                                                                                      \
+        "pop  r27\n\t"                                                                                \
+        "pop  r26\n\t"                                                                                \
+        "pop  r25\n\t"                                                                                \
+        "pop  r24\n\t"                                                                                \
+        "out  __SREG__, r24\n\t"                                                                      \
+        "pop  r24\n\t"                                                                                \
+        "reti\n\t"                                                                                    \
+        /* 2b. segment switch */                                                                      \
+        "2:\n\t"                                                                                      \
+        "lds  r24, %[tail]\n\t"                                                                       \
+        "lds  r25, %[head]\n\t"                                                                       \
+        "cp   r24, r25\n\t"                                                                           \
+        "breq 9f\n\t"                                                                                 \
+        "mov  r25, r24\n\t"                                                                           \
+        "inc  r25\n\t"                                                                                \
+        "andi r25, 3\n\t"                                                                             \
+        "sts  %[tail], r25\n\t"                                                                       \
+        "lsl  r24\n\t"                                                                                \
+        "lsl  r24\n\t"                                                                                \
+        "lsl  r24\n\t"                                                                                \
+        "ldi  r26, lo8(%[q])\n\t"                                                                     \
+        "ldi  r27, hi8(%[q])\n\t"                                                                     \
+        "add  r26, r24\n\t"                                                                           \
+        "brcc 10f\n\t"                                                                                \
+        "inc  r27\n\t"                                                                                \
+        "10:\n\t"                                                                                     \
+        "push r23\n\t"                                                                                \
+        "ld   r24, X+\n\t"                                                                            \
+        "ld   r25, X+\n\t"                                                                            \
+        "ld   r23, X+\n\t"                                                                            \
+        "sts  %[period], r23\n\t"                                                                     \
+        "ld   r23, X+\n\t"                                                                            \
+        "sts  %[period]+1, r23\n\t"                                                                   \
+        "ld   r23, X+\n\t"                                                                            \
+        "dec  r23\n\t"                                                                                \
+        "sts  %[left], r23\n\t"                                                                       \
+        "ld   r23, X\n\t"                                                                             \
+        "lds  r26, %[dir]\n\t"                                                                        \
+        "sts  %[dir], r23\n\t"                                                                        \
+        "clt\n\t"                                                                                     \
+        "cpse r26, r23\n\t"                                                                           \
+        "set\n\t"                                                                                     \
+        "pop  r23\n\t"                                                                                \
+        "rjmp 3b\n\t"                                                                                 \
+        /* 2c. queue empty: idle after the fall (the pin then reads PORT: low) */                     \
+        "9:\n\t"                                                                                      \
+        "sbis %[tifr], %[ocfbit]\n\t"                                                                 \
+        "rjmp 9b\n\t"                                                                                 \
+        "ldi  r26, %[ocfmask]\n\t"                                                                    \
+        "out  %[tifr], r26\n\t"                                                                       \
+        "lds  r26, %[tccra]\n\t"                                                                      \
+        "andi r26, %[comkeep]\n\t"                                                                    \
+        "sts  %[tccra], r26\n\t"                                                                      \
+        "lds  r26, %[timsk]\n\t"                                                                      \
+        "andi r26, %[ociekeep]\n\t"                                                                   \
+        "sts  %[timsk], r26\n\t"                                                                      \
+        "clr  r26\n\t"                                                                                \
+        "sts  %[busy], r26\n\t"                                                                       \
+        "rjmp 8b\n\t"                                                                                 \
+        ::[rise] "i"(&g_motor[M].rise), [period] "i"(&g_motor[M].period), [left] "i"(&g_motor[M].left), \
+        [dir] "i"(&g_motor[M].dir), [busy] "i"(&g_motor[M].busy), [lrise] "i"(&g_motor[M].late_rise),  \
+        [q] "i"(&g_motor[M].q[0]), [head] "i"(&g_motor[M].head), [tail] "i"(&g_motor[M].tail),         \
+        [tcntl] "n"(_SFR_MEM_ADDR(TCNT##N##L)), [tcnth] "n"(_SFR_MEM_ADDR(TCNT##N##H)),                 \
+        [ocrl] "n"(_SFR_MEM_ADDR(OCR##N##AL)), [ocrh] "n"(_SFR_MEM_ADDR(OCR##N##AH)),                   \
+        [tccra] "n"(_SFR_MEM_ADDR(TCCR##N##A)), [timsk] "n"(_SFR_MEM_ADDR(TIMSK##N)),                   \
+        [tifr] "I"(_SFR_IO_ADDR(TIFR##N)), [ocfbit] "I"(OCF##N##A), [ocfmask] "n"(_BV(OCF##N##A)),      \
+        [comkeep] "n"(static_cast<uint8_t>(~(_BV(COM##N##A0) | _BV(COM##N##A1)))),                      \
+        [ociekeep] "n"(static_cast<uint8_t>(~_BV(OCIE##N##A))),                                         \
+        [dirport] "I"(_SFR_IO_ADDR(WRIST_DIR_PORT)), [dirbit] "I"(board::dir_bit(M)),                    \
+        [planned] "n"(trace::kPlanned | M), [late] "n"(trace::kLate | M));                              \
+  }
 
 // Starts an idle motor on its next queued segment (interrupts off).
 template <uint8_t M>
 void arm() {
   using T = board::StepTimer<M>;
   Motor& m = g_motor[M];
-  if (m.busy || !next_segment<M>(m)) return;
+  bool dir_change = false;
+  if (m.busy || !next_segment<M>(m, dir_change)) return;
+  if (dir_change) m.rise = apply_dir<M>(m, m.rise);
   T::tccra() = static_cast<uint8_t>((T::tccra() & ~T::kComMask) | T::kComToggle);
   T::tifr() = T::kOcf;  // a stale match flag from the idle time
+  // Unmask before loading (interrupts are off here): simavr 1.6 does not raise a compare
+  // interrupt whose flag was set while it was masked (the chip would).
+  T::timsk() = static_cast<uint8_t>(T::timsk() | T::kOcie);
   trace::mark_isr(static_cast<uint8_t>(trace::kPlanned | M), m.rise);
   m.rise = load<M, trace::kLate>(m.rise, m.late_rise);
-  T::timsk() = static_cast<uint8_t>(T::timsk() | T::kOcie);
   m.busy = 1;
 }
 
@@ -140,10 +335,11 @@ void init_motor() {
 
 }  // namespace
 
-ISR(TIMER1_COMPA_vect) { on_compare<0>(); }
-ISR(TIMER3_COMPA_vect) { on_compare<1>(); }
-ISR(TIMER4_COMPA_vect) { on_compare<2>(); }
-ISR(TIMER5_COMPA_vect) { on_compare<3>(); }
+WRIST_STEP_ISR(0, 1)
+WRIST_STEP_ISR(1, 3)
+WRIST_STEP_ISR(2, 4)
+WRIST_STEP_ISR(3, 5)
+#undef WRIST_STEP_ISR
 
 namespace board {
 

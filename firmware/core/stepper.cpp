@@ -1,12 +1,71 @@
 // Step-timing planner (see stepper.h for the model).
 #include "stepper.h"
 
+#include "progmem.h"
+
 namespace wrist {
 
 constexpr int32_t StepPlanner::kNoEdge;
 
 namespace {
 constexpr int32_t kMaxDistance = 16383;                           // steps; keeps Q16 in 30 bits
+constexpr uint16_t kRecipMax = 256;
+
+// kRecip[k] = ceil(2^32 / k) for 2 <= k <= 256 (entries 0 and 1 unused): floor(n / k) =
+// (n * kRecip[k]) >> 32 exactly for every n < 2^16 (the error n (kRecip[k] k - 2^32) / 2^32 < 1).
+const uint32_t kRecip[kRecipMax + 1] WRIST_PROGMEM = {
+    0x00000000u, 0x00000000u, 0x80000000u, 0x55555556u, 0x40000000u, 0x33333334u,
+    0x2AAAAAABu, 0x24924925u, 0x20000000u, 0x1C71C71Du, 0x1999999Au, 0x1745D175u,
+    0x15555556u, 0x13B13B14u, 0x12492493u, 0x11111112u, 0x10000000u, 0x0F0F0F10u,
+    0x0E38E38Fu, 0x0D79435Fu, 0x0CCCCCCDu, 0x0C30C30Du, 0x0BA2E8BBu, 0x0B21642Du,
+    0x0AAAAAABu, 0x0A3D70A4u, 0x09D89D8Au, 0x097B425Fu, 0x0924924Au, 0x08D3DCB1u,
+    0x08888889u, 0x08421085u, 0x08000000u, 0x07C1F07Du, 0x07878788u, 0x07507508u,
+    0x071C71C8u, 0x06EB3E46u, 0x06BCA1B0u, 0x06906907u, 0x06666667u, 0x063E7064u,
+    0x06186187u, 0x05F417D1u, 0x05D1745Eu, 0x05B05B06u, 0x0590B217u, 0x0572620Bu,
+    0x05555556u, 0x0539782Au, 0x051EB852u, 0x05050506u, 0x04EC4EC5u, 0x04D4873Fu,
+    0x04BDA130u, 0x04A7904Bu, 0x04924925u, 0x047DC120u, 0x0469EE59u, 0x0456C798u,
+    0x04444445u, 0x04325C54u, 0x04210843u, 0x04104105u, 0x04000000u, 0x03F03F04u,
+    0x03E0F83Fu, 0x03D22636u, 0x03C3C3C4u, 0x03B5CC0Fu, 0x03A83A84u, 0x039B0AD2u,
+    0x038E38E4u, 0x0381C0E1u, 0x03759F23u, 0x0369D037u, 0x035E50D8u, 0x03531DEDu,
+    0x03483484u, 0x033D91D3u, 0x03333334u, 0x03291620u, 0x031F3832u, 0x03159722u,
+    0x030C30C4u, 0x03030304u, 0x02FA0BE9u, 0x02F14991u, 0x02E8BA2Fu, 0x02E05C0Cu,
+    0x02D82D83u, 0x02D02D03u, 0x02C8590Cu, 0x02C0B02Du, 0x02B93106u, 0x02B1DA47u,
+    0x02AAAAABu, 0x02A3A0FEu, 0x029CBC15u, 0x0295FAD5u, 0x028F5C29u, 0x0288DF0Du,
+    0x02828283u, 0x027C4598u, 0x02762763u, 0x02702703u, 0x026A43A0u, 0x02647C6Au,
+    0x025ED098u, 0x02593F6Au, 0x0253C826u, 0x024E6A18u, 0x02492493u, 0x0243F6F1u,
+    0x023EE090u, 0x0239E0D6u, 0x0234F72Du, 0x02302303u, 0x022B63CCu, 0x0226B903u,
+    0x02222223u, 0x021D9EAEu, 0x02192E2Au, 0x0214D022u, 0x02108422u, 0x020C49BBu,
+    0x02082083u, 0x02040811u, 0x02000000u, 0x01FC07F1u, 0x01F81F82u, 0x01F4465Au,
+    0x01F07C20u, 0x01ECC07Cu, 0x01E9131Bu, 0x01E573ADu, 0x01E1E1E2u, 0x01DE5D6Fu,
+    0x01DAE608u, 0x01D77B66u, 0x01D41D42u, 0x01D0CB59u, 0x01CD8569u, 0x01CA4B31u,
+    0x01C71C72u, 0x01C3F8F1u, 0x01C0E071u, 0x01BDD2B9u, 0x01BACF92u, 0x01B7D6C4u,
+    0x01B4E81Cu, 0x01B20365u, 0x01AF286Cu, 0x01AC5702u, 0x01A98EF7u, 0x01A6D01Bu,
+    0x01A41A42u, 0x01A16D40u, 0x019EC8EAu, 0x019C2D15u, 0x0199999Au, 0x01970E50u,
+    0x01948B10u, 0x01920FB5u, 0x018F9C19u, 0x018D3019u, 0x018ACB91u, 0x01886E60u,
+    0x01861862u, 0x0183C978u, 0x01818182u, 0x017F4060u, 0x017D05F5u, 0x017AD221u,
+    0x0178A4C9u, 0x01767DCFu, 0x01745D18u, 0x01724288u, 0x01702E06u, 0x016E1F77u,
+    0x016C16C2u, 0x016A13CEu, 0x01681682u, 0x01661EC7u, 0x01642C86u, 0x01623FA8u,
+    0x01605817u, 0x015E75BCu, 0x015C9883u, 0x015AC057u, 0x0158ED24u, 0x01571ED4u,
+    0x01555556u, 0x01539095u, 0x0151D07Fu, 0x01501502u, 0x014E5E0Bu, 0x014CAB89u,
+    0x014AFD6Bu, 0x0149539Fu, 0x0147AE15u, 0x01460CBDu, 0x01446F87u, 0x0142D663u,
+    0x01414142u, 0x013FB014u, 0x013E22CCu, 0x013C995Bu, 0x013B13B2u, 0x013991C3u,
+    0x01381382u, 0x013698E0u, 0x013521D0u, 0x0133AE46u, 0x01323E35u, 0x0130D191u,
+    0x012F684Cu, 0x012E025Du, 0x012C9FB5u, 0x012B404Bu, 0x0129E413u, 0x01288B02u,
+    0x0127350Cu, 0x0125E228u, 0x0124924Au, 0x01234568u, 0x0121FB79u, 0x0120B471u,
+    0x011F7048u, 0x011E2EF4u, 0x011CF06Bu, 0x011BB4A5u, 0x011A7B97u, 0x01194539u,
+    0x01181182u, 0x0116E069u, 0x0115B1E6u, 0x011485F1u, 0x01135C82u, 0x0112358Fu,
+    0x01111112u, 0x010FEF02u, 0x010ECF57u, 0x010DB20Bu, 0x010C9715u, 0x010B7E6Fu,
+    0x010A6811u, 0x010953F4u, 0x01084211u, 0x01073261u, 0x010624DEu, 0x01051980u,
+    0x01041042u, 0x0103091Cu, 0x01020409u, 0x01010102u, 0x01000000u,
+};
+
+// floor(n / k) for n < 2^16, 2 <= k <= 256: two 16 x 16 -> 32 products (the AVR's multiplier).
+inline uint16_t div_small(uint16_t n, uint16_t k) {
+  const uint32_t m = static_cast<uint32_t>(rd_i32(reinterpret_cast<const int32_t*>(&kRecip[k])));
+  const uint32_t lo = static_cast<uint32_t>(n) * static_cast<uint16_t>(m & 0xFFFFu);
+  const uint32_t hi = static_cast<uint32_t>(n) * static_cast<uint16_t>(m >> 16);
+  return static_cast<uint16_t>((hi + (lo >> 16)) >> 16);
+}
 }  // namespace
 
 uint16_t udiv_q16(uint32_t n, uint32_t d) {
@@ -38,6 +97,8 @@ void StepPlanner::reset(int32_t position) {
   p_disp_ = 0;
   period_ = 0;
   p_window_ = 0;
+  p1_ = 0;
+  p1_window_ = 0;
   last_edge_ = kNoEdge;
   prev_target_ = position;
 }
@@ -49,6 +110,7 @@ void StepPlanner::requantize(uint32_t a_q16) {
     if (k > 0xFFFFu) k = 0xFFFFu;
   }
   a_ = a_q16;
+  p1_ = 0;  // the k = 1 period belongs to a_
   k_ = static_cast<uint16_t>(k);
   v_ = k * a_q16;
   brake_ = (k > 0) ? a_q16 * ((k * (k - 1u)) / 2u) : 0u;
@@ -151,7 +213,17 @@ StepSegment StepPlanner::plan_moving(int32_t target, const StepperLimits& lim, c
   uint16_t period = 0;
   if (disp > window) {  // the period fits 16 bits
     if (disp != p_disp_ || window != p_window_) {
-      period_ = udiv_q16(static_cast<uint32_t>(window) << 16, disp);
+      if (p1_ == 0 || p1_window_ != window) {  // once per limit (or window) change
+        p1_ = a_ ? (static_cast<uint32_t>(window) << 16) / a_ : 0xFFFFFFFFu;
+        if (p1_ == 0) p1_ = 0xFFFFFFFFu;
+        p1_window_ = window;
+      }
+      if (disp == v_ && k_ >= 2 && k_ <= kRecipMax && p1_ <= 0xFFFFu)
+        period_ = div_small(static_cast<uint16_t>(p1_), k_);  // disp = k a: floor(P1 / k)
+      else if (disp == v_ && k_ == 1 && p1_ <= 0xFFFFu)
+        period_ = static_cast<uint16_t>(p1_);
+      else
+        period_ = udiv_q16(static_cast<uint32_t>(window) << 16, disp);
       p_disp_ = disp;
       p_window_ = window;
     }

@@ -16,8 +16,12 @@
 // below one lattice step is crept in one window. No overshoot for a fixed target. A moving
 // target is followed with its velocity fed forward (target difference between calls).
 //
-// Step times: with the window's displacement d (Q16 steps) the period is P = 65536 W / d;
-// the division (16 iterations, exact, same on both compilers) runs only when d changes.
+// Step times: with the window's displacement d (Q16 steps) the period is P = 65536 W / d.
+// On the lattice (d = k a) it is floor(P1 / k) with P1 = floor(65536 W / a) (exactly, since
+// floor(floor(x / a) / k) = floor(x / (a k))): P1 is divided once per limit change, and / k is
+// a product by a reciprocal from a flash table (k <= 256, exact for a 16-bit P1). Other
+// displacements (creeping, k > 256, a < W) use the exact 16-iteration division, only when d
+// changes. Same results on both compilers, bit for bit.
 // Edges: first = time of the first integer crossing, then every P. The first edge is pushed
 // later if it would come closer to the previous window's last edge than step_high +
 // step_low_min (same direction) or step_high + dir_setup (direction change); the segment then
@@ -145,6 +149,8 @@ class StepPlanner {
   uint32_t p_disp_;    // displacement the cached period belongs to
   uint16_t period_;    // 65536 * window / p_disp_
   uint16_t p_window_;  // window the cached period belongs to
+  uint32_t p1_;        // floor(65536 * p1_window_ / a_): the period at k = 1 (0: not cached)
+  uint16_t p1_window_;
   int32_t last_edge_;
   int32_t prev_target_;  // target of the previous call (target velocity feed-forward)
 };
