@@ -59,11 +59,14 @@ const uint32_t kRecip[kRecipMax + 1] WRIST_PROGMEM = {
     0x01041042u, 0x0103091Cu, 0x01020409u, 0x01010102u, 0x01000000u,
 };
 
-// floor(n / k) for n < 2^16, 2 <= k <= 256: two 16 x 16 -> 32 products (the AVR's multiplier).
+// 16 x 16 -> 32 (one hardware-multiplier routine on the AVR, not the 32 x 32 one).
+__attribute__((noinline)) uint32_t mul16u(uint16_t a, uint16_t b) { return static_cast<uint32_t>(a) * b; }
+
+// floor(n / k) for n < 2^16, 2 <= k <= 256: two 16 x 16 -> 32 products.
 inline uint16_t div_small(uint16_t n, uint16_t k) {
   const uint32_t m = static_cast<uint32_t>(rd_i32(reinterpret_cast<const int32_t*>(&kRecip[k])));
-  const uint32_t lo = static_cast<uint32_t>(n) * static_cast<uint16_t>(m & 0xFFFFu);
-  const uint32_t hi = static_cast<uint32_t>(n) * static_cast<uint16_t>(m >> 16);
+  const uint32_t lo = mul16u(n, static_cast<uint16_t>(m & 0xFFFFu));
+  const uint32_t hi = mul16u(n, static_cast<uint16_t>(m >> 16));
   return static_cast<uint16_t>((hi + (lo >> 16)) >> 16);
 }
 }  // namespace
@@ -99,6 +102,8 @@ void StepPlanner::reset(int32_t position) {
   p_window_ = 0;
   p1_ = 0;
   p1_window_ = 0;
+  cap_kmax_ = 0;
+  vt_cap_ = 0;
   last_edge_ = kNoEdge;
   prev_target_ = position;
 }
@@ -111,6 +116,7 @@ void StepPlanner::requantize(uint32_t a_q16) {
   }
   a_ = a_q16;
   p1_ = 0;  // the k = 1 period belongs to a_
+  cap_kmax_ = 0;  // and the target speed cap
   k_ = static_cast<uint16_t>(k);
   v_ = k * a_q16;
   brake_ = (k > 0) ? a_q16 * ((k * (k - 1u)) / 2u) : 0u;
@@ -150,13 +156,17 @@ StepSegment StepPlanner::plan_moving(int32_t target, const StepperLimits& lim, c
   // Jumps faster than the top speed are not a velocity (vt = 0).
   int32_t vt = target - prev_target_;
   prev_target_ = target;
-  const int32_t vt_cap = static_cast<int32_t>((static_cast<uint32_t>(lim.k_max) * (lim.a_q16 >> 8)) >> 8) + 1;
-  if (vt > vt_cap || vt < -vt_cap || vt > 127 || vt < -127) vt = 0;
+  if (lim.k_max != cap_kmax_) {  // top speed in whole steps per window, + 1 (once per limit change)
+    const uint32_t cap = ((static_cast<uint32_t>(lim.k_max) * (lim.a_q16 >> 8)) >> 8) + 1u;
+    vt_cap_ = static_cast<int16_t>(cap > 127u ? 127u : cap);
+    cap_kmax_ = lim.k_max;
+  }
+  if (vt > vt_cap_ || vt < -vt_cap_) vt = 0;
   if (dir_ < 0) vt = -vt;
   // Relative to a target at vt the braking distance is about B(k) - vt k / 2 when following
   // it (k near vt / a); k / 2 under-estimates the lead when faster than the target (safe).
   // (vt and k are small: one 16 x 16 -> 32 product; halved by shifts, no division.)
-  const uint32_t vk = static_cast<uint32_t>(static_cast<uint16_t>(vt < 0 ? -vt : vt)) * k_;
+  const uint32_t vk = mul16u(static_cast<uint16_t>(vt < 0 ? -vt : vt), k_);
   int32_t lead = static_cast<int32_t>(vk >> 1);
   if (vt < 0) lead = -lead;
   if (lead > kMaxDistance) lead = kMaxDistance;
@@ -228,7 +238,7 @@ StepSegment StepPlanner::plan_moving(int32_t target, const StepperLimits& lim, c
       p_window_ = window;
     }
     period = period_;
-    t1 = (d1 * period) >> 16;
+    t1 = d1 > 0xFFFFu ? period : mul16u(static_cast<uint16_t>(d1), period) >> 16;  // d1 <= 65536
   } else {  // slow: at most one step in this window
     t1 = udiv_q16(d1 * window, disp);
   }

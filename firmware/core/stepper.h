@@ -151,6 +151,8 @@ class StepPlanner {
   uint16_t p_window_;  // window the cached period belongs to
   uint32_t p1_;        // floor(65536 * p1_window_ / a_): the period at k = 1 (0: not cached)
   uint16_t p1_window_;
+  uint16_t cap_kmax_;  // k_max the cap below belongs to (0: none; also reset with a_)
+  int16_t vt_cap_;     // min(127, k_max a_ / 65536 + 1): faster target moves are jumps
   int32_t last_edge_;
   int32_t prev_target_;  // target of the previous call (target velocity feed-forward)
 };

@@ -1,0 +1,84 @@
+"""The fixed-point core's AVR code paths (fixed.h: mulk_raw, rshr32, sat_shl32, mul_u16k_raw with
+the unrolled constant shifts) give the same bits as the host's, run cycle by cycle in simavr:
+a checksum over edge cases and 20,000 random operands per shift, on both compilers."""
+from __future__ import annotations
+
+import re
+import shutil
+import subprocess
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+CORE = ROOT / "firmware" / "core"
+
+pytestmark = pytest.mark.skipif(shutil.which("avr-g++") is None or shutil.which("simavr") is None,
+                                reason="needs gcc-avr and simavr")
+
+SRC = r"""
+#include "fixed.h"
+#ifdef __AVR__
+#include <avr/io.h>
+static void put(uint8_t c) { while (!(UCSR0A & _BV(UDRE0))) {} UDR0 = c; }
+#else
+#include <stdio.h>
+#endif
+using namespace wrist;
+static uint32_t st = 12345u;
+static uint32_t rnd() { st = st * 1664525u + 1013904223u; return st; }
+static uint32_t acc = 0;
+static inline void mix(int32_t v) { acc = ((acc << 5) | (acc >> 27)) ^ static_cast<uint32_t>(v); }
+template <int S> void one(int32_t x, int16_t k) {
+  mix(mulk_raw<S>(x, k)); mix(rshr32<S>(x)); mix(sat_shl32<S>(x));
+  mix(mul_u16k_raw<S>(static_cast<uint16_t>(x), k)); mix(sar32<S>(x));
+  mix(static_cast<int32_t>(shl32<S>(static_cast<uint32_t>(x))));
+}
+#define ALL(x, k) one<0>(x, k); one<1>(x, k); one<2>(x, k); one<3>(x, k); one<5>(x, k); one<7>(x, k); \
+  one<8>(x, k); one<9>(x, k); one<10>(x, k); one<11>(x, k); one<12>(x, k); one<13>(x, k); one<14>(x, k); \
+  one<15>(x, k); one<16>(x, k); one<17>(x, k); one<19>(x, k); one<20>(x, k); one<21>(x, k); one<22>(x, k); \
+  one<23>(x, k); one<24>(x, k); one<26>(x, k); one<29>(x, k); one<31>(x, k);
+int main() {
+#ifdef __AVR__
+  UCSR0B = _BV(TXEN0);
+#endif
+  const int32_t edge[] = {0, 1, -1, 2147483647, -2147483647 - 1, 1073741824, -1073741824, 65535, 65536,
+                          -65536, 32767, -32768, 8388607, -8388608, 16383, -16385};
+  const int16_t kedge[] = {0, 1, -1, 32767, -32768, 16384, -16384, 255, -256};
+  for (unsigned i = 0; i < sizeof edge / sizeof edge[0]; ++i)
+    for (unsigned j = 0; j < sizeof kedge / sizeof kedge[0]; ++j) { const int32_t x = edge[i]; const int16_t k = kedge[j]; ALL(x, k) }
+  for (uint32_t n = 0; n < 20000u; ++n) {
+    const uint32_t r = rnd();
+    int32_t x = static_cast<int32_t>(rnd()) >> (r & 31u);
+    const int16_t k = static_cast<int16_t>(static_cast<int32_t>(rnd()) >> (16u + ((r >> 5) & 15u)));
+    if (r & 0x80000u) x = -x;
+    ALL(x, k)
+  }
+  const char* hex = "0123456789abcdef";
+#ifdef __AVR__
+  for (int i = 7; i >= 0; --i) put(static_cast<uint8_t>(hex[(acc >> (4 * i)) & 15u]));
+  put('\n');
+  __asm__ volatile("cli\n\tsleep");
+#else
+  for (int i = 7; i >= 0; --i) putchar(hex[(acc >> (4 * i)) & 15u]);
+  putchar('\n');
+#endif
+  return 0;
+}
+"""
+
+
+def test_avr_fixed_point_matches_the_host_bit_for_bit(tmp_path):
+    src = tmp_path / "fixed_check.cpp"
+    src.write_text(SRC)
+    host = tmp_path / "host"
+    subprocess.run(["g++", "-std=c++14", "-O2", "-I", str(CORE), str(src), "-o", str(host)], check=True)
+    want = subprocess.run([str(host)], capture_output=True, text=True, check=True).stdout.strip()
+    elf = tmp_path / "avr.elf"
+    subprocess.run(["avr-g++", "-mmcu=atmega2560", "-std=gnu++14", "-Os", "-I", str(CORE), str(src), "-o", str(elf)],
+                   check=True)
+    r = subprocess.run(["simavr", "-m", "atmega2560", "-f", "16000000", str(elf)], capture_output=True,
+                       text=True, timeout=300)
+    got = re.findall(r"[0-9a-f]{8}", r.stdout + r.stderr)
+    assert re.fullmatch(r"[0-9a-f]{8}", want) and got, (want, r.stdout, r.stderr)
+    assert got[0] == want
