@@ -70,12 +70,20 @@ def test_camera_calibrate_refuses_and_writes_nothing(tmp_path):
 
 
 def test_bench_vision_json():
-    r = CliRunner().invoke(bench_vision_cmd, ["--frames", "12", "--json"])
+    r = CliRunner().invoke(bench_vision_cmd, ["--frames", "12", "--sweep-step", "0", "--json"])
     assert r.exit_code == 0, r.output
     d = json.loads(r.output)
     for k in ("fps", "latency_ms", "median_abs_error_deg", "p99_abs_error_deg"):
         assert math.isfinite(d[k])
-    assert d["frames"] == 12 and d["lost"] == 0
+    assert d["frames"] == 12 and d["lost"] == 0 and d["sweep_frames"] == 0
+
+
+def test_bench_vision_includes_the_axis_sweep():
+    r = CliRunner().invoke(bench_vision_cmd, ["--frames", "4", "--sweep-step", "10", "--json"])
+    assert r.exit_code == 0, r.output
+    d = json.loads(r.output)
+    assert d["sweep_frames"] == 2 * 11 + 2 * 101 and d["frames"] == 4 + d["sweep_frames"]
+    assert d["lost"] == 0 and d["sweep_max_abs_error_deg"] <= 0.5
 
 
 def test_help_texts_have_examples():

@@ -1,7 +1,10 @@
 """`wristctl bench vision`: speed and accuracy of the per-frame pipeline on rendered poses.
 
-Poses: an 11 x 11 grid over +-50 deg in both axes plus random poses in the same square.
-Images are rendered first (not timed); then the tracker runs over them on one OpenCV
+Poses: an 11 x 11 grid over +-50 deg in both axes plus random poses in the same square, then
+a dense sweep along each axis (0.25 deg steps over +-50 deg) and both diagonals (1 deg steps):
+narrow bands of bad poses (e.g. where the disc-5 marker faces the camera square-on, near 9 deg
+ulnar, 2 deg wide) fall between the grid's 10 deg steps and are rarely hit at random, so the
+sweep is what makes p99 and max cover them. Images are rendered first (not timed); then the tracker runs over them on one OpenCV
 thread: detection, corner refinement, both IPPE poses and the angles, as in `wristctl
 track`. fps = frames / total pipeline time; latency_ms = median per-frame time (p99 too).
 Errors are |measured - true| per axis, in degrees, over all frames with a pose; frames
@@ -31,12 +34,26 @@ def bench_poses(n_frames: int, seed: int, limit_deg: float = 50.0, grid: int = 1
     return poses
 
 
+def sweep_poses(step_deg: float = 0.25, limit_deg: float = 50.0, diagonal_step_deg: float = 1.0) -> list[tuple[float, float]]:
+    """Ulnar alone, flexion alone (step_deg), then both diagonals (diagonal_step_deg), in rad."""
+    if step_deg <= 0:
+        return []
+    axis = np.radians(np.arange(-limit_deg, limit_deg + 1e-9, step_deg))
+    diag = np.radians(np.arange(-limit_deg, limit_deg + 1e-9, diagonal_step_deg))
+    poses = [(float(a), 0.0) for a in axis] + [(0.0, float(a)) for a in axis]
+    return poses + [(float(a), float(a)) for a in diag] + [(float(a), -float(a)) for a in diag]
+
+
 def bench_vision(n_frames: int = 600, seed: int = 0, noise_sigma: float = 0.0, blur_sigma_px: float = 0.0,
-                 kinematic_refinement: bool = False, repeat: int = 1) -> dict:
-    """One JSON-able dict: fps, latency_ms, median_abs_error_deg, p99_abs_error_deg and context."""
+                 kinematic_refinement: bool = False, repeat: int = 1, sweep_step_deg: float = 0.25) -> dict:
+    """One JSON-able dict: fps, latency_ms, median_abs_error_deg, p99_abs_error_deg and context.
+
+    `n_frames` grid and random poses, plus the axis sweep at `sweep_step_deg` (0: none); the
+    error figures cover all of them, `sweep_*` the sweep alone."""
     renderer = CameraRenderer(seed=seed)
     effects = Effects(noise_sigma=noise_sigma, blur_sigma_px=blur_sigma_px)
-    poses = bench_poses(n_frames, seed)
+    sweep = sweep_poses(sweep_step_deg)
+    poses = bench_poses(n_frames, seed) + sweep
     images = [renderer.render(u, f, effects) for u, f in poses]
     tracker = Tracker(renderer.calibration, renderer.layout, TrackerSettings(kinematic_refinement=kinematic_refinement))
     threads = cv2.getNumThreads()
@@ -54,14 +71,17 @@ def bench_vision(n_frames: int = 600, seed: int = 0, noise_sigma: float = 0.0, b
                 results.append(m)
     finally:
         cv2.setNumThreads(threads)
-    err = []
+    err, sweep_err = [], []
     lost = 0
-    for (u, f), m in zip(poses, results):
+    for i, ((u, f), m) in enumerate(zip(poses, results)):
         if not m.ok:
             lost += 1
             continue
         err += [abs(m.theta_u - u), abs(m.theta_f - f)]
+        if i >= len(poses) - len(sweep):
+            sweep_err += [abs(m.theta_u - u), abs(m.theta_f - f)]
     e = np.degrees(np.array(err)) if err else np.array([math.nan])
+    se = np.degrees(np.array(sweep_err)) if sweep_err else np.array([math.nan])
     t = np.array(times)
     return {
         "bench": "vision",
@@ -76,6 +96,10 @@ def bench_vision(n_frames: int = 600, seed: int = 0, noise_sigma: float = 0.0, b
         "p99_abs_error_deg": float(np.percentile(e, 99)),
         "max_abs_error_deg": float(np.max(e)),
         "lost": lost,
+        "sweep_step_deg": sweep_step_deg,
+        "sweep_frames": len(sweep),
+        "sweep_p99_abs_error_deg": float(np.percentile(se, 99)) if sweep_err else None,
+        "sweep_max_abs_error_deg": float(np.max(se)) if sweep_err else None,
         "noise_sigma": noise_sigma,
         "blur_sigma_px": blur_sigma_px,
         "seed": seed,

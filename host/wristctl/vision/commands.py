@@ -203,16 +203,19 @@ Examples:
   wristctl bench vision --frames 2000 --noise 2
 """)
 @click.option("--frames", type=int, default=600, show_default=True, help="Rendered poses (11x11 grid, then random).")
+@click.option("--sweep-step", type=float, default=0.25, show_default=True,
+              help="Plus a dense sweep along each axis at this step, deg (diagonals at 1 deg); 0: none.")
 @click.option("--seed", type=int, default=0, show_default=True)
 @click.option("--noise", type=float, default=0.0, show_default=True, help="Sensor noise sigma, grey levels.")
 @click.option("--blur", type=float, default=0.0, show_default=True, help="Optical blur sigma, px.")
 @click.option("--model-fit/--no-model-fit", default=False, show_default=True, help="Use the joint kinematic refinement.")
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object.")
-def bench_vision_cmd(frames, seed, noise, blur, model_fit, as_json):
+def bench_vision_cmd(frames, sweep_step, seed, noise, blur, model_fit, as_json):
     """Frame rate, latency and angle error of the full vision pipeline (one core, 640x480)."""
     from .bench import bench_vision
 
-    r = bench_vision(n_frames=frames, seed=seed, noise_sigma=noise, blur_sigma_px=blur, kinematic_refinement=model_fit)
+    r = bench_vision(n_frames=frames, seed=seed, noise_sigma=noise, blur_sigma_px=blur, kinematic_refinement=model_fit,
+                     sweep_step_deg=sweep_step)
     if as_json:
         click.echo(json.dumps(r))
         return
@@ -220,6 +223,9 @@ def bench_vision_cmd(frames, seed, noise, blur, model_fit, as_json):
                f"{r['fps']:.0f} fps, latency {r['latency_ms']:.2f} ms (p99 {r['latency_p99_ms']:.2f} ms)")
     click.echo(f"angle error: median {r['median_abs_error_deg']:.3f} deg, p99 {r['p99_abs_error_deg']:.3f} deg, "
                f"max {r['max_abs_error_deg']:.3f} deg, lost {r['lost']}")
+    if r["sweep_frames"]:
+        click.echo(f"of which the axis sweep ({r['sweep_frames']} frames, {r['sweep_step_deg']:g} deg steps): "
+                   f"p99 {r['sweep_p99_abs_error_deg']:.3f} deg, max {r['sweep_max_abs_error_deg']:.3f} deg")
 
 
 __all__ = ["track", "camera", "markers", "bench_vision_cmd"]
