@@ -31,7 +31,9 @@ static uint32_t acc = 0;
 static inline void mix(int32_t v) { acc = ((acc << 5) | (acc >> 27)) ^ static_cast<uint32_t>(v); }
 template <int S> void one(int32_t x, int16_t k) {
   mix(mulk_raw<S>(x, k)); mix(rshr32<S>(x)); mix(sat_shl32<S>(x));
-  mix(mul_u16k_raw<S>(static_cast<uint16_t>(x), k));
+  mix(mul_u16k_raw<S>(static_cast<uint16_t>(x), k)); mix(sar32<S>(x));
+  mix(static_cast<int32_t>(shl32<S>(static_cast<uint32_t>(x))));
+  mix(mul_ss16(static_cast<int16_t>(x), k)); mix(mul_us16(static_cast<uint16_t>(x >> 8), k));
 }
 #define ALL(x, k) one<0>(x, k); one<1>(x, k); one<2>(x, k); one<3>(x, k); one<5>(x, k); one<7>(x, k); \
   one<8>(x, k); one<9>(x, k); one<10>(x, k); one<11>(x, k); one<12>(x, k); one<13>(x, k); one<14>(x, k); \

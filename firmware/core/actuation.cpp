@@ -1,3 +1,5 @@
+// The per-tick path: speed over size (avr-gcc -Os keeps the fixed-point helpers out of line).
+#pragma GCC optimize("O2")
 #include "actuation.h"
 
 namespace wrist {
@@ -56,8 +58,8 @@ __attribute__((always_inline)) inline uint8_t motor_step(const gen::Params& p, i
         // in Q8.8 so that both products are 16x16 -> 32 bits
         const int16_t v8 = static_cast<int16_t>(clamp32(abs32(s.vel.raw) >> 8, 0, 32767));
         const int16_t d8 = static_cast<int16_t>(clamp32(abs32(d.raw) >> 8, 0, 32767));
-        const int32_t v2 = static_cast<int32_t>(v8) * static_cast<int32_t>(v8);
-        const int32_t two_ad = sat_shl32<1>(static_cast<int32_t>(a8) * static_cast<int32_t>(d8));
+        const int32_t v2 = mul_ss16(v8, v8);
+        const int32_t two_ad = sat_shl32<1>(mul_ss16(a8, d8));
         if (v2 >= two_ad) v = s.vel.raw > 0 ? s.vel - p.act_amax : s.vel + p.act_amax;
     }
     const Steps vlo = s.vel - p.act_amax;

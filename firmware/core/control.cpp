@@ -1,3 +1,5 @@
+// The per-tick path: speed over size (avr-gcc -Os keeps the fixed-point helpers out of line).
+#pragma GCC optimize("O2")
 #include "control.h"
 
 namespace wrist {
@@ -20,8 +22,8 @@ inline Force clip(Force u, const gen::Params& p, bool& saturated) {
 
 // k (K<11>) times s (Q16, |s| <= 65536) as a force (Q7_24): one 16x16 product.
 inline Force gain_times_unit(K<11> k, int32_t s) {
-    if (s >= 65536) return Force{static_cast<int32_t>(k.raw) * 8192};
-    if (s <= -65536) return Force{-static_cast<int32_t>(k.raw) * 8192};
+    if (s >= 65536) return Force{static_cast<int32_t>(shl32<13>(static_cast<uint32_t>(static_cast<int32_t>(k.raw))))};
+    if (s <= -65536) return Force{-static_cast<int32_t>(shl32<13>(static_cast<uint32_t>(static_cast<int32_t>(k.raw))))};
     const int32_t m = mul_u16k_raw<3>(static_cast<uint16_t>(s < 0 ? -s : s), k.raw);
     return Force{s < 0 ? -m : m};
 }

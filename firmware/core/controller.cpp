@@ -1,3 +1,5 @@
+// The per-tick path: speed over size (avr-gcc -Os keeps the fixed-point helpers out of line).
+#pragma GCC optimize("O2")
 #include "controller.h"
 
 namespace wrist {

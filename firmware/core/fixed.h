@@ -55,6 +55,131 @@ inline int32_t sat_neg32(int32_t a) { return a == kI32Min ? kI32Max : -a; }
 inline int32_t abs32(int32_t a) { return a < 0 ? sat_neg32(a) : a; }
 inline int32_t clamp32(int32_t v, int32_t lo, int32_t hi) { return v < lo ? lo : (v > hi ? hi : v); }
 
+// ---- constant shifts ---------------------------------------------------------------------
+// avr-gcc 5.4 (-Os and -O2) turns a 32-bit shift by a constant that is not a multiple of 8 into
+// a loop of 7 cycles a bit (a >> 14: ~100 cycles). These give the same values: whole bytes by
+// register moves, the remaining 0..7 bits unrolled (4 cycles a bit; 6 for a 48-bit value).
+template <int B>
+__attribute__((always_inline)) inline int32_t sar_bits(int32_t a) {  // a >> B, 0 <= B < 8
+    static_assert(B >= 0 && B < 8, "bit shift");
+#if defined(__AVR__)
+    __asm__(".rept %[b]\n\tasr %D[a]\n\tror %C[a]\n\tror %B[a]\n\tror %A[a]\n\t.endr"
+            : [a] "+r"(a) : [b] "n"(B));
+    return a;
+#else
+    return a >> B;
+#endif
+}
+template <int B>
+__attribute__((always_inline)) inline uint32_t shl_bits(uint32_t a) {  // a << B, 0 <= B < 8
+    static_assert(B >= 0 && B < 8, "bit shift");
+#if defined(__AVR__)
+    __asm__(".rept %[b]\n\tlsl %A[a]\n\trol %B[a]\n\trol %C[a]\n\trol %D[a]\n\t.endr"
+            : [a] "+r"(a) : [b] "n"(B));
+    return a;
+#else
+    return a << B;
+#endif
+}
+// a >> S (arithmetic), 0 <= S < 32.
+template <int S>
+__attribute__((always_inline)) inline int32_t sar32(int32_t a) {
+    static_assert(S >= 0 && S < 32, "shift out of range");
+    return sar_bits<S % 8>(S >= 24 ? (a >> 24) : S >= 16 ? (a >> 16) : S >= 8 ? (a >> 8) : a);
+}
+// a << S as unsigned (no saturation), 0 <= S < 32.
+template <int S>
+__attribute__((always_inline)) inline uint32_t shl32(uint32_t a) {
+    static_assert(S >= 0 && S < 32, "shift out of range");
+    return shl_bits<S % 8>(S >= 24 ? (a << 24) : S >= 16 ? (a << 16) : S >= 8 ? (a << 8) : a);
+}
+// Arithmetic right shift of the 48-bit value hi 2^16 + lo by B (0..7) bits, in place.
+template <int B>
+__attribute__((always_inline)) inline void sar48_bits(int32_t& hi, uint16_t& lo) {
+    static_assert(B >= 0 && B < 8, "bit shift");
+#if defined(__AVR__)
+    __asm__(".rept %[b]\n\tasr %D[h]\n\tror %C[h]\n\tror %B[h]\n\tror %A[h]\n\tror %B[l]\n\tror %A[l]\n\t.endr"
+            : [h] "+r"(hi), [l] "+r"(lo) : [b] "n"(B));
+#else
+    const int64_t v = (static_cast<int64_t>(hi) * 65536 + lo) >> B;
+    hi = static_cast<int32_t>(v >> 16);
+    lo = static_cast<uint16_t>(v & 0xFFFF);
+#endif
+}
+
+// 16 x 16 -> 32 bit products: on the AVR inline with the hardware multiplier (about 20 cycles;
+// avr-gcc 5.4 -Os often widens both operands in larger functions and calls the 32 x 32 routine,
+// about 90 cycles).
+__attribute__((always_inline)) inline int32_t mul_ss16(int16_t a, int16_t b) {
+#if defined(__AVR__)
+    int32_t r;
+    uint8_t z;
+    __asm__("clr  %[z]\n\t"
+            "muls %B[a], %B[b]\n\t"
+            "movw %C[r], r0\n\t"
+            "mul  %A[a], %A[b]\n\t"
+            "movw %A[r], r0\n\t"
+            "mulsu %B[a], %A[b]\n\t"
+            "sbc  %D[r], %[z]\n\t"
+            "add  %B[r], r0\n\t"
+            "adc  %C[r], r1\n\t"
+            "adc  %D[r], %[z]\n\t"
+            "mulsu %B[b], %A[a]\n\t"
+            "sbc  %D[r], %[z]\n\t"
+            "add  %B[r], r0\n\t"
+            "adc  %C[r], r1\n\t"
+            "adc  %D[r], %[z]\n\t"
+            "clr  r1"
+            : [r] "=&r"(r), [z] "=&r"(z)
+            : [a] "a"(a), [b] "a"(b)
+            : "r0");
+    return r;
+#else
+    return static_cast<int32_t>(a) * static_cast<int32_t>(b);
+#endif
+}
+__attribute__((always_inline)) inline int32_t mul_us16(uint16_t a, int16_t b) {
+#if defined(__AVR__)
+    int32_t r;
+    uint8_t z;
+    __asm__("clr  %[z]\n\t"
+            "mulsu %B[b], %B[a]\n\t"
+            "movw %C[r], r0\n\t"
+            "mul  %A[a], %A[b]\n\t"
+            "movw %A[r], r0\n\t"
+            "mul  %B[a], %A[b]\n\t"
+            "add  %B[r], r0\n\t"
+            "adc  %C[r], r1\n\t"
+            "adc  %D[r], %[z]\n\t"
+            "mulsu %B[b], %A[a]\n\t"
+            "sbc  %D[r], %[z]\n\t"
+            "add  %B[r], r0\n\t"
+            "adc  %C[r], r1\n\t"
+            "adc  %D[r], %[z]\n\t"
+            "clr  r1"
+            : [r] "=&r"(r), [z] "=&r"(z)
+            : [a] "a"(a), [b] "a"(b)
+            : "r0");
+    return r;
+#else
+    return static_cast<int32_t>(a) * static_cast<int32_t>(b);
+#endif
+}
+
+// Left shift of the 48-bit value hi 2^16 + lo by B (0..7) bits, in place (no overflow check).
+template <int B>
+__attribute__((always_inline)) inline void shl48_bits(int32_t& hi, uint16_t& lo) {
+    static_assert(B >= 0 && B < 8, "bit shift");
+#if defined(__AVR__)
+    __asm__(".rept %[b]\n\tlsl %A[l]\n\trol %B[l]\n\trol %A[h]\n\trol %B[h]\n\trol %C[h]\n\trol %D[h]\n\t.endr"
+            : [h] "+r"(hi), [l] "+r"(lo) : [b] "n"(B));
+#else
+    const uint64_t v = ((static_cast<uint64_t>(static_cast<uint32_t>(hi)) << 16) | lo) << B;
+    hi = static_cast<int32_t>(static_cast<uint32_t>(v >> 16));
+    lo = static_cast<uint16_t>(v & 0xFFFF);
+#endif
+}
+
 // Left shift with saturation (s compile-time, 0..31).
 template <int S>
 inline int32_t sat_shl32(int32_t a) {
@@ -62,7 +187,7 @@ inline int32_t sat_shl32(int32_t a) {
     if (S == 0) return a;
     if (a > (kI32Max >> S)) return kI32Max;
     if (a < (kI32Min >> S)) return kI32Min;
-    return static_cast<int32_t>(static_cast<uint32_t>(a) << S);
+    return static_cast<int32_t>(shl32<S>(static_cast<uint32_t>(a)));
 }
 // Right shift rounding to nearest, ties up: floor(a / 2^S + 1/2). No overflow possible.
 template <int S>
@@ -70,7 +195,10 @@ inline int32_t rshr32(int32_t a) {
     static_assert(S >= 0 && S < 32, "shift out of range");
     if (S == 0) return a;
     // (a >> S) + bit (S-1) of a: floor(a/2^S) plus 1 when the remainder is >= 2^(S-1).
-    return (a >> S) + ((a >> (S > 0 ? S - 1 : 0)) & 1);
+    // (the bit is tested in its byte: avr-gcc turns a 32-bit mask test into a shift loop)
+    constexpr int BIT = S > 0 ? S - 1 : 0;
+    const uint8_t byte = static_cast<uint8_t>(static_cast<uint32_t>(a) >> (8 * (BIT / 8)));
+    return sar32<S>(a) + ((byte & static_cast<uint8_t>(1u << (BIT % 8))) ? 1 : 0);
 }
 
 // ---- the formats -----------------------------------------------------------------------
@@ -132,23 +260,45 @@ inline int32_t mulk_raw(int32_t x, int16_t k) {
     if (q < kI32Min) return kI32Min;
     return static_cast<int32_t>(q);
 #else
+    // P = x k = hi 2^16 + lo exactly (two 16x16->32 products, |hi| <= 2^30); add 2^(S-1)
+    // (rounding, ties up); shift the 48 bits right by S % 8 (unrolled), take 4 bytes at
+    // S / 8 (register moves), saturate when the bytes above them are not the sign.
     const int16_t xh = static_cast<int16_t>(x >> 16);
     const uint16_t xl = static_cast<uint16_t>(static_cast<uint32_t>(x) & 0xFFFFu);
-    const int32_t ph = static_cast<int32_t>(xh) * static_cast<int32_t>(k);  // |ph| <= 2^30
-    const int32_t pl = static_cast<int32_t>(xl) * static_cast<int32_t>(k);  // |pl| < 2^31
-    // P = ph 2^16 + pl = hi 2^16 + lo with lo in [0, 65535]
-    const int32_t hi = ph + (pl >> 16);
-    const int32_t lo = pl & 0xFFFF;
-    if (S <= 16) {
-        constexpr int HS = S <= 16 ? 16 - S : 0;
-        constexpr int LS = S <= 16 ? S : 0;
-        const int32_t add = LS == 0 ? lo : ((lo + (LS > 0 ? (int32_t{1} << (LS > 0 ? LS - 1 : 0)) : 0)) >> LS);
-        if (HS > 0 && hi < (kI32Min >> HS)) return kI32Min;  // exact value <= INT32_MIN
-        return sat_add32(sat_shl32<HS>(hi), add);
+    const int32_t ph = mul_ss16(xh, k);  // |ph| <= 2^30
+    const int32_t pl = mul_us16(xl, k);  // |pl| < 2^31
+    int32_t hi = ph + (pl >> 16);
+    uint16_t lo = static_cast<uint16_t>(static_cast<uint32_t>(pl) & 0xFFFFu);
+    if (S >= 16) {  // only hi matters: floor(P' / 2^S) = floor(floor(P' / 2^16) / 2^(S-16))
+        if (S == 16) {
+            if (lo & 0x8000u) ++hi;
+        } else {
+            hi += static_cast<int32_t>(1) << (S > 16 ? S - 17 : 0);
+        }
+        return sar32<(S >= 16 ? S - 16 : 0)>(hi);
     }
-    constexpr int RS = S > 16 ? S - 16 : 0;
-    constexpr int HALF = S > 16 ? S - 17 : 0;
-    return (hi + (int32_t{1} << HALF)) >> RS;
+    if (S >= 1) {  // + 2^(S-1)
+        const uint16_t c = static_cast<uint16_t>(1u << (S >= 1 && S < 16 ? S - 1 : 0));
+        const uint16_t l2 = static_cast<uint16_t>(lo + c);
+        if (l2 < lo) ++hi;
+        lo = l2;
+    }
+    if (S >= 13) {  // 16 - S = 1..3 bits left, then hi is the result; |P'| >= 2^(47-n) saturates
+        constexpr int NL = (S >= 13 && S < 16) ? 16 - S : 1;
+        constexpr int32_t lim = static_cast<int32_t>(1) << (31 - NL);
+        if (hi >= lim) return kI32Max;
+        if (hi < -lim) return kI32Min;
+        shl48_bits<NL>(hi, lo);
+        return hi;
+    }
+    sar48_bits<S % 8>(hi, lo);
+    if (S < 8) {  // the low 4 bytes: hi must fit 16 bits
+        if (static_cast<uint32_t>(hi + 0x8000) >> 16) return hi < 0 ? kI32Min : kI32Max;
+        return static_cast<int32_t>((static_cast<uint32_t>(hi) << 16) | lo);
+    }
+    // bytes 1..4: hi must fit 24 bits
+    if (static_cast<uint32_t>(hi + 0x800000) >> 24) return hi < 0 ? kI32Min : kI32Max;
+    return static_cast<int32_t>((static_cast<uint32_t>(hi) << 8) | static_cast<uint32_t>(lo >> 8));
 #endif
 }
 
@@ -161,7 +311,7 @@ inline Fx<Fo> mulk(Fx<Fi> x, K<Fk> k) {
 template <int S>
 inline int32_t mul_u16k_raw(uint16_t u, int16_t k) {
     static_assert(S >= 0 && S <= 31, "product shift out of range");
-    return rshr32<S>(static_cast<int32_t>(u) * static_cast<int32_t>(k));
+    return rshr32<S>(mul_us16(u, k));
 }
 
 // General state x state product (64-bit): for set-up and tests, never in the per-tick path.

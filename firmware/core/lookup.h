@@ -25,7 +25,7 @@ Tables default_tables();
 inline int32_t tanh_q16(Q11_20 x, const Tables& t) {
     constexpr int SH = 20 - gen::kTanhShift;  // fraction bits below one table step
     const int32_t a = abs32(x.raw);
-    const int32_t idx = a >> SH;
+    const int32_t idx = sar32<SH>(a);
     int32_t mag;
     if (idx >= static_cast<int32_t>(gen::kTanhN - 1)) {
         mag = static_cast<int32_t>(rd_u16(&t.tanh[gen::kTanhN - 1]));
@@ -60,7 +60,9 @@ inline void grid(int32_t theta_raw, int32_t half, int16_t& idx, int16_t& fr) {
 
 inline int32_t lerp36(int16_t a, int16_t b, int16_t fr) {
     // a 2^15 + (b - a) fr: Q(21+15) in int32 (|a| < 2^15, |b - a| fr < 2^30 for smooth tables)
-    return static_cast<int32_t>(a) * 32768 + static_cast<int32_t>(static_cast<int16_t>(b - a)) * static_cast<int32_t>(fr);
+    // (a 2^16 is register moves; the product is one 16x16 multiply)
+    return sar32<1>(static_cast<int32_t>(static_cast<uint32_t>(static_cast<int32_t>(a)) << 16)) +
+           mul_ss16(static_cast<int16_t>(b - a), fr);
 }
 
 inline Length bilinear(const int16_t* tab, int16_t n, int16_t iu, int16_t fu, int16_t jf, int16_t ff) {

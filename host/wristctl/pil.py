@@ -93,7 +93,9 @@ MEASURED = {"wrist::Controller::tick(": "controller_tick", "wrist::control_step(
             "wrist::(anonymous namespace)::motor_step(": "act_motor_step", "wrist::tmb_angle(": "tmb_angle",
             "wrist::tendon_dl(": "tendon_dl", "wrist::tanh_q16(": "tanh_q16",
             "wrist::(anonymous namespace)::target_of(": "act_target_of", "wrist::encode_frame(": "encode_frame",
-            "wrist::udiv_q16(": "udiv_q16", "board::steps_queue(": "steps_queue"}
+            "wrist::udiv_q16(": "udiv_q16", "wrist::act_steps(": "act_steps",
+            "wrist::Device::reference_at(": "reference_at",
+            "wrist::(anonymous namespace)::smc_paper(": "smc_paper", "board::steps_queue(": "steps_queue"}
 
 
 def function_addresses(elf: Path | str = AVR_ELF) -> dict[str, int]:
