@@ -896,6 +896,11 @@ void Device::encode_telemetry() {
   t.targets_buffered = tel_targets_;
   uint8_t payload[proto::kMaxPayload];
   const uint8_t len = encode(t, payload);
+  const uint16_t at = static_cast<uint16_t>(tel_pos_ & (kTxRingSize - 1));
+  if (at + kTelemetryWire <= kTxRingSize) {  // contiguous in the ring: encode in place
+    encode_frame(proto::Telemetry::kId, tel_seq_, payload, len, &tx_[at]);
+    return;
+  }
   uint8_t buf[proto::kMaxWire];
   const uint8_t n = encode_frame(proto::Telemetry::kId, tel_seq_, payload, len, buf);
   (void)n;  // == kTelemetryWire (one COBS block)

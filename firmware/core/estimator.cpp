@@ -38,14 +38,16 @@ void est_predict(AxisEstimator& e, const gen::Params& p, Force u_mean) {
 namespace {
 // age in microseconds -> whole ticks q and the remainder r (0..999), exactly, without a division.
 inline void split_age(uint32_t age_us, uint16_t& q, uint16_t& r) {
-    uint32_t qq = (age_us * uint32_t{16777}) >> 24;  // floor(age / 1000) or one less (age < 65536)
-    uint32_t rr = age_us - qq * uint32_t{1000};
-    if (rr >= uint32_t{1000}) {
+    // (age < 65536: one 16x16 product, then 16-bit arithmetic; the same values as in 32 bits)
+    const uint16_t a = static_cast<uint16_t>(age_us);
+    uint16_t qq = static_cast<uint16_t>(static_cast<uint32_t>(mul_us16(a, 16777)) >> 24);  // floor(age / 1000) or one less
+    uint16_t rr = static_cast<uint16_t>(a - static_cast<uint16_t>(qq * 1000u));
+    if (rr >= 1000u) {
         ++qq;
-        rr -= uint32_t{1000};
+        rr = static_cast<uint16_t>(rr - 1000u);
     }
-    q = static_cast<uint16_t>(qq);
-    r = static_cast<uint16_t>(rr);
+    q = qq;
+    r = rr;
 }
 
 inline int32_t hist_at(const AxisEstimator& e, uint16_t back) {
@@ -61,7 +63,7 @@ inline Angle history(const AxisEstimator& e, uint32_t age_us) {
     const int32_t a = hist_at(e, q);
     if (r == 0) return Angle{a};
     const int32_t b = hist_at(e, static_cast<uint16_t>(q + 1));
-    const int16_t fr = static_cast<int16_t>((static_cast<uint32_t>(r) * uint32_t{33554}) >> 10);  // r/1000 in Q15
+    const int16_t fr = static_cast<int16_t>(sar32<9>(mul_us16(r, 16777)));  // r/1000 in Q15: (r 33554) >> 10
     return Angle{a + mulk_raw<15>(b - a, fr)};
 }
 

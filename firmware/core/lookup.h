@@ -55,7 +55,7 @@ inline void grid(int32_t theta_raw, int32_t half, int16_t& idx, int16_t& fr) {
     int32_t p = clamp32(theta_raw, -lim, lim - 1);
     p += lim;
     idx = static_cast<int16_t>(p >> SH);
-    fr = static_cast<int16_t>((p & ((int32_t{1} << SH) - 1)) >> (SH - 15));
+    fr = static_cast<int16_t>(sar32<SH - 15>(p & ((int32_t{1} << SH) - 1)));
 }
 
 inline int32_t lerp36(int16_t a, int16_t b, int16_t fr) {

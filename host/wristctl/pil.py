@@ -84,18 +84,21 @@ def plant_args(cfg=None, plant_options=None) -> list[str]:
     return ["--plant", ",".join(repr(float(v)) for v in vals), "--steps-per-m", repr(float(cfg.actuation.steps_per_m))]
 
 
-# Functions the harness times by program counter (demangled-name prefix -> JSON key).
+# Functions the harness times by program counter (demangled-name prefix -> JSON key), in order
+# of priority: the harness times at most MEASURE_MAX (16) of them, and functions inlined in this
+# build have no symbol (they are then part of their caller's figure).
 MEASURED = {"wrist::Controller::tick(": "controller_tick", "wrist::control_step(": "smc_law",
             "wrist::Device::tick(": "device_tick", "wrist::StepPlanner::plan_moving(": "plan_moving",
-            "wrist::Device::queue_telemetry(": "telemetry_queue",
             "wrist::Device::encode_telemetry(": "telemetry", "wrist::est_predict(": "est_predict",
             "wrist::est_correct(": "est_correct", "wrist::act_tensions(": "act_tensions",
-            "wrist::(anonymous namespace)::motor_step(": "act_motor_step", "wrist::tmb_angle(": "tmb_angle",
-            "wrist::tendon_dl(": "tendon_dl", "wrist::tanh_q16(": "tanh_q16",
-            "wrist::(anonymous namespace)::target_of(": "act_target_of", "wrist::encode_frame(": "encode_frame",
-            "wrist::udiv_q16(": "udiv_q16", "wrist::act_steps(": "act_steps",
-            "wrist::Device::reference_at(": "reference_at",
-            "wrist::(anonymous namespace)::smc_paper(": "smc_paper", "board::steps_queue(": "steps_queue"}
+            "wrist::act_steps(": "act_steps", "wrist::(anonymous namespace)::smc_paper(": "smc_paper",
+            "wrist::encode_frame(": "encode_frame", "wrist::Device::on_frame(": "on_frame",
+            "wrist::Device::queue_telemetry(": "telemetry_queue",
+            "wrist::(anonymous namespace)::motor_step(": "act_motor_step", "wrist::tendon_dl(": "tendon_dl",
+            "wrist::tanh_q16(": "tanh_q16", "wrist::(anonymous namespace)::target_of(": "act_target_of",
+            "wrist::tmb_angle(": "tmb_angle", "wrist::udiv_q16(": "udiv_q16", "board::steps_queue(": "steps_queue",
+            "wrist::Device::reference_at(": "reference_at", "wrist::FrameParser::feed(": "frame_feed"}
+MEASURE_MAX = 16
 
 
 def function_addresses(elf: Path | str = AVR_ELF) -> dict[str, int]:
@@ -112,9 +115,11 @@ def function_addresses(elf: Path | str = AVR_ELF) -> dict[str, int]:
 
 
 def measure_args(elf: Path | str) -> list[str]:
+    found = function_addresses(elf)
+    keys = [k for k in MEASURED.values() if k in found][:MEASURE_MAX]
     args: list[str] = []
-    for key, addr in function_addresses(elf).items():
-        args += ["--measure", f"{key}={addr:#x}"]
+    for key in keys:
+        args += ["--measure", f"{key}={found[key]:#x}"]
     return args
 
 
