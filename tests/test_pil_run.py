@@ -11,8 +11,11 @@ pytestmark = pytest.mark.skipif(
     shutil.which("avr-g++") is None or not Path("/usr/lib/x86_64-linux-gnu/libsimavr.a").exists(),
     reason="needs gcc-avr and libsimavr-dev")
 
-SLOW_CORE = ("open: on the AVR, Controller::tick costs ~15,000 cycles and a telemetry frame ~11,900, "
-             "so the device tick overruns the 16,000-cycle period and latches tick_overrun (issue 5 report)")
+SLOW_CORE = ("open: the armed tick is ~10,400 cycles on the AVR (Controller::tick ~7,600), and with the "
+             "telemetry frame encoded after it (~3,700) plus its transmission and the camera frames the "
+             "1 ms period overflows every 10th tick (tick_overrun latches while arming); running, "
+             "Device::reference_at adds a 32-bit division every tick and 64-bit divisions once per target "
+             "segment, and the four planners ~1,100 cycles each while the motors move (issue 5 report)")
 
 
 @pytest.mark.xfail(reason=SLOW_CORE, strict=False)
@@ -28,5 +31,5 @@ def test_ulnar30_pil_agrees_with_sim():
         r = CliRunner().invoke(run, ["--port", port, "--trajectory", "ulnar-30", "--json", "--no-save"])
         assert r.exit_code == 0, r.output
         res[port] = json.loads(r.output.strip().splitlines()[-1])
-    for k in ("rmse_rad", "settling_time_s", "peak_force_n"):
+    for k in ("rmse_rad", "settling_time_s", "steady_state_error_rad", "peak_force_n"):
         assert abs(res["pil"][k] - res["sim"][k]) <= 0.10 * abs(res["sim"][k]), (k, res)
