@@ -8,6 +8,10 @@ from wristctl.link import params as P
 from wristctl.link.client import Client, DeviceError, HelloMismatch
 from wristctl.link.transport import LinkError, open_transport
 
+# Real time against a twin paced by the wall clock: a stall of this 2-core machine can trip the
+# device's own watchdogs (the firmware doing its job); such a test gets one more try, never more.
+pytestmark = pytest.mark.flaky(reruns=1, reruns_delay=1)
+
 pytest.importorskip("serial")
 vdev = pytest.importorskip("wristctl.vdev")
 

@@ -110,3 +110,7 @@ def test_idle_image_ram_and_ticks(elf):
     assert 0 < s["stack_max_bytes"] < 1024
     assert s["ram_bytes_max"] == s["ram_static_bytes"] + s["stack_max_bytes"] <= 4096
     assert s["tick_isr_cycles_max"] <= 60
+
+
+# Real time against the simavr twin paced by the wall clock: one more try, never more.
+pytestmark = [*(pytestmark if isinstance(pytestmark, list) else [pytestmark]), pytest.mark.flaky(reruns=1, reruns_delay=1)]

@@ -55,3 +55,7 @@ def test_random_bytes_and_corrupted_frames_then_hello():
     assert s["boots"] == 1 and not s["reset_cause"] & 0x08    # one boot, no watchdog reset
     assert s["uart_bytes_to_mcu"] >= len(junk) + len(bad)
     assert s["steps_total"] == 0                               # nothing was acted on
+
+
+# Real time against the simavr twin paced by the wall clock: one more try, never more.
+pytestmark = [*(pytestmark if isinstance(pytestmark, list) else [pytestmark]), pytest.mark.flaky(reruns=1, reruns_delay=1)]

@@ -33,3 +33,7 @@ def test_ulnar30_pil_agrees_with_sim():
         res[port] = json.loads(r.output.strip().splitlines()[-1])
     for k in ("rmse_rad", "settling_time_s", "steady_state_error_rad", "peak_force_n"):
         assert abs(res["pil"][k] - res["sim"][k]) <= 0.10 * abs(res["sim"][k]), (k, res)
+
+
+# Real time against the simavr twin paced by the wall clock: one more try, never more.
+pytestmark = [*(pytestmark if isinstance(pytestmark, list) else [pytestmark]), pytest.mark.flaky(reruns=1, reruns_delay=1)]

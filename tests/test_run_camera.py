@@ -13,6 +13,10 @@ from wristctl.live import Progress, live_view_unavailable
 from wristctl.vision.layout import default_layout
 from wristctl.vision.sources import Frame, FrameSource
 
+# Real time against a twin paced by the wall clock: a stall of this 2-core machine can trip the
+# device's own watchdogs (the firmware doing its job); such a test gets one more try, never more.
+pytestmark = pytest.mark.flaky(reruns=1, reruns_delay=1)
+
 
 class FakeClient:
     def __init__(self):

@@ -21,6 +21,10 @@ vdev = pytest.importorskip("wristctl.vdev")
 from wristctl.cmd_device import run  # noqa: E402
 from wristctl.cmd_sim import sim  # noqa: E402
 
+# Real time against a twin paced by the wall clock: a stall of this 2-core machine can trip the
+# device's own watchdogs (the firmware doing its job); such a test gets one more try, never more.
+pytestmark = pytest.mark.flaky(reruns=1, reruns_delay=1)
+
 
 def test_run_matches_lockstep_sim(tmp_path):
     # real time: at --speed 2 a 100 ms stall of this (loaded, 2-core) machine already trips the

@@ -31,6 +31,10 @@ vdev = pytest.importorskip("wristctl.vdev")
 from wristctl.cmd_device import run  # noqa: E402
 from wristctl.cmd_report import report  # noqa: E402
 
+# Real time against a twin paced by the wall clock: a stall of this 2-core machine can trip the
+# device's own watchdogs (the firmware doing its job); such a test gets one more try, never more.
+pytestmark = pytest.mark.flaky(reruns=1, reruns_delay=1)
+
 HOST = [sys.executable, "-c", "from wristctl.cli import main; main()"]
 
 

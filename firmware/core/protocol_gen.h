@@ -9,7 +9,7 @@ namespace wrist {
 namespace proto {
 
 constexpr uint16_t kProtocolVersion = 1;
-constexpr uint32_t kProtocolHash = 0x54A5ED82UL;
+constexpr uint32_t kProtocolHash = 0x52890B56UL;
 constexpr uint8_t kMaxWire = 64;  // COBS block + 0x00 delimiter
 constexpr uint8_t kMaxRaw = 62;  // id + seq + payload + CRC
 constexpr uint8_t kMaxPayload = 58;
@@ -738,7 +738,7 @@ inline bool param_info(uint16_t id, ParamInfo& out) {
     case 0x0132: out.min_raw = static_cast<int32_t>(0UL); out.max_raw = static_cast<int32_t>(1966080000UL); out.readonly = false; out.q16 = true; return true;
     case 0x0133: out.min_raw = static_cast<int32_t>(0UL); out.max_raw = static_cast<int32_t>(1966080000UL); out.readonly = false; out.q16 = true; return true;
     case 0x0134: out.min_raw = static_cast<int32_t>(7UL); out.max_raw = static_cast<int32_t>(65536UL); out.readonly = false; out.q16 = true; return true;
-    case 0x0201: out.min_raw = static_cast<int32_t>(1147UL); out.max_raw = static_cast<int32_t>(101580UL); out.readonly = false; out.q16 = true; return true;
+    case 0x0201: out.min_raw = static_cast<int32_t>(1147UL); out.max_raw = static_cast<int32_t>(102400UL); out.readonly = false; out.q16 = true; return true;
     case 0x0202: out.min_raw = static_cast<int32_t>(66UL); out.max_raw = static_cast<int32_t>(1966080UL); out.readonly = false; out.q16 = true; return true;
     case 0x0203: out.min_raw = static_cast<int32_t>(66UL); out.max_raw = static_cast<int32_t>(1966080UL); out.readonly = false; out.q16 = true; return true;
     case 0x0204: out.min_raw = static_cast<int32_t>(7UL); out.max_raw = static_cast<int32_t>(6553600UL); out.readonly = false; out.q16 = true; return true;
