@@ -194,7 +194,9 @@ class WristConfig:
     def hash32(self) -> int:
         return int(self.hash[:8], 16)
 
-    def gains_for(self, controller: str) -> dict[str, float]:
+    def gains_for(self, controller: str, overrides: Mapping[str, float] | None = None) -> dict[str, float]:
+        """The controller's gains: schema defaults, then the config's, then `overrides` (which
+        may only name gains the controller has)."""
         if controller not in GAIN_SCHEMA:
             raise ConfigError(f"unknown controller {controller!r}; known: {', '.join(GAIN_SCHEMA)}")
         out = {k: s.default for k, s in GAIN_SCHEMA[controller].items()}
@@ -202,6 +204,11 @@ class WristConfig:
         missing = [k for k, v in out.items() if v is None]
         if missing:
             raise ConfigError(f"{self.source}: [controller.{controller}] lacks {', '.join(missing)}")
+        if overrides:
+            unknown = sorted(set(overrides) - set(out))
+            if unknown:
+                raise ValueError(f"controller {controller} has no gain(s) {', '.join(unknown)}; it takes {', '.join(out)}")
+            out.update(overrides)
         return out
 
     def with_overrides(self, **sections: Mapping[str, Any]) -> "WristConfig":

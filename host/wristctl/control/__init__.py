@@ -18,12 +18,7 @@ CONTROLLERS = {
 
 
 def make_controller(name: str, cfg: WristConfig, gains: dict[str, float] | None = None):
-    g = dict(cfg.gains_for(name))
-    if gains:
-        unknown = sorted(set(gains) - set(g))
-        if unknown:
-            raise ValueError(f"controller {name} has no gain(s) {', '.join(unknown)}; it takes {', '.join(g)}")
-        g.update(gains)
+    g = cfg.gains_for(name, gains)
     umax = cfg.limits.force_max_n
     m = cfg.dynamics.effective_inertia_kg
     if name in ("smc-paper", "smc-sgn"):

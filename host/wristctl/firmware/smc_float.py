@@ -33,12 +33,7 @@ class Smc:
 
     @classmethod
     def from_config(cls, cfg: WristConfig, gains: dict[str, float] | None = None) -> "Smc":
-        g = dict(cfg.gains_for("smc"))
-        if gains:
-            unknown = sorted(set(gains) - set(g))
-            if unknown:
-                raise ValueError(f"controller smc has no gain(s) {', '.join(unknown)}; it takes {', '.join(g)}")
-            g.update(gains)
+        g = cfg.gains_for("smc", gains)
         d = cfg.dynamics
         return cls(lam=g["lam"], ki=g["ki"], eta=g["eta"], phi=g["phi"], inertia=d.effective_inertia_kg,
                    stiffness=d.stiffness_n_per_rad, damping=d.damping_n_s_per_rad, force_max=cfg.limits.force_max_n)

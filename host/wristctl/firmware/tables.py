@@ -138,13 +138,7 @@ class FirmwareData:
 
 
 def _gains(cfg: WristConfig, name: str, gains: dict[str, float] | None) -> dict[str, float]:
-    g = dict(cfg.gains_for(name))
-    if gains:
-        unknown = sorted(set(gains) - set(g))
-        if unknown:
-            raise ValueError(f"controller {name} has no gain(s) {', '.join(unknown)}; it takes {', '.join(g)}")
-        g.update(gains)
-    return g
+    return cfg.gains_for(name, gains)
 
 
 def _half_cos() -> float:
