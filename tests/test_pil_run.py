@@ -11,11 +11,12 @@ pytestmark = pytest.mark.skipif(
     shutil.which("avr-g++") is None or not Path("/usr/lib/x86_64-linux-gnu/libsimavr.a").exists(),
     reason="needs gcc-avr and libsimavr-dev")
 
-SLOW_CORE = ("open: the armed tick is ~10,400 cycles on the AVR (Controller::tick ~7,600), and with the "
-             "telemetry frame encoded after it (~3,700) plus its transmission and the camera frames the "
-             "1 ms period overflows every 10th tick (tick_overrun latches while arming); running, "
-             "Device::reference_at adds a 32-bit division every tick and 64-bit divisions once per target "
-             "segment, and the four planners ~1,100 cycles each while the motors move (issue 5 report)")
+SLOW_CORE = ("open: at the run's defaults (telemetry every tick, the ideal camera's feedback about every tick) the "
+             "running tick alone is ~17,000 cycles on the AVR (Controller::tick ~10,200: the SMC law 2 x ~2,000, "
+             "act_steps ~2,700, camera corrections 2 x ~1,080; Device::tick's own part ~3,700 with reference_at "
+             "~2,000 per tick and ~13,000 at a target segment's start (its 64-bit divisions); the four planners and "
+             "step queues ~3,000), and the telemetry frame (~3,600) and ~14 % interrupt load come on top of the "
+             "16,000-cycle period: tick_overrun latches while arming (issue 5 report)")
 
 
 @pytest.mark.xfail(reason=SLOW_CORE, strict=False)

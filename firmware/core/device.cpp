@@ -127,6 +127,23 @@ inline uint32_t q16s_to_us(int32_t q) { return static_cast<uint32_t>((static_cas
 inline int32_t us_to_q16s(uint32_t us) { return static_cast<int32_t>((static_cast<int64_t>(us) << 16) / 1000000); }
 inline bool later(uint32_t a, uint32_t b) { return static_cast<int32_t>(a - b) > 0; }  // a after b
 
+// floor((dt << 12) / T) for T <= 2^19 and dt <= T (0 .. 4096): a 13-step restoring division (no
+// 32-bit division per tick); otherwise the division itself.
+inline int32_t frac12_of(uint32_t dt, uint32_t T) {
+  if (dt > T) return static_cast<int32_t>((dt << 12) / T);
+  uint32_t n = dt << 12, m = T << 12;
+  uint16_t q = 0;
+  for (uint8_t i = 0; i < 13; ++i) {
+    q = static_cast<uint16_t>(q << 1);
+    if (n >= m) {
+      n -= m;
+      q = static_cast<uint16_t>(q | 1u);
+    }
+    m >>= 1;
+  }
+  return q;
+}
+
 }  // namespace
 
 // ---------------------------------------------------------------------------------------------
@@ -169,6 +186,7 @@ void Device::init(const DeviceBoard& board) {
   }
   seg_t0_ = 0;
   seg_has_next_ = false;
+  s12_valid_ = false;
   for (int a = 0; a < kAxes; ++a) {
     out_.force[a] = Force{0};
     out_.sigma[a] = Sigma{0};
@@ -735,21 +753,30 @@ void Device::reference_at(uint32_t now_us, AxisRef ref[kAxes]) {
     // the acceleration (Q20) and the velocity change dv across the segment (Q24)
     const TargetPoint& e2 = targets_[(t_head_ + 2) % kTargetCapacity];
     const uint32_t T2 = has_next ? e2.t_us - e1.t_us : T;
+    // s01 is the previous segment's s12 when that one ended at these two points (same inputs)
+    const bool reuse = s12_valid_ && s12_t_[0] == e0.t_us && s12_t_[1] == e1.t_us;
     for (int a = 0; a < kAxes; ++a) {
       const int64_t d01 = static_cast<int64_t>(e1.a[a]) - e0.a[a];
       int32_t s01 = 0, s12 = 0, acc = 0, dv = 0;
-      fit32(div_round(d01 * p2(10) * 1000000, static_cast<int64_t>(T)), s01);
+      if (reuse && s12_a_[0][a] == e0.a[a] && s12_a_[1][a] == e1.a[a]) s01 = s12_[a];
+      else fit32(div_round(d01 * p2(10) * 1000000, static_cast<int64_t>(T)), s01);
       if (has_next) {
         const int64_t d12 = static_cast<int64_t>(e2.a[a]) - e1.a[a];
         fit32(div_round(d12 * p2(10) * 1000000, static_cast<int64_t>(T2)), s12);
         const int64_t ds = static_cast<int64_t>(s12) - s01;
         fit32(div_round(ds * 2 * 1000000, (static_cast<int64_t>(T) + T2) * 16), acc);
         fit32(div_round(ds * 2 * static_cast<int64_t>(T), static_cast<int64_t>(T) + T2), dv);
+        s12_[a] = s12;
+        s12_a_[0][a] = e1.a[a];
+        s12_a_[1][a] = e2.a[a];
       }
       seg_s01_[a] = Rate{s01};
       seg_dv_[a] = dv;
       seg_acc_[a] = Accel{acc};
     }
+    s12_valid_ = has_next;
+    s12_t_[0] = e1.t_us;
+    s12_t_[1] = e2.t_us;
     seg_t0_ = e0.t_us;
     seg_has_next_ = has_next;
   }
@@ -757,7 +784,7 @@ void Device::reference_at(uint32_t now_us, AxisRef ref[kAxes]) {
     T >>= 1;
     dt >>= 1;
   }
-  const int32_t frac12 = static_cast<int32_t>((dt << 12) / T);  // 0 .. 4096
+  const int32_t frac12 = frac12_of(dt, T);  // 0 .. 4096
   for (int a = 0; a < kAxes; ++a) {
     const int32_t d = static_cast<int32_t>(e1.a[a]) - static_cast<int32_t>(e0.a[a]);
     ref[a].pos = Angle{static_cast<int32_t>(e0.a[a]) * 16384 + d * frac12 * 4};

@@ -179,6 +179,11 @@ class Device {
   Accel seg_acc_[kAxes];    // acceleration
   uint32_t seg_t0_;         // its first point's time
   bool seg_has_next_;       // computed with the point after it
+  // the last computed s12 and the two points it came from (the next segment's s01)
+  bool s12_valid_;
+  uint32_t s12_t_[2];
+  int16_t s12_a_[2][kAxes];
+  int32_t s12_[kAxes];
 
   TickOutput out_;
   int32_t steps_[kMotors];
