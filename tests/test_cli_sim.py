@@ -52,3 +52,12 @@ def test_bad_input_is_a_clear_error(tmp_path):
 def test_help_has_examples():
     res = CliRunner().invoke(main, ["sim", "--help"])
     assert "Examples:" in res.output and "--stiffness-scale" in res.output
+
+
+def test_the_demo_command_writes_its_run_folder(tmp_path):
+    """`make demo` is `wristctl sim` on its defaults: the firmware engine, saving a run folder."""
+    text = _sim("--out", str(tmp_path), "--name", "demo")
+    assert "engine firmware" in text and "run folder:" in text
+    meta = json.loads((tmp_path / "demo" / "meta.json").read_text())
+    assert meta["status"] == "ok" and meta["engine"] == "firmware" and meta["controller"] == "smc"
+    assert (tmp_path / "demo" / "angle.png").is_file()

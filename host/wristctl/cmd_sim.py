@@ -158,7 +158,7 @@ def sim(trajectory, controller, engine, camera, camera_rate, latency_ms, noise_d
     camera_meta = camera if isinstance(camera_arg, str) else {"name": camera, **{k: v for k, v in vars(camera_arg).items()}}
     meta = {"trajectory": trajectory, "controller": controller, "engine": engine, "camera": camera_meta,
             "gains": {**cfg.gains_for(controller), **g}, "stiffness_scale": stiffness_scale, "payload_kg": payload_kg,
-            "info": result.info}
+            "info": {k: v for k, v in result.info.items() if not hasattr(v, "shape")}}  # series go to the CSV
     folder = None
     if not no_save:
         folder = save_run(result, cfg, out_root, name or default_run_name(f"{trajectory.split(':')[0]}-{controller}"), meta, m)
