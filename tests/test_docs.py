@@ -19,3 +19,21 @@ def test_wiring_table_matches_pins_h():
 
 def test_readme_links_the_real_wrist_page():
     assert "docs/real-wrist.md" in (REPO / "README.md").read_text()
+
+
+def test_every_wristctl_sim_command_in_the_readme_runs():
+    """The README's `wristctl sim` lines, exactly as printed (plus --no-save), must work."""
+    import shlex
+
+    from click.testing import CliRunner
+
+    from wristctl.cli import main
+
+    lines = [l.split("#")[0].strip() for l in (REPO / "README.md").read_text().splitlines()]
+    # a line that reads a tune result needs the tune line before it: that pair is test_tuning's
+    commands = [l for l in lines if l.startswith(".venv/bin/wristctl sim") and ".json" not in l]
+    assert len(commands) >= 5
+    for line in commands:
+        args = shlex.split(line)[1:] + ["--no-save"]
+        res = CliRunner().invoke(main, args)
+        assert res.exit_code == 0, f"{line}: {res.output}"

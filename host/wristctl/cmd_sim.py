@@ -37,7 +37,9 @@ def parse_gains(items: tuple[str, ...]) -> tuple[dict[str, float], str | None]:
     controller = None
     for item in items:
         p = Path(item)
-        if p.suffix == ".json" and p.exists():
+        if p.suffix == ".json" and not p.exists():
+            raise click.BadParameter(f"no gains file {p} (wristctl tune --out writes one)", param_hint="--gains")
+        if p.suffix == ".json":
             try:
                 data = json.loads(p.read_text())
                 out.update({k: float(v) for k, v in data.get("gains", data).items()})
