@@ -281,7 +281,6 @@ def run_trajectory(client: Client, cfg, traj, controller: str, camera=None, reco
     done = False
 
     def emit(final: bool = False) -> None:
-        nonlocal done, mcu_now
         out = []
         now = time.monotonic()
         while held:

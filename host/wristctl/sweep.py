@@ -5,8 +5,8 @@ from __future__ import annotations
 import math
 import os
 from concurrent.futures import ProcessPoolExecutor
-from dataclasses import asdict, dataclass, field
-from typing import Iterable, Sequence
+from dataclasses import dataclass, field
+from typing import Sequence
 
 from . import metrics
 from .config import WristConfig
@@ -106,7 +106,3 @@ class Sweeper:
 
     def __exit__(self, *exc):
         self.close()
-
-
-def jobs_as_dicts(jobs: Iterable[Job]) -> list[dict]:
-    return [asdict(j) for j in jobs]

@@ -6,7 +6,6 @@ sees camera samples through its estimator, lives in wristctl.sil.
 """
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -86,7 +85,3 @@ def run_reference(
             x = plant.rk4(x, u[i], h)
     return RunResult(t=t, ref=ref, theta=theta, omega=omega, u=u, sigma=sigma,
                      info={"engine": "reference", "controller": controller, "dt_s": dt, "substeps": substeps})
-
-
-def max_abs_angle_deg(result: RunResult) -> float:
-    return math.degrees(float(np.max(np.abs(result.theta))))
