@@ -356,6 +356,40 @@ def bench_controller(elf: Path | str | None = None, hold_s: float = 0.6) -> dict
     return {"before": before, "armed": s}
 
 
+def bench_controller_run(elf: Path | str | None = None, trajectory: str = "ulnar-30",
+                         camera: str = "ideal", divider: int = 1) -> dict[str, Any]:
+    """The real controller in the image following `trajectory` (both axes, the twin's pose as
+    camera feedback, telemetry every tick) as `wristctl run --port pil` does, with overruns
+    traced but not latched (PK6) so that a tick slower than 1 ms is still measured to the end."""
+    from .cmd_device import run_trajectory
+    from .config import load_config
+    from .device_camera import PoseCamera
+    from .link.client import Client
+    from .link.transport import Transport
+    from .trajectories import get_trajectory
+
+    elf = elf or build_avr()
+    cfg = load_config()
+    traj = get_trajectory(trajectory, cfg)
+    with start_pil(elf, no_overrun_fault=True, pose=True) as p:
+        t = Transport(p.port)
+        t.open()
+        c = Client(t)
+        cam = None
+        try:
+            c.hello(force=True)
+            cam = PoseCamera(c, p.pose_socket, camera)
+            cam.start()
+            before = p.summary()
+            run_trajectory(c, cfg, traj, "smc", camera=cam, telemetry_divider=divider)
+            s = p.summary()
+        finally:
+            if cam is not None:
+                cam.stop()
+            c.close()
+    return {"before": before, "running": s}
+
+
 def bench_avr(*, sweep_ms: float = 2000.0, level_ms: float = 600.0, controller: bool = True) -> dict[str, Any]:
     """Cycle-exact figures of the AVR image in the PIL twin (`wristctl bench avr --json`).
 
