@@ -27,6 +27,16 @@ using Mulks = MulkTable<0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15, 16
                         24, 25, 26, 27, 28, 29, 30, 31>;
 
 template <int S>
+int32_t mulf_s(int32_t x, int16_t k) { return mulf_raw<S>(x, k); }
+template <int... S>
+struct MulfTable {
+    static constexpr MulkFn fns[sizeof...(S)] = {&mulf_s<S>...};
+};
+template <int... S>
+constexpr MulkFn MulfTable<S...>::fns[sizeof...(S)];
+using Mulfs = MulfTable<8, 9, 10, 11, 12, 13, 14, 15, 16, 17, 18, 19, 20, 21, 22, 23, 24, 25, 26, 27, 28, 29, 30, 31>;
+
+template <int S>
 int32_t rshr_s(int32_t x) { return rshr32<S>(x); }
 template <int S>
 int32_t shl_s(int32_t x) { return sat_shl32<S>(x); }
@@ -90,6 +100,7 @@ WR_API int32_t wr_fx_add(int32_t a, int32_t b) { return sat_add32(a, b); }
 WR_API int32_t wr_fx_sub(int32_t a, int32_t b) { return sat_sub32(a, b); }
 WR_API int32_t wr_fx_neg(int32_t a) { return sat_neg32(a); }
 WR_API int32_t wr_fx_mulk(int32_t x, int16_t k, int s) { return (s >= 0 && s < 32) ? Mulks::fns[s](x, k) : 0; }
+WR_API int32_t wr_fx_mulf(int32_t x, int16_t k, int s) { return (s >= 8 && s < 32) ? Mulfs::fns[s - 8](x, k) : 0; }
 WR_API int32_t wr_fx_rshr(int32_t x, int s) { return (s >= 0 && s < 32) ? Shs::r[s](x) : 0; }
 WR_API int32_t wr_fx_shl(int32_t x, int s) { return (s >= 0 && s < 32) ? Shs::l[s](x) : 0; }
 WR_API int32_t wr_fx_mul_wide_28_24_24(int32_t a, int32_t b) { return mul_wide<24>(Fx<28>{a}, Fx<24>{b}).raw; }

@@ -36,6 +36,18 @@ def test_mulk_exact_rounding_and_saturation(x, k, s):
     assert L.wr_fx_mulk(x, k, s) == sat(round_half_up(exact))
 
 
+@settings(max_examples=3000)
+@given(I32, I16, st.integers(8, 31))
+def test_mulf_per_tick_product(x, k, s):
+    """The per-tick product: floor(x k / 2^16) first (exact), then rounded to nearest when S > 16,
+    or scaled up with saturation when S <= 16 (floor at the 2^(16-S) granularity)."""
+    h = math.floor(Fraction(x * k, 2**16))
+    want = math.floor(Fraction(h, 2 ** (s - 16)) + Fraction(1, 2)) if s > 16 else sat(h * 2 ** (16 - s))
+    assert L.wr_fx_mulf(x, k, s) == want
+    if s > 16:  # within one LSB of the exactly rounded product
+        assert abs(want - round_half_up(Fraction(x * k, 2**s))) <= 1
+
+
 @given(st.integers(-(2**20), 2**20), I16, st.integers(0, 31))
 def test_mulk_small_values_exact(x, k, s):
     assert L.wr_fx_mulk(x, k, s) == sat(round_half_up(Fraction(x * k, 2**s)))

@@ -13,32 +13,43 @@ void act_reset(MotorState m[kMotors]) {
 
 uint8_t act_tensions(const gen::Params& p, Force u0, Force u1, Force tension[kMotors]) {
     uint8_t flags = 0;
-    const Force a0 = mulk<24>(u0, p.act_half_cos);
-    const Force rad = p.act_pre - a0, uln = p.act_pre + a0;
+    // |u| <= force_max and half_cos < 1/2: |a| < 64 N, so pre +- a fits, the second split saturates
+    const int32_t a0 = mulf_raw<16 + 24 - 24>(u0.raw, p.act_half_cos.raw);
+    const int32_t rad = p.act_pre.raw - a0, uln = p.act_pre.raw + a0;
+    int32_t t0, t1, t2, t3;
     if (u1.raw == 0) {  // no flexion force (one-axis runs): x - 0 and x + 0 are x, bit for bit
-        tension[0] = tension[1] = rad;
-        tension[2] = tension[3] = uln;
+        t0 = t1 = rad;
+        t2 = t3 = uln;
     } else {
-        const Force a1 = mulk<24>(u1, p.act_half_cos);
-        tension[0] = rad - a1;  // tendon 1: radial + extension
-        tension[1] = rad + a1;  // tendon 2: radial + flexion
-        tension[2] = uln - a1;  // tendon 4: ulnar + extension
-        tension[3] = uln + a1;  // tendon 5: ulnar + flexion
+        const int32_t a1 = mulf_raw<16 + 24 - 24>(u1.raw, p.act_half_cos.raw);
+        t0 = sat_sub32(rad, a1);  // tendon 1: radial + extension
+        t1 = sat_add32(rad, a1);  // tendon 2: radial + flexion
+        t2 = sat_sub32(uln, a1);  // tendon 4: ulnar + extension
+        t3 = sat_add32(uln, a1);  // tendon 5: ulnar + flexion
     }
-    // the lowest tension, on the raw values (a select of Fx structs compiles to a chain through memory)
-    int32_t lo = tension[0].raw;
-    for (int i = 1; i < kMotors; ++i) lo = tension[i].raw < lo ? tension[i].raw : lo;
+    int32_t lo = t0 < t1 ? t0 : t1;
+    const int32_t lo2 = t2 < t3 ? t2 : t3;
+    lo = lo2 < lo ? lo2 : lo;
     if (lo < p.act_tmin.raw) {
-        const Force lift = p.act_tmin - Force{lo};
-        for (int i = 0; i < kMotors; ++i) tension[i] = tension[i] + lift;
+        const int32_t lift = p.act_tmin.raw - lo;  // >= 0; the lowest goes to tmin, none overflows past tmax's clip
+        t0 = sat_add32(t0, lift);
+        t1 = sat_add32(t1, lift);
+        t2 = sat_add32(t2, lift);
+        t3 = sat_add32(t3, lift);
         flags |= kActLifted;
     }
-    for (int i = 0; i < kMotors; ++i) {
-        if (tension[i] > p.act_tmax) {
-            tension[i] = p.act_tmax;
-            flags |= kActTensionMax;
-        }
+    const int32_t tmax = p.act_tmax.raw;
+    if (t0 > tmax || t1 > tmax || t2 > tmax || t3 > tmax) {
+        flags |= kActTensionMax;
+        t0 = t0 > tmax ? tmax : t0;
+        t1 = t1 > tmax ? tmax : t1;
+        t2 = t2 > tmax ? tmax : t2;
+        t3 = t3 > tmax ? tmax : t3;
     }
+    tension[0] = Force{t0};
+    tension[1] = Force{t1};
+    tension[2] = Force{t2};
+    tension[3] = Force{t3};
     return flags;
 }
 
@@ -46,41 +57,42 @@ namespace {
 
 // One motor: move towards its target within the speed and acceleration limits.
 // a8 = the acceleration limit in Q8.8, clamped to [1, 32767] (the same for every motor).
-// Always inlined (twice per pair): the state stays in registers, and copying it to the pair's
-// twin does not read back what was just stored field by field (a stalled store forward).
-__attribute__((always_inline)) inline uint8_t motor_step(const gen::Params& p, int16_t a8, Steps target,
+// Always inlined (twice per pair): the state stays in registers.
+__attribute__((always_inline)) inline uint8_t motor_step(const gen::Params& p, int16_t a8, int32_t target,
                                                          MotorState& s, int32_t& steps) {
     uint8_t flags = 0;
-    const Steps d = target - s.pos;
-    Steps v = d;  // reach the target this tick if the limits allow
-    if ((s.vel.raw > 0 && d.raw > 0) || (s.vel.raw < 0 && d.raw < 0)) {
+    const int32_t vel = s.vel.raw, amax = p.act_amax.raw, vmax = p.act_vmax.raw;
+    const int32_t d = sat_sub32(target, s.pos.raw);
+    int32_t v = d;  // reach the target this tick if the limits allow
+    if ((vel > 0 && d > 0) || (vel < 0 && d < 0)) {
         // braking: already too fast to stop within the distance left (v^2 >= 2 a |d|),
         // in Q8.8 so that both products are 16x16 -> 32 bits
-        const int16_t v8 = static_cast<int16_t>(clamp32(abs32(s.vel.raw) >> 8, 0, 32767));
-        const int16_t d8 = static_cast<int16_t>(clamp32(abs32(d.raw) >> 8, 0, 32767));
-        const int32_t v2 = mul_ss16(v8, v8);
-        const int32_t two_ad = sat_shl32<1>(mul_ss16(a8, d8));
-        if (v2 >= two_ad) v = s.vel.raw > 0 ? s.vel - p.act_amax : s.vel + p.act_amax;
+        const int16_t v8 = static_cast<int16_t>(clamp32(sar32<8>(abs32(vel)), 0, 32767));
+        const int16_t d8 = static_cast<int16_t>(clamp32(sar32<8>(abs32(d)), 0, 32767));
+        if (mul_ss16(v8, v8) >= sat_shl32<1>(mul_ss16(a8, d8))) v = vel > 0 ? vel - amax : vel + amax;
     }
-    const Steps vlo = s.vel - p.act_amax;
-    const Steps vhi = s.vel + p.act_amax;
+    // |vel| <= vmax and amax, vmax are Q15_16 parameters below 2^15: vel +- amax cannot overflow
+    const int32_t vlo = vel - amax, vhi = vel + amax;
     if (v < vlo || v > vhi) {
-        v = clamp(v, vlo, vhi);
+        v = v < vlo ? vlo : vhi;
         flags |= kActAccel;
     }
-    if (v > p.act_vmax || v < -p.act_vmax) {
-        v = clamp(v, -p.act_vmax, p.act_vmax);
+    if (v > vmax || v < -vmax) {
+        v = v > vmax ? vmax : -vmax;
         flags |= kActSpeed;
     }
-    s.vel = v;
-    s.pos = s.pos + v;
-    steps = rshr32<16>(s.pos.raw);
+    s.vel = Steps{v};
+    const int32_t pos = sat_add32(s.pos.raw, v);
+    s.pos = Steps{pos};
+    steps = rshr32<16>(pos);
     return flags;
 }
 
-// The spool target of a tendon: s = (T - T_pre) / k_t - dl, in microsteps.
-inline Steps target_of(const gen::Params& p, Force tension, Length dl) {
-    return mulk<16>(tension - p.act_pre, p.act_steps_per_n) - mulk<16>(dl, p.act_steps_per_m);
+// The spool target of a tendon in Q15_16 microsteps: s = (T - T_pre) / k_t - dl, dl in m 2^36.
+// (T and T_pre are both in [0, 128) N: their difference fits Q7_24.)
+inline int32_t target_of(const gen::Params& p, Force tension, int32_t dl36) {
+    return sat_sub32(mulf_raw<24 + 7 - 16>(tension.raw - p.act_pre.raw, p.act_steps_per_n.raw),
+                     mulf_raw<36 - 3 - 16>(dl36, p.act_steps_per_m.raw));
 }
 
 }  // namespace
@@ -88,10 +100,10 @@ inline Steps target_of(const gen::Params& p, Force tension, Length dl) {
 uint8_t act_steps(const gen::Params& p, const Tables& t, const Force tension[kMotors], Angle theta_u,
                   Angle theta_f, MotorState m[kMotors], int32_t steps[kMotors]) {
     uint8_t flags = 0;
-    Length dl[kMotors];
-    tendon_dl(theta_u, theta_f, t, dl);
+    int32_t dl[kMotors];
+    tendon_dl36(theta_u, theta_f, t, dl);
     static_assert(kMotors == 4, "motors in pairs: tendons (1, 2), (4, 5)");
-    const int16_t a8 = static_cast<int16_t>(clamp32(p.act_amax.raw >> 8, 1, 32767));
+    const int16_t a8 = static_cast<int16_t>(clamp32(sar32<8>(p.act_amax.raw), 1, 32767));
     for (int i = 0; i < kMotors; i += 2) {
         // Tendons 1, 2 (and 4, 5) have the same tension and path change whenever the flexion
         // force and angle are 0 (one-axis runs): a motor in the same state as its pair's then

@@ -14,69 +14,86 @@ void control_reset(AxisControl& c) {
 
 namespace {
 
-inline Force clip(Force u, const gen::Params& p, bool& saturated) {
-    const Force lo = -p.force_max;
-    saturated = (u > p.force_max) || (u < lo);
-    return clamp(u, lo, p.force_max);
+// The laws sum their force terms in Q19 (range +-4096 N, LSB 1.9e-6 N): each term is at most
+// (largest coefficient of its format) x (largest input) and the six of the smc add up to less
+// than 3,920 N, so they sum without saturation; the clip to +-force_max then makes the Q7_24
+// output exact. The differences of inputs saturate, so any raw input is safe.
+constexpr int kSumFrac = 19;
+
+inline Force clip19(int32_t u, const gen::Params& p, bool& saturated) {
+    const int32_t hi = sar32<24 - kSumFrac>(p.force_max.raw);
+    saturated = u > hi || u < -hi;
+    return Force{static_cast<int32_t>(shl32<24 - kSumFrac>(static_cast<uint32_t>(clamp32(u, -hi, hi))))};
 }
 
-// k (K<11>) times s (Q16, |s| <= 65536) as a force (Q7_24): one 16x16 product.
-inline Force gain_times_unit(K<11> k, int32_t s) {
-    if (s >= 65536) return Force{static_cast<int32_t>(shl32<13>(static_cast<uint32_t>(static_cast<int32_t>(k.raw))))};
-    if (s <= -65536) return Force{-static_cast<int32_t>(shl32<13>(static_cast<uint32_t>(static_cast<int32_t>(k.raw))))};
-    const int32_t m = mul_u16k_raw<3>(static_cast<uint16_t>(s < 0 ? -s : s), k.raw);
-    return Force{s < 0 ? -m : m};
+// k (K<11>) times s (Q16, |s| <= 65536) in Q19: one 16x16 product, a byte shift.
+inline int32_t gain_times_unit(K<11> k, int32_t s) {
+    static_assert(16 + 11 - kSumFrac == 8, "a byte shift");
+    if (s >= 65536) return static_cast<int32_t>(k.raw) * (int32_t{1} << 8);
+    if (s <= -65536) return -static_cast<int32_t>(k.raw) * (int32_t{1} << 8);
+    const int32_t m = mul_us16(static_cast<uint16_t>(s < 0 ? -s : s), k.raw) >> 8;
+    return s < 0 ? -m : m;
 }
 
-Force smc_paper(bool sgn, const gen::Params& p, const Tables& t, const AxisRef& ref, Angle theta,
-                Rate omega, Sigma& sigma, bool& sat) {
-    const Angle e = theta - ref.pos;
-    sigma = mulk<20>(e, p.sp_p1) + mulk<20>(omega, p.sp_p2);
+}  // namespace
+
+// Not inlined: the PIL bench times the laws by their entry points.
+__attribute__((noinline)) Force smc_paper_law(bool sgn, const gen::Params& p, const Tables& t, const AxisRef& ref,
+                                              Angle theta, Rate omega, Sigma& sigma, bool& sat) {
+    // sigma in Q18: both products with a 16-bit shift (no bit shifts); out in Q11_20
+    const int32_t e = sat_sub32(theta.raw, ref.pos.raw);
+    const Fx<18> s18{sat_add32(mulf_raw<28 + 6 - 18>(e, p.sp_p1.raw), mulf_raw<24 + 10 - 18>(omega.raw, p.sp_p2.raw))};
+    sigma = Sigma{sat_shl32<2>(s18.raw)};
     int32_t s;
     if (sgn) {
-        s = sigma.raw > 0 ? 65536 : (sigma.raw < 0 ? -65536 : 0);
+        s = s18.raw > 0 ? 65536 : (s18.raw < 0 ? -65536 : 0);
     } else {
-        s = tanh_q16(sigma, t);
+        s = tanh_q16(s18, t);
     }
-    const Force u = -(mulk<24>(omega, p.sp_a) + gain_times_unit(p.sp_b, s));
-    return clip(u, p, sat);
+    const int32_t u = -(mulf_raw<24 + 11 - kSumFrac>(omega.raw, p.sp_a.raw) + gain_times_unit(p.sp_b, s));
+    return clip19(u, p, sat);
 }
 
-Force smc(const gen::Params& p, const Tables& t, AxisControl& c, const AxisRef& ref, Angle theta,
-          Rate omega, Sigma& sigma, bool& sat) {
-    const Angle e = theta - ref.pos;
-    const Rate ed = omega - ref.vel;
-    sigma = convert<20>(ed) + mulk<20>(e, p.s_lam) + mulk<20>(c.z, p.s_ki);
-    const int32_t s = tanh_q16(mulk<20>(sigma, p.s_inv_phi), t);
-    Force u = mulk<24>(theta, p.s_k) + mulk<24>(omega, p.s_c);
-    u = u + mulk<24>(ref.acc, p.s_m);
-    u = u - mulk<24>(ed, p.s_mlam);
-    u = u - mulk<24>(e, p.s_mki);
-    u = u - gain_times_unit(p.s_meta, s);
-    const Force out = clip(u, p, sat);
+__attribute__((noinline)) Force smc_law(const gen::Params& p, const Tables& t, AxisControl& c, const AxisRef& ref,
+                                        Angle theta, Rate omega, Sigma& sigma, bool& sat) {
+    const int32_t e = sat_sub32(theta.raw, ref.pos.raw);
+    const int32_t ed = sat_sub32(omega.raw, ref.vel.raw);
+    // |ed| <= 128, |lam e| <= 127 x 8, |ki z| <= force_max / m: within Q11_20's +-2048
+    sigma = Sigma{sar32<4>(ed) + mulf_raw<28 + 8 - 20>(e, p.s_lam.raw) + mulf_raw<28 + 4 - 20>(c.z.raw, p.s_ki.raw)};
+    // phi = 1 (1/phi = 2048 in K<11>) is the default: its product is the identity
+    const Sigma arg = p.s_inv_phi.raw == 2048 ? sigma : mulf<20>(sigma, p.s_inv_phi);
+    const int32_t s = tanh_q16(arg, t);
+    const int32_t u = mulf_raw<28 + 12 - kSumFrac>(theta.raw, p.s_k.raw) + mulf_raw<24 + 12 - kSumFrac>(omega.raw, p.s_c.raw) +
+                      mulf_raw<20 + 18 - kSumFrac>(ref.acc.raw, p.s_m.raw) - mulf_raw<24 + 11 - kSumFrac>(ed, p.s_mlam.raw) -
+                      mulf_raw<28 + 9 - kSumFrac>(e, p.s_mki.raw) - gain_times_unit(p.s_meta, s);
+    const Force out = clip19(u, p, sat);
     // no windup: hold the integral while saturated in the direction the error drives it
-    const bool hold = (u > p.force_max && e.raw < 0) || (u < -p.force_max && e.raw > 0);
+    const bool hold = sat && (u > 0 ? e < 0 : e > 0);
     if (!hold) {
-        c.z = clamp(c.z + mulk<28>(e, p.est_dt), -p.s_z_max, p.s_z_max);
+        c.z = clamp(Angle{c.z.raw + mulf_raw<28 + 24 - 28>(e, p.est_dt.raw)}, -p.s_z_max, p.s_z_max);
     }
     return out;
 }
 
+namespace {
+
 Force pid(const gen::Params& p, AxisControl& c, const AxisRef& ref, Angle theta, Sigma& sigma, bool& sat) {
-    const Angle e = ref.pos - theta;
+    const Angle e{sat_sub32(ref.pos.raw, theta.raw)};
     sigma = convert<20>(e);
     if (!c.pid_init) {
         c.pid_prev = theta;
         c.pid_init = 1;
     }
-    const Rate raw_d = -mulk<24>(theta - c.pid_prev, p.pid_inv_dt);
+    // (theta - prev) / dt saturates in Q7_24 beyond 128 rad/s: the filter's input is clipped there
+    const Rate raw_d{sat_neg32(mulf<24>(Angle{sat_sub32(theta.raw, c.pid_prev.raw)}, p.pid_inv_dt).raw)};
     c.pid_prev = theta;
-    c.pid_d = c.pid_d + mulk<24>(raw_d - c.pid_d, p.pid_alpha);
-    Force u = mulk<24>(e, p.pid_kp) + mulk<24>(c.pid_i, p.pid_ki);
-    u = u + mulk<24>(c.pid_d, p.pid_kd);
-    const Force out = clip(u, p, sat);
-    if (out == u || ((u.raw > 0) != (e.raw > 0))) {
-        c.pid_i = c.pid_i + mulk<28>(e, p.est_dt);
+    c.pid_d = Rate{c.pid_d.raw + mulf<24>(Rate{sat_sub32(raw_d.raw, c.pid_d.raw)}, p.pid_alpha).raw};
+    // (the PID's gains span wider formats than the smc's: its sum saturates)
+    const int32_t u = sat_add32(sat_add32(mulf<kSumFrac>(e, p.pid_kp).raw, mulf<kSumFrac>(c.pid_i, p.pid_ki).raw),
+                                mulf<kSumFrac>(c.pid_d, p.pid_kd).raw);
+    const Force out = clip19(u, p, sat);
+    if (!sat || ((u > 0) != (e.raw > 0))) {
+        c.pid_i = Angle{sat_add32(c.pid_i.raw, mulf<28>(e, p.est_dt).raw)};
     }
     return out;
 }
@@ -87,11 +104,11 @@ Force control_step(ControllerKind kind, const gen::Params& p, const Tables& t, A
                    const AxisRef& ref, Angle theta, Rate omega, Sigma& sigma_out, bool& saturated) {
     switch (kind) {
         case ControllerKind::SmcPaper:
-            return smc_paper(false, p, t, ref, theta, omega, sigma_out, saturated);
+            return smc_paper_law(false, p, t, ref, theta, omega, sigma_out, saturated);
         case ControllerKind::SmcSgn:
-            return smc_paper(true, p, t, ref, theta, omega, sigma_out, saturated);
+            return smc_paper_law(true, p, t, ref, theta, omega, sigma_out, saturated);
         case ControllerKind::Smc:
-            return smc(p, t, c, ref, theta, omega, sigma_out, saturated);
+            return smc_law(p, t, c, ref, theta, omega, sigma_out, saturated);
         case ControllerKind::Pid:
         default:
             return pid(p, c, ref, theta, sigma_out, saturated);

@@ -38,6 +38,12 @@ struct AxisRef {
 
 void control_reset(AxisControl& c);
 
+// The laws themselves (control_step dispatches to them).
+Force smc_paper_law(bool sgn, const gen::Params& p, const Tables& t, const AxisRef& ref, Angle theta, Rate omega,
+                    Sigma& sigma, bool& sat);
+Force smc_law(const gen::Params& p, const Tables& t, AxisControl& c, const AxisRef& ref, Angle theta, Rate omega,
+              Sigma& sigma, bool& sat);
+
 // One control step. Returns the clipped force; sigma_out gets the sliding variable (the
 // error e for the PID); *saturated is set when the force was clipped.
 Force control_step(ControllerKind kind, const gen::Params& p, const Tables& t, AxisControl& c,

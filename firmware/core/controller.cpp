@@ -41,7 +41,7 @@ void Controller::tick(const TickInput& in, TickOutput& out) {
         }
     }
     if (in.camera.valid) {
-        const uint32_t age = in.now_us - in.camera.capture_us;
+        const HistoryAge age = est_age(in.now_us - in.camera.capture_us);
         bool ok = true;
         for (int a = 0; a < axes_; ++a) ok = est_correct(est_[a], p, in.camera.angle[a], age) && ok;
         flags = static_cast<uint8_t>(flags | (ok ? kTickSampleUsed : kTickSampleRejected));
@@ -66,7 +66,7 @@ void Controller::tick(const TickInput& in, TickOutput& out) {
         out.omega[a] = est_[a].omega;
         u_last2_[a] = u_last_[a];
         u_last_[a] = u;
-        next[a] = est_[a].theta + mulk<28>(est_[a].omega, p.est_dt);  // at the end of this tick
+        next[a] = est_[a].theta + mulf<28>(est_[a].omega, p.est_dt);  // at the end of this tick
     }
     // (3) actuate
     const uint8_t ft = act_tensions(p, out.force[0], out.force[1], out.tension);

@@ -34,8 +34,17 @@ struct AxisEstimator {
 void est_reset(AxisEstimator& e, Angle theta0);
 // Advance one tick with the mean force over it, and record the prediction for the new tick.
 void est_predict(AxisEstimator& e, const gen::Params& p, Force u_mean);
-// Apply a camera sample captured age_us before the current tick. Returns false (and changes
+// A sample's age as a place in the history: whole ticks back and the fraction of the next
+// tick (Q15). The same for every axis of a sample: computed once per sample.
+struct HistoryAge {
+    uint16_t ticks;
+    int16_t frac;  // Q15, 0 <= frac < 32768
+    bool usable;   // false: older than the history
+};
+HistoryAge est_age(uint32_t age_us);
+// Apply a camera sample captured at `age` before the current tick. Returns false (and changes
 // nothing) when the sample is older than the history.
+bool est_correct(AxisEstimator& e, const gen::Params& p, Angle y, const HistoryAge& age);
 bool est_correct(AxisEstimator& e, const gen::Params& p, Angle y, uint32_t age_us);
 // The predicted angle at the current tick's time minus age_us (for tests and telemetry).
 Angle est_history(const AxisEstimator& e, uint32_t age_us);

@@ -314,6 +314,34 @@ inline int32_t mul_u16k_raw(uint16_t u, int16_t k) {
     return rshr32<S>(mul_us16(u, k));
 }
 
+// ---- the per-tick products: truncating, one format step at a time -------------------------
+// floor(x k / 2^16): bits 16..47 of the exact 48-bit product, from two 16x16->32 products
+// (about 40 cycles on the AVR). |result| <= 2^30: it cannot overflow.
+__attribute__((always_inline)) inline int32_t mulh16(int32_t x, int16_t k) {
+    const int16_t xh = static_cast<int16_t>(x >> 16);
+    const uint16_t xl = static_cast<uint16_t>(static_cast<uint32_t>(x) & 0xFFFFu);
+    return mul_ss16(xh, k) + (mul_us16(xl, k) >> 16);
+}
+
+// x k / 2^S for the per-tick path. S > 16: rounded to nearest from floor(x k / 2^16) (within
+// one LSB of mulk's exact rounding, and unbiased: the integrators use these). S <= 16: floor,
+// computed as floor(x k / 2^16) 2^(16 - S) (saturating), which keeps the 2^(16-S) granularity
+// of that product. Why: mulk's exact rounding and 48-bit shifts cost about twice the cycles,
+// and the per-tick formats carry far more fraction bits than the quantities need (a Q7_24
+// force with S = 11 keeps steps of 2^-19 N = 1.9e-6 N). The same values on every compiler.
+template <int S>
+__attribute__((always_inline)) inline int32_t mulf_raw(int32_t x, int16_t k) {
+    static_assert(S >= 8 && S <= 31, "product shift out of range");
+    const int32_t h = mulh16(x, k);
+    if (S > 16) return sar32<(S > 16 ? S - 16 : 0)>(h + (int32_t{1} << (S > 16 ? S - 17 : 0)));
+    return sat_shl32<(S < 16 ? 16 - S : 0)>(h);
+}
+
+template <int Fo, int Fi, int Fk>
+__attribute__((always_inline)) inline Fx<Fo> mulf(Fx<Fi> x, K<Fk> k) {
+    return Fx<Fo>{mulf_raw<Fi + Fk - Fo>(x.raw, k.raw)};
+}
+
 // General state x state product (64-bit): for set-up and tests, never in the per-tick path.
 template <int Fo, int Fa, int Fb>
 inline Fx<Fo> mul_wide(Fx<Fa> a, Fx<Fb> b) {

@@ -19,11 +19,14 @@ struct Tables {
 // The generated tables of the default config.
 Tables default_tables();
 
-// tanh of a Q11_20 argument as Q16 in [-65535, 65535] (65536 would be 1). Linear interpolation
-// on a 2^-5 grid over [0, 8], odd symmetry, saturated beyond 8: |error| < 1.2e-4.
+// tanh of a fixed-point argument (Q11_20 or any Fx with at least kTanhShift + 1 fraction bits)
+// as Q16 in [-65535, 65535] (65536 would be 1). Linear interpolation on a 2^-5 grid over
+// [0, 8], odd symmetry, saturated beyond 8: |error| < 1.2e-4 (plus 2^-F of the argument).
 // (Inline: the control laws call it every tick.)
-inline int32_t tanh_q16(Q11_20 x, const Tables& t) {
-    constexpr int SH = 20 - gen::kTanhShift;  // fraction bits below one table step
+template <int F>
+__attribute__((always_inline)) inline int32_t tanh_q16(Fx<F> x, const Tables& t) {
+    constexpr int SH = F - gen::kTanhShift;  // fraction bits below one table step
+    static_assert(SH >= 1 && SH <= 15, "tanh argument format");
     const int32_t a = abs32(x.raw);
     const int32_t idx = sar32<SH>(a);
     int32_t mag;
@@ -31,11 +34,10 @@ inline int32_t tanh_q16(Q11_20 x, const Tables& t) {
         mag = static_cast<int32_t>(rd_u16(&t.tanh[gen::kTanhN - 1]));
     } else {
         const int16_t i = static_cast<int16_t>(idx);
-        const int32_t t0 = static_cast<int32_t>(rd_u16(&t.tanh[i]));
-        const int32_t t1 = static_cast<int32_t>(rd_u16(&t.tanh[i + 1]));
-        const int16_t d = static_cast<int16_t>(t1 - t0);  // <= 2048
-        const int16_t fr = static_cast<int16_t>(a & ((int32_t{1} << SH) - 1));
-        mag = t0 + rshr32<SH>(static_cast<int32_t>(d) * static_cast<int32_t>(fr));
+        const uint16_t t0 = rd_u16(&t.tanh[i]);
+        const int16_t d = static_cast<int16_t>(rd_u16(&t.tanh[i + 1]) - t0);  // 0 .. 2048
+        const int16_t fr = static_cast<int16_t>(static_cast<uint16_t>(a) & ((1u << SH) - 1u));
+        mag = static_cast<int32_t>(t0) + rshr32<SH>(mul_ss16(d, fr));
     }
     return x.raw < 0 ? -mag : mag;
 }
@@ -65,43 +67,50 @@ inline int32_t lerp36(int16_t a, int16_t b, int16_t fr) {
            mul_ss16(static_cast<int16_t>(b - a), fr);
 }
 
-inline Length bilinear(const int16_t* tab, int16_t n, int16_t iu, int16_t fu, int16_t jf, int16_t ff) {
+// Tendon length change in m * 2^36 (the Q36 of the interpolation, before any rounding).
+inline int32_t bilinear36(const int16_t* tab, int16_t n, int16_t iu, int16_t fu, int16_t jf, int16_t ff) {
     const int16_t r0 = static_cast<int16_t>(iu * n + jf);
     const int16_t r1 = static_cast<int16_t>(r0 + n);
     const int32_t a = lerp36(rd_i16(&tab[r0]), rd_i16(&tab[r1]), fu);          // along u at f_j
     const int32_t b = lerp36(rd_i16(&tab[r0 + 1]), rd_i16(&tab[r1 + 1]), fu);  // along u at f_j+1
-    const int32_t v = a + mulk_raw<15>(b - a, ff);                           // Q36 (m * 2^36)
-    return Length{rshr32<(gen::kDlFracBits + 15) - 28>(v)};
+    return a + mulf_raw<15>(b - a, ff);
 }
 
-// bilinear() with the f fraction 0, the same bits: a + mulk_raw<15>(b - a, 0) is a.
-inline Length linear_u(const int16_t* tab, int16_t n, int16_t iu, int16_t fu, int16_t jf) {
+// bilinear36() with the f fraction 0, the same bits: a + mulf_raw<15>(b - a, 0) is a.
+inline int32_t linear36_u(const int16_t* tab, int16_t n, int16_t iu, int16_t fu, int16_t jf) {
     const int16_t r0 = static_cast<int16_t>(iu * n + jf);
-    const int32_t a = lerp36(rd_i16(&tab[r0]), rd_i16(&tab[r0 + n]), fu);
-    return Length{rshr32<(gen::kDlFracBits + 15) - 28>(a)};
+    return lerp36(rd_i16(&tab[r0]), rd_i16(&tab[r0 + n]), fu);
 }
 
 }  // namespace detail
 
-// (Inline: the actuation calls it every tick.)
-inline void tendon_dl(Angle theta_u, Angle theta_f, const Tables& t, Length out[4]) {
+static_assert(gen::kDlFracBits + 15 == 36, "tendon_dl36 is in m * 2^36");
+
+// (Inline: the actuation calls it every tick.) out[i] in m * 2^36, |out| < 2^31.
+inline void tendon_dl36(Angle theta_u, Angle theta_f, const Tables& t, int32_t out[4]) {
     const int32_t half = static_cast<int32_t>(t.dl_half);
     const int16_t n = static_cast<int16_t>(2 * t.dl_half + 1);
     int16_t iu, fu, ju, gu, jf, ff, kf, hf;
     detail::grid(theta_u.raw, half, iu, fu);
     detail::grid(sat_neg32(theta_u.raw), half, ju, gu);
     if (theta_f.raw == 0) {  // no flexion (one-axis runs): +f and -f are the same grid column
-        out[0] = out[1] = detail::linear_u(t.dl, n, ju, gu, static_cast<int16_t>(half));
-        out[2] = out[3] = detail::linear_u(t.dl, n, iu, fu, static_cast<int16_t>(half));
+        out[0] = out[1] = detail::linear36_u(t.dl, n, ju, gu, static_cast<int16_t>(half));
+        out[2] = out[3] = detail::linear36_u(t.dl, n, iu, fu, static_cast<int16_t>(half));
         return;
     }
     detail::grid(theta_f.raw, half, jf, ff);
     detail::grid(sat_neg32(theta_f.raw), half, kf, hf);
-    out[0] = detail::bilinear(t.dl, n, ju, gu, kf, hf);  // tendon 1 (225 deg): (-u, -f)
-    out[1] = detail::bilinear(t.dl, n, ju, gu, jf, ff);  // tendon 2 (135 deg): (-u, +f)
-    out[2] = detail::bilinear(t.dl, n, iu, fu, kf, hf);  // tendon 4 (315 deg): (+u, -f)
-    out[3] = detail::bilinear(t.dl, n, iu, fu, jf, ff);  // tendon 5 (45 deg): (+u, +f)
+    out[0] = detail::bilinear36(t.dl, n, ju, gu, kf, hf);  // tendon 1 (225 deg): (-u, -f)
+    out[1] = detail::bilinear36(t.dl, n, ju, gu, jf, ff);  // tendon 2 (135 deg): (-u, +f)
+    out[2] = detail::bilinear36(t.dl, n, iu, fu, kf, hf);  // tendon 4 (315 deg): (+u, -f)
+    out[3] = detail::bilinear36(t.dl, n, iu, fu, jf, ff);  // tendon 5 (45 deg): (+u, +f)
 }
 
+// The same as lengths (Q3_28, rounded): for tests and telemetry.
+inline void tendon_dl(Angle theta_u, Angle theta_f, const Tables& t, Length out[4]) {
+    int32_t d[4];
+    tendon_dl36(theta_u, theta_f, t, d);
+    for (int i = 0; i < 4; ++i) out[i] = Length{rshr32<36 - 28>(d[i])};
+}
 
 }  // namespace wrist

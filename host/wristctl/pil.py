@@ -87,11 +87,11 @@ def plant_args(cfg=None, plant_options=None) -> list[str]:
 # Functions the harness times by program counter (demangled-name prefix -> JSON key), in order
 # of priority: the harness times at most MEASURE_MAX (16) of them, and functions inlined in this
 # build have no symbol (they are then part of their caller's figure).
-MEASURED = {"wrist::Controller::tick(": "controller_tick", "wrist::control_step(": "smc_law",
+MEASURED = {"wrist::Controller::tick(": "controller_tick", "wrist::smc_law(": "smc_law",
             "wrist::Device::tick(": "device_tick", "wrist::StepPlanner::plan_moving(": "plan_moving",
             "wrist::Device::encode_telemetry(": "telemetry", "wrist::est_predict(": "est_predict",
             "wrist::est_correct(": "est_correct", "wrist::act_tensions(": "act_tensions",
-            "wrist::act_steps(": "act_steps", "wrist::(anonymous namespace)::smc_paper(": "smc_paper",
+            "wrist::act_steps(": "act_steps", "wrist::smc_paper_law(": "smc_paper",
             "wrist::encode_frame(": "encode_frame", "wrist::Device::on_frame(": "on_frame",
             "wrist::Device::queue_telemetry(": "telemetry_queue",
             "wrist::(anonymous namespace)::motor_step(": "act_motor_step", "wrist::tendon_dl(": "tendon_dl",

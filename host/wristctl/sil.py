@@ -152,6 +152,7 @@ def lib() -> ctypes.CDLL:
         "wr_fx_sub": ([i32, i32], i32),
         "wr_fx_neg": ([i32], i32),
         "wr_fx_mulk": ([i32, i16, ctypes.c_int], i32),
+        "wr_fx_mulf": ([i32, i16, ctypes.c_int], i32),
         "wr_fx_rshr": ([i32, ctypes.c_int], i32),
         "wr_fx_shl": ([i32, ctypes.c_int], i32),
         "wr_fx_mul_wide_28_24_24": ([i32, i32], i32),
