@@ -75,9 +75,7 @@ __attribute__((noinline)) Force smc_law(const gen::Params& p, const Tables& t, A
     return out;
 }
 
-namespace {
-
-Force pid(const gen::Params& p, AxisControl& c, const AxisRef& ref, Angle theta, Sigma& sigma, bool& sat) {
+__attribute__((noinline)) Force pid_law(const gen::Params& p, AxisControl& c, const AxisRef& ref, Angle theta, Sigma& sigma, bool& sat) {
     const Angle e{sat_sub32(ref.pos.raw, theta.raw)};
     sigma = convert<20>(e);
     if (!c.pid_init) {
@@ -98,21 +96,5 @@ Force pid(const gen::Params& p, AxisControl& c, const AxisRef& ref, Angle theta,
     return out;
 }
 
-}  // namespace
-
-Force control_step(ControllerKind kind, const gen::Params& p, const Tables& t, AxisControl& c,
-                   const AxisRef& ref, Angle theta, Rate omega, Sigma& sigma_out, bool& saturated) {
-    switch (kind) {
-        case ControllerKind::SmcPaper:
-            return smc_paper_law(false, p, t, ref, theta, omega, sigma_out, saturated);
-        case ControllerKind::SmcSgn:
-            return smc_paper_law(true, p, t, ref, theta, omega, sigma_out, saturated);
-        case ControllerKind::Smc:
-            return smc_law(p, t, c, ref, theta, omega, sigma_out, saturated);
-        case ControllerKind::Pid:
-        default:
-            return pid(p, c, ref, theta, sigma_out, saturated);
-    }
-}
 
 }  // namespace wrist

@@ -44,9 +44,23 @@ Force smc_paper_law(bool sgn, const gen::Params& p, const Tables& t, const AxisR
 Force smc_law(const gen::Params& p, const Tables& t, AxisControl& c, const AxisRef& ref, Angle theta, Rate omega,
               Sigma& sigma, bool& sat);
 
+Force pid_law(const gen::Params& p, AxisControl& c, const AxisRef& ref, Angle theta, Sigma& sigma, bool& sat);
+
 // One control step. Returns the clipped force; sigma_out gets the sliding variable (the
 // error e for the PID); *saturated is set when the force was clipped.
-Force control_step(ControllerKind kind, const gen::Params& p, const Tables& t, AxisControl& c,
-                   const AxisRef& ref, Angle theta, Rate omega, Sigma& sigma_out, bool& saturated);
+inline Force control_step(ControllerKind kind, const gen::Params& p, const Tables& t, AxisControl& c,
+                          const AxisRef& ref, Angle theta, Rate omega, Sigma& sigma_out, bool& saturated) {
+    switch (kind) {
+        case ControllerKind::SmcPaper:
+            return smc_paper_law(false, p, t, ref, theta, omega, sigma_out, saturated);
+        case ControllerKind::SmcSgn:
+            return smc_paper_law(true, p, t, ref, theta, omega, sigma_out, saturated);
+        case ControllerKind::Smc:
+            return smc_law(p, t, c, ref, theta, omega, sigma_out, saturated);
+        case ControllerKind::Pid:
+        default:
+            return pid_law(p, c, ref, theta, sigma_out, saturated);
+    }
+}
 
 }  // namespace wrist

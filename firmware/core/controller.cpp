@@ -30,47 +30,65 @@ void Controller::set_kind(ControllerKind kind) {
     }
 }
 
+namespace {
+
+// One axis's control step and what the tick reports of it; returns the force.
+// (Always inlined per axis: the tick's state stays in registers, no loop over the axes.)
+__attribute__((always_inline)) inline Force axis_control(ControllerKind kind, const gen::Params& p, const Tables& t,
+                                                         AxisControl& c, const AxisRef& ref, const AxisEstimator& e,
+                                                         TickOutput& out, int a, Angle& next, uint8_t& flags) {
+    bool sat = false;
+    const Force u = control_step(kind, p, t, c, ref, e.theta, e.omega, out.sigma[a], sat);
+    if (sat) flags |= kTickForceClipped;
+    out.force[a] = u;
+    out.theta[a] = e.theta;
+    out.omega[a] = e.omega;
+    next = Angle{sat_add32(e.theta.raw, mulf_raw<24 + 24 - 28>(e.omega.raw, p.est_dt.raw))};  // at the end of this tick
+    return u;
+}
+
+__attribute__((always_inline)) inline Force mean_force(Force a, Force b) {
+    return Force{sar32<1>(a.raw) + sar32<1>(b.raw)};
+}
+
+}  // namespace
+
 void Controller::tick(const TickInput& in, TickOutput& out) {
     const gen::Params& p = *p_;
+    const bool both = axes_ == 2;
     uint8_t flags = 0;
     // (1) estimate
-    for (int a = 0; a < axes_; ++a) {
-        if (started_) {
-            const Force mean{rshr32<1>(u_last_[a].raw) + rshr32<1>(u_last2_[a].raw)};
-            est_predict(est_[a], p, mean);
-        }
+    if (started_) {
+        est_predict(est_[0], p, mean_force(u_last_[0], u_last2_[0]));
+        if (both) est_predict(est_[1], p, mean_force(u_last_[1], u_last2_[1]));
     }
     if (in.camera.valid) {
         const HistoryAge age = est_age(in.now_us - in.camera.capture_us);
-        bool ok = true;
-        for (int a = 0; a < axes_; ++a) ok = est_correct(est_[a], p, in.camera.angle[a], age) && ok;
+        bool ok = est_correct(est_[0], p, in.camera.angle[0], age);
+        if (both) ok = est_correct(est_[1], p, in.camera.angle[1], age) && ok;
         flags = static_cast<uint8_t>(flags | (ok ? kTickSampleUsed : kTickSampleRejected));
     }
     started_ = 1;
     // (2) control
-    Angle next[kAxes];
-    for (int a = 0; a < kAxes; ++a) {
-        if (a >= axes_) {
-            out.force[a] = Force{0};
-            out.sigma[a] = Sigma{0};
-            out.theta[a] = est_[a].theta;
-            out.omega[a] = est_[a].omega;
-            next[a] = est_[a].theta;
-            continue;
-        }
-        bool sat = false;
-        const Force u = control_step(kind_, p, *t_, ctl_[a], in.ref[a], est_[a].theta, est_[a].omega, out.sigma[a], sat);
-        if (sat) flags |= kTickForceClipped;
-        out.force[a] = u;
-        out.theta[a] = est_[a].theta;
-        out.omega[a] = est_[a].omega;
-        u_last2_[a] = u_last_[a];
-        u_last_[a] = u;
-        next[a] = est_[a].theta + mulf<28>(est_[a].omega, p.est_dt);  // at the end of this tick
+    Angle next0, next1;
+    const Force u0 = axis_control(kind_, p, *t_, ctl_[0], in.ref[0], est_[0], out, 0, next0, flags);
+    u_last2_[0] = u_last_[0];
+    u_last_[0] = u0;
+    Force u1{0};
+    if (both) {
+        u1 = axis_control(kind_, p, *t_, ctl_[1], in.ref[1], est_[1], out, 1, next1, flags);
+        u_last2_[1] = u_last_[1];
+        u_last_[1] = u1;
+    } else {  // the flexion axis is held: no force, its estimate as it is
+        out.force[1] = Force{0};
+        out.sigma[1] = Sigma{0};
+        out.theta[1] = est_[1].theta;
+        out.omega[1] = est_[1].omega;
+        next1 = est_[1].theta;
     }
     // (3) actuate
-    const uint8_t ft = act_tensions(p, out.force[0], out.force[1], out.tension);
-    const uint8_t fs = act_steps(p, *t_, out.tension, next[0], next[1], motors_, out.steps);
+    const uint8_t ft = act_tensions(p, u0, u1, out.tension);
+    const uint8_t fs = act_steps(p, *t_, out.tension, next0, next1, motors_, out.steps);
     // the actuation's four flags are the tick's, three bits up
     static_assert(kActLifted << 3 == kTickLifted && kActTensionMax << 3 == kTickTensionMax &&
                       kActSpeed << 3 == kTickSpeedLimit && kActAccel << 3 == kTickAccelLimit,
