@@ -87,7 +87,7 @@ inline int32_t linear36_u(const int16_t* tab, int16_t n, int16_t iu, int16_t fu,
 static_assert(gen::kDlFracBits + 15 == 36, "tendon_dl36 is in m * 2^36");
 
 // (Inline: the actuation calls it every tick.) out[i] in m * 2^36, |out| < 2^31.
-inline void tendon_dl36(Angle theta_u, Angle theta_f, const Tables& t, int32_t out[4]) {
+__attribute__((noinline)) inline void tendon_dl36(Angle theta_u, Angle theta_f, const Tables& t, int32_t out[4]) {
     const int32_t half = static_cast<int32_t>(t.dl_half);
     const int16_t n = static_cast<int16_t>(2 * t.dl_half + 1);
     int16_t iu, fu, ju, gu, jf, ff, kf, hf;

@@ -91,10 +91,10 @@ MEASURED = {"wrist::Controller::tick(": "controller_tick", "wrist::smc_law(": "s
             "wrist::Device::tick(": "device_tick", "wrist::StepPlanner::plan_moving(": "plan_moving",
             "wrist::Device::encode_telemetry(": "telemetry", "wrist::est_predict(": "est_predict",
             "wrist::est_correct(": "est_correct", "wrist::act_tensions(": "act_tensions",
-            "wrist::act_steps(": "act_steps", "wrist::smc_paper_law(": "smc_paper",
+            "wrist::act_steps(": "act_steps", "wrist::tendon_dl36(": "tendon_dl", "wrist::smc_paper_law(": "smc_paper",
             "wrist::encode_frame(": "encode_frame", "wrist::Device::on_frame(": "on_frame",
             "wrist::Device::queue_telemetry(": "telemetry_queue",
-            "wrist::(anonymous namespace)::motor_step(": "act_motor_step", "wrist::tendon_dl(": "tendon_dl",
+            "wrist::(anonymous namespace)::motor_step(": "act_motor_step",
             "wrist::tanh_q16(": "tanh_q16", "wrist::(anonymous namespace)::target_of(": "act_target_of",
             "wrist::tmb_angle(": "tmb_angle", "wrist::udiv_q16(": "udiv_q16", "board::steps_queue(": "steps_queue",
             "wrist::Device::reference_at(": "reference_at", "wrist::FrameParser::feed(": "frame_feed"}
@@ -107,7 +107,7 @@ def function_addresses(elf: Path | str = AVR_ELF) -> dict[str, int]:
     out: dict[str, int] = {}
     for ln in r.stdout.splitlines():
         parts = ln.split(" ", 2)
-        if len(parts) == 3 and parts[1] in ("T", "t"):
+        if len(parts) == 3 and parts[1] in ("T", "t", "W", "w"):
             for prefix, key in MEASURED.items():
                 if parts[2].startswith(prefix) and key not in out:
                     out[key] = int(parts[0], 16)
