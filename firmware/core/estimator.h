@@ -32,8 +32,6 @@ struct AxisEstimator {
 };
 
 void est_reset(AxisEstimator& e, Angle theta0);
-// Advance one tick with the mean force over it, and record the prediction for the new tick.
-void est_predict(AxisEstimator& e, const gen::Params& p, Force u_mean);
 // A sample's age as a place in the history: whole ticks back and the fraction of the next
 // tick (Q15). The same for every axis of a sample: computed once per sample.
 struct HistoryAge {
@@ -44,9 +42,70 @@ struct HistoryAge {
 HistoryAge est_age(uint32_t age_us);
 // Apply a camera sample captured at `age` before the current tick. Returns false (and changes
 // nothing) when the sample is older than the history.
-bool est_correct(AxisEstimator& e, const gen::Params& p, Angle y, const HistoryAge& age);
 bool est_correct(AxisEstimator& e, const gen::Params& p, Angle y, uint32_t age_us);
 // The predicted angle at the current tick's time minus age_us (for tests and telemetry).
 Angle est_history(const AxisEstimator& e, uint32_t age_us);
+
+namespace detail {
+
+// History and correction sum wrap modulo 2^32: only their sum (an angle in range) is used.
+inline int32_t wrap_add(int32_t a, int32_t b) {
+    return static_cast<int32_t>(static_cast<uint32_t>(a) + static_cast<uint32_t>(b));
+}
+inline int32_t wrap_sub(int32_t a, int32_t b) {
+    return static_cast<int32_t>(static_cast<uint32_t>(a) - static_cast<uint32_t>(b));
+}
+
+inline int32_t hist_at(const AxisEstimator& e, uint16_t back) {
+    return wrap_add(e.hist[(e.head - back) & (kHistory - 1)], e.corr);
+}
+
+inline Angle est_history_at(const AxisEstimator& e, const HistoryAge& age) {
+    const uint16_t avail = static_cast<uint16_t>(e.filled - 1);  // oldest usable age in ticks
+    if (age.ticks >= avail) return Angle{hist_at(e, avail)};
+    const int32_t a = hist_at(e, age.ticks);
+    if (age.frac == 0) return Angle{a};
+    const int32_t b = hist_at(e, static_cast<uint16_t>(age.ticks + 1));
+    // b - a: one tick of motion (|b - a| << 2^31), the interpolated point lies between them
+    return Angle{a + mulf_raw<15>(b - a, age.frac)};
+}
+
+}  // namespace detail
+
+
+// Products truncate (mulf, fixed.h). The three model terms are small (|u + b| <= 2 force_max
+// times dt/m, the others by their tiny coefficients), so they sum without saturation; the two
+// state updates saturate.
+// Advance one tick with the mean force over it, and record the prediction for the new tick.
+// (Inline: the tick calls it per axis.)
+__attribute__((always_inline)) inline void est_predict(AxisEstimator& e, const gen::Params& p, Force u_mean) {
+    const int32_t w0 = e.omega.raw;
+    const int32_t th = e.theta.raw;
+    const int32_t f = u_mean.raw + e.bias.raw;  // both within +-force_max (clipped, clamped)
+    const int32_t dw = mulf_raw<19 + 24 - 24>(f, p.est_dt_m.raw) - mulf_raw<22 + 24 - 24>(w0, p.est_cdt_m.raw) -
+                       mulf_raw<20 + 28 - 24>(th, p.est_kdt_m.raw);
+    const int32_t w1 = sat_add32(w0, dw);
+    const int32_t wm = sar32<1>(w0) + sar32<1>(w1);
+    e.theta = Angle{sat_add32(th, mulf_raw<24 + 24 - 28>(wm, p.est_dt.raw))};
+    e.omega = Rate{w1};
+    const uint8_t h = static_cast<uint8_t>((e.head + 1) & (kHistory - 1));
+    e.head = h;
+    e.hist[h] = detail::wrap_sub(e.theta.raw, e.corr);
+    if (e.filled < kHistory) ++e.filled;
+}
+
+// Apply a camera sample captured at `age` before the current tick. Returns false (and changes
+// nothing) when the sample is older than the history. (Inline: the tick calls it per axis.)
+__attribute__((always_inline)) inline bool est_correct(AxisEstimator& e, const gen::Params& p, Angle y,
+                                                       const HistoryAge& age) {
+    if (!age.usable) return false;
+    const int32_t nu = sat_sub32(y.raw, detail::est_history_at(e, age).raw);
+    const int32_t dth = mulf_raw<14 + 28 - 28>(nu, p.est_l1.raw);
+    e.theta = Angle{sat_add32(e.theta.raw, dth)};
+    e.omega = Rate{sat_add32(e.omega.raw, mulf_raw<8 + 28 - 24>(nu, p.est_l2.raw))};
+    e.bias = clamp(Force{sat_add32(e.bias.raw, mulf_raw<10 + 28 - 24>(nu, p.est_l3.raw))}, -p.force_max, p.force_max);
+    e.corr = detail::wrap_add(e.corr, dth);
+    return true;
+}
 
 }  // namespace wrist

@@ -329,22 +329,37 @@ def _fn(s: dict[str, Any], key: str) -> dict[str, int] | None:
     return f if f and f.get("calls") else None
 
 
-def bench_controller(elf: Path | str | None = None, hold_s: float = 0.6) -> dict[str, Any]:
-    """The real controller in the image: the device armed (both axes, holding its reference,
-    camera silent) through the link, in real time; overruns are not latched (PK6) so that the
+def bench_controller(elf: Path | str | None = None, hold_s: float = 0.6, camera: str | None = "ideal",
+                     controller: str = "smc") -> dict[str, Any]:
+    """The real controller in the image, through the link in real time: the device armed, then
+    `controller` started on a trajectory that holds 0 (both axes, a target every 10 ms), with the twin's
+    pose as `camera` feedback (None: silent). Overruns are not latched (PK6) so that the
     controller keeps running when it is slower than 1 kHz. Cycle figures from the harness."""
+    from .device_camera import PoseCamera
     from .link.client import Client
     from .link.transport import Transport
 
     elf = elf or build_avr()
-    with start_pil(elf, no_overrun_fault=True, pose=False) as p:
+    with start_pil(elf, no_overrun_fault=True, pose=camera is not None) as p:
         t = Transport(p.port)
         t.open()
         c = Client(t)
+        cam = None
         try:
             c.hello(force=True)
+            if camera is not None:
+                cam = PoseCamera(c, p.pose_socket, camera)
+                cam.enabled.set()
+                cam.start()
             before = p.summary()
             c.command("arm")
+            tel = c.telemetry(timeout=1.0)
+            t0 = ((tel[-1]["t_us"] if tel else 0) + 50_000) & 0xFFFFFFFF
+            n = int((hold_s + 0.3) / 0.010)  # 10 ms points, all 0 (a frame holds 13)
+            for i in range(0, n, 13):
+                c.request("targets", t0_us=(t0 + i * 10_000) & 0xFFFFFFFF, dt_us=10_000,
+                          points=[(0, 0)] * min(13, n - i))
+            c.command("start_trajectory", controller=controller)
             deadline = time.monotonic() + hold_s
             while time.monotonic() < deadline:
                 c.ping()
@@ -352,6 +367,8 @@ def bench_controller(elf: Path | str | None = None, hold_s: float = 0.6) -> dict
             s = p.summary()
             c.command("disarm")
         finally:
+            if cam is not None:
+                cam.stop()
             c.close()
     return {"before": before, "armed": s}
 
