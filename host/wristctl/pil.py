@@ -330,17 +330,19 @@ def _fn(s: dict[str, Any], key: str) -> dict[str, int] | None:
 
 
 def bench_controller(elf: Path | str | None = None, hold_s: float = 0.6, camera: str | None = "ideal",
-                     controller: str = "smc") -> dict[str, Any]:
+                     controller: str = "smc", pattern: int = 0, level: int = 0) -> dict[str, Any]:
     """The real controller in the image, through the link in real time: the device armed, then
     `controller` started on a trajectory that holds 0 (both axes, a target every 10 ms), with the twin's
     pose as `camera` feedback (None: silent). Overruns are not latched (PK6) so that the
-    controller keeps running when it is slower than 1 kHz. Cycle figures from the harness."""
+    controller keeps running when it is slower than 1 kHz. pattern/level: a step test pattern
+    drives the motors meanwhile (the controller's step targets are then ignored). Cycle figures
+    from the harness."""
     from .device_camera import PoseCamera
     from .link.client import Client
     from .link.transport import Transport
 
     elf = elf or build_avr()
-    with start_pil(elf, no_overrun_fault=True, pose=camera is not None) as p:
+    with start_pil(elf, no_overrun_fault=True, pose=camera is not None, pattern=pattern, level=level) as p:
         t = Transport(p.port)
         t.open()
         c = Client(t)
@@ -413,8 +415,9 @@ def bench_avr(*, sweep_ms: float = 2000.0, level_ms: float = 600.0, controller: 
     Step figures: step pattern 1 (all four motors sweeping, reversals included) for the ISR,
     timing and RAM figures, then pattern 2 (four motors ping-pong) at rising speed levels:
     step_rate_max is the highest aggregate rate at which no rising edge was late and no DM542
-    limit was broken (the device idle: its controller does not run there). Controller figures:
-    bench_controller() (the device armed, both axes), functions timed by program counter."""
+    limit was broken, first with the device idle, then (step_rate_max_controller_running) with
+    its controller running as in bench_controller(). Controller figures: bench_controller()
+    (running, both axes, the ideal camera), functions timed by program counter."""
     elf = build_avr()
     build_pil()
     size = avr_size(elf)
@@ -454,6 +457,19 @@ def bench_avr(*, sweep_ms: float = 2000.0, level_ms: float = 600.0, controller: 
     out["flash_bytes"] = size["flash_bytes"]
     out["smc_law_cycles"] = None
     if controller:
+        running_levels = []
+        out["step_rate_max_controller_running"] = 0
+        for level in range(8):
+            s = bench_controller(elf, hold_s=0.4, pattern=2, level=level)["armed"]
+            rate = 4 * 5000 * (level + 1)
+            ok = s["step_edges_late"] == 0 and s["dm542_violations"] == 0 and s["step_edges_unplanned"] == 0
+            running_levels.append({"level": level, "aggregate_steps_s": rate, "ok": ok, "late": s["step_edges_late"],
+                                   "step_error_cycles_max": s["step_error_cycles_max"], "cpu_load": s["cpu_load"],
+                                   "tick_overruns": s["tick_overruns"]})
+            if not ok:
+                break
+            out["step_rate_max_controller_running"] = rate
+        out["step_rate_levels_controller_running"] = running_levels
         ctl = bench_controller(elf)["armed"]
         for k in ("min", "median", "max"):
             out[f"control_tick_cycles_{k}"] = ctl[f"control_tick_cycles_{k}"]
@@ -461,16 +477,19 @@ def bench_avr(*, sweep_ms: float = 2000.0, level_ms: float = 600.0, controller: 
         out["cpu_load_1khz"] = ctl["cpu_load"]
         for key, name in (("controller_tick", "controller_tick_cycles"), ("smc_law", "smc_law_cycles_all"),
                           ("device_tick", "device_tick_cycles"), ("telemetry", "telemetry_cycles"),
-                          ("est_predict", "estimator_predict_cycles"), ("act_tensions", "actuation_tensions_cycles"),
+                          ("act_steps", "actuation_steps_cycles"), ("act_tensions", "actuation_tensions_cycles"),
                           ("tendon_dl", "tendon_dl_cycles"), ("tanh_q16", "tanh_cycles"),
                           ("encode_frame", "encode_frame_cycles")):
             f = _fn(ctl, key)
             out[name] = {k: f[k] for k in ("min", "median", "max")} if f else None
         f = _fn(ctl, "smc_law")
         out["smc_law_cycles"] = f["max"] if f else None
+        f = _fn(bench_controller(elf, controller="smc-paper")["armed"], "smc_paper")
+        out["smc_paper_law_cycles"] = f["max"] if f else None
         out["ram_bytes_max"] = max(out["ram_bytes_max"], ctl["ram_bytes_max"])
         out["stack_max_bytes"] = max(out["stack_max_bytes"], ctl["stack_max_bytes"])
-        out["controller_mode"] = "armed hold, both axes (ulnar-30 cannot run: the tick overruns, see control_tick_cycles)"
+        out["controller_mode"] = ("running, both axes, holding 0 with the ideal camera's feedback every tick and "
+                                  "telemetry every tick (bench_controller)")
     out["budgets"] = BUDGETS
     out["within_budget"] = {
         "control_tick_cycles_max": (out.get("control_tick_cycles_max") or 10**9) <= 2000,
@@ -478,7 +497,7 @@ def bench_avr(*, sweep_ms: float = 2000.0, level_ms: float = 600.0, controller: 
         "step_isr_cycles_max": out["step_isr_cycles_max"] <= 150,
         "step_error_cycles_max": out["step_error_cycles_max"] <= 16,
         "dm542_violations": out["dm542_violations"] == 0,
-        "step_rate_max": rate_max >= 40000,
+        "step_rate_max": min(rate_max, out.get("step_rate_max_controller_running", rate_max)) >= 40000,
         "ram_bytes_max": out["ram_bytes_max"] <= 4096,
     }
     return out
