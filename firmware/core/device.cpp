@@ -1,5 +1,7 @@
 #include "device.h"
 
+#include "stepper.h"  // udiv_q16
+
 namespace wrist {
 
 using proto::Error;
@@ -127,12 +129,92 @@ inline uint32_t q16s_to_us(int32_t q) { return static_cast<uint32_t>((static_cas
 inline int32_t us_to_q16s(uint32_t us) { return static_cast<int32_t>((static_cast<int64_t>(us) << 16) / 1000000); }
 inline bool later(uint32_t a, uint32_t b) { return static_cast<int32_t>(a - b) > 0; }  // a after b
 
-// floor((dt << 12) / T) for T <= 2^19 and dt <= T (0 .. 4096): a 13-step restoring division (no
-// 32-bit division per tick); otherwise the division itself.
-inline int32_t frac12_of(uint32_t dt, uint32_t T) {
-  if (dt > T) return static_cast<int32_t>((dt << 12) / T);
-  uint32_t n = dt << 12, m = T << 12;
+// ---- target interpolation without 64-bit arithmetic ---------------------------------------------
+// 16 x 16 -> 32 (noinline: avr-gcc then calls its short widening routine, not the 32 x 32 one)
+__attribute__((noinline)) uint32_t mul16u(uint16_t a, uint16_t b) { return static_cast<uint32_t>(a) * b; }
+// a << 14 as (a << 16) >> 2: byte moves and two shifts (avr-gcc loops over 14 one-bit shifts)
+inline int32_t angle16_q28(int16_t a) {
+  return static_cast<int32_t>(static_cast<uint32_t>(static_cast<uint16_t>(a)) << 16) >> 2;
+}
+inline uint16_t mag16(int32_t v) { return static_cast<uint16_t>(v < 0 ? -v : v); }       // |v| <= 65535
+
+// floor(n / t) and n mod t for 0 < t <= 0xFFFF and n < t 2^16 (the quotient fits 16 bits): 16
+// shift-subtract steps on a 16-bit remainder (a carry out of its shift means >= 2^16 > t), the
+// quotient bits shifted in where the dividend's bits leave. On the AVR in assembly (13 cycles a
+// step; avr-gcc 5.4 needs 25); the same values in C elsewhere.
+uint16_t udiv32_16(uint32_t n, uint16_t t, uint16_t& rem) {
+  uint16_t r = static_cast<uint16_t>(n >> 16), q = static_cast<uint16_t>(n);
+#if defined(__AVR__)
+  uint8_t i = 16;
+  __asm__(
+      "1:\n\t"
+      "lsl  %A[q]\n\t"
+      "rol  %B[q]\n\t"
+      "rol  %A[r]\n\t"
+      "rol  %B[r]\n\t"
+      "brcs 2f\n\t"
+      "cp   %A[r], %A[t]\n\t"
+      "cpc  %B[r], %B[t]\n\t"
+      "brlo 3f\n\t"
+      "2:\n\t"
+      "sub  %A[r], %A[t]\n\t"
+      "sbc  %B[r], %B[t]\n\t"
+      "ori  %A[q], 1\n\t"
+      "3:\n\t"
+      "dec  %[i]\n\t"
+      "brne 1b\n\t"
+      : [q] "+d"(q), [r] "+r"(r), [i] "+r"(i)
+      : [t] "r"(t));
+#else
+  for (uint8_t i = 0; i < 16; ++i) {
+    const bool carry = (r & 0x8000u) != 0;
+    r = static_cast<uint16_t>((r << 1) | (q >> 15));
+    q = static_cast<uint16_t>(q << 1);
+    if (carry || r >= t) {
+      r = static_cast<uint16_t>(r - t);
+      q = static_cast<uint16_t>(q | 1u);
+    }
+  }
+#endif
+  rem = r;
+  return q;
+}
+
+// div_round(+-m * C, T) (C <= 65536, 0 < T <= 0xFFFF) into out, exactly; false (out kept) when it
+// does not fit int32. With m = qm T + rm: m C / T = qm C + rm C / T, where both quotients fit
+// 16 bits (udiv32_16) and rm C < 2^32.
+bool div_round_scaled(bool neg, uint32_t m, uint32_t C, uint16_t T, int32_t& out) {
+  if (m >= (static_cast<uint32_t>(T) << 16)) return false;  // >= 2^16 C / ... : beyond int32
+  uint16_t rm = 0, unused = 0;
+  const uint16_t qm = udiv32_16(m, T, rm);
+  const bool shift = C == 65536u;
+  const uint32_t hi = shift ? static_cast<uint32_t>(qm) << 16 : mul16u(qm, static_cast<uint16_t>(C));
+  const uint32_t rc = shift ? static_cast<uint32_t>(rm) << 16 : mul16u(rm, static_cast<uint16_t>(C));
+  const uint32_t q = hi + udiv32_16(rc + T / 2u, T, unused);  // < (qm + 1) C <= 2^32
+  if (q > (neg ? 0x80000000u : 0x7FFFFFFFu)) return false;
+  out = neg ? static_cast<int32_t>(0u - q) : static_cast<int32_t>(q);
+  return true;
+}
+
+// Slope (Q24 rad/s) of an angle16 difference d over T us: div_round(d 2^10 10^6, T); 0 when it
+// does not fit. d 2^10 10^6 = (d 15625) 2^16.
+int32_t slope_q24(int32_t d, uint32_t T) {
+  int32_t s = 0;
+  if (T <= 0xFFFFu) div_round_scaled(d < 0, mul16u(mag16(d), 15625), 65536u, static_cast<uint16_t>(T), s);
+  else fit32(div_round(static_cast<int64_t>(d) * p2(10) * 1000000, static_cast<int64_t>(T)), s);
+  return s;
+}
+
+// floor((dt << 12) / T) and its remainder for dt <= T <= 2^19 (0 .. 4096).
+uint16_t frac12_div(uint32_t dt, uint32_t T, uint32_t& rem) {
+  if (T <= 0xFFFFu && dt < T) {
+    uint16_t r = 0;
+    const uint16_t q = udiv32_16(dt << 12, static_cast<uint16_t>(T), r);
+    rem = r;
+    return q;
+  }
   uint16_t q = 0;
+  uint32_t n = dt << 12, m = T << 12;
   for (uint8_t i = 0; i < 13; ++i) {
     q = static_cast<uint16_t>(q << 1);
     if (n >= m) {
@@ -141,8 +223,12 @@ inline int32_t frac12_of(uint32_t dt, uint32_t T) {
     }
     m >>= 1;
   }
+  rem = n;
   return q;
 }
+
+constexpr uint32_t kNoDt = 0xFFFFFFFFu;  // Segment::f_dt: no known fraction
+constexpr uint32_t kTickUs = 1000;       // the board's tick period (the fraction's fast step)
 
 }  // namespace
 
@@ -180,13 +266,12 @@ void Device::init(const DeviceBoard& board) {
     hold_ref_[a].vel = Rate{0};
     hold_ref_[a].acc = Accel{0};
     last_ref_[a] = hold_ref_[a];
-    seg_s01_[a] = Rate{0};
-    seg_dv_[a] = 0;
-    seg_acc_[a] = Accel{0};
   }
-  seg_t0_ = 0;
-  seg_has_next_ = false;
-  s12_valid_ = false;
+  for (Segment& g : seg_) {
+    g = Segment();
+    g.f_dt = kNoDt;
+  }
+  cur_ = 0;
   for (int a = 0; a < kAxes; ++a) {
     out_.force[a] = Force{0};
     out_.sigma[a] = Sigma{0};
@@ -547,7 +632,7 @@ Error Device::exec_command(uint8_t id, const uint8_t* p, uint8_t n, uint32_t now
           hold_ref_[a].vel = Rate{0};
           hold_ref_[a].acc = Accel{0};
         }
-        t_count_ = 0;
+        clear_targets();
         state_ = State::kArmed;
       }
       return Error::kOk;
@@ -565,7 +650,7 @@ Error Device::exec_command(uint8_t id, const uint8_t* p, uint8_t n, uint32_t now
       faults_ = static_cast<uint16_t>(faults_ & ~m.mask);
       if (state_ == State::kFault && (faults_ & kStateFaultMask) == 0) {
         state_ = State::kIdle;
-        t_count_ = 0;
+        clear_targets();
       }
       return Error::kOk;
     }
@@ -673,16 +758,16 @@ void Device::enter_armed(bool reset_controller) {
     hold_ref_[a].acc = Accel{0};
     last_ref_[a] = hold_ref_[a];
   }
-  seg_t0_ = 0;
-  seg_has_next_ = false;
-  t_count_ = 0;
+  seg_[cur_].t0 = 0;  // the next tick computes its segment (the coefficients are kept, as ever)
+  seg_[cur_].has_next = false;
+  clear_targets();
   drivers_ = true;
   last_frame_us_ = now_us_;
   state_ = State::kArmed;
 }
 
 void Device::enter_idle() {
-  t_count_ = 0;
+  clear_targets();
   state_ = State::kIdle;  // tick(): relax to the rest position, then disable the drivers
   relax_disable_ = true;
 }
@@ -701,7 +786,7 @@ void Device::latch(Fault f, uint8_t index, int32_t value_q16, uint32_t now_us) {
       fault_t_us_ = now_us;
       hold_phase_ = f != Fault::kEstop;
       relax_disable_ = f == Fault::kEstop;
-      t_count_ = 0;
+      clear_targets();
     } else if (f == Fault::kEstop) {
       hold_phase_ = false;
       relax_disable_ = true;
@@ -727,6 +812,102 @@ bool Device::fault_cause_persists(uint16_t bits) const {
   return false;
 }
 
+// The coefficients of the segment starting at targets_[head] (and the fraction's tick step), as
+// the reference has always been defined: s01 = div_round(d01 2^10 10^6, T) and, through a parabola
+// over e0, e1, e2, acc = div_round(2 10^6 (s12 - s01), 16 (T + T2)) and dv = div_round(2 T (s12 -
+// s01), T + T2). Evenly spaced points (T = T2 <= 65535 us, every point of one targets message):
+// acc = div_round(62500 (s12 - s01), T) and dv = s12 - s01, exactly, in 32 bits; otherwise (a
+// message boundary with another spacing) the 64-bit divisions. s01 is the current segment's s12
+// when that one ended at these two points.
+void Device::compute_segment(Segment& s, uint16_t head, bool has_next) const {
+  const TargetPoint& e0 = targets_[head];
+  const TargetPoint& e1 = targets_[(head + 1) % kTargetCapacity];
+  const TargetPoint& e2 = targets_[(head + 2) % kTargetCapacity];
+  const uint32_t T = e1.t_us - e0.t_us;
+  const uint32_t T2 = has_next ? e2.t_us - e1.t_us : T;
+  const Segment& c = seg_[cur_];
+  const bool reuse = &c != &s && c.has_next && c.t1 == e0.t_us && c.t2 == e1.t_us;
+  const bool even = T == T2 && T <= 0xFFFFu;
+  for (int a = 0; a < kAxes; ++a) {
+    int32_t s01 = 0, s12 = 0, acc = 0, dv = 0;
+    if (reuse && c.a12[0][a] == e0.a[a] && c.a12[1][a] == e1.a[a]) s01 = c.s12[a];
+    else s01 = slope_q24(static_cast<int32_t>(e1.a[a]) - e0.a[a], T);
+    if (has_next) {
+      s12 = slope_q24(static_cast<int32_t>(e2.a[a]) - e1.a[a], T2);
+      if (even) {
+        // ds = s12 - s01 as sign and magnitude (< 2^32) in 32-bit arithmetic
+        const bool neg = s12 < s01;
+        const uint32_t m = neg ? static_cast<uint32_t>(s01) - static_cast<uint32_t>(s12)
+                               : static_cast<uint32_t>(s12) - static_cast<uint32_t>(s01);
+        div_round_scaled(neg, m, 62500u, static_cast<uint16_t>(T), acc);
+        if (m <= (neg ? 0x80000000u : 0x7FFFFFFFu)) dv = neg ? static_cast<int32_t>(0u - m) : static_cast<int32_t>(m);
+      } else {
+        const int64_t ds = static_cast<int64_t>(s12) - s01;
+        fit32(div_round(ds * 2 * 1000000, (static_cast<int64_t>(T) + T2) * 16), acc);
+        fit32(div_round(ds * 2 * static_cast<int64_t>(T), static_cast<int64_t>(T) + T2), dv);
+      }
+      s.a12[0][a] = e1.a[a];
+      s.a12[1][a] = e2.a[a];
+    }
+    s.s01[a] = Rate{s01};
+    s.dv[a] = dv;
+    s.acc[a] = Accel{acc};
+    s.s12[a] = s12;
+  }
+  s.t0 = e0.t_us;
+  s.t1 = e1.t_us;
+  s.t2 = e2.t_us;
+  s.has_next = has_next;
+  s.T = T;
+  s.f_dt = kNoDt;
+  s.f_qstep = 0xFFFFu;  // no tick step (segments shorter than a tick, or longer than 2^19 us)
+  if (T > kTickUs && T <= 0xFFFFu) {
+    uint16_t r = 0;
+    s.f_qstep = udiv32_16(kTickUs << 12, static_cast<uint16_t>(T), r);  // < 4096
+    s.f_rstep = r;
+  } else if (T > kTickUs && T <= (1UL << 19)) {
+    s.f_qstep = udiv_q16(kTickUs << 12, T);
+    s.f_rstep = (kTickUs << 12) - static_cast<uint32_t>(s.f_qstep) * T;
+  }
+}
+
+// frac12 = floor((dt << 12) / T) (dt <= T): one tick after the last one (or at the predicted first
+// tick) from the stored state by an addition; otherwise by a division (T and dt halved first
+// while T > 2^19, as the reference has always been defined).
+uint16_t Device::frac12_at(Segment& s, uint32_t T, uint32_t dt) const {
+  if (s.T == T && s.f_dt != kNoDt && s.f_qstep != 0xFFFFu) {
+    // whole ticks later (up to 4: a late tick skips some): one addition each
+    for (uint8_t k = 0; k < 4 && s.f_dt != dt && dt - s.f_dt < (1UL << 30); ++k) {
+      if (dt - s.f_dt < kTickUs) break;
+      uint32_t r = s.f_rem + s.f_rstep;
+      s.f_q = static_cast<uint16_t>(s.f_q + s.f_qstep);
+      if (r >= T) {
+        r -= T;
+        ++s.f_q;
+      }
+      s.f_rem = r;
+      s.f_dt += kTickUs;
+    }
+    if (dt == s.f_dt) return s.f_q;
+  }
+  uint32_t rem = 0;
+  if (T > (1UL << 19)) {
+    while (T > (1UL << 19)) {
+      T >>= 1;
+      dt >>= 1;
+    }
+    s.f_dt = kNoDt;
+    return frac12_div(dt, T, rem);
+  }
+  const uint16_t q = frac12_div(dt, T, rem);
+  if (s.T == T) {
+    s.f_dt = dt;
+    s.f_q = q;
+    s.f_rem = rem;
+  }
+  return q;
+}
+
 void Device::reference_at(uint32_t now_us, AxisRef ref[kAxes]) {
   while (t_count_ >= 2 && !later(targets_[(t_head_ + 1) % kTargetCapacity].t_us, now_us)) {
     t_head_ = static_cast<uint16_t>((t_head_ + 1) % kTargetCapacity);
@@ -746,51 +927,87 @@ void Device::reference_at(uint32_t now_us, AxisRef ref[kAxes]) {
     return;
   }
   const TargetPoint& e1 = targets_[(t_head_ + 1) % kTargetCapacity];
-  uint32_t T = e1.t_us - e0.t_us, dt = now_us - e0.t_us;
+  const uint32_t T = e1.t_us - e0.t_us, dt = now_us - e0.t_us;
   const bool has_next = t_count_ >= 3;
-  if (e0.t_us != seg_t0_ || (has_next && !seg_has_next_)) {
-    // once per segment: the slope s01 (Q24 rad/s) and, through a parabola over e0, e1, e2,
-    // the acceleration (Q20) and the velocity change dv across the segment (Q24)
-    const TargetPoint& e2 = targets_[(t_head_ + 2) % kTargetCapacity];
-    const uint32_t T2 = has_next ? e2.t_us - e1.t_us : T;
-    // s01 is the previous segment's s12 when that one ended at these two points (same inputs)
-    const bool reuse = s12_valid_ && s12_t_[0] == e0.t_us && s12_t_[1] == e1.t_us;
-    for (int a = 0; a < kAxes; ++a) {
-      const int64_t d01 = static_cast<int64_t>(e1.a[a]) - e0.a[a];
-      int32_t s01 = 0, s12 = 0, acc = 0, dv = 0;
-      if (reuse && s12_a_[0][a] == e0.a[a] && s12_a_[1][a] == e1.a[a]) s01 = s12_[a];
-      else fit32(div_round(d01 * p2(10) * 1000000, static_cast<int64_t>(T)), s01);
-      if (has_next) {
-        const int64_t d12 = static_cast<int64_t>(e2.a[a]) - e1.a[a];
-        fit32(div_round(d12 * p2(10) * 1000000, static_cast<int64_t>(T2)), s12);
-        const int64_t ds = static_cast<int64_t>(s12) - s01;
-        fit32(div_round(ds * 2 * 1000000, (static_cast<int64_t>(T) + T2) * 16), acc);
-        fit32(div_round(ds * 2 * static_cast<int64_t>(T), static_cast<int64_t>(T) + T2), dv);
-        s12_[a] = s12;
-        s12_a_[0][a] = e1.a[a];
-        s12_a_[1][a] = e2.a[a];
-      }
-      seg_s01_[a] = Rate{s01};
-      seg_dv_[a] = dv;
-      seg_acc_[a] = Accel{acc};
+  if (e0.t_us != seg_[cur_].t0 || (has_next && !seg_[cur_].has_next)) {
+    // a new segment (or its e2 arrived): the prepared one (background()), else computed now
+    Segment& p = seg_[cur_ ^ 1];
+    const bool prepared = p.ready && p.t0 == e0.t_us && p.t1 == e1.t_us && p.has_next == has_next &&
+                          (!has_next || p.t2 == targets_[(t_head_ + 2) % kTargetCapacity].t_us);
+    if (!prepared) compute_segment(p, t_head_, has_next);
+    cur_ = static_cast<uint8_t>(cur_ ^ 1);
+    seg_[cur_ ^ 1].ready = false;
+  }
+  Segment& s = seg_[cur_];
+  uint16_t frac12;  // 0 .. 4096
+  if (dt - s.f_dt == kTickUs && s.T == T && s.f_dt != kNoDt && s.f_qstep != 0xFFFFu) {
+    frac12 = static_cast<uint16_t>(s.f_q + s.f_qstep);  // the usual tick: one addition
+    uint32_t r = s.f_rem + s.f_rstep;
+    if (r >= T) {
+      r -= T;
+      ++frac12;
     }
-    s12_valid_ = has_next;
-    s12_t_[0] = e1.t_us;
-    s12_t_[1] = e2.t_us;
-    seg_t0_ = e0.t_us;
-    seg_has_next_ = has_next;
+    s.f_dt = dt;
+    s.f_q = frac12;
+    s.f_rem = r;
+  } else {
+    frac12 = frac12_at(s, T, dt);
   }
-  while (T > (1UL << 19)) {
-    T >>= 1;
-    dt >>= 1;
-  }
-  const int32_t frac12 = frac12_of(dt, T);  // 0 .. 4096
+  const uint16_t frac14 = static_cast<uint16_t>(frac12 << 2);
   for (int a = 0; a < kAxes; ++a) {
+    // e0 + d frac12 / 4096 in Q28 (angle16 << 14): |d| frac12 4 is one 16x16 product (|d| <= 65535)
     const int32_t d = static_cast<int32_t>(e1.a[a]) - static_cast<int32_t>(e0.a[a]);
-    ref[a].pos = Angle{static_cast<int32_t>(e0.a[a]) * 16384 + d * frac12 * 4};
-    ref[a].vel = Rate{sat_add32(seg_s01_[a].raw, mulk_raw<12>(seg_dv_[a], static_cast<int16_t>(frac12 - 2048)))};
-    ref[a].acc = seg_acc_[a];
+    const int32_t step = static_cast<int32_t>(mul16u(mag16(d), frac14));
+    ref[a].pos = Angle{angle16_q28(e0.a[a]) + (d < 0 ? -step : step)};
+    ref[a].vel = Rate{sat_add32(s.s01[a].raw, mulk_raw<12>(s.dv[a], static_cast<int16_t>(frac12 - 2048)))};
+    ref[a].acc = s.acc[a];
   }
+}
+
+// The segment the tick needs next: the current one once its e2 is buffered, else the one after.
+bool Device::segment_key(uint16_t& head, bool& has_next) const {
+  if (t_count_ < 2) return false;
+  const Segment& c = seg_[cur_];
+  if (targets_[t_head_].t_us != c.t0) {  // not started yet
+    head = t_head_;
+    has_next = t_count_ >= 3;
+    return true;
+  }
+  if (t_count_ >= 3 && !c.has_next) {
+    head = t_head_;
+    has_next = true;
+    return true;
+  }
+  if (t_count_ < 3) return false;
+  head = static_cast<uint16_t>((t_head_ + 1) % kTargetCapacity);
+  has_next = t_count_ >= 4;
+  return true;
+}
+
+void Device::background() {
+  uint16_t head = 0;
+  bool has_next = false;
+  if (!segment_key(head, has_next)) return;
+  Segment& p = seg_[cur_ ^ 1];
+  const TargetPoint& e0 = targets_[head];
+  if (p.ready && p.t0 == e0.t_us && p.t1 == targets_[(head + 1) % kTargetCapacity].t_us && p.has_next == has_next &&
+      (!has_next || p.t2 == targets_[(head + 2) % kTargetCapacity].t_us))
+    return;
+  compute_segment(p, head, has_next);
+  // The fraction at the segment's first tick, if the ticks keep coming every kTickUs after now_us_.
+  uint32_t first = now_us_ + kTickUs;
+  if (later(e0.t_us, first)) first += ((e0.t_us - first + kTickUs - 1u) / kTickUs) * kTickUs;
+  const uint32_t dt = first - e0.t_us;
+  if (dt < p.T && p.T <= (1UL << 19)) {
+    p.f_q = frac12_div(dt, p.T, p.f_rem);
+    p.f_dt = dt;
+  }
+  p.ready = true;
+}
+
+void Device::clear_targets() {
+  t_count_ = 0;
+  seg_[cur_ ^ 1].ready = false;
 }
 
 void Device::tick(uint32_t now_us) {

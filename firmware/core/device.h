@@ -8,6 +8,7 @@
 //   static wrist::Device dev;                    // one instance, static storage
 //   dev.init(board);                             // once, before the first tick (loads params)
 //   main loop:  while (uart_read(&b)) dev.rx_byte(b, micros_now);
+//               dev.background();
 //               while (dev.tx_pending()) { if (!uart_tx_free()) break; uart_write(dev.tx_pop()); }
 //   every 1 ms: dev.tick(now_us); then give dev.steps()[m] to the step planner of motor m
 //               and dev.drivers_enabled() to the ENABLE pins.
@@ -79,6 +80,10 @@ class Device {
   void note_tick_overrun();
   // The 1 kHz tick at MCU time now_us.
   void tick(uint32_t now_us);
+  // Work of the coming ticks done ahead, in the main loop (a few thousand cycles at most, once
+  // per target segment): the coefficients of the next target segment. Optional: without it the
+  // tick computes them itself (same values, slower tick).
+  void background();
 
   // Output of the last tick.
   const int32_t* steps() const { return steps_; }
@@ -174,16 +179,31 @@ class Device {
   uint16_t t_count_;
   AxisRef hold_ref_[kAxes];
   AxisRef last_ref_[kAxes];
-  Rate seg_s01_[kAxes];     // current segment: slope
-  int32_t seg_dv_[kAxes];   // velocity change across it (Q24)
-  Accel seg_acc_[kAxes];    // acceleration
-  uint32_t seg_t0_;         // its first point's time
-  bool seg_has_next_;       // computed with the point after it
-  // the last computed s12 and the two points it came from (the next segment's s01)
-  bool s12_valid_;
-  uint32_t s12_t_[2];
-  int16_t s12_a_[2][kAxes];
-  int32_t s12_[kAxes];
+  // One segment e0 -> e1 of the target buffer, ready for reference_at: what the tick needs
+  // beyond the two points (their slopes and the acceleration through e0, e1, e2), and the
+  // state of its interpolation fraction. Computed once per segment, normally by background()
+  // in the main loop before the segment starts (no division in the tick), else by the tick.
+  struct Segment {
+    uint32_t t0, t1, t2;      // e0's, e1's (and e2's) times: with has_next, the key
+    bool has_next;            // computed with the point e2 after e1
+    bool ready;               // (the prepared slot) holds a computed segment
+    Rate s01[kAxes];          // slope e0 -> e1 (Q24 rad/s)
+    int32_t dv[kAxes];        // velocity change across the segment (Q24)
+    Accel acc[kAxes];         // acceleration (Q20)
+    int32_t s12[kAxes];       // slope e1 -> e2 (the next segment's s01)
+    int16_t a12[2][kAxes];    // e1 and e2, which s12 came from
+    // frac12 = floor((dt << 12) / T) = f_q at dt = f_dt, remainder f_rem (f_dt = kNoDt: none);
+    // one tick later (dt + 1000 us) it is f_q + f_qstep, remainder f_rem + f_rstep (mod T).
+    uint32_t T;               // e1 - e0 the state belongs to
+    uint32_t f_dt, f_rem, f_rstep;
+    uint16_t f_q, f_qstep;
+  };
+  Segment seg_[2];            // seg_[cur_]: the current segment; the other: the prepared one
+  uint8_t cur_;
+  void compute_segment(Segment& s, uint16_t head, bool has_next) const;
+  bool segment_key(uint16_t& head, bool& has_next) const;  // the segment background() prepares
+  uint16_t frac12_at(Segment& s, uint32_t T, uint32_t dt) const;
+  void clear_targets();
 
   TickOutput out_;
   int32_t steps_[kMotors];

@@ -138,6 +138,7 @@ WR_API void wr_dev_feed(void* h, const uint8_t* bytes, int n) {
   NativeDevice* d = static_cast<NativeDevice*>(h);
   const uint32_t t = now_us(d);
   for (int i = 0; i < n; ++i) d->dev.rx_byte(bytes[i], t);
+  d->dev.background();  // as the AVR main loop does between ticks
   drain(d);
 }
 
@@ -147,6 +148,7 @@ WR_API int wr_dev_run(void* h, int n, double* trace) {
   const double dt = 1e-3 / S, inv_spm = 1.0 / d->steps_per_m;
   for (int k = 0; k < n; ++k) {
     d->dev.tick(now_us(d));
+    d->dev.background();
     drain(d);
     const int32_t* st = d->dev.steps();
     d->enable = d->dev.drivers_enabled() ? 1 : 0;
