@@ -81,11 +81,31 @@ __attribute__((always_inline)) inline uint32_t shl_bits(uint32_t a) {  // a << B
     return a << B;
 #endif
 }
-// a >> S (arithmetic), 0 <= S < 32.
+// floor(hi 2^B + lo / 2^(8-B)) for B = 1..3: hi shifted left by B bits, the top B bits of the
+// byte lo shifted in (the byte below hi in a wider value).
+template <int B>
+__attribute__((always_inline)) inline int32_t shl_in_bits(int32_t hi, uint8_t lo) {
+    static_assert(B >= 1 && B <= 3, "bit shift");
+#if defined(__AVR__)
+    __asm__(".rept %[b]\n\tlsl %[l]\n\trol %A[h]\n\trol %B[h]\n\trol %C[h]\n\trol %D[h]\n\t.endr"
+            : [h] "+r"(hi), [l] "+r"(lo) : [b] "n"(B));
+    return hi;
+#else
+    return static_cast<int32_t>(static_cast<uint32_t>(hi) << B) | static_cast<int32_t>(lo >> (8 - B));
+#endif
+}
+// a >> S (arithmetic), 0 <= S < 32. S = 8q + r: whole bytes by register moves, then r bits right
+// (4 cycles a bit) or, for r >= 5, one byte more and 8 - r bits back left (5 cycles a bit).
 template <int S>
 __attribute__((always_inline)) inline int32_t sar32(int32_t a) {
     static_assert(S >= 0 && S < 32, "shift out of range");
-    return sar_bits<S % 8>(S >= 24 ? (a >> 24) : S >= 16 ? (a >> 16) : S >= 8 ? (a >> 8) : a);
+    constexpr int Q = S / 8, R = S % 8;
+    if (R >= 5 && Q < 3) {
+        const int32_t hi = Q == 2 ? (a >> 24) : Q == 1 ? (a >> 16) : (a >> 8);
+        const uint8_t lo = static_cast<uint8_t>(static_cast<uint32_t>(a) >> (8 * Q));
+        return shl_in_bits<(R >= 5 ? 8 - R : 1)>(hi, lo);
+    }
+    return sar_bits<R>(S >= 24 ? (a >> 24) : S >= 16 ? (a >> 16) : S >= 8 ? (a >> 8) : a);
 }
 // a << S as unsigned (no saturation), 0 <= S < 32.
 template <int S>
