@@ -417,7 +417,10 @@ def bench_avr(*, sweep_ms: float = 2000.0, level_ms: float = 600.0, controller: 
     step_rate_max is the highest aggregate rate at which no rising edge was late and no DM542
     limit was broken, first with the device idle, then (step_rate_max_controller_running) with
     its controller running as in bench_controller(). Controller figures: bench_controller()
-    (running, both axes, the ideal camera), functions timed by program counter."""
+    (running, both axes, the ideal camera), functions timed by program counter.
+    control_tick_cycles_*: Controller::tick (the issue's control tick: both axes' estimator and
+    law, the tables, the actuation) over a whole ulnar-30 run (bench_controller_run);
+    board_tick_cycles_*: the whole 1 ms tick of the main loop (device, controller, step plans)."""
     elf = build_avr()
     build_pil()
     size = avr_size(elf)
@@ -470,16 +473,27 @@ def bench_avr(*, sweep_ms: float = 2000.0, level_ms: float = 600.0, controller: 
                 break
             out["step_rate_max_controller_running"] = rate
         out["step_rate_levels_controller_running"] = running_levels
-        ctl = bench_controller(elf)["armed"]
+        # the issue's control tick: Controller::tick (both axes: estimator, law, tables, actuation)
+        # over a whole ulnar-30 run; the board tick (device + controller + step planning) beside it
+        try:
+            ctl = bench_controller_run(elf)["running"]
+            out["controller_mode"] = ("ulnar-30 through the link as wristctl run --port pil does: both axes, "
+                                      "the ideal camera's feedback every tick, telemetry every tick")
+        except Exception as exc:  # the run needs the whole tick to fit: say why, measure the hold instead
+            ctl = bench_controller(elf)["armed"]
+            out["controller_mode"] = ("holding 0 (both axes, the ideal camera, telemetry every tick): the ulnar-30 "
+                                      f"run failed: {exc}")
+        f = _fn(ctl, "controller_tick")
         for k in ("min", "median", "max"):
-            out[f"control_tick_cycles_{k}"] = ctl[f"control_tick_cycles_{k}"]
-        out["control_tick_overruns"] = ctl["tick_overruns"]
+            out[f"control_tick_cycles_{k}"] = f[k] if f else None
+            out[f"board_tick_cycles_{k}"] = ctl[f"control_tick_cycles_{k}"]
+        out["board_tick_overruns"] = ctl["tick_overruns"]
         out["cpu_load_1khz"] = ctl["cpu_load"]
-        for key, name in (("controller_tick", "controller_tick_cycles"), ("smc_law", "smc_law_cycles_all"),
-                          ("device_tick", "device_tick_cycles"), ("telemetry", "telemetry_cycles"),
+        for key, name in (("smc_law", "smc_law_cycles_all"), ("device_tick", "device_tick_cycles"),
+                          ("reference_at", "reference_cycles"), ("telemetry", "telemetry_cycles"),
                           ("act_steps", "actuation_steps_cycles"), ("act_tensions", "actuation_tensions_cycles"),
-                          ("tendon_dl", "tendon_dl_cycles"), ("tanh_q16", "tanh_cycles"),
-                          ("encode_frame", "encode_frame_cycles")):
+                          ("tendon_dl", "tendon_dl_cycles"), ("on_frame", "frame_handling_cycles"),
+                          ("plan_moving", "planner_moving_cycles")):
             f = _fn(ctl, key)
             out[name] = {k: f[k] for k in ("min", "median", "max")} if f else None
         f = _fn(ctl, "smc_law")
@@ -488,8 +502,6 @@ def bench_avr(*, sweep_ms: float = 2000.0, level_ms: float = 600.0, controller: 
         out["smc_paper_law_cycles"] = f["max"] if f else None
         out["ram_bytes_max"] = max(out["ram_bytes_max"], ctl["ram_bytes_max"])
         out["stack_max_bytes"] = max(out["stack_max_bytes"], ctl["stack_max_bytes"])
-        out["controller_mode"] = ("running, both axes, holding 0 with the ideal camera's feedback every tick and "
-                                  "telemetry every tick (bench_controller)")
     out["budgets"] = BUDGETS
     out["within_budget"] = {
         "control_tick_cycles_max": (out.get("control_tick_cycles_max") or 10**9) <= 2000,
