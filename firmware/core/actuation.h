@@ -34,11 +34,52 @@ enum ActFlags : uint8_t {
 
 void act_reset(MotorState m[kMotors]);
 
-// Tensions for the forces (u_ulnar, u_flexion).
-uint8_t act_tensions(const gen::Params& p, Force u0, Force u1, Force tension[kMotors]);
 
 // Spool targets for those tensions at the bend (theta_u, theta_f), then limit and step.
 uint8_t act_steps(const gen::Params& p, const Tables& t, const Force tension[kMotors], Angle theta_u,
                   Angle theta_f, MotorState m[kMotors], int32_t steps[kMotors]);
+
+// Tensions for the forces (u_ulnar, u_flexion). (Inline: the tick calls it once.)
+__attribute__((always_inline)) inline uint8_t act_tensions(const gen::Params& p, Force u0, Force u1, Force tension[kMotors]) {
+    uint8_t flags = 0;
+    // |u| <= force_max and half_cos < 1/2: |a| < 64 N, so pre +- a fits, the second split saturates
+    const int32_t a0 = mulf_raw<16 + 24 - 24>(u0.raw, p.act_half_cos.raw);
+    const int32_t rad = p.act_pre.raw - a0, uln = p.act_pre.raw + a0;
+    int32_t t0, t1, t2, t3;
+    if (u1.raw == 0) {  // no flexion force (one-axis runs): x - 0 and x + 0 are x, bit for bit
+        t0 = t1 = rad;
+        t2 = t3 = uln;
+    } else {
+        const int32_t a1 = mulf_raw<16 + 24 - 24>(u1.raw, p.act_half_cos.raw);
+        t0 = sat_sub32(rad, a1);  // tendon 1: radial + extension
+        t1 = sat_add32(rad, a1);  // tendon 2: radial + flexion
+        t2 = sat_sub32(uln, a1);  // tendon 4: ulnar + extension
+        t3 = sat_add32(uln, a1);  // tendon 5: ulnar + flexion
+    }
+    int32_t lo = t0 < t1 ? t0 : t1;
+    const int32_t lo2 = t2 < t3 ? t2 : t3;
+    lo = lo2 < lo ? lo2 : lo;
+    if (lo < p.act_tmin.raw) {
+        const int32_t lift = p.act_tmin.raw - lo;  // >= 0; the lowest goes to tmin, none overflows past tmax's clip
+        t0 = sat_add32(t0, lift);
+        t1 = sat_add32(t1, lift);
+        t2 = sat_add32(t2, lift);
+        t3 = sat_add32(t3, lift);
+        flags |= kActLifted;
+    }
+    const int32_t tmax = p.act_tmax.raw;
+    if (t0 > tmax || t1 > tmax || t2 > tmax || t3 > tmax) {
+        flags |= kActTensionMax;
+        t0 = t0 > tmax ? tmax : t0;
+        t1 = t1 > tmax ? tmax : t1;
+        t2 = t2 > tmax ? tmax : t2;
+        t3 = t3 > tmax ? tmax : t3;
+    }
+    tension[0] = Force{t0};
+    tension[1] = Force{t1};
+    tension[2] = Force{t2};
+    tension[3] = Force{t3};
+    return flags;
+}
 
 }  // namespace wrist
