@@ -99,11 +99,13 @@ __attribute__((always_inline)) inline void est_predict(AxisEstimator& e, const g
 __attribute__((always_inline)) inline bool est_correct(AxisEstimator& e, const gen::Params& p, Angle y,
                                                        const HistoryAge& age) {
     if (!age.usable) return false;
-    const int32_t nu = sat_sub32(y.raw, detail::est_history_at(e, age).raw);
-    const int32_t dth = mulf_raw<14 + 28 - 28>(nu, p.est_l1.raw);
+    // the innovation in Q1_30 (saturating beyond +-2 rad): then two of the three gains' products
+    // need no shift and the third two bits
+    const int32_t nu = sat_shl32<2>(sat_sub32(y.raw, detail::est_history_at(e, age).raw));
+    const int32_t dth = mulf_raw<14 + 30 - 28>(nu, p.est_l1.raw);
     e.theta = Angle{sat_add32(e.theta.raw, dth)};
-    e.omega = Rate{sat_add32(e.omega.raw, mulf_raw<8 + 28 - 24>(nu, p.est_l2.raw))};
-    e.bias = clamp(Force{sat_add32(e.bias.raw, mulf_raw<10 + 28 - 24>(nu, p.est_l3.raw))}, -p.force_max, p.force_max);
+    e.omega = Rate{sat_add32(e.omega.raw, mulf_raw<8 + 30 - 24>(nu, p.est_l2.raw))};
+    e.bias = clamp(Force{sat_add32(e.bias.raw, mulf_raw<10 + 30 - 24>(nu, p.est_l3.raw))}, -p.force_max, p.force_max);
     e.corr = detail::wrap_add(e.corr, dth);
     return true;
 }
