@@ -34,7 +34,9 @@ def test_avr_image_builds_without_warnings_and_reports_size(tmp_path):
     assert f"flash {size['flash_bytes']} bytes" in line[0]
     assert f"RAM static {size['ram_static_bytes']} bytes" in line[0]
     assert (out / "wristctl.hex").read_text().startswith(":")
-    assert size["ram_static_bytes"] < 3072 and size["flash_bytes"] < 64 * 1024
+    # RAM: issue 5's budget is 4 KiB with the deepest stack (measured by bench avr, ~500 bytes);
+    # flash: the Mega's 256 KiB less the 8 KiB bootloader (the tables' own limit is below)
+    assert size["ram_static_bytes"] < 4096 - 512 and size["flash_bytes"] < 253952
 
 
 @needs_avr
@@ -44,9 +46,11 @@ def test_tables_are_in_flash():
     if r.returncode:
         pytest.skip("image not built")
     syms = {ln.split()[-1]: ln.split()[0] for ln in r.stdout.splitlines() if len(ln.split()) >= 3}
-    for name in ("kSine", "kTanhTable", "kDlTable", "kTmbTable"):
+    for name in ("kSine", "kTanhTable", "kDlTable", "kTmbTable", "kCrcTable"):
         found = [a for s, a in syms.items() if s.endswith(name)]
-        assert found and int(found[0], 16) < 0x800000, name  # program memory is below 0x800000
+        assert found, name
+        # program memory (below 0x800000), and within the first 64 KiB: pgm_read_* takes 16-bit addresses
+        assert int(found[0], 16) < 0x10000 - 0x400, name
 
 
 def test_platformio_ini_names_only_existing_files_and_the_makefile_flags():
