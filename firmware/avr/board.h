@@ -37,6 +37,11 @@ bool uart_rx_pending();
 bool uart_write(uint8_t byte);             // false (byte dropped) when the TX ring is full
 uint8_t uart_write_buf(const uint8_t* p, uint8_t n);  // bytes queued
 uint8_t uart_tx_free();
+// Bulk transmit without a call per byte: the free part of the TX ring from its head that is
+// contiguous (*n bytes, possibly fewer than uart_tx_free()); write up to *n bytes there, then
+// uart_tx_commit(count) hands them to the UDRE interrupt.
+uint8_t* uart_tx_span(uint8_t* n);
+void uart_tx_commit(uint8_t n);
 struct UartCounters {
   uint16_t rx_overflow;  // bytes lost: RX ring full
   uint16_t rx_errors;    // frame errors / data overruns seen by the USART

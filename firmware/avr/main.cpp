@@ -1,7 +1,7 @@
 // main() of the ATmega2560 image: the board layer around wrist::Device (firmware/core/device.h).
 //
 //   USART0 RX ring  -> dev.rx_byte(b, now_us)          (main loop, at most kRxBudget per pass)
-//   dev.tx_pop()    -> USART0 TX ring                   (while the ring has room)
+//   dev.tx_read()   -> USART0 TX ring                   (bulk copy, while the ring has room)
 //   every 1 ms:        dev.tick(now_us); dev.steps()[m] -> step planner m -> STEP timer m;
 //                      dev.drivers_enabled() -> ENABLE of every DM542
 //   EEPROM          =  the device's ParamStorage (parameter block at address 0)
@@ -105,7 +105,13 @@ void service_uart(uint32_t now_us) {
   for (uint8_t n = kRxBudget; n && board::uart_read(&b); --n) g_dev.rx_byte(b, now_us);
   const uint16_t lost = board::uart_take_rx_lost();
   if (lost) g_dev.note_rx_overrun(lost);
-  while (g_dev.tx_pending() && board::uart_tx_free()) board::uart_write(g_dev.tx_pop());
+  // Device ring -> UART ring in bulk (memcpy: ~8 cycles a byte); two spans when the UART ring wraps.
+  for (uint8_t k = 0; k < 2 && g_dev.tx_pending(); ++k) {
+    uint8_t room;
+    uint8_t* dst = board::uart_tx_span(&room);
+    if (room == 0) break;
+    board::uart_tx_commit(static_cast<uint8_t>(g_dev.tx_read(dst, room)));
+  }
 }
 
 }  // namespace

@@ -83,6 +83,20 @@ bool uart_write(uint8_t byte) {
 
 uint8_t uart_tx_free() { return static_cast<uint8_t>((tx_tail - tx_head - 1u) & kTxMask); }
 
+uint8_t* uart_tx_span(uint8_t* n) {
+  const uint8_t h = tx_head;
+  const uint8_t free_bytes = static_cast<uint8_t>((tx_tail - h - 1u) & kTxMask);
+  const uint8_t to_end = static_cast<uint8_t>(kTxSize - h);
+  *n = free_bytes < to_end ? free_bytes : to_end;
+  return &tx_buf[h];
+}
+
+void uart_tx_commit(uint8_t n) {
+  if (n == 0) return;
+  tx_head = static_cast<uint8_t>((tx_head + n) & kTxMask);
+  UCSR0B |= _BV(UDRIE0);  // as in uart_write
+}
+
 uint8_t uart_write_buf(const uint8_t* p, uint8_t n) {
   uint8_t i = 0;
   while (i < n && uart_write(p[i])) ++i;

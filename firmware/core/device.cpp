@@ -1,4 +1,5 @@
 #include "device.h"
+#include <string.h>  // memcpy (tx_read)
 
 #include "stepper.h"  // udiv_q16
 
@@ -1184,8 +1185,14 @@ uint8_t Device::tx_pop() {
 
 uint16_t Device::tx_read(uint8_t* dst, uint16_t max) {
   flush_telemetry();
-  uint16_t n = 0;
-  while (n < max && tx_head_ != tx_tail_) dst[n++] = tx_pop();
+  uint16_t n = tx_pending();
+  if (n > max) n = max;
+  // At most two pieces: up to the end of the ring, then from its start (memcpy, not tx_pop).
+  const uint16_t at = static_cast<uint16_t>(tx_tail_ & (kTxRingSize - 1));
+  const uint16_t first = n < static_cast<uint16_t>(kTxRingSize - at) ? n : static_cast<uint16_t>(kTxRingSize - at);
+  memcpy(dst, &tx_[at], first);
+  memcpy(dst + first, tx_, static_cast<size_t>(n - first));
+  tx_tail_ = static_cast<uint16_t>(tx_tail_ + n);
   return n;
 }
 
