@@ -1121,34 +1121,30 @@ void Device::queue_telemetry(uint32_t now_us) {
   tel_targets_ = t_count_;
 }
 
+// The fields go straight into the reserved place through a FrameWriter (CRC and COBS byte by
+// byte, no Telemetry struct, no payload buffer). The order and sizes are those of
+// proto::encode(const Telemetry&) in protocol_gen.h; the protocol tests decode these frames.
 void Device::encode_telemetry() {
   tel_pending_ = false;
-  proto::Telemetry t;
-  t.t_us = tel_t_us_;
-  for (int a = 0; a < kAxes; ++a) {
-    t.reference[a] = sat16_rshr<14>(last_ref_[a].pos.raw);  // angle_to16
-    t.estimate[a] = sat16_rshr<14>(out_.theta[a].raw);
-    t.rate[a] = sat16_rshr<14>(out_.omega[a].raw);
-    t.sigma[a] = sat16_rshr<11>(out_.sigma[a].raw);
-    t.control[a] = tel_state_ == State::kFault ? 0 : sat16_rshr<14>(out_.force[a].raw);
-  }
-  for (int m = 0; m < kMotors; ++m) {
-    t.tension[m] = sat16_rshr<14>(out_.tension[m].raw);
-    t.motor_steps[m] = steps_[m];
-  }
-  t.faults = tel_faults_;
-  t.state = static_cast<uint8_t>(tel_state_);
-  t.targets_buffered = tel_targets_;
-  uint8_t payload[proto::kMaxPayload];
-  const uint8_t len = encode(t, payload);
   const uint16_t at = static_cast<uint16_t>(tel_pos_ & (kTxRingSize - 1));
-  if (at + kTelemetryWire <= kTxRingSize) {  // contiguous in the ring: encode in place
-    encode_frame(proto::Telemetry::kId, tel_seq_, payload, len, &tx_[at]);
-    return;
-  }
-  uint8_t buf[proto::kMaxWire];
-  const uint8_t n = encode_frame(proto::Telemetry::kId, tel_seq_, payload, len, buf);
+  const bool contiguous = at + kTelemetryWire <= kTxRingSize;
+  uint8_t buf[proto::kMaxWire];  // only when the frame wraps around the ring's end
+  FrameWriter w(contiguous ? &tx_[at] : buf, proto::Telemetry::kId, tel_seq_);
+  w.put_u32(tel_t_us_);
+  for (int a = 0; a < kAxes; ++a) w.put_u16(static_cast<uint16_t>(sat16_rshr<14>(last_ref_[a].pos.raw)));
+  for (int a = 0; a < kAxes; ++a) w.put_u16(static_cast<uint16_t>(sat16_rshr<14>(out_.theta[a].raw)));
+  for (int a = 0; a < kAxes; ++a) w.put_u16(static_cast<uint16_t>(sat16_rshr<14>(out_.omega[a].raw)));
+  for (int a = 0; a < kAxes; ++a) w.put_u16(static_cast<uint16_t>(sat16_rshr<11>(out_.sigma[a].raw)));
+  const bool fault = tel_state_ == State::kFault;
+  for (int a = 0; a < kAxes; ++a) w.put_u16(fault ? 0 : static_cast<uint16_t>(sat16_rshr<14>(out_.force[a].raw)));
+  for (int m = 0; m < kMotors; ++m) w.put_u16(static_cast<uint16_t>(sat16_rshr<14>(out_.tension[m].raw)));
+  for (int m = 0; m < kMotors; ++m) w.put_u32(static_cast<uint32_t>(steps_[m]));
+  w.put_u16(tel_faults_);
+  w.put(static_cast<uint8_t>(tel_state_));
+  w.put_u16(tel_targets_);
+  const uint8_t n = w.finish();
   (void)n;  // == kTelemetryWire (one COBS block)
+  if (contiguous) return;
   uint16_t pos = tel_pos_;
   for (uint8_t i = 0; i < kTelemetryWire; ++i) {
     tx_[pos & (kTxRingSize - 1)] = buf[i];
