@@ -1121,35 +1121,105 @@ void Device::queue_telemetry(uint32_t now_us) {
   tel_targets_ = t_count_;
 }
 
-// The fields go straight into the reserved place through a FrameWriter (CRC and COBS byte by
-// byte, no Telemetry struct, no payload buffer). The order and sizes are those of
+namespace {
+// sat16_rshr<S>(v) (S = 11 or 14) for the telemetry fields. On the AVR in asm, 16 cycles
+// without a call (the C version: about 40): bytes 1..3 of v only (byte 0 cannot change
+// round(v / 2^S) for S >= 9), the saturation decided from the top byte. The result is left in
+// bytes 2..3 of v (S = 14) or 1..2 (S = 11).
+template <int S>
+__attribute__((always_inline)) inline uint16_t tel16(int32_t v) {
+#if defined(__AVR__)
+  static_assert(S == 11 || S == 14, "the shifts below");
+  constexpr uint8_t kM = 1u << (S - 9);                         // 2^(S-1) in byte 1, 2^(S+15) in byte 3
+  constexpr uint8_t kNegM = static_cast<uint8_t>(0x100u - kM);  // subi x, kNegM adds kM
+  constexpr uint8_t kMask = static_cast<uint8_t>(~(2u * kM - 1u));
+  uint8_t t;
+  __asm__(
+      "subi %B[v], %[nm]\n\t"  // u = v + 2^(S-1) (bytes 1..3)
+      "sbci %C[v], 0xFF\n\t"
+      "sbci %D[v], 0xFF\n\t"
+      "brvs 2f\n\t"            // v + 2^(S-1) > INT32_MAX: high
+      "mov %[t], %D[v]\n\t"    // u >> S fits 16 bits iff bits S+15..31 of u are all equal
+      "subi %[t], %[nm]\n\t"
+      "andi %[t], %[mask]\n\t"
+      "brne 3f\n\t"
+      ".if %[s] == 14\n\t"     // u >> 14: bytes 1..3 << 2, then bytes 2..3
+      "lsl %B[v]\n\trol %C[v]\n\trol %D[v]\n\t"
+      "lsl %B[v]\n\trol %C[v]\n\trol %D[v]\n\t"
+      ".else\n\t"              // u >> 11: bytes 1..3 >> 3, then bytes 1..2
+      "asr %D[v]\n\tror %C[v]\n\tror %B[v]\n\t"
+      "asr %D[v]\n\tror %C[v]\n\tror %B[v]\n\t"
+      "asr %D[v]\n\tror %C[v]\n\tror %B[v]\n\t"
+      ".endif\n\t"
+      "rjmp 4f\n"
+      "3:\tsbrc %D[v], 7\n\t"  // saturated: the sign of u says which way
+      "rjmp 5f\n"
+      "2:\n\t"
+      ".if %[s] == 14\n\tldi %C[v], 0xFF\n\tldi %D[v], 0x7F\n\t.else\n\tldi %B[v], 0xFF\n\tldi %C[v], 0x7F\n\t.endif\n\t"
+      "rjmp 4f\n"
+      "5:\n\t"
+      ".if %[s] == 14\n\tldi %C[v], 0x00\n\tldi %D[v], 0x80\n\t.else\n\tldi %B[v], 0x00\n\tldi %C[v], 0x80\n\t.endif\n"
+      "4:"
+      : [v] "+d"(v), [t] "=&d"(t)
+      : [nm] "n"(kNegM), [mask] "n"(kMask), [s] "n"(S));
+  return static_cast<uint16_t>(static_cast<uint32_t>(v) >> (S == 14 ? 16 : 8));
+#else
+  return static_cast<uint16_t>(sat16_rshr<S>(v));
+#endif
+}
+}  // namespace
+
+// The fields go straight into the frame through a FrameWriter (CRC and COBS byte by byte, no
+// Telemetry struct, no payload buffer). The order and sizes are those of
 // proto::encode(const Telemetry&) in protocol_gen.h; the protocol tests decode these frames.
-void Device::encode_telemetry() {
-  tel_pending_ = false;
-  const uint16_t at = static_cast<uint16_t>(tel_pos_ & (kTxRingSize - 1));
-  const bool contiguous = at + kTelemetryWire <= kTxRingSize;
-  uint8_t buf[proto::kMaxWire];  // only when the frame wraps around the ring's end
-  FrameWriter w(contiguous ? &tx_[at] : buf, proto::Telemetry::kId, tel_seq_);
+// Unrolled, not inlined into encode_telemetry: so that it needs no stack frame (Y is free for
+// the field loads, X holds the output pointer).
+__attribute__((noinline)) uint8_t Device::emit_telemetry(uint8_t* out) const {
+  static_assert(kAxes == 2 && kMotors == 4, "the fields below");
+  const TickOutput& o = out_;
+  FrameWriter w(out, proto::Telemetry::kId, tel_seq_);
   w.put_u32(tel_t_us_);
-  for (int a = 0; a < kAxes; ++a) w.put_u16(static_cast<uint16_t>(sat16_rshr<14>(last_ref_[a].pos.raw)));
-  for (int a = 0; a < kAxes; ++a) w.put_u16(static_cast<uint16_t>(sat16_rshr<14>(out_.theta[a].raw)));
-  for (int a = 0; a < kAxes; ++a) w.put_u16(static_cast<uint16_t>(sat16_rshr<14>(out_.omega[a].raw)));
-  for (int a = 0; a < kAxes; ++a) w.put_u16(static_cast<uint16_t>(sat16_rshr<11>(out_.sigma[a].raw)));
-  const bool fault = tel_state_ == State::kFault;
-  for (int a = 0; a < kAxes; ++a) w.put_u16(fault ? 0 : static_cast<uint16_t>(sat16_rshr<14>(out_.force[a].raw)));
-  for (int m = 0; m < kMotors; ++m) w.put_u16(static_cast<uint16_t>(sat16_rshr<14>(out_.tension[m].raw)));
-  for (int m = 0; m < kMotors; ++m) w.put_u32(static_cast<uint32_t>(steps_[m]));
+  w.put_u16(tel16<14>(last_ref_[0].pos.raw));  // reference: angle16
+  w.put_u16(tel16<14>(last_ref_[1].pos.raw));
+  w.put_u16(tel16<14>(o.theta[0].raw));        // estimate: angle16
+  w.put_u16(tel16<14>(o.theta[1].raw));
+  w.put_u16(tel16<14>(o.omega[0].raw));        // rate: rate16
+  w.put_u16(tel16<14>(o.omega[1].raw));
+  w.put_u16(tel16<11>(o.sigma[0].raw));        // sigma: sigma16
+  w.put_u16(tel16<11>(o.sigma[1].raw));
+  if (tel_state_ == State::kFault) {           // control: force16, 0 in a fault
+    w.put_u32(0);
+  } else {
+    w.put_u16(tel16<14>(o.force[0].raw));
+    w.put_u16(tel16<14>(o.force[1].raw));
+  }
+  w.put_u16(tel16<14>(o.tension[0].raw));      // tension: force16
+  w.put_u16(tel16<14>(o.tension[1].raw));
+  w.put_u16(tel16<14>(o.tension[2].raw));
+  w.put_u16(tel16<14>(o.tension[3].raw));
+  w.put_u32(static_cast<uint32_t>(steps_[0]));  // motor_steps
+  w.put_u32(static_cast<uint32_t>(steps_[1]));
+  w.put_u32(static_cast<uint32_t>(steps_[2]));
+  w.put_u32(static_cast<uint32_t>(steps_[3]));
   w.put_u16(tel_faults_);
   w.put(static_cast<uint8_t>(tel_state_));
   w.put_u16(tel_targets_);
-  const uint8_t n = w.finish();
-  (void)n;  // == kTelemetryWire (one COBS block)
-  if (contiguous) return;
-  uint16_t pos = tel_pos_;
-  for (uint8_t i = 0; i < kTelemetryWire; ++i) {
-    tx_[pos & (kTxRingSize - 1)] = buf[i];
-    ++pos;
+  return w.finish();
+}
+
+void Device::encode_telemetry() {
+  tel_pending_ = false;
+  const uint16_t at = static_cast<uint16_t>(tel_pos_ & (kTxRingSize - 1));
+  if (at + kTelemetryWire <= kTxRingSize) {  // contiguous in the ring: encode in place
+    emit_telemetry(&tx_[at]);
+    return;
   }
+  uint8_t buf[proto::kMaxWire];
+  const uint8_t n = emit_telemetry(buf);
+  (void)n;  // == kTelemetryWire (one COBS block)
+  const uint8_t first = static_cast<uint8_t>(kTxRingSize - at);
+  memcpy(&tx_[at], buf, first);
+  memcpy(tx_, buf + first, static_cast<size_t>(kTelemetryWire - first));
 }
 
 // ---- transmit ring --------------------------------------------------------------------------------

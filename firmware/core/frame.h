@@ -60,7 +60,8 @@ class FrameWriter {
     put(id);
     put(seq);
   }
-  // 16 cycles a byte on the AVR (one inline asm block: the compiler's version took 30+).
+  // 16 cycles a byte on the AVR (one inline asm block: the compiler's version took 30+). The
+  // output pointer lives in X, which leaves Y to the caller for its field loads.
   __attribute__((always_inline)) void put(uint8_t b) {
 #if defined(__AVR__)
     __asm__ volatile(
@@ -80,7 +81,7 @@ class FrameWriter {
         "sub __tmp_reg__, r30\n\t"
         "st -Z, __tmp_reg__\n"
         "1:"
-        : [hi] "+r"(hi_), [lo] "+r"(lo_), [p] "+e"(p_), [s] "+r"(start_)
+        : [hi] "+r"(hi_), [lo] "+r"(lo_), [p] "+x"(p_), [s] "+r"(start_)
         : [b] "r"(b), [t] "i"(&kCrcTables)
         : "r30", "r31", "memory");
 #else
