@@ -34,6 +34,10 @@ static_assert(kStepTiming.dir_setup >= wrist::ns_to_ticks_ceil(wrist::dm542::kDi
 void uart_init();
 bool uart_read(uint8_t* byte);             // false when nothing is waiting
 bool uart_rx_pending();
+// Bulk receive: the received bytes that are contiguous in the RX ring from its tail (*n of
+// them, possibly fewer than are waiting); read them in place, then uart_rx_consume(count).
+const uint8_t* uart_rx_span(uint8_t* n);
+void uart_rx_consume(uint8_t n);
 bool uart_write(uint8_t byte);             // false (byte dropped) when the TX ring is full
 uint8_t uart_write_buf(const uint8_t* p, uint8_t n);  // bytes queued
 uint8_t uart_tx_free();

@@ -1,6 +1,6 @@
 // main() of the ATmega2560 image: the board layer around wrist::Device (firmware/core/device.h).
 //
-//   USART0 RX ring  -> dev.rx_byte(b, now_us)          (main loop, at most kRxBudget per pass)
+//   USART0 RX ring  -> dev.rx_bytes(p, n, now_us)      (in place, at most kRxBudget per pass)
 //   dev.tx_read()   -> USART0 TX ring                   (bulk copy, while the ring has room)
 //   every 1 ms:        dev.tick(now_us); dev.steps()[m] -> step planner m -> STEP timer m;
 //                      dev.drivers_enabled() -> ENABLE of every DM542
@@ -101,8 +101,17 @@ void control_tick(uint32_t tick) {
 }
 
 void service_uart(uint32_t now_us) {
-  uint8_t b;
-  for (uint8_t n = kRxBudget; n && board::uart_read(&b); --n) g_dev.rx_byte(b, now_us);
+  // In place from the RX ring (two spans when it wraps), at most kRxBudget bytes a pass.
+  uint8_t budget = kRxBudget;
+  for (uint8_t k = 0; k < 2 && budget; ++k) {
+    uint8_t n;
+    const uint8_t* p = board::uart_rx_span(&n);
+    if (n == 0) break;
+    if (n > budget) n = budget;
+    g_dev.rx_bytes(p, n, now_us);
+    board::uart_rx_consume(n);
+    budget = static_cast<uint8_t>(budget - n);
+  }
   const uint16_t lost = board::uart_take_rx_lost();
   if (lost) g_dev.note_rx_overrun(lost);
   // Device ring -> UART ring in bulk (memcpy: ~8 cycles a byte); two spans when the UART ring wraps.

@@ -67,6 +67,15 @@ bool uart_read(uint8_t* byte) {
 
 bool uart_rx_pending() { return rx_tail != rx_head; }
 
+const uint8_t* uart_rx_span(uint8_t* n) {
+  const uint8_t t = rx_tail;
+  const uint8_t h = rx_head;
+  *n = static_cast<uint8_t>(h >= t ? h - t : kRxSize - t);  // up to the head, or the ring's end
+  return &rx_buf[t];
+}
+
+void uart_rx_consume(uint8_t n) { rx_tail = static_cast<uint8_t>((rx_tail + n) & kRxMask); }
+
 bool uart_write(uint8_t byte) {
   const uint8_t h = tx_head;
   const uint8_t n = static_cast<uint8_t>((h + 1u) & kTxMask);

@@ -405,14 +405,21 @@ bool Device::apply_param(uint16_t id, const int32_t* v, gen::Params& p) const {
 }
 
 // ---- receive and dispatch ------------------------------------------------------------------------
-void Device::rx_byte(uint8_t byte, uint32_t now_us) {
-  if (rx_.feed(byte)) on_frame(now_us);
+void Device::rx_byte(uint8_t byte, uint32_t now_us) { rx_bytes(&byte, 1, now_us); }
+
+void Device::rx_bytes(const uint8_t* data, uint8_t n, uint32_t now_us) {
+  const uint8_t* const end = data + n;
+  while (rx_.feed(data, end)) on_frame(now_us);
 }
 
 void Device::on_frame(uint32_t now_us) {
-  flush_telemetry();  // before a command changes what the queued frame reports
-  last_frame_us_ = now_us;
   const uint8_t id = rx_.id();
+  last_frame_us_ = now_us;
+  if (id == proto::Feedback::kId) {  // the frequent one (1 kHz); it changes nothing the queued telemetry reports
+    on_feedback(rx_.payload(), rx_.payload_len(), now_us);
+    return;
+  }
+  flush_telemetry();  // before a command changes what the queued frame reports
   const uint8_t seq = rx_.seq();
   const uint8_t* p = rx_.payload();
   const uint8_t n = rx_.payload_len();
@@ -483,9 +490,6 @@ void Device::on_frame(uint32_t now_us) {
       send(r, false);
       return;
     }
-    case proto::Feedback::kId:
-      on_feedback(p, n, now_us);
-      return;
     default:
       break;
   }
@@ -728,8 +732,10 @@ Error Device::cmd_targets(const uint8_t* p, uint8_t n, uint32_t now_us, uint16_t
 void Device::on_feedback(const uint8_t* p, uint8_t n, uint32_t now_us) {
   proto::Feedback m;
   if (!proto::decode(p, n, m)) return;
-  // quality gate: q / 255 < min_quality (q16)
-  if (static_cast<int32_t>(m.quality) * 65536 < min_quality_ * 255) return;
+  // quality gate: q / 255 < min_quality (q16), i.e. q * 65536 < min_quality * 255, the
+  // products as byte moves: x * 255 = (x << 8) - x (avr-gcc calls a 32-bit multiply otherwise)
+  const uint32_t minq = static_cast<uint32_t>(min_quality_);
+  if (static_cast<int32_t>(static_cast<uint32_t>(m.quality) << 16) < static_cast<int32_t>((minq << 8) - minq)) return;
   int32_t age = static_cast<int32_t>(now_us - m.capture_us);
   uint32_t capture = m.capture_us;
   if (age < -2000) return;  // from the future: the host's clock offset is wrong
@@ -738,7 +744,7 @@ void Device::on_feedback(const uint8_t* p, uint8_t n, uint32_t now_us) {
     capture = now_us;
   }
   if (static_cast<uint32_t>(age) > max_age_us_) return;
-  const Angle y0 = angle_from16(m.ulnar_radial), y1 = angle_from16(m.flexion_extension);
+  const Angle y0{angle16_q28(m.ulnar_radial)}, y1{angle16_q28(m.flexion_extension)};  // angle_from16, no shift loop
   if (state_ == State::kArmed || state_ == State::kRunning) {
     const int32_t jump = max_jump_;
     if (abs32((y0 - out_.theta[0]).raw) > jump || abs32((y1 - out_.theta[1]).raw) > jump) return;
@@ -1169,42 +1175,40 @@ __attribute__((always_inline)) inline uint16_t tel16(int32_t v) {
 }
 }  // namespace
 
-// The fields go straight into the frame through a FrameWriter (CRC and COBS byte by byte, no
-// Telemetry struct, no payload buffer). The order and sizes are those of
-// proto::encode(const Telemetry&) in protocol_gen.h; the protocol tests decode these frames.
-// Unrolled, not inlined into encode_telemetry: so that it needs no stack frame (Y is free for
-// the field loads, X holds the output pointer).
-__attribute__((noinline)) uint8_t Device::emit_telemetry(uint8_t* out) const {
-  static_assert(kAxes == 2 && kMotors == 4, "the fields below");
-  const TickOutput& o = out_;
-  FrameWriter w(out, proto::Telemetry::kId, tel_seq_);
-  w.put_u32(tel_t_us_);
-  w.put_u16(tel16<14>(last_ref_[0].pos.raw));  // reference: angle16
-  w.put_u16(tel16<14>(last_ref_[1].pos.raw));
-  w.put_u16(tel16<14>(o.theta[0].raw));        // estimate: angle16
-  w.put_u16(tel16<14>(o.theta[1].raw));
-  w.put_u16(tel16<14>(o.omega[0].raw));        // rate: rate16
-  w.put_u16(tel16<14>(o.omega[1].raw));
-  w.put_u16(tel16<11>(o.sigma[0].raw));        // sigma: sigma16
-  w.put_u16(tel16<11>(o.sigma[1].raw));
-  if (tel_state_ == State::kFault) {           // control: force16, 0 in a fault
-    w.put_u32(0);
-  } else {
-    w.put_u16(tel16<14>(o.force[0].raw));
-    w.put_u16(tel16<14>(o.force[1].raw));
+// n values of v (int32, consecutive) converted by tel16<S> into q (little endian); the end of q.
+template <int S>
+__attribute__((noinline)) uint8_t* put_tel16(uint8_t* q, const int32_t* v, uint8_t n) {
+  for (; n != 0; --n) {
+    const uint16_t x = tel16<S>(*v++);
+    *q++ = static_cast<uint8_t>(x & 0xFFu);
+    *q++ = static_cast<uint8_t>(x >> 8);
   }
-  w.put_u16(tel16<14>(o.tension[0].raw));      // tension: force16
-  w.put_u16(tel16<14>(o.tension[1].raw));
-  w.put_u16(tel16<14>(o.tension[2].raw));
-  w.put_u16(tel16<14>(o.tension[3].raw));
-  w.put_u32(static_cast<uint32_t>(steps_[0]));  // motor_steps
-  w.put_u32(static_cast<uint32_t>(steps_[1]));
-  w.put_u32(static_cast<uint32_t>(steps_[2]));
-  w.put_u32(static_cast<uint32_t>(steps_[3]));
-  w.put_u16(tel_faults_);
-  w.put(static_cast<uint8_t>(tel_state_));
-  w.put_u16(tel_targets_);
-  return w.finish();
+  return q;
+}
+
+// The payload written field by field as proto::encode(const Telemetry&) (protocol_gen.h) lays
+// it out, without a Telemetry struct in between; the protocol tests decode these frames.
+uint8_t Device::emit_telemetry(uint8_t* out) const {
+  static_assert(kAxes == 2 && kMotors == 4, "the fields below");
+  static_assert(sizeof(out_.theta) + sizeof(out_.omega) == 4 * sizeof(int32_t), "theta, omega: 4 int32");
+  uint8_t b[proto::Telemetry::kMaxSize];
+  proto::put_u32(b, tel_t_us_);
+  uint8_t* q = put_tel16<14>(b + 4, &last_ref_[0].pos.raw, 1);  // reference: angle16
+  q = put_tel16<14>(q, &last_ref_[1].pos.raw, 1);
+  q = put_tel16<14>(q, &out_.theta[0].raw, 4);                  // estimate, rate (adjacent)
+  q = put_tel16<11>(q, &out_.sigma[0].raw, 2);                  // sigma16
+  if (tel_state_ == State::kFault) {                            // control: force16, 0 in a fault
+    proto::put_u32(q, 0);
+    q += 4;
+  } else {
+    q = put_tel16<14>(q, &out_.force[0].raw, 2);
+  }
+  q = put_tel16<14>(q, &out_.tension[0].raw, 4);                // tension: force16
+  for (int m = 0; m < kMotors; ++m, q += 4) proto::put_u32(q, static_cast<uint32_t>(steps_[m]));
+  proto::put_u16(q, tel_faults_);
+  q[2] = static_cast<uint8_t>(tel_state_);
+  proto::put_u16(q + 3, tel_targets_);
+  return encode_frame(proto::Telemetry::kId, tel_seq_, b, proto::Telemetry::kMaxSize, out);
 }
 
 void Device::encode_telemetry() {

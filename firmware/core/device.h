@@ -7,9 +7,10 @@
 //
 //   static wrist::Device dev;                    // one instance, static storage
 //   dev.init(board);                             // once, before the first tick (loads params)
-//   main loop:  while (uart_read(&b)) dev.rx_byte(b, micros_now);
+//   main loop:  while (uart_read(&b)) dev.rx_byte(b, micros_now);  (or dev.rx_bytes(buf, n, micros_now))
 //               dev.background();
 //               while (dev.tx_pending()) { if (!uart_tx_free()) break; uart_write(dev.tx_pop()); }
+//               (or in bulk: n = dev.tx_read(dst, room))
 //   every 1 ms: dev.tick(now_us); then give dev.steps()[m] to the step planner of motor m
 //               and dev.drivers_enabled() to the ENABLE pins.
 //   on a UART overrun / lost byte: dev.note_rx_overrun(n); on a late tick: dev.note_tick_overrun().
@@ -76,6 +77,7 @@ class Device {
 
   // One received byte at MCU time now_us.
   void rx_byte(uint8_t byte, uint32_t now_us);
+  void rx_bytes(const uint8_t* data, uint8_t n, uint32_t now_us);  // the same, n bytes at once
   void note_rx_overrun(uint16_t lost) { rx_overrun_ += lost; }
   void note_tick_overrun();
   // The 1 kHz tick at MCU time now_us.

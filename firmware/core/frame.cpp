@@ -29,27 +29,116 @@ static_assert(sizeof(CrcTables) == 512, "two 256-byte halves");
 uint16_t crc16_update(uint16_t crc, uint8_t byte) { return crc16_step(crc, byte); }
 
 uint16_t crc16(const uint8_t* data, uint8_t len, uint16_t crc) {
+#if defined(__AVR__)
+  // crc16_step in a loop, 15 cycles a byte (avr-gcc's loop around crc16_step: 25).
+  if (len == 0) return crc;
+  uint8_t hi = static_cast<uint8_t>(crc >> 8), lo = static_cast<uint8_t>(crc & 0xFFu);
+  __asm__ volatile(
+      "1:\tld r30, %a[p]+\n\t"
+      "eor r30, %[hi]\n\t"
+      "ldi r31, hi8(%[t])\n\t"
+      "lpm %[hi], Z\n\t"
+      "eor %[hi], %[lo]\n\t"
+      "inc r31\n\t"
+      "lpm %[lo], Z\n\t"
+      "dec %[n]\n\t"
+      "brne 1b"
+      : [hi] "+r"(hi), [lo] "+r"(lo), [p] "+e"(data), [n] "+r"(len)
+      : [t] "i"(&kCrcTables)
+      : "r30", "r31", "memory");
+  return static_cast<uint16_t>(static_cast<uint16_t>(hi << 8) | lo);
+#else
   for (uint8_t n = len; n != 0; --n) crc = crc16_step(crc, *data++);
   return crc;
+#endif
 }
+
+namespace {
+
+// The state of a frame being written: a frame is one COBS block (kMaxRaw < 254), so a zero
+// byte only closes the current code.
+struct Encoder {
+  uint8_t* p;      // the next output byte
+  uint8_t* start;  // one past the open code byte
+  uint8_t hi, lo;  // the CRC register
+
+  // n > 0 bytes from src: CRC and COBS.
+  __attribute__((always_inline)) void run(const uint8_t* src, uint8_t n) {
+#if defined(__AVR__)
+    // Per byte (20 cycles; avr-gcc's loop: 35): store it; a zero becomes the new code byte
+    // slot and the old one (start - 1) gets p - start (Z is free then: the byte, r30, is 0);
+    // then crc16_step with the byte in r30.
+    __asm__ volatile(
+        "1:\tld r30, %a[src]+\n\t"
+        "st %a[p]+, r30\n\t"
+        "cpse r30, __zero_reg__\n\t"
+        "rjmp 2f\n\t"
+        "movw r30, %A[s]\n\t"
+        "movw %A[s], %A[p]\n\t"
+        "mov __tmp_reg__, %A[p]\n\t"
+        "sub __tmp_reg__, r30\n\t"
+        "st -Z, __tmp_reg__\n\t"
+        "clr r30\n"
+        "2:\teor r30, %[hi]\n\t"
+        "ldi r31, hi8(%[t])\n\t"
+        "lpm %[hi], Z\n\t"
+        "eor %[hi], %[lo]\n\t"
+        "inc r31\n\t"
+        "lpm %[lo], Z\n\t"
+        "dec %[n]\n\t"
+        "brne 1b"
+        : [hi] "+r"(hi), [lo] "+r"(lo), [p] "+x"(p), [s] "+r"(start), [src] "+e"(src), [n] "+r"(n)
+        : [t] "i"(&kCrcTables)
+        : "r30", "r31", "memory");
+#else
+    uint16_t crc = static_cast<uint16_t>(static_cast<uint16_t>(hi << 8) | lo);
+    for (; n != 0; --n) {
+      const uint8_t b = *src++;
+      crc = crc16_step(crc, b);
+      raw(b);
+    }
+    hi = static_cast<uint8_t>(crc >> 8);
+    lo = static_cast<uint8_t>(crc & 0xFFu);
+#endif
+  }
+  __attribute__((always_inline)) void put(uint8_t b) {
+    const uint16_t crc = crc16_step(static_cast<uint16_t>(static_cast<uint16_t>(hi << 8) | lo), b);
+    hi = static_cast<uint8_t>(crc >> 8);
+    lo = static_cast<uint8_t>(crc & 0xFFu);
+    raw(b);
+  }
+  __attribute__((always_inline)) void raw(uint8_t b) {  // COBS only
+    *p++ = b;
+    if (b == 0) {
+      start[-1] = static_cast<uint8_t>(p - start);
+      start = p;
+    }
+  }
+};
+
+}  // namespace
 
 uint8_t encode_frame(uint8_t id, uint8_t seq, const uint8_t* payload, uint8_t len, uint8_t* out) {
   if (len > proto::kMaxPayload) return 0;
-  FrameWriter w(out, id, seq);
-  for (uint8_t n = len; n != 0; --n) w.put(*payload++);
-  return w.finish();
+  Encoder e{out + 1, out + 1, 0xFF, 0xFF};
+  e.put(id);  // (not a two-byte array for run(): it would take Y as a frame pointer)
+  e.put(seq);
+  if (len != 0) e.run(payload, len);
+  const uint8_t lo = e.lo, hi = e.hi;  // the CRC, little endian
+  e.raw(lo);
+  e.raw(hi);
+  e.start[-1] = static_cast<uint8_t>(e.p - e.start + 1);  // the last code byte
+  *e.p++ = 0;                                             // the delimiter
+  return static_cast<uint8_t>(e.p - out);
 }
 
 FrameParser::FrameParser(proto::Accept accept)
-    : buf_(), dec_len_(0), enc_len_(0), remaining_(0), code_(0), skipping_(false), payload_len_(0), crc_(0),
-      accept_(accept), counters_() {}
+    : buf_(), len_(0), skipping_(false), payload_len_(0), crc_(0), accept_(accept), counters_() {}
 
 void FrameParser::reset_counters() { counters_ = FrameCounters(); }
 
 void FrameParser::restart() {
-  dec_len_ = 0;
-  enc_len_ = 0;
-  remaining_ = 0;
+  len_ = 0;
   skipping_ = false;
 }
 
@@ -58,52 +147,95 @@ void FrameParser::resync() {
   skipping_ = true;
 }
 
-bool FrameParser::feed(uint8_t byte) {
-  if (byte == 0) return finish();
-  if (skipping_) return false;
-  if (enc_len_ == proto::kMaxWire - 1) {
-    ++counters_.overflow;
-    skipping_ = true;
-    return false;
+namespace {
+// Copies up to n bytes from src to dst, stopping before a zero; returns the count copied.
+// About 9 cycles a byte on the AVR.
+__attribute__((always_inline)) inline uint8_t copy_nonzero(uint8_t* dst, const uint8_t* src, uint8_t n) {
+  uint8_t k = 0;
+  for (; k != n; ++k) {
+    const uint8_t b = *src++;
+    if (b == 0) break;
+    *dst++ = b;
   }
-  ++enc_len_;
-  if (remaining_ == 0) {
-    // A code byte; the previous block (if any, and if shorter than 254) ended in a zero.
-    if (enc_len_ > 1 && code_ != 0xFF) buf_[dec_len_++] = 0;
-    code_ = byte;
-    remaining_ = static_cast<uint8_t>(byte - 1);
-  } else {
-    buf_[dec_len_++] = byte;
-    --remaining_;
+  return k;
+}
+}  // namespace
+
+// The bytes of a piece are kept as they came (a copy loop, no per-byte state machine); COBS
+// is undone once, at the delimiter (finish()).
+bool FrameParser::feed(const uint8_t*& src, const uint8_t* end) {
+  const uint8_t* p = src;
+  bool got = false;
+  while (p != end) {
+    if (skipping_) {  // overflowed: drop the bytes up to the delimiter
+      while (p != end && *p != 0) ++p;
+      if (p == end) break;
+    } else {
+      const uint16_t avail = static_cast<uint16_t>(end - p);
+      const uint8_t room = static_cast<uint8_t>(proto::kMaxWire - 1 - len_);
+      const uint8_t n = avail < room ? static_cast<uint8_t>(avail) : room;
+      const uint8_t k = copy_nonzero(buf_ + len_, p, n);
+      p += k;
+      len_ = static_cast<uint8_t>(len_ + k);
+      if (p == end) break;
+      if (*p != 0) {  // a kMaxWire-th byte before the delimiter
+        ++counters_.overflow;
+        skipping_ = true;
+        continue;
+      }
+    }
+    ++p;  // the delimiter
+    if (finish()) {
+      got = true;
+      break;
+    }
   }
-  return false;
+  src = p;
+  return got;
+}
+
+// COBS in place: each code byte after the first stands for a zero (a frame is shorter than a
+// 0xFF block, so every block but the last ends in one); the decoded bytes start at buf_[1].
+// False when a block runs past the end of the n bytes.
+bool FrameParser::undo_cobs(uint8_t n) {
+  uint8_t at = 0;
+  uint8_t code = buf_[0];
+  for (;;) {
+    const uint8_t next = static_cast<uint8_t>(at + code);
+    if (next >= n) return next == n;  // (next < at: wrapped past 255, also too far)
+    if (next < at) return false;
+    at = next;
+    code = buf_[at];
+    buf_[at] = 0;
+  }
 }
 
 bool FrameParser::finish() {
-  if (skipping_ || enc_len_ == 0) {  // end of an overflow (already counted), or an empty piece
+  if (skipping_ || len_ == 0) {  // end of an overflow (already counted), or an empty piece
     restart();
     return false;
   }
-  const bool cobs_ok = remaining_ == 0;
-  const uint8_t n = dec_len_;
+  const uint8_t n = len_;
   restart();
-  if (!cobs_ok) {
+  if (!undo_cobs(n)) {
     ++counters_.bad_cobs;
     return false;
   }
-  if (n < 4) {
+  const uint8_t dec = static_cast<uint8_t>(n - 1);  // decoded bytes, at buf_ + 1
+  if (dec < 4) {
     ++counters_.bad_length;
     return false;
   }
-  const uint8_t body = static_cast<uint8_t>(n - 2);
-  const uint16_t got = static_cast<uint16_t>(buf_[body] | static_cast<uint16_t>(buf_[body + 1] << 8));
-  const uint16_t want = crc16(buf_, body);
+  const uint8_t* d = buf_ + 1;
+  const uint8_t body = static_cast<uint8_t>(dec - 2);
+  const uint16_t got = static_cast<uint16_t>(d[body] | static_cast<uint16_t>(d[body + 1] << 8));
+  const uint16_t want = crc16(d, body);
   if (got != want) {
     ++counters_.bad_crc;
     return false;
   }
   const uint8_t plen = static_cast<uint8_t>(body - 2);
-  switch (proto::check_payload(buf_[0], plen, accept_)) {
+  switch (proto::check_payload(d[0], plen, accept_)) {
     case proto::Check::kUnknownId:
       ++counters_.unknown_id;
       return false;
