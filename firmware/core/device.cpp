@@ -409,13 +409,20 @@ void Device::rx_byte(uint8_t byte, uint32_t now_us) { rx_bytes(&byte, 1, now_us)
 
 void Device::rx_bytes(const uint8_t* data, uint8_t n, uint32_t now_us) {
   const uint8_t* const end = data + n;
-  while (rx_.feed(data, end)) on_frame(now_us);
+  while (rx_.feed(data, end)) {
+    if (rx_.id() == proto::Feedback::kId) {  // the frequent one (1 kHz): not through on_frame's prologue
+      last_frame_us_ = now_us;
+      on_feedback(rx_.payload(), rx_.payload_len(), now_us);
+    } else {
+      on_frame(now_us);
+    }
+  }
 }
 
 void Device::on_frame(uint32_t now_us) {
   const uint8_t id = rx_.id();
   last_frame_us_ = now_us;
-  if (id == proto::Feedback::kId) {  // the frequent one (1 kHz); it changes nothing the queued telemetry reports
+  if (id == proto::Feedback::kId) {  // (rx_bytes takes these itself) it changes nothing the queued telemetry reports
     on_feedback(rx_.payload(), rx_.payload_len(), now_us);
     return;
   }

@@ -197,7 +197,7 @@ bool FrameParser::feed(const uint8_t*& src, const uint8_t* end) {
 // COBS in place: each code byte after the first stands for a zero (a frame is shorter than a
 // 0xFF block, so every block but the last ends in one); the decoded bytes start at buf_[1].
 // False when a block runs past the end of the n bytes.
-bool FrameParser::undo_cobs(uint8_t n) {
+__attribute__((always_inline)) inline bool FrameParser::undo_cobs(uint8_t n) {
   uint8_t at = 0;
   uint8_t code = buf_[0];
   for (;;) {
