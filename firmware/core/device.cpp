@@ -1182,14 +1182,62 @@ __attribute__((always_inline)) inline uint16_t tel16(int32_t v) {
 }
 }  // namespace
 
-// n values of v (int32, consecutive) converted by tel16<S> into q (little endian); the end of q.
+// n >= 1 values of v (int32, consecutive) converted by tel16<S> into q (little endian); the
+// end of q. On the AVR the loop is asm as well (31 cycles a value; with C around tel16: 42).
 template <int S>
 __attribute__((noinline)) uint8_t* put_tel16(uint8_t* q, const int32_t* v, uint8_t n) {
+#if defined(__AVR__)
+  static_assert(S == 11 || S == 14, "the shifts below");
+  constexpr uint8_t kM = 1u << (S - 9);
+  constexpr uint8_t kNegM = static_cast<uint8_t>(0x100u - kM);
+  constexpr uint8_t kMask = static_cast<uint8_t>(~(2u * kM - 1u));
+  uint8_t b1, b2, b3, t;
+  __asm__ volatile(
+      "1:\tadiw %A[v], 1\n\t"  // byte 0 does not matter (tel16)
+      "ld %[b1], %a[v]+\n\t"
+      "ld %[b2], %a[v]+\n\t"
+      "ld %[b3], %a[v]+\n\t"
+      "subi %[b1], %[nm]\n\t"  // as tel16
+      "sbci %[b2], 0xFF\n\t"
+      "sbci %[b3], 0xFF\n\t"
+      "brvs 6f\n\t"
+      "mov %[t], %[b3]\n\t"
+      "subi %[t], %[nm]\n\t"
+      "andi %[t], %[mask]\n\t"
+      "brne 5f\n\t"
+      ".if %[s] == 14\n\t"
+      "lsl %[b1]\n\trol %[b2]\n\trol %[b3]\n\t"
+      "lsl %[b1]\n\trol %[b2]\n\trol %[b3]\n\t"
+      "st %a[q]+, %[b2]\n\tst %a[q]+, %[b3]\n\t"
+      ".else\n\t"
+      "asr %[b3]\n\tror %[b2]\n\tror %[b1]\n\t"
+      "asr %[b3]\n\tror %[b2]\n\tror %[b1]\n\t"
+      "asr %[b3]\n\tror %[b2]\n\tror %[b1]\n\t"
+      "st %a[q]+, %[b1]\n\tst %a[q]+, %[b2]\n\t"
+      ".endif\n\t"
+      "rjmp 7f\n"
+      "5:\tsbrc %[b3], 7\n\t"
+      "rjmp 8f\n"
+      "6:\tldi %[t], 0xFF\n\t"  // 32767
+      "st %a[q]+, %[t]\n\t"
+      "ldi %[t], 0x7F\n\t"
+      "st %a[q]+, %[t]\n\t"
+      "rjmp 7f\n"
+      "8:\tst %a[q]+, __zero_reg__\n\t"  // -32768
+      "ldi %[t], 0x80\n\t"
+      "st %a[q]+, %[t]\n"
+      "7:\tdec %[n]\n\t"
+      "brne 1b"
+      : [q] "+z"(q), [v] "+x"(v), [n] "+r"(n), [b1] "=&d"(b1), [b2] "=&d"(b2), [b3] "=&d"(b3), [t] "=&d"(t)
+      : [nm] "n"(kNegM), [mask] "n"(kMask), [s] "n"(S)
+      : "memory");
+#else
   for (; n != 0; --n) {
     const uint16_t x = tel16<S>(*v++);
     *q++ = static_cast<uint8_t>(x & 0xFFu);
     *q++ = static_cast<uint8_t>(x >> 8);
   }
+#endif
   return q;
 }
 

@@ -65,31 +65,40 @@ struct Encoder {
   // n > 0 bytes from src: CRC and COBS.
   __attribute__((always_inline)) void run(const uint8_t* src, uint8_t n) {
 #if defined(__AVR__)
-    // Per byte (20 cycles; avr-gcc's loop: 35): store it; a zero becomes the new code byte
-    // slot and the old one (start - 1) gets p - start (Z is free then: the byte, r30, is 0);
-    // then crc16_step with the byte in r30.
+    // Per byte (18.5 cycles, 25 for a zero; avr-gcc's loop: 35): store it; a zero becomes
+    // the new code byte slot and the old one (start - 1) gets p - start (Z is free then: the
+    // byte, r30, is 0); then crc16_step with the byte in r30. Two bytes a turn; an odd count
+    // enters at the second.
+#define WRIST_ENC_BYTE(L)                 \
+  "ld r30, %a[src]+\n\t"                  \
+  "st %a[p]+, r30\n\t"                    \
+  "cpse r30, __zero_reg__\n\t"            \
+  "rjmp " #L "f\n\t"                      \
+  "movw r30, %A[s]\n\t"                   \
+  "movw %A[s], %A[p]\n\t"                 \
+  "mov __tmp_reg__, %A[p]\n\t"            \
+  "sub __tmp_reg__, r30\n\t"              \
+  "st -Z, __tmp_reg__\n\t"                \
+  "clr r30\n" #L ":\t"                     \
+  "eor r30, %[hi]\n\t"                    \
+  "ldi r31, hi8(%[t])\n\t"                \
+  "lpm %[hi], Z\n\t"                      \
+  "eor %[hi], %[lo]\n\t"                  \
+  "inc r31\n\t"                           \
+  "lpm %[lo], Z\n\t"
     __asm__ volatile(
-        "1:\tld r30, %a[src]+\n\t"
-        "st %a[p]+, r30\n\t"
-        "cpse r30, __zero_reg__\n\t"
-        "rjmp 2f\n\t"
-        "movw r30, %A[s]\n\t"
-        "movw %A[s], %A[p]\n\t"
-        "mov __tmp_reg__, %A[p]\n\t"
-        "sub __tmp_reg__, r30\n\t"
-        "st -Z, __tmp_reg__\n\t"
-        "clr r30\n"
-        "2:\teor r30, %[hi]\n\t"
-        "ldi r31, hi8(%[t])\n\t"
-        "lpm %[hi], Z\n\t"
-        "eor %[hi], %[lo]\n\t"
-        "inc r31\n\t"
-        "lpm %[lo], Z\n\t"
+        "lsr %[n]\n\t"  // turns: n / 2, plus one at the second byte when n is odd
+        "brcc 1f\n\t"
+        "inc %[n]\n\t"
+        "rjmp 3f\n"
+        "1:\t" WRIST_ENC_BYTE(2)
+        "3:\t" WRIST_ENC_BYTE(4)
         "dec %[n]\n\t"
         "brne 1b"
         : [hi] "+r"(hi), [lo] "+r"(lo), [p] "+x"(p), [s] "+r"(start), [src] "+e"(src), [n] "+r"(n)
         : [t] "i"(&kCrcTables)
         : "r30", "r31", "memory");
+#undef WRIST_ENC_BYTE
 #else
     uint16_t crc = static_cast<uint16_t>(static_cast<uint16_t>(hi << 8) | lo);
     for (; n != 0; --n) {
