@@ -1135,55 +1135,11 @@ void Device::queue_telemetry(uint32_t now_us) {
 }
 
 namespace {
-// sat16_rshr<S>(v) (S = 11 or 14) for the telemetry fields. On the AVR in asm, 16 cycles
-// without a call (the C version: about 40): bytes 1..3 of v only (byte 0 cannot change
-// round(v / 2^S) for S >= 9), the saturation decided from the top byte. The result is left in
-// bytes 2..3 of v (S = 14) or 1..2 (S = 11).
-template <int S>
-__attribute__((always_inline)) inline uint16_t tel16(int32_t v) {
-#if defined(__AVR__)
-  static_assert(S == 11 || S == 14, "the shifts below");
-  constexpr uint8_t kM = 1u << (S - 9);                         // 2^(S-1) in byte 1, 2^(S+15) in byte 3
-  constexpr uint8_t kNegM = static_cast<uint8_t>(0x100u - kM);  // subi x, kNegM adds kM
-  constexpr uint8_t kMask = static_cast<uint8_t>(~(2u * kM - 1u));
-  uint8_t t;
-  __asm__(
-      "subi %B[v], %[nm]\n\t"  // u = v + 2^(S-1) (bytes 1..3)
-      "sbci %C[v], 0xFF\n\t"
-      "sbci %D[v], 0xFF\n\t"
-      "brvs 2f\n\t"            // v + 2^(S-1) > INT32_MAX: high
-      "mov %[t], %D[v]\n\t"    // u >> S fits 16 bits iff bits S+15..31 of u are all equal
-      "subi %[t], %[nm]\n\t"
-      "andi %[t], %[mask]\n\t"
-      "brne 3f\n\t"
-      ".if %[s] == 14\n\t"     // u >> 14: bytes 1..3 << 2, then bytes 2..3
-      "lsl %B[v]\n\trol %C[v]\n\trol %D[v]\n\t"
-      "lsl %B[v]\n\trol %C[v]\n\trol %D[v]\n\t"
-      ".else\n\t"              // u >> 11: bytes 1..3 >> 3, then bytes 1..2
-      "asr %D[v]\n\tror %C[v]\n\tror %B[v]\n\t"
-      "asr %D[v]\n\tror %C[v]\n\tror %B[v]\n\t"
-      "asr %D[v]\n\tror %C[v]\n\tror %B[v]\n\t"
-      ".endif\n\t"
-      "rjmp 4f\n"
-      "3:\tsbrc %D[v], 7\n\t"  // saturated: the sign of u says which way
-      "rjmp 5f\n"
-      "2:\n\t"
-      ".if %[s] == 14\n\tldi %C[v], 0xFF\n\tldi %D[v], 0x7F\n\t.else\n\tldi %B[v], 0xFF\n\tldi %C[v], 0x7F\n\t.endif\n\t"
-      "rjmp 4f\n"
-      "5:\n\t"
-      ".if %[s] == 14\n\tldi %C[v], 0x00\n\tldi %D[v], 0x80\n\t.else\n\tldi %B[v], 0x00\n\tldi %C[v], 0x80\n\t.endif\n"
-      "4:"
-      : [v] "+d"(v), [t] "=&d"(t)
-      : [nm] "n"(kNegM), [mask] "n"(kMask), [s] "n"(S));
-  return static_cast<uint16_t>(static_cast<uint32_t>(v) >> (S == 14 ? 16 : 8));
-#else
-  return static_cast<uint16_t>(sat16_rshr<S>(v));
-#endif
-}
-}  // namespace
-
-// n >= 1 values of v (int32, consecutive) converted by tel16<S> into q (little endian); the
-// end of q. On the AVR the loop is asm as well (31 cycles a value; with C around tel16: 42).
+// n >= 1 values of v (int32, consecutive) as sat16_rshr<S>(v) (S = 11 or 14) into q (little
+// endian); returns the end of q. On the AVR in asm, 31 cycles a value (the C loop: about 60):
+// bytes 1..3 of v only (byte 0 cannot change round(v / 2^S) for S >= 9), u = v + 2^(S-1),
+// which fits 16 bits after the shift iff bits S+15..31 of u are all equal (else saturate by
+// the sign of u; an overflow of the addition means v near INT32_MAX: high).
 template <int S>
 __attribute__((noinline)) uint8_t* put_tel16(uint8_t* q, const int32_t* v, uint8_t n) {
 #if defined(__AVR__)
@@ -1193,30 +1149,30 @@ __attribute__((noinline)) uint8_t* put_tel16(uint8_t* q, const int32_t* v, uint8
   constexpr uint8_t kMask = static_cast<uint8_t>(~(2u * kM - 1u));
   uint8_t b1, b2, b3, t;
   __asm__ volatile(
-      "1:\tadiw %A[v], 1\n\t"  // byte 0 does not matter (tel16)
+      "1:\tadiw %A[v], 1\n\t"  // byte 0 does not matter
       "ld %[b1], %a[v]+\n\t"
       "ld %[b2], %a[v]+\n\t"
       "ld %[b3], %a[v]+\n\t"
-      "subi %[b1], %[nm]\n\t"  // as tel16
+      "subi %[b1], %[nm]\n\t"  // u = v + 2^(S-1) (bytes 1..3)
       "sbci %[b2], 0xFF\n\t"
       "sbci %[b3], 0xFF\n\t"
-      "brvs 6f\n\t"
-      "mov %[t], %[b3]\n\t"
+      "brvs 6f\n\t"            // overflow: high
+      "mov %[t], %[b3]\n\t"    // bits S+15..31 of u equal: (byte 3 + 2^(S-9)) & ~(2^(S-8) - 1) == 0
       "subi %[t], %[nm]\n\t"
       "andi %[t], %[mask]\n\t"
       "brne 5f\n\t"
-      ".if %[s] == 14\n\t"
+      ".if %[s] == 14\n\t"      // u >> 14: bytes 1..3 << 2, then bytes 2..3
       "lsl %[b1]\n\trol %[b2]\n\trol %[b3]\n\t"
       "lsl %[b1]\n\trol %[b2]\n\trol %[b3]\n\t"
       "st %a[q]+, %[b2]\n\tst %a[q]+, %[b3]\n\t"
-      ".else\n\t"
+      ".else\n\t"               // u >> 11: bytes 1..3 >> 3, then bytes 1..2
       "asr %[b3]\n\tror %[b2]\n\tror %[b1]\n\t"
       "asr %[b3]\n\tror %[b2]\n\tror %[b1]\n\t"
       "asr %[b3]\n\tror %[b2]\n\tror %[b1]\n\t"
       "st %a[q]+, %[b1]\n\tst %a[q]+, %[b2]\n\t"
       ".endif\n\t"
       "rjmp 7f\n"
-      "5:\tsbrc %[b3], 7\n\t"
+      "5:\tsbrc %[b3], 7\n\t"  // saturated: the sign of u says which way
       "rjmp 8f\n"
       "6:\tldi %[t], 0xFF\n\t"  // 32767
       "st %a[q]+, %[t]\n\t"
@@ -1233,13 +1189,14 @@ __attribute__((noinline)) uint8_t* put_tel16(uint8_t* q, const int32_t* v, uint8
       : "memory");
 #else
   for (; n != 0; --n) {
-    const uint16_t x = tel16<S>(*v++);
+    const uint16_t x = static_cast<uint16_t>(sat16_rshr<S>(*v++));
     *q++ = static_cast<uint8_t>(x & 0xFFu);
     *q++ = static_cast<uint8_t>(x >> 8);
   }
 #endif
   return q;
 }
+}  // namespace
 
 // The payload written field by field as proto::encode(const Telemetry&) (protocol_gen.h) lays
 // it out, without a Telemetry struct in between; the protocol tests decode these frames.
