@@ -34,9 +34,18 @@ static_assert(kStepTiming.dir_setup >= wrist::ns_to_ticks_ceil(wrist::dm542::kDi
 void uart_init();
 bool uart_read(uint8_t* byte);             // false when nothing is waiting
 bool uart_rx_pending();
+// Bulk receive: the received bytes that are contiguous in the RX ring from its tail (*n of
+// them, possibly fewer than are waiting); read them in place, then uart_rx_consume(count).
+const uint8_t* uart_rx_span(uint8_t* n);
+void uart_rx_consume(uint8_t n);
 bool uart_write(uint8_t byte);             // false (byte dropped) when the TX ring is full
 uint8_t uart_write_buf(const uint8_t* p, uint8_t n);  // bytes queued
 uint8_t uart_tx_free();
+// Bulk transmit without a call per byte: the free part of the TX ring from its head that is
+// contiguous (*n bytes, possibly fewer than uart_tx_free()); write up to *n bytes there, then
+// uart_tx_commit(count) hands them to the UDRE interrupt.
+uint8_t* uart_tx_span(uint8_t* n);
+void uart_tx_commit(uint8_t n);
 struct UartCounters {
   uint16_t rx_overflow;  // bytes lost: RX ring full
   uint16_t rx_errors;    // frame errors / data overruns seen by the USART

@@ -1,4 +1,5 @@
 #include "device.h"
+#include <string.h>  // memcpy (tx_read)
 
 #include "stepper.h"  // udiv_q16
 
@@ -404,14 +405,28 @@ bool Device::apply_param(uint16_t id, const int32_t* v, gen::Params& p) const {
 }
 
 // ---- receive and dispatch ------------------------------------------------------------------------
-void Device::rx_byte(uint8_t byte, uint32_t now_us) {
-  if (rx_.feed(byte)) on_frame(now_us);
+void Device::rx_byte(uint8_t byte, uint32_t now_us) { rx_bytes(&byte, 1, now_us); }
+
+void Device::rx_bytes(const uint8_t* data, uint8_t n, uint32_t now_us) {
+  const uint8_t* const end = data + n;
+  while (rx_.feed(data, end)) {
+    if (rx_.id() == proto::Feedback::kId) {  // the frequent one (1 kHz): not through on_frame's prologue
+      last_frame_us_ = now_us;
+      on_feedback(rx_.payload(), rx_.payload_len(), now_us);
+    } else {
+      on_frame(now_us);
+    }
+  }
 }
 
 void Device::on_frame(uint32_t now_us) {
-  flush_telemetry();  // before a command changes what the queued frame reports
-  last_frame_us_ = now_us;
   const uint8_t id = rx_.id();
+  last_frame_us_ = now_us;
+  if (id == proto::Feedback::kId) {  // (rx_bytes takes these itself) it changes nothing the queued telemetry reports
+    on_feedback(rx_.payload(), rx_.payload_len(), now_us);
+    return;
+  }
+  flush_telemetry();  // before a command changes what the queued frame reports
   const uint8_t seq = rx_.seq();
   const uint8_t* p = rx_.payload();
   const uint8_t n = rx_.payload_len();
@@ -482,9 +497,6 @@ void Device::on_frame(uint32_t now_us) {
       send(r, false);
       return;
     }
-    case proto::Feedback::kId:
-      on_feedback(p, n, now_us);
-      return;
     default:
       break;
   }
@@ -727,8 +739,10 @@ Error Device::cmd_targets(const uint8_t* p, uint8_t n, uint32_t now_us, uint16_t
 void Device::on_feedback(const uint8_t* p, uint8_t n, uint32_t now_us) {
   proto::Feedback m;
   if (!proto::decode(p, n, m)) return;
-  // quality gate: q / 255 < min_quality (q16)
-  if (static_cast<int32_t>(m.quality) * 65536 < min_quality_ * 255) return;
+  // quality gate: q / 255 < min_quality (q16), i.e. q * 65536 < min_quality * 255, the
+  // products as byte moves: x * 255 = (x << 8) - x (avr-gcc calls a 32-bit multiply otherwise)
+  const uint32_t minq = static_cast<uint32_t>(min_quality_);
+  if (static_cast<int32_t>(static_cast<uint32_t>(m.quality) << 16) < static_cast<int32_t>((minq << 8) - minq)) return;
   int32_t age = static_cast<int32_t>(now_us - m.capture_us);
   uint32_t capture = m.capture_us;
   if (age < -2000) return;  // from the future: the host's clock offset is wrong
@@ -737,7 +751,7 @@ void Device::on_feedback(const uint8_t* p, uint8_t n, uint32_t now_us) {
     capture = now_us;
   }
   if (static_cast<uint32_t>(age) > max_age_us_) return;
-  const Angle y0 = angle_from16(m.ulnar_radial), y1 = angle_from16(m.flexion_extension);
+  const Angle y0{angle16_q28(m.ulnar_radial)}, y1{angle16_q28(m.flexion_extension)};  // angle_from16, no shift loop
   if (state_ == State::kArmed || state_ == State::kRunning) {
     const int32_t jump = max_jump_;
     if (abs32((y0 - out_.theta[0]).raw) > jump || abs32((y1 - out_.theta[1]).raw) > jump) return;
@@ -1120,39 +1134,108 @@ void Device::queue_telemetry(uint32_t now_us) {
   tel_targets_ = t_count_;
 }
 
+namespace {
+// n >= 1 values of v (int32, consecutive) as sat16_rshr<S>(v) (S = 11 or 14) into q (little
+// endian); returns the end of q. On the AVR in asm, 31 cycles a value (the C loop: about 60):
+// bytes 1..3 of v only (byte 0 cannot change round(v / 2^S) for S >= 9), u = v + 2^(S-1),
+// which fits 16 bits after the shift iff bits S+15..31 of u are all equal (else saturate by
+// the sign of u; an overflow of the addition means v near INT32_MAX: high).
+template <int S>
+__attribute__((noinline)) uint8_t* put_tel16(uint8_t* q, const int32_t* v, uint8_t n) {
+#if defined(__AVR__)
+  static_assert(S == 11 || S == 14, "the shifts below");
+  constexpr uint8_t kM = 1u << (S - 9);
+  constexpr uint8_t kNegM = static_cast<uint8_t>(0x100u - kM);
+  constexpr uint8_t kMask = static_cast<uint8_t>(~(2u * kM - 1u));
+  uint8_t b1, b2, b3, t;
+  __asm__ volatile(
+      "1:\tadiw %A[v], 1\n\t"  // byte 0 does not matter
+      "ld %[b1], %a[v]+\n\t"
+      "ld %[b2], %a[v]+\n\t"
+      "ld %[b3], %a[v]+\n\t"
+      "subi %[b1], %[nm]\n\t"  // u = v + 2^(S-1) (bytes 1..3)
+      "sbci %[b2], 0xFF\n\t"
+      "sbci %[b3], 0xFF\n\t"
+      "brvs 6f\n\t"            // overflow: high
+      "mov %[t], %[b3]\n\t"    // bits S+15..31 of u equal: (byte 3 + 2^(S-9)) & ~(2^(S-8) - 1) == 0
+      "subi %[t], %[nm]\n\t"
+      "andi %[t], %[mask]\n\t"
+      "brne 5f\n\t"
+      ".if %[s] == 14\n\t"      // u >> 14: bytes 1..3 << 2, then bytes 2..3
+      "lsl %[b1]\n\trol %[b2]\n\trol %[b3]\n\t"
+      "lsl %[b1]\n\trol %[b2]\n\trol %[b3]\n\t"
+      "st %a[q]+, %[b2]\n\tst %a[q]+, %[b3]\n\t"
+      ".else\n\t"               // u >> 11: bytes 1..3 >> 3, then bytes 1..2
+      "asr %[b3]\n\tror %[b2]\n\tror %[b1]\n\t"
+      "asr %[b3]\n\tror %[b2]\n\tror %[b1]\n\t"
+      "asr %[b3]\n\tror %[b2]\n\tror %[b1]\n\t"
+      "st %a[q]+, %[b1]\n\tst %a[q]+, %[b2]\n\t"
+      ".endif\n\t"
+      "rjmp 7f\n"
+      "5:\tsbrc %[b3], 7\n\t"  // saturated: the sign of u says which way
+      "rjmp 8f\n"
+      "6:\tldi %[t], 0xFF\n\t"  // 32767
+      "st %a[q]+, %[t]\n\t"
+      "ldi %[t], 0x7F\n\t"
+      "st %a[q]+, %[t]\n\t"
+      "rjmp 7f\n"
+      "8:\tst %a[q]+, __zero_reg__\n\t"  // -32768
+      "ldi %[t], 0x80\n\t"
+      "st %a[q]+, %[t]\n"
+      "7:\tdec %[n]\n\t"
+      "brne 1b"
+      : [q] "+z"(q), [v] "+x"(v), [n] "+r"(n), [b1] "=&d"(b1), [b2] "=&d"(b2), [b3] "=&d"(b3), [t] "=&d"(t)
+      : [nm] "n"(kNegM), [mask] "n"(kMask), [s] "n"(S)
+      : "memory");
+#else
+  for (; n != 0; --n) {
+    const uint16_t x = static_cast<uint16_t>(sat16_rshr<S>(*v++));
+    *q++ = static_cast<uint8_t>(x & 0xFFu);
+    *q++ = static_cast<uint8_t>(x >> 8);
+  }
+#endif
+  return q;
+}
+}  // namespace
+
+// The payload written field by field as proto::encode(const Telemetry&) (protocol_gen.h) lays
+// it out, without a Telemetry struct in between; the protocol tests decode these frames.
+uint8_t Device::emit_telemetry(uint8_t* out) const {
+  static_assert(kAxes == 2 && kMotors == 4, "the fields below");
+  static_assert(sizeof(out_.theta) + sizeof(out_.omega) == 4 * sizeof(int32_t), "theta, omega: 4 int32");
+  uint8_t b[proto::Telemetry::kMaxSize];
+  proto::put_u32(b, tel_t_us_);
+  uint8_t* q = put_tel16<14>(b + 4, &last_ref_[0].pos.raw, 1);  // reference: angle16
+  q = put_tel16<14>(q, &last_ref_[1].pos.raw, 1);
+  q = put_tel16<14>(q, &out_.theta[0].raw, 4);                  // estimate, rate (adjacent)
+  q = put_tel16<11>(q, &out_.sigma[0].raw, 2);                  // sigma16
+  if (tel_state_ == State::kFault) {                            // control: force16, 0 in a fault
+    proto::put_u32(q, 0);
+    q += 4;
+  } else {
+    q = put_tel16<14>(q, &out_.force[0].raw, 2);
+  }
+  q = put_tel16<14>(q, &out_.tension[0].raw, 4);                // tension: force16
+  for (int m = 0; m < kMotors; ++m, q += 4) proto::put_u32(q, static_cast<uint32_t>(steps_[m]));
+  proto::put_u16(q, tel_faults_);
+  q[2] = static_cast<uint8_t>(tel_state_);
+  proto::put_u16(q + 3, tel_targets_);
+  return encode_frame(proto::Telemetry::kId, tel_seq_, b, proto::Telemetry::kMaxSize, out);
+}
+
 void Device::encode_telemetry() {
   tel_pending_ = false;
-  proto::Telemetry t;
-  t.t_us = tel_t_us_;
-  for (int a = 0; a < kAxes; ++a) {
-    t.reference[a] = sat16_rshr<14>(last_ref_[a].pos.raw);  // angle_to16
-    t.estimate[a] = sat16_rshr<14>(out_.theta[a].raw);
-    t.rate[a] = sat16_rshr<14>(out_.omega[a].raw);
-    t.sigma[a] = sat16_rshr<11>(out_.sigma[a].raw);
-    t.control[a] = tel_state_ == State::kFault ? 0 : sat16_rshr<14>(out_.force[a].raw);
-  }
-  for (int m = 0; m < kMotors; ++m) {
-    t.tension[m] = sat16_rshr<14>(out_.tension[m].raw);
-    t.motor_steps[m] = steps_[m];
-  }
-  t.faults = tel_faults_;
-  t.state = static_cast<uint8_t>(tel_state_);
-  t.targets_buffered = tel_targets_;
-  uint8_t payload[proto::kMaxPayload];
-  const uint8_t len = encode(t, payload);
   const uint16_t at = static_cast<uint16_t>(tel_pos_ & (kTxRingSize - 1));
   if (at + kTelemetryWire <= kTxRingSize) {  // contiguous in the ring: encode in place
-    encode_frame(proto::Telemetry::kId, tel_seq_, payload, len, &tx_[at]);
+    emit_telemetry(&tx_[at]);
     return;
   }
   uint8_t buf[proto::kMaxWire];
-  const uint8_t n = encode_frame(proto::Telemetry::kId, tel_seq_, payload, len, buf);
+  const uint8_t n = emit_telemetry(buf);
   (void)n;  // == kTelemetryWire (one COBS block)
-  uint16_t pos = tel_pos_;
-  for (uint8_t i = 0; i < kTelemetryWire; ++i) {
-    tx_[pos & (kTxRingSize - 1)] = buf[i];
-    ++pos;
-  }
+  const uint8_t first = static_cast<uint8_t>(kTxRingSize - at);
+  memcpy(&tx_[at], buf, first);
+  memcpy(tx_, buf + first, static_cast<size_t>(kTelemetryWire - first));
 }
 
 // ---- transmit ring --------------------------------------------------------------------------------
@@ -1184,8 +1267,14 @@ uint8_t Device::tx_pop() {
 
 uint16_t Device::tx_read(uint8_t* dst, uint16_t max) {
   flush_telemetry();
-  uint16_t n = 0;
-  while (n < max && tx_head_ != tx_tail_) dst[n++] = tx_pop();
+  uint16_t n = tx_pending();
+  if (n > max) n = max;
+  // At most two pieces: up to the end of the ring, then from its start (memcpy, not tx_pop).
+  const uint16_t at = static_cast<uint16_t>(tx_tail_ & (kTxRingSize - 1));
+  const uint16_t first = n < static_cast<uint16_t>(kTxRingSize - at) ? n : static_cast<uint16_t>(kTxRingSize - at);
+  memcpy(dst, &tx_[at], first);
+  memcpy(dst + first, tx_, static_cast<size_t>(n - first));
+  tx_tail_ = static_cast<uint16_t>(tx_tail_ + n);
   return n;
 }
 

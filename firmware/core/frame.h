@@ -17,8 +17,40 @@ constexpr uint16_t kCrcInit = 0xFFFFu;
 uint16_t crc16_update(uint16_t crc, uint8_t byte);
 uint16_t crc16(const uint8_t* data, uint8_t len, uint16_t crc = kCrcInit);
 
+// The byte table T[i] (the CRC register after shifting byte i through a zero register), split
+// into its high and low bytes. In flash on the AVR, 256-byte aligned: hi[i] is at the address
+// (hi8(table), i), so a lookup needs no addition (frame.cpp).
+struct CrcTables {
+  uint8_t hi[256];
+  uint8_t lo[256];
+};
+extern const CrcTables kCrcTables;
+
+// One byte: crc = (crc << 8) ^ T[(crc >> 8) ^ b]; 11 cycles on the AVR.
+__attribute__((always_inline)) inline uint16_t crc16_step(uint16_t crc, uint8_t b) {
+  const uint8_t i = static_cast<uint8_t>(static_cast<uint8_t>(crc >> 8) ^ b);
+  uint8_t hi, lo;
+#if defined(__AVR__)
+  // Z = (hi8(table), i), then Z + 256: the same as hi[i], lo[i] below, without the 16-bit
+  // address arithmetic avr-gcc would emit (it cannot know the alignment).
+  uint16_t z;
+  __asm__("mov %A2, %3\n\t"
+          "ldi %B2, hi8(%4)\n\t"
+          "lpm %0, Z\n\t"
+          "inc %B2\n\t"
+          "lpm %1, Z"
+          : "=r"(hi), "=r"(lo), "=&z"(z)
+          : "r"(i), "i"(&kCrcTables));
+#else
+  hi = kCrcTables.hi[i];
+  lo = kCrcTables.lo[i];
+#endif
+  return static_cast<uint16_t>(static_cast<uint16_t>(static_cast<uint8_t>(hi ^ static_cast<uint8_t>(crc)) << 8) | lo);
+}
+
 // Writes one complete frame (COBS block and the 0x00 delimiter) to out, which must hold
 // proto::kMaxWire bytes. Returns the number of bytes written, or 0 if len > kMaxPayload.
+// CRC and COBS in one pass straight into out: about 20 cycles a byte on the AVR.
 uint8_t encode_frame(uint8_t id, uint8_t seq, const uint8_t* payload, uint8_t len, uint8_t* out);
 
 // Encodes a generated message struct (protocol_gen.h) as a frame; 0 on an invalid message.
@@ -40,18 +72,25 @@ struct FrameCounters {
   uint32_t unknown_id;  // id not in the table, or not one this receiver accepts
 };
 
-// Incremental decoder: feed() one byte at a time (e.g. from the UART receive ring).
+// Incremental decoder: feed() bytes as they come (e.g. from the UART receive ring).
 // When feed() returns true, a checked frame is available through id(), seq(), payload(),
 // payload_len() and crc() until the next call to feed().
 class FrameParser {
  public:
   explicit FrameParser(proto::Accept accept);
 
-  bool feed(uint8_t byte);
+  // Consumes bytes from p up to end, stopping right after a byte that completes a checked
+  // frame (true; p then points after it). false: all consumed, no frame. About 9 cycles a
+  // byte on the AVR, plus the check of each frame at its delimiter.
+  bool feed(const uint8_t*& p, const uint8_t* end);
+  bool feed(uint8_t byte) {
+    const uint8_t* p = &byte;
+    return feed(p, p + 1);
+  }
 
-  uint8_t id() const { return buf_[0]; }
-  uint8_t seq() const { return buf_[1]; }
-  const uint8_t* payload() const { return buf_ + 2; }
+  uint8_t id() const { return buf_[1]; }
+  uint8_t seq() const { return buf_[2]; }
+  const uint8_t* payload() const { return buf_ + 3; }
   uint8_t payload_len() const { return payload_len_; }
   uint16_t crc() const { return crc_; }
 
@@ -62,13 +101,11 @@ class FrameParser {
 
  private:
   bool finish();
+  bool undo_cobs(uint8_t n);
   void restart();
 
-  uint8_t buf_[proto::kMaxWire];  // decoded bytes; at most kMaxRaw are ever used
-  uint8_t dec_len_;
-  uint8_t enc_len_;     // bytes of the current piece so far
-  uint8_t remaining_;   // data bytes left in the current COBS block
-  uint8_t code_;        // the current block's code byte
+  uint8_t buf_[proto::kMaxWire];  // the piece as received (COBS); decoded in place from buf_[1]
+  uint8_t len_;         // bytes of the current piece so far
   bool skipping_;       // overflowed: drop bytes until the next delimiter
   uint8_t payload_len_;
   uint16_t crc_;
