@@ -46,7 +46,7 @@ def test_tables_are_in_flash():
     if r.returncode:
         pytest.skip("image not built")
     syms = {ln.split()[-1]: ln.split()[0] for ln in r.stdout.splitlines() if len(ln.split()) >= 3}
-    for name in ("kSine", "kTanhTable", "kDlTable", "kTmbTable", "kCrcTable"):
+    for name in ("kSine", "kTanhTable", "kDlTable", "kTmbTable", "kCrcTables"):
         found = [a for s, a in syms.items() if s.endswith(name)]
         assert found, name
         # program memory (below 0x800000), and within the first 64 KiB: pgm_read_* takes 16-bit addresses

@@ -89,15 +89,13 @@ def plant_args(cfg=None, plant_options=None) -> list[str]:
 # build have no symbol (they are then part of their caller's figure).
 MEASURED = {"wrist::Controller::tick(": "controller_tick", "wrist::smc_law(": "smc_law",
             "wrist::Device::tick(": "device_tick", "wrist::StepPlanner::plan_moving(": "plan_moving",
-            "wrist::Device::encode_telemetry(": "telemetry", "wrist::est_predict(": "est_predict",
-            "wrist::est_correct(": "est_correct", "wrist::act_tensions(": "act_tensions",
-            "wrist::act_steps(": "act_steps", "wrist::tendon_dl36(": "tendon_dl", "wrist::smc_paper_law(": "smc_paper",
+            "wrist::Device::encode_telemetry(": "telemetry", "wrist::act_steps(": "act_steps",
+            "wrist::tendon_dl36(": "tendon_dl", "wrist::smc_paper_law(": "smc_paper",
+            "wrist::Device::reference_at(": "reference_at", "wrist::Device::on_feedback(": "on_feedback",
             "wrist::encode_frame(": "encode_frame", "wrist::Device::on_frame(": "on_frame",
-            "wrist::Device::queue_telemetry(": "telemetry_queue",
-            "wrist::(anonymous namespace)::motor_step(": "act_motor_step",
-            "wrist::tanh_q16(": "tanh_q16", "wrist::(anonymous namespace)::target_of(": "act_target_of",
-            "wrist::tmb_angle(": "tmb_angle", "wrist::udiv_q16(": "udiv_q16", "board::steps_queue(": "steps_queue",
-            "wrist::Device::reference_at(": "reference_at", "wrist::FrameParser::feed(": "frame_feed"}
+            "wrist::Device::rx_bytes(": "rx_bytes", "board::steps_queue(": "steps_queue",
+            "wrist::pid_law(": "pid_law", "wrist::udiv_q16(": "udiv_q16",
+            "wrist::Device::queue_telemetry(": "telemetry_queue", "wrist::FrameParser::feed(": "frame_feed"}
 MEASURE_MAX = 16
 
 
@@ -491,8 +489,8 @@ def bench_avr(*, sweep_ms: float = 2000.0, level_ms: float = 600.0, controller: 
         out["cpu_load_1khz"] = ctl["cpu_load"]
         for key, name in (("smc_law", "smc_law_cycles_all"), ("device_tick", "device_tick_cycles"),
                           ("reference_at", "reference_cycles"), ("telemetry", "telemetry_cycles"),
-                          ("act_steps", "actuation_steps_cycles"), ("act_tensions", "actuation_tensions_cycles"),
-                          ("tendon_dl", "tendon_dl_cycles"), ("on_frame", "frame_handling_cycles"),
+                          ("act_steps", "actuation_steps_cycles"), ("tendon_dl", "tendon_dl_cycles"),
+                          ("on_feedback", "feedback_cycles"), ("rx_bytes", "rx_cycles"),
                           ("plan_moving", "planner_moving_cycles")):
             f = _fn(ctl, key)
             out[name] = {k: f[k] for k in ("min", "median", "max")} if f else None
