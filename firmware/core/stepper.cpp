@@ -5,7 +5,7 @@
 
 namespace wrist {
 
-constexpr int32_t StepPlanner::kNoEdge;
+constexpr int16_t StepPlanner::kNoEdge;
 
 namespace {
 constexpr int32_t kMaxDistance = 16383;                           // steps; keeps Q16 in 30 bits
@@ -93,39 +93,119 @@ void StepPlanner::reset(int32_t position) {
   k_ = 0;
   dir_ = 1;
   last_dir_ = 0;
+  vt_cap_ = 0;
   a_ = 0;
   v_ = 0;
-  brake_ = 0;
+  stop_ = 0;
   disp_ = 0;
-  p_disp_ = 0;
-  period_ = 0;
-  p_window_ = 0;
   p1_ = 0;
-  p1_window_ = 0;
-  cap_kmax_ = 0;
-  vt_cap_ = 0;
+  k_max_ = 0;
+  window_ = 0;  // nothing cached: the first moving call configures
+  period_ = 0;
+  period_k_ = 0;
   last_edge_ = kNoEdge;
-  prev_target_ = position;
+  prev_target_ = static_cast<uint16_t>(position);
 }
 
-void StepPlanner::requantize(uint32_t a_q16) {
-  uint32_t k = 0;
-  if (k_ != 0 && a_q16 != 0) {
-    k = v_ / a_q16;
-    if (k > 0xFFFFu) k = 0xFFFFu;
+// Once per change of the limits or of the window (cold): the speed re-quantized onto a new
+// lattice, and everything per tick that depends only on the limits.
+void StepPlanner::configure(const StepperLimits& lim, const StepperTiming& tim) {
+  if (lim.a_q16 != a_) {
+    uint32_t k = 0;
+    if (k_ != 0 && lim.a_q16 != 0) {
+      k = v_ / lim.a_q16;
+      if (k > 0xFFFFu) k = 0xFFFFu;
+    }
+    a_ = lim.a_q16;
+    k_ = static_cast<uint16_t>(k);
+    v_ = k * a_;
+    stop_ = a_ * ((k * (k + 1u)) / 2u);  // B(k + 1)
   }
-  a_ = a_q16;
-  p1_ = 0;  // the k = 1 period belongs to a_
-  cap_kmax_ = 0;  // and the target speed cap
-  k_ = static_cast<uint16_t>(k);
-  v_ = k * a_q16;
-  brake_ = (k > 0) ? a_q16 * ((k * (k - 1u)) / 2u) : 0u;
+  k_max_ = lim.k_max;
+  window_ = tim.window;
+  // Top speed in whole steps per window, + 1: target moves faster than this are jumps.
+  const uint32_t cap = ((static_cast<uint32_t>(lim.k_max) * (a_ >> 8)) >> 8) + 1u;
+  vt_cap_ = static_cast<uint8_t>(cap > 127u ? 127u : cap);
+  p1_ = a_ ? (static_cast<uint32_t>(window_) << 16) / a_ : 0xFFFFFFFFu;
+  if (p1_ == 0) p1_ = 0xFFFFFFFFu;
+  period_k_ = 0;
+}
+
+namespace {
+// |vt| k / 2 in whole steps, at most kMaxDistance: how far a target moving at vt steps per
+// window (|vt| <= 127) gets while we brake from lattice speed k. 8 x 8 -> 16 bits for the
+// usual k <= 255 (one `mul` on the AVR), else 16 x 16 -> 32.
+inline int16_t target_lead(int16_t vt, uint16_t k) {
+  const uint8_t avt = static_cast<uint8_t>(vt < 0 ? -vt : vt);
+  int16_t lead;
+  if (k <= 0xFFu) {
+    lead = static_cast<int16_t>(static_cast<uint16_t>(avt * static_cast<uint8_t>(k)) >> 1);  // < 16,384
+  } else {
+    const uint32_t vk = mul16u(avt, k) >> 1;
+    lead = static_cast<int16_t>(vk > static_cast<uint32_t>(kMaxDistance) ? kMaxDistance : vk);
+  }
+  return static_cast<int16_t>(vt < 0 ? -lead : lead);
+}
+}  // namespace
+
+// One lattice step down: B(k) = B(k + 1) - k a.
+inline void StepPlanner::brake() {
+  stop_ -= v_;
+  v_ -= a_;
+  --k_;
+}
+
+// One lattice step up, none, or one down, for the remaining distance `along` (Q16, in the
+// direction of motion) and `ahead` (along plus the moving target's lead). With stop_ =
+// B(k + 1) (cruise one window, then brake to rest): accelerate if B(k + 2) = stop_ + v + a
+// fits, cruise if stop_ fits, else brake. Returns the window's displacement (Q16).
+inline uint32_t StepPlanner::next_speed(int32_t along, int32_t ahead) {
+  const uint32_t v = v_;
+  if (along >= 0 && ahead >= 0 && k_ <= k_max_) {
+    const uint32_t r = static_cast<uint32_t>(ahead);  // < 2^31, stop_ + v + a < 2^31 below k_max
+    const uint32_t v_up = v + a_;
+    if (k_ < k_max_ && r >= stop_ + v_up) {
+      stop_ += v_up;  // B(k + 2) = B(k + 1) + (k + 1) a
+      v_ = v_up;
+      ++k_;
+      return v_up;
+    }
+    if (k_ != 0) {
+      if (r >= stop_) return v;  // cruise
+      brake();
+      if (k_ != 0) return v_;
+    }
+    // At rest on the lattice: creep the last sub-lattice distance in one window.
+    const uint32_t left = static_cast<uint32_t>(along);
+    return left < a_ ? left : 0u;
+  }
+  // The target is behind us, or the top speed was lowered.
+  brake();
+  return v_;
+}
+
+// Ticks between edges for a displacement of disp (> window) Q16 steps per window. On the
+// lattice (k_ != 0: disp = k a) floor(P1 / k), cached until k changes; else exactly.
+inline uint16_t StepPlanner::period_for(uint32_t disp, uint16_t window) {
+  if (k_ == period_k_ && k_ != 0) return period_;
+  uint16_t p;
+  if (k_ >= 2 && k_ <= kRecipMax && p1_ <= 0xFFFFu)
+    p = div_small(static_cast<uint16_t>(p1_), k_);
+  else if (k_ == 1 && p1_ <= 0xFFFFu)
+    p = static_cast<uint16_t>(p1_);
+  else
+    p = udiv_q16(static_cast<uint32_t>(window) << 16, disp);
+  if (k_ != 0) {
+    period_ = p;
+    period_k_ = k_;
+  }
+  return p;
 }
 
 StepSegment StepPlanner::plan_moving(int32_t target, const StepperLimits& lim, const StepperTiming& tim) {
-  const uint16_t window = tim.window;
-  if (last_edge_ > kNoEdge) last_edge_ -= window;
-  if (lim.a_q16 != a_) requantize(lim.a_q16);
+  if (lim.a_q16 != a_ || lim.k_max != k_max_ || tim.window != window_) configure(lim, tim);
+  const uint16_t window = window_;
+  age_last_edge(window);
 
   // Remaining distance, Q16, signed.
   int32_t d = target - pos_;
@@ -133,10 +213,14 @@ StepSegment StepPlanner::plan_moving(int32_t target, const StepperLimits& lim, c
   if (d < -kMaxDistance) d = -kMaxDistance;
   const int32_t rem = d * 65536 - static_cast<int32_t>(frac_);
 
+  // Target velocity in steps per window (16 bits: a change of the target by a multiple of
+  // 2^16 steps would read as a slow move, for one window); faster than the top speed: a jump.
+  const int16_t dt = static_cast<int16_t>(static_cast<uint16_t>(target) - prev_target_);
+  prev_target_ = static_cast<uint16_t>(target);
+
   if (k_ == 0) {
     if (rem == 0) {
       disp_ = 0;
-      prev_target_ = target;
       return StepSegment{0, 0, 0, 0};
     }
     const int8_t dir = rem > 0 ? 1 : -1;
@@ -144,112 +228,60 @@ StepSegment StepPlanner::plan_moving(int32_t target, const StepperLimits& lim, c
       // Crept the other way last window: rest one window, so |dv| <= a across the reversal.
       dir_ = dir;
       disp_ = 0;
-      prev_target_ = target;
       return StepSegment{0, 0, 0, 0};
     }
     dir_ = dir;
   }
-  const int32_t along = dir_ > 0 ? rem : -rem;  // distance in the direction of motion
+  const int8_t dir = dir_;
+  const int32_t along = dir > 0 ? rem : -rem;  // distance in the direction of motion
 
   // Feed-forward of a moving target: compare the braking distance with the distance to where
-  // the target will be.
-  // Jumps faster than the top speed are not a velocity (vt = 0).
-  int32_t vt = target - prev_target_;
-  prev_target_ = target;
-  if (lim.k_max != cap_kmax_) {  // top speed in whole steps per window, + 1 (once per limit change)
-    const uint32_t cap = ((static_cast<uint32_t>(lim.k_max) * (lim.a_q16 >> 8)) >> 8) + 1u;
-    vt_cap_ = static_cast<int16_t>(cap > 127u ? 127u : cap);
-    cap_kmax_ = lim.k_max;
-  }
-  if (vt > vt_cap_ || vt < -vt_cap_) vt = 0;
-  if (dir_ < 0) vt = -vt;
-  // Relative to a target at vt the braking distance is about B(k) - vt k / 2 when following
-  // it (k near vt / a); k / 2 under-estimates the lead when faster than the target (safe).
-  // (vt and k are small: one 16 x 16 -> 32 product; halved by shifts, no division.)
-  const uint32_t vk = mul16u(static_cast<uint16_t>(vt < 0 ? -vt : vt), k_);
-  int32_t lead = static_cast<int32_t>(vk >> 1);
-  if (vt < 0) lead = -lead;
-  if (lead > kMaxDistance) lead = kMaxDistance;
-  if (lead < -kMaxDistance) lead = -kMaxDistance;
-  int32_t ahead = along + lead * 65536;  // |.| < 2^31 by the two clamps
-  if (ahead > (static_cast<int32_t>(1) << 30)) ahead = static_cast<int32_t>(1) << 30;
+  // the target will be. Relative to a target at vt the braking distance is about B(k) - vt k / 2
+  // when following it (k near vt / a); k / 2 under-estimates the lead when faster (safe).
+  const int16_t cap = vt_cap_;
+  int16_t vt = (dt > cap || dt < -cap) ? 0 : dt;
+  if (dir < 0) vt = static_cast<int16_t>(-vt);
+  const int32_t ahead = along + static_cast<int32_t>(target_lead(vt, k_)) * 65536;  // |.| < 2^31
 
-  uint32_t disp;
-  if (along < 0 || ahead < 0 || k_ > lim.k_max) {
-    // Target behind us, or the top speed was lowered: brake one lattice step.
-    --k_;
-    v_ -= a_;
-    brake_ -= v_;
-    disp = v_;
-  } else {
-    const uint32_t r = static_cast<uint32_t>(ahead);
-    const uint32_t v_up = v_ + a_;
-    if (k_ < lim.k_max && r >= v_up && r - v_up >= brake_ + v_) {
-      brake_ += v_;  // B(k+1) = B(k) + k a
-      v_ = v_up;
-      ++k_;
-    } else if (k_ > 0 && !(r >= v_ && r - v_ >= brake_)) {
-      --k_;
-      v_ -= a_;
-      brake_ -= v_;  // B(k-1) = B(k) - (k-1) a
-    }
-    disp = v_;
-    if (k_ == 0) {  // creep the last sub-lattice distance
-      const uint32_t left = static_cast<uint32_t>(along);
-      disp = left < a_ ? left : 0;
-    }
-  }
+  const uint32_t disp = next_speed(along, ahead);
   disp_ = disp;
   if (disp == 0) return StepSegment{0, 0, 0, 0};
 
-  // Integer crossings in this window, and the distance to the first one.
-  uint32_t n;
+  // Integer crossings in this window (floor(position) changes), and the distance to the first.
+  const uint16_t frac = frac_;
+  int32_t s;
   uint32_t d1;
-  if (dir_ > 0) {
-    const uint32_t s = static_cast<uint32_t>(frac_) + disp;
-    n = s >> 16;
-    d1 = 65536u - frac_;
-    frac_ = static_cast<uint16_t>(s & 0xFFFFu);
-    pos_ += static_cast<int32_t>(n);
+  uint8_t n;
+  if (dir > 0) {
+    s = static_cast<int32_t>(frac + disp);
+    n = static_cast<uint8_t>(s >> 16);
+    pos_ += n;
+    d1 = 65536u - frac;
   } else {
-    n = (disp > frac_) ? ((disp - frac_ - 1u) >> 16) + 1u : 0u;
-    d1 = frac_;
-    frac_ = static_cast<uint16_t>((static_cast<uint32_t>(frac_) - disp) & 0xFFFFu);
-    pos_ -= static_cast<int32_t>(n);
+    s = static_cast<int32_t>(frac - disp);
+    n = static_cast<uint8_t>(-(s >> 16));  // (arithmetic shift: a floor)
+    pos_ -= n;
+    d1 = frac;
   }
+  frac_ = static_cast<uint16_t>(s);
   if (n == 0) return StepSegment{0, 0, 0, 0};
 
-  uint32_t t1;
+  uint16_t t1;
   uint16_t period = 0;
   if (disp > window) {  // the period fits 16 bits
-    if (disp != p_disp_ || window != p_window_) {
-      if (p1_ == 0 || p1_window_ != window) {  // once per limit (or window) change
-        p1_ = a_ ? (static_cast<uint32_t>(window) << 16) / a_ : 0xFFFFFFFFu;
-        if (p1_ == 0) p1_ = 0xFFFFFFFFu;
-        p1_window_ = window;
-      }
-      if (disp == v_ && k_ >= 2 && k_ <= kRecipMax && p1_ <= 0xFFFFu)
-        period_ = div_small(static_cast<uint16_t>(p1_), k_);  // disp = k a: floor(P1 / k)
-      else if (disp == v_ && k_ == 1 && p1_ <= 0xFFFFu)
-        period_ = static_cast<uint16_t>(p1_);
-      else
-        period_ = udiv_q16(static_cast<uint32_t>(window) << 16, disp);
-      p_disp_ = disp;
-      p_window_ = window;
-    }
-    period = period_;
-    t1 = d1 > 0xFFFFu ? period : mul16u(static_cast<uint16_t>(d1), period) >> 16;  // d1 <= 65536
+    period = period_for(disp, window);
+    t1 = d1 > 0xFFFFu ? period : static_cast<uint16_t>(mul16u(static_cast<uint16_t>(d1), period) >> 16);
   } else {  // slow: at most one step in this window
     t1 = udiv_q16(d1 * window, disp);
   }
 
-  const int32_t gap = static_cast<int32_t>(tim.step_high) +
-                      static_cast<int32_t>(dir_ == last_dir_ ? tim.step_low_min : tim.dir_setup);
-  int32_t first = static_cast<int32_t>(t1);
-  if (first < last_edge_ + gap) first = last_edge_ + gap;
-  last_edge_ = first + static_cast<int32_t>(static_cast<uint32_t>(static_cast<uint16_t>(n - 1u)) * period);
-  last_dir_ = dir_;
-  return StepSegment{static_cast<uint16_t>(first), period, static_cast<uint8_t>(n), dir_};
+  // Keep the DM542's spacing from the previous edge (16 bits: times within a window and a gap).
+  const int16_t gap = static_cast<int16_t>(tim.step_high + (dir == last_dir_ ? tim.step_low_min : tim.dir_setup));
+  int16_t first = static_cast<int16_t>(t1);
+  if (first < last_edge_ + gap) first = static_cast<int16_t>(last_edge_ + gap);
+  last_edge_ = static_cast<int16_t>(first + static_cast<uint16_t>(static_cast<uint8_t>(n - 1u) * period));
+  last_dir_ = dir;
+  return StepSegment{static_cast<uint16_t>(first), period, n, dir};
 }
 
 }  // namespace wrist

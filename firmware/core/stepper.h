@@ -113,10 +113,11 @@ class StepPlanner {
 
   // Plans the next window toward `target` (whole steps). Call once per control tick.
   // At rest on the target it returns at once (inline: no call, no register saves).
+  // Assumes step_high + dir_setup <= window <= 30000 (edge times are kept in 16 bits).
   StepSegment plan(int32_t target, const StepperLimits& lim, const StepperTiming& tim) {
     if (k_ == 0 && frac_ == 0 && target == pos_ && lim.a_q16 == a_) {
-      if (last_edge_ > kNoEdge) last_edge_ -= tim.window;
-      prev_target_ = target;
+      age_last_edge(tim.window);
+      prev_target_ = static_cast<uint16_t>(target);
       disp_ = 0;
       return StepSegment{0, 0, 0, 0};
     }
@@ -128,33 +129,40 @@ class StepPlanner {
   // Signed velocity of the last planned window, Q16 steps per window.
   int32_t velocity_q16() const { return dir_ * static_cast<int32_t>(disp_); }
   uint16_t speed_index() const { return k_; }
-  // Time of the last planned rising edge from the start of the last planned window (< 0: none
-  // recently); can exceed the window (spill).
+  // Time of the last planned rising edge from the start of the last planned window
+  // (kNoEdge: none in the last two windows); can exceed the window (spill).
   int32_t last_edge() const { return last_edge_; }
+  static constexpr int16_t kNoEdge = -32768;
 
  private:
-  static constexpr int32_t kNoEdge = -(static_cast<int32_t>(1) << 24);  // "no recent edge"
   StepSegment plan_moving(int32_t target, const StepperLimits& lim, const StepperTiming& tim);
-  void requantize(uint32_t a_q16);
+  void configure(const StepperLimits& lim, const StepperTiming& tim);
+  uint32_t next_speed(int32_t along, int32_t ahead);
+  void brake();
+  uint16_t period_for(uint32_t disp, uint16_t window);
+  // The next window starts `window` ticks later. An edge that was before the previous window
+  // cannot constrain the next one any more (gaps are shorter than a window): forget it.
+  void age_last_edge(uint16_t window) {
+    last_edge_ = last_edge_ >= 0 ? static_cast<int16_t>(last_edge_ - static_cast<int16_t>(window)) : kNoEdge;
+  }
 
   int32_t pos_;        // whole steps
   uint16_t frac_;      // Q16 sub-step, position = pos_ + frac_ / 65536
   uint16_t k_;         // speed on the lattice
   int8_t dir_;         // direction of motion (+1/-1), kept while k_ == 0 until a new move
   int8_t last_dir_;    // direction of the last planned step
+  uint8_t vt_cap_;     // min(127, k_max a_ / 65536 + 1): faster target moves are jumps
   uint32_t a_;         // lattice step the state was built with
   uint32_t v_;         // k_ * a_
-  uint32_t brake_;     // a_ k_ (k_ - 1) / 2: distance to rest, Q16 steps
+  uint32_t stop_;      // B(k_ + 1) = a_ k_ (k_ + 1) / 2: cruise one window, then brake to rest (Q16)
   uint32_t disp_;      // displacement of the last planned window, Q16
-  uint32_t p_disp_;    // displacement the cached period belongs to
-  uint16_t period_;    // 65536 * window / p_disp_
-  uint16_t p_window_;  // window the cached period belongs to
-  uint32_t p1_;        // floor(65536 * p1_window_ / a_): the period at k = 1 (0: not cached)
-  uint16_t p1_window_;
-  uint16_t cap_kmax_;  // k_max the cap below belongs to (0: none; also reset with a_)
-  int16_t vt_cap_;     // min(127, k_max a_ / 65536 + 1): faster target moves are jumps
-  int32_t last_edge_;
-  int32_t prev_target_;  // target of the previous call (target velocity feed-forward)
+  uint32_t p1_;        // floor(65536 * window_ / a_): the period at k = 1 (> 0xFFFF: use udiv_q16)
+  uint16_t k_max_;     // limits and window the cached values belong to (window_ 0: none)
+  uint16_t window_;
+  uint16_t period_;    // period of lattice speed period_k_ (period_k_ 0: none cached, never matches)
+  uint16_t period_k_;
+  int16_t last_edge_;
+  uint16_t prev_target_;  // low bits of the previous call's target (target velocity feed-forward)
 };
 
 }  // namespace wrist
