@@ -54,11 +54,13 @@ void steps_init();                     // pins, timers 1/3/4/5 (started by timer
 void timers_start();                   // starts the tick and the four step timers together
 // Queues one window's segment for motor m; `window_origin` is the window's start count.
 // Returns false if the motor's queue is full (the segment is dropped and counted).
-bool steps_queue(uint8_t m, const wrist::StepSegment& s, uint16_t window_origin);
+// steps_queue takes the segment's fields as scalars: they stay in registers (a struct
+// argument is spilled to the stack by avr-gcc 5.4).
+bool steps_queue(uint8_t m, uint16_t start, uint16_t period, uint8_t count, int8_t dir);
 inline bool steps_push(uint8_t m, const wrist::StepSegment& s, uint16_t window_origin) {
-  return s.count == 0 || steps_queue(m, s, window_origin);  // nothing to queue: no call
+  return s.count == 0 ||  // nothing to queue: no call
+         steps_queue(m, static_cast<uint16_t>(window_origin + s.first), s.period, s.count, s.dir);
 }
-int32_t steps_position(uint8_t m);     // steps queued (the planner's position; the ISR does not count)
 bool steps_busy(uint8_t m);            // an edge is scheduled
 void steps_enable(uint8_t m, bool on); // DM542 ENABLE
 struct StepCounters {

@@ -92,9 +92,18 @@ void control_tick(uint32_t tick) {
   }
 
   trace::mark(trace::kPlanBegin);
+  // The planners take new limits once per change (all four share them), not once per call.
+  if (!g_planner[0].has_limits(g_limits, board::kStepTiming))
+    for (uint8_t m = 0; m < board::kMotors; ++m) g_planner[m].set_limits(g_limits, board::kStepTiming);
   const uint16_t origin = board::window_origin(static_cast<uint16_t>(tick));
   for (uint8_t m = 0; m < board::kMotors; ++m) {
-    const wrist::StepSegment s = g_planner[m].plan(g_target[m], g_limits, board::kStepTiming);
+    wrist::StepPlanner& p = g_planner[m];
+    const int32_t target = g_target[m];
+    if (p.at_rest_on(target)) {
+      p.rest(target);
+      continue;
+    }
+    const wrist::StepSegment s = p.plan_moving(target);
     board::steps_push(m, s, origin);
   }
   trace::mark(trace::kPlanEnd);

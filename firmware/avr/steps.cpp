@@ -49,7 +49,6 @@ struct Motor {
   uint8_t left;            // rising edges left in the current segment after `rise`
   int8_t dir;              // DIR pin state: +1 / -1
   volatile uint8_t busy;   // compare interrupt armed
-  int32_t position;        // steps queued (main only; the ISR does not count)
   volatile uint16_t late_rise, late_fall, queue_full;
   Seg q[kQueue];
   volatile uint8_t head, tail;  // main writes head, ISR (or main, interrupts off) reads tail
@@ -384,8 +383,8 @@ uint16_t window_origin(uint16_t tick) {
   return static_cast<uint16_t>(static_cast<uint16_t>(tick + 1u) * kStepTiming.window);
 }
 
-bool steps_queue(uint8_t m, const wrist::StepSegment& s, uint16_t origin) {
-  if (m >= kMotors || s.count == 0) return true;
+bool steps_queue(uint8_t m, uint16_t start, uint16_t period, uint8_t count, int8_t dir) {
+  if (m >= kMotors || count == 0) return true;
   Motor& mo = g_motor[m];
   const uint8_t h = mo.head;
   const uint8_t n = static_cast<uint8_t>((h + 1u) & (kQueue - 1u));
@@ -393,9 +392,8 @@ bool steps_queue(uint8_t m, const wrist::StepSegment& s, uint16_t origin) {
     mo.queue_full = static_cast<uint16_t>(mo.queue_full + 1u);
     return false;
   }
-  mo.q[h] = Seg{static_cast<uint16_t>(origin + s.first), s.period, s.count, s.dir, {0, 0}};
+  mo.q[h] = Seg{start, period, count, dir, {0, 0}};
   mo.head = n;
-  mo.position += s.dir > 0 ? static_cast<int32_t>(s.count) : -static_cast<int32_t>(s.count);
   if (!mo.busy) {
     const uint8_t sreg = SREG;
     cli();
@@ -409,8 +407,6 @@ bool steps_queue(uint8_t m, const wrist::StepSegment& s, uint16_t origin) {
   }
   return true;
 }
-
-int32_t steps_position(uint8_t m) { return g_motor[m].position; }
 
 bool steps_busy(uint8_t m) { return g_motor[m].busy != 0; }
 

@@ -100,16 +100,17 @@ void StepPlanner::reset(int32_t position) {
   disp_ = 0;
   p1_ = 0;
   k_max_ = 0;
-  window_ = 0;  // nothing cached: the first moving call configures
+  window_ = 0;  // no limits yet
+  gap_same_ = 0;
+  gap_rev_ = 0;
   period_ = 0;
   period_k_ = 0;
   last_edge_ = kNoEdge;
   prev_target_ = static_cast<uint16_t>(position);
 }
 
-// Once per change of the limits or of the window (cold): the speed re-quantized onto a new
-// lattice, and everything per tick that depends only on the limits.
-void StepPlanner::configure(const StepperLimits& lim, const StepperTiming& tim) {
+// Everything per window that depends only on the limits and the timing.
+void StepPlanner::set_limits(const StepperLimits& lim, const StepperTiming& tim) {
   if (lim.a_q16 != a_) {
     uint32_t k = 0;
     if (k_ != 0 && lim.a_q16 != 0) {
@@ -123,6 +124,8 @@ void StepPlanner::configure(const StepperLimits& lim, const StepperTiming& tim) 
   }
   k_max_ = lim.k_max;
   window_ = tim.window;
+  gap_same_ = static_cast<int16_t>(tim.step_high + tim.step_low_min);
+  gap_rev_ = static_cast<int16_t>(tim.step_high + tim.dir_setup);
   // Top speed in whole steps per window, + 1: target moves faster than this are jumps.
   const uint32_t cap = ((static_cast<uint32_t>(lim.k_max) * (a_ >> 8)) >> 8) + 1u;
   vt_cap_ = static_cast<uint8_t>(cap > 127u ? 127u : cap);
@@ -186,7 +189,7 @@ inline uint32_t StepPlanner::next_speed(int32_t along, int32_t ahead) {
 
 // Ticks between edges for a displacement of disp (> window) Q16 steps per window. On the
 // lattice (k_ != 0: disp = k a) floor(P1 / k), cached until k changes; else exactly.
-inline uint16_t StepPlanner::period_for(uint32_t disp, uint16_t window) {
+inline uint16_t StepPlanner::period_for(uint32_t disp) {
   if (k_ == period_k_ && k_ != 0) return period_;
   uint16_t p;
   if (k_ >= 2 && k_ <= kRecipMax && p1_ <= 0xFFFFu)
@@ -194,7 +197,7 @@ inline uint16_t StepPlanner::period_for(uint32_t disp, uint16_t window) {
   else if (k_ == 1 && p1_ <= 0xFFFFu)
     p = static_cast<uint16_t>(p1_);
   else
-    p = udiv_q16(static_cast<uint32_t>(window) << 16, disp);
+    p = udiv_q16(static_cast<uint32_t>(window_) << 16, disp);
   if (k_ != 0) {
     period_ = p;
     period_k_ = k_;
@@ -202,10 +205,12 @@ inline uint16_t StepPlanner::period_for(uint32_t disp, uint16_t window) {
   return p;
 }
 
-StepSegment StepPlanner::plan_moving(int32_t target, const StepperLimits& lim, const StepperTiming& tim) {
-  if (lim.a_q16 != a_ || lim.k_max != k_max_ || tim.window != window_) configure(lim, tim);
-  const uint16_t window = window_;
-  age_last_edge(window);
+StepSegment StepPlanner::plan_moving(int32_t target) {
+  // The last edge, from this window's start; none for the next window unless this one has one
+  // (an edge before this window cannot constrain the next: the gaps are shorter than a
+  // window minus a spill).
+  const int16_t last_edge = last_edge_;
+  last_edge_ = kNoEdge;
 
   // Remaining distance, Q16, signed.
   int32_t d = target - pos_;
@@ -266,20 +271,21 @@ StepSegment StepPlanner::plan_moving(int32_t target, const StepperLimits& lim, c
   frac_ = static_cast<uint16_t>(s);
   if (n == 0) return StepSegment{0, 0, 0, 0};
 
+  const uint16_t window = window_;
   uint16_t t1;
   uint16_t period = 0;
   if (disp > window) {  // the period fits 16 bits
-    period = period_for(disp, window);
+    period = period_for(disp);
     t1 = d1 > 0xFFFFu ? period : static_cast<uint16_t>(mul16u(static_cast<uint16_t>(d1), period) >> 16);
   } else {  // slow: at most one step in this window
     t1 = udiv_q16(d1 * window, disp);
   }
 
   // Keep the DM542's spacing from the previous edge (16 bits: times within a window and a gap).
-  const int16_t gap = static_cast<int16_t>(tim.step_high + (dir == last_dir_ ? tim.step_low_min : tim.dir_setup));
+  const int16_t gap = dir == last_dir_ ? gap_same_ : gap_rev_;
   int16_t first = static_cast<int16_t>(t1);
-  if (first < last_edge_ + gap) first = static_cast<int16_t>(last_edge_ + gap);
-  last_edge_ = static_cast<int16_t>(first + static_cast<uint16_t>(static_cast<uint8_t>(n - 1u) * period));
+  if (first < last_edge + gap) first = static_cast<int16_t>(last_edge + gap);
+  last_edge_ = static_cast<int16_t>(first + static_cast<uint16_t>(static_cast<uint8_t>(n - 1u) * period) - window);
   last_dir_ = dir;
   return StepSegment{static_cast<uint16_t>(first), period, n, dir};
 }

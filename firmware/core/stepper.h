@@ -108,43 +108,52 @@ class StepPlanner {
  public:
   StepPlanner() { reset(0); }
 
-  // Forget motion: at rest at `position` steps.
+  // Forget motion: at rest at `position` steps (limits: none until set_limits()).
   void reset(int32_t position);
 
+  // Limits and timing for the following windows (cold: a few divisions). The speed is
+  // re-quantized onto the new lattice when the acceleration changes.
+  // Assumes 2 (step_high + dir_setup) <= window <= 30000 (edge times are kept in 16 bits).
+  void set_limits(const StepperLimits& lim, const StepperTiming& tim);
+  bool has_limits(const StepperLimits& lim, const StepperTiming& tim) const {
+    return lim.a_q16 == a_ && lim.k_max == k_max_ && tim.window == window_ &&
+           static_cast<int16_t>(tim.step_high + tim.step_low_min) == gap_same_ &&
+           static_cast<int16_t>(tim.step_high + tim.dir_setup) == gap_rev_;
+  }
+
   // Plans the next window toward `target` (whole steps). Call once per control tick.
-  // At rest on the target it returns at once (inline: no call, no register saves).
-  // Assumes step_high + dir_setup <= window <= 30000 (edge times are kept in 16 bits).
   StepSegment plan(int32_t target, const StepperLimits& lim, const StepperTiming& tim) {
-    if (k_ == 0 && frac_ == 0 && target == pos_ && lim.a_q16 == a_) {
-      age_last_edge(tim.window);
-      prev_target_ = static_cast<uint16_t>(target);
-      disp_ = 0;
+    if (!has_limits(lim, tim)) set_limits(lim, tim);
+    if (at_rest_on(target)) {
+      rest(target);
       return StepSegment{0, 0, 0, 0};
     }
-    return plan_moving(target, lim, tim);
+    return plan_moving(target);
   }
+  // The same in parts, for a caller that sets the limits itself when they change: at rest on
+  // the target, rest() (inline: no call, no register saves), else plan_moving().
+  bool at_rest_on(int32_t target) const { return k_ == 0 && frac_ == 0 && target == pos_; }
+  void rest(int32_t target) {
+    last_edge_ = kNoEdge;
+    prev_target_ = static_cast<uint16_t>(target);
+    disp_ = 0;
+  }
+  StepSegment plan_moving(int32_t target);
 
   int32_t position() const { return pos_; }  // whole steps at the end of the planned window
   uint16_t frac() const { return frac_; }    // sub-step part, Q16
   // Signed velocity of the last planned window, Q16 steps per window.
   int32_t velocity_q16() const { return dir_ * static_cast<int32_t>(disp_); }
   uint16_t speed_index() const { return k_; }
-  // Time of the last planned rising edge from the start of the last planned window
-  // (kNoEdge: none in the last two windows); can exceed the window (spill).
-  int32_t last_edge() const { return last_edge_; }
+  // Time of the last planned rising edge from the start of the next window (< 0 unless the
+  // last window spilled over; kNoEdge: no edge in the last window).
+  int16_t last_edge() const { return last_edge_; }
   static constexpr int16_t kNoEdge = -32768;
 
  private:
-  StepSegment plan_moving(int32_t target, const StepperLimits& lim, const StepperTiming& tim);
-  void configure(const StepperLimits& lim, const StepperTiming& tim);
   uint32_t next_speed(int32_t along, int32_t ahead);
   void brake();
-  uint16_t period_for(uint32_t disp, uint16_t window);
-  // The next window starts `window` ticks later. An edge that was before the previous window
-  // cannot constrain the next one any more (gaps are shorter than a window): forget it.
-  void age_last_edge(uint16_t window) {
-    last_edge_ = last_edge_ >= 0 ? static_cast<int16_t>(last_edge_ - static_cast<int16_t>(window)) : kNoEdge;
-  }
+  uint16_t period_for(uint32_t disp);
 
   int32_t pos_;        // whole steps
   uint16_t frac_;      // Q16 sub-step, position = pos_ + frac_ / 65536
@@ -152,14 +161,16 @@ class StepPlanner {
   int8_t dir_;         // direction of motion (+1/-1), kept while k_ == 0 until a new move
   int8_t last_dir_;    // direction of the last planned step
   uint8_t vt_cap_;     // min(127, k_max a_ / 65536 + 1): faster target moves are jumps
-  uint32_t a_;         // lattice step the state was built with
+  uint32_t a_;         // lattice step (acceleration limit) the state is built with
   uint32_t v_;         // k_ * a_
   uint32_t stop_;      // B(k_ + 1) = a_ k_ (k_ + 1) / 2: cruise one window, then brake to rest (Q16)
   uint32_t disp_;      // displacement of the last planned window, Q16
   uint32_t p1_;        // floor(65536 * window_ / a_): the period at k = 1 (> 0xFFFF: use udiv_q16)
-  uint16_t k_max_;     // limits and window the cached values belong to (window_ 0: none)
+  uint16_t k_max_;     // the limits and timing (window_ 0: none yet)
   uint16_t window_;
-  uint16_t period_;    // period of lattice speed period_k_ (period_k_ 0: none cached, never matches)
+  int16_t gap_same_;   // step_high + step_low_min: from an edge to the next, same direction
+  int16_t gap_rev_;    // step_high + dir_setup: the same across a reversal
+  uint16_t period_;    // period of lattice speed period_k_ (period_k_ 0: none cached)
   uint16_t period_k_;
   int16_t last_edge_;
   uint16_t prev_target_;  // low bits of the previous call's target (target velocity feed-forward)
