@@ -93,8 +93,10 @@ void control_tick(uint32_t tick) {
 
   trace::mark(trace::kPlanBegin);
   // The planners take new limits once per change (all four share them), not once per call.
-  if (!g_planner[0].has_limits(g_limits, board::kStepTiming))
-    for (uint8_t m = 0; m < board::kMotors; ++m) g_planner[m].set_limits(g_limits, board::kStepTiming);
+  if (!g_planner[0].has_limits(g_limits, board::kStepTiming)) {
+    const uint32_t p1 = wrist::StepPlanner::period_at_k1(g_limits, board::kStepTiming);
+    for (uint8_t m = 0; m < board::kMotors; ++m) g_planner[m].set_limits(g_limits, board::kStepTiming, p1);
+  }
   const uint16_t origin = board::window_origin(static_cast<uint16_t>(tick));
   for (uint8_t m = 0; m < board::kMotors; ++m) {
     wrist::StepPlanner& p = g_planner[m];

@@ -110,7 +110,16 @@ void StepPlanner::reset(int32_t position) {
 }
 
 // Everything per window that depends only on the limits and the timing.
+uint32_t StepPlanner::period_at_k1(const StepperLimits& lim, const StepperTiming& tim) {
+  const uint32_t p1 = lim.a_q16 ? (static_cast<uint32_t>(tim.window) << 16) / lim.a_q16 : 0u;
+  return p1 ? p1 : 0xFFFFFFFFu;
+}
+
 void StepPlanner::set_limits(const StepperLimits& lim, const StepperTiming& tim) {
+  set_limits(lim, tim, period_at_k1(lim, tim));
+}
+
+void StepPlanner::set_limits(const StepperLimits& lim, const StepperTiming& tim, uint32_t p1) {
   if (lim.a_q16 != a_) {
     uint32_t k = 0;
     if (k_ != 0 && lim.a_q16 != 0) {
@@ -129,8 +138,7 @@ void StepPlanner::set_limits(const StepperLimits& lim, const StepperTiming& tim)
   // Top speed in whole steps per window, + 1: target moves faster than this are jumps.
   const uint32_t cap = ((static_cast<uint32_t>(lim.k_max) * (a_ >> 8)) >> 8) + 1u;
   vt_cap_ = static_cast<uint8_t>(cap > 127u ? 127u : cap);
-  p1_ = a_ ? (static_cast<uint32_t>(window_) << 16) / a_ : 0xFFFFFFFFu;
-  if (p1_ == 0) p1_ = 0xFFFFFFFFu;
+  p1_ = p1;
   period_k_ = 0;
 }
 

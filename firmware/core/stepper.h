@@ -115,6 +115,9 @@ class StepPlanner {
   // re-quantized onto the new lattice when the acceleration changes.
   // Assumes 2 (step_high + dir_setup) <= window <= 30000 (edge times are kept in 16 bits).
   void set_limits(const StepperLimits& lim, const StepperTiming& tim);
+  // The same with period_at_k1(lim, tim) computed once for several planners (a division).
+  void set_limits(const StepperLimits& lim, const StepperTiming& tim, uint32_t p1);
+  static uint32_t period_at_k1(const StepperLimits& lim, const StepperTiming& tim);
   bool has_limits(const StepperLimits& lim, const StepperTiming& tim) const {
     return lim.a_q16 == a_ && lim.k_max == k_max_ && tim.window == window_ &&
            static_cast<int16_t>(tim.step_high + tim.step_low_min) == gap_same_ &&
