@@ -171,28 +171,29 @@ inline void StepPlanner::brake() {
 // B(k + 1) (cruise one window, then brake to rest): accelerate if B(k + 2) = stop_ + v + a
 // fits, cruise if stop_ fits, else brake. Returns the window's displacement (Q16).
 inline uint32_t StepPlanner::next_speed(int32_t along, int32_t ahead) {
-  const uint32_t v = v_;
-  if (along >= 0 && ahead >= 0 && k_ <= k_max_) {
-    const uint32_t r = static_cast<uint32_t>(ahead);  // < 2^31, stop_ + v + a < 2^31 below k_max
-    const uint32_t v_up = v + a_;
-    if (k_ < k_max_ && r >= stop_ + v_up) {
-      stop_ += v_up;  // B(k + 2) = B(k + 1) + (k + 1) a
-      v_ = v_up;
-      ++k_;
-      return v_up;
-    }
-    if (k_ != 0) {
-      if (r >= stop_) return v;  // cruise
-      brake();
-      if (k_ != 0) return v_;
-    }
-    // At rest on the lattice: creep the last sub-lattice distance in one window.
-    const uint32_t left = static_cast<uint32_t>(along);
-    return left < a_ ? left : 0u;
+  if (along < 0 || ahead < 0 || k_ > k_max_) {
+    // The target is behind us, or the top speed was lowered.
+    brake();
+    return v_;
   }
-  // The target is behind us, or the top speed was lowered.
-  brake();
-  return v_;
+  // Room left after cruising one window and braking to rest (|.| < 2^31: both are below 2^31
+  // at or below k_max); compared once, so ahead and stop_ need not stay in registers.
+  const int32_t room = ahead - static_cast<int32_t>(stop_);
+  const uint32_t v_up = v_ + a_;
+  if (k_ < k_max_ && room >= static_cast<int32_t>(v_up)) {
+    stop_ += v_up;  // B(k + 2) = B(k + 1) + (k + 1) a
+    v_ = v_up;
+    ++k_;
+    return v_up;
+  }
+  if (k_ != 0) {
+    if (room >= 0) return v_;  // cruise
+    brake();
+    if (k_ != 0) return v_;
+  }
+  // At rest on the lattice: creep the last sub-lattice distance in one window.
+  const uint32_t left = static_cast<uint32_t>(along);
+  return left < a_ ? left : 0u;
 }
 
 // Ticks between edges for a displacement of disp (> window) Q16 steps per window. On the
