@@ -52,14 +52,46 @@ uint32_t tick_count();                 // ticks since the timers started (MCU ti
 // ---- steps ----
 void steps_init();                     // pins, timers 1/3/4/5 (started by timers_start())
 void timers_start();                   // starts the tick and the four step timers together
+// The segment queue of each motor (steps.cpp's step interrupt takes the segments from it; the
+// layout is known to that interrupt's assembly). Written by steps_push() inline: no call.
+constexpr uint8_t kStepQueue = 4;  // segments per motor (power of two; kStepQueue - 1 usable)
+struct StepSeg {
+  uint16_t start;  // absolute timer count of the first rising edge
+  uint16_t period;
+  uint8_t count;
+  int8_t dir;
+  uint8_t pad[2];  // 8 bytes: the interrupt indexes the queue by a shift, not a multiply
+};
+struct StepQueue {
+  StepSeg q[kStepQueue];
+  volatile uint8_t head;  // main writes head; the interrupt (or main, interrupts off) tail
+  volatile uint8_t tail;
+  volatile uint8_t busy;  // the motor's compare interrupt is armed
+  uint16_t full;          // segments dropped, queue full (main only)
+};
+extern StepQueue g_step_queue[kMotors];
+void steps_start(uint8_t m);  // arms an idle motor on its next queued segment
+
 // Queues one window's segment for motor m; `window_origin` is the window's start count.
 // Returns false if the motor's queue is full (the segment is dropped and counted).
-// steps_queue takes the segment's fields as scalars: they stay in registers (a struct
-// argument is spilled to the stack by avr-gcc 5.4).
-bool steps_queue(uint8_t m, uint16_t start, uint16_t period, uint8_t count, int8_t dir);
 inline bool steps_push(uint8_t m, const wrist::StepSegment& s, uint16_t window_origin) {
-  return s.count == 0 ||  // nothing to queue: no call
-         steps_queue(m, static_cast<uint16_t>(window_origin + s.first), s.period, s.count, s.dir);
+  if (s.count == 0) return true;  // nothing to queue
+  StepQueue& sq = g_step_queue[m];
+  const uint8_t h = sq.head;
+  const uint8_t next = static_cast<uint8_t>((h + 1u) & (kStepQueue - 1u));
+  if (next == sq.tail) {
+    sq.full = static_cast<uint16_t>(sq.full + 1u);
+    return false;
+  }
+  StepSeg& q = sq.q[h];
+  q.start = static_cast<uint16_t>(window_origin + s.first);
+  q.period = s.period;
+  q.count = s.count;
+  q.dir = s.dir;
+  __asm__ volatile("" ::: "memory");  // the segment is complete before the interrupt may take it
+  sq.head = next;
+  if (!sq.busy) steps_start(m);
+  return true;
 }
 bool steps_busy(uint8_t m);            // an edge is scheduled
 void steps_enable(uint8_t m, bool on); // DM542 ENABLE

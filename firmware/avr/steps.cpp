@@ -32,29 +32,27 @@ static_assert(kPulse + kFallLead + 160 < board::kStepTiming.step_high + board::k
 // a queued segment can start two windows and a spill after now, beyond the signed 2 ms).
 constexpr uint16_t kLateWindow = 0x4000;
 constexpr uint16_t kDirMin = 96;                       // DIR write -> rising edge, ticks (6 us)
-constexpr uint8_t kQueue = 4;                          // segments per motor (power of two)
+// simavr 1.6 misses a compare a few cycles after the timer wraps (its overflow handler runs
+// after the instruction in progress, up to 5 cycles late, and drops a compare already due):
+// the edge then comes a wrap (4 ms) late and the motor stays behind. Counts below kMinCount
+// are moved to kMinCount: half a microsecond on the chip, where it does not matter.
+constexpr uint16_t kMinCount = 8;
+constexpr uint8_t kQueue = board::kStepQueue;          // segments per motor (power of two)
 
-struct Seg {
-  uint16_t start;  // absolute timer count of the first rising edge
-  uint16_t period;
-  uint8_t count;
-  int8_t dir;
-  uint8_t pad[2];  // 8 bytes: the queue is indexed by a shift, not a multiply
-};
+using Seg = board::StepSeg;
 static_assert(sizeof(Seg) == 8, "Seg is 8 bytes");
+static_assert(kQueue == board::kStepQueue, "one queue length");
 
 struct Motor {
   uint16_t rise;           // count of the current/next rising edge
   uint16_t period;
   uint8_t left;            // rising edges left in the current segment after `rise`
   int8_t dir;              // DIR pin state: +1 / -1
-  volatile uint8_t busy;   // compare interrupt armed
-  volatile uint16_t late_rise, late_fall, queue_full;
-  Seg q[kQueue];
-  volatile uint8_t head, tail;  // main writes head, ISR (or main, interrupts off) reads tail
+  volatile uint16_t late_rise, late_fall;
 };
 
 Motor g_motor[board::kMotors];
+using board::g_step_queue;
 
 template <uint8_t M>
 __attribute__((always_inline)) inline void write_dir(int8_t dir) {
@@ -69,7 +67,7 @@ __attribute__((always_inline)) inline void write_dir(int8_t dir) {
 template <uint8_t M, uint8_t kLateCode>
 __attribute__((always_inline)) inline uint16_t load(uint16_t at, volatile uint16_t& late) {
   using T = board::StepTimer<M>;
-  if (at == 0) at = 1;  // simavr 1.6 misses a compare at count 0 (a wrap late); 1/16 us later
+  if (at < kMinCount) at = kMinCount;  // (see kMinCount)
   T::ocr() = at;
   if (static_cast<uint16_t>(T::tcnt() - at) < kLateWindow && !(T::tifr() & T::kOcf)) {
     at = static_cast<uint16_t>(T::tcnt() + kLead);
@@ -84,15 +82,16 @@ __attribute__((always_inline)) inline uint16_t load(uint16_t at, volatile uint16
 // written by the caller (after the falling edge); returns the new direction in *dir_change.
 template <uint8_t M>
 __attribute__((always_inline)) inline bool next_segment(Motor& m, bool& dir_change) {
-  const uint8_t t = m.tail;
-  if (t == m.head) return false;
-  const Seg& s = m.q[t];
+  board::StepQueue& sq = g_step_queue[M];
+  const uint8_t t = sq.tail;
+  if (t == sq.head) return false;
+  const Seg& s = sq.q[t];
   m.rise = s.start;
   m.period = s.period;
   m.left = static_cast<uint8_t>(s.count - 1u);
   dir_change = s.dir != m.dir;
   m.dir = s.dir;
-  m.tail = static_cast<uint8_t>((t + 1u) & (kQueue - 1u));
+  sq.tail = static_cast<uint8_t>((t + 1u) & (kQueue - 1u));
   return true;
 }
 
@@ -115,12 +114,13 @@ __attribute__((always_inline)) inline uint16_t apply_dir(const Motor& m, uint16_
 //   2. next rising edge: rise + period in the segment, else the next queued segment (new
 //      period, count, DIR; none: idle after the fall);
 //   3. wait for the falling edge's compare flag, clear it; DIR if it changes (then at least
-//      kDirMin before the rising edge); count 0 becomes 1 (simavr 1.6 misses a compare at 0
-//      until the next wrap; 1/16 us on the chip); trace the planned edge, load it; if its count has
+//      kDirMin before the rising edge); a count below kMinCount becomes kMinCount (simavr
+//      1.6 misses a compare just after the wrap); trace the planned edge, load it; if its count has
 //      passed meanwhile (and it did not match), move it to now + kLead and count it late.
 // Motor layout offsets come in as operands (addresses of the fields of g_motor[M]).
 // Literal in the assembly (the operand count is limited): keep in step with the constants.
-static_assert(kPulse == 56 && kFallLead == 16 && kLead == 24 && kDirMin == 96, "literals in the ISR assembly");
+static_assert(kPulse == 56 && kFallLead == 16 && kLead == 24 && kDirMin == 96 && kMinCount == 8,
+              "literals in the ISR assembly");
 static_assert(_SFR_IO_ADDR(GPIOR0) == 0x1e && _SFR_IO_ADDR(GPIOR1) == 0x2a && _SFR_IO_ADDR(GPIOR2) == 0x2b,
               "GPIOR I/O addresses in the ISR assembly");
 static_assert(board::kDirPositiveHigh, "the assembly writes DIR high for +1");
@@ -191,10 +191,11 @@ static_assert(kQueue == 4 && sizeof(Seg) == 8, "the assembly indexes the queue b
         "add  r24, r26\n\t"                                                                           \
         "adc  r25, r27\n\t"                                                                           \
         "4:\n\t"                                                                                      \
-        "mov  r26, r24\n\t"                                                                           \
-        "or   r26, r25\n\t"                                                                           \
+        "tst  r25\n\t"                                                                                \
         "brne 12f\n\t"                                                                                \
-        "ldi  r24, 1\n\t"                                                                             \
+        "cpi  r24, 8\n\t"                                                                             \
+        "brsh 12f\n\t"                                                                                \
+        "ldi  r24, 8\n\t"                                                                             \
         "12:\n\t"                                                                                     \
         "out  0x2b, r25\n\t"                                                                        \
         "out  0x2a, r24\n\t"                                                                        \
@@ -288,8 +289,8 @@ static_assert(kQueue == 4 && sizeof(Seg) == 8, "the assembly indexes the queue b
         "sts  %[busy], r26\n\t"                                                                       \
         "rjmp 8b\n\t"                                                                                 \
         ::[rise] "i"(&g_motor[M].rise), [period] "i"(&g_motor[M].period), [left] "i"(&g_motor[M].left), \
-        [dir] "i"(&g_motor[M].dir), [busy] "i"(&g_motor[M].busy), [lrise] "i"(&g_motor[M].late_rise),  \
-        [q] "i"(&g_motor[M].q[0]), [head] "i"(&g_motor[M].head), [tail] "i"(&g_motor[M].tail),         \
+        [dir] "i"(&g_motor[M].dir), [busy] "i"(&g_step_queue[M].busy), [lrise] "i"(&g_motor[M].late_rise),  \
+        [q] "i"(&g_step_queue[M].q[0]), [head] "i"(&g_step_queue[M].head), [tail] "i"(&g_step_queue[M].tail),         \
         [tcntl] "n"(_SFR_MEM_ADDR(TCNT##N##L)), [tcnth] "n"(_SFR_MEM_ADDR(TCNT##N##H)),                 \
         [ocrl] "n"(_SFR_MEM_ADDR(OCR##N##AL)), [ocrh] "n"(_SFR_MEM_ADDR(OCR##N##AH)),                   \
         [tccra] "n"(_SFR_MEM_ADDR(TCCR##N##A)), [timsk] "n"(_SFR_MEM_ADDR(TIMSK##N)),                   \
@@ -306,7 +307,7 @@ void arm() {
   using T = board::StepTimer<M>;
   Motor& m = g_motor[M];
   bool dir_change = false;
-  if (m.busy || !next_segment<M>(m, dir_change)) return;
+  if (g_step_queue[M].busy || !next_segment<M>(m, dir_change)) return;
   if (dir_change) m.rise = apply_dir<M>(m, m.rise);
   T::tccra() = static_cast<uint8_t>((T::tccra() & ~T::kComMask) | T::kComToggle);
   T::tifr() = T::kOcf;  // a stale match flag from the idle time
@@ -315,7 +316,7 @@ void arm() {
   T::timsk() = static_cast<uint8_t>(T::timsk() | T::kOcie);
   trace::mark_isr(static_cast<uint8_t>(trace::kPlanned | M), m.rise);
   m.rise = load<M, trace::kLate>(m.rise, m.late_rise);
-  m.busy = 1;
+  g_step_queue[M].busy = 1;
 }
 
 template <uint8_t M>
@@ -383,32 +384,21 @@ uint16_t window_origin(uint16_t tick) {
   return static_cast<uint16_t>(static_cast<uint16_t>(tick + 1u) * kStepTiming.window);
 }
 
-bool steps_queue(uint8_t m, uint16_t start, uint16_t period, uint8_t count, int8_t dir) {
-  if (m >= kMotors || count == 0) return true;
-  Motor& mo = g_motor[m];
-  const uint8_t h = mo.head;
-  const uint8_t n = static_cast<uint8_t>((h + 1u) & (kQueue - 1u));
-  if (n == mo.tail) {
-    mo.queue_full = static_cast<uint16_t>(mo.queue_full + 1u);
-    return false;
+StepQueue g_step_queue[kMotors];
+
+void steps_start(uint8_t m) {
+  const uint8_t sreg = SREG;
+  cli();
+  switch (m) {
+    case 0: arm<0>(); break;
+    case 1: arm<1>(); break;
+    case 2: arm<2>(); break;
+    default: arm<3>(); break;
   }
-  mo.q[h] = Seg{start, period, count, dir, {0, 0}};
-  mo.head = n;
-  if (!mo.busy) {
-    const uint8_t sreg = SREG;
-    cli();
-    switch (m) {
-      case 0: arm<0>(); break;
-      case 1: arm<1>(); break;
-      case 2: arm<2>(); break;
-      default: arm<3>(); break;
-    }
-    SREG = sreg;
-  }
-  return true;
+  SREG = sreg;
 }
 
-bool steps_busy(uint8_t m) { return g_motor[m].busy != 0; }
+bool steps_busy(uint8_t m) { return g_step_queue[m].busy != 0; }
 
 void steps_enable(uint8_t m, bool on) {
   const bool high = on == kEnableActiveHigh;
@@ -425,7 +415,7 @@ void steps_enable(uint8_t m, bool on) {
 StepCounters steps_counters(uint8_t m) {
   const uint8_t s = SREG;
   cli();
-  const StepCounters c{g_motor[m].late_rise, g_motor[m].late_fall, g_motor[m].queue_full};
+  const StepCounters c{g_motor[m].late_rise, g_motor[m].late_fall, g_step_queue[m].full};
   SREG = s;
   return c;
 }
