@@ -147,14 +147,13 @@ namespace {
 // window (|vt| <= 127) gets while we brake from lattice speed k. 8 x 8 -> 16 bits for the
 // usual k <= 255 (one `mul` on the AVR), else 16 x 16 -> 32.
 inline int16_t target_lead(int16_t vt, uint16_t k) {
-  const uint8_t avt = static_cast<uint8_t>(vt < 0 ? -vt : vt);
-  int16_t lead;
   if (k <= 0xFFu) {
-    lead = static_cast<int16_t>(static_cast<uint16_t>(avt * static_cast<uint8_t>(k)) >> 1);  // < 16,384
-  } else {
-    const uint32_t vk = mul16u(avt, k) >> 1;
-    lead = static_cast<int16_t>(vk > static_cast<uint32_t>(kMaxDistance) ? kMaxDistance : vk);
+    // |vt k| <= 127 * 255 fits 16 bits, signed; / 2 truncates toward zero like |vt| k / 2.
+    return static_cast<int16_t>(static_cast<int16_t>(vt * static_cast<int16_t>(k)) / 2);
   }
+  const uint8_t avt = static_cast<uint8_t>(vt < 0 ? -vt : vt);
+  const uint32_t vk = mul16u(avt, k) >> 1;
+  const int16_t lead = static_cast<int16_t>(vk > static_cast<uint32_t>(kMaxDistance) ? kMaxDistance : vk);
   return static_cast<int16_t>(vt < 0 ? -lead : lead);
 }
 }  // namespace
