@@ -75,6 +75,11 @@ def test_edge_times_match_ideal_crossings():
     assert run("edge_times")["max_err_ticks"] <= 16
 
 
+def test_firmware_loop_plans_what_plan_plans():
+    """main.cpp's loop (limits set once per change, at_rest_on/rest/plan_moving) == plan()."""
+    assert run("split_api")["segments"] > 100_000
+
+
 def test_timing_honours_dm542():
     """make_timing() at 16 MHz / 1 kHz: STEP high >= 2.5 us, DIR setup >= 5 us (in ticks)."""
     src = (CORE / "stepper.h").read_text()

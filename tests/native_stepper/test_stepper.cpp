@@ -271,6 +271,39 @@ int t_edge_times() {
   return g_fail;
 }
 
+// The firmware's loop (set_limits() once per change, shared period_at_k1(), at_rest_on() /
+// rest() / plan_moving()) plans exactly what plan() plans, segment by segment.
+int t_split_api() {
+  StepPlanner a, b;
+  a.reset(0);
+  b.reset(0);
+  StepperLimits lim = wrist::make_limits(10000, 100000, kTickHz, kTim);
+  b.set_limits(lim, kTim, StepPlanner::period_at_k1(lim, kTim));
+  int32_t tgt = 0;
+  int64_t segments = 0;
+  for (int i = 0; i < 400000 && !g_fail; ++i) {
+    if (rnd() % 5000u == 0) {
+      lim = wrist::make_limits(500u + rnd() % 40000u, 2000u + rnd() % 2000000u, kTickHz, kTim);
+      b.set_limits(lim, kTim, StepPlanner::period_at_k1(lim, kTim));
+    }
+    if (rnd() % 30u == 0) tgt = static_cast<int32_t>(rnd() % 40001u) - 20000;
+    else if (rnd() % 2u) tgt += static_cast<int32_t>(rnd() % 7u) - 3;
+    const StepSegment sa = a.plan(tgt, lim, kTim);
+    StepSegment sb{0, 0, 0, 0};
+    if (b.at_rest_on(tgt))
+      b.rest(tgt);
+    else
+      sb = b.plan_moving(tgt);
+    segments += sa.count != 0;
+    if (sa.count != sb.count || (sa.count && (sa.first != sb.first || sa.period != sb.period || sa.dir != sb.dir)) ||
+        a.position() != b.position() || a.last_edge() != b.last_edge())
+      fail("window %lld: plan() and the split calls differ", i);
+  }
+  printf("{\"test\":\"split_api\",\"ok\":%s,\"msg\":\"%s\",\"segments\":%" PRId64 "}\n", g_fail ? "false" : "true",
+         g_fail ? g_msg : "", segments);
+  return g_fail;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -285,6 +318,7 @@ int main(int argc, char** argv) {
   if (!strcmp(name, "top_speed")) return t_top_speed();
   if (!strcmp(name, "spacing_cap")) return t_spacing_cap();
   if (!strcmp(name, "edge_times")) return t_edge_times();
+  if (!strcmp(name, "split_api")) return t_split_api();
   fprintf(stderr, "unknown test '%s'\n", name);
   return 2;
 }
