@@ -26,6 +26,9 @@
 // later if it would come closer to the previous window's last edge than step_high +
 // step_low_min (same direction) or step_high + dir_setup (direction change); the segment then
 // ends a little after its window (spill), which the next window absorbs.
+// Per window the firmware's loop calls at_rest_on()/rest() or plan_moving() (the limits are
+// set once per change, for all four planners: set_limits() with a shared period_at_k1());
+// plan() does all of it for one planner, with the same results.
 #ifndef WRIST_STEPPER_H
 #define WRIST_STEPPER_H
 
@@ -113,7 +116,8 @@ class StepPlanner {
 
   // Limits and timing for the following windows (cold: a few divisions). The speed is
   // re-quantized onto the new lattice when the acceleration changes.
-  // Assumes 2 (step_high + dir_setup) <= window <= 30000 (edge times are kept in 16 bits).
+  // Assumes 3 (step_high + dir_setup) <= window <= 30000: edge times are kept in 16 bits, and
+  // an edge two windows back (a spill is at most two gaps) never constrains the next one.
   void set_limits(const StepperLimits& lim, const StepperTiming& tim);
   // The same with period_at_k1(lim, tim) computed once for several planners (a division).
   void set_limits(const StepperLimits& lim, const StepperTiming& tim, uint32_t p1);
