@@ -60,7 +60,8 @@ def _describe_nack(req: str, error: str, detail: int, fields: dict) -> str:
     if error in ("fault_latched", "bad_state") and detail:
         names = fault_names(detail)
         if names:
-            return f"{req} refused ({error}): latched faults {', '.join(names)}; clear them with clear_fault (wristctl estop --clear)"
+            return (f"{req} refused ({error}): latched faults {', '.join(names)}; clear them with clear_fault "
+                    "(wristctl estop --clear); what each fault means: docs/real-wrist.md, Faults")
     if error in ("unknown_param", "readonly_param", "out_of_range") and req in ("set_param", "get_param"):
         from . import params
 
