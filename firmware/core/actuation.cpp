@@ -46,11 +46,14 @@ __attribute__((always_inline)) inline uint8_t motor_step(const gen::Params& p, i
     return flags;
 }
 
-// The spool target of a tendon in Q15_16 microsteps: s = (T - T_pre) / k_t - dl, dl in m 2^36.
-// (T and T_pre are both in [0, 128) N: their difference fits Q7_24.)
-inline int32_t target_of(const gen::Params& p, Force tension, int32_t dl36) {
-    return sat_sub32(mulf_raw<24 + 7 - 16>(tension.raw - p.act_pre.raw, p.act_steps_per_n.raw),
-                     mulf_raw<36 - 3 - 16>(dl36, p.act_steps_per_m.raw));
+// The spool target of a tendon in Q15_16 microsteps: s = (T - T_pre) / k_t - dl, from two 16 x 16
+// products: T - T_pre in Q10 (+-32 N, LSB 0.98 mN: 0.08 microsteps; the generator refuses a
+// config whose tension span does not fit) and dl in the table's m * 2^21.
+inline int32_t target_of(const gen::Params& p, Force tension, int16_t dl21) {
+    static_assert(10 + 7 - 16 == 1 && gen::kDlFracBits - 3 - 16 == 2, "the product shifts below");
+    const int32_t dt = sar32<24 - 10>(tension.raw - p.act_pre.raw);  // T, T_pre in [0, 128) N
+    const int16_t t10 = static_cast<int16_t>(clamp32(dt, -32768, 32767));
+    return sar32<1>(mul_ss16(t10, p.act_steps_per_n.raw)) - sar32<2>(mul_ss16(dl21, p.act_steps_per_m.raw));
 }
 
 }  // namespace
@@ -58,8 +61,8 @@ inline int32_t target_of(const gen::Params& p, Force tension, int32_t dl36) {
 uint8_t act_steps(const gen::Params& p, const Tables& t, const Force tension[kMotors], Angle theta_u,
                   Angle theta_f, MotorState m[kMotors], int32_t steps[kMotors]) {
     uint8_t flags = 0;
-    int32_t dl[kMotors];
-    tendon_dl36(theta_u, theta_f, t, dl);
+    int16_t dl[kMotors];
+    tendon_dl21(theta_u, theta_f, t, dl);
     static_assert(kMotors == 4, "motors in pairs: tendons (1, 2), (4, 5)");
     const int16_t a8 = static_cast<int16_t>(clamp32(sar32<8>(p.act_amax.raw), 1, 32767));
     for (int i = 0; i < kMotors; i += 2) {

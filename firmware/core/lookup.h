@@ -67,50 +67,54 @@ inline int32_t lerp36(int16_t a, int16_t b, int16_t fr) {
            mul_ss16(static_cast<int16_t>(b - a), fr);
 }
 
-// Tendon length change in m * 2^36 (the Q36 of the interpolation, before any rounding).
-inline int32_t bilinear36(const int16_t* tab, int16_t n, int16_t iu, int16_t fu, int16_t jf, int16_t ff) {
-    const int16_t r0 = static_cast<int16_t>(iu * n + jf);
-    const int16_t r1 = static_cast<int16_t>(r0 + n);
-    const int32_t a = lerp36(rd_i16(&tab[r0]), rd_i16(&tab[r1]), fu);          // along u at f_j
-    const int32_t b = lerp36(rd_i16(&tab[r0 + 1]), rd_i16(&tab[r1 + 1]), fu);  // along u at f_j+1
-    return a + mulf_raw<15>(b - a, ff);
+// Linear interpolation a + (b - a) fr in the table's own units (m * 2^21), rounded: three bytes of
+// work (|b - a| fr < 2^30 for smooth tables; the sum is within the two ends, so it fits int16).
+inline int16_t lerp21(int16_t a, int16_t b, int16_t fr) {
+    return static_cast<int16_t>(a + rshr32<15>(mul_ss16(static_cast<int16_t>(b - a), fr)));
 }
 
-// bilinear36() with the f fraction 0, the same bits: a + mulf_raw<15>(b - a, 0) is a.
-inline int32_t linear36_u(const int16_t* tab, int16_t n, int16_t iu, int16_t fu, int16_t jf) {
+// Tendon length change in m * 2^21: along u at the two f columns, then along f.
+inline int16_t bilinear21(const int16_t* tab, int16_t n, int16_t iu, int16_t fu, int16_t jf, int16_t ff) {
     const int16_t r0 = static_cast<int16_t>(iu * n + jf);
-    return lerp36(rd_i16(&tab[r0]), rd_i16(&tab[r0 + n]), fu);
+    const int16_t r1 = static_cast<int16_t>(r0 + n);
+    const int16_t a = lerp21(rd_i16(&tab[r0]), rd_i16(&tab[r1]), fu);          // along u at f_j
+    const int16_t b = lerp21(rd_i16(&tab[r0 + 1]), rd_i16(&tab[r1 + 1]), fu);  // along u at f_j+1
+    return lerp21(a, b, ff);
+}
+
+inline int16_t linear21_u(const int16_t* tab, int16_t n, int16_t iu, int16_t fu, int16_t jf) {
+    const int16_t r0 = static_cast<int16_t>(iu * n + jf);
+    return lerp21(rd_i16(&tab[r0]), rd_i16(&tab[r0 + n]), fu);
 }
 
 }  // namespace detail
 
-static_assert(gen::kDlFracBits + 15 == 36, "tendon_dl36 is in m * 2^36");
-
-// (Inline: the actuation calls it every tick.) out[i] in m * 2^36, |out| < 2^31.
-__attribute__((noinline)) inline void tendon_dl36(Angle theta_u, Angle theta_f, const Tables& t, int32_t out[4]) {
+// Path-length change of the tendons 1, 2, 4, 5 in the table's units, m * 2^21 (LSB 0.48 um,
+// 0.04 motor microsteps), every product a 16 x 16 one. (Not inlined: the PIL bench times it.)
+__attribute__((noinline)) inline void tendon_dl21(Angle theta_u, Angle theta_f, const Tables& t, int16_t out[4]) {
     const int32_t half = static_cast<int32_t>(t.dl_half);
     const int16_t n = static_cast<int16_t>(2 * t.dl_half + 1);
     int16_t iu, fu, ju, gu, jf, ff, kf, hf;
     detail::grid(theta_u.raw, half, iu, fu);
     detail::grid(sat_neg32(theta_u.raw), half, ju, gu);
     if (theta_f.raw == 0) {  // no flexion (one-axis runs): +f and -f are the same grid column
-        out[0] = out[1] = detail::linear36_u(t.dl, n, ju, gu, static_cast<int16_t>(half));
-        out[2] = out[3] = detail::linear36_u(t.dl, n, iu, fu, static_cast<int16_t>(half));
+        out[0] = out[1] = detail::linear21_u(t.dl, n, ju, gu, static_cast<int16_t>(half));
+        out[2] = out[3] = detail::linear21_u(t.dl, n, iu, fu, static_cast<int16_t>(half));
         return;
     }
     detail::grid(theta_f.raw, half, jf, ff);
     detail::grid(sat_neg32(theta_f.raw), half, kf, hf);
-    out[0] = detail::bilinear36(t.dl, n, ju, gu, kf, hf);  // tendon 1 (225 deg): (-u, -f)
-    out[1] = detail::bilinear36(t.dl, n, ju, gu, jf, ff);  // tendon 2 (135 deg): (-u, +f)
-    out[2] = detail::bilinear36(t.dl, n, iu, fu, kf, hf);  // tendon 4 (315 deg): (+u, -f)
-    out[3] = detail::bilinear36(t.dl, n, iu, fu, jf, ff);  // tendon 5 (45 deg): (+u, +f)
+    out[0] = detail::bilinear21(t.dl, n, ju, gu, kf, hf);  // tendon 1 (225 deg): (-u, -f)
+    out[1] = detail::bilinear21(t.dl, n, ju, gu, jf, ff);  // tendon 2 (135 deg): (-u, +f)
+    out[2] = detail::bilinear21(t.dl, n, iu, fu, kf, hf);  // tendon 4 (315 deg): (+u, -f)
+    out[3] = detail::bilinear21(t.dl, n, iu, fu, jf, ff);  // tendon 5 (45 deg): (+u, +f)
 }
 
-// The same as lengths (Q3_28, rounded): for tests and telemetry.
+// The same as lengths (Q3_28): for tests and telemetry.
 inline void tendon_dl(Angle theta_u, Angle theta_f, const Tables& t, Length out[4]) {
-    int32_t d[4];
-    tendon_dl36(theta_u, theta_f, t, d);
-    for (int i = 0; i < 4; ++i) out[i] = Length{rshr32<36 - 28>(d[i])};
+    int16_t d[4];
+    tendon_dl21(theta_u, theta_f, t, d);
+    for (int i = 0; i < 4; ++i) out[i] = Length{static_cast<int32_t>(d[i]) * (int32_t{1} << (28 - gen::kDlFracBits))};
 }
 
 }  // namespace wrist

@@ -90,7 +90,7 @@ def plant_args(cfg=None, plant_options=None) -> list[str]:
 MEASURED = {"wrist::Controller::tick(": "controller_tick", "wrist::smc_law(": "smc_law",
             "wrist::Device::tick(": "device_tick", "wrist::StepPlanner::plan_moving(": "plan_moving",
             "wrist::Device::encode_telemetry(": "telemetry", "wrist::act_steps(": "act_steps",
-            "wrist::tendon_dl36(": "tendon_dl", "wrist::smc_paper_law(": "smc_paper",
+            "wrist::tendon_dl21(": "tendon_dl", "wrist::smc_paper_law(": "smc_paper",
             "wrist::Device::reference_at(": "reference_at", "wrist::Device::on_feedback(": "on_feedback",
             "wrist::encode_frame(": "encode_frame", "wrist::Device::on_frame(": "on_frame",
             "wrist::Device::rx_bytes(": "rx_bytes", "board::steps_queue(": "steps_queue",

@@ -256,6 +256,11 @@ def derive(
         "dl_half": float(dl_grid_half(cfg)),
         "tmb_half": float(tmb_half(cfg)),
     }
+    # the actuation takes T - T_pre in Q10 (+-32 N): the tension span must fit it
+    span = max(v["act_tmax"] - v["act_pre"], v["act_pre"] - v["act_tmin"])
+    if span >= 32.0:
+        raise ConfigError(f"tensions from {v['act_tmin']:g} to {v['act_tmax']:g} N around the pretension {v['act_pre']:g} N: "
+                          "the firmware's actuation needs them within 32 N of the pretension")
     raw = {}
     for name, kind, frac, _doc in PARAMS:
         if kind == "i":
