@@ -1,7 +1,5 @@
 #include "device.h"
 
-#include "stepper.h"  // udiv_q16
-
 namespace wrist {
 
 using proto::Error;
@@ -126,10 +124,13 @@ inline int16_t angle_to16(Angle a) { return sat16(rshr32<14>(a.raw)); }
 inline int32_t ms_to_us(int32_t ms) { return ms * 1000; }
 // q16 seconds -> microseconds
 inline uint32_t q16s_to_us(int32_t q) { return static_cast<uint32_t>((static_cast<int64_t>(q) * 1000000 + 32768) >> 16); }
-inline int32_t us_to_q16s(uint32_t us) { return static_cast<int32_t>((static_cast<int64_t>(us) << 16) / 1000000); }
+__attribute__((noinline)) int32_t us_to_q16s(uint32_t us) { return static_cast<int32_t>((static_cast<int64_t>(us) << 16) / 1000000); }
 inline bool later(uint32_t a, uint32_t b) { return static_cast<int32_t>(a - b) > 0; }  // a after b
 
 // ---- target interpolation without 64-bit arithmetic ---------------------------------------------
+// The per-tick functions of the device (tick, reference_at and their helpers) are built -O2 like
+// the controller's files (-Os turns their loops and struct accesses into several times the cycles).
+#define WRIST_TICK_HOT
 // 16 x 16 -> 32 (noinline: avr-gcc then calls its short widening routine, not the 32 x 32 one)
 __attribute__((noinline)) uint32_t mul16u(uint16_t a, uint16_t b) { return static_cast<uint32_t>(a) * b; }
 // a << 14 as (a << 16) >> 2: byte moves and two shifts (avr-gcc loops over 14 one-bit shifts)
@@ -227,7 +228,16 @@ uint16_t frac12_div(uint32_t dt, uint32_t T, uint32_t& rem) {
   return q;
 }
 
-constexpr uint32_t kNoDt = 0xFFFFFFFFu;  // Segment::f_dt: no known fraction
+// floor(v k / 4096) into q and the remainder into r (0 <= k <= 4096), exactly in 32 bits: with
+// v = h 2^16 + l (l unsigned), v k / 4096 = 16 h k + l k / 4096 (the sum fits int32, so wrapping
+// unsigned arithmetic gives it even where 16 h k alone does not).
+__attribute__((noinline)) void mul_div4096(int32_t v, uint16_t k, int32_t& q, uint16_t& r) {
+  const uint32_t lo = mul16u(static_cast<uint16_t>(static_cast<uint32_t>(v) & 0xFFFFu), k);  // < 2^29
+  const int32_t hk = static_cast<int32_t>(v >> 16) * static_cast<int32_t>(k);                  // |hk| <= 2^27
+  q = static_cast<int32_t>(static_cast<uint32_t>(hk) * 16u + (lo >> 12));
+  r = static_cast<uint16_t>(lo & 0xFFFu);
+}
+
 constexpr uint32_t kTickUs = 1000;       // the board's tick period (the fraction's fast step)
 
 }  // namespace
@@ -262,14 +272,11 @@ void Device::init(const DeviceBoard& board) {
   t_head_ = 0;
   t_count_ = 0;
   for (int a = 0; a < kAxes; ++a) {
-    hold_ref_[a].pos = Angle{0};
-    hold_ref_[a].vel = Rate{0};
-    hold_ref_[a].acc = Accel{0};
-    last_ref_[a] = hold_ref_[a];
+    hold_pos_[a] = Angle{0};
+    hold_ref(last_ref_[a], hold_pos_[a]);
   }
   for (Segment& g : seg_) {
-    g = Segment();
-    g.f_dt = kNoDt;
+    g = Segment();  // (not live, not ready)
   }
   cur_ = 0;
   for (int a = 0; a < kAxes; ++a) {
@@ -628,9 +635,7 @@ Error Device::exec_command(uint8_t id, const uint8_t* p, uint8_t n, uint32_t now
     case proto::Stop::kId:
       if (state_ == State::kRunning) {
         for (int a = 0; a < kAxes; ++a) {
-          hold_ref_[a].pos = last_ref_[a].pos;
-          hold_ref_[a].vel = Rate{0};
-          hold_ref_[a].acc = Accel{0};
+          hold_pos_[a] = last_ref_[a].pos;
         }
         clear_targets();
         state_ = State::kArmed;
@@ -714,9 +719,10 @@ Error Device::cmd_targets(const uint8_t* p, uint8_t n, uint32_t now_us, uint16_t
     detail = free_slots;
     return Error::kBufferFull;
   }
-  for (uint8_t i = 0; i < m.points_count; ++i) {
+  uint32_t t_us = m.t0_us;  // t0 + dt i
+  for (uint8_t i = 0; i < m.points_count; ++i, t_us += m.dt_us) {
     TargetPoint& t = targets_[(t_head_ + t_count_) % kTargetCapacity];
-    t.t_us = m.t0_us + static_cast<uint32_t>(m.dt_us) * i;
+    t.t_us = t_us;
     t.a[0] = m.points[i].ulnar_radial;
     t.a[1] = m.points[i].flexion_extension;
     ++t_count_;
@@ -753,10 +759,8 @@ void Device::on_feedback(const uint8_t* p, uint8_t n, uint32_t now_us) {
 void Device::enter_armed(bool reset_controller) {
   if (reset_controller) ctl_.reset();
   for (int a = 0; a < kAxes; ++a) {
-    hold_ref_[a].pos = Angle{0};
-    hold_ref_[a].vel = Rate{0};
-    hold_ref_[a].acc = Accel{0};
-    last_ref_[a] = hold_ref_[a];
+    hold_pos_[a] = Angle{0};
+    hold_ref(last_ref_[a], hold_pos_[a]);
   }
   seg_[cur_].t0 = 0;  // the next tick computes its segment (the coefficients are kept, as ever)
   seg_[cur_].has_next = false;
@@ -817,21 +821,17 @@ bool Device::fault_cause_persists(uint16_t bits) const {
 // over e0, e1, e2, acc = div_round(2 10^6 (s12 - s01), 16 (T + T2)) and dv = div_round(2 T (s12 -
 // s01), T + T2). Evenly spaced points (T = T2 <= 65535 us, every point of one targets message):
 // acc = div_round(62500 (s12 - s01), T) and dv = s12 - s01, exactly, in 32 bits; otherwise (a
-// message boundary with another spacing) the 64-bit divisions. s01 is the current segment's s12
-// when that one ended at these two points.
+// message boundary with another spacing) the 64-bit divisions.
 void Device::compute_segment(Segment& s, uint16_t head, bool has_next) const {
   const TargetPoint& e0 = targets_[head];
   const TargetPoint& e1 = targets_[(head + 1) % kTargetCapacity];
   const TargetPoint& e2 = targets_[(head + 2) % kTargetCapacity];
   const uint32_t T = e1.t_us - e0.t_us;
   const uint32_t T2 = has_next ? e2.t_us - e1.t_us : T;
-  const Segment& c = seg_[cur_];
-  const bool reuse = &c != &s && c.has_next && c.t1 == e0.t_us && c.t2 == e1.t_us;
   const bool even = T == T2 && T <= 0xFFFFu;
   for (int a = 0; a < kAxes; ++a) {
-    int32_t s01 = 0, s12 = 0, acc = 0, dv = 0;
-    if (reuse && c.a12[0][a] == e0.a[a] && c.a12[1][a] == e1.a[a]) s01 = c.s12[a];
-    else s01 = slope_q24(static_cast<int32_t>(e1.a[a]) - e0.a[a], T);
+    int32_t s12 = 0, acc = 0, dv = 0;
+    const int32_t s01 = slope_q24(static_cast<int32_t>(e1.a[a]) - e0.a[a], T);
     if (has_next) {
       s12 = slope_q24(static_cast<int32_t>(e2.a[a]) - e1.a[a], T2);
       if (even) {
@@ -846,79 +846,181 @@ void Device::compute_segment(Segment& s, uint16_t head, bool has_next) const {
         fit32(div_round(ds * 2 * 1000000, (static_cast<int64_t>(T) + T2) * 16), acc);
         fit32(div_round(ds * 2 * static_cast<int64_t>(T), static_cast<int64_t>(T) + T2), dv);
       }
-      s.a12[0][a] = e1.a[a];
-      s.a12[1][a] = e2.a[a];
     }
     s.s01[a] = Rate{s01};
     s.dv[a] = dv;
     s.acc[a] = Accel{acc};
-    s.s12[a] = s12;
   }
+  s.head = head;
   s.t0 = e0.t_us;
-  s.t1 = e1.t_us;
-  s.t2 = e2.t_us;
   s.has_next = has_next;
-  s.T = T;
-  s.f_dt = kNoDt;
-  s.f_qstep = 0xFFFFu;  // no tick step (segments shorter than a tick, or longer than 2^19 us)
-  if (T > kTickUs && T <= 0xFFFFu) {
-    uint16_t r = 0;
-    s.f_qstep = udiv32_16(kTickUs << 12, static_cast<uint16_t>(T), r);  // < 4096
-    s.f_rstep = r;
-  } else if (T > kTickUs && T <= (1UL << 19)) {
-    s.f_qstep = udiv_q16(kTickUs << 12, T);
-    s.f_rstep = (kTickUs << 12) - static_cast<uint32_t>(s.f_qstep) * T;
+  s.live = false;
+  s.primed = false;
+  // tick steps for segments longer than a tick (and at most 65535 us: a 16-bit remainder)
+  s.steps = T > kTickUs && T <= 0xFFFFu;
+  s.T = static_cast<uint16_t>(T);
+  if (s.steps) s.f_qstep = udiv32_16(kTickUs << 12, static_cast<uint16_t>(T), s.f_rstep);  // < 4096
+  for (int a = 0; a < kAxes && s.steps; ++a) {
+    // vel = s01 + round(dv k / 4096), |k| <= 2048, must not saturate: |s01| + |dv| / 2 + 1 < 2^31
+    const uint32_t m01 = s.s01[a].raw < 0 ? 0u - static_cast<uint32_t>(s.s01[a].raw) : static_cast<uint32_t>(s.s01[a].raw);
+    const uint32_t mdv = s.dv[a] < 0 ? 0u - static_cast<uint32_t>(s.dv[a]) : static_cast<uint32_t>(s.dv[a]);
+    s.steps = m01 + mdv / 2u + 1u <= 0x7FFFFFFFu;
+    // the velocity's tick steps: dv times the fraction's step (f_qstep, or f_qstep + 1), / 4096
+    for (uint8_t i = 0; i < 2; ++i) {
+      RefStep& st = s.step[i][a];
+      mul_div4096(s.dv[a], static_cast<uint16_t>(s.f_qstep + i), st.vel, st.vel_r);
+    }
   }
 }
 
-// frac12 = floor((dt << 12) / T) (dt <= T): one tick after the last one (or at the predicted first
-// tick) from the stored state by an addition; otherwise by a division (T and dt halved first
-// while T > 2^19, as the reference has always been defined).
-uint16_t Device::frac12_at(Segment& s, uint32_t T, uint32_t dt) const {
-  if (s.T == T && s.f_dt != kNoDt && s.f_qstep != 0xFFFFu) {
-    // whole ticks later (up to 4: a late tick skips some): one addition each
-    for (uint8_t k = 0; k < 4 && s.f_dt != dt && dt - s.f_dt < (1UL << 30); ++k) {
-      if (dt - s.f_dt < kTickUs) break;
-      uint32_t r = s.f_rem + s.f_rstep;
-      s.f_q = static_cast<uint16_t>(s.f_q + s.f_qstep);
-      if (r >= T) {
-        r -= T;
-        ++s.f_q;
-      }
-      s.f_rem = r;
-      s.f_dt += kTickUs;
-    }
-    if (dt == s.f_dt) return s.f_q;
+// The reference at dt (0 <= dt < T) into ref, by the definition itself: frac12 = floor((dt << 12) /
+// T) (T and dt halved first while T > 2^19, as the reference has always been defined), pos = e0 +
+// d frac12 / 4096, vel = s01 + round(dv (frac12 - 2048) / 4096) (mulk), acc; with the state the
+// tick steps carry on (f_rem, vel_r, the position's steps). True when they apply (the segment's
+// T, its steps valid). e0, e1 are the buffer's: a segment computed before a stop keeps its
+// coefficients when new points start at the same time (as ever), but its points are the new ones.
+__attribute__((noinline)) bool Device::segment_at(Segment& s, const TargetPoint& e0, const TargetPoint& e1, uint32_t T, uint32_t dt,
+                        AxisRef ref[kAxes]) {
+  uint32_t Tf = T, dtf = dt;
+  while (Tf > (1UL << 19)) {
+    Tf >>= 1;
+    dtf >>= 1;
   }
   uint32_t rem = 0;
-  if (T > (1UL << 19)) {
-    while (T > (1UL << 19)) {
-      T >>= 1;
-      dt >>= 1;
+  const uint16_t frac12 = frac12_div(dtf, Tf, rem);  // 0 .. 4096
+  const uint16_t frac14 = static_cast<uint16_t>(frac12 << 2);
+  const int16_t k = static_cast<int16_t>(frac12 - 2048);
+  const bool carry = s.steps && T == s.T;  // (then T <= 65535: frac12 and rem as computed here)
+  s.f_rem = static_cast<uint16_t>(rem);
+  if (carry) s.ticks = static_cast<uint8_t>(static_cast<uint16_t>(T - dt - 1u) / 1000u);  // after this one, before e1
+  for (int a = 0; a < kAxes; ++a) {
+    // e0 + d frac12 / 4096 in Q28 (angle16 << 14): |d| frac12 4 is one 16x16 product (|d| <= 65535)
+    const int32_t d = static_cast<int32_t>(e1.a[a]) - static_cast<int32_t>(e0.a[a]);
+    const int32_t step = static_cast<int32_t>(mul16u(mag16(d), frac14));
+    ref[a].pos = Angle{angle16_q28(e0.a[a]) + (d < 0 ? -step : step)};
+    ref[a].vel = Rate{sat_add32(s.s01[a].raw, mulk_raw<12>(s.dv[a], k))};
+    ref[a].acc = s.acc[a];
+    // dv k + 2048 = round(dv k / 4096) 4096 + vel_r: the low 12 bits from the product's low 16
+    const uint32_t low = mul16u(static_cast<uint16_t>(static_cast<uint32_t>(s.dv[a]) & 0xFFFFu), static_cast<uint16_t>(k));
+    s.vel_r[a] = static_cast<uint16_t>((low + 2048u) & 0xFFFu);
+    if (carry) {  // the position's tick steps: d 4 f_qstep (< 2^30), d 4 (f_qstep + 1)
+      const int32_t ps = static_cast<int32_t>(mul16u(mag16(d), s.f_qstep) << 2);
+      s.step[0][a].pos = d < 0 ? -ps : ps;
+      s.step[1][a].pos = s.step[0][a].pos + d * 4;
     }
-    s.f_dt = kNoDt;
-    return frac12_div(dt, T, rem);
   }
-  const uint16_t q = frac12_div(dt, T, rem);
-  if (s.T == T) {
-    s.f_dt = dt;
-    s.f_q = q;
-    s.f_rem = rem;
-  }
-  return q;
+  return carry;
 }
 
-void Device::reference_at(uint32_t now_us, AxisRef ref[kAxes]) {
+// One axis one tick on (vel_r + step < 8192: at most one carry).
+WRIST_TICK_HOT inline void ref_step(AxisRef& r, uint16_t& vel_r, const RefStep& st) {
+  r.pos.raw += st.pos;
+  r.vel.raw += st.vel;
+  const uint16_t vr = static_cast<uint16_t>(vel_r + st.vel_r);
+  if (vr >= 4096u) {
+    ++r.vel.raw;
+    vel_r = static_cast<uint16_t>(vr - 4096u);
+  } else {
+    vel_r = vr;
+  }
+}
+
+// The reference held at pos (armed, or no target).
+__attribute__((noinline)) void Device::hold_ref(AxisRef& r, Angle pos) {
+  r.pos = pos;
+  r.vel = Rate{0};
+  r.acc = Accel{0};
+}
+
+// The live reference (in_.ref) one tick on: frac12 grows by f_qstep, one more when the remainder
+// wraps; pos and vel by exactly d 4 and dv / 4096 times that (additions only: no saturation, see
+// compute_segment).
+WRIST_TICK_HOT inline void Device::segment_tick(Segment& s) {
+  uint16_t r = static_cast<uint16_t>(s.f_rem + s.f_rstep);  // < 2 T <= 2^17: may wrap 16 bits
+  const RefStep* st = s.step[0];
+  if (r < s.f_rem || r >= s.T) {
+    r = static_cast<uint16_t>(r - s.T);
+    st = s.step[1];
+  }
+  s.f_rem = r;
+  static_assert(kAxes == 2, "two axes");
+  ref_step(in_.ref[0], s.vel_r[0], st[0]);
+  ref_step(in_.ref[1], s.vel_r[1], st[1]);
+}
+
+// The running tick's reference into in_.ref: the usual tick (next_tick: kTickUs after the last
+// one; the live segment one tick on, its e1 still ahead, no e2 arrived meanwhile) here;
+// everything else in reference_new.
+void Device::reference_at(uint32_t now_us, bool next_tick) {
+  Segment& s = seg_[cur_];
+  if (s.live && next_tick && (s.has_next || t_count_ < 3)) {
+    if (s.ticks) {  // e1 still ahead
+      --s.ticks;
+      segment_tick(s);
+      return;
+    }
+    if (segment_start(now_us)) return;
+  }
+  reference_new(now_us);
+}
+
+// The prepared segment p's first tick (start_pos_, start_vel_) into ref.
+__attribute__((noinline)) void Device::start_ref(AxisRef ref[kAxes], const Segment& p) {
+  static_assert(kAxes == 2, "two axes");
+  ref[0].pos = start_pos_[0];
+  ref[0].vel = start_vel_[0];
+  ref[0].acc = p.acc[0];
+  ref[1].pos = start_pos_[1];
+  ref[1].vel = start_vel_[1];
+  ref[1].acc = p.acc[1];
+}
+
+// The live segment's e1 reached on the tick grid: the next segment as background() prepared and
+// primed it for this tick, if it is the one reference_new would take (the buffer one point on,
+// its e1 ahead, as many points after it); false otherwise (reference_new then does it all).
+// Prepared from the slots at head (ready), its points are still those there: slots in use are
+// never rewritten, and clearing the buffer unprepares it.
+__attribute__((noinline)) bool Device::segment_start(uint32_t now_us) {
+  Segment& p = seg_[cur_ ^ 1];
+  const uint16_t h1 = static_cast<uint16_t>((t_head_ + 1) % kTargetCapacity);
+  if (!p.ready || !p.primed || p.head != h1 || t_count_ < 3 || p.has_next != (t_count_ >= 4) ||
+      now_us != start_us_)
+    return false;
+  t_head_ = h1;
+  --t_count_;
+  seg_[cur_].live = false;
+  seg_[cur_].ready = false;
+  cur_ = static_cast<uint8_t>(cur_ ^ 1);
+  start_ref(in_.ref, p);
+  p.live = true;
+  return true;
+}
+
+// A new segment, a tick off the grid, or no segment: the reference from the buffer. At a target
+// underrun the fault instead (in_.ref, the reference the controller saw last, is then kept: the
+// controller does not run).
+void Device::reference_new(uint32_t now_us) {
+  AxisRef* ref = in_.ref;
   while (t_count_ >= 2 && !later(targets_[(t_head_ + 1) % kTargetCapacity].t_us, now_us)) {
     t_head_ = static_cast<uint16_t>((t_head_ + 1) % kTargetCapacity);
     --t_count_;
   }
-  if (t_count_ == 0) {
-    for (int a = 0; a < kAxes; ++a) ref[a] = hold_ref_[a];
+  seg_[cur_].live = false;
+  if (t_count_ == 0) {  // (not while running: start_trajectory needs a target, one is always kept)
+    hold_ref(ref[0], hold_pos_[0]);
+    hold_ref(ref[1], hold_pos_[1]);
     return;
   }
   const TargetPoint& e0 = targets_[t_head_];
   if (t_count_ == 1 || later(e0.t_us, now_us)) {
+    // underrun: running past the last buffered point
+    if (t_count_ == 1 && later(now_us, e0.t_us)) {
+      const uint32_t late = now_us - e0.t_us;
+      if (late > underrun_us_) {
+        latch(Fault::kTargetUnderrun, 255, us_to_q16s(late), now_us);
+        return;
+      }
+    }
     for (int a = 0; a < kAxes; ++a) {
       ref[a].pos = angle_from16(e0.a[a]);
       ref[a].vel = Rate{0};
@@ -932,36 +1034,18 @@ void Device::reference_at(uint32_t now_us, AxisRef ref[kAxes]) {
   if (e0.t_us != seg_[cur_].t0 || (has_next && !seg_[cur_].has_next)) {
     // a new segment (or its e2 arrived): the prepared one (background()), else computed now
     Segment& p = seg_[cur_ ^ 1];
-    const bool prepared = p.ready && p.t0 == e0.t_us && p.t1 == e1.t_us && p.has_next == has_next &&
-                          (!has_next || p.t2 == targets_[(t_head_ + 2) % kTargetCapacity].t_us);
+    const bool prepared = p.ready && p.head == t_head_ && p.has_next == has_next;  // (see segment_start)
     if (!prepared) compute_segment(p, t_head_, has_next);
     cur_ = static_cast<uint8_t>(cur_ ^ 1);
     seg_[cur_ ^ 1].ready = false;
+    if (prepared && p.primed && now_us == start_us_) {  // its first tick, as background() predicted
+      start_ref(ref, p);
+      p.live = true;
+      return;
+    }
   }
   Segment& s = seg_[cur_];
-  uint16_t frac12;  // 0 .. 4096
-  if (dt - s.f_dt == kTickUs && s.T == T && s.f_dt != kNoDt && s.f_qstep != 0xFFFFu) {
-    frac12 = static_cast<uint16_t>(s.f_q + s.f_qstep);  // the usual tick: one addition
-    uint32_t r = s.f_rem + s.f_rstep;
-    if (r >= T) {
-      r -= T;
-      ++frac12;
-    }
-    s.f_dt = dt;
-    s.f_q = frac12;
-    s.f_rem = r;
-  } else {
-    frac12 = frac12_at(s, T, dt);
-  }
-  const uint16_t frac14 = static_cast<uint16_t>(frac12 << 2);
-  for (int a = 0; a < kAxes; ++a) {
-    // e0 + d frac12 / 4096 in Q28 (angle16 << 14): |d| frac12 4 is one 16x16 product (|d| <= 65535)
-    const int32_t d = static_cast<int32_t>(e1.a[a]) - static_cast<int32_t>(e0.a[a]);
-    const int32_t step = static_cast<int32_t>(mul16u(mag16(d), frac14));
-    ref[a].pos = Angle{angle16_q28(e0.a[a]) + (d < 0 ? -step : step)};
-    ref[a].vel = Rate{sat_add32(s.s01[a].raw, mulk_raw<12>(s.dv[a], static_cast<int16_t>(frac12 - 2048)))};
-    ref[a].acc = s.acc[a];
-  }
+  s.live = segment_at(s, e0, e1, T, dt, ref);
 }
 
 // The segment the tick needs next: the current one once its e2 is buffered, else the one after.
@@ -990,78 +1074,57 @@ void Device::background() {
   if (!segment_key(head, has_next)) return;
   Segment& p = seg_[cur_ ^ 1];
   const TargetPoint& e0 = targets_[head];
-  if (p.ready && p.t0 == e0.t_us && p.t1 == targets_[(head + 1) % kTargetCapacity].t_us && p.has_next == has_next &&
-      (!has_next || p.t2 == targets_[(head + 2) % kTargetCapacity].t_us))
-    return;
+  if (p.ready && p.head == head && p.has_next == has_next) return;  // (see segment_start)
   compute_segment(p, head, has_next);
-  // The fraction at the segment's first tick, if the ticks keep coming every kTickUs after now_us_.
+  // The reference at the segment's first tick, if the ticks keep coming every kTickUs after now_us_.
   uint32_t first = now_us_ + kTickUs;
   if (later(e0.t_us, first)) first += ((e0.t_us - first + kTickUs - 1u) / kTickUs) * kTickUs;
   const uint32_t dt = first - e0.t_us;
-  if (dt < p.T && p.T <= (1UL << 19)) {
-    p.f_q = frac12_div(dt, p.T, p.f_rem);
-    p.f_dt = dt;
+  const TargetPoint& e1 = targets_[(head + 1) % kTargetCapacity];
+  if (dt < e1.t_us - e0.t_us) {
+    AxisRef r[kAxes];
+    p.primed = segment_at(p, e0, e1, e1.t_us - e0.t_us, dt, r);
+    for (int a = 0; a < kAxes; ++a) {
+      start_pos_[a] = r[a].pos;
+      start_vel_[a] = r[a].vel;
+    }
   }
+  start_us_ = first;
   p.ready = true;
 }
 
 void Device::clear_targets() {
   t_count_ = 0;
   seg_[cur_ ^ 1].ready = false;
+  seg_[cur_].live = false;  // new points may come with the same e0 time (see segment_at)
 }
 
 void Device::tick(uint32_t now_us) {
   flush_telemetry();  // normally done long before, by the board draining the ring
+  const bool next_tick = now_us - now_us_ == kTickUs;
   now_us_ = now_us;
   if (!have_time_) {
     have_time_ = true;
     last_frame_us_ = now_us;
     last_feedback_us_ = now_us;
   }
+  if (state_ == State::kArmed || state_ == State::kRunning) check_watchdogs(now_us);
   if (state_ == State::kArmed || state_ == State::kRunning) {
-    const uint32_t since_frame = now_us - last_frame_us_;
-    if (since_frame > host_us_) {
-      latch(Fault::kHostWatchdog, 255, us_to_q16s(since_frame), now_us);
-    } else if (state_ == State::kRunning) {
-      const uint32_t since_fb = now_us - last_feedback_us_;
-      if (since_fb > feedback_us_)
-        latch(Fault::kFeedbackWatchdog, 255, us_to_q16s(since_fb), now_us);
-    }
-  }
-  if (state_ == State::kArmed || state_ == State::kRunning) {
-    TickInput in;
-    in.now_us = now_us;
+    in_.now_us = now_us;
     if (state_ == State::kRunning) {
-      reference_at(now_us, in.ref);
-      // underrun: running past the last buffered point (reference_at keeps at least one)
-      const TargetPoint& last = targets_[(t_head_ + t_count_ - 1) % kTargetCapacity];
-      if (t_count_ <= 1 && later(now_us, last.t_us)) {
-        const uint32_t late = now_us - last.t_us;
-        if (late > underrun_us_) latch(Fault::kTargetUnderrun, 255, us_to_q16s(late), now_us);
-      }
+      reference_at(now_us, next_tick);
     } else {
-      for (int a = 0; a < kAxes; ++a) in.ref[a] = hold_ref_[a];
+      hold_ref(in_.ref[0], hold_pos_[0]);
+      hold_ref(in_.ref[1], hold_pos_[1]);
+      seg_[cur_].live = false;  // (in_.ref is no segment's now)
     }
     if (state_ != State::kFault) {
-      in.camera = cam_;
-      cam_.valid = 0;
-      ctl_.tick(in, out_);
-      for (int a = 0; a < kAxes; ++a) last_ref_[a] = in.ref[a];
-      // safety checks on what the controller asks for
-      for (int a = 0; a < kAxes; ++a) {
-        if (fabs_fx(out_.theta[a]) > p_.angle_max) {
-          latch(Fault::kAngleLimit, static_cast<uint8_t>(a), rshr32<12>(out_.theta[a].raw), now_us);
-          break;
-        }
-      }
-      const int32_t vmax = rshr32<16>(p_.act_vmax.raw) + 2;
-      for (int m = 0; m < kMotors && state_ != State::kFault; ++m) {
-        if (out_.tension[m] > p_.act_tmax) latch(Fault::kTensionLimit, static_cast<uint8_t>(m), rshr32<8>(out_.tension[m].raw), now_us);
-        const int32_t dv = out_.steps[m] - steps_[m];
-        if (dv > vmax || dv < -vmax) latch(Fault::kSpeedLimit, static_cast<uint8_t>(m), dv * 65536, now_us);
-      }
-      if (state_ != State::kFault) {
-        for (int m = 0; m < kMotors; ++m) steps_[m] = out_.steps[m];
+      ctl_.tick(in_, out_);  // in_.camera: the sample on_feedback left, if valid
+      in_.camera.valid = 0;  // (cam_)
+      if (output_ok()) {
+        for (uint8_t m = 0; m < kMotors; ++m) steps_[m] = out_.steps[m];
+      } else {
+        check_output(now_us);
       }
     }
   } else {
@@ -1074,6 +1137,59 @@ void Device::tick(uint32_t now_us) {
     }
   } else {
     tick_count_ = 0;
+  }
+}
+
+__attribute__((always_inline)) inline void Device::check_watchdogs(uint32_t now_us) {
+  const uint32_t since_frame = now_us - last_frame_us_;
+  if (since_frame > host_us_) {
+    latch(Fault::kHostWatchdog, 255, us_to_q16s(since_frame), now_us);
+  } else if (state_ == State::kRunning) {
+    const uint32_t since_fb = now_us - last_feedback_us_;
+    if (since_fb > feedback_us_) latch(Fault::kFeedbackWatchdog, 255, us_to_q16s(since_fb), now_us);
+  }
+}
+
+// The motors' part of output_ok: tension[m] <= tmax and |steps[m] - prev[m]| <= vmax for all four
+// (a function of its own: avr-gcc then keeps the limits and pointers in registers).
+__attribute__((noinline)) bool motors_ok(const Force* tension, const int32_t* steps, const int32_t* prev, int32_t tmax, int32_t vmax) {
+  for (uint8_t m = 0; m < kMotors; ++m) {
+    if (tension[m].raw > tmax) return false;
+    const int32_t dv = steps[m] - prev[m];
+    if (dv > vmax || dv < -vmax) return false;
+  }
+  return true;
+}
+
+// Safety checks on what the controller asks for, in the usual case (all pass: true) without the
+// faults' bookkeeping: |theta| <= angle_max (as raw integers: theta <= max and theta >= -max),
+// tensions <= act_tmax, step changes within the speed limit (+2 steps of slack).
+__attribute__((always_inline)) inline bool Device::output_ok() const {
+  const int32_t amax = p_.angle_max.raw;
+  for (uint8_t a = 0; a < kAxes; ++a) {
+    const int32_t th = out_.theta[a].raw;
+    if (th > amax || th < -amax) return false;
+  }
+  return motors_ok(out_.tension, out_.steps, steps_, p_.act_tmax.raw, rshr32<16>(p_.act_vmax.raw) + 2);
+}
+
+// The safety checks (output_ok) with their faults, in their order; the step targets when no
+// fault latched.
+void Device::check_output(uint32_t now_us) {
+  for (int a = 0; a < kAxes; ++a) {
+    if (fabs_fx(out_.theta[a]) > p_.angle_max) {
+      latch(Fault::kAngleLimit, static_cast<uint8_t>(a), rshr32<12>(out_.theta[a].raw), now_us);
+      break;
+    }
+  }
+  const int32_t vmax = rshr32<16>(p_.act_vmax.raw) + 2;
+  for (int m = 0; m < kMotors && state_ != State::kFault; ++m) {
+    if (out_.tension[m] > p_.act_tmax) latch(Fault::kTensionLimit, static_cast<uint8_t>(m), rshr32<8>(out_.tension[m].raw), now_us);
+    const int32_t dv = out_.steps[m] - steps_[m];
+    if (dv > vmax || dv < -vmax) latch(Fault::kSpeedLimit, static_cast<uint8_t>(m), dv * 65536, now_us);
+  }
+  if (state_ != State::kFault) {
+    for (int m = 0; m < kMotors; ++m) steps_[m] = out_.steps[m];
   }
 }
 

@@ -69,6 +69,13 @@ struct TargetPoint {
   int16_t a[kAxes];  // angle16
 };
 
+// One tick's step of one axis of the running reference (Device::Segment): pos (Q28) and vel
+// (Q24) by whole units, vel's fraction by vel_r / 4096.
+struct RefStep {
+  int32_t pos, vel;
+  uint16_t vel_r;
+};
+
 class Device {
  public:
   Device();
@@ -125,7 +132,10 @@ class Device {
   void enter_idle();
   void latch(proto::Fault f, uint8_t index, int32_t value_q16, uint32_t now_us);
   bool fault_cause_persists(uint16_t bits) const;
-  void reference_at(uint32_t now_us, AxisRef ref[kAxes]);
+  void reference_at(uint32_t now_us, bool next_tick);
+  void check_watchdogs(uint32_t now_us);
+  bool output_ok() const;
+  void check_output(uint32_t now_us);
   void tick_fault(uint32_t now_us);
   void queue_telemetry(uint32_t now_us);
   void encode_telemetry();
@@ -170,39 +180,63 @@ class Device {
   uint32_t last_frame_us_;
   uint32_t last_feedback_us_;
 
-  // camera sample waiting for the next tick
-  CameraSample cam_;
+  // The controller's input, kept from tick to tick: running, reference_at carries its
+  // reference (in_.ref) and on_feedback writes the camera sample waiting for the next tick
+  // (in_.camera) in place. last_ref_ is the reference the controller saw last (it is written
+  // only when the controller runs).
+  TickInput in_;
+  CameraSample& cam_ = in_.camera;
 
   // target buffer (ring)
   TargetPoint targets_[kTargetCapacity];
   uint16_t t_head_;
   uint16_t t_count_;
-  AxisRef hold_ref_[kAxes];
-  AxisRef last_ref_[kAxes];
+  Angle hold_pos_[kAxes];  // armed: the reference held (at rest: vel = acc = 0)
+  AxisRef (&last_ref_)[kAxes] = in_.ref;
   // One segment e0 -> e1 of the target buffer, ready for reference_at: what the tick needs
   // beyond the two points (their slopes and the acceleration through e0, e1, e2), and the
-  // state of its interpolation fraction. Computed once per segment, normally by background()
-  // in the main loop before the segment starts (no division in the tick), else by the tick.
+  // reference itself, carried from tick to tick. Computed once per segment, normally by
+  // background() in the main loop before the segment starts (no division in the tick), else by
+  // the tick.
   struct Segment {
-    uint32_t t0, t1, t2;      // e0's, e1's (and e2's) times: with has_next, the key
-    bool has_next;            // computed with the point e2 after e1
-    bool ready;               // (the prepared slot) holds a computed segment
+    uint32_t t0;              // e0's time: the current segment's key
+    uint16_t head;            // e0's slot in the buffer (with has_next: the prepared segment's key)
+    bool has_next : 1;        // computed with the point e2 after e1
+    bool ready : 1;           // (the prepared slot) holds a computed segment
+    bool steps : 1;           // the tick steps are valid: 1 tick < T <= 65535 us, vel cannot saturate
+    bool live : 1;            // (current) in_.ref, f_rem, vel_r, ticks: the reference of the last tick
+    bool primed : 1;          // (prepared) start_, f_rem, vel_r, ticks: the reference of its first tick
     Rate s01[kAxes];          // slope e0 -> e1 (Q24 rad/s)
     int32_t dv[kAxes];        // velocity change across the segment (Q24)
     Accel acc[kAxes];         // acceleration (Q20)
-    int32_t s12[kAxes];       // slope e1 -> e2 (the next segment's s01)
-    int16_t a12[2][kAxes];    // e1 and e2, which s12 came from
-    // frac12 = floor((dt << 12) / T) = f_q at dt = f_dt, remainder f_rem (f_dt = kNoDt: none);
-    // one tick later (dt + 1000 us) it is f_q + f_qstep, remainder f_rem + f_rstep (mod T).
-    uint32_t T;               // e1 - e0 the state belongs to
-    uint32_t f_dt, f_rem, f_rstep;
-    uint16_t f_q, f_qstep;
+    // The reference carried from tick to tick. At dt (0 <= dt < T) with frac12 = floor((dt << 12)
+    // / T) and remainder f_rem, per axis: pos = e0 + d frac12 / 4096 (Q28), vel = s01 +
+    // round(dv (frac12 - 2048) / 4096) (Q24), whose fraction is vel_r / 4096 (0 <= vel_r < 4096,
+    // exact). One tick later frac12 grows by f_qstep, or by f_qstep + 1 when the remainder wraps:
+    // each axis by its step[0] or step[1], additions only.
+    uint16_t T;               // e1 - e0, with steps
+    uint16_t f_qstep;         // floor((kTickUs << 12) / T), with steps
+    uint16_t f_rstep;         // its remainder
+    uint16_t f_rem;
+    uint8_t ticks;            // ticks of the segment still to come after this one (before e1)
+    uint16_t vel_r[kAxes];
+    RefStep step[2][kAxes];
   };
+  // The prepared segment's first tick (primed): at start_us_, pos and vel (acc: the segment's).
+  Angle start_pos_[kAxes];
+  Rate start_vel_[kAxes];
+  uint32_t start_us_;
   Segment seg_[2];            // seg_[cur_]: the current segment; the other: the prepared one
   uint8_t cur_;
   void compute_segment(Segment& s, uint16_t head, bool has_next) const;
   bool segment_key(uint16_t& head, bool& has_next) const;  // the segment background() prepares
-  uint16_t frac12_at(Segment& s, uint32_t T, uint32_t dt) const;
+  static bool segment_at(Segment& s, const TargetPoint& e0, const TargetPoint& e1, uint32_t T, uint32_t dt,
+                         AxisRef ref[kAxes]);
+  static void hold_ref(AxisRef& r, Angle pos);
+  void start_ref(AxisRef ref[kAxes], const Segment& p);
+  void segment_tick(Segment& s);
+  bool segment_start(uint32_t now_us);
+  void reference_new(uint32_t now_us);
   void clear_targets();
 
   TickOutput out_;
