@@ -157,6 +157,12 @@ int main() {
       }
       continue;
     }
+    // No tick due: the device's work ahead (the next target segment), one step a pass, with
+    // interrupts enabled; an inline check while there is none.
+    if (g_dev.background_pending()) {
+      g_dev.background();
+      continue;
+    }
     // Nothing to do: idle until the next interrupt (tick, byte, step edge).
     cli();
     if (board::tick_count() == last && !board::uart_rx_pending()) {

@@ -10,7 +10,7 @@ using proto::State;
 namespace {
 
 // ---- conversions (set-up time only: int64 allowed, never in the per-tick path) -----------------
-int64_t div_round(int64_t n, int64_t d) {  // d > 0
+__attribute__((noinline)) int64_t div_round(int64_t n, int64_t d) {  // d > 0 (out of line: flash)
   return n >= 0 ? (n + d / 2) / d : -((-n + d / 2) / d);
 }
 bool fit16(int64_t v, int16_t& out) {
@@ -18,7 +18,7 @@ bool fit16(int64_t v, int16_t& out) {
   out = static_cast<int16_t>(v);
   return true;
 }
-bool fit32(int64_t v, int32_t& out) {
+__attribute__((noinline)) bool fit32(int64_t v, int32_t& out) {
   if (v < static_cast<int64_t>(kI32Min) || v > static_cast<int64_t>(kI32Max)) return false;
   out = static_cast<int32_t>(v);
   return true;
@@ -130,7 +130,7 @@ inline bool later(uint32_t a, uint32_t b) { return static_cast<int32_t>(a - b) >
 // ---- target interpolation without 64-bit arithmetic ---------------------------------------------
 // The per-tick functions of the device (tick, reference_at and their helpers) are built -O2 like
 // the controller's files (-Os turns their loops and struct accesses into several times the cycles).
-#define WRIST_TICK_HOT
+#define WRIST_TICK_HOT __attribute__((optimize("O2")))
 // 16 x 16 -> 32 (noinline: avr-gcc then calls its short widening routine, not the 32 x 32 one)
 __attribute__((noinline)) uint32_t mul16u(uint16_t a, uint16_t b) { return static_cast<uint32_t>(a) * b; }
 // a << 14 as (a << 16) >> 2: byte moves and two shifts (avr-gcc loops over 14 one-bit shifts)
@@ -727,6 +727,7 @@ Error Device::cmd_targets(const uint8_t* p, uint8_t n, uint32_t now_us, uint16_t
     t.a[1] = m.points[i].flexion_extension;
     ++t_count_;
   }
+  bg_pending_ = true;
   return Error::kOk;
 }
 
@@ -988,6 +989,7 @@ __attribute__((noinline)) bool Device::segment_start(uint32_t now_us) {
     return false;
   t_head_ = h1;
   --t_count_;
+  bg_pending_ = true;
   seg_[cur_].live = false;
   seg_[cur_].ready = false;
   cur_ = static_cast<uint8_t>(cur_ ^ 1);
@@ -1004,6 +1006,7 @@ void Device::reference_new(uint32_t now_us) {
   while (t_count_ >= 2 && !later(targets_[(t_head_ + 1) % kTargetCapacity].t_us, now_us)) {
     t_head_ = static_cast<uint16_t>((t_head_ + 1) % kTargetCapacity);
     --t_count_;
+    bg_pending_ = true;
   }
   seg_[cur_].live = false;
   if (t_count_ == 0) {  // (not while running: start_trajectory needs a target, one is always kept)
@@ -1038,6 +1041,7 @@ void Device::reference_new(uint32_t now_us) {
     if (!prepared) compute_segment(p, t_head_, has_next);
     cur_ = static_cast<uint8_t>(cur_ ^ 1);
     seg_[cur_ ^ 1].ready = false;
+    bg_pending_ = true;
     if (prepared && p.primed && now_us == start_us_) {  // its first tick, as background() predicted
       start_ref(ref, p);
       p.live = true;
@@ -1071,16 +1075,24 @@ bool Device::segment_key(uint16_t& head, bool& has_next) const {
 void Device::background() {
   uint16_t head = 0;
   bool has_next = false;
-  if (!segment_key(head, has_next)) return;
+  if (!segment_key(head, has_next)) {
+    bg_pending_ = false;
+    return;
+  }
   Segment& p = seg_[cur_ ^ 1];
   const TargetPoint& e0 = targets_[head];
-  if (p.ready && p.head == head && p.has_next == has_next) return;  // (see segment_start)
-  compute_segment(p, head, has_next);
+  const TargetPoint& e1 = targets_[(head + 1) % kTargetCapacity];
+  if (!p.ready || p.head != head || p.has_next != has_next) {  // (the key: see segment_start)
+    compute_segment(p, head, has_next);
+    p.ready = true;
+    return;  // the first tick's reference in the next call
+  }
+  bg_pending_ = false;
+  if (p.primed) return;
   // The reference at the segment's first tick, if the ticks keep coming every kTickUs after now_us_.
   uint32_t first = now_us_ + kTickUs;
   if (later(e0.t_us, first)) first += ((e0.t_us - first + kTickUs - 1u) / kTickUs) * kTickUs;
   const uint32_t dt = first - e0.t_us;
-  const TargetPoint& e1 = targets_[(head + 1) % kTargetCapacity];
   if (dt < e1.t_us - e0.t_us) {
     AxisRef r[kAxes];
     p.primed = segment_at(p, e0, e1, e1.t_us - e0.t_us, dt, r);
@@ -1090,11 +1102,11 @@ void Device::background() {
     }
   }
   start_us_ = first;
-  p.ready = true;
 }
 
 void Device::clear_targets() {
   t_count_ = 0;
+  bg_pending_ = true;
   seg_[cur_ ^ 1].ready = false;
   seg_[cur_].live = false;  // new points may come with the same e0 time (see segment_at)
 }

@@ -87,10 +87,13 @@ class Device {
   void note_tick_overrun();
   // The 1 kHz tick at MCU time now_us.
   void tick(uint32_t now_us);
-  // Work of the coming ticks done ahead, in the main loop (a few thousand cycles at most, once
-  // per target segment): the coefficients of the next target segment. Optional: without it the
-  // tick computes them itself (same values, slower tick).
+  // Work of the coming ticks done ahead, in the main loop, one step a call (a few thousand
+  // cycles, twice per target segment): the coefficients of the next target segment, then its
+  // reference at its first tick. Optional: without it the tick computes them itself (same
+  // values, slower tick). background_pending(): whether a call has work (cheap, inline: call
+  // background() only then, with interrupts enabled, when no tick is due).
   void background();
+  bool background_pending() const { return bg_pending_; }
 
   // Output of the last tick.
   const int32_t* steps() const { return steps_; }
@@ -228,6 +231,7 @@ class Device {
   uint32_t start_us_;
   Segment seg_[2];            // seg_[cur_]: the current segment; the other: the prepared one
   uint8_t cur_;
+  bool bg_pending_ = false;   // the buffer or the current segment changed since background() was done
   void compute_segment(Segment& s, uint16_t head, bool has_next) const;
   bool segment_key(uint16_t& head, bool& has_next) const;  // the segment background() prepares
   static bool segment_at(Segment& s, const TargetPoint& e0, const TargetPoint& e1, uint32_t T, uint32_t dt,

@@ -19,6 +19,11 @@ wrist::Device g_dev;
 uint8_t g_seq;
 uint32_t g_now;
 
+// as the AVR main loop does between ticks
+void background() {
+  if (g_dev.background_pending()) g_dev.background();
+}
+
 void drain() {
   while (g_dev.tx_pending()) (void)g_dev.tx_pop();
 }
@@ -28,7 +33,7 @@ void send(const M& m) {
   uint8_t wire[proto::kMaxWire];
   const uint8_t n = wrist::encode_message(m, ++g_seq, wire);
   for (uint8_t i = 0; i < n; ++i) g_dev.rx_byte(wire[i], g_now);
-  g_dev.background();
+  background();
   drain();
 }
 
@@ -95,7 +100,7 @@ int main() {
     f.quality = 255;
     send(f);
     g_dev.tick(g_now);
-    g_dev.background();
+    background();
     drain();
   }
   PORTK = g_dev.state() == proto::State::kRunning ? 0x5A : 0xA5;  // (visible in a trace)
