@@ -1120,7 +1120,7 @@ void Device::tick(uint32_t now_us) {
     last_frame_us_ = now_us;
     last_feedback_us_ = now_us;
   }
-  if (state_ == State::kArmed || state_ == State::kRunning) check_watchdogs(now_us);
+  if ((state_ == State::kArmed || state_ == State::kRunning) && !watchdogs_ok(now_us)) check_watchdogs(now_us);
   if (state_ == State::kArmed || state_ == State::kRunning) {
     in_.now_us = now_us;
     if (state_ == State::kRunning) {
@@ -1152,7 +1152,8 @@ void Device::tick(uint32_t now_us) {
   }
 }
 
-__attribute__((always_inline)) inline void Device::check_watchdogs(uint32_t now_us) {
+// The watchdogs' faults (watchdogs_ok failed), out of line: the usual tick makes no call.
+__attribute__((noinline)) void Device::check_watchdogs(uint32_t now_us) {
   const uint32_t since_frame = now_us - last_frame_us_;
   if (since_frame > host_us_) {
     latch(Fault::kHostWatchdog, 255, us_to_q16s(since_frame), now_us);
@@ -1171,6 +1172,11 @@ __attribute__((noinline)) bool motors_ok(const Force* tension, const int32_t* st
     if (dv > vmax || dv < -vmax) return false;
   }
   return true;
+}
+
+// No watchdog due (host frames; while running, camera samples): check_watchdogs has nothing to do.
+inline bool Device::watchdogs_ok(uint32_t now_us) const {
+  return now_us - last_frame_us_ <= host_us_ && (state_ != State::kRunning || now_us - last_feedback_us_ <= feedback_us_);
 }
 
 // Safety checks on what the controller asks for, in the usual case (all pass: true) without the

@@ -136,6 +136,7 @@ class Device {
   void latch(proto::Fault f, uint8_t index, int32_t value_q16, uint32_t now_us);
   bool fault_cause_persists(uint16_t bits) const;
   void reference_at(uint32_t now_us, bool next_tick);
+  bool watchdogs_ok(uint32_t now_us) const;
   void check_watchdogs(uint32_t now_us);
   bool output_ok() const;
   void check_output(uint32_t now_us);
