@@ -727,6 +727,8 @@ Error Device::cmd_targets(const uint8_t* p, uint8_t n, uint32_t now_us, uint16_t
     t.a[1] = m.points[i].flexion_extension;
     ++t_count_;
   }
+  // The current segment's e2 arrived: it is computed again with it (reference_new), not carried.
+  if (t_count_ >= 3 && !seg_[cur_].has_next) seg_[cur_].live = false;
   bg_pending_ = true;
   return Error::kOk;
 }
@@ -950,23 +952,28 @@ WRIST_TICK_HOT inline void Device::segment_tick(Segment& s) {
 }
 
 // The running tick's reference into in_.ref: the usual tick (next_tick: kTickUs after the last
-// one; the live segment one tick on, its e1 still ahead, no e2 arrived meanwhile) here;
-// everything else in reference_new.
+// one; the live segment one tick on, its e1 still ahead; an e2 arriving ends live, cmd_targets)
+// here; everything else in reference_next.
 void Device::reference_at(uint32_t now_us, bool next_tick) {
   Segment& s = seg_[cur_];
-  if (s.live && next_tick && (s.has_next || t_count_ < 3)) {
-    if (s.ticks) {  // e1 still ahead
-      --s.ticks;
-      segment_tick(s);
-      return;
-    }
-    if (segment_start(now_us)) return;
+  const bool usual = s.live && next_tick;
+  if (usual && s.ticks) {  // e1 still ahead
+    --s.ticks;
+    segment_tick(s);
+  } else {
+    reference_next(now_us, usual);  // (out of line: this path saves no registers)
   }
+}
+
+// The live segment's e1 reached on the tick grid (usual): the prepared next segment if it is
+// primed for this tick; otherwise, and off the grid, reference_new.
+__attribute__((noinline)) void Device::reference_next(uint32_t now_us, bool usual) {
+  if (usual && segment_start(now_us)) return;
   reference_new(now_us);
 }
 
 // The prepared segment p's first tick (start_pos_, start_vel_) into ref.
-__attribute__((noinline)) void Device::start_ref(AxisRef ref[kAxes], const Segment& p) {
+inline void Device::start_ref(AxisRef ref[kAxes], const Segment& p) {
   static_assert(kAxes == 2, "two axes");
   ref[0].pos = start_pos_[0];
   ref[0].vel = start_vel_[0];
@@ -981,7 +988,7 @@ __attribute__((noinline)) void Device::start_ref(AxisRef ref[kAxes], const Segme
 // its e1 ahead, as many points after it); false otherwise (reference_new then does it all).
 // Prepared from the slots at head (ready), its points are still those there: slots in use are
 // never rewritten, and clearing the buffer unprepares it.
-__attribute__((noinline)) bool Device::segment_start(uint32_t now_us) {
+__attribute__((noinline)) WRIST_TICK_HOT bool Device::segment_start(uint32_t now_us) {
   Segment& p = seg_[cur_ ^ 1];
   const uint16_t h1 = static_cast<uint16_t>((t_head_ + 1) % kTargetCapacity);
   if (!p.ready || !p.primed || p.head != h1 || t_count_ < 3 || p.has_next != (t_count_ >= 4) ||

@@ -241,6 +241,7 @@ class Device {
   void start_ref(AxisRef ref[kAxes], const Segment& p);
   void segment_tick(Segment& s);
   bool segment_start(uint32_t now_us);
+  void reference_next(uint32_t now_us, bool usual);
   void reference_new(uint32_t now_us);
   void clear_targets();
 
