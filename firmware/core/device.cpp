@@ -128,8 +128,8 @@ __attribute__((noinline)) int32_t us_to_q16s(uint32_t us) { return static_cast<i
 inline bool later(uint32_t a, uint32_t b) { return static_cast<int32_t>(a - b) > 0; }  // a after b
 
 // ---- target interpolation without 64-bit arithmetic ---------------------------------------------
-// The per-tick functions of the device (tick, reference_at and their helpers) are built -O2 like
-// the controller's files (-Os turns their loops and struct accesses into several times the cycles).
+// The usual tick's reference step and a segment's start are built -O2 like the controller's files
+// (measured: -Os gives segment_tick ~80 more cycles); the rest of the device stays -Os (flash).
 #define WRIST_TICK_HOT __attribute__((optimize("O2")))
 // 16 x 16 -> 32 (noinline: avr-gcc then calls its short widening routine, not the 32 x 32 one)
 __attribute__((noinline)) uint32_t mul16u(uint16_t a, uint16_t b) { return static_cast<uint32_t>(a) * b; }
@@ -1172,7 +1172,7 @@ __attribute__((noinline)) void Device::check_watchdogs(uint32_t now_us) {
 
 // The motors' part of output_ok: tension[m] <= tmax and |steps[m] - prev[m]| <= vmax for all four
 // (a function of its own: avr-gcc then keeps the limits and pointers in registers).
-__attribute__((noinline)) bool motors_ok(const Force* tension, const int32_t* steps, const int32_t* prev, int32_t tmax, int32_t vmax) {
+__attribute__((noinline)) static bool motors_ok(const Force* tension, const int32_t* steps, const int32_t* prev, int32_t tmax, int32_t vmax) {
   for (uint8_t m = 0; m < kMotors; ++m) {
     if (tension[m].raw > tmax) return false;
     const int32_t dv = steps[m] - prev[m];

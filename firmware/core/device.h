@@ -8,7 +8,7 @@
 //   static wrist::Device dev;                    // one instance, static storage
 //   dev.init(board);                             // once, before the first tick (loads params)
 //   main loop:  while (uart_read(&b)) dev.rx_byte(b, micros_now);
-//               dev.background();
+//               if (dev.background_pending()) dev.background();   // when no tick is due
 //               while (dev.tx_pending()) { if (!uart_tx_free()) break; uart_write(dev.tx_pop()); }
 //   every 1 ms: dev.tick(now_us); then give dev.steps()[m] to the step planner of motor m
 //               and dev.drivers_enabled() to the ENABLE pins.
