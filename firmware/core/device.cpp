@@ -951,24 +951,34 @@ WRIST_TICK_HOT inline void Device::segment_tick(Segment& s) {
   ref_step(in_.ref[1], s.vel_r[1], st[1]);
 }
 
-// The running tick's reference into in_.ref: the usual tick (next_tick: kTickUs after the last
-// one; the live segment one tick on, its e1 still ahead; an e2 arriving ends live, cmd_targets)
-// here; everything else in reference_next.
-void Device::reference_at(uint32_t now_us, bool next_tick) {
+// The running tick's reference into in_.ref (elapsed: MCU time since the last tick): the usual
+// tick (kTickUs after the last one; the live segment one tick on, its e1 still ahead; an e2
+// arriving ends live, cmd_targets) here; everything else in reference_next.
+void Device::reference_at(uint32_t now_us, uint32_t elapsed) {
   Segment& s = seg_[cur_];
-  const bool usual = s.live && next_tick;
-  if (usual && s.ticks) {  // e1 still ahead
+  if (s.live && elapsed == kTickUs && s.ticks) {  // e1 still ahead
     --s.ticks;
     segment_tick(s);
   } else {
-    reference_next(now_us, usual);  // (out of line: this path saves no registers)
+    reference_next(now_us, elapsed);  // (out of line: this path saves no registers)
   }
 }
 
-// The live segment's e1 reached on the tick grid (usual): the prepared next segment if it is
-// primed for this tick; otherwise, and off the grid, reference_new.
-__attribute__((noinline)) void Device::reference_next(uint32_t now_us, bool usual) {
-  if (usual && segment_start(now_us)) return;
+// The live segment's e1 reached on the tick grid: the prepared next segment if it is primed for
+// this tick. Up to kCatchUp ticks skipped (an overrun) before e1: the live segment as many ticks
+// on (each step exact). Otherwise reference_new.
+constexpr uint8_t kCatchUp = 4;
+__attribute__((noinline)) void Device::reference_next(uint32_t now_us, uint32_t elapsed) {
+  Segment& s = seg_[cur_];
+  if (s.live && elapsed == kTickUs && segment_start(now_us)) return;
+  if (s.live && elapsed > kTickUs && elapsed <= kCatchUp * kTickUs && elapsed % kTickUs == 0) {
+    const uint8_t k = static_cast<uint8_t>(elapsed / kTickUs);
+    if (s.ticks >= k) {
+      for (uint8_t i = 0; i < k; ++i) segment_tick(s);
+      s.ticks = static_cast<uint8_t>(s.ticks - k);
+      return;
+    }
+  }
   reference_new(now_us);
 }
 
@@ -1120,7 +1130,7 @@ void Device::clear_targets() {
 
 void Device::tick(uint32_t now_us) {
   flush_telemetry();  // normally done long before, by the board draining the ring
-  const bool next_tick = now_us - now_us_ == kTickUs;
+  const uint32_t elapsed = now_us - now_us_;
   now_us_ = now_us;
   if (!have_time_) {
     have_time_ = true;
@@ -1131,7 +1141,7 @@ void Device::tick(uint32_t now_us) {
   if (state_ == State::kArmed || state_ == State::kRunning) {
     in_.now_us = now_us;
     if (state_ == State::kRunning) {
-      reference_at(now_us, next_tick);
+      reference_at(now_us, elapsed);
     } else {
       hold_ref(in_.ref[0], hold_pos_[0]);
       hold_ref(in_.ref[1], hold_pos_[1]);

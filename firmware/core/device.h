@@ -135,7 +135,7 @@ class Device {
   void enter_idle();
   void latch(proto::Fault f, uint8_t index, int32_t value_q16, uint32_t now_us);
   bool fault_cause_persists(uint16_t bits) const;
-  void reference_at(uint32_t now_us, bool next_tick);
+  void reference_at(uint32_t now_us, uint32_t elapsed);
   bool watchdogs_ok(uint32_t now_us) const;
   void check_watchdogs(uint32_t now_us);
   bool output_ok() const;
@@ -241,7 +241,7 @@ class Device {
   void start_ref(AxisRef ref[kAxes], const Segment& p);
   void segment_tick(Segment& s);
   bool segment_start(uint32_t now_us);
-  void reference_next(uint32_t now_us, bool usual);
+  void reference_next(uint32_t now_us, uint32_t elapsed);
   void reference_new(uint32_t now_us);
   void clear_targets();
 
