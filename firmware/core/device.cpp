@@ -862,7 +862,7 @@ void Device::compute_segment(Segment& s, uint16_t head, bool has_next) const {
   // tick steps for segments longer than a tick (and at most 65535 us: a 16-bit remainder)
   s.steps = T > kTickUs && T <= 0xFFFFu;
   s.T = static_cast<uint16_t>(T);
-  if (s.steps) s.f_qstep = udiv32_16(kTickUs << 12, static_cast<uint16_t>(T), s.f_rstep);  // < 4096
+  const uint16_t qstep = s.steps ? udiv32_16(kTickUs << 12, s.T, s.f_rstep) : 0;  // < 4096
   for (int a = 0; a < kAxes && s.steps; ++a) {
     // vel = s01 + round(dv k / 4096), |k| <= 2048, must not saturate: |s01| + |dv| / 2 + 1 < 2^31
     const uint32_t m01 = s.s01[a].raw < 0 ? 0u - static_cast<uint32_t>(s.s01[a].raw) : static_cast<uint32_t>(s.s01[a].raw);
@@ -871,7 +871,7 @@ void Device::compute_segment(Segment& s, uint16_t head, bool has_next) const {
     // the velocity's tick steps: dv times the fraction's step (f_qstep, or f_qstep + 1), / 4096
     for (uint8_t i = 0; i < 2; ++i) {
       RefStep& st = s.step[i][a];
-      mul_div4096(s.dv[a], static_cast<uint16_t>(s.f_qstep + i), st.vel, st.vel_r);
+      mul_div4096(s.dv[a], static_cast<uint16_t>(qstep + i), st.vel, st.vel_r);
     }
   }
 }
@@ -894,6 +894,8 @@ __attribute__((noinline)) bool Device::segment_at(Segment& s, const TargetPoint&
   const uint16_t frac14 = static_cast<uint16_t>(frac12 << 2);
   const int16_t k = static_cast<int16_t>(frac12 - 2048);
   const bool carry = s.steps && T == s.T;  // (then T <= 65535: frac12 and rem as computed here)
+  uint16_t unused = 0;
+  const uint16_t qstep = carry ? udiv32_16(kTickUs << 12, s.T, unused) : 0;  // f_qstep (not stored: RAM)
   s.f_rem = static_cast<uint16_t>(rem);
   if (carry) s.ticks = static_cast<uint8_t>(static_cast<uint16_t>(T - dt - 1u) / 1000u);  // after this one, before e1
   for (int a = 0; a < kAxes; ++a) {
@@ -907,7 +909,7 @@ __attribute__((noinline)) bool Device::segment_at(Segment& s, const TargetPoint&
     const uint32_t low = mul16u(static_cast<uint16_t>(static_cast<uint32_t>(s.dv[a]) & 0xFFFFu), static_cast<uint16_t>(k));
     s.vel_r[a] = static_cast<uint16_t>((low + 2048u) & 0xFFFu);
     if (carry) {  // the position's tick steps: d 4 f_qstep (< 2^30), d 4 (f_qstep + 1)
-      const int32_t ps = static_cast<int32_t>(mul16u(mag16(d), s.f_qstep) << 2);
+      const int32_t ps = static_cast<int32_t>(mul16u(mag16(d), qstep) << 2);
       s.step[0][a].pos = d < 0 ? -ps : ps;
       s.step[1][a].pos = s.step[0][a].pos + d * 4;
     }

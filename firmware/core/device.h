@@ -219,8 +219,7 @@ class Device {
     // exact). One tick later frac12 grows by f_qstep, or by f_qstep + 1 when the remainder wraps:
     // each axis by its step[0] or step[1], additions only.
     uint16_t T;               // e1 - e0, with steps
-    uint16_t f_qstep;         // floor((kTickUs << 12) / T), with steps
-    uint16_t f_rstep;         // its remainder
+    uint16_t f_rstep;         // the remainder of f_qstep = floor((kTickUs << 12) / T), with steps
     uint16_t f_rem;
     uint8_t ticks;            // ticks of the segment still to come after this one (before e1)
     uint16_t vel_r[kAxes];
