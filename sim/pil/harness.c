@@ -157,6 +157,7 @@ static motor_t M[MOTORS];
 typedef struct {
   int running;
   uint64_t start;
+  uint64_t entries;  /* counted on entry: a run cut off inside an interrupt still counts it */
   stat_t st;
 } vec_t;
 static vec_t V[64];
@@ -367,6 +368,7 @@ static void on_vector(struct avr_irq_t *irq, uint32_t value, void *param) {
     if (!v->running) {
       v->running = 1;
       v->start = avr->cycle;
+      v->entries++;
       g_isr_depth++;
     }
   } else if (v->running) {
@@ -559,8 +561,9 @@ static void summary(FILE *f, const char *event) {
     v_high += mo->v_high, v_low += mo->v_low, v_setup += mo->v_setup, v_dir += mo->v_dir_during_pulse;
     steps_disabled += mo->steps_disabled;
   }
-  uint64_t step_isr_max = 0, step_isr_min = UINT64_MAX, step_isr_n = 0, step_isr_sum = 0;
+  uint64_t step_isr_max = 0, step_isr_min = UINT64_MAX, step_isr_n = 0, step_isr_sum = 0, step_isr_entries = 0;
   for (int m = 0; m < MOTORS; ++m) {
+    step_isr_entries += V[kStepVector[m]].entries;
     stat_t *s = &V[kStepVector[m]].st;
     if (!s->n) continue;
     if (s->max > step_isr_max) step_isr_max = s->max;
@@ -593,7 +596,7 @@ static void summary(FILE *f, const char *event) {
           U(g_plan.n ? g_plan.min : 0), U(stat_median(&g_plan)), U(g_plan.max));
   fprintf(f, "\"step_isr_cycles_min\":%lld,\"step_isr_cycles_mean\":%.1f,\"step_isr_cycles_max\":%llu,\"step_isrs\":%llu,",
           MINV(step_isr_min), step_isr_n ? (double)step_isr_sum / (double)step_isr_n : 0.0, U(step_isr_max),
-          U(step_isr_n));
+          U(step_isr_entries));
   fprintf(f, "\"tick_isr_cycles_max\":%llu,\"uart_rx_isr_cycles_max\":%llu,\"uart_udre_isr_cycles_max\":%llu,",
           U(V[V_TIMER2_COMPA].st.max), U(V[V_USART0_RX].st.max), U(V[V_USART0_UDRE].st.max));
   fprintf(f, "\"step_error_cycles_max\":%llu,\"step_edges_measured\":%llu,\"step_edges_off_plan\":%llu,"
