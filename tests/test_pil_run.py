@@ -11,12 +11,11 @@ pytestmark = pytest.mark.skipif(
     shutil.which("avr-g++") is None or not Path("/usr/lib/x86_64-linux-gnu/libsimavr.a").exists(),
     reason="needs gcc-avr and libsimavr-dev")
 
-SLOW_CORE = ("open: at the run's defaults (telemetry every tick, the ideal camera's feedback about every tick) the "
-             "running tick alone is ~17,000 cycles on the AVR (Controller::tick ~10,200: the SMC law 2 x ~2,000, "
-             "act_steps ~2,700, camera corrections 2 x ~1,080; Device::tick's own part ~3,700 with reference_at "
-             "~2,000 per tick and ~13,000 at a target segment's start (its 64-bit divisions); the four planners and "
-             "step queues ~3,000), and the telemetry frame (~3,600) and ~14 % interrupt load come on top of the "
-             "16,000-cycle period: tick_overrun latches while arming (issue 5 report)")
+SLOW_CORE = ("open: the running tick does not fit the AVR's 1 ms (16,000 cycles): over ulnar-30 the board tick is "
+             "13,950 cycles median, 29,400 max (Controller::tick 10,760 median: the SMC law 2 x ~1,470, the estimator "
+             "2 x ~1,200, the actuation ~3,700; the four step planners ~3,100; the command layer ~760), with a "
+             "telemetry frame (~2,200) and a camera frame (~1,400) per ms on top: the firmware latches tick_overrun "
+             "and refuses to run late (wristctl bench avr --json; README, 'The firmware on the Mega')")
 
 
 @pytest.mark.xfail(reason=SLOW_CORE, strict=False)
