@@ -87,7 +87,7 @@ def _pil_problem() -> str | None:
             if not tel or tel[-1]["state"] not in ("armed", "running"):
                 why = ("the PIL twin (simavr) cannot run the controller: "
                        + (f"state {tel[-1]['state']}, faults {','.join(fault_names(tel[-1]['faults']))}" if tel else "no telemetry")
-                       + " (firmware/avr and sim/pil are being finished in parallel)")
+                       + " (issue 5: the AVR's running tick does not fit 1 ms yet; these switch on by themselves)")
             else:
                 c.command("disarm")
     except Exception as exc:  # noqa: BLE001 - any reason is a reason to skip, stated
