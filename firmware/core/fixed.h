@@ -130,55 +130,71 @@ __attribute__((always_inline)) inline void sar48_bits(int32_t& hi, uint16_t& lo)
 // 16 x 16 -> 32 bit products: on the AVR inline with the hardware multiplier (about 20 cycles;
 // avr-gcc 5.4 -Os often widens both operands in larger functions and calls the 32 x 32 routine,
 // about 90 cycles).
+// The AVR products use only the unsigned `mul` (any registers: avr-gcc then moves fewer values
+// into r16-r23, which muls/mulsu need) and correct the signs afterwards: with A, B the operands
+// read as unsigned, a b = A B - 2^16 ([a < 0] B + [b < 0] A) (mod 2^32).
 __attribute__((always_inline)) inline int32_t mul_ss16(int16_t a, int16_t b) {
 #if defined(__AVR__)
     int32_t r;
     uint8_t z;
     __asm__("clr  %[z]\n\t"
-            "muls %B[a], %B[b]\n\t"
-            "movw %C[r], r0\n\t"
             "mul  %A[a], %A[b]\n\t"
             "movw %A[r], r0\n\t"
-            "mulsu %B[a], %A[b]\n\t"
-            "sbc  %D[r], %[z]\n\t"
+            "mul  %B[a], %B[b]\n\t"
+            "movw %C[r], r0\n\t"
+            "mul  %B[a], %A[b]\n\t"
             "add  %B[r], r0\n\t"
             "adc  %C[r], r1\n\t"
             "adc  %D[r], %[z]\n\t"
-            "mulsu %B[b], %A[a]\n\t"
-            "sbc  %D[r], %[z]\n\t"
+            "mul  %A[a], %B[b]\n\t"
             "add  %B[r], r0\n\t"
             "adc  %C[r], r1\n\t"
             "adc  %D[r], %[z]\n\t"
+            "sbrs %B[a], 7\n\t"
+            "rjmp 1f\n\t"
+            "sub  %C[r], %A[b]\n\t"
+            "sbc  %D[r], %B[b]\n"
+            "1:\n\t"
+            "sbrs %B[b], 7\n\t"
+            "rjmp 2f\n\t"
+            "sub  %C[r], %A[a]\n\t"
+            "sbc  %D[r], %B[a]\n"
+            "2:\n\t"
             "clr  r1"
             : [r] "=&r"(r), [z] "=&r"(z)
-            : [a] "a"(a), [b] "a"(b)
+            : [a] "r"(a), [b] "r"(b)
             : "r0");
     return r;
 #else
     return static_cast<int32_t>(a) * static_cast<int32_t>(b);
 #endif
 }
+// (a unsigned: only b's sign is corrected)
 __attribute__((always_inline)) inline int32_t mul_us16(uint16_t a, int16_t b) {
 #if defined(__AVR__)
     int32_t r;
     uint8_t z;
     __asm__("clr  %[z]\n\t"
-            "mulsu %B[b], %B[a]\n\t"
-            "movw %C[r], r0\n\t"
             "mul  %A[a], %A[b]\n\t"
             "movw %A[r], r0\n\t"
+            "mul  %B[a], %B[b]\n\t"
+            "movw %C[r], r0\n\t"
             "mul  %B[a], %A[b]\n\t"
             "add  %B[r], r0\n\t"
             "adc  %C[r], r1\n\t"
             "adc  %D[r], %[z]\n\t"
-            "mulsu %B[b], %A[a]\n\t"
-            "sbc  %D[r], %[z]\n\t"
+            "mul  %A[a], %B[b]\n\t"
             "add  %B[r], r0\n\t"
             "adc  %C[r], r1\n\t"
             "adc  %D[r], %[z]\n\t"
+            "sbrs %B[b], 7\n\t"
+            "rjmp 1f\n\t"
+            "sub  %C[r], %A[a]\n\t"
+            "sbc  %D[r], %B[a]\n"
+            "1:\n\t"
             "clr  r1"
             : [r] "=&r"(r), [z] "=&r"(z)
-            : [a] "a"(a), [b] "a"(b)
+            : [a] "r"(a), [b] "r"(b)
             : "r0");
     return r;
 #else
@@ -338,9 +354,65 @@ inline int32_t mul_u16k_raw(uint16_t u, int16_t k) {
 // floor(x k / 2^16): bits 16..47 of the exact 48-bit product, from two 16x16->32 products
 // (about 40 cycles on the AVR). |result| <= 2^30: it cannot overflow.
 __attribute__((always_inline)) inline int32_t mulh16(int32_t x, int16_t k) {
+#if defined(__AVR__)
+    // unsigned byte products (any registers), then the signs: x k = X K - 2^16 [k < 0] X
+    // - 2^32 [x < 0] K (mod 2^48), so floor(x k / 2^16) = floor(X K / 2^16) - [k<0] X - [x<0] K 2^16
+    int32_t r;
+    uint8_t a1, z;
+    __asm__("clr  %[z]\n\t"
+            "mul  %A[x], %A[k]\n\t"
+            "mov  %[a1], r1\n\t"
+            "mul  %B[x], %B[k]\n\t"
+            "movw %A[r], r0\n\t"
+            "mul  %D[x], %B[k]\n\t"
+            "movw %C[r], r0\n\t"
+            "mul  %B[x], %A[k]\n\t"
+            "add  %[a1], r0\n\t"
+            "adc  %A[r], r1\n\t"
+            "adc  %B[r], %[z]\n\t"
+            "adc  %C[r], %[z]\n\t"
+            "adc  %D[r], %[z]\n\t"
+            "mul  %A[x], %B[k]\n\t"
+            "add  %[a1], r0\n\t"
+            "adc  %A[r], r1\n\t"
+            "adc  %B[r], %[z]\n\t"
+            "adc  %C[r], %[z]\n\t"
+            "adc  %D[r], %[z]\n\t"
+            "mul  %C[x], %A[k]\n\t"
+            "add  %A[r], r0\n\t"
+            "adc  %B[r], r1\n\t"
+            "adc  %C[r], %[z]\n\t"
+            "adc  %D[r], %[z]\n\t"
+            "mul  %C[x], %B[k]\n\t"
+            "add  %B[r], r0\n\t"
+            "adc  %C[r], r1\n\t"
+            "adc  %D[r], %[z]\n\t"
+            "mul  %D[x], %A[k]\n\t"
+            "add  %B[r], r0\n\t"
+            "adc  %C[r], r1\n\t"
+            "adc  %D[r], %[z]\n\t"
+            "sbrs %B[k], 7\n\t"
+            "rjmp 1f\n\t"
+            "sub  %A[r], %A[x]\n\t"
+            "sbc  %B[r], %B[x]\n\t"
+            "sbc  %C[r], %C[x]\n\t"
+            "sbc  %D[r], %D[x]\n"
+            "1:\n\t"
+            "sbrs %D[x], 7\n\t"
+            "rjmp 2f\n\t"
+            "sub  %C[r], %A[k]\n\t"
+            "sbc  %D[r], %B[k]\n"
+            "2:\n\t"
+            "clr  r1"
+            : [r] "=&r"(r), [a1] "=&r"(a1), [z] "=&r"(z)
+            : [x] "r"(x), [k] "r"(k)
+            : "r0");
+    return r;
+#else
     const int16_t xh = static_cast<int16_t>(x >> 16);
     const uint16_t xl = static_cast<uint16_t>(static_cast<uint32_t>(x) & 0xFFFFu);
     return mul_ss16(xh, k) + (mul_us16(xl, k) >> 16);
+#endif
 }
 
 // x k / 2^S for the per-tick path. S > 16: rounded to nearest from floor(x k / 2^16) (within
