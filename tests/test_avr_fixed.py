@@ -1,4 +1,4 @@
-"""The fixed-point core's AVR code paths (fixed.h: mulk_raw, mulf_raw, mulh16, rshr32, sat_shl32, mul_u16k_raw with
+"""The fixed-point core's AVR code paths (fixed.h: mulk_raw, mulf_raw, mulh16, sat_add32/sub32, rshr32, sat_shl32, mul_u16k_raw with
 the unrolled constant shifts) give the same bits as the host's, run cycle by cycle in simavr:
 a checksum over edge cases and 20,000 random operands per shift, on both compilers."""
 from __future__ import annotations
@@ -35,6 +35,8 @@ template <int S> void one(int32_t x, int16_t k) {
   mix(static_cast<int32_t>(shl32<S>(static_cast<uint32_t>(x))));
   mix(mul_ss16(static_cast<int16_t>(x), k)); mix(mul_us16(static_cast<uint16_t>(x >> 8), k));
   mix(mulh16(x, k)); mix(mulf_raw<(S < 8 ? S + 8 : S)>(x, k));
+  const int32_t y = static_cast<int32_t>(static_cast<uint32_t>(x) * 2654435761u) ^ (static_cast<int32_t>(k) << S);
+  mix(sat_add32(x, y)); mix(sat_sub32(x, y)); mix(sat_add32(x, x)); mix(sat_sub32(x, -x));
 }
 #define ALL(x, k) one<0>(x, k); one<1>(x, k); one<2>(x, k); one<3>(x, k); one<5>(x, k); one<7>(x, k); \
   one<8>(x, k); one<9>(x, k); one<10>(x, k); one<11>(x, k); one<12>(x, k); one<13>(x, k); one<14>(x, k); \

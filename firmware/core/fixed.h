@@ -29,11 +29,36 @@ constexpr int32_t kI32Min = -2147483647 - 1;
 // ---- raw int32 helpers ---------------------------------------------------------------
 // On the AVR the overflow tests are spelled out; elsewhere (the native build: SIL, tests) the
 // compilers' overflow builtins give the same values in fewer instructions.
+// On the AVR the overflow is the V flag of the last adc/sbc: four instructions and a branch,
+// the saturated value only when it is taken (its sign is the opposite of the wrapped result's).
+#if defined(__AVR__)
+#define WRIST_SAT_TAIL                                                              \
+    "brvc 1f\n\t"                                                                   \
+    "bst  %D[r], 7\n\t"                                                             \
+    "clr  %A[r]\n\t"                                                                \
+    "clr  %B[r]\n\t"                                                                \
+    "clr  %C[r]\n\t"                                                                \
+    "clr  %D[r]\n\t"                                                                \
+    "brtc 2f\n\t"                                                                   \
+    "com  %A[r]\n\t"                                                                \
+    "com  %B[r]\n\t"                                                                \
+    "com  %C[r]\n\t"                                                                \
+    "com  %D[r]\n\t"                                                                \
+    "lsr  %D[r]\n\t"                                                                \
+    "rjmp 1f\n"                                                                      \
+    "2:\n\t"                                                                        \
+    "sec\n\t"                                                                       \
+    "ror  %D[r]\n"                                                                   \
+    "1:"
+#endif
 inline int32_t sat_add32(int32_t a, int32_t b) {
 #if defined(__AVR__)
-    const int32_t r = static_cast<int32_t>(static_cast<uint32_t>(a) + static_cast<uint32_t>(b));
-    if (((a ^ r) & (b ^ r)) < 0) return a < 0 ? kI32Min : kI32Max;
-    return r;
+    __asm__("add  %A[r], %A[b]\n\t"
+            "adc  %B[r], %B[b]\n\t"
+            "adc  %C[r], %C[b]\n\t"
+            "adc  %D[r], %D[b]\n\t" WRIST_SAT_TAIL
+            : [r] "+r"(a) : [b] "r"(b));
+    return a;
 #else
     int32_t r;
     if (__builtin_add_overflow(a, b, &r)) return a < 0 ? kI32Min : kI32Max;
@@ -42,9 +67,12 @@ inline int32_t sat_add32(int32_t a, int32_t b) {
 }
 inline int32_t sat_sub32(int32_t a, int32_t b) {
 #if defined(__AVR__)
-    const int32_t r = static_cast<int32_t>(static_cast<uint32_t>(a) - static_cast<uint32_t>(b));
-    if (((a ^ b) & (a ^ r)) < 0) return a < 0 ? kI32Min : kI32Max;
-    return r;
+    __asm__("sub  %A[r], %A[b]\n\t"
+            "sbc  %B[r], %B[b]\n\t"
+            "sbc  %C[r], %C[b]\n\t"
+            "sbc  %D[r], %D[b]\n\t" WRIST_SAT_TAIL
+            : [r] "+r"(a) : [b] "r"(b));
+    return a;
 #else
     int32_t r;
     if (__builtin_sub_overflow(a, b, &r)) return a < 0 ? kI32Min : kI32Max;
