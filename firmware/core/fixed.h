@@ -260,9 +260,39 @@ inline int32_t rshr32(int32_t a) {
     if (S == 0) return a;
     // (a >> S) + bit (S-1) of a: floor(a/2^S) plus 1 when the remainder is >= 2^(S-1).
     // (the bit is tested in its byte: avr-gcc turns a 32-bit mask test into a shift loop)
+#if defined(__AVR__)
+    // the last bit shifted out is left in the carry flag and added back (adc with r1 = 0)
+    constexpr int Q = S / 8, R = S % 8;
+    if (R == 0) {  // whole bytes: the rounding bit is the top bit of the byte below
+        int32_t hi = Q == 3 ? (a >> 24) : Q == 2 ? (a >> 16) : (a >> 8);
+        uint8_t lo = static_cast<uint8_t>(static_cast<uint32_t>(a) >> (8 * (Q - 1 < 0 ? 0 : Q - 1)));
+        __asm__("lsl  %[l]\n\tadc  %A[h], __zero_reg__\n\tadc  %B[h], __zero_reg__\n\t"
+                "adc  %C[h], __zero_reg__\n\tadc  %D[h], __zero_reg__"
+                : [h] "+r"(hi), [l] "+r"(lo));
+        return hi;
+    }
+    if (R <= 4 || Q == 3) {
+        int32_t x = Q == 3 ? (a >> 24) : Q == 2 ? (a >> 16) : Q == 1 ? (a >> 8) : a;
+        __asm__(".rept %[b]\n\tasr  %D[x]\n\tror  %C[x]\n\tror  %B[x]\n\tror  %A[x]\n\t.endr\n\t"
+                "adc  %A[x], __zero_reg__\n\tadc  %B[x], __zero_reg__\n\t"
+                "adc  %C[x], __zero_reg__\n\tadc  %D[x], __zero_reg__"
+                : [x] "+r"(x) : [b] "n"(R));
+        return x;
+    }
+    {  // R >= 5: one byte more, 8 - R bits back left, then the next bit of that byte rounds
+        int32_t hi = Q == 2 ? (a >> 24) : Q == 1 ? (a >> 16) : (a >> 8);
+        uint8_t lo = static_cast<uint8_t>(static_cast<uint32_t>(a) >> (8 * Q));
+        __asm__(".rept %[b]\n\tlsl  %[l]\n\trol  %A[h]\n\trol  %B[h]\n\trol  %C[h]\n\trol  %D[h]\n\t.endr\n\t"
+                "lsl  %[l]\n\tadc  %A[h], __zero_reg__\n\tadc  %B[h], __zero_reg__\n\t"
+                "adc  %C[h], __zero_reg__\n\tadc  %D[h], __zero_reg__"
+                : [h] "+r"(hi), [l] "+r"(lo) : [b] "n"(R >= 5 ? 8 - R : 1));
+        return hi;
+    }
+#else
     constexpr int BIT = S > 0 ? S - 1 : 0;
     const uint8_t byte = static_cast<uint8_t>(static_cast<uint32_t>(a) >> (8 * (BIT / 8)));
     return sar32<S>(a) + ((byte & static_cast<uint8_t>(1u << (BIT % 8))) ? 1 : 0);
+#endif
 }
 
 // ---- the formats -----------------------------------------------------------------------
@@ -453,7 +483,7 @@ template <int S>
 __attribute__((always_inline)) inline int32_t mulf_raw(int32_t x, int16_t k) {
     static_assert(S >= 8 && S <= 31, "product shift out of range");
     const int32_t h = mulh16(x, k);
-    if (S > 16) return sar32<(S > 16 ? S - 16 : 0)>(h + (int32_t{1} << (S > 16 ? S - 17 : 0)));
+    if (S > 16) return rshr32<(S > 16 ? S - 16 : 0)>(h);  // = floor((h + 2^(S-17)) / 2^(S-16))
     return sat_shl32<(S < 16 ? 16 - S : 0)>(h);
 }
 
