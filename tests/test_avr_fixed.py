@@ -37,6 +37,8 @@ template <int S> void one(int32_t x, int16_t k) {
   mix(mulh16(x, k)); mix(mulf_raw<(S < 8 ? S + 8 : S)>(x, k));
   const int32_t y = static_cast<int32_t>(static_cast<uint32_t>(x) * 2654435761u) ^ (static_cast<int32_t>(k) << S);
   mix(sat_add32(x, y)); mix(sat_sub32(x, y)); mix(sat_add32(x, x)); mix(sat_sub32(x, -x));
+  mix(mul_q15(static_cast<int16_t>(x), static_cast<int16_t>(k & 0x7FFF)));
+  mix(mul_q15(static_cast<int16_t>(x >> 16), static_cast<int16_t>(-(k & 0x7FFF))));
 }
 #define ALL(x, k) one<0>(x, k); one<1>(x, k); one<2>(x, k); one<3>(x, k); one<5>(x, k); one<7>(x, k); \
   one<8>(x, k); one<9>(x, k); one<10>(x, k); one<11>(x, k); one<12>(x, k); one<13>(x, k); one<14>(x, k); \

@@ -230,6 +230,26 @@ __attribute__((always_inline)) inline int32_t mul_us16(uint16_t a, int16_t b) {
 #endif
 }
 
+// a b / 2^15 rounded (ties up) as int16, for |b| < 2^15 (a Q15 fraction: the result is within
+// |a|). On the AVR the product's bytes 1..3 shifted left once, the next bit added back.
+__attribute__((always_inline)) inline int16_t mul_q15(int16_t a, int16_t b) {
+#if defined(__AVR__)
+    int32_t p = mul_ss16(a, b);
+    int16_t r;
+    __asm__("lsl  %B[p]\n\t"
+            "rol  %C[p]\n\t"
+            "rol  %D[p]\n\t"
+            "lsl  %B[p]\n\t"
+            "adc  %C[p], __zero_reg__\n\t"
+            "adc  %D[p], __zero_reg__\n\t"
+            "movw %A[r], %C[p]"
+            : [p] "+r"(p), [r] "=r"(r));
+    return r;
+#else
+    return static_cast<int16_t>((static_cast<int32_t>(a) * static_cast<int32_t>(b) + 16384) >> 15);
+#endif
+}
+
 // Left shift of the 48-bit value hi 2^16 + lo by B (0..7) bits, in place (no overflow check).
 template <int B>
 __attribute__((always_inline)) inline void shl48_bits(int32_t& hi, uint16_t& lo) {

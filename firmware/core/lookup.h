@@ -70,7 +70,7 @@ inline int32_t lerp36(int16_t a, int16_t b, int16_t fr) {
 // Linear interpolation a + (b - a) fr in the table's own units (m * 2^21), rounded: three bytes of
 // work (|b - a| fr < 2^30 for smooth tables; the sum is within the two ends, so it fits int16).
 inline int16_t lerp21(int16_t a, int16_t b, int16_t fr) {
-    return static_cast<int16_t>(a + rshr32<15>(mul_ss16(static_cast<int16_t>(b - a), fr)));
+    return static_cast<int16_t>(a + mul_q15(static_cast<int16_t>(b - a), fr));
 }
 
 // Tendon length change in m * 2^21: along u at the two f columns, then along f.
