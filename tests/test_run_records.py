@@ -73,12 +73,14 @@ def _pil_problem() -> str | None:
         from wristctl.link.client import fault_names
 
         with Client.open("pil") as c:
-            c.set_param("telemetry.divider", 10)
+            # the load of the tests below: telemetry every tick (run's default), the motors moving
+            c.set_param("telemetry.divider", 1)
             c.command("arm")
             tel = c.telemetry(timeout=1.0)
             if tel and tel[-1]["state"] == "armed":
                 mcu = tel[-1]["t_us"]
-                c.command("targets", t0_us=(mcu + 50_000) & 0xFFFFFFFF, dt_us=50_000, points=[(0.0, 0.0)] * 13)
+                ramp = [(0.02 * i, 0.0) for i in range(13)]
+                c.command("targets", t0_us=(mcu + 50_000) & 0xFFFFFFFF, dt_us=50_000, points=ramp)
                 c.command("start_trajectory", controller="smc")
                 t_end = time.monotonic() + 0.6
                 while time.monotonic() < t_end:  # running, with camera feedback of the rest pose
@@ -91,7 +93,7 @@ def _pil_problem() -> str | None:
             else:
                 c.command("disarm")
     except Exception as exc:  # noqa: BLE001 - any reason is a reason to skip, stated
-        why = f"--port pil is not available: {exc}"
+        why = f"the PIL twin cannot run these tests (issue 5: the AVR's tick does not fit 1 ms yet): {exc}"
     _PIL_REASON.append(why)
     return why
 
