@@ -96,5 +96,4 @@ __attribute__((noinline)) Force pid_law(const gen::Params& p, AxisControl& c, co
     return out;
 }
 
-
 }  // namespace wrist

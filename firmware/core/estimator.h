@@ -32,6 +32,7 @@ struct AxisEstimator {
 };
 
 void est_reset(AxisEstimator& e, Angle theta0);
+
 // A sample's age as a place in the history: whole ticks back and the fraction of the next
 // tick (Q15). The same for every axis of a sample: computed once per sample.
 struct HistoryAge {
@@ -40,8 +41,8 @@ struct HistoryAge {
     bool usable;   // false: older than the history
 };
 HistoryAge est_age(uint32_t age_us);
-// Apply a camera sample captured at `age` before the current tick. Returns false (and changes
-// nothing) when the sample is older than the history.
+// est_correct() with the age in microseconds (tests, the C API); the tick uses the inline one
+// below with the age computed once for both axes.
 bool est_correct(AxisEstimator& e, const gen::Params& p, Angle y, uint32_t age_us);
 // The predicted angle at the current tick's time minus age_us (for tests and telemetry).
 Angle est_history(const AxisEstimator& e, uint32_t age_us);
