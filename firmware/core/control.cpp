@@ -37,8 +37,8 @@ inline int32_t gain_times_unit(K<11> k, int32_t s) {
 
 }  // namespace
 
-// Not inlined: the PIL bench times the laws by their entry points.
-__attribute__((noinline)) Force smc_paper_law(bool sgn, const gen::Params& p, const Tables& t, const AxisRef& ref,
+// (WRIST_TIMED, fixed.h: the PIL bench times the laws by their entry points)
+WRIST_TIMED Force smc_paper_law(bool sgn, const gen::Params& p, const Tables& t, const AxisRef& ref,
                                               Angle theta, Rate omega, Sigma& sigma, bool& sat) {
     // sigma in Q18: both products with a 16-bit shift (no bit shifts); out in Q11_20
     const int32_t e = sat_sub32(theta.raw, ref.pos.raw);
@@ -54,7 +54,7 @@ __attribute__((noinline)) Force smc_paper_law(bool sgn, const gen::Params& p, co
     return clip19(u, p, sat);
 }
 
-__attribute__((noinline)) Force smc_law(const gen::Params& p, const Tables& t, AxisControl& c, const AxisRef& ref,
+WRIST_TIMED Force smc_law(const gen::Params& p, const Tables& t, AxisControl& c, const AxisRef& ref,
                                         Angle theta, Rate omega, Sigma& sigma, bool& sat) {
     const int32_t e = sat_sub32(theta.raw, ref.pos.raw);
     const int32_t ed = sat_sub32(omega.raw, ref.vel.raw);
@@ -75,7 +75,7 @@ __attribute__((noinline)) Force smc_law(const gen::Params& p, const Tables& t, A
     return out;
 }
 
-__attribute__((noinline)) Force pid_law(const gen::Params& p, AxisControl& c, const AxisRef& ref, Angle theta, Sigma& sigma, bool& sat) {
+WRIST_TIMED Force pid_law(const gen::Params& p, AxisControl& c, const AxisRef& ref, Angle theta, Sigma& sigma, bool& sat) {
     const Angle e{sat_sub32(ref.pos.raw, theta.raw)};
     sigma = convert<20>(e);
     if (!c.pid_init) {

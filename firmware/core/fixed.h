@@ -19,6 +19,14 @@
 #pragma once
 #include <stdint.h>
 
+// A function the PIL bench times by its entry point (host/wristctl/pil.py MEASURED): kept out of
+// line on the AVR; elsewhere the compiler may inline it (the SIL's speed).
+#if defined(__AVR__)
+#define WRIST_TIMED __attribute__((noinline))
+#else
+#define WRIST_TIMED
+#endif
+
 namespace wrist {
 
 static_assert(sizeof(int32_t) == 4 && sizeof(int16_t) == 2, "fixed-point needs exact-width ints");
@@ -161,23 +169,28 @@ __attribute__((always_inline)) inline void sar48_bits(int32_t& hi, uint16_t& lo)
 // The AVR products use only the unsigned `mul` (any registers: avr-gcc then moves fewer values
 // into r16-r23, which muls/mulsu need) and correct the signs afterwards: with A, B the operands
 // read as unsigned, a b = A B - 2^16 ([a < 0] B + [b < 0] A) (mod 2^32).
+#if defined(__AVR__)
+// The unsigned 16 x 16 -> 32 product of the operands a, b into r (z: a zero register).
+#define WRIST_MUL16U                     \
+    "clr  %[z]\n\t"                      \
+    "mul  %A[a], %A[b]\n\t"              \
+    "movw %A[r], r0\n\t"                 \
+    "mul  %B[a], %B[b]\n\t"              \
+    "movw %C[r], r0\n\t"                 \
+    "mul  %B[a], %A[b]\n\t"              \
+    "add  %B[r], r0\n\t"                 \
+    "adc  %C[r], r1\n\t"                 \
+    "adc  %D[r], %[z]\n\t"               \
+    "mul  %A[a], %B[b]\n\t"              \
+    "add  %B[r], r0\n\t"                 \
+    "adc  %C[r], r1\n\t"                 \
+    "adc  %D[r], %[z]\n\t"
+#endif
 __attribute__((always_inline)) inline int32_t mul_ss16(int16_t a, int16_t b) {
 #if defined(__AVR__)
     int32_t r;
     uint8_t z;
-    __asm__("clr  %[z]\n\t"
-            "mul  %A[a], %A[b]\n\t"
-            "movw %A[r], r0\n\t"
-            "mul  %B[a], %B[b]\n\t"
-            "movw %C[r], r0\n\t"
-            "mul  %B[a], %A[b]\n\t"
-            "add  %B[r], r0\n\t"
-            "adc  %C[r], r1\n\t"
-            "adc  %D[r], %[z]\n\t"
-            "mul  %A[a], %B[b]\n\t"
-            "add  %B[r], r0\n\t"
-            "adc  %C[r], r1\n\t"
-            "adc  %D[r], %[z]\n\t"
+    __asm__(WRIST_MUL16U
             "sbrs %B[a], 7\n\t"
             "rjmp 1f\n\t"
             "sub  %C[r], %A[b]\n\t"
@@ -202,19 +215,7 @@ __attribute__((always_inline)) inline int32_t mul_us16(uint16_t a, int16_t b) {
 #if defined(__AVR__)
     int32_t r;
     uint8_t z;
-    __asm__("clr  %[z]\n\t"
-            "mul  %A[a], %A[b]\n\t"
-            "movw %A[r], r0\n\t"
-            "mul  %B[a], %B[b]\n\t"
-            "movw %C[r], r0\n\t"
-            "mul  %B[a], %A[b]\n\t"
-            "add  %B[r], r0\n\t"
-            "adc  %C[r], r1\n\t"
-            "adc  %D[r], %[z]\n\t"
-            "mul  %A[a], %B[b]\n\t"
-            "add  %B[r], r0\n\t"
-            "adc  %C[r], r1\n\t"
-            "adc  %D[r], %[z]\n\t"
+    __asm__(WRIST_MUL16U
             "sbrs %B[b], 7\n\t"
             "rjmp 1f\n\t"
             "sub  %C[r], %A[a]\n\t"
@@ -486,10 +487,8 @@ __attribute__((always_inline)) inline int32_t mulh16(int32_t x, int16_t k) {
             : [x] "r"(x), [k] "r"(k)
             : "r0");
     return r;
-#else
-    const int16_t xh = static_cast<int16_t>(x >> 16);
-    const uint16_t xl = static_cast<uint16_t>(static_cast<uint32_t>(x) & 0xFFFFu);
-    return mul_ss16(xh, k) + (mul_us16(xl, k) >> 16);
+#else  // the same value from one 64-bit product (|x k| < 2^46; >> of a negative value floors)
+    return static_cast<int32_t>((static_cast<int64_t>(x) * k) >> 16);
 #endif
 }
 

@@ -90,8 +90,8 @@ inline int16_t linear21_u(const int16_t* tab, int16_t n, int16_t iu, int16_t fu,
 }  // namespace detail
 
 // Path-length change of the tendons 1, 2, 4, 5 in the table's units, m * 2^21 (LSB 0.48 um,
-// 0.04 motor microsteps), every product a 16 x 16 one. (Not inlined: the PIL bench times it.)
-__attribute__((noinline)) inline void tendon_dl21(Angle theta_u, Angle theta_f, const Tables& t, int16_t out[4]) {
+// 0.04 motor microsteps), every product a 16 x 16 one.
+WRIST_TIMED inline void tendon_dl21(Angle theta_u, Angle theta_f, const Tables& t, int16_t out[4]) {
     const int32_t half = static_cast<int32_t>(t.dl_half);
     const int16_t n = static_cast<int16_t>(2 * t.dl_half + 1);
     int16_t iu, fu, ju, gu, jf, ff, kf, hf;
