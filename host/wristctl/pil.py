@@ -18,6 +18,7 @@ in the simulation, never in wall time.
 """
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import re
@@ -327,20 +328,16 @@ def _fn(s: dict[str, Any], key: str) -> dict[str, int] | None:
     return f if f and f.get("calls") else None
 
 
-def bench_controller(elf: Path | str | None = None, hold_s: float = 0.6, camera: str | None = "ideal",
-                     controller: str = "smc", pattern: int = 0, level: int = 0) -> dict[str, Any]:
-    """The real controller in the image, through the link in real time: the device armed, then
-    `controller` started on a trajectory that holds 0 (both axes, a target every 10 ms), with the twin's
-    pose as `camera` feedback (None: silent). Overruns are not latched (PK6) so that the
-    controller keeps running when it is slower than 1 kHz. pattern/level: a step test pattern
-    drives the motors meanwhile (the controller's step targets are then ignored). Cycle figures
-    from the harness."""
+@contextlib.contextmanager
+def _bench_link(elf: Path | str | None, camera: str | None, **twin: Any):
+    """The benches' twin: overruns traced but not latched (PK6, so that a controller slower
+    than 1 kHz keeps running and is measured), a client that said hello, and (camera not None)
+    the twin's pose sent as that camera's feedback. Yields (harness, client, camera or None)."""
     from .device_camera import PoseCamera
     from .link.client import Client
     from .link.transport import Transport
 
-    elf = elf or build_avr()
-    with start_pil(elf, no_overrun_fault=True, pose=camera is not None, pattern=pattern, level=level) as p:
+    with start_pil(elf or build_avr(), no_overrun_fault=True, pose=camera is not None, **twin) as p:
         t = Transport(p.port)
         t.open()
         c = Client(t)
@@ -351,59 +348,54 @@ def bench_controller(elf: Path | str | None = None, hold_s: float = 0.6, camera:
                 cam = PoseCamera(c, p.pose_socket, camera)
                 cam.enabled.set()
                 cam.start()
-            before = p.summary()
-            c.command("arm")
-            tel = c.telemetry(timeout=1.0)
-            t0 = ((tel[-1]["t_us"] if tel else 0) + 50_000) & 0xFFFFFFFF
-            n = int((hold_s + 0.3) / 0.010)  # 10 ms points, all 0 (a frame holds 13)
-            for i in range(0, n, 13):
-                c.request("targets", t0_us=(t0 + i * 10_000) & 0xFFFFFFFF, dt_us=10_000,
-                          points=[(0, 0)] * min(13, n - i))
-            c.command("start_trajectory", controller=controller)
-            deadline = time.monotonic() + hold_s
-            while time.monotonic() < deadline:
-                c.ping()
-                time.sleep(0.05)
-            s = p.summary()
-            c.command("disarm")
+            yield p, c, cam
         finally:
             if cam is not None:
                 cam.stop()
             c.close()
+
+
+def bench_controller(elf: Path | str | None = None, hold_s: float = 0.6, camera: str | None = "ideal",
+                     controller: str = "smc", pattern: int = 0, level: int = 0) -> dict[str, Any]:
+    """The real controller in the image, through the link in real time: the device armed, then
+    `controller` started on a trajectory that holds 0 (both axes, a target every 10 ms), with the
+    twin's pose as `camera` feedback (None: silent). pattern/level: a step test pattern drives the
+    motors meanwhile (the controller's step targets are then ignored). Cycle figures from the
+    harness."""
+    with _bench_link(elf, camera, pattern=pattern, level=level) as (p, c, _cam):
+        before = p.summary()
+        c.command("arm")
+        tel = c.telemetry(timeout=1.0)
+        t0 = ((tel[-1]["t_us"] if tel else 0) + 50_000) & 0xFFFFFFFF
+        n = int((hold_s + 0.3) / 0.010)  # 10 ms points, all 0 (a frame holds 13)
+        for i in range(0, n, 13):
+            c.request("targets", t0_us=(t0 + i * 10_000) & 0xFFFFFFFF, dt_us=10_000,
+                      points=[(0, 0)] * min(13, n - i))
+        c.command("start_trajectory", controller=controller)
+        deadline = time.monotonic() + hold_s
+        while time.monotonic() < deadline:
+            c.ping()
+            time.sleep(0.05)
+        s = p.summary()
+        c.command("disarm")
     return {"before": before, "armed": s}
 
 
 def bench_controller_run(elf: Path | str | None = None, trajectory: str = "ulnar-30",
                          camera: str = "ideal", divider: int = 1) -> dict[str, Any]:
     """The real controller in the image following `trajectory` (both axes, the twin's pose as
-    camera feedback, telemetry every tick) as `wristctl run --port pil` does, with overruns
-    traced but not latched (PK6) so that a tick slower than 1 ms is still measured to the end."""
+    camera feedback, telemetry every `divider` ticks) as `wristctl run --port pil` does, with
+    overruns traced but not latched so that a tick slower than 1 ms is still measured to the end."""
     from .cmd_device import run_trajectory
     from .config import load_config
-    from .device_camera import PoseCamera
-    from .link.client import Client
-    from .link.transport import Transport
     from .trajectories import get_trajectory
 
-    elf = elf or build_avr()
     cfg = load_config()
     traj = get_trajectory(trajectory, cfg)
-    with start_pil(elf, no_overrun_fault=True, pose=True) as p:
-        t = Transport(p.port)
-        t.open()
-        c = Client(t)
-        cam = None
-        try:
-            c.hello(force=True)
-            cam = PoseCamera(c, p.pose_socket, camera)
-            cam.start()
-            before = p.summary()
-            run_trajectory(c, cfg, traj, "smc", camera=cam, telemetry_divider=divider)
-            s = p.summary()
-        finally:
-            if cam is not None:
-                cam.stop()
-            c.close()
+    with _bench_link(elf, camera) as (p, c, cam):
+        before = p.summary()
+        run_trajectory(c, cfg, traj, "smc", camera=cam, telemetry_divider=divider)
+        s = p.summary()
     return {"before": before, "running": s}
 
 
