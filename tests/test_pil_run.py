@@ -12,8 +12,9 @@ pytestmark = pytest.mark.skipif(
     reason="needs gcc-avr and libsimavr-dev")
 
 SLOW_CORE = ("open: the running tick does not fit the AVR's 1 ms (16,000 cycles): over ulnar-30 the board tick is "
-             "11,900 cycles median, 27,600 max (Controller::tick 9,000 median: the SMC law 2 x ~1,340, the estimator "
-             "2 x ~1,000, the actuation ~3,000; the four step planners ~3,000; the command layer ~760), with a "
+             "11,900 cycles median, 27,600 max (Controller::tick 9,000 median: the SMC law 2 x ~1,340, the actuation "
+             "~3,000, both estimators and the tick's own work ~3,300; the step planners ~1,200 per moving motor; the "
+             "command layer ~660), with a "
              "telemetry frame (~2,200) and a camera frame (~1,500) per ms on top: the firmware latches tick_overrun "
              "and refuses to run late (wristctl bench avr --json; README, 'The firmware on the Mega')")
 

@@ -18,7 +18,6 @@ sys.path.insert(0, str(ROOT / "host"))
 
 from wristctl import pil  # noqa: E402
 
-CORE = ["stepper", "frame", "device", "params_store", "controller", "estimator", "control", "actuation", "lookup"]
 TIMED = {"wrist::Device::tick(": "device_tick", "wrist::Controller::tick(": "controller_tick",
          "wrist::Device::reference_at(": "reference_at", "wrist::Device::segment_at(": "segment_at",
          "wrist::Device::segment_tick(": "segment_tick", "wrist::Device::compute_segment(": "compute_segment",
@@ -37,7 +36,11 @@ def build() -> Path:
                            text=True, check=True).stdout.split()
     flags = [f.replace("-I", f"-I{ROOT}/", 1) if f.startswith("-I") else f for f in flags]
     elf = out / "device-bench.elf"
-    objs = [str(ROOT / "build" / "avr" / "obj" / "firmware" / "core" / f"{n}.o") for n in CORE]
+    # the image's core objects, from the one source list (platformio.ini through pio_env.py)
+    srcs = subprocess.run([sys.executable, "firmware/avr/pio_env.py", "sources"], cwd=ROOT, capture_output=True,
+                          text=True, check=True).stdout.split()
+    objs = [str(ROOT / "build" / "avr" / "obj" / Path(src).with_suffix(".o")) for src in srcs
+            if src.startswith("firmware/core/")]
     subprocess.run(["avr-g++", "-mmcu=atmega2560", "-DF_CPU=16000000UL", *flags,
                     str(ROOT / "tests" / "native" / "device_bench_avr.cpp"), *objs, "-Wl,--gc-sections",
                     "-o", str(elf)], check=True)
