@@ -55,14 +55,14 @@ constexpr uint8_t kFwPatch = 0;
 
 struct DeviceBoard {
   ParamStorage storage;  // EEPROM or a byte array; storage.read == nullptr: none
-  uint32_t mcu_clock_hz;
-  uint8_t board;         // proto::Board
-  uint32_t build_id;
-  uint8_t build_flags;
+  uint32_t mcu_clock_hz = 16000000u;
+  uint8_t board = 0;     // proto::Board
+  uint32_t build_id = 0;
+  uint8_t build_flags = 0;
   // The controller's parameter block and tables; nullptr: the generated defaults. Must outlive
   // the device (the block is copied, the tables are not).
-  const gen::Params* params;
-  const Tables* tables;
+  const gen::Params* params = nullptr;
+  const Tables* tables = nullptr;
 };
 
 struct TargetPoint {

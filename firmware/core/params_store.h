@@ -25,11 +25,11 @@
 namespace wrist {
 
 struct ParamStorage {
-  void* ctx;
-  uint16_t size;  // bytes available
-  // Both return false on an I/O error. read/write n bytes at addr.
-  bool (*read)(void* ctx, uint16_t addr, uint8_t* dst, uint16_t n);
-  bool (*write)(void* ctx, uint16_t addr, const uint8_t* src, uint16_t n);
+  void* ctx = nullptr;
+  uint16_t size = 0;  // bytes available
+  // Both return false on an I/O error. read/write n bytes at addr. nullptr: no storage.
+  bool (*read)(void* ctx, uint16_t addr, uint8_t* dst, uint16_t n) = nullptr;
+  bool (*write)(void* ctx, uint16_t addr, const uint8_t* src, uint16_t n) = nullptr;
 };
 
 constexpr uint16_t kParamBlockMagic = 0x5057u;

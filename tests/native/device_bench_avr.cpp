@@ -66,16 +66,7 @@ void send_targets() {
 
 int main() {
   wrist::DeviceBoard b;
-  b.storage.ctx = nullptr;
-  b.storage.size = 0;
-  b.storage.read = nullptr;
-  b.storage.write = nullptr;
-  b.mcu_clock_hz = 16000000u;
-  b.board = static_cast<uint8_t>(proto::Board::kAvrMega2560);
-  b.build_id = 0;
-  b.build_flags = 0;
-  b.params = nullptr;
-  b.tables = nullptr;
+  b.board = static_cast<uint8_t>(proto::Board::kAvrMega2560);  // no storage, the generated defaults
   g_dev.init(b);
   g_now = 990000u;
   g_dev.tick(g_now);

@@ -189,17 +189,11 @@ struct Runner {
   void run(uint64_t seed) {
     rng.s = seed * 0x9E3779B97F4A7C15ull + 12345u;
     for (int i = 0; i < 4; ++i) rng.next();
-    wrist::DeviceBoard b;
-    b.storage.ctx = nullptr;
-    b.storage.size = 0;
-    b.storage.read = nullptr;
-    b.storage.write = nullptr;
+    // value-initialised (no storage, the generated defaults): the same with the baseline's
+    // DeviceBoard, which has no member defaults
+    wrist::DeviceBoard b{};
     b.mcu_clock_hz = 16000000u;
     b.board = static_cast<uint8_t>(proto::Board::kNative);
-    b.build_id = 0;
-    b.build_flags = 0;
-    b.params = nullptr;
-    b.tables = nullptr;
     dev.init(b);
     now = rng.chance(20) ? 0xFFFFFFFFu - static_cast<uint32_t>(rng.range(0, 3000000)) : rng.next() % 1000000u * 1000u;
     last_t = now;
