@@ -1,0 +1,60 @@
+"""Controller::tick gives the same bits on the ATmega2560 as on the host, over a scripted closed
+loop of every law (tests/native/controller_check.cpp: a checksum of every output of every tick),
+built with the image's own flags (platformio.ini) and run cycle by cycle in simavr; and the host's
+checksum is the pinned one, so a change of the controller's numerics is always on purpose.
+
+The AVR paths of the core (inline assembly, byte-wise shifts) are rewritten for speed: this is
+what keeps them equal to the portable C++ they replace."""
+from __future__ import annotations
+
+import re
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+CORE = ROOT / "firmware" / "core"
+SRC = ROOT / "tests" / "native" / "controller_check.cpp"
+CORE_SOURCES = ["lookup.cpp", "estimator.cpp", "control.cpp", "actuation.cpp", "controller.cpp"]
+
+# Move only when the controller's values change on purpose (and say why in the commit).
+PINNED = "9b48f890"
+
+pytestmark = pytest.mark.skipif(shutil.which("avr-g++") is None or shutil.which("simavr") is None,
+                                reason="needs gcc-avr and simavr")
+
+
+def _image_flags() -> list[str]:
+    sys.path.insert(0, str(ROOT / "firmware" / "avr"))
+    try:
+        import pio_env
+    finally:
+        sys.path.pop(0)
+    return [f.replace("-I", "-I" + str(ROOT) + "/", 1) if f.startswith("-I") else f for f in pio_env.flags()]
+
+
+@pytest.fixture(scope="module")
+def host_checksum(tmp_path_factory) -> str:
+    out = tmp_path_factory.mktemp("ctl") / "host"
+    subprocess.run(["g++", "-std=c++14", "-O2", "-I", str(CORE), str(SRC), *[str(CORE / s) for s in CORE_SOURCES],
+                    "-o", str(out)], check=True)
+    return subprocess.run([str(out)], capture_output=True, text=True, check=True).stdout.strip()
+
+
+def test_host_checksum_is_the_pinned_one(host_checksum):
+    assert re.fullmatch(r"[0-9a-f]{8}", host_checksum)
+    assert host_checksum == PINNED, "the controller's values changed: if on purpose, pin the new checksum"
+
+
+def test_avr_controller_matches_the_host_bit_for_bit(host_checksum, tmp_path):
+    elf = tmp_path / "controller_check.elf"
+    subprocess.run(["avr-g++", "-mmcu=atmega2560", "-DF_CPU=16000000UL", *_image_flags(), "-I", str(CORE), str(SRC),
+                    *[str(CORE / s) for s in CORE_SOURCES], "-Wl,--gc-sections", "-o", str(elf)], check=True)
+    r = subprocess.run(["simavr", "-m", "atmega2560", "-f", "16000000", str(elf)], capture_output=True, text=True,
+                       timeout=600)
+    got = re.findall(r"[0-9a-f]{8}", r.stdout + r.stderr)
+    assert got, (r.stdout, r.stderr)
+    assert got[0] == host_checksum
