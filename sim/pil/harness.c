@@ -599,6 +599,8 @@ static void summary(FILE *f, const char *event) {
           U(step_isr_entries));
   fprintf(f, "\"tick_isr_cycles_max\":%llu,\"uart_rx_isr_cycles_max\":%llu,\"uart_udre_isr_cycles_max\":%llu,",
           U(V[V_TIMER2_COMPA].st.max), U(V[V_USART0_RX].st.max), U(V[V_USART0_UDRE].st.max));
+  fprintf(f, "\"tick_isr_cycles_total\":%llu,\"uart_rx_isr_cycles_total\":%llu,\"uart_udre_isr_cycles_total\":%llu,",
+          U(V[V_TIMER2_COMPA].st.sum), U(V[V_USART0_RX].st.sum), U(V[V_USART0_UDRE].st.sum));
   fprintf(f, "\"step_error_cycles_max\":%llu,\"step_edges_measured\":%llu,\"step_edges_off_plan\":%llu,"
           "\"step_edges_late\":%llu,\"step_falls_late\":%llu,\"step_edges_unplanned\":%llu,",
           U(err_abs_max), U(err_n), U(err_nonzero), U(late), U(late_falls), U(unplanned));
@@ -619,8 +621,8 @@ static void summary(FILE *f, const char *event) {
   fprintf(f, "\"functions\":{");
   for (int i = 0; i < g_nmeas; ++i) {
     measure_t *me = &g_meas[i];
-    fprintf(f, "%s\"%s\":{\"calls\":%llu,\"min\":%llu,\"median\":%llu,\"max\":%llu}", i ? "," : "", me->name,
-            U(me->st.n), U(me->st.n ? me->st.min : 0), U(stat_median(&me->st)), U(me->st.max));
+    fprintf(f, "%s\"%s\":{\"calls\":%llu,\"min\":%llu,\"median\":%llu,\"max\":%llu,\"total\":%llu}", i ? "," : "",
+            me->name, U(me->st.n), U(me->st.n ? me->st.min : 0), U(stat_median(&me->st)), U(me->st.max), U(me->st.sum));
   }
   fprintf(f, "},\"plant\":%s,\"pose\":[%.9g,%.9g,%.9g,%.9g],\"plant_substeps\":%llu,\"plant_diverged\":%d,"
           "\"pose_packets\":%llu,\"pose_dropped\":%llu,\"wakeups_fixed\":%llu,\"mcu_time_us\":%llu,",
