@@ -53,6 +53,23 @@ namespace detail {
 // Grid coordinate of an angle: cell index and Q15 fraction, clipped to the grid.
 inline void grid(int32_t theta_raw, int32_t half, int16_t& idx, int16_t& fr) {
     constexpr int SH = 28 - gen::kDlShift;  // raw angle units per cell
+    if (SH == 24) {
+        // A cell is the top byte (the same values as below, from bytes: no 32-bit clamp or shift):
+        // in the grid, idx = top byte + half and fr = bits 9..23; beyond it, the clamped ends.
+        const int16_t top = static_cast<int8_t>(static_cast<uint32_t>(theta_raw) >> 24);
+        const int16_t h = static_cast<int16_t>(half);
+        if (top >= h) {
+            idx = static_cast<int16_t>(2 * h - 1);
+            fr = 32767;
+        } else if (top < -h) {
+            idx = 0;
+            fr = 0;
+        } else {
+            idx = static_cast<int16_t>(top + h);
+            fr = static_cast<int16_t>(static_cast<uint16_t>(static_cast<uint32_t>(theta_raw) >> 8) >> 1);
+        }
+        return;
+    }
     const int32_t lim = half << SH;
     int32_t p = clamp32(theta_raw, -lim, lim - 1);
     p += lim;
@@ -69,22 +86,89 @@ inline int32_t lerp36(int16_t a, int16_t b, int16_t fr) {
 
 // Linear interpolation a + (b - a) fr in the table's own units (m * 2^21), rounded: three bytes of
 // work (|b - a| fr < 2^30 for smooth tables; the sum is within the two ends, so it fits int16).
+// fr is a Q15 fraction in [0, 32768) (grid() above).
+#if defined(__AVR__)
+// d = b - a (int16, wrapping as the C++ does), then bytes 1..3 of d fr from four unsigned byte
+// products (fr >= 0: only d's sign is corrected), rounded at bit 14 as mul_q15 does, plus a.
+// In: a, b, f; out: r; scratch: d (16 bits), p1, z. Clobbers r0, r1 (r1 cleared after).
+#define WRIST_LERP15                 \
+    "clr  %[z]\n\t"                  \
+    "movw %A[d], %A[b]\n\t"          \
+    "sub  %A[d], %A[a]\n\t"          \
+    "sbc  %B[d], %B[a]\n\t"          \
+    "mul  %A[d], %A[f]\n\t"          \
+    "mov  %[p1], r1\n\t"             \
+    "mul  %B[d], %B[f]\n\t"          \
+    "movw %A[r], r0\n\t"             \
+    "mul  %A[d], %B[f]\n\t"          \
+    "add  %[p1], r0\n\t"             \
+    "adc  %A[r], r1\n\t"             \
+    "adc  %B[r], %[z]\n\t"           \
+    "mul  %B[d], %A[f]\n\t"          \
+    "add  %[p1], r0\n\t"             \
+    "adc  %A[r], r1\n\t"             \
+    "adc  %B[r], %[z]\n\t"           \
+    "sbrs %B[d], 7\n\t"              \
+    "rjmp 1f\n\t"                    \
+    "sub  %A[r], %A[f]\n\t"          \
+    "sbc  %B[r], %B[f]\n"             \
+    "1:\n\t"                         \
+    "lsl  %[p1]\n\t"                 \
+    "rol  %A[r]\n\t"                 \
+    "rol  %B[r]\n\t"                 \
+    "lsl  %[p1]\n\t"                 \
+    "adc  %A[r], %[z]\n\t"           \
+    "adc  %B[r], %[z]\n\t"           \
+    "add  %A[r], %A[a]\n\t"          \
+    "adc  %B[r], %B[a]\n\t"          \
+    "clr  r1"
+#endif
 inline int16_t lerp21(int16_t a, int16_t b, int16_t fr) {
+#if defined(__AVR__)
+    int16_t r, d;
+    uint8_t p1, z;
+    __asm__(WRIST_LERP15
+            : [r] "=&r"(r), [d] "=&r"(d), [p1] "=&r"(p1), [z] "=&r"(z)
+            : [a] "r"(a), [b] "r"(b), [f] "r"(fr)
+            : "r0");
+    return r;
+#else
     return static_cast<int16_t>(a + mul_q15(static_cast<int16_t>(b - a), fr));
+#endif
+}
+
+// lerp21(tab[r], tab[r + n], fr) for the table entry at p (tab + r) and n2m1 = 2 n - 1 (bytes
+// from the second byte of tab[r] to tab[r + n]): on the AVR the two flash words by lpm Z+.
+inline int16_t lerp21_rows(const int16_t* p, uint16_t n2m1, int16_t fr) {
+#if defined(__AVR__)
+    int16_t r, d, a, b;
+    uint8_t p1, z;
+    __asm__("lpm  %A[a], Z+\n\t"
+            "lpm  %B[a], Z\n\t"
+            "add  r30, %A[n]\n\t"
+            "adc  r31, %B[n]\n\t"
+            "lpm  %A[b], Z+\n\t"
+            "lpm  %B[b], Z\n\t" WRIST_LERP15
+            : [r] "=&r"(r), [d] "=&r"(d), [p1] "=&r"(p1), [z] "=&r"(z), [a] "=&r"(a), [b] "=&r"(b), "+z"(p)
+            : [f] "r"(fr), [n] "r"(n2m1)
+            : "r0");
+    return r;
+#else
+    return lerp21(rd_i16(p), rd_i16(p + (n2m1 + 1u) / 2u), fr);
+#endif
 }
 
 // Tendon length change in m * 2^21: along u at the two f columns, then along f.
 inline int16_t bilinear21(const int16_t* tab, int16_t n, int16_t iu, int16_t fu, int16_t jf, int16_t ff) {
-    const int16_t r0 = static_cast<int16_t>(iu * n + jf);
-    const int16_t r1 = static_cast<int16_t>(r0 + n);
-    const int16_t a = lerp21(rd_i16(&tab[r0]), rd_i16(&tab[r1]), fu);          // along u at f_j
-    const int16_t b = lerp21(rd_i16(&tab[r0 + 1]), rd_i16(&tab[r1 + 1]), fu);  // along u at f_j+1
+    const int16_t* p = tab + static_cast<int16_t>(iu * n + jf);
+    const uint16_t n2m1 = static_cast<uint16_t>(2 * n - 1);
+    const int16_t a = lerp21_rows(p, n2m1, fu);      // along u at f_j
+    const int16_t b = lerp21_rows(p + 1, n2m1, fu);  // along u at f_j+1
     return lerp21(a, b, ff);
 }
 
 inline int16_t linear21_u(const int16_t* tab, int16_t n, int16_t iu, int16_t fu, int16_t jf) {
-    const int16_t r0 = static_cast<int16_t>(iu * n + jf);
-    return lerp21(rd_i16(&tab[r0]), rd_i16(&tab[r0 + n]), fu);
+    return lerp21_rows(tab + static_cast<int16_t>(iu * n + jf), static_cast<uint16_t>(2 * n - 1), fu);
 }
 
 }  // namespace detail

@@ -105,6 +105,17 @@ int main() {
             now += 1000u;
         }
     }
+    // the table lookups on their own, over the whole grid and beyond it (their AVR paths are assembly)
+    for (uint16_t n = 0; n < 3000; ++n) {
+        const uint32_t r = rnd();
+        const int32_t u = static_cast<int32_t>(rnd()) >> (r & 7u);
+        const int32_t f = (r & 0x100u) ? 0 : static_cast<int32_t>(rnd()) >> ((r >> 3) & 7u);
+        int16_t dl[4];
+        tendon_dl21(Angle{u}, Angle{f}, g_tables, dl);
+        for (int i = 0; i < 4; ++i) mix(dl[i]);
+        mix(tanh_q16(Sigma{u >> 4}, g_tables));
+        mix(tmb_angle(Force{u >> 2}, g_tables).raw);
+    }
     const char* hex = "0123456789abcdef";
     for (int i = 7; i >= 0; --i) put(static_cast<uint8_t>(hex[(g_acc >> (4 * i)) & 15u]));
     put('\n');
