@@ -204,6 +204,9 @@ inline uint16_t StepPlanner::period_for(uint32_t disp) {
     p = div_small(static_cast<uint16_t>(p1_), k_);
   else if (k_ == 1 && p1_ <= 0xFFFFu)
     p = static_cast<uint16_t>(p1_);
+  else if ((disp & 0xFFFFu) == 0 && disp <= (static_cast<uint32_t>(kRecipMax) << 16))
+    // Whole steps (creeping to an integer target from rest): floor(65536 W / (65536 m)) = floor(W / m).
+    p = disp == 0x10000u ? window_ : div_small(window_, static_cast<uint16_t>(disp >> 16));
   else
     p = udiv_q16(static_cast<uint32_t>(window_) << 16, disp);
   if (k_ != 0) {
