@@ -59,15 +59,90 @@ const uint32_t kRecip[kRecipMax + 1] WRIST_PROGMEM = {
     0x01041042u, 0x0103091Cu, 0x01020409u, 0x01010102u, 0x01000000u,
 };
 
-// 16 x 16 -> 32 (one hardware-multiplier routine on the AVR, not the 32 x 32 one).
-__attribute__((noinline)) uint32_t mul16u(uint16_t a, uint16_t b) { return static_cast<uint32_t>(a) * b; }
+// 16 x 16 -> 32. On the AVR inline with the hardware multiplier: avr-gcc 5.4 -Os otherwise
+// widens the operands and calls the 32 x 32 routine.
+__attribute__((always_inline)) inline uint32_t mul16u(uint16_t a, uint16_t b) {
+#if defined(__AVR__)
+  uint32_t r;
+  uint8_t z;
+  __asm__(
+      "clr  %[z]\n\t"
+      "mul  %A[a], %A[b]\n\t"
+      "movw %A[r], r0\n\t"
+      "mul  %B[a], %B[b]\n\t"
+      "movw %C[r], r0\n\t"
+      "mul  %B[a], %A[b]\n\t"
+      "add  %B[r], r0\n\t"
+      "adc  %C[r], r1\n\t"
+      "adc  %D[r], %[z]\n\t"
+      "mul  %A[a], %B[b]\n\t"
+      "add  %B[r], r0\n\t"
+      "adc  %C[r], r1\n\t"
+      "adc  %D[r], %[z]\n\t"
+      "clr  r1"
+      : [r] "=&r"(r), [z] "=&r"(z)
+      : [a] "r"(a), [b] "r"(b)
+      : "r0");
+  return r;
+#else
+  return static_cast<uint32_t>(a) * b;
+#endif
+}
 
-// floor(n / k) for n < 2^16, 2 <= k <= 256: two 16 x 16 -> 32 products.
+// floor(n m / 2^32) for 16-bit n and 32-bit m. On the AVR the eight byte products without the
+// lowest byte of the result (it cannot carry: it has one term).
+__attribute__((always_inline)) inline uint16_t mulhi_16x32(uint16_t n, uint32_t m) {
+#if defined(__AVR__)
+  uint16_t q;
+  uint8_t z, t1, t2, t3, h0, h1;
+  __asm__(
+      "clr  %[z]\n\t"
+      // lo = n * (m & 0xFFFF), bytes 1..3 in t1..t3
+      "mul  %A[n], %A[m]\n\t"
+      "mov  %[t1], r1\n\t"
+      "mul  %B[n], %B[m]\n\t"
+      "mov  %[t2], r0\n\t"
+      "mov  %[t3], r1\n\t"
+      "mul  %B[n], %A[m]\n\t"
+      "add  %[t1], r0\n\t"
+      "adc  %[t2], r1\n\t"
+      "adc  %[t3], %[z]\n\t"
+      "mul  %A[n], %B[m]\n\t"
+      "add  %[t1], r0\n\t"
+      "adc  %[t2], r1\n\t"
+      "adc  %[t3], %[z]\n\t"
+      // hi = n * (m >> 16) in h0, h1, q; + (lo >> 16); the result is its upper half
+      "mul  %A[n], %C[m]\n\t"
+      "mov  %[h0], r0\n\t"
+      "mov  %[h1], r1\n\t"
+      "mul  %B[n], %D[m]\n\t"
+      "movw %A[q], r0\n\t"
+      "mul  %B[n], %C[m]\n\t"
+      "add  %[h1], r0\n\t"
+      "adc  %A[q], r1\n\t"
+      "adc  %B[q], %[z]\n\t"
+      "mul  %A[n], %D[m]\n\t"
+      "add  %[h1], r0\n\t"
+      "adc  %A[q], r1\n\t"
+      "adc  %B[q], %[z]\n\t"
+      "add  %[h0], %[t2]\n\t"
+      "adc  %[h1], %[t3]\n\t"
+      "adc  %A[q], %[z]\n\t"
+      "adc  %B[q], %[z]\n\t"
+      "clr  r1"
+      : [q] "=&r"(q), [z] "=&r"(z), [t1] "=&r"(t1), [t2] "=&r"(t2), [t3] "=&r"(t3), [h0] "=&r"(h0),
+        [h1] "=&r"(h1)
+      : [n] "r"(n), [m] "r"(m)
+      : "r0");
+  return q;
+#else
+  return static_cast<uint16_t>((static_cast<uint64_t>(n) * m) >> 32);
+#endif
+}
+
+// floor(n / k) for n < 2^16, 2 <= k <= 256.
 inline uint16_t div_small(uint16_t n, uint16_t k) {
-  const uint32_t m = static_cast<uint32_t>(rd_i32(reinterpret_cast<const int32_t*>(&kRecip[k])));
-  const uint32_t lo = mul16u(n, static_cast<uint16_t>(m & 0xFFFFu));
-  const uint32_t hi = mul16u(n, static_cast<uint16_t>(m >> 16));
-  return static_cast<uint16_t>((hi + (lo >> 16)) >> 16);
+  return mulhi_16x32(n, static_cast<uint32_t>(rd_i32(reinterpret_cast<const int32_t*>(&kRecip[k]))));
 }
 }  // namespace
 
@@ -234,12 +309,14 @@ StepSegment StepPlanner::plan_moving(int32_t target) {
   const int16_t dt = static_cast<int16_t>(static_cast<uint16_t>(target) - prev_target_);
   prev_target_ = static_cast<uint16_t>(target);
 
+  int8_t dir;
+  uint32_t disp;
   if (k_ == 0) {
     if (rem == 0) {
       disp_ = 0;
       return StepSegment{0, 0, 0, 0};
     }
-    const int8_t dir = rem > 0 ? 1 : -1;
+    dir = rem > 0 ? 1 : -1;
     if (dir != dir_ && disp_ != 0) {
       // Crept the other way last window: rest one window, so |dv| <= a across the reversal.
       dir_ = dir;
@@ -247,19 +324,31 @@ StepSegment StepPlanner::plan_moving(int32_t target) {
       return StepSegment{0, 0, 0, 0};
     }
     dir_ = dir;
+    // next_speed() at rest, shortened: along = |rem| > 0, the target's lead is 0 at k = 0, and
+    // v_ = stop_ = 0 (v_ = k_ a_ and stop_ = B(k_ + 1) always).
+    const int32_t along = dir > 0 ? rem : -rem;
+    if (k_max_ != 0 && along >= static_cast<int32_t>(a_)) {
+      stop_ = a_;
+      v_ = a_;
+      k_ = 1;
+      disp = a_;
+    } else {
+      disp = static_cast<uint32_t>(along) < a_ ? static_cast<uint32_t>(along) : 0u;
+    }
+  } else {
+    dir = dir_;
+    const int32_t along = dir > 0 ? rem : -rem;  // distance in the direction of motion
+
+    // Feed-forward of a moving target: compare the braking distance with the distance to where
+    // the target will be. Relative to a target at vt the braking distance is about B(k) - vt k / 2
+    // when following it (k near vt / a); k / 2 under-estimates the lead when faster (safe).
+    const int16_t cap = vt_cap_;
+    int16_t vt = (dt > cap || dt < -cap) ? 0 : dt;
+    if (dir < 0) vt = static_cast<int16_t>(-vt);
+    const int32_t ahead = along + static_cast<int32_t>(target_lead(vt, k_)) * 65536;  // |.| < 2^31
+
+    disp = next_speed(along, ahead);
   }
-  const int8_t dir = dir_;
-  const int32_t along = dir > 0 ? rem : -rem;  // distance in the direction of motion
-
-  // Feed-forward of a moving target: compare the braking distance with the distance to where
-  // the target will be. Relative to a target at vt the braking distance is about B(k) - vt k / 2
-  // when following it (k near vt / a); k / 2 under-estimates the lead when faster (safe).
-  const int16_t cap = vt_cap_;
-  int16_t vt = (dt > cap || dt < -cap) ? 0 : dt;
-  if (dir < 0) vt = static_cast<int16_t>(-vt);
-  const int32_t ahead = along + static_cast<int32_t>(target_lead(vt, k_)) * 65536;  // |.| < 2^31
-
-  const uint32_t disp = next_speed(along, ahead);
   disp_ = disp;
   if (disp == 0) return StepSegment{0, 0, 0, 0};
 
