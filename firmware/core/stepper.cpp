@@ -147,6 +147,35 @@ inline uint16_t div_small(uint16_t n, uint16_t k) {
 }  // namespace
 
 uint16_t udiv_q16(uint32_t n, uint32_t d) {
+#if defined(__AVR__)
+  // The same restoring division, unrolled: the quotient bits enter `lo` as n's low half shifts
+  // out (rem < d < 2^31, so rem << 1 never loses a bit).
+  uint16_t lo = static_cast<uint16_t>(n & 0xFFFFu);
+  uint32_t rem = n >> 16;
+  __asm__(
+      ".rept 16\n\t"
+      "lsl  %A[lo]\n\t"
+      "rol  %B[lo]\n\t"
+      "rol  %A[rem]\n\t"
+      "rol  %B[rem]\n\t"
+      "rol  %C[rem]\n\t"
+      "rol  %D[rem]\n\t"
+      "cp   %A[rem], %A[d]\n\t"
+      "cpc  %B[rem], %B[d]\n\t"
+      "cpc  %C[rem], %C[d]\n\t"
+      "cpc  %D[rem], %D[d]\n\t"
+      "brcs 1f\n\t"
+      "sub  %A[rem], %A[d]\n\t"
+      "sbc  %B[rem], %B[d]\n\t"
+      "sbc  %C[rem], %C[d]\n\t"
+      "sbc  %D[rem], %D[d]\n\t"
+      "inc  %A[lo]\n"
+      "1:\n\t"
+      ".endr"
+      : [lo] "+r"(lo), [rem] "+r"(rem)
+      : [d] "r"(d));
+  return lo;
+#else
   uint32_t rem = n >> 16;
   uint16_t lo = static_cast<uint16_t>(n & 0xFFFFu);
   uint16_t q = 0;
@@ -160,6 +189,7 @@ uint16_t udiv_q16(uint32_t n, uint32_t d) {
     }
   }
   return q;
+#endif
 }
 
 void StepPlanner::reset(int32_t position) {
@@ -378,7 +408,8 @@ StepSegment StepPlanner::plan_moving(int32_t target) {
     period = period_for(disp);
     t1 = d1 > 0xFFFFu ? period : static_cast<uint16_t>(mul16u(static_cast<uint16_t>(d1), period) >> 16);
   } else {  // slow: at most one step in this window
-    t1 = udiv_q16(d1 * window, disp);
+    // (d1 <= 65536; d1 window as 16 x 16 unless d1 = 65536)
+    t1 = udiv_q16(d1 > 0xFFFFu ? static_cast<uint32_t>(window) << 16 : mul16u(static_cast<uint16_t>(d1), window), disp);
   }
 
   // Keep the DM542's spacing from the previous edge (16 bits: times within a window and a gap).
