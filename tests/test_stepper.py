@@ -84,3 +84,40 @@ def test_timing_honours_dm542():
     """make_timing() at 16 MHz / 1 kHz: STEP high >= 2.5 us, DIR setup >= 5 us (in ticks)."""
     src = (CORE / "stepper.h").read_text()
     assert "kStepHighMinNs = 2500" in src and "kDirSetupMinNs = 5000" in src
+
+
+CHECK = HERE / "stepper_check.cpp"
+# stepper_check's digests as the planner computed them before its AVR speed-ups (main at
+# 6a9ed22, natively): the planner must keep returning exactly these bits.
+DIGEST_HOST_20000 = "926d18f2"
+DIGEST_40 = "49c0047f"
+
+
+def _host_check(nseq: int) -> str:
+    OUT.mkdir(parents=True, exist_ok=True)
+    exe = OUT / "stepper_check"
+    if not exe.exists() or exe.stat().st_mtime < max(CHECK.stat().st_mtime, (CORE / "stepper.cpp").stat().st_mtime,
+                                                      (CORE / "stepper.h").stat().st_mtime):
+        subprocess.run(["g++", "-std=c++14", "-O2", *STRICT, "-I", str(CORE), str(CHECK), "-o", str(exe)], check=True)
+    r = subprocess.run([str(exe), str(nseq)], capture_output=True, text=True, timeout=60, check=True)
+    return r.stdout.strip()
+
+
+def test_bit_identical_to_the_reference_planner():
+    """20,000 random and adversarial sequences (and udiv_q16's operands): the same digest as before."""
+    assert _host_check(20000) == DIGEST_HOST_20000
+
+
+@pytest.mark.skipif(shutil.which("avr-g++") is None or shutil.which("simavr") is None,
+                    reason="needs gcc-avr and simavr")
+def test_avr_asm_paths_match_the_host(tmp_path):
+    """The AVR build (asm udiv_q16, products) returns the host's bits, in simavr."""
+    assert _host_check(40) == DIGEST_40
+    elf = tmp_path / "stepper_check.elf"
+    subprocess.run(["avr-g++", "-mmcu=atmega2560", "-std=gnu++14", "-Os", "-Wall", "-Wextra", "-Werror",
+                    "-DNSEQ=40", "-I", str(CORE), str(CHECK), "-o", str(elf)], check=True)
+    r = subprocess.run(["simavr", "-m", "atmega2560", "-f", "16000000", str(elf)], capture_output=True,
+                       text=True, timeout=120)
+    out = r.stdout + r.stderr
+    assert "helpers differ" not in out
+    assert DIGEST_40 in out, out[-500:]
