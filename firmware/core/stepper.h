@@ -19,9 +19,10 @@
 // Step times: with the window's displacement d (Q16 steps) the period is P = 65536 W / d.
 // On the lattice (d = k a) it is floor(P1 / k) with P1 = floor(65536 W / a) (exactly, since
 // floor(floor(x / a) / k) = floor(x / (a k))): P1 is divided once per limit change, and / k is
-// a product by a reciprocal from a flash table (k <= 256, exact for a 16-bit P1). Other
-// displacements (creeping, k > 256, a < W) use the exact 16-iteration division, only when d
-// changes. Same results on both compilers, bit for bit.
+// a product by a reciprocal from a flash table (k <= 256, exact for a 16-bit P1); so is a creep
+// of m <= 256 whole steps (floor(W / m)). Other displacements (fractional creeps, k > 256,
+// a < W) use the exact 16-iteration division (asm on the AVR), only when d changes. Same
+// results on both compilers, bit for bit.
 // Edges: first = time of the first integer crossing, then every P. The first edge is pushed
 // later if it would come closer to the previous window's last edge than step_high +
 // step_low_min (same direction) or step_high + dir_setup (direction change); the segment then
