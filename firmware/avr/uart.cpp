@@ -3,6 +3,7 @@
 // rate: 100 bytes/ms), TX 64 bytes (the device keeps its own 256-byte TX ring behind it).
 #include <avr/interrupt.h>
 #include <avr/io.h>
+#include <stddef.h>
 
 #include "board.h"
 
@@ -11,40 +12,129 @@ constexpr uint8_t kRxSize = 128;  // powers of two
 constexpr uint8_t kTxSize = 64;
 constexpr uint8_t kRxMask = kRxSize - 1;
 constexpr uint8_t kTxMask = kTxSize - 1;
-uint8_t rx_buf[kRxSize];
-uint8_t tx_buf[kTxSize];
-volatile uint8_t rx_head, rx_tail;  // ISR writes head, main reads tail
-volatile uint8_t tx_head, tx_tail;  // main writes head, ISR reads tail
-volatile uint16_t rx_overflow, rx_errors, tx_dropped;
-volatile uint16_t rx_lost;  // overflow + USART data overruns, not yet reported
+// All of the UART's state in one 256-byte-aligned block: the interrupts' assembly forms a ring
+// slot's address as (hi8(block), index) with no 16-bit addition: rx at offset 0, tx at 128.
+struct Uart {
+  uint8_t rx[kRxSize];
+  uint8_t tx[kTxSize];
+  volatile uint8_t rx_head, rx_tail;  // ISR writes head, main reads tail
+  volatile uint8_t tx_head, tx_tail;  // main writes head, ISR reads tail
+  volatile uint16_t rx_overflow, rx_errors, tx_dropped;
+  volatile uint16_t rx_lost;  // overflow + USART data overruns, not yet reported
+};
+alignas(256) Uart g_uart;
+static_assert(sizeof(Uart) <= 256 && offsetof(Uart, rx) == 0 && offsetof(Uart, tx) == 128,
+              "the ISRs' slot addresses");
+static_assert(kRxMask == 0x7F && kTxMask == 0x3F, "the masks in the ISRs");
+uint8_t (&rx_buf)[kRxSize] = g_uart.rx;
+uint8_t (&tx_buf)[kTxSize] = g_uart.tx;
+volatile uint8_t &rx_head = g_uart.rx_head, &rx_tail = g_uart.rx_tail;
+volatile uint8_t &tx_head = g_uart.tx_head, &tx_tail = g_uart.tx_tail;
+volatile uint16_t &rx_overflow = g_uart.rx_overflow, &rx_errors = g_uart.rx_errors, &tx_dropped = g_uart.tx_dropped;
+volatile uint16_t& rx_lost = g_uart.rx_lost;
 }  // namespace
 
 static_assert(board::kCpuHz / (8UL * board::kBaud) - 1 == 1, "UBRR0 = 1 at 16 MHz, U2X");
 
-ISR(USART0_RX_vect) {
-  const uint8_t status = UCSR0A;
-  const uint8_t c = UDR0;
-  if (status & (_BV(FE0) | _BV(DOR0))) ++rx_errors;
-  if (status & _BV(DOR0)) ++rx_lost;
-  const uint8_t h = rx_head;
-  const uint8_t n = static_cast<uint8_t>((h + 1u) & kRxMask);
-  if (n == rx_tail) {
-    ++rx_overflow;
-    ++rx_lost;
-    return;
-  }
-  rx_buf[h] = c;
-  rx_head = n;
+// The two interrupts in assembly (ISR_NAKED), a received / sent byte each (~25 in and ~60
+// out per ms), so every cycle here counts about 85 times a millisecond. They do not re-enable
+// interrupts: they are shorter than a step interrupt's own latency budget.
+//
+// RX (49 cycles with entry and reti; avr-gcc: 84): r24, r30, r31 and SREG saved. The byte is
+// stored at the head slot before the full check: that slot is never part of the waiting data
+// (tail..head-1), so a byte refused on overflow overwrites nothing. Same as the C it replaces:
+//   status = UCSR0A; c = UDR0;
+//   if (status & (FE0 | DOR0)) ++rx_errors;   if (status & DOR0) ++rx_lost;   (slow path)
+//   n = (head + 1) & mask; if (n == tail) { ++rx_overflow; ++rx_lost; } else { buf[head] = c; head = n; }
+ISR(USART0_RX_vect, ISR_NAKED) {
+  __asm__ volatile(
+      "push r30\n\t"
+      "in   r30, __SREG__\n\t"
+      "push r30\n\t"
+      "push r31\n\t"
+      "push r24\n\t"
+      "lds  r24, %[ucsra]\n\t"  // status before data
+      "andi r24, %[err]\n\t"
+      "brne 3f\n"
+      "1:\tlds  r30, %[head]\n\t"
+      "ldi  r31, hi8(%[buf])\n\t"  // Z = &rx[head]
+      "lds  r24, %[udr]\n\t"
+      "st   Z, r24\n\t"
+      "inc  r30\n\t"
+      "andi r30, 0x7F\n\t"
+      "lds  r24, %[tail]\n\t"
+      "cp   r30, r24\n\t"
+      "breq 4f\n\t"
+      "sts  %[head], r30\n"
+      "2:\tpop  r24\n\t"
+      "pop  r31\n\t"
+      "pop  r30\n\t"
+      "out  __SREG__, r30\n\t"
+      "pop  r30\n\t"
+      "reti\n"
+      "3:\tlds  r30, %[errors]\n\t"  // frame error or data overrun (r24: the flags)
+      "lds  r31, %[errors]+1\n\t"
+      "adiw r30, 1\n\t"
+      "sts  %[errors]+1, r31\n\t"
+      "sts  %[errors], r30\n\t"
+      "sbrs r24, %[dor]\n\t"
+      "rjmp 1b\n\t"
+      "lds  r30, %[lost]\n\t"
+      "lds  r31, %[lost]+1\n\t"
+      "adiw r30, 1\n\t"
+      "sts  %[lost]+1, r31\n\t"
+      "sts  %[lost], r30\n\t"
+      "rjmp 1b\n"
+      "4:\tlds  r30, %[overflow]\n\t"  // ring full: the byte is dropped
+      "lds  r31, %[overflow]+1\n\t"
+      "adiw r30, 1\n\t"
+      "sts  %[overflow]+1, r31\n\t"
+      "sts  %[overflow], r30\n\t"
+      "lds  r30, %[lost]\n\t"
+      "lds  r31, %[lost]+1\n\t"
+      "adiw r30, 1\n\t"
+      "sts  %[lost]+1, r31\n\t"
+      "sts  %[lost], r30\n\t"
+      "rjmp 2b\n"
+      :
+      : [ucsra] "n"(_SFR_MEM_ADDR(UCSR0A)), [udr] "n"(_SFR_MEM_ADDR(UDR0)),
+        [err] "n"(_BV(FE0) | _BV(DOR0)), [dor] "n"(DOR0), [buf] "i"(&g_uart), [head] "i"(&g_uart.rx_head),
+        [tail] "i"(&g_uart.rx_tail), [errors] "i"(&g_uart.rx_errors), [lost] "i"(&g_uart.rx_lost),
+        [overflow] "i"(&g_uart.rx_overflow));
 }
 
-ISR(USART0_UDRE_vect) {
-  const uint8_t t = tx_tail;
-  if (t == tx_head) {
-    UCSR0B &= static_cast<uint8_t>(~_BV(UDRIE0));
-    return;
-  }
-  UDR0 = tx_buf[t];
-  tx_tail = static_cast<uint8_t>((t + 1u) & kTxMask);
+// UDRE (42 cycles with entry and reti, 40 when empty; avr-gcc: 68): r30, r31 and SREG saved. Same as
+//   t = tail; if (t == head) UCSR0B &= ~UDRIE0; else { UDR0 = tx[t]; tail = (t + 1) & mask; }
+ISR(USART0_UDRE_vect, ISR_NAKED) {
+  __asm__ volatile(
+      "push r30\n\t"
+      "in   r30, __SREG__\n\t"
+      "push r30\n\t"
+      "push r31\n\t"
+      "lds  r30, %[tail]\n\t"
+      "lds  r31, %[head]\n\t"
+      "cp   r30, r31\n\t"
+      "breq 3f\n\t"
+      "ori  r30, 0x80\n\t"  // Z = &tx[tail] (tx at offset 128)
+      "ldi  r31, hi8(%[buf])\n\t"
+      "ld   r31, Z\n\t"
+      "sts  %[udr], r31\n\t"
+      "inc  r30\n\t"
+      "andi r30, 0x3F\n\t"  // (0x80 | tail) + 1, wrapped: the next tail
+      "sts  %[tail], r30\n"
+      "2:\tpop  r31\n\t"
+      "pop  r30\n\t"
+      "out  __SREG__, r30\n\t"
+      "pop  r30\n\t"
+      "reti\n"
+      "3:\tlds  r31, %[ucsrb]\n\t"  // empty: no more UDRE interrupts until uart_write
+      "andi r31, %[noudrie]\n\t"
+      "sts  %[ucsrb], r31\n\t"
+      "rjmp 2b\n"
+      :
+      : [ucsrb] "n"(_SFR_MEM_ADDR(UCSR0B)), [udr] "n"(_SFR_MEM_ADDR(UDR0)),
+        [noudrie] "n"(static_cast<uint8_t>(~_BV(UDRIE0))), [buf] "i"(&g_uart), [head] "i"(&g_uart.tx_head),
+        [tail] "i"(&g_uart.tx_tail));
 }
 
 namespace board {
