@@ -1,0 +1,156 @@
+"""The framing's AVR code paths (frame.h/frame.cpp: the CRC table step and loop, encode_frame's
+CRC + COBS loop, FrameParser's copy, in-place COBS and check) give the same bytes, frames and
+counters as the host's C++, run cycle by cycle in simavr: a checksum over encode_frame of 3,000
+payloads (lengths 0..kMaxPayload, zero-heavy, 0xFF-heavy and random bytes) and the parser fed
+those frames whole, split at random points, corrupted (a flipped byte, a truncation, a lost
+delimiter, a run of junk), with every counter and every accepted frame's id, seq, payload and
+crc mixed in. Also prints the cycles of one FEEDBACK frame through the parser and of one
+53-byte encode on the AVR (Timer1 at clk/1), for the record."""
+from __future__ import annotations
+
+import re
+import shutil
+import subprocess
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+CORE = ROOT / "firmware" / "core"
+
+pytestmark = pytest.mark.skipif(shutil.which("avr-g++") is None or shutil.which("simavr") is None,
+                                reason="needs gcc-avr and simavr")
+
+SRC = r"""
+#include "frame.h"
+#ifdef __AVR__
+#include <avr/io.h>
+static void put(uint8_t c) { while (!(UCSR0A & _BV(UDRE0))) {} UDR0 = c; }
+static uint16_t now() { return TCNT1; }
+#else
+#include <stdio.h>
+static void put(uint8_t c) { putchar(c); }
+static uint16_t now() { return 0; }
+#endif
+using namespace wrist;
+static uint32_t st = 2463534242u;
+static uint32_t rnd() { st ^= st << 13; st ^= st >> 17; st ^= st << 5; return st; }
+static uint32_t acc = 0;
+static void mix(uint32_t v) { acc = ((acc << 5) | (acc >> 27)) ^ v; acc *= 2654435761u; }
+static void hex32(uint32_t v) { const char* h = "0123456789abcdef"; for (int i = 7; i >= 0; --i) put(static_cast<uint8_t>(h[(v >> (4 * i)) & 15u])); }
+
+static FrameParser rx(proto::Accept::kBoth);
+static void mix_counters() {
+  const FrameCounters& c = rx.counters();
+  mix(c.frames_ok); mix(c.bad_cobs); mix(c.bad_length); mix(c.bad_crc); mix(c.overflow); mix(c.unknown_id);
+}
+static void feed_all(const uint8_t* p, uint8_t n) {  // in up to three pieces
+  const uint8_t* end = p + n;
+  while (p != end) {
+    uint8_t k = static_cast<uint8_t>(rnd() % 3u == 0 ? (rnd() % (end - p)) + 1u : (end - p));
+    const uint8_t* piece_end = p + k;
+    while (rx.feed(p, piece_end)) {
+      mix(rx.id()); mix(rx.seq()); mix(rx.payload_len()); mix(rx.crc());
+      for (uint8_t i = 0; i < rx.payload_len(); ++i) mix(rx.payload()[i]);
+    }
+  }
+}
+static const uint8_t kIds[] = {0x01, 0x02, 0x03, 0x04, 0x05, 0x06, 0x0A, 0x0B, 0x0B, 0x0B, 0x0E, 0x81, 0x86, 0x86, 0x88, 0x42};
+static uint8_t payload_len_for(uint8_t id) {
+  switch (id) {
+    case 0x01: case 0x03: case 0x0E: return 2;
+    case 0x02: return 4;
+    case 0x04: return 6;
+    case 0x06: return 1;
+    case 0x0A: return static_cast<uint8_t>(10 + 4 * (rnd() % 13u));
+    case 0x0B: return 9;
+    case 0x81: return 27;
+    case 0x86: return 53;
+    case 0x88: return 37;
+    default: return static_cast<uint8_t>(rnd() % (proto::kMaxPayload + 1u));
+  }
+}
+int main() {
+#ifdef __AVR__
+  UCSR0B = _BV(TXEN0);
+  TCCR1B = _BV(CS10);
+#endif
+  uint8_t payload[proto::kMaxPayload], out[proto::kMaxWire + 8];
+  // check value of the CRC
+  const uint8_t check[] = {'1', '2', '3', '4', '5', '6', '7', '8', '9'};
+  mix(crc16(check, 9));
+  for (unsigned b = 0; b < 256; ++b) mix(crc16_update(static_cast<uint16_t>(b * 257u), static_cast<uint8_t>(b)));
+  for (uint16_t n = 0; n < 3000; ++n) {
+    const uint8_t id = kIds[rnd() & 15u];
+    uint8_t len = payload_len_for(id);
+    if (rnd() % 16u == 0) len = static_cast<uint8_t>(rnd() % 64u);  // wrong for the id, or too long
+    const uint8_t kind = static_cast<uint8_t>(rnd() & 3u);
+    for (uint8_t i = 0; i < len && i < proto::kMaxPayload; ++i) {
+      const uint32_t r = rnd();
+      payload[i] = kind == 0 ? static_cast<uint8_t>(r) : kind == 1 ? static_cast<uint8_t>((r & 3u) ? 0 : r)
+                 : kind == 2 ? static_cast<uint8_t>((r & 3u) ? 0xFF : r) : static_cast<uint8_t>(r & 1u);
+    }
+    const uint8_t seq = static_cast<uint8_t>(rnd());
+    const uint8_t w = encode_frame(id, seq, payload, len, out);
+    mix(w);
+    for (uint8_t i = 0; i < w; ++i) mix(out[i]);
+    if (w == 0) continue;
+    mix(crc16(payload, len, static_cast<uint16_t>(rnd())));
+    const uint8_t how = static_cast<uint8_t>(rnd() % 8u);
+    if (how == 1) out[rnd() % (w - 1u)] ^= static_cast<uint8_t>(1u << (rnd() & 7u));  // a flipped bit
+    if (how == 2) { feed_all(out, static_cast<uint8_t>(rnd() % w)); feed_all(out + w - 1, 1); mix_counters(); continue; }  // truncated
+    if (how == 3) { feed_all(out, static_cast<uint8_t>(w - 1)); mix_counters(); continue; }  // its delimiter lost: runs into the next
+    if (how == 4) {  // junk of up to 80 nonzero bytes first
+      uint8_t junk[80];
+      const uint8_t k = static_cast<uint8_t>(rnd() % 80u);
+      for (uint8_t i = 0; i < k; ++i) junk[i] = static_cast<uint8_t>(rnd() | 1u);
+      feed_all(junk, k);
+    }
+    if (how == 5) out[rnd() % (w - 1u)] = 0;  // a zero inside
+    if (how == 6) rx.resync();
+    feed_all(out, w);
+    mix_counters();
+  }
+  hex32(acc);
+  put('\n');
+  // cycles: one FEEDBACK frame through the parser (whole), one 53-byte encode
+  for (uint8_t i = 0; i < 9; ++i) payload[i] = static_cast<uint8_t>(0x31 + 17 * i);
+  const uint8_t w = encode_frame(0x0B, 7, payload, 9, out);
+  const uint8_t* p = out;
+  uint16_t t0 = now();
+  const bool ok = rx.feed(p, out + w);
+  uint16_t t1 = now();
+  put(ok ? 'F' : 'f'); put(' '); hex32(static_cast<uint16_t>(t1 - t0)); put('\n');
+  for (uint8_t i = 0; i < 53; ++i) payload[i] = static_cast<uint8_t>(i % 5u ? 0x40 + i : 0);
+  t0 = now();
+  encode_frame(0x86, 9, payload, 53, out);
+  t1 = now();
+  put('E'); put(' '); hex32(static_cast<uint16_t>(t1 - t0)); put('\n');
+#ifdef __AVR__
+  __asm__ volatile("cli\n\tsleep");
+#endif
+  return 0;
+}
+"""
+
+
+def test_avr_framing_matches_the_host_bit_for_bit(tmp_path):
+    src = tmp_path / "frame_check.cpp"
+    src.write_text(SRC)
+    host = tmp_path / "host"
+    subprocess.run(["g++", "-std=c++14", "-O2", "-I", str(CORE), str(src), str(CORE / "frame.cpp"), "-o", str(host)],
+                   check=True)
+    want = subprocess.run([str(host)], capture_output=True, text=True, check=True).stdout.split()[0]
+    elf = tmp_path / "avr.elf"
+    subprocess.run(["avr-g++", "-mmcu=atmega2560", "-std=gnu++14", "-Os", "-I", str(CORE), str(src),
+                    str(CORE / "frame.cpp"), "-o", str(elf)], check=True)
+    r = subprocess.run(["simavr", "-m", "atmega2560", "-f", "16000000", str(elf)], capture_output=True,
+                       text=True, timeout=300)
+    out = r.stdout + r.stderr
+    got = re.findall(r"[0-9a-f]{8}", out)
+    assert re.fullmatch(r"[0-9a-f]{8}", want) and got, (want, out)
+    assert got[0] == want
+    m = re.search(r"F ([0-9a-f]{8})", out)
+    assert m, out  # the FEEDBACK frame was accepted on the AVR
+    e = re.search(r"E ([0-9a-f]{8})", out)
+    print(f"AVR cycles: feed(FEEDBACK frame) {int(m.group(1), 16)}, encode_frame(53 bytes) {int(e.group(1), 16)}")
