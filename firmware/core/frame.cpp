@@ -30,20 +30,33 @@ uint16_t crc16_update(uint16_t crc, uint8_t byte) { return crc16_step(crc, byte)
 
 uint16_t crc16(const uint8_t* data, uint8_t len, uint16_t crc) {
 #if defined(__AVR__)
-  // crc16_step in a loop, 15 cycles a byte (avr-gcc's loop around crc16_step: 25).
+  // crc16_step in a loop, 12.5 cycles a byte (avr-gcc's loop around crc16_step: 25): two bytes
+  // a turn, the table's pages alternating as in Encoder::run (an odd count enters at B).
   if (len == 0) return crc;
-  uint8_t hi = static_cast<uint8_t>(crc >> 8), lo = static_cast<uint8_t>(crc & 0xFFu);
+  uint8_t hi = static_cast<uint8_t>(crc >> 8), lo = static_cast<uint8_t>(crc & 0xFFu), m;
   __asm__ volatile(
-      "1:\tld r30, %a[p]+\n\t"
-      "eor r30, %[hi]\n\t"
       "ldi r31, hi8(%[t])\n\t"
+      "lsr %[n]\n\t"
+      "brcc 1f\n\t"
+      "inc %[n]\n\t"
+      "mov %[m], %[lo]\n\t"
+      "inc r31\n\t"
+      "rjmp 3f\n"
+      "1:\tld r30, %a[p]+\n\t"  // A: page hi, then lo; the low byte into m
+      "eor r30, %[hi]\n\t"
       "lpm %[hi], Z\n\t"
       "eor %[hi], %[lo]\n\t"
       "inc r31\n\t"
+      "lpm %[m], Z\n"
+      "3:\tld r30, %a[p]+\n\t"  // B: page lo, then hi; the low byte into lo
+      "eor r30, %[hi]\n\t"
       "lpm %[lo], Z\n\t"
+      "dec r31\n\t"
+      "lpm %[hi], Z\n\t"
+      "eor %[hi], %[m]\n\t"
       "dec %[n]\n\t"
       "brne 1b"
-      : [hi] "+r"(hi), [lo] "+r"(lo), [p] "+e"(data), [n] "+r"(len)
+      : [hi] "+r"(hi), [lo] "+r"(lo), [m] "=&r"(m), [p] "+e"(data), [n] "+r"(len)
       : [t] "i"(&kCrcTables)
       : "r30", "r31", "memory");
   return static_cast<uint16_t>(static_cast<uint16_t>(hi << 8) | lo);
@@ -65,40 +78,62 @@ struct Encoder {
   // n > 0 bytes from src: CRC and COBS.
   __attribute__((always_inline)) void run(const uint8_t* src, uint8_t n) {
 #if defined(__AVR__)
-    // Per byte (18.5 cycles, 25 for a zero; avr-gcc's loop: 35): store it; a zero becomes
-    // the new code byte slot and the old one (start - 1) gets p - start (Z is free then: the
-    // byte, r30, is 0); then crc16_step with the byte in r30. Two bytes a turn; an odd count
-    // enters at the second.
-#define WRIST_ENC_BYTE(L)                 \
-  "ld r30, %a[src]+\n\t"                  \
-  "st %a[p]+, r30\n\t"                    \
-  "cpse r30, __zero_reg__\n\t"            \
-  "rjmp " #L "f\n\t"                      \
-  "movw r30, %A[s]\n\t"                   \
-  "movw %A[s], %A[p]\n\t"                 \
-  "mov __tmp_reg__, %A[p]\n\t"            \
-  "sub __tmp_reg__, r30\n\t"              \
-  "st -Z, __tmp_reg__\n\t"                \
-  "clr r30\n" #L ":\t"                     \
-  "eor r30, %[hi]\n\t"                    \
-  "ldi r31, hi8(%[t])\n\t"                \
-  "lpm %[hi], Z\n\t"                      \
-  "eor %[hi], %[lo]\n\t"                  \
-  "inc r31\n\t"                           \
-  "lpm %[lo], Z\n\t"
+    // Per byte (16.5 cycles, 27 for a zero; avr-gcc's loop: 35): store it; a zero (tested by
+    // tst/breq, taken only for a zero) becomes the new code byte slot out of the loop, where the
+    // old one (start - 1) gets p - start (Z is free then: the byte, r30, is 0); then the CRC
+    // step with the byte in r30. The table's two pages alternate: byte A looks up hi then lo
+    // (r31: page hi -> page lo), byte B lo then hi (back), so r31 is not reloaded a byte; the
+    // low CRC byte is in lo after B and in m after A. Two bytes a turn; an odd count enters at B.
+    uint8_t m;
     __asm__ volatile(
-        "lsr %[n]\n\t"  // turns: n / 2, plus one at the second byte when n is odd
+        "ldi r31, hi8(%[t])\n\t"
+        "lsr %[n]\n\t"  // turns: n / 2, plus one entered at B when n is odd
         "brcc 1f\n\t"
         "inc %[n]\n\t"
+        "mov %[m], %[lo]\n\t"
+        "inc r31\n\t"
         "rjmp 3f\n"
-        "1:\t" WRIST_ENC_BYTE(2)
-        "3:\t" WRIST_ENC_BYTE(4)
+        "1:\tld r30, %a[src]+\n\t"  // byte A (r31: page hi, low CRC byte in lo)
+        "st %a[p]+, r30\n\t"
+        "tst r30\n\t"
+        "breq 5f\n"
+        "2:\teor r30, %[hi]\n\t"
+        "lpm %[hi], Z\n\t"
+        "eor %[hi], %[lo]\n\t"
+        "inc r31\n\t"
+        "lpm %[m], Z\n"
+        "3:\tld r30, %a[src]+\n\t"  // byte B (r31: page lo, low CRC byte in m)
+        "st %a[p]+, r30\n\t"
+        "tst r30\n\t"
+        "breq 6f\n"
+        "4:\teor r30, %[hi]\n\t"
+        "lpm %[lo], Z\n\t"
+        "dec r31\n\t"
+        "lpm %[hi], Z\n\t"
+        "eor %[hi], %[m]\n\t"
         "dec %[n]\n\t"
-        "brne 1b"
-        : [hi] "+r"(hi), [lo] "+r"(lo), [p] "+x"(p), [s] "+r"(start), [src] "+e"(src), [n] "+r"(n)
+        "brne 1b\n\t"
+        "rjmp 9f\n"
+        "5:\tmovw r30, %A[s]\n\t"  // a zero at A: close the code, back with r30 = 0, r31 = page hi
+        "movw %A[s], %A[p]\n\t"
+        "mov __tmp_reg__, %A[p]\n\t"
+        "sub __tmp_reg__, r30\n\t"
+        "st -Z, __tmp_reg__\n\t"
+        "clr r30\n\t"
+        "ldi r31, hi8(%[t])\n\t"
+        "rjmp 2b\n"
+        "6:\tmovw r30, %A[s]\n\t"  // the same at B, r31 = page lo
+        "movw %A[s], %A[p]\n\t"
+        "mov __tmp_reg__, %A[p]\n\t"
+        "sub __tmp_reg__, r30\n\t"
+        "st -Z, __tmp_reg__\n\t"
+        "clr r30\n\t"
+        "ldi r31, hi8(%[t]+256)\n\t"
+        "rjmp 4b\n"
+        "9:\n"
+        : [hi] "+r"(hi), [lo] "+r"(lo), [m] "=&r"(m), [p] "+x"(p), [s] "+r"(start), [src] "+e"(src), [n] "+r"(n)
         : [t] "i"(&kCrcTables)
         : "r30", "r31", "memory");
-#undef WRIST_ENC_BYTE
 #else
     uint16_t crc = static_cast<uint16_t>(static_cast<uint16_t>(hi << 8) | lo);
     for (; n != 0; --n) {
@@ -158,8 +193,24 @@ void FrameParser::resync() {
 
 namespace {
 // Copies up to n bytes from src to dst, stopping before a zero; returns the count copied.
-// About 9 cycles a byte on the AVR.
 __attribute__((always_inline)) inline uint8_t copy_nonzero(uint8_t* dst, const uint8_t* src, uint8_t n) {
+#if defined(__AVR__)
+  // 9 cycles a byte (avr-gcc's loop: 11)
+  if (n == 0) return 0;
+  uint8_t left = n, b;
+  __asm__ volatile(
+      "1:\tld %[b], %a[src]+\n\t"
+      "tst %[b]\n\t"
+      "breq 2f\n\t"
+      "st %a[dst]+, %[b]\n\t"
+      "dec %[left]\n\t"
+      "brne 1b\n"
+      "2:\n"
+      : [b] "=&r"(b), [left] "+r"(left), [src] "+e"(src), [dst] "+e"(dst)
+      :
+      : "memory");
+  return static_cast<uint8_t>(n - left);
+#else
   uint8_t k = 0;
   for (; k != n; ++k) {
     const uint8_t b = *src++;
@@ -167,6 +218,7 @@ __attribute__((always_inline)) inline uint8_t copy_nonzero(uint8_t* dst, const u
     *dst++ = b;
   }
   return k;
+#endif
 }
 }  // namespace
 
@@ -244,15 +296,20 @@ bool FrameParser::finish() {
     return false;
   }
   const uint8_t plen = static_cast<uint8_t>(body - 2);
-  switch (proto::check_payload(d[0], plen, accept_)) {
-    case proto::Check::kUnknownId:
+  // The FEEDBACK frame (1 kHz) as check_payload takes it, without its chain of id compares.
+  static_assert(proto::Feedback::kMinSize == proto::Feedback::kMaxSize, "fixed-size feedback");
+  const bool feedback_ok =
+      d[0] == proto::Feedback::kId && plen == proto::Feedback::kMinSize && accept_ != proto::Accept::kMcuToHost;
+  if (!feedback_ok) {
+    const proto::Check c = proto::check_payload(d[0], plen, accept_);
+    if (c == proto::Check::kUnknownId) {
       ++counters_.unknown_id;
       return false;
-    case proto::Check::kBadLength:
+    }
+    if (c == proto::Check::kBadLength) {
       ++counters_.bad_length;
       return false;
-    case proto::Check::kOk:
-      break;
+    }
   }
   payload_len_ = plen;
   crc_ = got;
