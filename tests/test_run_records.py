@@ -73,8 +73,10 @@ def _pil_problem() -> str | None:
         from wristctl.link.client import fault_names
 
         with Client.open("pil") as c:
-            # the load of the tests below: telemetry every tick (run's default), the motors moving
-            c.set_param("telemetry.divider", 1)
+            # the load of the tests below: the run's own telemetry rate on this device, the motors moving
+            from wristctl.cmd_device import telemetry_divider_for
+
+            c.set_param("telemetry.divider", telemetry_divider_for(c.hello_info))
             c.command("arm")
             tel = c.telemetry(timeout=1.0)
             if tel and tel[-1]["state"] == "armed":
@@ -168,8 +170,8 @@ def test_sigkill_keeps_every_sample_up_to_100ms_before_the_kill(twin, tmp_path):
     gap_ms = ((((t_kill - int(t_us[-1])) + (1 << 31)) & 0xFFFFFFFF) - (1 << 31)) / 1000.0
     print(f"\n{twin.kind}: {len(t_us)} samples on disk, the last {gap_ms:.1f} ms before the kill")
     assert gap_ms <= 100.0
-    # every sample up to the last one: one per 1 ms tick, none missing
-    assert np.all(np.diff(t_us) == 1000)
+    # every sample up to the last one: one per telemetry period (the run's divider of the 1 ms tick), none missing
+    assert np.all(np.diff(t_us) == 1000 * meta["telemetry_divider"])
     assert ts["t_s"][-1] > 0.3
     # and wristctl report reports them (metrics computed from the partial run)
     r = CliRunner().invoke(report, [str(folder), "--json"])

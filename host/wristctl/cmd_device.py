@@ -387,6 +387,14 @@ The run folder keeps everything recorded up to then (see docs/real-wrist.md).
 """
 
 
+def telemetry_divider_for(hello_info: dict) -> int:
+    """The run's telemetry divider when none is given: every tick (1 kHz) on the virtual device;
+    every 2nd tick (500 Hz) on the ATmega2560, where each telemetry frame costs ~2,200 cycles to
+    encode and ~40 a byte to send (about a third of the CPU at 1 kHz beside the 1 kHz controller:
+    wristctl bench avr --json; README, 'The firmware on the Mega')."""
+    return 2 if str(hello_info.get("board", "")).startswith("avr") else 1
+
+
 def _is_real_camera(spec: str) -> bool:
     return spec not in SIM_CAMERAS
 
@@ -469,7 +477,9 @@ def confirm_arm(port: str, traj_name: str, traj, yes: bool, stream_in=None) -> N
 @click.option("--speed", default=1.0, show_default=True, type=float, help="--port sim: simulated seconds per wall second")
 @click.option("--pose-socket", default=None, help="pose side channel of a virtual device started elsewhere (wristctl vdev --json)")
 @click.option("--duration", default=None, type=float, help="override the trajectory's duration (s)")
-@click.option("--telemetry-divider", default=1, show_default=True, type=int, help="telemetry every N ticks (1: 1 kHz)")
+@click.option("--telemetry-divider", default=None, type=click.IntRange(1, 255),
+              help="telemetry (and the recorded time series) every N ticks; default 1 (1 kHz) on the virtual device, "
+                   "2 (500 Hz) on the ATmega2560 or its PIL twin")
 @click.option("--home-tolerance", "home_tol_deg", default=5.0, show_default=True, type=float,
               help="camera feeds: the rest pose must read within this many deg before and after pretension")
 @click.option("--yes", "-y", is_flag=True, help="arm without asking (a real device asks for confirmation on a terminal)")
@@ -507,6 +517,8 @@ def run(port, baud, force, trajectory, controller, camera, calibration_path, con
         pose_socket = pose_socket or (twin.pose_socket if twin is not None else None)
         cam = _open_camera(camera, client, pose_socket, calibration_path, cfg)
         hello_info = {k: v for k, v in (client.hello_info or {}).items()}
+        if telemetry_divider is None:
+            telemetry_divider = telemetry_divider_for(hello_info)
         if twin is None or force_confirm:
             confirm_arm(port, trajectory, traj, yes)
         meta = {"trajectory": trajectory, "controller": controller, "engine": "device", "camera": camera, "port": port,
@@ -514,6 +526,7 @@ def run(port, baud, force, trajectory, controller, camera, calibration_path, con
                 "twin": ({"kind": twin.kind, "port": twin.port, **{k: v for k, v in twin.info.items() if k in ("pid", "board")}}
                          if twin is not None else None),
                 "hello": hello_info, "config_matches_firmware": not hello_info.get("problems"),
+                "telemetry_divider": telemetry_divider,
                 "config_source": cfg.source, "camera_feed": cam.describe()}
         if isinstance(cam, LiveCamera):
             meta["camera_calibration"] = cam.calibration.to_json()
