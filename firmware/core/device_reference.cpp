@@ -121,6 +121,34 @@ __attribute__((noinline)) void mul_div4096(int32_t v, uint16_t k, int32_t& q, ui
 
 constexpr uint32_t kTickUs = 1000;       // the board's tick period (the fraction's fast step)
 
+// ---- the usual segment, T = 10,000 us: no division at all ------------------------------------
+// slope_q24(d, 10000) = d 2^10 10^6 / 10^4 = d 102400 exactly (no rounding); it fits int32 iff
+// |d| <= 20971 (2^31 / 102400 = 20971.5), else 0. kEvenUnits: d, or 0 where the slope is 0.
+constexpr uint32_t kEvenUs = 10000;
+inline int16_t even_units(int32_t d) { return mag16(d) <= 20971u ? static_cast<int16_t>(d) : 0; }
+// u 102400 (|u| <= 41942 fits 16 bits as a magnitude): (|u| 25600) 4, one 16x16 product
+inline int32_t times102400(int16_t u) {
+  const uint32_t p = mul16u(static_cast<uint16_t>(u < 0 ? -u : u), 25600u) << 2;
+  return u < 0 ? static_cast<int32_t>(0u - p) : static_cast<int32_t>(p);
+}
+// With T = T2 = 10000 and s01 = u01 102400, s12 = u12 102400, j = u12 - u01:
+//   acc = div_round(j 102400 62500, 10000) = j 640000 exactly, kept 0 unless |j| 102400 < 10000 2^16
+//         (j < 6400) and |j| 640000 fits int32 (|j| <= 3355: 2^31 / 640000 = 3355.4);
+//   dv  = j 102400 where it fits int32 (|j| <= 20971), else 0.
+// floor(1000 2^12 / 10000) = 409, remainder 6000 (the fraction's tick step).
+// floor(x / 1000): by subtraction below 10,000 (the usual segment: at most 9 steps)
+inline uint16_t div1000(uint16_t x) {
+  if (x >= 10000u) return static_cast<uint16_t>(x / 1000u);
+  uint8_t q = 0;
+  while (x >= 1000u) {
+    x = static_cast<uint16_t>(x - 1000u);
+    ++q;
+  }
+  return q;
+}
+constexpr uint16_t kEvenQstep = 409, kEvenRstep = 6000;
+static_assert(kEvenQstep * kEvenUs + kEvenRstep == (kTickUs << 12) && kEvenRstep < kEvenUs, "even step");
+
 }  // namespace
 
 void Device::compute_segment(Segment& s, uint16_t head, bool has_next) const {
@@ -130,7 +158,22 @@ void Device::compute_segment(Segment& s, uint16_t head, bool has_next) const {
   const uint32_t T = e1.t_us - e0.t_us;
   const uint32_t T2 = has_next ? e2.t_us - e1.t_us : T;
   const bool even = T == T2 && T <= 0xFFFFu;
-  for (int a = 0; a < kAxes; ++a) {
+  const bool even10k = T == kEvenUs && T2 == kEvenUs;
+  for (int a = 0; a < kAxes && even10k; ++a) {
+    const int16_t u01 = even_units(static_cast<int32_t>(e1.a[a]) - e0.a[a]);
+    const int16_t u12 = has_next ? even_units(static_cast<int32_t>(e2.a[a]) - e1.a[a]) : 0;
+    const int16_t j = has_next ? static_cast<int16_t>(u12 - u01) : 0;  // |j| <= 41942
+    const uint16_t mj = static_cast<uint16_t>(j < 0 ? -j : j);
+    int32_t acc = 0;
+    if (mj <= 3355u) {
+      const uint32_t p = mul16u(mj, 10000u) << 6;  // |j| 640000
+      acc = j < 0 ? static_cast<int32_t>(0u - p) : static_cast<int32_t>(p);
+    }
+    s.s01[a] = Rate{times102400(u01)};
+    s.dv[a] = mj <= 20971u ? times102400(j) : 0;
+    s.acc[a] = Accel{acc};
+  }
+  for (int a = 0; a < kAxes && !even10k; ++a) {
     int32_t s12 = 0, acc = 0, dv = 0;
     const int32_t s01 = slope_q24(static_cast<int32_t>(e1.a[a]) - e0.a[a], T);
     if (has_next) {
@@ -160,7 +203,13 @@ void Device::compute_segment(Segment& s, uint16_t head, bool has_next) const {
   // tick steps for segments longer than a tick (and at most 65535 us: a 16-bit remainder)
   s.steps = T > kTickUs && T <= 0xFFFFu;
   s.T = static_cast<uint16_t>(T);
-  const uint16_t qstep = s.steps ? udiv32_16(kTickUs << 12, s.T, s.f_rstep) : 0;  // < 4096
+  uint16_t qstep = 0;  // < 4096
+  if (T == kEvenUs) {
+    qstep = kEvenQstep;
+    s.f_rstep = kEvenRstep;
+  } else if (s.steps) {
+    qstep = udiv32_16(kTickUs << 12, s.T, s.f_rstep);
+  }
   for (int a = 0; a < kAxes && s.steps; ++a) {
     // vel = s01 + round(dv k / 4096), |k| <= 2048, must not saturate: |s01| + |dv| / 2 + 1 < 2^31
     const uint32_t m01 = s.s01[a].raw < 0 ? 0u - static_cast<uint32_t>(s.s01[a].raw) : static_cast<uint32_t>(s.s01[a].raw);
@@ -193,9 +242,10 @@ __attribute__((noinline)) bool Device::segment_at(Segment& s, const TargetPoint&
   const int16_t k = static_cast<int16_t>(frac12 - 2048);
   const bool carry = s.steps && T == s.T;  // (then T <= 65535: frac12 and rem as computed here)
   uint16_t unused = 0;
-  const uint16_t qstep = carry ? udiv32_16(kTickUs << 12, s.T, unused) : 0;  // f_qstep (not stored: RAM)
+  uint16_t qstep = 0;  // f_qstep (not stored: RAM)
+  if (carry) qstep = s.T == kEvenUs ? kEvenQstep : udiv32_16(kTickUs << 12, s.T, unused);
   s.f_rem = static_cast<uint16_t>(rem);
-  if (carry) s.ticks = static_cast<uint8_t>(static_cast<uint16_t>(T - dt - 1u) / 1000u);  // after this one, before e1
+  if (carry) s.ticks = static_cast<uint8_t>(div1000(static_cast<uint16_t>(T - dt - 1u)));  // after this one, before e1
   for (int a = 0; a < kAxes; ++a) {
     // e0 + d frac12 / 4096 in Q28 (angle16 << 14): |d| frac12 4 is one 16x16 product (|d| <= 65535)
     const int32_t d = static_cast<int32_t>(e1.a[a]) - static_cast<int32_t>(e0.a[a]);
@@ -408,7 +458,16 @@ void Device::background() {
   if (p.primed) return;
   // The reference at the segment's first tick, if the ticks keep coming every kTickUs after now_us_.
   uint32_t first = now_us_ + kTickUs;
-  if (later(e0.t_us, first)) first += ((e0.t_us - first + kTickUs - 1u) / kTickUs) * kTickUs;
+  if (later(e0.t_us, first)) {  // first += ceil(x / kTickUs) kTickUs: by addition up to 20 ticks
+    const uint32_t x = e0.t_us - first;
+    if (x <= 20u * kTickUs) {
+      uint16_t add = 0;
+      while (add < static_cast<uint16_t>(x)) add = static_cast<uint16_t>(add + kTickUs);
+      first += add;
+    } else {
+      first += ((x + kTickUs - 1u) / kTickUs) * kTickUs;
+    }
+  }
   const uint32_t dt = first - e0.t_us;
   if (dt < e1.t_us - e0.t_us) {
     AxisRef r[kAxes];
