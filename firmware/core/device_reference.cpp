@@ -126,16 +126,21 @@ constexpr uint32_t kTickUs = 1000;       // the board's tick period (the fractio
 // |d| <= 20971 (2^31 / 102400 = 20971.5), else 0. kEvenUnits: d, or 0 where the slope is 0.
 constexpr uint32_t kEvenUs = 10000;
 inline int16_t even_units(int32_t d) { return mag16(d) <= 20971u ? static_cast<int16_t>(d) : 0; }
-// u 102400 (|u| <= 41942 fits 16 bits as a magnitude): (|u| 25600) 4, one 16x16 product
+// +-m c for m c < 2^31 (one 16x16 product)
+inline int32_t smul16u(bool neg, uint16_t m, uint16_t c) {
+  const uint32_t p = mul16u(m, c);
+  return neg ? static_cast<int32_t>(0u - p) : static_cast<int32_t>(p);
+}
+// u 102400 for |u| <= 20971: (2 |u|) 51200
 inline int32_t times102400(int16_t u) {
-  const uint32_t p = mul16u(static_cast<uint16_t>(u < 0 ? -u : u), 25600u) << 2;
-  return u < 0 ? static_cast<int32_t>(0u - p) : static_cast<int32_t>(p);
+  return smul16u(u < 0, static_cast<uint16_t>((u < 0 ? -u : u) << 1), 51200u);
 }
 // With T = T2 = 10000 and s01 = u01 102400, s12 = u12 102400, j = u12 - u01:
 //   acc = div_round(j 102400 62500, 10000) = j 640000 exactly, kept 0 unless |j| 102400 < 10000 2^16
 //         (j < 6400) and |j| 640000 fits int32 (|j| <= 3355: 2^31 / 640000 = 3355.4);
-//   dv  = j 102400 where it fits int32 (|j| <= 20971), else 0.
-// floor(1000 2^12 / 10000) = 409, remainder 6000 (the fraction's tick step).
+//   dv  = j 102400 where it fits int32 (|j| <= 20971), else 0 (jd: j or 0).
+// floor(1000 2^12 / 10000) = 409, remainder 6000 (the fraction's tick step); the velocity's tick
+// steps floor(dv k / 4096) = jd 25 k exactly (102400 = 4096 25), remainder 0: jd 10225, jd 10250.
 // floor(x / 1000): by subtraction below 10,000 (the usual segment: at most 9 steps)
 inline uint16_t div1000(uint16_t x) {
   if (x >= 10000u) return static_cast<uint16_t>(x / 1000u);
@@ -151,29 +156,55 @@ static_assert(kEvenQstep * kEvenUs + kEvenRstep == (kTickUs << 12) && kEvenRstep
 
 }  // namespace
 
+// The usual segment (T = T2 = 10000, or T = 10000 and no e2): coefficients and the velocity's
+// tick steps, all from 16x16 products (above); the steps' validity as compute_segment's loop
+// (an axis' steps written while the axes before it were valid). Seg: Device::Segment (private).
+template <class Seg>
+static __attribute__((noinline)) bool even_segment(Seg& s, const TargetPoint& e0, const TargetPoint& e1, const TargetPoint& e2,
+                                            bool has_next) {
+  bool steps = true;
+  for (int a = 0; a < kAxes; ++a) {
+    const int16_t u01 = even_units(static_cast<int32_t>(e1.a[a]) - e0.a[a]);
+    const int16_t u12 = has_next ? even_units(static_cast<int32_t>(e2.a[a]) - e1.a[a]) : 0;
+    const int16_t j = has_next ? static_cast<int16_t>(u12 - u01) : 0;  // |j| <= 41942
+    const uint16_t mj = static_cast<uint16_t>(j < 0 ? -j : j);
+    const bool fits = mj <= 20971u;  // dv = j 102400 (else 0)
+    s.acc[a] = Accel{mj <= 3355u ? smul16u(j < 0, static_cast<uint16_t>(mj << 4), 40000u) : 0};  // j 640000
+    const int32_t s01 = times102400(u01), dv = fits ? times102400(j) : 0;
+    s.s01[a] = Rate{s01};
+    s.dv[a] = dv;
+    if (!steps) continue;
+    const uint32_t m01 = s01 < 0 ? 0u - static_cast<uint32_t>(s01) : static_cast<uint32_t>(s01);
+    const uint32_t mdv = dv < 0 ? 0u - static_cast<uint32_t>(dv) : static_cast<uint32_t>(dv);
+    steps = m01 + mdv / 2u + 1u <= 0x7FFFFFFFu;
+    const uint16_t md = fits ? mj : 0;
+    s.step[0][a].vel = smul16u(j < 0, md, 25u * kEvenQstep);
+    s.step[1][a].vel = smul16u(j < 0, md, 25u * (kEvenQstep + 1u));
+    s.step[0][a].vel_r = 0;
+    s.step[1][a].vel_r = 0;
+  }
+  return steps;
+}
+
 void Device::compute_segment(Segment& s, uint16_t head, bool has_next) const {
   const TargetPoint& e0 = targets_[head];
   const TargetPoint& e1 = targets_[(head + 1) % kTargetCapacity];
   const TargetPoint& e2 = targets_[(head + 2) % kTargetCapacity];
   const uint32_t T = e1.t_us - e0.t_us;
   const uint32_t T2 = has_next ? e2.t_us - e1.t_us : T;
-  const bool even = T == T2 && T <= 0xFFFFu;
-  const bool even10k = T == kEvenUs && T2 == kEvenUs;
-  for (int a = 0; a < kAxes && even10k; ++a) {
-    const int16_t u01 = even_units(static_cast<int32_t>(e1.a[a]) - e0.a[a]);
-    const int16_t u12 = has_next ? even_units(static_cast<int32_t>(e2.a[a]) - e1.a[a]) : 0;
-    const int16_t j = has_next ? static_cast<int16_t>(u12 - u01) : 0;  // |j| <= 41942
-    const uint16_t mj = static_cast<uint16_t>(j < 0 ? -j : j);
-    int32_t acc = 0;
-    if (mj <= 3355u) {
-      const uint32_t p = mul16u(mj, 10000u) << 6;  // |j| 640000
-      acc = j < 0 ? static_cast<int32_t>(0u - p) : static_cast<int32_t>(p);
-    }
-    s.s01[a] = Rate{times102400(u01)};
-    s.dv[a] = mj <= 20971u ? times102400(j) : 0;
-    s.acc[a] = Accel{acc};
+  s.head = head;
+  s.t0 = e0.t_us;
+  s.has_next = has_next;
+  s.live = false;
+  s.primed = false;
+  s.T = static_cast<uint16_t>(T);
+  if (T == kEvenUs && T2 == kEvenUs) {
+    s.steps = even_segment(s, e0, e1, e2, has_next);
+    s.f_rstep = kEvenRstep;
+    return;
   }
-  for (int a = 0; a < kAxes && !even10k; ++a) {
+  const bool even = T == T2 && T <= 0xFFFFu;
+  for (int a = 0; a < kAxes; ++a) {
     int32_t s12 = 0, acc = 0, dv = 0;
     const int32_t s01 = slope_q24(static_cast<int32_t>(e1.a[a]) - e0.a[a], T);
     if (has_next) {
@@ -195,21 +226,9 @@ void Device::compute_segment(Segment& s, uint16_t head, bool has_next) const {
     s.dv[a] = dv;
     s.acc[a] = Accel{acc};
   }
-  s.head = head;
-  s.t0 = e0.t_us;
-  s.has_next = has_next;
-  s.live = false;
-  s.primed = false;
   // tick steps for segments longer than a tick (and at most 65535 us: a 16-bit remainder)
   s.steps = T > kTickUs && T <= 0xFFFFu;
-  s.T = static_cast<uint16_t>(T);
-  uint16_t qstep = 0;  // < 4096
-  if (T == kEvenUs) {
-    qstep = kEvenQstep;
-    s.f_rstep = kEvenRstep;
-  } else if (s.steps) {
-    qstep = udiv32_16(kTickUs << 12, s.T, s.f_rstep);
-  }
+  const uint16_t qstep = s.steps ? udiv32_16(kTickUs << 12, s.T, s.f_rstep) : 0;  // < 4096
   for (int a = 0; a < kAxes && s.steps; ++a) {
     // vel = s01 + round(dv k / 4096), |k| <= 2048, must not saturate: |s01| + |dv| / 2 + 1 < 2^31
     const uint32_t m01 = s.s01[a].raw < 0 ? 0u - static_cast<uint32_t>(s.s01[a].raw) : static_cast<uint32_t>(s.s01[a].raw);
