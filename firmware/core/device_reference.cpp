@@ -24,8 +24,9 @@ inline uint16_t mag16(int32_t v) { return static_cast<uint16_t>(v < 0 ? -v : v);
 // shift-subtract steps on a 16-bit remainder (a carry out of its shift means >= 2^16 > t), the
 // quotient bits shifted in where the dividend's bits leave. On the AVR in assembly (13 cycles a
 // step; avr-gcc 5.4 needs 25); the same values in C elsewhere.
-uint16_t udiv32_16(uint32_t n, uint16_t t, uint16_t& rem) {
-  uint16_t r = static_cast<uint16_t>(n >> 16), q = static_cast<uint16_t>(n);
+// (The dividend as its two halves, hi 2^16 + lo, hi < t.)
+__attribute__((noinline)) uint16_t udiv_hl(uint16_t hi, uint16_t lo, uint16_t t, uint16_t& rem) {
+  uint16_t r = hi, q = lo;
 #if defined(__AVR__)
   uint8_t i = 16;
   __asm__(
@@ -61,6 +62,9 @@ uint16_t udiv32_16(uint32_t n, uint16_t t, uint16_t& rem) {
   rem = r;
   return q;
 }
+inline uint16_t udiv32_16(uint32_t n, uint16_t t, uint16_t& rem) {
+  return udiv_hl(static_cast<uint16_t>(n >> 16), static_cast<uint16_t>(n), t, rem);
+}
 
 // div_round(+-m * C, T) (C <= 65536, 0 < T <= 0xFFFF) into out, exactly; false (out kept) when it
 // does not fit int32. With m = qm T + rm: m C / T = qm C + rm C / T, where both quotients fit
@@ -91,7 +95,9 @@ int32_t slope_q24(int32_t d, uint32_t T) {
 uint16_t frac12_div(uint32_t dt, uint32_t T, uint32_t& rem) {
   if (T <= 0xFFFFu && dt < T) {
     uint16_t r = 0;
-    const uint16_t q = udiv32_16(dt << 12, static_cast<uint16_t>(T), r);
+    // dt << 12 as its halves (dt < 2^16: no 32-bit shift loop)
+    const uint16_t dt16 = static_cast<uint16_t>(dt);
+    const uint16_t q = udiv_hl(static_cast<uint16_t>(dt16 >> 4), static_cast<uint16_t>(dt16 << 12), static_cast<uint16_t>(T), r);
     rem = r;
     return q;
   }
