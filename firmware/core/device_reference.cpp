@@ -166,7 +166,7 @@ static_assert(kEvenQstep * kEvenUs + kEvenRstep == (kTickUs << 12) && kEvenRstep
 // tick steps, all from 16x16 products (above); the steps' validity as compute_segment's loop
 // (an axis' steps written while the axes before it were valid). Seg: Device::Segment (private).
 template <class Seg>
-static __attribute__((noinline)) bool even_segment(Seg& s, const TargetPoint& e0, const TargetPoint& e1, const TargetPoint& e2,
+static __attribute__((noinline)) WRIST_TICK_HOT bool even_segment(Seg& s, const TargetPoint& e0, const TargetPoint& e1, const TargetPoint& e2,
                                             bool has_next) {
   bool steps = true;
   for (int a = 0; a < kAxes; ++a) {
@@ -254,7 +254,7 @@ void Device::compute_segment(Segment& s, uint16_t head, bool has_next) const {
 // tick steps carry on (f_rem, vel_r, the position's steps). True when they apply (the segment's
 // T, its steps valid). e0, e1 are the buffer's: a segment computed before a stop keeps its
 // coefficients when new points start at the same time (as ever), but its points are the new ones.
-__attribute__((noinline)) bool Device::segment_at(Segment& s, const TargetPoint& e0, const TargetPoint& e1, uint32_t T, uint32_t dt,
+__attribute__((noinline)) WRIST_TICK_HOT bool Device::segment_at(Segment& s, const TargetPoint& e0, const TargetPoint& e1, uint32_t T, uint32_t dt,
                         AxisRef ref[kAxes]) {
   uint32_t Tf = T, dtf = dt;
   while (Tf > (1UL << 19)) {
