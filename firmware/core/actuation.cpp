@@ -13,34 +13,65 @@ void act_reset(MotorState m[kMotors]) {
 
 namespace {
 
+// min(|x| >> 8, 32767) of a nonnegative-valued 32-bit magnitude u (u = |x| as unsigned, so
+// |INT32_MIN| = 2^31 saturates as sat_neg32's 2^31 - 1 does): from the high bytes, no 32-bit compare.
+__attribute__((always_inline)) inline int16_t q88_sat(uint32_t u) {
+    const uint8_t b3 = static_cast<uint8_t>(u >> 24), b2 = static_cast<uint8_t>(u >> 16);
+    if (b3 != 0 || (b2 & 0x80) != 0) return 32767;
+    return static_cast<int16_t>(static_cast<uint16_t>(u >> 8));
+}
+
 // One motor: move towards its target within the speed and acceleration limits.
 // a8 = the acceleration limit in Q8.8, clamped to [1, 32767] (the same for every motor).
-// Always inlined (twice per pair): the state stays in registers.
+// amax, vmax >= 0 (positive in the config); always inlined: the state stays in registers.
 __attribute__((always_inline)) inline uint8_t motor_step(const gen::Params& p, int16_t a8, int32_t target,
                                                          MotorState& s, int32_t& steps) {
     uint8_t flags = 0;
-    const int32_t vel = s.vel.raw, amax = p.act_amax.raw, vmax = p.act_vmax.raw;
-    const int32_t d = sat_sub32(target, s.pos.raw);
+    const int32_t vel = s.vel.raw, amax = p.act_amax.raw;
+    const int32_t pos0 = s.pos.raw;
+    const int32_t d = sat_sub32(target, pos0);
     int32_t v = d;  // reach the target this tick if the limits allow
-    if ((vel > 0 && d > 0) || (vel < 0 && d < 0)) {
+    bool braked = false;
+    if (vel != 0 && d != 0 && static_cast<int8_t>(static_cast<uint8_t>(static_cast<uint32_t>(vel) >> 24) ^
+                                                  static_cast<uint8_t>(static_cast<uint32_t>(d) >> 24)) >= 0) {
+        // moving towards the target (vel, d nonzero, of one sign).
         // braking: already too fast to stop within the distance left (v^2 >= 2 a |d|),
         // in Q8.8 so that both products are 16x16 -> 32 bits
-        const int16_t v8 = static_cast<int16_t>(clamp32(sar32<8>(abs32(vel)), 0, 32767));
-        const int16_t d8 = static_cast<int16_t>(clamp32(sar32<8>(abs32(d)), 0, 32767));
-        if (mul_ss16(v8, v8) >= sat_shl32<1>(mul_ss16(a8, d8))) v = vel > 0 ? vel - amax : vel + amax;
+        const bool fwd = vel > 0;
+        const uint32_t uv = fwd ? static_cast<uint32_t>(vel) : 0u - static_cast<uint32_t>(vel);
+        const uint32_t ud = fwd ? static_cast<uint32_t>(d) : 0u - static_cast<uint32_t>(d);
+        const int16_t v8 = q88_sat(uv), d8 = q88_sat(ud);
+        // a8 in [1, 32767], d8 in [0, 32767]: 2 a8 d8 < 2^31, no saturation
+        if (static_cast<uint32_t>(mul_ss16(v8, v8)) >= (static_cast<uint32_t>(mul_ss16(a8, d8)) << 1)) {
+            // vel -+ amax: one of the acceleration limits (amax >= 0), so that check passes
+            v = fwd ? vel - amax : vel + amax;
+            braked = true;
+        }
     }
-    // |vel| <= vmax and amax, vmax are Q15_16 parameters below 2^15: vel +- amax cannot overflow
-    const int32_t vlo = vel - amax, vhi = vel + amax;
-    if (v < vlo || v > vhi) {
-        v = v < vlo ? vlo : vhi;
-        flags |= kActAccel;
+    if (!braked) {
+        // |vel| <= vmax and amax, vmax are Q15_16 parameters below 2^15: vel +- amax cannot overflow
+        const int32_t vlo = vel - amax;
+        if (v < vlo) {
+            v = vlo;
+            flags |= kActAccel;
+        } else {
+            const int32_t vhi = vel + amax;
+            if (v > vhi) {
+                v = vhi;
+                flags |= kActAccel;
+            }
+        }
     }
-    if (v > vmax || v < -vmax) {
-        v = v > vmax ? vmax : -vmax;
+    const int32_t vmax = p.act_vmax.raw;
+    if (v > vmax) {
+        v = vmax;
+        flags |= kActSpeed;
+    } else if (v < -vmax) {
+        v = -vmax;
         flags |= kActSpeed;
     }
     s.vel = Steps{v};
-    const int32_t pos = sat_add32(s.pos.raw, v);
+    const int32_t pos = sat_add32(pos0, v);
     s.pos = Steps{pos};
     steps = rshr32<16>(pos);
     return flags;
@@ -51,8 +82,15 @@ __attribute__((always_inline)) inline uint8_t motor_step(const gen::Params& p, i
 // config whose tension span does not fit) and dl in the table's m * 2^21.
 inline int32_t target_of(const gen::Params& p, Force tension, int16_t dl21) {
     static_assert(10 + 7 - 16 == 1 && gen::kDlFracBits - 3 - 16 == 2, "the product shifts below");
-    const int32_t dt = sar32<24 - 10>(tension.raw - p.act_pre.raw);  // T, T_pre in [0, 128) N
-    const int16_t t10 = static_cast<int16_t>(clamp32(dt, -32768, 32767));
+    const int32_t x = tension.raw - p.act_pre.raw;  // T, T_pre in [0, 128) N
+    // x >> 14 fits 16 bits iff x's top three bits agree: (top byte + 0x20) mod 256 < 0x40
+    const uint8_t top = static_cast<uint8_t>(static_cast<uint32_t>(x) >> 24);
+    int16_t t10;
+    if (static_cast<uint8_t>(top + 0x20) >= 0x40) {
+        t10 = static_cast<int8_t>(top) < 0 ? -32768 : 32767;
+    } else {
+        t10 = static_cast<int16_t>(sar32<24 - 10>(x));
+    }
     return sar32<1>(mul_ss16(t10, p.act_steps_per_n.raw)) - sar32<2>(mul_ss16(dl21, p.act_steps_per_m.raw));
 }
 
@@ -71,14 +109,10 @@ uint8_t act_steps(const gen::Params& p, const Tables& t, const Force tension[kMo
         // makes the same move, bit for bit.
         const int j = i + 1;
         const bool same = tension[j] == tension[i] && dl[j] == dl[i] && m[j].pos == m[i].pos && m[j].vel == m[i].vel;
-        MotorState s = m[i];
-        int32_t st = 0;
-        flags = static_cast<uint8_t>(flags | motor_step(p, a8, target_of(p, tension[i], dl[i]), s, st));
-        m[i] = s;
-        steps[i] = st;
+        flags = static_cast<uint8_t>(flags | motor_step(p, a8, target_of(p, tension[i], dl[i]), m[i], steps[i]));
         if (same) {
-            m[j] = s;
-            steps[j] = st;  // and the same flags
+            m[j] = m[i];
+            steps[j] = steps[i];  // and the same flags
         } else {
             flags = static_cast<uint8_t>(flags | motor_step(p, a8, target_of(p, tension[j], dl[j]), m[j], steps[j]));
         }
