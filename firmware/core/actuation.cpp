@@ -21,6 +21,14 @@ __attribute__((always_inline)) inline int16_t q88_sat(uint32_t u) {
     return static_cast<int16_t>(static_cast<uint16_t>(u >> 8));
 }
 
+// Braking test on the magnitudes: min(uv >> 8, 32767)^2 >= 2 a8 min(ud >> 8, 32767).
+// Out of line: a leaf in the call-clobbered registers, so the caller keeps its state in place.
+// a8 in [1, 32767], d8 in [0, 32767]: 2 a8 d8 < 2^31, no saturation.
+__attribute__((noinline)) bool too_fast(uint32_t uv, uint32_t ud, int16_t a8) {
+    const int16_t v8 = q88_sat(uv), d8 = q88_sat(ud);
+    return static_cast<uint32_t>(mul_ss16(v8, v8)) >= (static_cast<uint32_t>(mul_ss16(a8, d8)) << 1);
+}
+
 // One motor: move towards its target within the speed and acceleration limits.
 // a8 = the acceleration limit in Q8.8, clamped to [1, 32767] (the same for every motor).
 // amax, vmax >= 0 (positive in the config); always inlined: the state stays in registers.
@@ -40,9 +48,7 @@ __attribute__((always_inline)) inline uint8_t motor_step(const gen::Params& p, i
         const bool fwd = vel > 0;
         const uint32_t uv = fwd ? static_cast<uint32_t>(vel) : 0u - static_cast<uint32_t>(vel);
         const uint32_t ud = fwd ? static_cast<uint32_t>(d) : 0u - static_cast<uint32_t>(d);
-        const int16_t v8 = q88_sat(uv), d8 = q88_sat(ud);
-        // a8 in [1, 32767], d8 in [0, 32767]: 2 a8 d8 < 2^31, no saturation
-        if (static_cast<uint32_t>(mul_ss16(v8, v8)) >= (static_cast<uint32_t>(mul_ss16(a8, d8)) << 1)) {
+        if (too_fast(uv, ud, a8)) {
             // vel -+ amax: one of the acceleration limits (amax >= 0), so that check passes
             v = fwd ? vel - amax : vel + amax;
             braked = true;
