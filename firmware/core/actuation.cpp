@@ -100,29 +100,34 @@ inline int32_t target_of(const gen::Params& p, Force tension, int16_t dl21) {
     return sar32<1>(mul_ss16(t10, p.act_steps_per_n.raw)) - sar32<2>(mul_ss16(dl21, p.act_steps_per_m.raw));
 }
 
+// Tendons 1, 2 (and 4, 5) have the same tension and path change whenever the flexion
+// force and angle are 0 (one-axis runs): a motor in the same state as its pair's then
+// makes the same move, bit for bit.
+__attribute__((always_inline)) inline uint8_t motor_pair(const gen::Params& p, int16_t a8, const Force* tension,
+                                                         const int16_t* dl, MotorState* m, int32_t* steps) {
+    const bool same = tension[1] == tension[0] && dl[1] == dl[0] && m[1].pos == m[0].pos && m[1].vel == m[0].vel;
+    uint8_t flags = motor_step(p, a8, target_of(p, tension[0], dl[0]), m[0], steps[0]);
+    if (same) {
+        m[1] = m[0];
+        steps[1] = steps[0];  // and the same flags
+    } else {
+        flags = static_cast<uint8_t>(flags | motor_step(p, a8, target_of(p, tension[1], dl[1]), m[1], steps[1]));
+    }
+    return flags;
+}
+
 }  // namespace
 
 uint8_t act_steps(const gen::Params& p, const Tables& t, const Force tension[kMotors], Angle theta_u,
                   Angle theta_f, MotorState m[kMotors], int32_t steps[kMotors]) {
-    uint8_t flags = 0;
+    uint8_t flags;
     int16_t dl[kMotors];
     tendon_dl21(theta_u, theta_f, t, dl);
     static_assert(kMotors == 4, "motors in pairs: tendons (1, 2), (4, 5)");
     const int16_t a8 = static_cast<int16_t>(clamp32(sar32<8>(p.act_amax.raw), 1, 32767));
-    for (int i = 0; i < kMotors; i += 2) {
-        // Tendons 1, 2 (and 4, 5) have the same tension and path change whenever the flexion
-        // force and angle are 0 (one-axis runs): a motor in the same state as its pair's then
-        // makes the same move, bit for bit.
-        const int j = i + 1;
-        const bool same = tension[j] == tension[i] && dl[j] == dl[i] && m[j].pos == m[i].pos && m[j].vel == m[i].vel;
-        flags = static_cast<uint8_t>(flags | motor_step(p, a8, target_of(p, tension[i], dl[i]), m[i], steps[i]));
-        if (same) {
-            m[j] = m[i];
-            steps[j] = steps[i];  // and the same flags
-        } else {
-            flags = static_cast<uint8_t>(flags | motor_step(p, a8, target_of(p, tension[j], dl[j]), m[j], steps[j]));
-        }
-    }
+    // unrolled: constant offsets instead of the loop's pointers (which avr-gcc spills)
+    flags = motor_pair(p, a8, tension, dl, m, steps);
+    flags = static_cast<uint8_t>(flags | motor_pair(p, a8, tension + 2, dl + 2, m + 2, steps + 2));
     return flags;
 }
 
