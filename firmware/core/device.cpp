@@ -575,48 +575,67 @@ Error Device::cmd_set_param(const uint8_t* p, uint8_t n, uint16_t& detail) {
   return Error::kOk;
 }
 
+// From the payload bytes (proto::Targets' layout: t0_us, dt_us, then the points as two angle16
+// each), not a decoded copy: a 13-point message in about a quarter of the cycles (it is handled
+// between ticks, so its cost delays the next one). The same checks, order and details as
+// decoding first.
 Error Device::cmd_targets(const uint8_t* p, uint8_t n, uint32_t now_us, uint16_t& detail) {
-  proto::Targets m;
-  if (!proto::decode(p, n, m)) return Error::kBadField;
+  constexpr uint8_t kHead = 6, kPoint = proto::Targets::kPointsElemSize;
+  static_assert(kPoint == 4 && proto::Targets::kMinSize == kHead + kPoint, "the targets layout");
+  if (n < proto::Targets::kMinSize || n > proto::Targets::kMaxSize || (n - kHead) % kPoint != 0) return Error::kBadField;
+  const uint32_t t0_us = proto::get_u32(p);
+  const uint16_t dt_us = proto::get_u16(p + 4);
+  const uint8_t count = static_cast<uint8_t>((n - kHead) / kPoint);
+  const uint8_t* const pts = p + kHead;
   if (state_ == State::kFault) {
     detail = faults_;
     return Error::kFaultLatched;
   }
   if (state_ != State::kArmed && state_ != State::kRunning) return Error::kBadState;
-  if (m.points_count > 1 && m.dt_us == 0) return Error::kBadField;
-  const int32_t lim16 = rshr32<14>(p_.angle_max.raw);  // angle16 raw of the limit
-  for (uint8_t i = 0; i < m.points_count; ++i) {
-    const int32_t a = m.points[i].ulnar_radial, b = m.points[i].flexion_extension;
-    if (a > lim16 || a < -lim16 || b > lim16 || b < -lim16) {
-      detail = i;
-      return Error::kOutOfRange;
+  if (count > 1 && dt_us == 0) return Error::kBadField;
+  // -lim <= a <= lim for both angles of every point, in 16 bits when the limit is (a limit of 2^15
+  // or more passes every angle16, a negative one none)
+  const int32_t lim32 = rshr32<14>(p_.angle_max.raw);  // angle16 raw of the limit
+  if (lim32 < 32768) {
+    const int16_t lim = static_cast<int16_t>(lim32 < 0 ? -1 : lim32);  // (-1: every angle fails, as with any lim < 0)
+    const uint8_t* q = pts;
+    for (uint8_t i = 0; i < count; ++i, q += kPoint) {
+      const int16_t a = static_cast<int16_t>(proto::get_u16(q)), b = static_cast<int16_t>(proto::get_u16(q + 2));
+      if (a > lim || a < -lim || b > lim || b < -lim) {
+        detail = i;
+        return Error::kOutOfRange;
+      }
     }
   }
   if (t_count_ > 0) {
-    const TargetPoint& last = targets_[(t_head_ + t_count_ - 1) % kTargetCapacity];
-    if (!later(m.t0_us, last.t_us)) {
+    const TargetPoint& last = targets_[(t_head_ + t_count_ - 1u) % kTargetCapacity];
+    if (!later(t0_us, last.t_us)) {
       detail = 0;
       return Error::kBadField;  // not after the buffered ones
     }
   }
-  const uint32_t t_last = m.t0_us + static_cast<uint32_t>(m.dt_us) * (m.points_count - 1u);
+  const uint32_t t_last = t0_us + static_cast<uint32_t>(dt_us) * (count - 1u);
   if (later(now_us, t_last)) {
-    detail = static_cast<uint16_t>(m.points_count - 1u);
+    detail = static_cast<uint16_t>(count - 1u);
     return Error::kTargetLate;
   }
   const uint16_t free_slots = static_cast<uint16_t>(kTargetCapacity - t_count_);
-  if (m.points_count > free_slots) {
+  if (count > free_slots) {
     detail = free_slots;
     return Error::kBufferFull;
   }
-  uint32_t t_us = m.t0_us;  // t0 + dt i
-  for (uint8_t i = 0; i < m.points_count; ++i, t_us += m.dt_us) {
-    TargetPoint& t = targets_[(t_head_ + t_count_) % kTargetCapacity];
+  static_assert((kTargetCapacity & (kTargetCapacity - 1u)) == 0, "the ring index wraps by a mask");
+  uint8_t slot = static_cast<uint8_t>((t_head_ + t_count_) & (kTargetCapacity - 1u));
+  uint32_t t_us = t0_us;  // t0 + dt i
+  const uint8_t* q = pts;
+  for (uint8_t i = 0; i < count; ++i, t_us += dt_us, q += kPoint) {
+    TargetPoint& t = targets_[slot];
     t.t_us = t_us;
-    t.a[0] = m.points[i].ulnar_radial;
-    t.a[1] = m.points[i].flexion_extension;
-    ++t_count_;
+    t.a[0] = static_cast<int16_t>(proto::get_u16(q));
+    t.a[1] = static_cast<int16_t>(proto::get_u16(q + 2));
+    slot = static_cast<uint8_t>((slot + 1u) & (kTargetCapacity - 1u));
   }
+  t_count_ = static_cast<uint16_t>(t_count_ + count);
   // The current segment's e2 arrived: it is computed again with it (reference_new), not carried.
   if (t_count_ >= 3 && !seg_[cur_].has_next) seg_[cur_].live = false;
   bg_pending_ = true;
