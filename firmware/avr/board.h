@@ -9,7 +9,10 @@
 //     interrupt after each edge loads the next one: after a rising edge the falling edge
 //     (step_high ticks later), after a falling edge the next rising edge (and DIR, if the
 //     direction changes). Windows: control tick t plans the window that starts at count
-//     (t + 1) * 16000 mod 65536 on every motor timer.
+//     (t + kPlanAhead) * 16000 mod 65536 on every motor timer: two ticks ahead, so that a tick
+//     (with the main loop's work before it) may end anywhere within the next period and its
+//     edges still land on their planned cycles. The price is one more millisecond between a
+//     tick and its motion.
 #ifndef WRIST_AVR_BOARD_H
 #define WRIST_AVR_BOARD_H
 
@@ -23,6 +26,9 @@ namespace board {
 constexpr uint32_t kCpuHz = 16000000UL;
 constexpr uint32_t kTickHz = 1000;
 constexpr uint32_t kBaud = 1000000UL;
+// Windows between a control tick and the window it plans (see above): a tick that ends before
+// tick t + kPlanAhead begins is in time; later, or a tick not run at all, is an overrun.
+constexpr uint8_t kPlanAhead = 2;
 constexpr wrist::StepperTiming kStepTiming = wrist::make_timing(kCpuHz, kTickHz);
 static_assert(kStepTiming.window == 16000, "one control tick = 16,000 timer ticks");
 static_assert(kStepTiming.step_high >= wrist::ns_to_ticks_ceil(wrist::dm542::kStepHighMinNs, kCpuHz),

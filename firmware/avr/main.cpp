@@ -175,11 +175,15 @@ int main() {
       trace::mark(trace::kTickBegin, static_cast<uint16_t>(now));
       control_tick(now);
       trace::mark(trace::kTickEnd);
-      // Overrun: this tick's work ran into the next tick, or ticks were missed before it.
-      const uint32_t after = board::tick_count();
-      if (missed || after != now) {
-        trace::mark(trace::kOverrun, static_cast<uint16_t>(missed + (after != now ? 1u : 0u)));
+      // Overrun: ticks were missed before this one (their windows have no plan), or this tick's
+      // work ended after the window it planned began (board::kPlanAhead). Ending within the
+      // next period is in time (traced as late, no fault).
+      const uint32_t late = board::tick_count() - now;
+      if (missed || late >= board::kPlanAhead) {
+        trace::mark(trace::kOverrun, static_cast<uint16_t>(missed + (late >= board::kPlanAhead ? 1u : 0u)));
         if (WRIST_DEMO_PIN & board::kBenchNoOverrunFault) g_dev.note_tick_overrun();
+      } else if (late) {
+        trace::mark(trace::kTickLate);
       }
       continue;
     }

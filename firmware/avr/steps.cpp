@@ -28,9 +28,12 @@ constexpr uint16_t kPulse = 56;
 static_assert(kPulse >= wrist::ns_to_ticks_ceil(wrist::dm542::kStepHighMinNs, board::kCpuHz), "DM542: STEP high");
 static_assert(kPulse + kFallLead + 160 < board::kStepTiming.step_high + board::kStepTiming.step_low_min,
               "a pulse and its interrupt end before the next rising edge");
-// A count up to 1 ms behind "now" is in the past (late); anything else is ahead (up to 3 ms:
-// a queued segment can start two windows and a spill after now, beyond the signed 2 ms).
-constexpr uint16_t kLateWindow = 0x4000;
+// A count up to 12,288 ticks (0.77 ms) behind "now" is in the past (late); anything else is
+// ahead (up to 3.3 ms: a segment is queued up to kPlanAhead + 1 windows and a spill ahead).
+constexpr uint16_t kLateWindow = 0x3000;
+static_assert(0x10000UL - kLateWindow >= (board::kPlanAhead + 1UL) * board::kStepTiming.window +
+                                             2UL * (board::kStepTiming.step_high + board::kStepTiming.dir_setup),
+              "the furthest queued edge reads as ahead, not late");
 constexpr uint16_t kDirMin = 96;                       // DIR write -> rising edge, ticks (6 us)
 // simavr 1.6 misses a compare a few cycles after the timer wraps (its overflow handler runs
 // after the instruction in progress, up to 5 cycles late, and drops a compare already due):
@@ -124,7 +127,7 @@ static_assert(kPulse == 56 && kFallLead == 16 && kLead == 24 && kDirMin == 96 &&
 static_assert(_SFR_IO_ADDR(GPIOR0) == 0x1e && _SFR_IO_ADDR(GPIOR1) == 0x2a && _SFR_IO_ADDR(GPIOR2) == 0x2b,
               "GPIOR I/O addresses in the ISR assembly");
 static_assert(board::kDirPositiveHigh, "the assembly writes DIR high for +1");
-static_assert(kLateWindow == 0x4000, "the assembly tests the high byte against 0x40 / 0xc0");
+static_assert(kLateWindow == 0x3000, "the assembly tests the high byte against 0x30");
 static_assert(kQueue == 4 && sizeof(Seg) == 8, "the assembly indexes the queue by << 3, & 3");
 
 #define WRIST_STEP_ISR(M, N)                                                                          \
@@ -186,7 +189,7 @@ static_assert(kQueue == 4 && sizeof(Seg) == 8, "the assembly indexes the queue b
         "sbci r27, hi8(-(96))\n\t"                                                                   \
         "sub  r26, r24\n\t"                                                                           \
         "sbc  r27, r25\n\t"                                                                           \
-        "cpi  r27, 0x40\n\t"                                                                          \
+        "cpi  r27, 0x30\n\t"                                                                          \
         "brsh 4f\n\t"                                                                                 \
         "add  r24, r26\n\t"                                                                           \
         "adc  r25, r27\n\t"                                                                           \
@@ -207,7 +210,7 @@ static_assert(kQueue == 4 && sizeof(Seg) == 8, "the assembly indexes the queue b
         "lds  r27, %[tcnth]\n\t"                                                                      \
         "sub  r26, r24\n\t"                                                                           \
         "sbc  r27, r25\n\t"                                                                           \
-        "cpi  r27, 0x40\n\t"                                                                          \
+        "cpi  r27, 0x30\n\t"                                                                          \
         "brsh 7f\n\t"                                                                                 \
         "sbic %[tifr], %[ocfbit]\n\t"                                                                 \
         "rjmp 7f\n\t"                                                                                 \
@@ -381,7 +384,7 @@ void timers_start() {
 }
 
 uint16_t window_origin(uint16_t tick) {
-  return static_cast<uint16_t>(static_cast<uint16_t>(tick + 1u) * kStepTiming.window);
+  return static_cast<uint16_t>(static_cast<uint16_t>(tick + kPlanAhead) * kStepTiming.window);
 }
 
 StepQueue g_step_queue[kMotors];

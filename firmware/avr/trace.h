@@ -21,6 +21,7 @@ enum : uint8_t {
   kBoot = 0x05,        // main() reached, value = MCUSR at reset
   kOverrun = 0x06,     // tick boundaries passed while the previous tick's work ran, value = count
   kTimersStarted = 0x07,  // the tick and step timers started together (MCU time 0)
+  kTickLate = 0x08,    // the tick's work ended in the next period (in time: board::kPlanAhead)
   kPlanned = 0x10,     // | motor: a STEP rising edge is scheduled at timer count = value
   kLate = 0x20,        // | motor: that rising edge could not be placed in time, moved to value
   kLateFall = 0x30,    // | motor: a falling edge placed late (a longer pulse), at value

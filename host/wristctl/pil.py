@@ -356,13 +356,16 @@ def _bench_link(elf: Path | str | None, camera: str | None, **twin: Any):
 
 
 def bench_controller(elf: Path | str | None = None, hold_s: float = 0.6, camera: str | None = "ideal",
-                     controller: str = "smc", pattern: int = 0, level: int = 0) -> dict[str, Any]:
+                     controller: str = "smc", pattern: int = 0, level: int = 0, divider: int | None = None) -> dict[str, Any]:
     """The real controller in the image, through the link in real time: the device armed, then
     `controller` started on a trajectory that holds 0 (both axes, a target every 10 ms), with the
     twin's pose as `camera` feedback (None: silent). pattern/level: a step test pattern drives the
-    motors meanwhile (the controller's step targets are then ignored). Cycle figures from the
-    harness."""
+    motors meanwhile (the controller's step targets are then ignored). Telemetry every `divider`
+    ticks (None: the run's default for this board). Cycle figures from the harness."""
+    from .cmd_device import telemetry_divider_for
+
     with _bench_link(elf, camera, pattern=pattern, level=level) as (p, c, _cam):
+        c.set_param("telemetry.divider", divider or telemetry_divider_for(c.hello_info))
         before = p.summary()
         c.command("arm")
         tel = c.telemetry(timeout=1.0)
@@ -382,11 +385,12 @@ def bench_controller(elf: Path | str | None = None, hold_s: float = 0.6, camera:
 
 
 def bench_controller_run(elf: Path | str | None = None, trajectory: str = "ulnar-30",
-                         camera: str = "ideal", divider: int = 1) -> dict[str, Any]:
+                         camera: str = "ideal", divider: int | None = None) -> dict[str, Any]:
     """The real controller in the image following `trajectory` (both axes, the twin's pose as
-    camera feedback, telemetry every `divider` ticks) as `wristctl run --port pil` does, with
+    camera feedback, telemetry every `divider` ticks: None, the run's default for this board) as
+    `wristctl run --port pil` does, with
     overruns traced but not latched so that a tick slower than 1 ms is still measured to the end."""
-    from .cmd_device import run_trajectory
+    from .cmd_device import run_trajectory, telemetry_divider_for
     from .config import load_config
     from .trajectories import get_trajectory
 
@@ -394,7 +398,7 @@ def bench_controller_run(elf: Path | str | None = None, trajectory: str = "ulnar
     traj = get_trajectory(trajectory, cfg)
     with _bench_link(elf, camera) as (p, c, cam):
         before = p.summary()
-        run_trajectory(c, cfg, traj, "smc", camera=cam, telemetry_divider=divider)
+        run_trajectory(c, cfg, traj, "smc", camera=cam, telemetry_divider=divider or telemetry_divider_for(c.hello_info))
         s = p.summary()
     return {"before": before, "running": s}
 
@@ -468,16 +472,17 @@ def bench_avr(*, sweep_ms: float = 2000.0, level_ms: float = 600.0, controller: 
         try:
             ctl = bench_controller_run(elf)["running"]
             out["controller_mode"] = ("ulnar-30 through the link as wristctl run --port pil does: both axes, "
-                                      "the ideal camera's feedback every tick, telemetry every tick")
+                                      "the ideal camera's feedback every tick, telemetry every 2nd tick (the run's default here)")
         except Exception as exc:  # the run needs the whole tick to fit: say why, measure the hold instead
             ctl = bench_controller(elf)["armed"]
-            out["controller_mode"] = ("holding 0 (both axes, the ideal camera, telemetry every tick): the ulnar-30 "
+            out["controller_mode"] = ("holding 0 (both axes, the ideal camera, telemetry every 2nd tick): the ulnar-30 "
                                       f"run failed: {exc}")
         f = _fn(ctl, "controller_tick")
         for k in ("min", "median", "max"):
             out[f"control_tick_cycles_{k}"] = f[k] if f else None
             out[f"board_tick_cycles_{k}"] = ctl[f"control_tick_cycles_{k}"]
         out["board_tick_overruns"] = ctl["tick_overruns"]
+        out["board_ticks_late"] = ctl.get("ticks_late")  # ended in the next period: in time (board::kPlanAhead)
         out["cpu_load_1khz"] = ctl["cpu_load"]
         for key, name in (("smc_law", "smc_law_cycles_all"), ("device_tick", "device_tick_cycles"),
                           ("reference_at", "reference_cycles"), ("telemetry", "telemetry_cycles"),

@@ -83,7 +83,7 @@ static const char kTimerName[MOTORS] = {'1', '3', '4', '5'};
 #define GPIOR1_ADDR 0x4A
 #define GPIOR2_ADDR 0x4B
 enum { T_TICK_BEGIN = 1, T_TICK_END = 2, T_PLAN_BEGIN = 3, T_PLAN_END = 4, T_BOOT = 5, T_OVERRUN = 6,
-       T_TIMERS_STARTED = 7 };
+       T_TIMERS_STARTED = 7, T_TICK_LATE = 8 };
 #define TICK_CYCLES 16000u
 #define SUBSTEP_CYCLES 1600u
 #define T_PLANNED 0x10
@@ -167,6 +167,7 @@ static uint64_t g_isr_cycles; /* total cycles spent in interrupts */
 static uint64_t g_tick_begin, g_tick_isr0, g_plan_begin, g_plan_isr0;
 static int g_in_tick, g_in_plan;
 static stat_t g_tick, g_tick_wall, g_plan;
+static uint64_t g_ticks_late; /* ticks that ended in the next period (in time) */
 static uint64_t g_ticks, g_overruns, g_overrun_ticks, g_boot_mcusr = 0xFFFF, g_boots;
 static uint64_t g_idle_cycles;
 static uint64_t g_uart_in, g_uart_out;
@@ -441,6 +442,9 @@ static void on_marker(struct avr_irq_t *irq, uint32_t value, void *param) {
       g_overruns++;
       g_overrun_ticks += val;
       break;
+    case T_TICK_LATE:
+      g_ticks_late++;
+      break;
     default:
       break;
   }
@@ -589,9 +593,9 @@ static void summary(FILE *f, const char *event) {
   fprintf(f, "{\"event\":\"%s\",\"cycles\":%llu,\"sim_ms\":%.3f,\"f_cpu\":%u,", event, U(avr->cycle),
           cycles * 1000.0 / F_CPU, F_CPU);
   fprintf(f, "\"control_tick_cycles_min\":%llu,\"control_tick_cycles_median\":%llu,\"control_tick_cycles_max\":%llu,"
-          "\"control_tick_wall_cycles_max\":%llu,\"control_ticks\":%llu,\"tick_overruns\":%llu,",
+          "\"control_tick_wall_cycles_max\":%llu,\"control_ticks\":%llu,\"tick_overruns\":%llu,\"ticks_late\":%llu,",
           U(g_tick.n ? g_tick.min : 0), U(stat_median(&g_tick)), U(g_tick.max), U(g_tick_wall.max), U(g_ticks),
-          U(g_overrun_ticks));
+          U(g_overrun_ticks), U(g_ticks_late));
   fprintf(f, "\"stepper_plan_cycles_min\":%llu,\"stepper_plan_cycles_median\":%llu,\"stepper_plan_cycles_max\":%llu,",
           U(g_plan.n ? g_plan.min : 0), U(stat_median(&g_plan)), U(g_plan.max));
   fprintf(f, "\"step_isr_cycles_min\":%lld,\"step_isr_cycles_mean\":%.1f,\"step_isr_cycles_max\":%llu,\"step_isrs\":%llu,",
