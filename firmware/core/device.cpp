@@ -1,5 +1,6 @@
 #include "device.h"
 #include "device_util.h"
+#include <stddef.h>  // offsetof (the telemetry fields)
 #include <string.h>  // memcpy (tx_read)
 
 namespace wrist {
@@ -861,92 +862,210 @@ void Device::queue_telemetry(uint32_t now_us) {
 }
 
 namespace {
-// n >= 1 values of v (int32, consecutive) as sat16_rshr<S>(v) (S = 11 or 14) into q (little
-// endian); returns the end of q. On the AVR in asm, 31 cycles a value (the C loop: about 60):
-// bytes 1..3 of v only (byte 0 cannot change round(v / 2^S) for S >= 9), u = v + 2^(S-1),
-// which fits 16 bits after the shift iff bits S+15..31 of u are all equal (else saturate by
-// the sign of u; an overflow of the addition means v near INT32_MAX: high).
-template <int S>
-__attribute__((noinline)) uint8_t* put_tel16(uint8_t* q, const int32_t* v, uint8_t n) {
-#if defined(__AVR__)
-  static_assert(S == 11 || S == 14, "the shifts below");
-  constexpr uint8_t kM = 1u << (S - 9);
-  constexpr uint8_t kNegM = static_cast<uint8_t>(0x100u - kM);
-  constexpr uint8_t kMask = static_cast<uint8_t>(~(2u * kM - 1u));
-  uint8_t b1, b2, b3, t;
-  __asm__ volatile(
-      "1:\tadiw %A[v], 1\n\t"  // byte 0 does not matter
-      "ld %[b1], %a[v]+\n\t"
-      "ld %[b2], %a[v]+\n\t"
-      "ld %[b3], %a[v]+\n\t"
-      "subi %[b1], %[nm]\n\t"  // u = v + 2^(S-1) (bytes 1..3)
-      "sbci %[b2], 0xFF\n\t"
-      "sbci %[b3], 0xFF\n\t"
-      "brvs 6f\n\t"            // overflow: high
-      "mov %[t], %[b3]\n\t"    // bits S+15..31 of u equal: (byte 3 + 2^(S-9)) & ~(2^(S-8) - 1) == 0
-      "subi %[t], %[nm]\n\t"
-      "andi %[t], %[mask]\n\t"
-      "brne 5f\n\t"
-      ".if %[s] == 14\n\t"      // u >> 14: bytes 1..3 << 2, then bytes 2..3
-      "lsl %[b1]\n\trol %[b2]\n\trol %[b3]\n\t"
-      "lsl %[b1]\n\trol %[b2]\n\trol %[b3]\n\t"
-      "st %a[q]+, %[b2]\n\tst %a[q]+, %[b3]\n\t"
-      ".else\n\t"               // u >> 11: bytes 1..3 >> 3, then bytes 1..2
-      "asr %[b3]\n\tror %[b2]\n\tror %[b1]\n\t"
-      "asr %[b3]\n\tror %[b2]\n\tror %[b1]\n\t"
-      "asr %[b3]\n\tror %[b2]\n\tror %[b1]\n\t"
-      "st %a[q]+, %[b1]\n\tst %a[q]+, %[b2]\n\t"
-      ".endif\n\t"
-      "rjmp 7f\n"
-      "5:\tsbrc %[b3], 7\n\t"  // saturated: the sign of u says which way
-      "rjmp 8f\n"
-      "6:\tldi %[t], 0xFF\n\t"  // 32767
-      "st %a[q]+, %[t]\n\t"
-      "ldi %[t], 0x7F\n\t"
-      "st %a[q]+, %[t]\n\t"
-      "rjmp 7f\n"
-      "8:\tst %a[q]+, __zero_reg__\n\t"  // -32768
-      "ldi %[t], 0x80\n\t"
-      "st %a[q]+, %[t]\n"
-      "7:\tdec %[n]\n\t"
-      "brne 1b"
-      : [q] "+z"(q), [v] "+x"(v), [n] "+r"(n), [b1] "=&d"(b1), [b2] "=&d"(b2), [b3] "=&d"(b3), [t] "=&d"(t)
-      : [nm] "n"(kNegM), [mask] "n"(kMask), [s] "n"(S)
-      : "memory");
-#else
-  for (; n != 0; --n) {
-    const uint16_t x = static_cast<uint16_t>(sat16_rshr<S>(*v++));
-    *q++ = static_cast<uint8_t>(x & 0xFFu);
-    *q++ = static_cast<uint8_t>(x >> 8);
-  }
-#endif
-  return q;
+// The telemetry frame, field by field as proto::encode(const Telemetry&) (protocol_gen.h) lays
+// the payload out; the protocol tests decode these frames. TelSrc: where the fields are.
+struct TelSrc {
+  const int32_t* ref;    // &last_ref_[0].pos.raw (axis 1's: kRefStride bytes on)
+  const TickOutput* o;
+  const int32_t* steps;  // kMotors
+  uint32_t t_us;
+  uint16_t faults;
+  uint16_t targets;
+  uint8_t state;
+  uint8_t seq;
+};
+constexpr uint8_t kRefStride = sizeof(AxisRef);
+
+// The portable path (every build but the AVR's, and the AVR's reference in the tests): the
+// payload in a buffer, then encode_frame.
+__attribute__((unused)) uint8_t tel_frame_c(const TelSrc& s, uint8_t* out) {
+  uint8_t b[proto::Telemetry::kMaxSize];
+  uint8_t* q = b;
+  const auto put16 = [&q](int16_t v) {
+    proto::put_u16(q, static_cast<uint16_t>(v));
+    q += 2;
+  };
+  proto::put_u32(q, s.t_us);
+  q += 4;
+  put16(sat16_rshr<14>(s.ref[0]));  // reference: angle16
+  put16(sat16_rshr<14>(*reinterpret_cast<const int32_t*>(reinterpret_cast<const uint8_t*>(s.ref) + kRefStride)));
+  for (int a = 0; a < kAxes; ++a) put16(sat16_rshr<14>(s.o->theta[a].raw));  // estimate
+  for (int a = 0; a < kAxes; ++a) put16(sat16_rshr<14>(s.o->omega[a].raw));  // rate
+  for (int a = 0; a < kAxes; ++a) put16(sat16_rshr<11>(s.o->sigma[a].raw));  // sigma16
+  const bool fault = s.state == static_cast<uint8_t>(State::kFault);            // control: force16, 0 in a fault
+  for (int a = 0; a < kAxes; ++a) put16(fault ? 0 : sat16_rshr<14>(s.o->force[a].raw));
+  for (int m = 0; m < kMotors; ++m) put16(sat16_rshr<14>(s.o->tension[m].raw));  // tension: force16
+  for (int m = 0; m < kMotors; ++m, q += 4) proto::put_u32(q, static_cast<uint32_t>(s.steps[m]));
+  proto::put_u16(q, s.faults);
+  q[2] = s.state;
+  proto::put_u16(q + 3, s.targets);
+  return encode_frame(proto::Telemetry::kId, s.seq, b, proto::Telemetry::kMaxSize, out);
 }
+
+#if defined(__AVR__)
+// The AVR's: no payload buffer, every byte straight through the CRC and COBS as it is made.
+// WRIST_TEL_PUT(R): byte R (a register) into the CRC (crc = (crc << 8) ^ T[(crc >> 8) ^ R]) and
+// out at X; a zero closes the open code (start[-1] = X - start, start = X). 16 cycles (a zero 21).
+#define WRIST_TEL_PUT(R)             \
+  "mov r30, " R "\n\t"               \
+  "eor r30, %[hi]\n\t"               \
+  "ldi r31, hi8(%[tab])\n\t"         \
+  "lpm %[hi], Z\n\t"                 \
+  "eor %[hi], %[lo]\n\t"             \
+  "inc r31\n\t"                      \
+  "lpm %[lo], Z\n\t"                 \
+  "st %a[p]+, " R "\n\t"             \
+  "tst " R "\n\t"                    \
+  "brne 1f\n\t"                      \
+  "movw r30, %A[s]\n\t"              \
+  "movw %A[s], %A[p]\n\t"            \
+  "mov __tmp_reg__, %A[p]\n\t"       \
+  "sub __tmp_reg__, r30\n\t"         \
+  "st -Z, __tmp_reg__\n"             \
+  "1:\n\t"
+// WRIST_TEL16_14(OFF) / _11: sat16_rshr<14 or 11> of the int32 at Y + OFF, then its two bytes
+// put (low first). Bytes 1..3 only (byte 0 cannot change round(v / 2^S) for S >= 9); u = v +
+// 2^(S-1), which fits 16 bits after the shift iff bits S+15..31 of u are all equal (else
+// saturate by the sign of u; an overflow of the addition: v near INT32_MAX, high). 18 cycles
+// (saturated: 14) and the two puts.
+#define WRIST_TEL16_HEAD(OFF, NM, MASK)      \
+  "ldd %[b1], %a[y]+" #OFF "+1\n\t"          \
+  "ldd %[b2], %a[y]+" #OFF "+2\n\t"          \
+  "ldd %[b3], %a[y]+" #OFF "+3\n\t"          \
+  "subi %[b1], " #NM "\n\t"                  \
+  "sbci %[b2], 0xFF\n\t"                     \
+  "sbci %[b3], 0xFF\n\t"                     \
+  "brvs 6f\n\t"                              \
+  "mov %[t], %[b3]\n\t"                      \
+  "subi %[t], " #NM "\n\t"                   \
+  "andi %[t], " #MASK "\n\t"                 \
+  "brne 5f\n\t"
+#define WRIST_TEL16_SAT(L, H)                \
+  "rjmp 7f\n"                                \
+  "5:\tsbrc %[b3], 7\n\t"                    \
+  "rjmp 8f\n"                                \
+  "6:\tldi " L ", 0xFF\n\t"                  \
+  "ldi " H ", 0x7F\n\t"                      \
+  "rjmp 7f\n"                                \
+  "8:\tldi " L ", 0x00\n\t"                  \
+  "ldi " H ", 0x80\n"                        \
+  "7:\n\t" WRIST_TEL_PUT(L) WRIST_TEL_PUT(H)
+// S = 14: kM = 2^(14-9) = 0x20, -kM = 0xE0, mask ~(2 kM - 1) = 0xC0; u >> 14 = bytes 1..3 << 2, bytes 2..3
+#define WRIST_TEL16_14(OFF)                                                       \
+  WRIST_TEL16_HEAD(OFF, 0xE0, 0xC0)                                               \
+  "lsl %[b1]\n\trol %[b2]\n\trol %[b3]\n\tlsl %[b1]\n\trol %[b2]\n\trol %[b3]\n\t" \
+  WRIST_TEL16_SAT("%[b2]", "%[b3]")
+// S = 11: kM = 4, -kM = 0xFC, mask 0xF8; u >> 11 = bytes 1..3 >> 3, bytes 1..2
+#define WRIST_TEL16_11(OFF)                                                         \
+  WRIST_TEL16_HEAD(OFF, 0xFC, 0xF8)                                                 \
+  "asr %[b3]\n\tror %[b2]\n\tror %[b1]\n\tasr %[b3]\n\tror %[b2]\n\tror %[b1]\n\t"   \
+  "asr %[b3]\n\tror %[b2]\n\tror %[b1]\n\t"                                         \
+  WRIST_TEL16_SAT("%[b1]", "%[b2]")
+#define WRIST_TEL_OPS [hi] "+r"(hi), [lo] "+r"(lo), [p] "+x"(p), [s] "+r"(start)
+#define WRIST_TEL_FIELD_OPS WRIST_TEL_OPS, [b1] "=&d"(b1), [b2] "=&d"(b2), [b3] "=&d"(b3), [t] "=&d"(t)
+
+static_assert(sizeof(AxisRef) == 12 && offsetof(AxisRef, pos) == 0, "the reference fields at Y + 0, Y + 12");
+static_assert(offsetof(TickOutput, force) == 0 && offsetof(TickOutput, sigma) == 8 && offsetof(TickOutput, theta) == 16 &&
+                  offsetof(TickOutput, omega) == 24 && offsetof(TickOutput, tension) == 32,
+              "the output fields at Y + the offsets below");
+
+// About 1,450 cycles a frame with its call (the C path: about 3,100).
+__attribute__((noinline)) uint8_t tel_frame_avr(const TelSrc& src, uint8_t* out) {
+  uint8_t* p = out + 1;
+  uint8_t* start = p;
+  uint8_t hi = 0xFF, lo = 0xFF, b1, b2, b3, t;
+  {
+    const uint8_t id = proto::Telemetry::kId, seq = src.seq;
+    const uint32_t tu = src.t_us;
+    __asm__ volatile(WRIST_TEL_PUT("%[id]") WRIST_TEL_PUT("%[seq]") WRIST_TEL_PUT("%A[tu]") WRIST_TEL_PUT("%B[tu]")
+                         WRIST_TEL_PUT("%C[tu]") WRIST_TEL_PUT("%D[tu]")
+                     : WRIST_TEL_OPS
+                     : [id] "r"(id), [seq] "r"(seq), [tu] "r"(tu), [tab] "i"(&kCrcTables)
+                     : "r30", "r31", "memory");
+  }
+  __asm__ volatile(WRIST_TEL16_14(0) WRIST_TEL16_14(12)  // reference: angle16
+                   : WRIST_TEL_FIELD_OPS
+                   : [y] "b"(src.ref), [tab] "i"(&kCrcTables)
+                   : "r30", "r31", "memory");
+  const TickOutput* o = src.o;
+  __asm__ volatile(WRIST_TEL16_14(16) WRIST_TEL16_14(20)    // estimate: angle16
+                       WRIST_TEL16_14(24) WRIST_TEL16_14(28)  // rate: rate16
+                           WRIST_TEL16_11(8) WRIST_TEL16_11(12)  // sigma16
+                   : WRIST_TEL_FIELD_OPS
+                   : [y] "b"(o), [tab] "i"(&kCrcTables)
+                   : "r30", "r31", "memory");
+  if (src.state == static_cast<uint8_t>(State::kFault)) {  // control: 0 in a fault
+    __asm__ volatile(WRIST_TEL_PUT("__zero_reg__") WRIST_TEL_PUT("__zero_reg__") WRIST_TEL_PUT("__zero_reg__")
+                         WRIST_TEL_PUT("__zero_reg__")
+                     : WRIST_TEL_OPS
+                     : [tab] "i"(&kCrcTables)
+                     : "r30", "r31", "memory");
+  } else {
+    __asm__ volatile(WRIST_TEL16_14(0) WRIST_TEL16_14(4)  // control: force16
+                     : WRIST_TEL_FIELD_OPS
+                     : [y] "b"(o), [tab] "i"(&kCrcTables)
+                     : "r30", "r31", "memory");
+  }
+  __asm__ volatile(WRIST_TEL16_14(32) WRIST_TEL16_14(36) WRIST_TEL16_14(40) WRIST_TEL16_14(44)  // tension: force16
+                   : WRIST_TEL_FIELD_OPS
+                   : [y] "b"(o), [tab] "i"(&kCrcTables)
+                   : "r30", "r31", "memory");
+  // motor_steps: 16 bytes as they are (little endian), two at a time
+  __asm__ volatile(
+      "ldd %[b1], %a[y]+0\n\tldd %[b2], %a[y]+1\n\t" WRIST_TEL_PUT("%[b1]") WRIST_TEL_PUT("%[b2]")
+      "ldd %[b1], %a[y]+2\n\tldd %[b2], %a[y]+3\n\t" WRIST_TEL_PUT("%[b1]") WRIST_TEL_PUT("%[b2]")
+      "ldd %[b1], %a[y]+4\n\tldd %[b2], %a[y]+5\n\t" WRIST_TEL_PUT("%[b1]") WRIST_TEL_PUT("%[b2]")
+      "ldd %[b1], %a[y]+6\n\tldd %[b2], %a[y]+7\n\t" WRIST_TEL_PUT("%[b1]") WRIST_TEL_PUT("%[b2]")
+      "ldd %[b1], %a[y]+8\n\tldd %[b2], %a[y]+9\n\t" WRIST_TEL_PUT("%[b1]") WRIST_TEL_PUT("%[b2]")
+      "ldd %[b1], %a[y]+10\n\tldd %[b2], %a[y]+11\n\t" WRIST_TEL_PUT("%[b1]") WRIST_TEL_PUT("%[b2]")
+      "ldd %[b1], %a[y]+12\n\tldd %[b2], %a[y]+13\n\t" WRIST_TEL_PUT("%[b1]") WRIST_TEL_PUT("%[b2]")
+      "ldd %[b1], %a[y]+14\n\tldd %[b2], %a[y]+15\n\t" WRIST_TEL_PUT("%[b1]") WRIST_TEL_PUT("%[b2]")
+      : WRIST_TEL_FIELD_OPS
+      : [y] "b"(src.steps), [tab] "i"(&kCrcTables)
+      : "r30", "r31", "memory");
+  {
+    const uint16_t f = src.faults, n = src.targets;
+    const uint8_t st = src.state;
+    __asm__ volatile(WRIST_TEL_PUT("%A[f]") WRIST_TEL_PUT("%B[f]") WRIST_TEL_PUT("%[st]") WRIST_TEL_PUT("%A[n]")
+                         WRIST_TEL_PUT("%B[n]")
+                     : WRIST_TEL_OPS
+                     : [f] "r"(f), [st] "r"(st), [n] "r"(n), [tab] "i"(&kCrcTables)
+                     : "r30", "r31", "memory");
+  }
+  (void)b1, (void)b2, (void)b3, (void)t;
+  // the CRC (little endian), COBS only; the last code byte; the delimiter
+  const uint8_t crc[2] = {lo, hi};
+  for (uint8_t i = 0; i < 2; ++i) {
+    const uint8_t b = crc[i];
+    *p++ = b;
+    if (b == 0) {
+      start[-1] = static_cast<uint8_t>(p - start);
+      start = p;
+    }
+  }
+  start[-1] = static_cast<uint8_t>(p - start + 1);
+  *p++ = 0;
+  return static_cast<uint8_t>(p - out);
+}
+#undef WRIST_TEL_PUT
+#undef WRIST_TEL16_HEAD
+#undef WRIST_TEL16_SAT
+#undef WRIST_TEL16_14
+#undef WRIST_TEL16_11
+#undef WRIST_TEL_OPS
+#undef WRIST_TEL_FIELD_OPS
+#endif
 }  // namespace
 
-// The payload written field by field as proto::encode(const Telemetry&) (protocol_gen.h) lays
-// it out, without a Telemetry struct in between; the protocol tests decode these frames.
-uint8_t Device::emit_telemetry(uint8_t* out) const {
-  static_assert(kAxes == 2 && kMotors == 4, "the fields below");
-  static_assert(sizeof(out_.theta) + sizeof(out_.omega) == 4 * sizeof(int32_t), "theta, omega: 4 int32");
-  uint8_t b[proto::Telemetry::kMaxSize];
-  proto::put_u32(b, tel_t_us_);
-  uint8_t* q = put_tel16<14>(b + 4, &last_ref_[0].pos.raw, 1);  // reference: angle16
-  q = put_tel16<14>(q, &last_ref_[1].pos.raw, 1);
-  q = put_tel16<14>(q, &out_.theta[0].raw, 4);                  // estimate, rate (adjacent)
-  q = put_tel16<11>(q, &out_.sigma[0].raw, 2);                  // sigma16
-  if (tel_state_ == State::kFault) {                            // control: force16, 0 in a fault
-    proto::put_u32(q, 0);
-    q += 4;
-  } else {
-    q = put_tel16<14>(q, &out_.force[0].raw, 2);
-  }
-  q = put_tel16<14>(q, &out_.tension[0].raw, 4);                // tension: force16
-  for (int m = 0; m < kMotors; ++m, q += 4) proto::put_u32(q, static_cast<uint32_t>(steps_[m]));
-  proto::put_u16(q, tel_faults_);
-  q[2] = static_cast<uint8_t>(tel_state_);
-  proto::put_u16(q + 3, tel_targets_);
-  return encode_frame(proto::Telemetry::kId, tel_seq_, b, proto::Telemetry::kMaxSize, out);
+__attribute__((noinline)) uint8_t Device::emit_telemetry(uint8_t* out) const {
+  static_assert(kAxes == 2 && kMotors == 4, "the fields");
+  const TelSrc s{&last_ref_[0].pos.raw, &out_, steps_, tel_t_us_, tel_faults_, tel_targets_,
+                 static_cast<uint8_t>(tel_state_), tel_seq_};
+#if defined(__AVR__)
+  return tel_frame_avr(s, out);
+#else
+  return tel_frame_c(s, out);
+#endif
 }
 
 void Device::encode_telemetry() {
