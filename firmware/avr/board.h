@@ -30,7 +30,7 @@ static_assert(kStepTiming.step_high >= wrist::ns_to_ticks_ceil(wrist::dm542::kSt
 static_assert(kStepTiming.dir_setup >= wrist::ns_to_ticks_ceil(wrist::dm542::kDirSetupMinNs, kCpuHz),
               "DM542: DIR setup >= 5 us");
 
-// ---- USART0: interrupt-driven ring buffers (RX 128 bytes, TX 64 bytes) ----
+// ---- USART0: interrupt-driven; RX into a 128-byte ring, TX in place from the device's ring ----
 void uart_init();
 bool uart_read(uint8_t* byte);             // false when nothing is waiting
 bool uart_rx_pending();
@@ -38,18 +38,18 @@ bool uart_rx_pending();
 // them, possibly fewer than are waiting); read them in place, then uart_rx_consume(count).
 const uint8_t* uart_rx_span(uint8_t* n);
 void uart_rx_consume(uint8_t n);
-bool uart_write(uint8_t byte);             // false (byte dropped) when the TX ring is full
-uint8_t uart_write_buf(const uint8_t* p, uint8_t n);  // bytes queued
-uint8_t uart_tx_free();
-// Bulk transmit without a call per byte: the free part of the TX ring from its head that is
-// contiguous (*n bytes, possibly fewer than uart_tx_free()); write up to *n bytes there, then
-// uart_tx_commit(count) hands them to the UDRE interrupt.
-uint8_t* uart_tx_span(uint8_t* n);
-void uart_tx_commit(uint8_t n);
+// Transmit: the UDRE interrupt sends ring[tail], ring[tail + 1], ... (8-bit indices, a 256-byte
+// ring) up to the index last published, with no copy. uart_tx_attach(ring): the ring (tail and
+// end at index 0), once, before sei(); uart_tx_tail(): the interrupt's index (the bytes before
+// it are sent); uart_tx_publish(end): the bytes up to index end are ready (end only moves on,
+// at most 255 ahead of the tail).
+void uart_tx_attach(const uint8_t* ring);
+uint8_t uart_tx_tail();
+void uart_tx_publish(uint8_t end);
 struct UartCounters {
   uint16_t rx_overflow;  // bytes lost: RX ring full
   uint16_t rx_errors;    // frame errors / data overruns seen by the USART
-  uint16_t tx_dropped;   // bytes refused: TX ring full
+  uint16_t tx_dropped;   // (0: the device's ring counts its own drops)
 };
 UartCounters uart_counters();
 uint16_t uart_take_rx_lost();              // bytes lost (ring full, USART overrun) since the last call

@@ -1,7 +1,7 @@
 // main() of the ATmega2560 image: the board layer around wrist::Device (firmware/core/device.h).
 //
 //   USART0 RX ring  -> dev.rx_bytes(p, n, now_us)      (in place, at most kRxBudget per pass)
-//   dev.tx_read()   -> USART0 TX ring                   (bulk copy, while the ring has room)
+//   dev.tx_ring()   -> USART0 UDRE interrupt            (in place: tx_sent_to / tx_ready_end)
 //   every 1 ms:        dev.tick(now_us); dev.steps()[m] -> step planner m -> STEP timer m;
 //                      dev.drivers_enabled() -> ENABLE of every DM542
 //   EEPROM          =  the device's ParamStorage (parameter block at address 0)
@@ -125,13 +125,10 @@ void service_uart(uint32_t now_us) {
   }
   const uint16_t lost = board::uart_take_rx_lost();
   if (lost) g_dev.note_rx_overrun(lost);
-  // Device ring -> UART ring in bulk (memcpy: ~8 cycles a byte); two spans when the UART ring wraps.
-  for (uint8_t k = 0; k < 2 && g_dev.tx_pending(); ++k) {
-    uint8_t room;
-    uint8_t* dst = board::uart_tx_span(&room);
-    if (room == 0) break;
-    board::uart_tx_commit(static_cast<uint8_t>(g_dev.tx_read(dst, room)));
-  }
+  // The device's ring is sent in place by the UDRE interrupt: what it has sent is freed, what
+  // is ready (the telemetry encoded first) handed to it.
+  g_dev.tx_sent_to(board::uart_tx_tail());
+  board::uart_tx_publish(g_dev.tx_ready_end());
 }
 
 }  // namespace
@@ -155,6 +152,7 @@ int main() {
   g_dev.init(b);
 
   board::uart_init();
+  board::uart_tx_attach(g_dev.tx_ring());
   board::steps_init();
   board::tick_init();
   board::watchdog_start();

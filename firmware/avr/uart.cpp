@@ -1,6 +1,6 @@
 // USART0 at 1,000,000 baud: U2X, UBRR = 1 (16 MHz / (8 * 2) = 1 MHz exactly, 0 % error),
-// 8N1, interrupt-driven rings: RX 128 bytes (holds more than a control tick's worth at full
-// rate: 100 bytes/ms), TX 64 bytes (the device keeps its own 256-byte TX ring behind it).
+// 8N1, interrupt-driven: RX into a 128-byte ring (holds more than a control tick's worth at full
+// rate: 100 bytes/ms); TX straight from the device's 256-byte ring (uart_tx_attach), no copy.
 #include <avr/interrupt.h>
 #include <avr/io.h>
 #include <stddef.h>
@@ -8,28 +8,23 @@
 #include "board.h"
 
 namespace {
-constexpr uint8_t kRxSize = 128;  // powers of two
-constexpr uint8_t kTxSize = 64;
+constexpr uint8_t kRxSize = 128;  // power of two
 constexpr uint8_t kRxMask = kRxSize - 1;
-constexpr uint8_t kTxMask = kTxSize - 1;
-// All of the UART's state in one 256-byte-aligned block: the interrupts' assembly forms a ring
-// slot's address as (hi8(block), index) with no 16-bit addition: rx at offset 0, tx at 128.
+// All of the UART's state in one 256-byte-aligned block: the RX interrupt's assembly forms a
+// ring slot's address as (hi8(block), index) with no 16-bit addition: rx at offset 0.
 struct Uart {
   uint8_t rx[kRxSize];
-  uint8_t tx[kTxSize];
+  const uint8_t* tx_ring;             // the device's TX ring (256 bytes)
   volatile uint8_t rx_head, rx_tail;  // ISR writes head, main reads tail
-  volatile uint8_t tx_head, tx_tail;  // main writes head, ISR reads tail
+  volatile uint8_t tx_tail, tx_end;   // ring indices: ISR writes tail, main writes end
   volatile uint16_t rx_overflow, rx_errors, tx_dropped;
   volatile uint16_t rx_lost;  // overflow + USART data overruns, not yet reported
 };
 alignas(256) Uart g_uart;
-static_assert(sizeof(Uart) <= 256 && offsetof(Uart, rx) == 0 && offsetof(Uart, tx) == 128,
-              "the ISRs' slot addresses");
-static_assert(kRxMask == 0x7F && kTxMask == 0x3F, "the masks in the ISRs");
+static_assert(sizeof(Uart) <= 256 && offsetof(Uart, rx) == 0, "the ISRs' slot addresses");
+static_assert(kRxMask == 0x7F, "the mask in the ISR");
 uint8_t (&rx_buf)[kRxSize] = g_uart.rx;
-uint8_t (&tx_buf)[kTxSize] = g_uart.tx;
 volatile uint8_t &rx_head = g_uart.rx_head, &rx_tail = g_uart.rx_tail;
-volatile uint8_t &tx_head = g_uart.tx_head, &tx_tail = g_uart.tx_tail;
 volatile uint16_t &rx_overflow = g_uart.rx_overflow, &rx_errors = g_uart.rx_errors, &tx_dropped = g_uart.tx_dropped;
 volatile uint16_t& rx_lost = g_uart.rx_lost;
 }  // namespace
@@ -103,8 +98,9 @@ ISR(USART0_RX_vect, ISR_NAKED) {
         [overflow] "i"(&g_uart.rx_overflow));
 }
 
-// UDRE (42 cycles with entry and reti, 40 when empty; avr-gcc: 68): r30, r31 and SREG saved. Same as
-//   t = tail; if (t == head) UCSR0B &= ~UDRIE0; else { UDR0 = tx[t]; tail = (t + 1) & mask; }
+// UDRE (48 cycles with entry and reti, 40 when empty): r30, r31 and SREG saved. The byte comes
+// straight from the device's ring (tx_ring, any address: + tail with the carry). Same as
+//   t = tail; if (t == end) UCSR0B &= ~UDRIE0; else { UDR0 = tx_ring[t]; tail = t + 1; }  (8-bit indices)
 ISR(USART0_UDRE_vect, ISR_NAKED) {
   __asm__ volatile(
       "push r30\n\t"
@@ -112,29 +108,32 @@ ISR(USART0_UDRE_vect, ISR_NAKED) {
       "push r30\n\t"
       "push r31\n\t"
       "lds  r30, %[tail]\n\t"
-      "lds  r31, %[head]\n\t"
+      "lds  r31, %[end]\n\t"
       "cp   r30, r31\n\t"
       "breq 3f\n\t"
-      "ori  r30, 0x80\n\t"  // Z = &tx[tail] (tx at offset 128)
-      "ldi  r31, hi8(%[buf])\n\t"
-      "ld   r31, Z\n\t"
+      "lds  r31, %[ring]\n\t"  // Z = tx_ring + tail
+      "add  r30, r31\n\t"
+      "lds  r31, %[ring]+1\n\t"
+      "brcc 1f\n\t"
+      "inc  r31\n"
+      "1:\tld   r31, Z\n\t"
       "sts  %[udr], r31\n\t"
+      "lds  r30, %[tail]\n\t"
       "inc  r30\n\t"
-      "andi r30, 0x3F\n\t"  // (0x80 | tail) + 1, wrapped: the next tail
       "sts  %[tail], r30\n"
       "2:\tpop  r31\n\t"
       "pop  r30\n\t"
       "out  __SREG__, r30\n\t"
       "pop  r30\n\t"
       "reti\n"
-      "3:\tlds  r31, %[ucsrb]\n\t"  // empty: no more UDRE interrupts until uart_write
+      "3:\tlds  r31, %[ucsrb]\n\t"  // nothing ready: no more UDRE interrupts until uart_tx_publish
       "andi r31, %[noudrie]\n\t"
       "sts  %[ucsrb], r31\n\t"
       "rjmp 2b\n"
       :
       : [ucsrb] "n"(_SFR_MEM_ADDR(UCSR0B)), [udr] "n"(_SFR_MEM_ADDR(UDR0)),
-        [noudrie] "n"(static_cast<uint8_t>(~_BV(UDRIE0))), [buf] "i"(&g_uart), [head] "i"(&g_uart.tx_head),
-        [tail] "i"(&g_uart.tx_tail));
+        [noudrie] "n"(static_cast<uint8_t>(~_BV(UDRIE0))), [ring] "i"(&g_uart.tx_ring), [tail] "i"(&g_uart.tx_tail),
+        [end] "i"(&g_uart.tx_end));
 }
 
 namespace board {
@@ -166,40 +165,20 @@ const uint8_t* uart_rx_span(uint8_t* n) {
 
 void uart_rx_consume(uint8_t n) { rx_tail = static_cast<uint8_t>((rx_tail + n) & kRxMask); }
 
-bool uart_write(uint8_t byte) {
-  const uint8_t h = tx_head;
-  const uint8_t n = static_cast<uint8_t>((h + 1u) & kTxMask);
-  if (n == tx_tail) {
-    ++tx_dropped;
-    return false;
-  }
-  tx_buf[h] = byte;
-  tx_head = n;
+void uart_tx_attach(const uint8_t* ring) {
+  UCSR0B &= static_cast<uint8_t>(~_BV(UDRIE0));
+  g_uart.tx_ring = ring;
+  g_uart.tx_tail = 0;
+  g_uart.tx_end = 0;
+}
+
+uint8_t uart_tx_tail() { return g_uart.tx_tail; }
+
+void uart_tx_publish(uint8_t end) {
+  if (end == g_uart.tx_end) return;
+  g_uart.tx_end = end;  // (one byte: the interrupt sees the old end or the new)
   // Not atomic, and benign: the UDRE interrupt only ever clears UDRIE0, which is set here.
   UCSR0B |= _BV(UDRIE0);
-  return true;
-}
-
-uint8_t uart_tx_free() { return static_cast<uint8_t>((tx_tail - tx_head - 1u) & kTxMask); }
-
-uint8_t* uart_tx_span(uint8_t* n) {
-  const uint8_t h = tx_head;
-  const uint8_t free_bytes = static_cast<uint8_t>((tx_tail - h - 1u) & kTxMask);
-  const uint8_t to_end = static_cast<uint8_t>(kTxSize - h);
-  *n = free_bytes < to_end ? free_bytes : to_end;
-  return &tx_buf[h];
-}
-
-void uart_tx_commit(uint8_t n) {
-  if (n == 0) return;
-  tx_head = static_cast<uint8_t>((tx_head + n) & kTxMask);
-  UCSR0B |= _BV(UDRIE0);  // as in uart_write
-}
-
-uint8_t uart_write_buf(const uint8_t* p, uint8_t n) {
-  uint8_t i = 0;
-  while (i < n && uart_write(p[i])) ++i;
-  return i;
 }
 
 uint16_t uart_take_rx_lost() {

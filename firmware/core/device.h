@@ -10,7 +10,7 @@
 //   main loop:  while (uart_read(&b)) dev.rx_byte(b, micros_now);  (or dev.rx_bytes(buf, n, micros_now))
 //               if (dev.background_pending()) dev.background();   // when no tick is due
 //               while (dev.tx_pending()) { if (!uart_tx_free()) break; uart_write(dev.tx_pop()); }
-//               (or in bulk: n = dev.tx_read(dst, room))
+//               (or in bulk: n = dev.tx_read(dst, room); or in place: tx_ring, tx_ready_end, tx_sent_to)
 //   every 1 ms: dev.tick(now_us); then give dev.steps()[m] to the step planner of motor m
 //               and dev.drivers_enabled() to the ENABLE pins.
 //   on a UART overrun / lost byte: dev.note_rx_overrun(n); on a late tick: dev.note_tick_overrun().
@@ -48,7 +48,7 @@
 namespace wrist {
 
 constexpr uint16_t kTargetCapacity = 64;  // points (at 10 ms spacing: 640 ms ahead)
-constexpr uint16_t kTxRingSize = 256;     // bytes; must be a power of two
+constexpr uint16_t kTxRingSize = 256;     // bytes; 256: tx_ready_end / tx_sent_to take 8-bit indices
 constexpr uint8_t kFwMajor = 0;
 constexpr uint8_t kFwMinor = 4;
 constexpr uint8_t kFwPatch = 0;
@@ -106,6 +106,20 @@ class Device {
   uint16_t tx_pending() const { return static_cast<uint16_t>(tx_head_ - tx_tail_); }
   uint8_t tx_pop();
   uint16_t tx_read(uint8_t* dst, uint16_t max);
+  // Or read in place, with no copy (the AVR's UDRE interrupt): the ring itself; tx_ready_end(),
+  // the ring index up to which its bytes may be sent (the telemetry flushed first; at most 255
+  // on from the tail, so that the reader's 8-bit index never laps); tx_sent_to(at), the reader
+  // is at ring index at (between the tail and the last tx_ready_end()): the bytes before it are
+  // gone (tx_pending() and the ring's free space count them no more).
+  const uint8_t* tx_ring() const { return tx_; }
+  uint8_t tx_ready_end() {
+    flush_telemetry();
+    const uint16_t n = tx_pending();
+    return static_cast<uint8_t>(tx_tail_ + (n > 255u ? 255u : n));
+  }
+  void tx_sent_to(uint8_t at) {
+    tx_tail_ = static_cast<uint16_t>(tx_tail_ + static_cast<uint8_t>(at - static_cast<uint8_t>(tx_tail_)));
+  }
   // Telemetry is queued by tick() (its place in the ring and its seq reserved there) and
   // encoded here, at the first tx_pop/tx_read/received frame/tick after it: the frame's
   // CRC and COBS never run inside the control tick. Idempotent; the bytes are the same.
