@@ -624,30 +624,45 @@ Error Device::cmd_targets(const uint8_t* p, uint8_t n, uint32_t now_us, uint16_t
   return Error::kOk;
 }
 
+// The checks of proto::decode(Feedback) and then the gates, in the same order, on the payload
+// bytes themselves (no Feedback struct, no frame on the stack); the sample written into
+// in_.camera directly (not through cam_, a reference the compiler reloads).
 void Device::on_feedback(const uint8_t* p, uint8_t n, uint32_t now_us) {
-  proto::Feedback m;
-  if (!proto::decode(p, n, m)) return;
+  static_assert(proto::Feedback::kMinSize == 9 && proto::Feedback::kMaxSize == 9, "the offsets below");
+  if (n != proto::Feedback::kMaxSize) return;
   // quality gate: q / 255 < min_quality (q16), i.e. q * 65536 < min_quality * 255, the
   // products as byte moves: x * 255 = (x << 8) - x (avr-gcc calls a 32-bit multiply otherwise)
   const uint32_t minq = static_cast<uint32_t>(min_quality_);
-  if (static_cast<int32_t>(static_cast<uint32_t>(m.quality) << 16) < static_cast<int32_t>((minq << 8) - minq)) return;
-  int32_t age = static_cast<int32_t>(now_us - m.capture_us);
-  uint32_t capture = m.capture_us;
+  uint32_t minq8 = minq << 8;
+#if defined(__AVR__)
+  __asm__("" : "+r"(minq8));  // (else avr-gcc folds the two back into a multiply call)
+#endif
+  if (static_cast<int32_t>(static_cast<uint32_t>(p[8]) << 16) < static_cast<int32_t>(minq8 - minq)) return;
+  uint32_t capture;
+#if defined(__AVR__)
+  memcpy(&capture, p, 4);  // little endian, as get_u32 (its call: ~20 cycles)
+#else
+  capture = proto::get_u32(p);
+#endif
+  int32_t age = static_cast<int32_t>(now_us - capture);
   if (age < -2000) return;  // from the future: the host's clock offset is wrong
   if (age < 0) {
     age = 0;
     capture = now_us;
   }
   if (static_cast<uint32_t>(age) > max_age_us_) return;
-  const Angle y0{angle16_q28(m.ulnar_radial)}, y1{angle16_q28(m.flexion_extension)};  // angle_from16, no shift loop
+  // angle_from16 (angle16_q28): the 16 bits at bits 16..31, then >> 2, unrolled
+  const int32_t y0 = sar_bits<2>(static_cast<int32_t>(static_cast<uint32_t>(proto::get_u16(p + 4)) << 16));
+  const int32_t y1 = sar_bits<2>(static_cast<int32_t>(static_cast<uint32_t>(proto::get_u16(p + 6)) << 16));
   if (state_ == State::kArmed || state_ == State::kRunning) {
     const int32_t jump = max_jump_;
-    if (abs32((y0 - out_.theta[0]).raw) > jump || abs32((y1 - out_.theta[1]).raw) > jump) return;
+    if (abs32(sat_sub32(y0, out_.theta[0].raw)) > jump || abs32(sat_sub32(y1, out_.theta[1].raw)) > jump) return;
   }
-  cam_.valid = 1;
-  cam_.capture_us = capture;
-  cam_.angle[0] = y0;
-  cam_.angle[1] = y1;
+  CameraSample& c = in_.camera;
+  c.valid = 1;
+  c.capture_us = capture;
+  c.angle[0] = Angle{y0};
+  c.angle[1] = Angle{y1};
   last_feedback_us_ = now_us;
 }
 
