@@ -1090,6 +1090,11 @@ void Device::encode_telemetry() {
     emit_telemetry(&tx_[at]);
     return;
   }
+  encode_telemetry_wrapped(at);
+}
+
+// Across the ring's end: through a buffer (apart, so that the usual case needs no stack frame).
+__attribute__((noinline)) void Device::encode_telemetry_wrapped(uint16_t at) {
   uint8_t buf[proto::kMaxWire];
   const uint8_t n = emit_telemetry(buf);
   (void)n;  // == kTelemetryWire (one COBS block)

@@ -159,6 +159,7 @@ class Device {
   void tick_fault(uint32_t now_us);
   void queue_telemetry(uint32_t now_us);
   void encode_telemetry();
+  void encode_telemetry_wrapped(uint16_t at);  // its frame across the ring's end
   uint8_t emit_telemetry(uint8_t* out) const;  // the frame at out (kMaxWire bytes); its length
   // params
   void load_defaults();
