@@ -21,7 +21,7 @@ SRC = ROOT / "tests" / "native" / "controller_check.cpp"
 CORE_SOURCES = ["lookup.cpp", "estimator.cpp", "control.cpp", "actuation.cpp", "controller.cpp"]
 
 # Move only when the controller's values change on purpose (and say why in the commit).
-PINNED = "043b6b89"
+PINNED = "0ee0147c"
 
 pytestmark = pytest.mark.skipif(shutil.which("avr-g++") is None or shutil.which("simavr") is None,
                                 reason="needs gcc-avr and simavr")

@@ -149,6 +149,7 @@ int main() {
   b.build_flags = 0;
   b.params = nullptr;  // the generated defaults (tables_gen.h), overridden by the EEPROM block
   b.tables = nullptr;  // the generated tables, in flash
+  b.actuation_delay = board::kPlanAhead;  // each tick's steps run kPlanAhead windows later
   g_dev.init(b);
 
   board::uart_init();
@@ -164,7 +165,8 @@ int main() {
   uint32_t last = board::tick_count();
   for (;;) {
     board::watchdog_kick();
-    service_uart(last * 1000UL);
+    // A due tick first: a late tick catches up before the next frame is handled (the frames wait
+    // in the RX ring; the TX interrupt sends from the device's ring meanwhile).
     const uint32_t now = board::tick_count();
     if (now != last) {
       // Ticks the loop did not see (the previous tick's work, or a save, ran past them).
@@ -185,6 +187,8 @@ int main() {
       }
       continue;
     }
+    service_uart(last * 1000UL);
+    if (board::tick_count() != last) continue;
     // No tick due: the device's work ahead (the next target segment), one step a pass, with
     // interrupts enabled; an inline check while there is none.
     if (g_dev.background_pending()) {

@@ -17,10 +17,14 @@ void Controller::reset() {
     for (int a = 0; a < kAxes; ++a) {
         est_reset(est_[a], Angle{0});
         control_reset(ctl_[a]);
-        u_last_[a] = Force{0};
-        u_last2_[a] = Force{0};
+        for (int k = 0; k < kMaxDelay + 2; ++k) u_[a][k] = Force{0};
     }
     act_reset(motors_);
+}
+
+void Controller::set_actuation_delay(uint8_t ticks) {
+    delay_ = ticks > kMaxDelay ? kMaxDelay : ticks;
+    reset();
 }
 
 void Controller::set_kind(ControllerKind kind) {
@@ -36,19 +40,28 @@ namespace {
 // (Always inlined per axis: the tick's state stays in registers, no loop over the axes.)
 __attribute__((always_inline)) inline Force axis_control(ControllerKind kind, const gen::Params& p, const Tables& t,
                                                          AxisControl& c, const AxisRef& ref, const AxisEstimator& e,
-                                                         TickOutput& out, int a, Angle& next, uint8_t& flags) {
+                                                         TickOutput& out, int a, Angle& next, uint8_t& flags,
+                                                         uint8_t delay) {
     bool sat = false;
     const Force u = control_step(kind, p, t, c, ref, e.theta, e.omega, out.sigma[a], sat);
     if (sat) flags |= kTickForceClipped;
     out.force[a] = u;
     out.theta[a] = e.theta;
     out.omega[a] = e.omega;
-    next = Angle{sat_add32(e.theta.raw, mulf_raw<24 + 24 - 28>(e.omega.raw, p.est_dt.raw))};  // at the end of this tick
+    // at the end of this tick, or `delay` ticks later (|omega dt| << 2^28: times 3 cannot overflow)
+    const int32_t step = mulf_raw<24 + 24 - 28>(e.omega.raw, p.est_dt.raw);
+    next = Angle{sat_add32(e.theta.raw, delay == 0 ? step : step * (1 + delay))};
     return u;
 }
 
 __attribute__((always_inline)) inline Force mean_force(Force a, Force b) {
     return Force{sar32<1>(a.raw) + sar32<1>(b.raw)};
+}
+
+// The newest force first; the older ones move down (the oldest drops out).
+__attribute__((always_inline)) inline void push_force(Force* u, Force f) {
+    for (int k = Controller::kMaxDelay + 1; k > 0; --k) u[k] = u[k - 1];
+    u[0] = f;
 }
 
 }  // namespace
@@ -59,8 +72,9 @@ void Controller::tick(const TickInput& in, TickOutput& out) {
     uint8_t flags = 0;
     // (1) estimate
     if (started_) {
-        est_predict(est_[0], p, mean_force(u_last_[0], u_last2_[0]));
-        if (both) est_predict(est_[1], p, mean_force(u_last_[1], u_last2_[1]));
+        const uint8_t d = delay_;
+        est_predict(est_[0], p, mean_force(u_[0][d], u_[0][d + 1]));
+        if (both) est_predict(est_[1], p, mean_force(u_[1][d], u_[1][d + 1]));
     }
     if (in.camera.valid) {
         const HistoryAge age = est_age(in.now_us - in.camera.capture_us);
@@ -71,14 +85,12 @@ void Controller::tick(const TickInput& in, TickOutput& out) {
     started_ = 1;
     // (2) control
     Angle next0, next1;
-    const Force u0 = axis_control(kind_, p, *t_, ctl_[0], in.ref[0], est_[0], out, 0, next0, flags);
-    u_last2_[0] = u_last_[0];
-    u_last_[0] = u0;
+    const Force u0 = axis_control(kind_, p, *t_, ctl_[0], in.ref[0], est_[0], out, 0, next0, flags, delay_);
+    push_force(u_[0], u0);
     Force u1{0};
     if (both) {
-        u1 = axis_control(kind_, p, *t_, ctl_[1], in.ref[1], est_[1], out, 1, next1, flags);
-        u_last2_[1] = u_last_[1];
-        u_last_[1] = u1;
+        u1 = axis_control(kind_, p, *t_, ctl_[1], in.ref[1], est_[1], out, 1, next1, flags, delay_);
+        push_force(u_[1], u1);
     } else {  // the flexion axis is held: no force, its estimate as it is
         out.force[1] = Force{0};
         out.sigma[1] = Sigma{0};

@@ -5,6 +5,10 @@
 // (2) the selected control law computes the force per axis from the estimate and the
 // reference; (3) the actuation turns the two forces into tensions and spool step targets at
 // the angle predicted for the end of this tick (when the motors reach their targets).
+// A board that moves the motors `delay` ticks later than that (the AVR plans its step windows
+// ahead: board::kPlanAhead) says so with set_actuation_delay(): the estimator then advances
+// with the force the motors deliver now (the one computed `delay` ticks ago), and the targets
+// are for the angle predicted at the end of the tick in which they are reached.
 // No heap, no floating point, no hardware: the command layer and the SIL call it alike.
 #pragma once
 #include <stdint.h>
@@ -60,6 +64,10 @@ public:
     // 2: both axes (default); 1: the ulnar axis only (flexion force 0, its estimate held).
     void set_axes(uint8_t n) { axes_ = n == 1 ? 1 : 2; }
     ControllerKind kind() const { return kind_; }
+    // 0 (the default: the native board, the SIL) .. kMaxDelay ticks between a tick's step targets
+    // and the tick in which the motors move to them. Resets the controller.
+    static constexpr uint8_t kMaxDelay = 2;
+    void set_actuation_delay(uint8_t ticks);
     void tick(const TickInput& in, TickOutput& out);
 
     const AxisEstimator& estimator(int axis) const { return est_[axis]; }
@@ -73,8 +81,11 @@ private:
     AxisEstimator est_[kAxes];
     AxisControl ctl_[kAxes];
     MotorState motors_[kMotors];
-    Force u_last_[kAxes];   // force of the previous tick
-    Force u_last2_[kAxes];  // and of the one before
+    uint8_t delay_ = 0;
+    // Forces of the last ticks, newest first: u_[a][0] the previous tick's (the motors move to a
+    // tick's targets during the tick after it, plus delay_ ticks: the mean of entries delay_ and
+    // delay_ + 1 is the force delivered during the last tick).
+    Force u_[kAxes][kMaxDelay + 2];
 };
 
 }  // namespace wrist

@@ -133,6 +133,7 @@ void Device::init(const DeviceBoard& board) {
   tables_.tmb_half = static_cast<int16_t>(p_.tmb_half);
   kind_ = ControllerKind::SmcPaper;
   ctl_.init(&p_, &tables_, kind_);
+  ctl_.set_actuation_delay(board.actuation_delay);
   rx_ = FrameParser(proto::Accept::kHostToMcu);
   state_ = State::kIdle;
   faults_ = 0;

@@ -63,6 +63,9 @@ struct DeviceBoard {
   // the device (the block is copied, the tables are not).
   const gen::Params* params = nullptr;
   const Tables* tables = nullptr;
+  // Ticks from a tick's step targets to the tick in which the motors move to them, beyond the
+  // next one (Controller::set_actuation_delay): 0 natively, board::kPlanAhead on the AVR.
+  uint8_t actuation_delay = 0;
 };
 
 struct TargetPoint {

@@ -64,9 +64,10 @@ int main() {
     TickOutput out{};
     uint32_t now = 0;
     const ControllerKind kinds[] = {ControllerKind::Smc, ControllerKind::SmcPaper, ControllerKind::Pid,
-                                    ControllerKind::SmcSgn, ControllerKind::Smc};
+                                    ControllerKind::SmcSgn, ControllerKind::Smc, ControllerKind::Smc};
     int32_t ref_vel[kAxes] = {0, 0};
-    for (uint16_t phase = 0; phase < 5; ++phase) {
+    for (uint16_t phase = 0; phase < 6; ++phase) {
+        if (phase == 5) g_ctl.set_actuation_delay(2);  // the AVR's (board::kPlanAhead)
         g_ctl.set_kind(kinds[phase]);
         g_ctl.set_axes(phase == 3 ? 1 : 2);
         for (uint16_t n = 0; n < 1200; ++n) {
