@@ -5,6 +5,7 @@
 #include <string.h>
 
 #include "../firmware/core/controller.h"
+#include "../firmware/core/stepper.h"
 #include "plant.h"
 #include "sil.h"
 
@@ -88,6 +89,7 @@ struct EstHandle {
 WR_API const char* wr_config_hash() { return gen::kConfigHash; }
 WR_API const char* wr_config_name() { return gen::kConfigName; }
 WR_API int wr_param_count() { return gen::kParamCount; }
+WR_API int wr_step_plan_ahead() { return kStepPlanAhead; }
 WR_API int wr_sizeof_sil() { return static_cast<int>(sizeof(wr_sil)); }
 WR_API int wr_sizeof_plant() { return static_cast<int>(sizeof(wr_plant)); }
 WR_API int wr_sizeof_camera() { return static_cast<int>(sizeof(wr_camera)); }

@@ -88,6 +88,10 @@ extern "C" int wr_sil_run(const wr_plant* plant, const wr_camera* cam, wr_sil* r
     wrist::Controller ctl;
     ctl.init(&params, &tables, static_cast<wrist::ControllerKind>(run->controller));
     ctl.set_axes(static_cast<uint8_t>(run->axes));
+    if (run->actuation_delay < 0 || run->actuation_delay > wrist::Controller::kMaxDelay) return 1;
+    const int delay = run->actuation_delay;
+    ctl.set_actuation_delay(static_cast<uint8_t>(delay));
+    int32_t pending[wrist::Controller::kMaxDelay + 1][4] = {};  // targets not yet moved to, oldest first
     const bool one_axis = run->axes == 1;
 
     Rng rng = {cam->seed, false, 0.0};
@@ -147,6 +151,15 @@ extern "C" int wr_sil_run(const wr_plant* plant, const wr_camera* cam, wr_sil* r
         double prev_m[4];
         for (int i = 0; i < 4; ++i) prev_m[i] = static_cast<double>(steps_prev[i]) * inv_spm;
         ctl.tick(in, out);
+        // the targets the motors move to during this tick: this tick's, or `delay` ticks older ones
+        int32_t moving[4];
+        const int32_t* mv = out.steps;
+        if (delay) {
+            memcpy(moving, pending[0], sizeof moving);
+            for (int d = 0; d + 1 < delay; ++d) memcpy(pending[d], pending[d + 1], sizeof moving);
+            memcpy(pending[delay - 1], out.steps, sizeof moving);
+            mv = moving;
+        }
 
         double tp[4] = {0.0, 0.0, 0.0, 0.0}, up[2] = {0.0, 0.0};
         if (want_tensions) {  // only recorded, never fed back: skipped when nobody reads it
@@ -195,18 +208,18 @@ extern "C" int wr_sil_run(const wr_plant* plant, const wr_camera* cam, wr_sil* r
         double sp[4];
         if (S == 1) {  // (prev + d/2) / steps_per_m, prev's part known before the tick
             for (int i = 0; i < 4; ++i)
-                sp[i] = prev_m[i] + static_cast<double>(out.steps[i] - steps_prev[i]) * half_inv_spm;
+                sp[i] = prev_m[i] + static_cast<double>(mv[i] - steps_prev[i]) * half_inv_spm;
             substep(0, sp);
         } else {
             for (int j = 0; j < S; ++j) {
                 for (int i = 0; i < 4; ++i) {
-                    const int32_t d = out.steps[i] - steps_prev[i];
+                    const int32_t d = mv[i] - steps_prev[i];
                     sp[i] = (static_cast<double>(steps_prev[i]) + staircase_mean(d, j, S)) * inv_spm;
                 }
                 substep(j, sp);
             }
         }
-        for (int i = 0; i < 4; ++i) steps_prev[i] = out.steps[i];
+        for (int i = 0; i < 4; ++i) steps_prev[i] = mv[i];
         if (!(isfinite(x[0]) && isfinite(x[1]) && isfinite(x[2]) && isfinite(x[3]))) return 2;
     }
     return 0;

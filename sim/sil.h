@@ -49,6 +49,7 @@ typedef struct wr_sil {
     double* tensions_cmd;     /* n x 4 the firmware's tensions */
     int32_t* steps;           /* n x 4 step targets */
     uint8_t* flags;           /* n */
+    int actuation_delay;      /* ticks the motors move later than the tick after their targets' (0..2; the Mega: 2) */
 } wr_sil;
 
 /* 0: ok; 1: bad arguments; 2: the plant diverged (non-finite state). */

@@ -33,7 +33,8 @@ def test_run_matches_lockstep_sim(tmp_path):
                                  "--out", str(tmp_path)], catch_exceptions=False)
     assert r.exit_code == 0, r.output
     dev = json.loads(r.output.strip().splitlines()[-1])
-    s = CliRunner().invoke(sim, ["--engine", "firmware", "--trajectory", "ulnar-30", "--json", "--no-save"])
+    # the virtual device is the Mega's twin: its motors move on the Mega's step timing
+    s = CliRunner().invoke(sim, ["--engine", "firmware", "--timing", "mega", "--trajectory", "ulnar-30", "--json", "--no-save"])
     ref = json.loads(s.output.strip().splitlines()[-1])
     assert dev["controller"] == ref["controller"] and dev["theta_source"].startswith("plant")
     for key in ("rmse_rad", "settling_time_s", "peak_force_n"):

@@ -28,7 +28,7 @@ constexpr uint32_t kTickHz = 1000;
 constexpr uint32_t kBaud = 1000000UL;
 // Windows between a control tick and the window it plans (see above): a tick that ends before
 // tick t + kPlanAhead begins is in time; later, or a tick not run at all, is an overrun.
-constexpr uint8_t kPlanAhead = 2;
+constexpr uint8_t kPlanAhead = wrist::kStepPlanAhead;
 constexpr wrist::StepperTiming kStepTiming = wrist::make_timing(kCpuHz, kTickHz);
 static_assert(kStepTiming.window == 16000, "one control tick = 16,000 timer ticks");
 static_assert(kStepTiming.step_high >= wrist::ns_to_ticks_ceil(wrist::dm542::kStepHighMinNs, kCpuHz),

@@ -187,14 +187,15 @@ int main() {
       }
       continue;
     }
-    service_uart(last * 1000UL);
-    if (board::tick_count() != last) continue;
-    // No tick due: the device's work ahead (the next target segment), one step a pass, with
-    // interrupts enabled; an inline check while there is none.
+    // No tick due: the device's work ahead (the next target segment, one step a pass, with
+    // interrupts enabled; an inline check while there is none) before the frames (the RX ring
+    // holds eight camera frames): else a loaded loop leaves it to the tick, the longest ticks.
     if (g_dev.background_pending()) {
       g_dev.background();
-      continue;
+      if (board::tick_count() != last) continue;
     }
+    service_uart(last * 1000UL);
+    if (board::tick_count() != last) continue;
     // Nothing to do: idle until the next interrupt (tick, byte, step edge).
     cli();
     if (board::tick_count() == last && !board::uart_rx_pending()) {

@@ -37,6 +37,12 @@
 
 namespace wrist {
 
+// Control ticks between a tick and the step window it plans on the ATmega2560 (firmware/avr/
+// board.h): a tick's motion runs kStepPlanAhead windows later, so that a tick may end anywhere
+// within the next period. The native twin (wristctl vdev) mirrors it; the controller knows it
+// (Controller::set_actuation_delay).
+constexpr uint8_t kStepPlanAhead = 2;
+
 // The DM542's input timing, from its datasheet.
 namespace dm542 {
 constexpr uint32_t kStepHighMinNs = 2500;  // STEP pulse width (high) at least 2.5 us

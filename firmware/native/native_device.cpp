@@ -20,6 +20,7 @@
 
 #include "../../sim/plant.h"
 #include "../core/device.h"
+#include "../core/stepper.h"
 
 #define WR_API extern "C" __attribute__((visibility("default")))
 
@@ -40,6 +41,9 @@ struct NativeDevice {
   int substeps;
   uint64_t ticks;
   int32_t steps_prev[4];
+  // step targets not yet moved to, oldest first: the Mega's timing (its windows are planned
+  // kStepPlanAhead ticks ahead), so that the twin moves when the real board does
+  int32_t pending[wrist::kStepPlanAhead][4];
   // pins
   uint8_t enable;
   int8_t dir[4];
@@ -80,7 +84,10 @@ void boot(NativeDevice* d) {
   b.build_flags = 0;
   b.params = d->has_params ? &d->params : nullptr;
   b.tables = nullptr;
+  b.actuation_delay = wrist::kStepPlanAhead;  // as on the Mega (firmware/avr/main.cpp)
   d->dev.init(b);
+  for (int k = 0; k < wrist::kStepPlanAhead; ++k)
+    for (int m = 0; m < 4; ++m) d->pending[k][m] = d->steps_prev[m];
 }
 
 void drain(NativeDevice* d) {
@@ -150,7 +157,11 @@ WR_API int wr_dev_run(void* h, int n, double* trace) {
     d->dev.tick(now_us(d));
     d->dev.background();
     drain(d);
-    const int32_t* st = d->dev.steps();
+    // the targets the motors move to during this tick: those of kStepPlanAhead ticks ago
+    int32_t st[4];
+    memcpy(st, d->pending[0], sizeof st);
+    for (int j = 0; j + 1 < wrist::kStepPlanAhead; ++j) memcpy(d->pending[j], d->pending[j + 1], sizeof st);
+    memcpy(d->pending[wrist::kStepPlanAhead - 1], d->dev.steps(), sizeof st);
     d->enable = d->dev.drivers_enabled() ? 1 : 0;
     for (int m = 0; m < 4; ++m) {
       const int32_t delta = st[m] - d->steps_prev[m];

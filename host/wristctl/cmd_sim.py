@@ -70,17 +70,20 @@ def format_table(m: dict[str, float], reference: dict[str, float], ref_label: st
 
 
 def simulate(cfg: WristConfig, trajectory: str, controller: str, engine: str, gains: dict[str, float],
-             plant_options: PlantOptions, duration: float | None, camera: str = "ideal") -> RunResult:
+             plant_options: PlantOptions, duration: float | None, camera: str = "ideal", timing: str = "ideal") -> RunResult:
     traj = get_trajectory(trajectory, cfg, duration)
     if controller in HOST_ONLY and engine != "reference":
         raise click.UsageError(f"{controller} is host-only (it does not fit the MCU): use --engine reference")
     if engine == "reference":
         if camera != "ideal":
             raise click.UsageError("the reference engine sees the true state (an ideal camera); use --engine firmware for --camera realistic")
+        if timing != "ideal":
+            raise click.UsageError("the reference engine applies its force at once; use --engine firmware for --timing mega")
         return run_reference(cfg, traj, controller, gains or None, plant_options)
     from . import sil  # the native firmware build
 
-    return sil.run_firmware(cfg, traj, controller, gains or None, plant_options, camera=camera)
+    delay = sil.mega_actuation_delay() if timing == "mega" else 0
+    return sil.run_firmware(cfg, traj, controller, gains or None, plant_options, camera=camera, actuation_delay=delay)
 
 
 def save_run(result: RunResult, cfg: WristConfig, out_root: Path, name: str, meta: dict, m: dict) -> Path:
@@ -104,6 +107,7 @@ Examples:
   wristctl sim --engine reference -c mpc         # float controllers, force applied directly
   wristctl sim --trajectory sine:freq_hz=1 --stiffness-scale 0.7
   wristctl sim --gains p1=60,p3=45 --out /tmp/runs --name try1
+  wristctl sim --timing mega                     # the motors 2 ms later, as on the Mega (--port pil, vdev)
 """
 
 
@@ -121,6 +125,9 @@ Examples:
 @click.option("--camera-rate", "camera_rate", type=float, default=None, help="camera frame rate (Hz), with --camera realistic")
 @click.option("--latency-ms", type=float, default=None, help="camera latency (ms), with --camera realistic")
 @click.option("--noise-deg", type=float, default=None, help="camera angle noise, 1 sigma (deg), with --camera realistic")
+@click.option("--timing", default="ideal", show_default=True, type=click.Choice(["ideal", "mega"]),
+              help="ideal: the motors move to a tick's targets during the next tick; mega: the ATmega2560's step "
+                   "timing (it plans its step windows 2 ticks ahead), as its twins wristctl vdev and --port pil")
 @click.option("--config", "config_path", default=None, help="wrist config TOML (default: the shipped prisma-wrist)")
 @click.option("--gains", multiple=True, help="override gains: NAME=VALUE[,NAME=VALUE] or a tune result .json")
 @click.option("--stiffness-scale", default=1.0, show_default=True, type=float,
@@ -132,8 +139,8 @@ Examples:
 @click.option("--name", default=None, help="run folder name (default: time stamp + trajectory + controller)")
 @click.option("--no-save", is_flag=True, help="do not write a run folder")
 @click.option("--json", "as_json", is_flag=True, help="print one JSON object instead of the table")
-def sim(trajectory, controller, engine, camera, camera_rate, latency_ms, noise_deg, config_path, gains, stiffness_scale,
-        payload_kg, duration, out_root, name, no_save, as_json):
+def sim(trajectory, controller, engine, camera, camera_rate, latency_ms, noise_deg, timing, config_path, gains,
+        stiffness_scale, payload_kg, duration, out_root, name, no_save, as_json):
     """Simulate one run of the wrist and print its metrics beside the paper's SMC figures."""
     changes = {"rate_hz": camera_rate, "latency_s": None if latency_ms is None else latency_ms / 1e3, "noise_deg": noise_deg}
     if any(v is not None for v in changes.values()):
@@ -153,12 +160,12 @@ def sim(trajectory, controller, engine, camera, camera_rate, latency_ms, noise_d
                 raise click.UsageError(f"the gains file is for {file_controller}, not {controller}")
             controller = file_controller
         opts = PlantOptions(stiffness_scale=stiffness_scale, payload_kg=payload_kg)
-        result = simulate(cfg, trajectory, controller, engine, g, opts, duration, camera_arg)
+        result = simulate(cfg, trajectory, controller, engine, g, opts, duration, camera_arg, timing)
     except (ConfigError, TrajectoryError, ValueError, RuntimeError) as exc:
         raise click.ClickException(str(exc)) from None
     m = metrics_mod.compute(result.t, result.theta, result.ref, result.u)
     camera_meta = camera if isinstance(camera_arg, str) else {"name": camera, **{k: v for k, v in vars(camera_arg).items()}}
-    meta = {"trajectory": trajectory, "controller": controller, "engine": engine, "camera": camera_meta,
+    meta = {"trajectory": trajectory, "controller": controller, "engine": engine, "camera": camera_meta, "timing": timing,
             "gains": {**cfg.gains_for(controller), **g}, "stiffness_scale": stiffness_scale, "payload_kg": payload_kg,
             "info": {k: v for k, v in result.info.items() if not hasattr(v, "shape")}}  # series go to the CSV
     folder = None

@@ -114,7 +114,7 @@ class _Sil(ctypes.Structure):
         ("ref_pos", _P), ("ref_vel", _P), ("ref_acc", _P),
         ("theta", _P), ("omega", _P), ("u", _P), ("u_plant", _P), ("sigma", _P), ("measured", _P),
         ("estimate", _P), ("est_omega", _P), ("tensions", _P), ("tensions_cmd", _P), ("steps", _P),
-        ("flags", _P),
+        ("flags", _P), ("actuation_delay", ctypes.c_int),
     ]
 
 
@@ -144,6 +144,7 @@ def lib() -> ctypes.CDLL:
         "wr_config_hash": ([], ctypes.c_char_p),
         "wr_config_name": ([], ctypes.c_char_p),
         "wr_param_count": ([], ctypes.c_int),
+        "wr_step_plan_ahead": ([], ctypes.c_int),
         "wr_sizeof_sil": ([], ctypes.c_int),
         "wr_sizeof_plant": ([], ctypes.c_int),
         "wr_sizeof_camera": ([], ctypes.c_int),
@@ -234,7 +235,8 @@ class _Prepared:
     n: int
 
 
-def _prepare(cfg, traj, controller, gains, plant_options, cam, substeps, observer, axes=2, record=None) -> _Prepared:
+def _prepare(cfg, traj, controller, gains, plant_options, cam, substeps, observer, axes=2, record=None,
+             actuation_delay=0) -> _Prepared:
     if controller not in fwtables.CONTROLLER_IDS:
         raise ValueError(f"unknown firmware controller {controller!r}; known: {', '.join(CONTROLLERS)}")
     if not (1 <= substeps <= 1000):
@@ -258,6 +260,7 @@ def _prepare(cfg, traj, controller, gains, plant_options, cam, substeps, observe
     s.substeps = substeps
     s.n = n
     s.axes = axes
+    s.actuation_delay = actuation_delay
     s.steps_per_m = cfg.actuation.steps_per_m
     s.params, s.nparams = ptr(params), len(params)
     s.tanh, s.dl, s.tmb = ptr(tanh), ptr(dl), ptr(tmb)
@@ -279,6 +282,12 @@ def _run(prep: _Prepared) -> None:
         raise ValueError(f"wr_sil_run refused its arguments (code {rc})")
 
 
+def mega_actuation_delay() -> int:
+    """Ticks the ATmega2560 moves its motors later than the tick after their targets' (it plans
+    its step windows ahead: firmware/core/stepper.h kStepPlanAhead)."""
+    return int(lib().wr_step_plan_ahead())
+
+
 def run_firmware(
     cfg: WristConfig,
     traj: Trajectory,
@@ -288,14 +297,20 @@ def run_firmware(
     camera: str | CameraModel = "ideal",
     substeps: int = DEFAULT_SUBSTEPS,
     observer: dict[str, float] | None = None,
+    actuation_delay: int = 0,
 ) -> RunResult:
     """Run the firmware core against the C++ plant; the same RunResult as run_reference.
 
     gains override the config's gains of `controller`; observer overrides the estimator's
-    per-sample gains {"l1", "l2"} (default: chosen for the camera's rate).
+    per-sample gains {"l1", "l2"} (default: chosen for the camera's rate). actuation_delay:
+    ticks the motors move later than the tick after their targets' (0: the ideal board;
+    mega_actuation_delay(): the ATmega2560's, as its twin `wristctl vdev` does).
     """
+    if not 0 <= actuation_delay <= 2:
+        raise ValueError(f"actuation_delay {actuation_delay} out of range 0 .. 2 ticks")
     cam = camera_model(camera)
-    prep = _prepare(cfg, traj, controller, gains, plant_options, cam, substeps, observer)
+    prep = _prepare(cfg, traj, controller, gains, plant_options, cam, substeps, observer,
+                    actuation_delay=actuation_delay)
     _run(prep)
     o = prep.out
     steps_per_m = cfg.actuation.steps_per_m
