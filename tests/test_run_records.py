@@ -150,6 +150,12 @@ def _state_after(port: str) -> tuple[str, int]:
         return state, (tel[-1]["faults"] if tel else 0)
 
 
+def _device_tx_dropped(port: str) -> int:
+    """Frames the device could not queue (its TX ring full), counted by the device itself."""
+    with Client.open(port, force=True) as c:
+        return int(c.counters()["tx_dropped"])
+
+
 # ---- SIGKILL: the record survives ---------------------------------------------------------------
 def test_sigkill_keeps_every_sample_up_to_100ms_before_the_kill(twin, tmp_path):
     watch = vdev.pose_client(twin.pose_socket)
@@ -170,8 +176,15 @@ def test_sigkill_keeps_every_sample_up_to_100ms_before_the_kill(twin, tmp_path):
     gap_ms = ((((t_kill - int(t_us[-1])) + (1 << 31)) & 0xFFFFFFFF) - (1 << 31)) / 1000.0
     print(f"\n{twin.kind}: {len(t_us)} samples on disk, the last {gap_ms:.1f} ms before the kill")
     assert gap_ms <= 100.0
-    # every sample up to the last one: one per telemetry period (the run's divider of the 1 ms tick), none missing
-    assert np.all(np.diff(t_us) == 1000 * meta["telemetry_divider"])
+    # every sample up to the last one: one per telemetry period (the run's divider of the 1 ms tick);
+    # none missing but those the device itself counted as not sent (on the Mega up to about seven
+    # at the start of a run, when the targets' burst and its replies fill its TX ring: a burst, not
+    # a steady loss)
+    period = 1000 * meta["telemetry_divider"]
+    d = np.diff(t_us)
+    assert np.all(d % period == 0) and np.all(d > 0)
+    missing = int(np.sum(d // period - 1))
+    assert missing <= 16, missing
     assert ts["t_s"][-1] > 0.3
     # and wristctl report reports them (metrics computed from the partial run)
     r = CliRunner().invoke(report, [str(folder), "--json"])
@@ -183,6 +196,7 @@ def test_sigkill_keeps_every_sample_up_to_100ms_before_the_kill(twin, tmp_path):
     time.sleep(0.8)
     state, faults = _state_after(twin.port)
     assert state == "fault" and faults & 0b11
+    assert missing <= _device_tx_dropped(twin.port), missing  # (read last: a client resets the host watchdog)
 
 
 # ---- SIGINT: safe state first, then exit --------------------------------------------------------
@@ -205,7 +219,8 @@ def test_sigint_mid_run_reaches_the_safe_state_before_exit(twin, tmp_path):
     assert state == "idle" and faults == 0  # a host that died without disarming leaves it armed, then faulted
     # what was recorded is reported
     res = json.loads(out.strip().splitlines()[-1])
-    assert res["status"] == "interrupted: SIGINT" and res["samples"] > 300 and math.isfinite(res["rmse_rad"])
+    # over 0.3 s recorded (samples at the run's telemetry rate: every tick here, every 2nd on the Mega)
+    assert res["status"] == "interrupted: SIGINT" and res["recorded_s"] > 0.3 and math.isfinite(res["rmse_rad"])
     assert json.loads((tmp_path / "r" / "metrics.json").read_text())["rmse_rad"] == pytest.approx(res["rmse_rad"])
 
 

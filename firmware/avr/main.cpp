@@ -125,8 +125,11 @@ void service_uart(uint32_t now_us) {
   }
   const uint16_t lost = board::uart_take_rx_lost();
   if (lost) g_dev.note_rx_overrun(lost);
-  // The device's ring is sent in place by the UDRE interrupt: what it has sent is freed, what
-  // is ready (the telemetry encoded first) handed to it.
+}
+
+// The device's ring is sent in place by the UDRE interrupt: what it has sent is freed, what is
+// ready (the telemetry encoded first) handed to it.
+void service_tx() {
   g_dev.tx_sent_to(board::uart_tx_tail());
   board::uart_tx_publish(g_dev.tx_ready_end());
 }
@@ -195,6 +198,7 @@ int main() {
       if (board::tick_count() != last) continue;
     }
     service_uart(last * 1000UL);
+    service_tx();
     if (board::tick_count() != last) continue;
     // Nothing to do: idle until the next interrupt (tick, byte, step edge).
     cli();
