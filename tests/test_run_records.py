@@ -225,17 +225,15 @@ def test_sigint_mid_run_reaches_the_safe_state_before_exit(twin, tmp_path):
 
 
 # ---- the device disappears mid-run ------------------------------------------------------------
-def test_device_vanishing_mid_run_is_a_clear_error_and_keeps_the_samples(tmp_path):
-    t = Twin("sim")
-    try:
-        watch = vdev.pose_client(t.pose_socket)
-        host = _start_host(t, tmp_path, "--yes", "--camera", "ideal", "--no-progress")
-        _wait_moving(watch, host)
-        os.kill(t.pid, signal.SIGKILL)  # the board is gone (pulled cable, dead USB)
-        t.h.process.wait()
-        _, err = host.communicate(timeout=30)
-    finally:
-        t.stop()
+def test_device_vanishing_mid_run_is_a_clear_error_and_keeps_the_samples(twin, tmp_path):
+    t = twin
+    watch = vdev.pose_client(t.pose_socket)
+    cam = "sim" if t.kind == "pil" else "ideal"
+    host = _start_host(t, tmp_path, "--yes", "--camera", cam, "--no-progress")
+    _wait_moving(watch, host)
+    os.kill(t.pid, signal.SIGKILL)  # the board is gone (pulled cable, dead USB)
+    (t.h.process if t.kind == "sim" else t.h.proc).wait()
+    _, err = host.communicate(timeout=30)
     assert host.returncode == 1
     assert "mid-run" in err and t.port in err, err
     assert "safe state NOT confirmed" in err and "host watchdog" in err
@@ -243,7 +241,7 @@ def test_device_vanishing_mid_run_is_a_clear_error_and_keeps_the_samples(tmp_pat
     assert meta["status"].startswith("link lost:") and t.port in meta["status"]
     assert meta["safe_state"]["confirmed"] is False
     ts = read_timeseries(tmp_path / "r")
-    assert len(ts["t_s"]) == meta["samples"] > 300
+    assert len(ts["t_s"]) == meta["samples"] and ts["t_s"][-1] - ts["t_s"][0] > 0.3  # (from the lead before t = 0)
     m = json.loads((tmp_path / "r" / "metrics.json").read_text())
     assert m["rmse_rad"] is not None
 
