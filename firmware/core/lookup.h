@@ -158,13 +158,74 @@ inline int16_t lerp21_rows(const int16_t* p, uint16_t n2m1, int16_t fr) {
 #endif
 }
 
-// Tendon length change in m * 2^21: along u at the two f columns, then along f.
+#if defined(__AVR__)
+// A += round((B - A) F / 2^15) as lerp21 (WRIST_LERP15's arithmetic, the sum into A). Scratch:
+// d (16 bits), q (16 bits), p1, z. Clobbers r0, r1.
+#define WRIST_LERP15_ACC(A, B, F)                 \
+    "clr  %[z]\n\t"                               \
+    "movw %A[d], %A[" B "]\n\t"                   \
+    "sub  %A[d], %A[" A "]\n\t"                   \
+    "sbc  %B[d], %B[" A "]\n\t"                   \
+    "mul  %A[d], %A[" F "]\n\t"                   \
+    "mov  %[p1], r1\n\t"                          \
+    "mul  %B[d], %B[" F "]\n\t"                   \
+    "movw %A[q], r0\n\t"                          \
+    "mul  %A[d], %B[" F "]\n\t"                   \
+    "add  %[p1], r0\n\t"                          \
+    "adc  %A[q], r1\n\t"                          \
+    "adc  %B[q], %[z]\n\t"                        \
+    "mul  %B[d], %A[" F "]\n\t"                   \
+    "add  %[p1], r0\n\t"                          \
+    "adc  %A[q], r1\n\t"                          \
+    "adc  %B[q], %[z]\n\t"                        \
+    "sbrs %B[d], 7\n\t"                           \
+    "rjmp 1f\n\t"                                 \
+    "sub  %A[q], %A[" F "]\n\t"                   \
+    "sbc  %B[q], %B[" F "]\n"                      \
+    "1:\n\t"                                      \
+    "lsl  %[p1]\n\t"                              \
+    "rol  %A[q]\n\t"                              \
+    "rol  %B[q]\n\t"                              \
+    "lsl  %[p1]\n\t"                              \
+    "adc  %A[q], %[z]\n\t"                        \
+    "adc  %B[q], %[z]\n\t"                        \
+    "add  %A[" A "], %A[q]\n\t"                   \
+    "adc  %B[" A "], %B[q]\n\t"
+#endif
+
+// Tendon length change in m * 2^21: along u at the two f columns, then along f. On the AVR one
+// block: the four flash words by lpm Z+, the three lerps in registers.
 inline int16_t bilinear21(const int16_t* tab, int16_t n, int16_t iu, int16_t fu, int16_t jf, int16_t ff) {
     const int16_t* p = tab + static_cast<int16_t>(iu * n + jf);
+#if defined(__AVR__)
+    const uint16_t n2m4 = static_cast<uint16_t>(2 * n - 4);  // from tab[r0 + 2] to tab[r0 + n]
+    int16_t a0, c0, a1, c1, d, q;
+    uint8_t p1, z;
+    __asm__("lpm  %A[a0], Z+\n\t"
+            "lpm  %B[a0], Z+\n\t"
+            "lpm  %A[c0], Z+\n\t"
+            "lpm  %B[c0], Z+\n\t"
+            "add  r30, %A[n]\n\t"
+            "adc  r31, %B[n]\n\t"
+            "lpm  %A[a1], Z+\n\t"
+            "lpm  %B[a1], Z+\n\t"
+            "lpm  %A[c1], Z+\n\t"
+            "lpm  %B[c1], Z\n\t"
+            WRIST_LERP15_ACC("a0", "a1", "fu")  // along u at f_j
+            WRIST_LERP15_ACC("c0", "c1", "fu")  // along u at f_j+1
+            WRIST_LERP15_ACC("a0", "c0", "ff")  // along f
+            "clr  r1"
+            : [a0] "=&r"(a0), [c0] "=&r"(c0), [a1] "=&r"(a1), [c1] "=&r"(c1), [d] "=&r"(d), [q] "=&r"(q),
+              [p1] "=&r"(p1), [z] "=&r"(z), "+z"(p)
+            : [fu] "r"(fu), [ff] "r"(ff), [n] "r"(n2m4)
+            : "r0");
+    return a0;
+#else
     const uint16_t n2m1 = static_cast<uint16_t>(2 * n - 1);
     const int16_t a = lerp21_rows(p, n2m1, fu);      // along u at f_j
     const int16_t b = lerp21_rows(p + 1, n2m1, fu);  // along u at f_j+1
     return lerp21(a, b, ff);
+#endif
 }
 
 inline int16_t linear21_u(const int16_t* tab, int16_t n, int16_t iu, int16_t fu, int16_t jf) {
