@@ -56,21 +56,30 @@ WRIST_TIMED Force smc_paper_law(bool sgn, const gen::Params& p, const Tables& t,
 
 WRIST_TIMED Force smc_law(const gen::Params& p, const Tables& t, AxisControl& c, const AxisRef& ref,
                                         Angle theta, Rate omega, Sigma& sigma, bool& sat) {
+    // (the terms in an order that ends each 32-bit input as soon as it can: fewer values live at
+    // once, fewer spills on the AVR; the sum is the same, it does not overflow)
     const int32_t e = sat_sub32(theta.raw, ref.pos.raw);
+    int32_t u = mulf_raw<28 + 12 - kSumFrac>(theta.raw, p.s_k.raw);
     const int32_t ed = sat_sub32(omega.raw, ref.vel.raw);
+    u += mulf_raw<24 + 12 - kSumFrac>(omega.raw, p.s_c.raw);
+    u -= mulf_raw<24 + 11 - kSumFrac>(ed, p.s_mlam.raw);
     // |ed| <= 128, |lam e| <= 127 x 8, |ki z| <= force_max / m: within Q11_20's +-2048
-    sigma = Sigma{sar32<4>(ed) + mulf_raw<28 + 8 - 20>(e, p.s_lam.raw) + mulf_raw<28 + 4 - 20>(c.z.raw, p.s_ki.raw)};
+    const Sigma sg{sar32<4>(ed) + mulf_raw<28 + 8 - 20>(e, p.s_lam.raw) + mulf_raw<28 + 4 - 20>(c.z.raw, p.s_ki.raw)};
+    sigma = sg;
+    u += mulf_raw<20 + 18 - kSumFrac>(ref.acc.raw, p.s_m.raw);
+    u -= mulf_raw<28 + 9 - kSumFrac>(e, p.s_mki.raw);
+    // the integral's step (used unless held below)
+    const int32_t dz = mulf_raw<28 + 24 - 28>(e, p.est_dt.raw);
+    const bool eneg = e < 0, epos = e > 0;
     // phi = 1 (1/phi = 2048 in K<11>) is the default: its product is the identity
-    const Sigma arg = p.s_inv_phi.raw == 2048 ? sigma : mulf<20>(sigma, p.s_inv_phi);
+    const Sigma arg = p.s_inv_phi.raw == 2048 ? sg : mulf<20>(sg, p.s_inv_phi);
     const int32_t s = tanh_q16(arg, t);
-    const int32_t u = mulf_raw<28 + 12 - kSumFrac>(theta.raw, p.s_k.raw) + mulf_raw<24 + 12 - kSumFrac>(omega.raw, p.s_c.raw) +
-                      mulf_raw<20 + 18 - kSumFrac>(ref.acc.raw, p.s_m.raw) - mulf_raw<24 + 11 - kSumFrac>(ed, p.s_mlam.raw) -
-                      mulf_raw<28 + 9 - kSumFrac>(e, p.s_mki.raw) - gain_times_unit(p.s_meta, s);
+    u -= gain_times_unit(p.s_meta, s);
     const Force out = clip19(u, p, sat);
     // no windup: hold the integral while saturated in the direction the error drives it
-    const bool hold = sat && (u > 0 ? e < 0 : e > 0);
+    const bool hold = sat && (u > 0 ? eneg : epos);
     if (!hold) {
-        c.z = clamp(Angle{c.z.raw + mulf_raw<28 + 24 - 28>(e, p.est_dt.raw)}, -p.s_z_max, p.s_z_max);
+        c.z = clamp(Angle{c.z.raw + dz}, -p.s_z_max, p.s_z_max);
     }
     return out;
 }
