@@ -50,7 +50,12 @@ __attribute__((always_inline)) inline Force axis_control(ControllerKind kind, co
     out.omega[a] = e.omega;
     // at the end of this tick, or `delay` ticks later (|omega dt| << 2^28: times 3 cannot overflow)
     const int32_t step = mulf_raw<24 + 24 - 28>(e.omega.raw, p.est_dt.raw);
-    next = Angle{sat_add32(e.theta.raw, delay == 0 ? step : step * (1 + delay))};
+    // (the multiples by additions: avr-gcc calls a 32 x 16 multiply routine for step * (1 + delay))
+    const int32_t ahead = delay == 0   ? step
+                          : delay == 1 ? step + step
+                          : delay == 2 ? step + step + step
+                                       : step * (1 + delay);
+    next = Angle{sat_add32(e.theta.raw, ahead)};
     return u;
 }
 
