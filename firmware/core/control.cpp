@@ -73,8 +73,16 @@ WRIST_TIMED Force smc_law(const gen::Params& p, const Tables& t, AxisControl& c,
     const bool eneg = e < 0, epos = e > 0;
     // phi = 1 (1/phi = 2048 in K<11>) is the default: its product is the identity
     const Sigma arg = p.s_inv_phi.raw == 2048 ? sg : mulf<20>(sg, p.s_inv_phi);
-    const int32_t s = tanh_q16(arg, t);
-    u -= gain_times_unit(p.s_meta, s);
+    // u -= m eta tanh(arg): the magnitude from |arg| (tanh is odd), added or subtracted by arg's
+    // sign (gain_times_unit's values without its sign round trip)
+    const int32_t mag = tanh_q16(Sigma{abs32(arg.raw)}, t);
+    const int32_t sw = mag >= 65536 ? static_cast<int32_t>(p.s_meta.raw) * (int32_t{1} << 8)
+                                    : mul_us16(static_cast<uint16_t>(mag), p.s_meta.raw) >> 8;
+    if (arg.raw < 0) {
+        u += sw;
+    } else {
+        u -= sw;
+    }
     const Force out = clip19(u, p, sat);
     // no windup: hold the integral while saturated in the direction the error drives it
     const bool hold = sat && (u > 0 ? eneg : epos);
