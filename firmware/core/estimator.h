@@ -103,11 +103,12 @@ __attribute__((always_inline)) inline bool est_correct(AxisEstimator& e, const g
     // the innovation in Q1_30 (saturating beyond +-2 rad): then two of the three gains' products
     // need no shift and the third two bits
     const int32_t nu = sat_shl32<2>(sat_sub32(y.raw, detail::est_history_at(e, age).raw));
+    // (each product's update stored before the next: fewer 32-bit values live at once)
     const int32_t dth = mulf_raw<14 + 30 - 28>(nu, p.est_l1.raw);
     e.theta = Angle{sat_add32(e.theta.raw, dth)};
+    e.corr = detail::wrap_add(e.corr, dth);
     e.omega = Rate{sat_add32(e.omega.raw, mulf_raw<8 + 30 - 24>(nu, p.est_l2.raw))};
     e.bias = clamp(Force{sat_add32(e.bias.raw, mulf_raw<10 + 30 - 24>(nu, p.est_l3.raw))}, -p.force_max, p.force_max);
-    e.corr = detail::wrap_add(e.corr, dth);
     return true;
 }
 
