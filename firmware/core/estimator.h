@@ -83,8 +83,9 @@ __attribute__((always_inline)) inline void est_predict(AxisEstimator& e, const g
     const int32_t w0 = e.omega.raw;
     const int32_t th = e.theta.raw;
     const int32_t f = u_mean.raw + e.bias.raw;  // both within +-force_max (clipped, clamped)
-    const int32_t dw = mulf_raw<19 + 24 - 24>(f, p.est_dt_m.raw) - mulf_raw<22 + 24 - 24>(w0, p.est_cdt_m.raw) -
-                       mulf_raw<20 + 28 - 24>(th, p.est_kdt_m.raw);
+    int32_t dw = mulf_raw<19 + 24 - 24>(f, p.est_dt_m.raw);
+    dw -= mulf_raw<22 + 24 - 24>(w0, p.est_cdt_m.raw);
+    dw -= mulf_raw<20 + 28 - 24>(th, p.est_kdt_m.raw);
     const int32_t w1 = sat_add32(w0, dw);
     const int32_t wm = sar32<1>(w0) + sar32<1>(w1);
     e.theta = Angle{sat_add32(th, mulf_raw<24 + 24 - 28>(wm, p.est_dt.raw))};
