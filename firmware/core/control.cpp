@@ -54,8 +54,8 @@ WRIST_TIMED Force smc_paper_law(bool sgn, const gen::Params& p, const Tables& t,
     return clip19(u, p, sat);
 }
 
-WRIST_TIMED Force smc_law(const gen::Params& p, const Tables& t, AxisControl& c, const AxisRef& ref,
-                                        Angle theta, Rate omega, Sigma& sigma, bool& sat) {
+WRIST_TIMED LawOut smc_law(const gen::Params& p, const Tables& t, AxisControl& c, const AxisRef& ref,
+                                         Angle theta, Rate omega, Sigma& sigma) {
     // (the terms in an order that ends each 32-bit input as soon as it can: fewer values live at
     // once, fewer spills on the AVR; the sum is the same, it does not overflow)
     const int32_t e = sat_sub32(theta.raw, ref.pos.raw);
@@ -83,13 +83,14 @@ WRIST_TIMED Force smc_law(const gen::Params& p, const Tables& t, AxisControl& c,
     } else {
         u -= sw;
     }
+    bool sat;
     const Force out = clip19(u, p, sat);
     // no windup: hold the integral while saturated in the direction the error drives it
     const bool hold = sat && (u > 0 ? eneg : epos);
     if (!hold) {
         c.z = clamp(Angle{c.z.raw + dz}, -p.s_z_max, p.s_z_max);
     }
-    return out;
+    return LawOut{out, static_cast<uint8_t>(sat ? 1 : 0)};
 }
 
 WRIST_TIMED Force pid_law(const gen::Params& p, AxisControl& c, const AxisRef& ref, Angle theta, Sigma& sigma, bool& sat) {
