@@ -64,11 +64,12 @@ inline int32_t hist_at(const AxisEstimator& e, uint16_t back) {
 inline Angle est_history_at(const AxisEstimator& e, const HistoryAge& age) {
     const uint16_t avail = static_cast<uint16_t>(e.filled - 1);  // oldest usable age in ticks
     if (age.ticks >= avail) return Angle{hist_at(e, avail)};
-    const int32_t a = hist_at(e, age.ticks);
-    if (age.frac == 0) return Angle{a};
-    const int32_t b = hist_at(e, static_cast<uint16_t>(age.ticks + 1));
-    // b - a: one tick of motion (|b - a| << 2^31), the interpolated point lies between them
-    return Angle{a + mulf_raw<15>(b - a, age.frac)};
+    const int32_t ha = e.hist[(e.head - age.ticks) & (kHistory - 1)];
+    if (age.frac == 0) return Angle{wrap_add(ha, e.corr)};
+    const int32_t hb = e.hist[(e.head - age.ticks - 1) & (kHistory - 1)];
+    // b - a: one tick of motion (|b - a| << 2^31), the interpolated point lies between them;
+    // (b + corr) - (a + corr) = b - a modulo 2^32: the stored values' difference
+    return Angle{wrap_add(wrap_add(ha, e.corr), mulf_raw<15>(wrap_sub(hb, ha), age.frac))};
 }
 
 }  // namespace detail
