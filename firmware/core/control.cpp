@@ -1,5 +1,5 @@
 // The per-tick path: speed over size (avr-gcc -Os keeps the fixed-point helpers out of line).
-#pragma GCC optimize("O2")
+#pragma GCC optimize("O2", "no-tree-pre")  // (no-tree-pre: fewer values kept live across the products)
 #include "control.h"
 
 namespace wrist {
