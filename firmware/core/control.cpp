@@ -83,14 +83,22 @@ WRIST_TIMED LawOut smc_law(const gen::Params& p, const Tables& t, AxisControl& c
     } else {
         u -= sw;
     }
-    bool sat;
-    const Force out = clip19(u, p, sat);
-    // no windup: hold the integral while saturated in the direction the error drives it
-    const bool hold = sat && (u > 0 ? eneg : epos);
+    // clip19's values, its tests in clamp32's order, the no-windup hold in the clipped branches
+    const int32_t hi = sar32<24 - kSumFrac>(p.force_max.raw);
+    const int32_t lo = -hi;
+    int32_t uc = u;
+    uint8_t sat = 0;
+    bool hold = false;
+    if (u > hi || u < lo) {
+        sat = 1;
+        uc = u < lo ? lo : hi;
+        // no windup: hold the integral while saturated in the direction the error drives it
+        hold = u > 0 ? eneg : epos;
+    }
     if (!hold) {
         c.z = clamp(Angle{c.z.raw + dz}, -p.s_z_max, p.s_z_max);
     }
-    return LawOut{out, static_cast<uint8_t>(sat ? 1 : 0)};
+    return LawOut{Force{static_cast<int32_t>(shl32<24 - kSumFrac>(static_cast<uint32_t>(uc)))}, sat};
 }
 
 WRIST_TIMED Force pid_law(const gen::Params& p, AxisControl& c, const AxisRef& ref, Angle theta, Sigma& sigma, bool& sat) {
