@@ -42,9 +42,16 @@ __attribute__((always_inline)) inline Force axis_control(ControllerKind kind, co
                                                          AxisControl& c, const AxisRef& ref, const AxisEstimator& e,
                                                          TickOutput& out, int a, Angle& next, uint8_t& flags,
                                                          uint8_t delay) {
-    bool sat = false;
-    const Force u = control_step(kind, p, t, c, ref, e.theta, e.omega, out.sigma[a], sat);
-    if (sat) flags |= kTickForceClipped;
+    Force u;
+    if (kind == ControllerKind::Smc) {  // (its flag comes back in a register: no flag in memory)
+        const LawOut r = smc_law(p, t, c, ref, e.theta, e.omega, out.sigma[a]);
+        u = r.u;
+        if (r.sat) flags |= kTickForceClipped;
+    } else {
+        bool sat = false;
+        u = control_step(kind, p, t, c, ref, e.theta, e.omega, out.sigma[a], sat);
+        if (sat) flags |= kTickForceClipped;
+    }
     out.force[a] = u;
     out.theta[a] = e.theta;
     out.omega[a] = e.omega;
