@@ -64,11 +64,12 @@ inline int32_t hist_at(const AxisEstimator& e, uint16_t back) {
 inline Angle est_history_at(const AxisEstimator& e, const HistoryAge& age) {
     const uint16_t avail = static_cast<uint16_t>(e.filled - 1);  // oldest usable age in ticks
     if (age.ticks >= avail) return Angle{hist_at(e, avail)};
-    const int32_t a = hist_at(e, age.ticks);
-    if (age.frac == 0) return Angle{a};
-    const int32_t b = hist_at(e, static_cast<uint16_t>(age.ticks + 1));
-    // b - a: one tick of motion (|b - a| << 2^31), the interpolated point lies between them
-    return Angle{a + mulf_raw<15>(b - a, age.frac)};
+    const int32_t ha = e.hist[(e.head - age.ticks) & (kHistory - 1)];
+    if (age.frac == 0) return Angle{wrap_add(ha, e.corr)};
+    const int32_t hb = e.hist[(e.head - age.ticks - 1) & (kHistory - 1)];
+    // b - a: one tick of motion (|b - a| << 2^31), the interpolated point lies between them;
+    // (b + corr) - (a + corr) = b - a modulo 2^32: the stored values' difference
+    return Angle{wrap_add(wrap_add(ha, e.corr), mulf_raw<15>(wrap_sub(hb, ha), age.frac))};
 }
 
 }  // namespace detail
@@ -83,8 +84,9 @@ __attribute__((always_inline)) inline void est_predict(AxisEstimator& e, const g
     const int32_t w0 = e.omega.raw;
     const int32_t th = e.theta.raw;
     const int32_t f = u_mean.raw + e.bias.raw;  // both within +-force_max (clipped, clamped)
-    const int32_t dw = mulf_raw<19 + 24 - 24>(f, p.est_dt_m.raw) - mulf_raw<22 + 24 - 24>(w0, p.est_cdt_m.raw) -
-                       mulf_raw<20 + 28 - 24>(th, p.est_kdt_m.raw);
+    int32_t dw = mulf_raw<19 + 24 - 24>(f, p.est_dt_m.raw);
+    dw -= mulf_raw<22 + 24 - 24>(w0, p.est_cdt_m.raw);
+    dw -= mulf_raw<20 + 28 - 24>(th, p.est_kdt_m.raw);
     const int32_t w1 = sat_add32(w0, dw);
     const int32_t wm = sar32<1>(w0) + sar32<1>(w1);
     e.theta = Angle{sat_add32(th, mulf_raw<24 + 24 - 28>(wm, p.est_dt.raw))};
@@ -103,11 +105,12 @@ __attribute__((always_inline)) inline bool est_correct(AxisEstimator& e, const g
     // the innovation in Q1_30 (saturating beyond +-2 rad): then two of the three gains' products
     // need no shift and the third two bits
     const int32_t nu = sat_shl32<2>(sat_sub32(y.raw, detail::est_history_at(e, age).raw));
+    // (each product's update stored before the next: fewer 32-bit values live at once)
     const int32_t dth = mulf_raw<14 + 30 - 28>(nu, p.est_l1.raw);
     e.theta = Angle{sat_add32(e.theta.raw, dth)};
+    e.corr = detail::wrap_add(e.corr, dth);
     e.omega = Rate{sat_add32(e.omega.raw, mulf_raw<8 + 30 - 24>(nu, p.est_l2.raw))};
     e.bias = clamp(Force{sat_add32(e.bias.raw, mulf_raw<10 + 30 - 24>(nu, p.est_l3.raw))}, -p.force_max, p.force_max);
-    e.corr = detail::wrap_add(e.corr, dth);
     return true;
 }
 
