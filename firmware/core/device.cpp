@@ -199,6 +199,7 @@ void Device::init(const DeviceBoard& board) {
     const StoreResult r = params_load(board_.storage, loaded);
     if (r == StoreResult::kOk) {
       for (uint8_t i = 0; i < proto::kParamCount; ++i) values_[i] = loaded[i];
+      paper_cache_all();
       apply_all();
     } else if (r != StoreResult::kBlank) {
       latch(Fault::kParamsDefault, 255, static_cast<int32_t>(r) * 65536, 0);
@@ -212,6 +213,7 @@ void Device::load_defaults() {
   p_ = base;
   for (uint8_t i = 0; i < proto::kParamCount; ++i) values_[i] = default_raw(proto::param_id_at(i), base);
   refresh();
+  paper_cache_all();
 }
 
 void Device::apply_all() {
@@ -239,6 +241,23 @@ void Device::refresh() {
   min_quality_ = value(Param::kCameraMinQuality);
   max_age_us_ = q16s_to_us(value(Param::kCameraMaxAgeS));
   max_jump_ = value(Param::kCameraMaxJump) * 4096;  // q16 -> Q28
+}
+
+// apply_paper(values_, sgn, p) for both sets, kept for start_trajectory (its int64 divisions are
+// thousands of cycles on the AVR). It depends on values_ and p.s_m only, and s_m is no parameter:
+// it is the base block's (board_.params or the defaults) in every block p_ is ever set to.
+void Device::paper_cache(bool sgn) {
+  gen::Params tmp = p_;
+  PaperSet& c = paper_[sgn ? 1 : 0];
+  c.ok = apply_paper(values_, sgn, tmp);
+  c.p1 = tmp.sp_p1.raw;
+  c.p2 = tmp.sp_p2.raw;
+  c.a = tmp.sp_a.raw;
+  c.b = tmp.sp_b.raw;
+}
+void Device::paper_cache_all() {
+  paper_cache(false);
+  paper_cache(true);
 }
 
 bool Device::param(uint16_t id, int32_t& raw) const {
@@ -477,6 +496,7 @@ Error Device::exec_command(uint8_t id, const uint8_t* p, uint8_t n, uint32_t now
       detail = static_cast<uint16_t>(r);
       if (r != StoreResult::kOk) return Error::kEeprom;
       for (uint8_t i = 0; i < proto::kParamCount; ++i) values_[i] = loaded[i];
+      paper_cache_all();
       apply_all();
       return Error::kOk;
     }
@@ -496,32 +516,8 @@ Error Device::exec_command(uint8_t id, const uint8_t* p, uint8_t n, uint32_t now
       }
       if (state_ != State::kIdle) enter_idle();
       return Error::kOk;
-    case proto::StartTrajectory::kId: {
-      proto::StartTrajectory m;
-      if (!proto::decode(p, n, m)) return Error::kBadField;
-      if (m.controller > static_cast<uint8_t>(proto::Controller::kPid)) {
-        detail = m.controller;
-        return Error::kBadField;
-      }
-      if (state_ == State::kFault) {
-        detail = faults_;
-        return Error::kFaultLatched;
-      }
-      if (state_ != State::kArmed) return Error::kBadState;
-      if (t_count_ == 0) return Error::kBadState;
-      const ControllerKind k = static_cast<ControllerKind>(m.controller);
-      const bool sgn_now = kind_ == ControllerKind::SmcSgn, sgn_new = k == ControllerKind::SmcSgn;
-      if (sgn_now != sgn_new) {
-        gen::Params tmp = p_;
-        if (!apply_paper(values_, sgn_new, tmp)) return Error::kOutOfRange;
-        p_ = tmp;
-      }
-      kind_ = k;
-      ctl_.set_kind(k);
-      if (!later(last_feedback_us_, now_us - feedback_us_)) last_feedback_us_ = now_us;
-      state_ = State::kRunning;
-      return Error::kOk;
-    }
+    case proto::StartTrajectory::kId:
+      return cmd_start(p, n, now_us, detail);
     case proto::Targets::kId:
       return cmd_targets(p, n, now_us, detail);
     case proto::Stop::kId:
@@ -556,6 +552,37 @@ Error Device::exec_command(uint8_t id, const uint8_t* p, uint8_t n, uint32_t now
   }
 }
 
+// start_trajectory (apart from exec_command: its cost on its own in the PIL profile)
+__attribute__((noinline)) Error Device::cmd_start(const uint8_t* p, uint8_t n, uint32_t now_us, uint16_t& detail) {
+  proto::StartTrajectory m;
+  if (!proto::decode(p, n, m)) return Error::kBadField;
+  if (m.controller > static_cast<uint8_t>(proto::Controller::kPid)) {
+    detail = m.controller;
+    return Error::kBadField;
+  }
+  if (state_ == State::kFault) {
+    detail = faults_;
+    return Error::kFaultLatched;
+  }
+  if (state_ != State::kArmed) return Error::kBadState;
+  if (t_count_ == 0) return Error::kBadState;
+  const ControllerKind k = static_cast<ControllerKind>(m.controller);
+  const bool sgn_now = kind_ == ControllerKind::SmcSgn, sgn_new = k == ControllerKind::SmcSgn;
+  if (sgn_now != sgn_new) {  // apply_paper(values_, sgn_new, p_), as computed when values_ changed
+    const PaperSet& c = paper_[sgn_new ? 1 : 0];
+    if (!c.ok) return Error::kOutOfRange;
+    p_.sp_p1.raw = c.p1;
+    p_.sp_p2.raw = c.p2;
+    p_.sp_a.raw = c.a;
+    p_.sp_b.raw = c.b;
+  }
+  kind_ = k;
+  ctl_.set_kind(k);
+  if (!later(last_feedback_us_, now_us - feedback_us_)) last_feedback_us_ = now_us;
+  state_ = State::kRunning;
+  return Error::kOk;
+}
+
 Error Device::cmd_set_param(const uint8_t* p, uint8_t n, uint16_t& detail) {
   proto::SetParam m;
   if (!proto::decode(p, n, m)) return Error::kBadField;
@@ -574,6 +601,15 @@ Error Device::cmd_set_param(const uint8_t* p, uint8_t n, uint16_t& detail) {
   p_ = tmp;
   values_[i] = m.value;
   refresh();
+  switch (static_cast<Param>(m.param_id)) {  // the paper sets' cache (paper_cache) follows values_
+    case Param::kSmcPaperP1:
+    case Param::kSmcPaperP2:
+    case Param::kSmcPaperP3: paper_cache(false); break;
+    case Param::kSmcSgnP1:
+    case Param::kSmcSgnP2:
+    case Param::kSmcSgnP3: paper_cache(true); break;
+    default: break;
+  }
   return Error::kOk;
 }
 

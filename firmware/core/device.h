@@ -146,6 +146,7 @@ class Device {
   void reply_nack(uint8_t req_seq, uint8_t req_id, proto::Error e, uint16_t detail);
   void send_cached();
   proto::Error exec_command(uint8_t id, const uint8_t* p, uint8_t n, uint32_t now_us, uint16_t& detail);
+  proto::Error cmd_start(const uint8_t* p, uint8_t n, uint32_t now_us, uint16_t& detail);
   proto::Error cmd_set_param(const uint8_t* p, uint8_t n, uint16_t& detail);
   proto::Error cmd_targets(const uint8_t* p, uint8_t n, uint32_t now_us, uint16_t& detail);
   void on_feedback(const uint8_t* p, uint8_t n, uint32_t now_us);
@@ -170,6 +171,14 @@ class Device {
   bool apply_param(uint16_t id, const int32_t* values, gen::Params& p) const;
   int32_t value(proto::Param id) const;
   void refresh();  // the cached device-level parameters below
+  // apply_paper's result for the smc-paper (0) and smc-sgn (1) sets of values_ (start_trajectory)
+  struct PaperSet {
+    bool ok;
+    int16_t p1, p2, a, b;
+  };
+  PaperSet paper_[2];
+  void paper_cache(bool sgn);
+  void paper_cache_all();
   // tx
   bool send_frame(uint8_t id, const uint8_t* payload, uint8_t len, bool stream);
   template <class M>
