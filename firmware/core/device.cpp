@@ -663,15 +663,23 @@ Error Device::cmd_targets(const uint8_t* p, uint8_t n, uint32_t now_us, uint16_t
     return Error::kBufferFull;
   }
   static_assert((kTargetCapacity & (kTargetCapacity - 1u)) == 0, "the ring index wraps by a mask");
-  uint8_t slot = static_cast<uint8_t>((t_head_ + t_count_) & (kTargetCapacity - 1u));
+  // By pointer, the ring's end checked per point (no index, no multiply by the slot size)
+  TargetPoint* t = &targets_[(t_head_ + t_count_) & (kTargetCapacity - 1u)];
+  TargetPoint* const ring_end = targets_ + kTargetCapacity;
   uint32_t t_us = t0_us;  // t0 + dt i
+  const uint32_t dt32 = dt_us;
   const uint8_t* q = pts;
-  for (uint8_t i = 0; i < count; ++i, t_us += dt_us, q += kPoint) {
-    TargetPoint& t = targets_[slot];
-    t.t_us = t_us;
-    t.a[0] = static_cast<int16_t>(proto::get_u16(q));
-    t.a[1] = static_cast<int16_t>(proto::get_u16(q + 2));
-    slot = static_cast<uint8_t>((slot + 1u) & (kTargetCapacity - 1u));
+  for (uint8_t i = count; i != 0; --i) {
+    t->t_us = t_us;
+#if defined(__AVR__)
+    memcpy(t->a, q, kPoint);  // the two angle16, little endian (as get_u16) like the AVR itself
+#else
+    t->a[0] = static_cast<int16_t>(proto::get_u16(q));
+    t->a[1] = static_cast<int16_t>(proto::get_u16(q + 2));
+#endif
+    q += kPoint;
+    t_us += dt32;
+    if (++t == ring_end) t = targets_;
   }
   t_count_ = static_cast<uint16_t>(t_count_ + count);
   // The current segment's e2 arrived: it is computed again with it (reference_new), not carried.
@@ -1171,10 +1179,14 @@ bool Device::send_frame(uint8_t id, const uint8_t* payload, uint8_t len, bool st
     return false;
   }
   ++tx_seq_;
-  for (uint8_t i = 0; i < n; ++i) {
-    tx_[tx_head_ & (kTxRingSize - 1)] = buf[i];
-    ++tx_head_;
-  }
+  // At most two pieces (memcpy: the byte loop reloaded and stored tx_head_ every byte, its
+  // uint8_t stores may alias it).
+  const uint16_t head = tx_head_;
+  const uint16_t at = static_cast<uint16_t>(head & (kTxRingSize - 1));
+  const uint16_t first = n < static_cast<uint16_t>(kTxRingSize - at) ? n : static_cast<uint16_t>(kTxRingSize - at);
+  memcpy(&tx_[at], buf, first);
+  memcpy(tx_, buf + first, static_cast<size_t>(n - first));
+  tx_head_ = static_cast<uint16_t>(head + n);
   return true;
 }
 
