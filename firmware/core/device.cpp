@@ -632,10 +632,38 @@ Error Device::cmd_targets(const uint8_t* p, uint8_t n, uint32_t now_us, uint16_t
   if (state_ != State::kArmed && state_ != State::kRunning) return Error::kBadState;
   if (count > 1 && dt_us == 0) return Error::kBadField;
   // -lim <= a <= lim for both angles of every point, in 16 bits when the limit is (a limit of 2^15
-  // or more passes every angle16, a negative one none)
+  // or more passes every angle16, a negative one none). When the points fit the free slots they
+  // are stored as they are checked (one pass over the payload): slots past the buffered ones are
+  // read by nothing, so an error found later (this check, or the ones after it) leaves no trace.
+  const uint16_t free_slots = static_cast<uint16_t>(kTargetCapacity - t_count_);
+  static_assert((kTargetCapacity & (kTargetCapacity - 1u)) == 0, "the ring index wraps by a mask");
+  TargetPoint* const first = &targets_[(t_head_ + t_count_) & (kTargetCapacity - 1u)];
+  TargetPoint* const ring_end = targets_ + kTargetCapacity;
+  const uint32_t dt32 = dt_us;
+  const bool stored = count <= free_slots;
   const int32_t lim32 = rshr32<14>(p_.angle_max.raw);  // angle16 raw of the limit
-  if (lim32 < 32768) {
-    const int16_t lim = static_cast<int16_t>(lim32 < 0 ? -1 : lim32);  // (-1: every angle fails, as with any lim < 0)
+  const bool check = lim32 < 32768;
+  // passes: lo <= a <= hi; no limit: every angle16 (lo -32768); lim < 0: none (as -1: hi -1, lo 1)
+  const int16_t lim = static_cast<int16_t>(!check ? 32767 : lim32 < 0 ? -1 : lim32);
+  const int16_t hi = lim, lo = static_cast<int16_t>(!check ? -32768 : -lim);
+  if (stored) {
+    TargetPoint* t = first;
+    uint32_t t_us = t0_us;  // t0 + dt i
+    const uint8_t* q = pts;
+    for (uint8_t i = 0; i < count; ++i) {
+      const int16_t a = static_cast<int16_t>(proto::get_u16(q)), b = static_cast<int16_t>(proto::get_u16(q + 2));
+      if (a > hi || a < lo || b > hi || b < lo) {
+        detail = i;
+        return Error::kOutOfRange;
+      }
+      t->t_us = t_us;
+      t->a[0] = a;
+      t->a[1] = b;
+      q += kPoint;
+      t_us += dt32;
+      if (++t == ring_end) t = targets_;
+    }
+  } else if (check) {
     const uint8_t* q = pts;
     for (uint8_t i = 0; i < count; ++i, q += kPoint) {
       const int16_t a = static_cast<int16_t>(proto::get_u16(q)), b = static_cast<int16_t>(proto::get_u16(q + 2));
@@ -652,34 +680,14 @@ Error Device::cmd_targets(const uint8_t* p, uint8_t n, uint32_t now_us, uint16_t
       return Error::kBadField;  // not after the buffered ones
     }
   }
-  const uint32_t t_last = t0_us + static_cast<uint32_t>(dt_us) * (count - 1u);
+  const uint32_t t_last = t0_us + dt32 * (count - 1u);
   if (later(now_us, t_last)) {
     detail = static_cast<uint16_t>(count - 1u);
     return Error::kTargetLate;
   }
-  const uint16_t free_slots = static_cast<uint16_t>(kTargetCapacity - t_count_);
-  if (count > free_slots) {
+  if (!stored) {
     detail = free_slots;
     return Error::kBufferFull;
-  }
-  static_assert((kTargetCapacity & (kTargetCapacity - 1u)) == 0, "the ring index wraps by a mask");
-  // By pointer, the ring's end checked per point (no index, no multiply by the slot size)
-  TargetPoint* t = &targets_[(t_head_ + t_count_) & (kTargetCapacity - 1u)];
-  TargetPoint* const ring_end = targets_ + kTargetCapacity;
-  uint32_t t_us = t0_us;  // t0 + dt i
-  const uint32_t dt32 = dt_us;
-  const uint8_t* q = pts;
-  for (uint8_t i = count; i != 0; --i) {
-    t->t_us = t_us;
-#if defined(__AVR__)
-    memcpy(t->a, q, kPoint);  // the two angle16, little endian (as get_u16) like the AVR itself
-#else
-    t->a[0] = static_cast<int16_t>(proto::get_u16(q));
-    t->a[1] = static_cast<int16_t>(proto::get_u16(q + 2));
-#endif
-    q += kPoint;
-    t_us += dt32;
-    if (++t == ring_end) t = targets_;
   }
   t_count_ = static_cast<uint16_t>(t_count_ + count);
   // The current segment's e2 arrived: it is computed again with it (reference_new), not carried.
