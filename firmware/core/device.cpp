@@ -1177,6 +1177,24 @@ __attribute__((noinline)) void Device::encode_telemetry_wrapped(uint16_t at) {
 
 // ---- transmit ring --------------------------------------------------------------------------------
 bool Device::send_frame(uint8_t id, const uint8_t* payload, uint8_t len, bool stream) {
+  // The usual case: room for any frame (kMaxWire), contiguous at the head: encoded in place (no
+  // copy). The bytes past the head are no one's (the reader stops at tx_ready_end() <= head).
+  const uint16_t head = tx_head_;
+  const uint16_t at = static_cast<uint16_t>(head & (kTxRingSize - 1));
+  const uint16_t free_bytes = static_cast<uint16_t>(kTxRingSize - tx_pending());
+  if (at + proto::kMaxWire <= kTxRingSize && free_bytes >= (stream ? 2u : 1u) * proto::kMaxWire) {
+    const uint8_t n = encode_frame(id, tx_seq_, payload, len, &tx_[at]);
+    if (n == 0) return false;
+    ++tx_seq_;
+    tx_head_ = static_cast<uint16_t>(head + n);
+    return true;
+  }
+  return send_frame_wrapped(id, payload, len, stream);
+}
+
+// Near the ring's end or when it is nearly full: through a buffer (apart, so that the usual case
+// needs no stack frame).
+__attribute__((noinline)) bool Device::send_frame_wrapped(uint8_t id, const uint8_t* payload, uint8_t len, bool stream) {
   uint8_t buf[proto::kMaxWire];
   const uint8_t n = encode_frame(id, tx_seq_, payload, len, buf);
   if (n == 0) return false;

@@ -181,6 +181,7 @@ class Device {
   void paper_cache_all();
   // tx
   bool send_frame(uint8_t id, const uint8_t* payload, uint8_t len, bool stream);
+  bool send_frame_wrapped(uint8_t id, const uint8_t* payload, uint8_t len, bool stream);
   template <class M>
   bool send(const M& m, bool stream) {
     uint8_t payload[proto::kMaxPayload];
