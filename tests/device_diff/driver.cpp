@@ -40,7 +40,9 @@ uint8_t seq = 0;
 uint8_t last_frame[300];
 uint8_t last_len = 0;
 long mismatches = 0, frames_sent = 0, compared = 0;
+long in_state[4] = {0, 0, 0, 0};  // ticks by state (idle, armed, running, fault): the coverage
 uint32_t now = 0;
+bool clean = false;  // half the seeds: a well-behaved host and camera (long runs, few faults)
 
 void feed(const uint8_t* w, uint16_t n) {
   uint16_t at = 0;
@@ -56,7 +58,7 @@ void frame(uint8_t id, const uint8_t* payload, uint8_t len) {
   uint8_t w[300];
   const uint8_t n = wrist::encode_frame(id, seq++, payload, len, w);
   if (n == 0) return;
-  if (chance(3)) w[1 + below(n - 2)] ^= static_cast<uint8_t>(1 + below(255));  // a damaged frame
+  if (!clean && chance(3)) w[1 + below(n - 2)] ^= static_cast<uint8_t>(1 + below(255));  // a damaged frame
   memcpy(last_frame, w, n);
   last_len = n;
   ++frames_sent;
@@ -78,6 +80,7 @@ int16_t amp = 3000;
 
 void command() {
   const uint32_t r = below(100);
+  if (clean && r >= 60 && r < 72 && chance(80)) return;  // fewer stops, disarms, clears
   if (r < 45) {  // targets
     proto::Targets m;
     const uint32_t d = below(100);
@@ -106,7 +109,7 @@ void command() {
   } else if (r < 67) {
     send(proto::Disarm());
   } else if (r < 68) {
-    send(proto::Estop());
+    if (!clean) send(proto::Estop());
   } else if (r < 72) {
     proto::ClearFault m;
     m.mask = static_cast<uint16_t>(chance(70) ? 0xFFFF : rnd());
@@ -177,6 +180,7 @@ int main(int argc, char** argv) {
   for (long seed = 1; seed <= seeds; ++seed) {
     rs = 0x9E3779B97F4A7C15ull * static_cast<uint64_t>(seed) + 1;
     const uint8_t delay = static_cast<uint8_t>(seed % 3);
+    clean = seed % 2 == 0;
     old_init(delay);
     new_init(delay);
     now = 1000u * (1 + below(1000));
@@ -190,8 +194,9 @@ int main(int argc, char** argv) {
       if (ok && chance(90)) {  // camera feedback
         proto::Feedback f;
         f.capture_us = now - below(3000);
-        f.ulnar_radial = static_cast<int16_t>(static_cast<int32_t>(below(2 * amp + 1)) - amp);
-        f.flexion_extension = static_cast<int16_t>(static_cast<int32_t>(below(2 * amp + 1)) - amp);
+        const int32_t fa = clean ? 40 : amp;
+        f.ulnar_radial = static_cast<int16_t>(static_cast<int32_t>(below(2 * fa + 1)) - fa);
+        f.flexion_extension = static_cast<int16_t>(static_cast<int32_t>(below(2 * fa + 1)) - fa);
         f.quality = static_cast<uint8_t>(chance(95) ? 255 : below(256));
         send(f);
       }
@@ -211,16 +216,18 @@ int main(int argc, char** argv) {
       }
       if (!ok) break;
       now += chance(97) ? 1000u : 1000u * (2 + below(6));
-      if (chance(1)) {
+      if (!clean && chance(1)) {
         old_overrun();
         new_overrun();
       }
       old_tick(now);
       new_tick(now);
       ok = compare(seed, s, "tick");
+      if (sb[0] < 4) ++in_state[sb[0]];
     }
     if (!ok) ++mismatches;
   }
-  printf("device_diff: %ld seeds, %ld frames, %ld comparisons, %ld mismatching seeds\n", seeds, frames_sent, compared, mismatches);
+  printf("device_diff: %ld seeds, %ld frames, %ld comparisons, ticks idle/armed/running/fault %ld/%ld/%ld/%ld, %ld mismatching seeds\n",
+         seeds, frames_sent, compared, in_state[0], in_state[1], in_state[2], in_state[3], mismatches);
   return mismatches ? 1 : 0;
 }
