@@ -246,14 +246,17 @@ void Device::refresh() {
 // apply_paper(values_, sgn, p) for both sets, kept for start_trajectory (its int64 divisions are
 // thousands of cycles on the AVR). It depends on values_ and p.s_m only, and s_m is no parameter:
 // it is the base block's (board_.params or the defaults) in every block p_ is ever set to.
+void Device::paper_set(const gen::Params& p, PaperSet& c) {
+  c.p1 = p.sp_p1.raw;
+  c.p2 = p.sp_p2.raw;
+  c.a = p.sp_a.raw;
+  c.b = p.sp_b.raw;
+}
 void Device::paper_cache(bool sgn) {
   gen::Params tmp = p_;
   PaperSet& c = paper_[sgn ? 1 : 0];
   c.ok = apply_paper(values_, sgn, tmp);
-  c.p1 = tmp.sp_p1.raw;
-  c.p2 = tmp.sp_p2.raw;
-  c.a = tmp.sp_a.raw;
-  c.b = tmp.sp_b.raw;
+  paper_set(tmp, c);
 }
 void Device::paper_cache_all() {
   paper_cache(false);
@@ -267,7 +270,7 @@ bool Device::param(uint16_t id, int32_t& raw) const {
   return true;
 }
 
-bool Device::apply_param(uint16_t id, const int32_t* v, gen::Params& p) const {
+bool Device::apply_param(uint16_t id, const int32_t* v, gen::Params& p, PaperSet* paper) const {
   const int32_t x = get(v, static_cast<Param>(id));
   const int64_t m = p.s_m.raw;
   const bool sgn = kind_ == ControllerKind::SmcSgn;
@@ -278,6 +281,7 @@ bool Device::apply_param(uint16_t id, const int32_t* v, gen::Params& p) const {
       gen::Params tmp = p;  // checks that the set fits even when it is not the active one
       if (!apply_paper(v, false, tmp)) return false;
       if (!sgn) p = tmp;
+      if (paper) paper_set(tmp, *paper);
       return true;
     }
     case Param::kSmcSgnP1:
@@ -286,6 +290,7 @@ bool Device::apply_param(uint16_t id, const int32_t* v, gen::Params& p) const {
       gen::Params tmp = p;
       if (!apply_paper(v, true, tmp)) return false;
       if (sgn) p = tmp;
+      if (paper) paper_set(tmp, *paper);
       return true;
     }
     case Param::kSmcLam:
@@ -597,17 +602,20 @@ Error Device::cmd_set_param(const uint8_t* p, uint8_t n, uint16_t& detail) {
   for (uint8_t k = 0; k < proto::kParamCount; ++k) v[k] = values_[k];
   v[i] = m.value;
   gen::Params tmp = p_;
-  if (!apply_param(m.param_id, v, tmp)) return Error::kOutOfRange;  // does not fit the firmware's format
+  // a paper set's parameter: apply_param computes apply_paper(v, set, ...) (the check), the cache's
+  // new entry (paper_cache) with it
+  PaperSet c{true, 0, 0, 0, 0};
+  if (!apply_param(m.param_id, v, tmp, &c)) return Error::kOutOfRange;  // does not fit the firmware's format
   p_ = tmp;
   values_[i] = m.value;
   refresh();
-  switch (static_cast<Param>(m.param_id)) {  // the paper sets' cache (paper_cache) follows values_
+  switch (static_cast<Param>(m.param_id)) {  // the paper sets' cache follows values_
     case Param::kSmcPaperP1:
     case Param::kSmcPaperP2:
-    case Param::kSmcPaperP3: paper_cache(false); break;
+    case Param::kSmcPaperP3: paper_[0] = c; break;
     case Param::kSmcSgnP1:
     case Param::kSmcSgnP2:
-    case Param::kSmcSgnP3: paper_cache(true); break;
+    case Param::kSmcSgnP3: paper_[1] = c; break;
     default: break;
   }
   return Error::kOk;

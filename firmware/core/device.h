@@ -168,7 +168,7 @@ class Device {
   // params
   void load_defaults();
   void apply_all();
-  bool apply_param(uint16_t id, const int32_t* values, gen::Params& p) const;
+
   int32_t value(proto::Param id) const;
   void refresh();  // the cached device-level parameters below
   // apply_paper's result for the smc-paper (0) and smc-sgn (1) sets of values_ (start_trajectory)
@@ -178,6 +178,9 @@ class Device {
   };
   PaperSet paper_[2];
   void paper_cache(bool sgn);
+  static void paper_set(const gen::Params& p, PaperSet& c);
+  // paper: a paper set's parameter: that set's apply_paper result (when true)
+  bool apply_param(uint16_t id, const int32_t* values, gen::Params& p, PaperSet* paper = nullptr) const;
   void paper_cache_all();
   // tx
   bool send_frame(uint8_t id, const uint8_t* payload, uint8_t len, bool stream);
