@@ -199,6 +199,7 @@ void Device::init(const DeviceBoard& board) {
     const StoreResult r = params_load(board_.storage, loaded);
     if (r == StoreResult::kOk) {
       for (uint8_t i = 0; i < proto::kParamCount; ++i) values_[i] = loaded[i];
+      paper_cache_all();
       apply_all();
     } else if (r != StoreResult::kBlank) {
       latch(Fault::kParamsDefault, 255, static_cast<int32_t>(r) * 65536, 0);
@@ -212,6 +213,7 @@ void Device::load_defaults() {
   p_ = base;
   for (uint8_t i = 0; i < proto::kParamCount; ++i) values_[i] = default_raw(proto::param_id_at(i), base);
   refresh();
+  paper_cache_all();
 }
 
 void Device::apply_all() {
@@ -241,6 +243,26 @@ void Device::refresh() {
   max_jump_ = value(Param::kCameraMaxJump) * 4096;  // q16 -> Q28
 }
 
+// apply_paper(values_, sgn, p) for both sets, kept for start_trajectory (its int64 divisions are
+// thousands of cycles on the AVR). It depends on values_ and p.s_m only, and s_m is no parameter:
+// it is the base block's (board_.params or the defaults) in every block p_ is ever set to.
+void Device::paper_set(const gen::Params& p, PaperSet& c) {
+  c.p1 = p.sp_p1.raw;
+  c.p2 = p.sp_p2.raw;
+  c.a = p.sp_a.raw;
+  c.b = p.sp_b.raw;
+}
+void Device::paper_cache(bool sgn) {
+  gen::Params tmp = p_;
+  PaperSet& c = paper_[sgn ? 1 : 0];
+  c.ok = apply_paper(values_, sgn, tmp);
+  paper_set(tmp, c);
+}
+void Device::paper_cache_all() {
+  paper_cache(false);
+  paper_cache(true);
+}
+
 bool Device::param(uint16_t id, int32_t& raw) const {
   const int8_t i = param_index(id);
   if (i < 0) return false;
@@ -248,7 +270,7 @@ bool Device::param(uint16_t id, int32_t& raw) const {
   return true;
 }
 
-bool Device::apply_param(uint16_t id, const int32_t* v, gen::Params& p) const {
+bool Device::apply_param(uint16_t id, const int32_t* v, gen::Params& p, PaperSet* paper) const {
   const int32_t x = get(v, static_cast<Param>(id));
   const int64_t m = p.s_m.raw;
   const bool sgn = kind_ == ControllerKind::SmcSgn;
@@ -259,6 +281,7 @@ bool Device::apply_param(uint16_t id, const int32_t* v, gen::Params& p) const {
       gen::Params tmp = p;  // checks that the set fits even when it is not the active one
       if (!apply_paper(v, false, tmp)) return false;
       if (!sgn) p = tmp;
+      if (paper) paper_set(tmp, *paper);
       return true;
     }
     case Param::kSmcSgnP1:
@@ -267,6 +290,7 @@ bool Device::apply_param(uint16_t id, const int32_t* v, gen::Params& p) const {
       gen::Params tmp = p;
       if (!apply_paper(v, true, tmp)) return false;
       if (sgn) p = tmp;
+      if (paper) paper_set(tmp, *paper);
       return true;
     }
     case Param::kSmcLam:
@@ -477,6 +501,7 @@ Error Device::exec_command(uint8_t id, const uint8_t* p, uint8_t n, uint32_t now
       detail = static_cast<uint16_t>(r);
       if (r != StoreResult::kOk) return Error::kEeprom;
       for (uint8_t i = 0; i < proto::kParamCount; ++i) values_[i] = loaded[i];
+      paper_cache_all();
       apply_all();
       return Error::kOk;
     }
@@ -496,32 +521,8 @@ Error Device::exec_command(uint8_t id, const uint8_t* p, uint8_t n, uint32_t now
       }
       if (state_ != State::kIdle) enter_idle();
       return Error::kOk;
-    case proto::StartTrajectory::kId: {
-      proto::StartTrajectory m;
-      if (!proto::decode(p, n, m)) return Error::kBadField;
-      if (m.controller > static_cast<uint8_t>(proto::Controller::kPid)) {
-        detail = m.controller;
-        return Error::kBadField;
-      }
-      if (state_ == State::kFault) {
-        detail = faults_;
-        return Error::kFaultLatched;
-      }
-      if (state_ != State::kArmed) return Error::kBadState;
-      if (t_count_ == 0) return Error::kBadState;
-      const ControllerKind k = static_cast<ControllerKind>(m.controller);
-      const bool sgn_now = kind_ == ControllerKind::SmcSgn, sgn_new = k == ControllerKind::SmcSgn;
-      if (sgn_now != sgn_new) {
-        gen::Params tmp = p_;
-        if (!apply_paper(values_, sgn_new, tmp)) return Error::kOutOfRange;
-        p_ = tmp;
-      }
-      kind_ = k;
-      ctl_.set_kind(k);
-      if (!later(last_feedback_us_, now_us - feedback_us_)) last_feedback_us_ = now_us;
-      state_ = State::kRunning;
-      return Error::kOk;
-    }
+    case proto::StartTrajectory::kId:
+      return cmd_start(p, n, now_us, detail);
     case proto::Targets::kId:
       return cmd_targets(p, n, now_us, detail);
     case proto::Stop::kId:
@@ -556,6 +557,37 @@ Error Device::exec_command(uint8_t id, const uint8_t* p, uint8_t n, uint32_t now
   }
 }
 
+// start_trajectory (apart from exec_command: its cost on its own in the PIL profile)
+__attribute__((noinline)) Error Device::cmd_start(const uint8_t* p, uint8_t n, uint32_t now_us, uint16_t& detail) {
+  proto::StartTrajectory m;
+  if (!proto::decode(p, n, m)) return Error::kBadField;
+  if (m.controller > static_cast<uint8_t>(proto::Controller::kPid)) {
+    detail = m.controller;
+    return Error::kBadField;
+  }
+  if (state_ == State::kFault) {
+    detail = faults_;
+    return Error::kFaultLatched;
+  }
+  if (state_ != State::kArmed) return Error::kBadState;
+  if (t_count_ == 0) return Error::kBadState;
+  const ControllerKind k = static_cast<ControllerKind>(m.controller);
+  const bool sgn_now = kind_ == ControllerKind::SmcSgn, sgn_new = k == ControllerKind::SmcSgn;
+  if (sgn_now != sgn_new) {  // apply_paper(values_, sgn_new, p_), as computed when values_ changed
+    const PaperSet& c = paper_[sgn_new ? 1 : 0];
+    if (!c.ok) return Error::kOutOfRange;
+    p_.sp_p1.raw = c.p1;
+    p_.sp_p2.raw = c.p2;
+    p_.sp_a.raw = c.a;
+    p_.sp_b.raw = c.b;
+  }
+  kind_ = k;
+  ctl_.set_kind(k);
+  if (!later(last_feedback_us_, now_us - feedback_us_)) last_feedback_us_ = now_us;
+  state_ = State::kRunning;
+  return Error::kOk;
+}
+
 Error Device::cmd_set_param(const uint8_t* p, uint8_t n, uint16_t& detail) {
   proto::SetParam m;
   if (!proto::decode(p, n, m)) return Error::kBadField;
@@ -570,10 +602,22 @@ Error Device::cmd_set_param(const uint8_t* p, uint8_t n, uint16_t& detail) {
   for (uint8_t k = 0; k < proto::kParamCount; ++k) v[k] = values_[k];
   v[i] = m.value;
   gen::Params tmp = p_;
-  if (!apply_param(m.param_id, v, tmp)) return Error::kOutOfRange;  // does not fit the firmware's format
+  // a paper set's parameter: apply_param computes apply_paper(v, set, ...) (the check), the cache's
+  // new entry (paper_cache) with it
+  PaperSet c{true, 0, 0, 0, 0};
+  if (!apply_param(m.param_id, v, tmp, &c)) return Error::kOutOfRange;  // does not fit the firmware's format
   p_ = tmp;
   values_[i] = m.value;
   refresh();
+  switch (static_cast<Param>(m.param_id)) {  // the paper sets' cache follows values_
+    case Param::kSmcPaperP1:
+    case Param::kSmcPaperP2:
+    case Param::kSmcPaperP3: paper_[0] = c; break;
+    case Param::kSmcSgnP1:
+    case Param::kSmcSgnP2:
+    case Param::kSmcSgnP3: paper_[1] = c; break;
+    default: break;
+  }
   return Error::kOk;
 }
 
@@ -596,10 +640,38 @@ Error Device::cmd_targets(const uint8_t* p, uint8_t n, uint32_t now_us, uint16_t
   if (state_ != State::kArmed && state_ != State::kRunning) return Error::kBadState;
   if (count > 1 && dt_us == 0) return Error::kBadField;
   // -lim <= a <= lim for both angles of every point, in 16 bits when the limit is (a limit of 2^15
-  // or more passes every angle16, a negative one none)
+  // or more passes every angle16, a negative one none). When the points fit the free slots they
+  // are stored as they are checked (one pass over the payload): slots past the buffered ones are
+  // read by nothing, so an error found later (this check, or the ones after it) leaves no trace.
+  const uint16_t free_slots = static_cast<uint16_t>(kTargetCapacity - t_count_);
+  static_assert((kTargetCapacity & (kTargetCapacity - 1u)) == 0, "the ring index wraps by a mask");
+  TargetPoint* const first = &targets_[(t_head_ + t_count_) & (kTargetCapacity - 1u)];
+  TargetPoint* const ring_end = targets_ + kTargetCapacity;
+  const uint32_t dt32 = dt_us;
+  const bool stored = count <= free_slots;
   const int32_t lim32 = rshr32<14>(p_.angle_max.raw);  // angle16 raw of the limit
-  if (lim32 < 32768) {
-    const int16_t lim = static_cast<int16_t>(lim32 < 0 ? -1 : lim32);  // (-1: every angle fails, as with any lim < 0)
+  const bool check = lim32 < 32768;
+  // passes: lo <= a <= hi; no limit: every angle16 (lo -32768); lim < 0: none (as -1: hi -1, lo 1)
+  const int16_t lim = static_cast<int16_t>(!check ? 32767 : lim32 < 0 ? -1 : lim32);
+  const int16_t hi = lim, lo = static_cast<int16_t>(!check ? -32768 : -lim);
+  if (stored) {
+    TargetPoint* t = first;
+    uint32_t t_us = t0_us;  // t0 + dt i
+    const uint8_t* q = pts;
+    for (uint8_t i = 0; i < count; ++i) {
+      const int16_t a = static_cast<int16_t>(proto::get_u16(q)), b = static_cast<int16_t>(proto::get_u16(q + 2));
+      if (a > hi || a < lo || b > hi || b < lo) {
+        detail = i;
+        return Error::kOutOfRange;
+      }
+      t->t_us = t_us;
+      t->a[0] = a;
+      t->a[1] = b;
+      q += kPoint;
+      t_us += dt32;
+      if (++t == ring_end) t = targets_;
+    }
+  } else if (check) {
     const uint8_t* q = pts;
     for (uint8_t i = 0; i < count; ++i, q += kPoint) {
       const int16_t a = static_cast<int16_t>(proto::get_u16(q)), b = static_cast<int16_t>(proto::get_u16(q + 2));
@@ -616,26 +688,14 @@ Error Device::cmd_targets(const uint8_t* p, uint8_t n, uint32_t now_us, uint16_t
       return Error::kBadField;  // not after the buffered ones
     }
   }
-  const uint32_t t_last = t0_us + static_cast<uint32_t>(dt_us) * (count - 1u);
+  const uint32_t t_last = t0_us + dt32 * (count - 1u);
   if (later(now_us, t_last)) {
     detail = static_cast<uint16_t>(count - 1u);
     return Error::kTargetLate;
   }
-  const uint16_t free_slots = static_cast<uint16_t>(kTargetCapacity - t_count_);
-  if (count > free_slots) {
+  if (!stored) {
     detail = free_slots;
     return Error::kBufferFull;
-  }
-  static_assert((kTargetCapacity & (kTargetCapacity - 1u)) == 0, "the ring index wraps by a mask");
-  uint8_t slot = static_cast<uint8_t>((t_head_ + t_count_) & (kTargetCapacity - 1u));
-  uint32_t t_us = t0_us;  // t0 + dt i
-  const uint8_t* q = pts;
-  for (uint8_t i = 0; i < count; ++i, t_us += dt_us, q += kPoint) {
-    TargetPoint& t = targets_[slot];
-    t.t_us = t_us;
-    t.a[0] = static_cast<int16_t>(proto::get_u16(q));
-    t.a[1] = static_cast<int16_t>(proto::get_u16(q + 2));
-    slot = static_cast<uint8_t>((slot + 1u) & (kTargetCapacity - 1u));
   }
   t_count_ = static_cast<uint16_t>(t_count_ + count);
   // The current segment's e2 arrived: it is computed again with it (reference_new), not carried.
@@ -1125,6 +1185,24 @@ __attribute__((noinline)) void Device::encode_telemetry_wrapped(uint16_t at) {
 
 // ---- transmit ring --------------------------------------------------------------------------------
 bool Device::send_frame(uint8_t id, const uint8_t* payload, uint8_t len, bool stream) {
+  // The usual case: room for any frame (kMaxWire), contiguous at the head: encoded in place (no
+  // copy). The bytes past the head are no one's (the reader stops at tx_ready_end() <= head).
+  const uint16_t head = tx_head_;
+  const uint16_t at = static_cast<uint16_t>(head & (kTxRingSize - 1));
+  const uint16_t free_bytes = static_cast<uint16_t>(kTxRingSize - tx_pending());
+  if (at + proto::kMaxWire <= kTxRingSize && free_bytes >= (stream ? 2u : 1u) * proto::kMaxWire) {
+    const uint8_t n = encode_frame(id, tx_seq_, payload, len, &tx_[at]);
+    if (n == 0) return false;
+    ++tx_seq_;
+    tx_head_ = static_cast<uint16_t>(head + n);
+    return true;
+  }
+  return send_frame_wrapped(id, payload, len, stream);
+}
+
+// Near the ring's end or when it is nearly full: through a buffer (apart, so that the usual case
+// needs no stack frame).
+__attribute__((noinline)) bool Device::send_frame_wrapped(uint8_t id, const uint8_t* payload, uint8_t len, bool stream) {
   uint8_t buf[proto::kMaxWire];
   const uint8_t n = encode_frame(id, tx_seq_, payload, len, buf);
   if (n == 0) return false;
@@ -1135,10 +1213,14 @@ bool Device::send_frame(uint8_t id, const uint8_t* payload, uint8_t len, bool st
     return false;
   }
   ++tx_seq_;
-  for (uint8_t i = 0; i < n; ++i) {
-    tx_[tx_head_ & (kTxRingSize - 1)] = buf[i];
-    ++tx_head_;
-  }
+  // At most two pieces (memcpy: the byte loop reloaded and stored tx_head_ every byte, its
+  // uint8_t stores may alias it).
+  const uint16_t head = tx_head_;
+  const uint16_t at = static_cast<uint16_t>(head & (kTxRingSize - 1));
+  const uint16_t first = n < static_cast<uint16_t>(kTxRingSize - at) ? n : static_cast<uint16_t>(kTxRingSize - at);
+  memcpy(&tx_[at], buf, first);
+  memcpy(tx_, buf + first, static_cast<size_t>(n - first));
+  tx_head_ = static_cast<uint16_t>(head + n);
   return true;
 }
 
