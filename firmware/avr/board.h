@@ -44,6 +44,14 @@ bool uart_rx_pending();
 // them, possibly fewer than are waiting); read them in place, then uart_rx_consume(count).
 const uint8_t* uart_rx_span(uint8_t* n);
 void uart_rx_consume(uint8_t n);
+// The same, for a frame parser: the bytes to hand on now (at most budget). Fewer than budget
+// waiting up to the head: only those up to the last 0x00 delimiter among them (possibly none);
+// the rest, a frame still arriving, waits for its delimiter (or for a full budget). A full
+// budget, or a span to the ring's end, is handed on whole. Every frame whose delimiter is
+// among the first budget bytes waiting is so handed on at once, as with uart_rx_span.
+const uint8_t* uart_rx_frames(uint8_t* n, uint8_t budget);
+// Bytes waiting that uart_rx_frames would hand on (not a kept tail with nothing new after it).
+bool uart_rx_ready();
 // Transmit: the UDRE interrupt sends ring[tail], ring[tail + 1], ... (8-bit indices, a 256-byte
 // ring) up to the index last published, with no copy. uart_tx_attach(ring): the ring (tail and
 // end at index 0), once, before sei(); uart_tx_tail(): the interrupt's index (the bytes before
