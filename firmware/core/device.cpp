@@ -297,7 +297,9 @@ void Device::rx_byte(uint8_t byte, uint32_t now_us) { rx_bytes(&byte, 1, now_us)
 void Device::rx_bytes(const uint8_t* data, uint8_t n, uint32_t now_us) {
   const uint8_t* const end = data + n;
   // (not fed again once all is consumed: the usual call ends with a frame's delimiter)
-  while (data != end && rx_.feed(data, end)) {
+  while (data != end) {
+    data = rx_.feed_to(data, end);
+    if (data == nullptr) return;
     if (rx_.id() == proto::Feedback::kId) {  // the frequent one (1 kHz): not through on_frame's prologue
       last_frame_us_ = now_us;
       on_feedback(rx_.payload(), rx_.payload_len(), now_us);
