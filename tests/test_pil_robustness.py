@@ -1,6 +1,7 @@
 """The protocol robustness tests (bounded subset) against the real AVR image in the PIL twin:
 10^4 random bytes and 10^3 corrupted frames through the pty; the firmware neither crashes
-nor resets nor acts on any of it, counts the bad pieces, and answers hello afterwards.
+nor resets nor acts on any of it, counts the bad pieces exactly as the host's decoder counts
+the same bytes (every counter), and answers hello afterwards.
 Streams are seeded (the same bytes every run)."""
 from __future__ import annotations
 
@@ -37,6 +38,7 @@ def test_random_bytes_and_corrupted_frames_then_hello():
         c = Client(t)
         try:
             c.hello(force=True)
+            before = c.counters()
             wire = junk + bad
             for i in range(0, len(wire), 256):  # about half the line rate (1 Mbaud: 100 bytes/ms)
                 t.write(wire[i:i + 256])
@@ -45,6 +47,14 @@ def test_random_bytes_and_corrupted_frames_then_hello():
             deadline = time.monotonic() + 60
             while p.summary()["uart_bytes_to_mcu"] < len(junk) + len(bad) and time.monotonic() < deadline:
                 time.sleep(0.05)
+            # Counted exactly as the host's decoder counts the same bytes (frames, bad COBS,
+            # lengths, CRCs, overflows, unknown ids), whatever the pieces the UART ring hands on:
+            # frames_ok also has the get_counters request itself; no byte lost on the way.
+            after = c.counters()
+            _, want = rob.python_decode(wire)
+            got = {k: after[k] - before[k] for k in want}
+            assert got == {**want, "frames_ok": want["frames_ok"] + 1}
+            assert after["rx_overrun"] == before["rx_overrun"]
             info = c.hello(force=True)
             assert info["board"] == "avr-mega2560" and info["state"] == "idle"
             _, mcu_us, _ = c.ping()
