@@ -294,7 +294,7 @@ bool Device::apply_param(uint16_t id, const int32_t* v, gen::Params& p) const {
 // ---- receive and dispatch ------------------------------------------------------------------------
 void Device::rx_byte(uint8_t byte, uint32_t now_us) { rx_bytes(&byte, 1, now_us); }
 
-void Device::rx_bytes(const uint8_t* data, uint8_t n, uint32_t now_us) {
+WRIST_NO_HOIST void Device::rx_bytes(const uint8_t* data, uint8_t n, uint32_t now_us) {
   const uint8_t* const end = data + n;
   // (not fed again once all is consumed: the usual call ends with a frame's delimiter)
   while (data != end) {

@@ -231,7 +231,7 @@ __attribute__((noinline)) void FrameParser::overflowed() {
 
 // The bytes of a piece are kept as they came (a copy loop, no per-byte state machine); COBS
 // is undone once, at the delimiter (finish()).
-const uint8_t* FrameParser::feed_to(const uint8_t* p, const uint8_t* end) {
+WRIST_NO_HOIST const uint8_t* FrameParser::feed_to(const uint8_t* p, const uint8_t* end) {
   while (p != end) {
     if (skipping_) {  // overflowed: drop the bytes up to the delimiter
       while (p != end && *p != 0) ++p;

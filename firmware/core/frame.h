@@ -10,6 +10,15 @@
 
 #include "protocol_gen.h"
 
+// On a receive loop that calls out (feed_to -> finish, rx_bytes -> feed_to / on_feedback):
+// avr-gcc -Os hoists addresses and constants out of the loop into call-saved registers, each
+// pushed and popped on every call for a loop that usually turns once (a frame a call).
+#if defined(__AVR__)
+#define WRIST_NO_HOIST __attribute__((optimize("no-move-loop-invariants")))
+#else
+#define WRIST_NO_HOIST
+#endif
+
 namespace wrist {
 
 // CRC-16/IBM-3740: poly 0x1021, init 0xFFFF, no reflection, xorout 0; check("123456789") = 0x29B1.
