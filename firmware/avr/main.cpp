@@ -204,7 +204,7 @@ int main() {
     if (board::tick_count() != last) continue;
     // Nothing to do: idle until the next interrupt (tick, byte, step edge).
     cli();
-    if (board::tick_count() == last && !board::uart_rx_ready()) {
+    if (board::tick_count() == last && !board::uart_rx_pending()) {
       sleep_enable();
       sei();
       sleep_cpu();

@@ -157,7 +157,11 @@ bool uart_read(uint8_t* byte) {
   return true;
 }
 
-bool uart_rx_pending() { return rx_tail != rx_head; }
+// (not a tail uart_rx_frames kept, with nothing new after it: the main loop may sleep then)
+bool uart_rx_pending() {
+  const uint8_t h = rx_head;
+  return rx_tail != h && h != g_uart.rx_kept;
+}
 
 const uint8_t* uart_rx_span(uint8_t* n) {
   const uint8_t t = rx_tail;
@@ -191,11 +195,6 @@ const uint8_t* uart_rx_frames(uint8_t* n, uint8_t budget) {
   if (m != all) g_uart.rx_kept = h;  // a frame still arriving waits (tail + m .. h: no delimiter)
   *n = m;
   return p;
-}
-
-bool uart_rx_ready() {
-  const uint8_t h = rx_head;
-  return rx_tail != h && h != g_uart.rx_kept;
 }
 
 void uart_rx_consume(uint8_t n) { rx_tail = static_cast<uint8_t>((rx_tail + n) & kRxMask); }
