@@ -39,17 +39,11 @@ static_assert(kStepTiming.dir_setup >= wrist::ns_to_ticks_ceil(wrist::dm542::kDi
 // ---- USART0: interrupt-driven; RX into a 128-byte ring, TX in place from the device's ring ----
 void uart_init();
 bool uart_read(uint8_t* byte);             // false when nothing is waiting
-bool uart_rx_pending();                    // bytes waiting (not a tail uart_rx_frames keeps, nothing after it)
+bool uart_rx_pending();
 // Bulk receive: the received bytes that are contiguous in the RX ring from its tail (*n of
 // them, possibly fewer than are waiting); read them in place, then uart_rx_consume(count).
 const uint8_t* uart_rx_span(uint8_t* n);
 void uart_rx_consume(uint8_t n);
-// The same, for a frame parser: the bytes to hand on now (at most budget). Fewer than budget
-// waiting up to the head: only those up to the last 0x00 delimiter among them (possibly none);
-// the rest, a frame still arriving, waits for its delimiter (or for a full budget). A full
-// budget, or a span to the ring's end, is handed on whole. Every frame whose delimiter is
-// among the first budget bytes waiting is so handed on at once, as with uart_rx_span.
-const uint8_t* uart_rx_frames(uint8_t* n, uint8_t budget);
 // Transmit: the UDRE interrupt sends ring[tail], ring[tail + 1], ... (8-bit indices, a 256-byte
 // ring) up to the index last published, with no copy. uart_tx_attach(ring): the ring (tail and
 // end at index 0), once, before sei(); uart_tx_tail(): the interrupt's index (the bytes before

@@ -112,15 +112,13 @@ void control_tick(uint32_t tick) {
 }
 
 void service_uart(uint32_t now_us) {
-  // In place from the RX ring (two spans when it wraps), at most kRxBudget bytes a pass, and
-  // short of a full budget only up to the last delimiter: a frame is parsed in one rx_bytes
-  // call once it is complete, not a few bytes a pass while it arrives. (Every frame completes
-  // in the same pass as with the whole spans: only the bytes after the last delimiter wait.)
+  // In place from the RX ring (two spans when it wraps), at most kRxBudget bytes a pass.
   uint8_t budget = kRxBudget;
   for (uint8_t k = 0; k < 2 && budget; ++k) {
     uint8_t n;
-    const uint8_t* p = board::uart_rx_frames(&n, budget);
+    const uint8_t* p = board::uart_rx_span(&n);
     if (n == 0) break;
+    if (n > budget) n = budget;
     g_dev.rx_bytes(p, n, now_us);
     board::uart_rx_consume(n);
     budget = static_cast<uint8_t>(budget - n);

@@ -19,9 +19,7 @@ struct Uart {
   volatile uint8_t tx_tail, tx_end;   // ring indices: ISR writes tail, main writes end
   volatile uint16_t rx_overflow, rx_errors, tx_dropped;
   volatile uint16_t rx_lost;  // overflow + USART data overruns, not yet reported
-  uint8_t rx_kept;            // uart_rx_frames left tail..rx_kept (no delimiter) waiting; kNoKept: none
 };
-constexpr uint8_t kNoKept = 0xFF;  // (not a ring index)
 alignas(256) Uart g_uart;
 static_assert(sizeof(Uart) <= 256 && offsetof(Uart, rx) == 0, "the ISRs' slot addresses");
 static_assert(kRxMask == 0x7F, "the mask in the ISR");
@@ -146,7 +144,6 @@ void uart_init() {
   UCSR0A = _BV(U2X0);
   UCSR0C = _BV(UCSZ01) | _BV(UCSZ00);  // 8N1
   UCSR0B = _BV(RXEN0) | _BV(TXEN0) | _BV(RXCIE0);
-  g_uart.rx_kept = kNoKept;
 }
 
 bool uart_read(uint8_t* byte) {
@@ -157,44 +154,13 @@ bool uart_read(uint8_t* byte) {
   return true;
 }
 
-// (not a tail uart_rx_frames kept, with nothing new after it: the main loop may sleep then)
-bool uart_rx_pending() {
-  const uint8_t h = rx_head;
-  return rx_tail != h && h != g_uart.rx_kept;
-}
+bool uart_rx_pending() { return rx_tail != rx_head; }
 
 const uint8_t* uart_rx_span(uint8_t* n) {
   const uint8_t t = rx_tail;
   const uint8_t h = rx_head;
   *n = static_cast<uint8_t>(h >= t ? h - t : kRxSize - t);  // up to the head, or the ring's end
   return &rx_buf[t];
-}
-
-const uint8_t* uart_rx_frames(uint8_t* n, uint8_t budget) {
-  const uint8_t t = rx_tail;
-  const uint8_t h = rx_head;
-  const uint8_t* const p = &rx_buf[t];
-  const uint8_t kept = g_uart.rx_kept;
-  g_uart.rx_kept = kNoKept;
-  if (h < t) {  // up to the ring's end, whole (the bytes after the wrap may end a frame)
-    const uint8_t m = static_cast<uint8_t>(kRxSize - t);
-    *n = m < budget ? m : budget;
-    return p;
-  }
-  const uint8_t all = static_cast<uint8_t>(h - t);
-  if (all >= budget) {  // a full budget, as it is
-    *n = budget;
-    return p;
-  }
-  // Up to the last delimiter. The bytes tail..kept (kept from the last call: tail has not
-  // passed it, the ring has not wrapped since) hold none: only those after are looked at.
-  const uint8_t lo = kept == kNoKept ? 0 : static_cast<uint8_t>(kept - t);
-  uint8_t m = all;
-  while (m != lo && p[m - 1] != 0) --m;
-  if (m == lo) m = 0;
-  if (m != all) g_uart.rx_kept = h;  // a frame still arriving waits (tail + m .. h: no delimiter)
-  *n = m;
-  return p;
 }
 
 void uart_rx_consume(uint8_t n) { rx_tail = static_cast<uint8_t>((rx_tail + n) & kRxMask); }

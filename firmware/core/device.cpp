@@ -318,12 +318,9 @@ bool Device::apply_param(uint16_t id, const int32_t* v, gen::Params& p, PaperSet
 // ---- receive and dispatch ------------------------------------------------------------------------
 void Device::rx_byte(uint8_t byte, uint32_t now_us) { rx_bytes(&byte, 1, now_us); }
 
-WRIST_NO_HOIST void Device::rx_bytes(const uint8_t* data, uint8_t n, uint32_t now_us) {
+void Device::rx_bytes(const uint8_t* data, uint8_t n, uint32_t now_us) {
   const uint8_t* const end = data + n;
-  // (not fed again once all is consumed: the usual call ends with a frame's delimiter)
-  while (data != end) {
-    data = rx_.feed_to(data, end);
-    if (data == nullptr) return;
+  while (rx_.feed(data, end)) {
     if (rx_.id() == proto::Feedback::kId) {  // the frequent one (1 kHz): not through on_frame's prologue
       last_frame_us_ = now_us;
       on_feedback(rx_.payload(), rx_.payload_len(), now_us);
@@ -707,32 +704,9 @@ Error Device::cmd_targets(const uint8_t* p, uint8_t n, uint32_t now_us, uint16_t
   return Error::kOk;
 }
 
-namespace {
-// angle_from16 (angle16_q28) of the two bytes at q: the 16 bits at bits 16..31, then >> 2, unrolled
-__attribute__((always_inline)) inline int32_t feedback_angle(const uint8_t* q) {
-  return sar_bits<2>(static_cast<int32_t>(static_cast<uint32_t>(proto::get_u16(q)) << 16));
-}
-// abs32(sat_sub32(y, theta)) > jump, with sat_sub32 in line (not a call)
-__attribute__((always_inline)) inline bool feedback_jumps(int32_t y, int32_t theta, int32_t jump) {
-#if defined(__AVR__)
-  int32_t d = y;
-  __asm__("sub  %A[r], %A[b]\n\t"
-          "sbc  %B[r], %B[b]\n\t"
-          "sbc  %C[r], %C[b]\n\t"
-          "sbc  %D[r], %D[b]\n\t" WRIST_SAT_TAIL
-          : [r] "+r"(d) : [b] "r"(theta));
-#else
-  const int32_t d = sat_sub32(y, theta);
-#endif
-  return abs32(d) > jump;
-}
-}  // namespace
-
-// The checks of proto::decode(Feedback) and then the gates on the payload bytes themselves (no
-// Feedback struct, no frame on the stack); the sample written into in_.camera directly (not
-// through cam_, a reference the compiler reloads). A gate only returns (nothing is counted or
-// written before the last), so the order of the gates is free; each angle is converted from
-// its bytes where it is needed (fewer values live at once: no stack frame).
+// The checks of proto::decode(Feedback) and then the gates, in the same order, on the payload
+// bytes themselves (no Feedback struct, no frame on the stack); the sample written into
+// in_.camera directly (not through cam_, a reference the compiler reloads).
 void Device::on_feedback(const uint8_t* p, uint8_t n, uint32_t now_us) {
   static_assert(proto::Feedback::kMinSize == 9 && proto::Feedback::kMaxSize == 9, "the offsets below");
   if (n != proto::Feedback::kMaxSize) return;
@@ -744,12 +718,6 @@ void Device::on_feedback(const uint8_t* p, uint8_t n, uint32_t now_us) {
   __asm__("" : "+r"(minq8));  // (else avr-gcc folds the two back into a multiply call)
 #endif
   if (static_cast<int32_t>(static_cast<uint32_t>(p[8]) << 16) < static_cast<int32_t>(minq8 - minq)) return;
-  if (state_ == State::kArmed || state_ == State::kRunning) {
-    const int32_t jump = max_jump_;
-    if (feedback_jumps(feedback_angle(p + 4), out_.theta[0].raw, jump) ||
-        feedback_jumps(feedback_angle(p + 6), out_.theta[1].raw, jump))
-      return;
-  }
   uint32_t capture;
 #if defined(__AVR__)
   memcpy(&capture, p, 4);  // little endian, as get_u32 (its call: ~20 cycles)
@@ -763,11 +731,18 @@ void Device::on_feedback(const uint8_t* p, uint8_t n, uint32_t now_us) {
     capture = now_us;
   }
   if (static_cast<uint32_t>(age) > max_age_us_) return;
+  // angle_from16 (angle16_q28): the 16 bits at bits 16..31, then >> 2, unrolled
+  const int32_t y0 = sar_bits<2>(static_cast<int32_t>(static_cast<uint32_t>(proto::get_u16(p + 4)) << 16));
+  const int32_t y1 = sar_bits<2>(static_cast<int32_t>(static_cast<uint32_t>(proto::get_u16(p + 6)) << 16));
+  if (state_ == State::kArmed || state_ == State::kRunning) {
+    const int32_t jump = max_jump_;
+    if (abs32(sat_sub32(y0, out_.theta[0].raw)) > jump || abs32(sat_sub32(y1, out_.theta[1].raw)) > jump) return;
+  }
   CameraSample& c = in_.camera;
   c.valid = 1;
   c.capture_us = capture;
-  c.angle[0] = Angle{feedback_angle(p + 4)};
-  c.angle[1] = Angle{feedback_angle(p + 6)};
+  c.angle[0] = Angle{y0};
+  c.angle[1] = Angle{y1};
   last_feedback_us_ = now_us;
 }
 

@@ -177,7 +177,7 @@ uint8_t encode_frame(uint8_t id, uint8_t seq, const uint8_t* payload, uint8_t le
 }
 
 FrameParser::FrameParser(proto::Accept accept)
-    : len_(0), skipping_(false), payload_len_(0), crc_(0), accept_(accept), buf_(), counters_() {}
+    : buf_(), len_(0), skipping_(false), payload_len_(0), crc_(0), accept_(accept), counters_() {}
 
 void FrameParser::reset_counters() { counters_ = FrameCounters(); }
 
@@ -222,38 +222,37 @@ __attribute__((always_inline)) inline uint8_t copy_nonzero(uint8_t* dst, const u
 }
 }  // namespace
 
-// A kMaxWire-th byte before the delimiter: counted, and the bytes up to the delimiter dropped.
-// (Out of line: feed() then keeps fewer addresses in registers, fewer to save on its entry.)
-__attribute__((noinline)) void FrameParser::overflowed() {
-  ++counters_.overflow;
-  skipping_ = true;
-}
-
 // The bytes of a piece are kept as they came (a copy loop, no per-byte state machine); COBS
 // is undone once, at the delimiter (finish()).
-WRIST_NO_HOIST const uint8_t* FrameParser::feed_to(const uint8_t* p, const uint8_t* end) {
+bool FrameParser::feed(const uint8_t*& src, const uint8_t* end) {
+  const uint8_t* p = src;
+  bool got = false;
   while (p != end) {
     if (skipping_) {  // overflowed: drop the bytes up to the delimiter
       while (p != end && *p != 0) ++p;
       if (p == end) break;
     } else {
-      const uint8_t len = len_;
       const uint16_t avail = static_cast<uint16_t>(end - p);
-      const uint8_t room = static_cast<uint8_t>(proto::kMaxWire - 1 - len);
+      const uint8_t room = static_cast<uint8_t>(proto::kMaxWire - 1 - len_);
       const uint8_t n = avail < room ? static_cast<uint8_t>(avail) : room;
-      const uint8_t k = copy_nonzero(buf_ + len, p, n);
+      const uint8_t k = copy_nonzero(buf_ + len_, p, n);
       p += k;
-      len_ = static_cast<uint8_t>(len + k);
+      len_ = static_cast<uint8_t>(len_ + k);
       if (p == end) break;
-      if (*p != 0) {
-        overflowed();
+      if (*p != 0) {  // a kMaxWire-th byte before the delimiter
+        ++counters_.overflow;
+        skipping_ = true;
         continue;
       }
     }
     ++p;  // the delimiter
-    if (finish()) return p;
+    if (finish()) {
+      got = true;
+      break;
+    }
   }
-  return nullptr;
+  src = p;
+  return got;
 }
 
 // COBS in place: each code byte after the first stands for a zero (a frame is shorter than a

@@ -10,15 +10,6 @@
 
 #include "protocol_gen.h"
 
-// On a receive loop that calls out (feed_to -> finish, rx_bytes -> feed_to / on_feedback):
-// avr-gcc -Os hoists addresses and constants out of the loop into call-saved registers, each
-// pushed and popped on every call for a loop that usually turns once (a frame a call).
-#if defined(__AVR__)
-#define WRIST_NO_HOIST __attribute__((optimize("no-move-loop-invariants")))
-#else
-#define WRIST_NO_HOIST
-#endif
-
 namespace wrist {
 
 // CRC-16/IBM-3740: poly 0x1021, init 0xFFFF, no reflection, xorout 0; check("123456789") = 0x29B1.
@@ -91,14 +82,7 @@ class FrameParser {
   // Consumes bytes from p up to end, stopping right after a byte that completes a checked
   // frame (true; p then points after it). false: all consumed, no frame. About 9 cycles a
   // byte on the AVR, plus the check of each frame at its delimiter.
-  bool feed(const uint8_t*& p, const uint8_t* end) {
-    const uint8_t* const q = feed_to(p, end);
-    p = q ? q : end;
-    return q != nullptr;
-  }
-  // The same, the position returned: right after the byte that completed a checked frame, or
-  // nullptr when all is consumed with no frame (in registers on the AVR, not through memory).
-  const uint8_t* feed_to(const uint8_t* p, const uint8_t* end);
+  bool feed(const uint8_t*& p, const uint8_t* end);
   bool feed(uint8_t byte) {
     const uint8_t* p = &byte;
     return feed(p, p + 1);
@@ -117,17 +101,15 @@ class FrameParser {
 
  private:
   bool finish();
-  void overflowed();
   bool undo_cobs(uint8_t n);
   void restart();
 
-  // (the state first: at small offsets from this, in reach of ldd/std on the AVR)
+  uint8_t buf_[proto::kMaxWire];  // the piece as received (COBS); decoded in place from buf_[1]
   uint8_t len_;         // bytes of the current piece so far
   bool skipping_;       // overflowed: drop bytes until the next delimiter
   uint8_t payload_len_;
   uint16_t crc_;
   proto::Accept accept_;
-  uint8_t buf_[proto::kMaxWire];  // the piece as received (COBS); decoded in place from buf_[1]
   FrameCounters counters_;
 };
 

@@ -456,13 +456,15 @@ def bench_avr(*, sweep_ms: float = 2000.0, level_ms: float = 600.0, controller: 
     if controller:
         running_levels = []
         out["step_rate_max_controller_running"] = 0
+        from .link.client import DeviceError
         from .link.transport import LinkError
 
         for level in range(8):
             rate = 4 * 5000 * (level + 1)
             try:
                 s = bench_controller(elf, hold_s=0.4, pattern=2, level=level)["armed"]
-            except LinkError as exc:  # the loop ran ticks only (overruns not latched here): the link starved
+            except (LinkError, DeviceError) as exc:  # overloaded (overruns not latched here): the link starved
+                # or the device fell behind its targets
                 running_levels.append({"level": level, "aggregate_steps_s": rate, "ok": False, "link": str(exc)})
                 break
             ok = s["step_edges_late"] == 0 and s["dm542_violations"] == 0 and s["step_edges_unplanned"] == 0
