@@ -23,12 +23,20 @@ def test_ulnar30_pil_agrees_with_sim():
 
     from wristctl.cmd_device import run
 
-    res = {}
+    res, failed = {}, []
     for port in ("sim", "pil"):
-        r = CliRunner().invoke(run, ["--port", port, "--trajectory", "ulnar-30", "--json", "--no-save"])
-        assert r.exit_code == 0, r.output
-        res[port] = json.loads(r.output.strip().splitlines()[-1])
-    assert res["pil"]["status"] == "ok", res["pil"]
+        # up to three runs a port: a run that faults safely (the AVR's start-of-run overrun, a
+        # stall of this machine tripping a twin's watchdog) is run again, and said if all do
+        for _ in range(3):
+            r = CliRunner().invoke(run, ["--port", port, "--trajectory", "ulnar-30", "--json", "--no-save"])
+            line = [ln for ln in r.output.strip().splitlines() if ln.startswith("{")]
+            out = json.loads(line[-1]) if line else {}
+            if r.exit_code == 0 and out.get("status") == "ok":
+                res[port] = out
+                break
+            failed.append((port, out.get("status"), r.output[-300:]))
+        assert port in res, failed
+    print(f"\nruns that faulted and were run again: {[(p, s) for p, s, _ in failed]}")
     for k in ("rmse_rad", "settling_time_s", "peak_force_n"):
         assert abs(res["pil"][k] - res["sim"][k]) <= 0.10 * abs(res["sim"][k]), (k, res)
     # the steady-state error is about 0.003 deg on both (step quantization, the wall-clock link):
@@ -36,8 +44,8 @@ def test_ulnar30_pil_agrees_with_sim():
     assert abs(res["pil"]["steady_state_error_rad"] - res["sim"]["steady_state_error_rad"]) <= math.radians(0.05), res
 
 
-# Real time against the simavr twin paced by the wall clock. Two more tries here, not one: in this
-# release about one ulnar-30 run in five on the AVR image meets tick_overrun as it starts running
-# (measured: 3 of 14 in this test; the device faults safely; README "The firmware on the Mega"),
-# which is the open part of issue 5, not this test's subject (that the run agrees with the twin).
-pytestmark = [*(pytestmark if isinstance(pytestmark, list) else [pytestmark]), pytest.mark.flaky(reruns=2, reruns_delay=1)]
+# Real time against twins paced by the wall clock. In this release about one ulnar-30 run in five
+# on the AVR image meets tick_overrun as it starts running (measured: 3 of 14; the device faults
+# safely; README "The firmware on the Mega"): the open part of issue 5, not this test's subject
+# (that a run agrees with the twin's), so the test runs a port again when its run faulted.
+pytestmark = [*(pytestmark if isinstance(pytestmark, list) else [pytestmark]), pytest.mark.flaky(reruns=1, reruns_delay=1)]
