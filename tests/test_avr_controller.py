@@ -8,23 +8,18 @@ what keeps them equal to the portable C++ they replace."""
 from __future__ import annotations
 
 import re
-import shutil
-import subprocess
 import sys
-from pathlib import Path
 
 import pytest
 
-ROOT = Path(__file__).resolve().parents[1]
-CORE = ROOT / "firmware" / "core"
+from avr_check import CORE, ROOT, needs_avr, run_avr, run_host  # tests/avr_check.py
 SRC = ROOT / "tests" / "native" / "controller_check.cpp"
 CORE_SOURCES = ["lookup.cpp", "estimator.cpp", "control.cpp", "actuation.cpp", "controller.cpp"]
 
 # Move only when the controller's values change on purpose (and say why in the commit).
 PINNED = "0ee0147c"
 
-pytestmark = pytest.mark.skipif(shutil.which("avr-g++") is None or shutil.which("simavr") is None,
-                                reason="needs gcc-avr and simavr")
+pytestmark = needs_avr
 
 
 def _image_flags() -> list[str]:
@@ -38,10 +33,7 @@ def _image_flags() -> list[str]:
 
 @pytest.fixture(scope="module")
 def host_checksum(tmp_path_factory) -> str:
-    out = tmp_path_factory.mktemp("ctl") / "host"
-    subprocess.run(["g++", "-std=c++14", "-O2", "-I", str(CORE), str(SRC), *[str(CORE / s) for s in CORE_SOURCES],
-                    "-o", str(out)], check=True)
-    return subprocess.run([str(out)], capture_output=True, text=True, check=True).stdout.strip()
+    return run_host([SRC, *[CORE / s for s in CORE_SOURCES]], tmp_path_factory.mktemp("ctl") / "host").strip()
 
 
 def test_host_checksum_is_the_pinned_one(host_checksum):
@@ -50,11 +42,8 @@ def test_host_checksum_is_the_pinned_one(host_checksum):
 
 
 def test_avr_controller_matches_the_host_bit_for_bit(host_checksum, tmp_path):
-    elf = tmp_path / "controller_check.elf"
-    subprocess.run(["avr-g++", "-mmcu=atmega2560", "-DF_CPU=16000000UL", *_image_flags(), "-I", str(CORE), str(SRC),
-                    *[str(CORE / s) for s in CORE_SOURCES], "-Wl,--gc-sections", "-o", str(elf)], check=True)
-    r = subprocess.run(["simavr", "-m", "atmega2560", "-f", "16000000", str(elf)], capture_output=True, text=True,
-                       timeout=600)
-    got = re.findall(r"[0-9a-f]{8}", r.stdout + r.stderr)
-    assert got, (r.stdout, r.stderr)
+    out = run_avr([SRC, *[CORE / s for s in CORE_SOURCES]], tmp_path / "controller_check.elf",
+                  (*_image_flags(), "-Wl,--gc-sections"))
+    got = re.findall(r"[0-9a-f]{8}", out)
+    assert got, out
     assert got[0] == host_checksum

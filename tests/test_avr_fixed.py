@@ -4,17 +4,11 @@ a checksum over edge cases and 20,000 random operands per shift, on both compile
 from __future__ import annotations
 
 import re
-import shutil
-import subprocess
-from pathlib import Path
 
-import pytest
 
-ROOT = Path(__file__).resolve().parents[1]
-CORE = ROOT / "firmware" / "core"
+from avr_check import needs_avr, run_avr, run_host  # tests/avr_check.py
 
-pytestmark = pytest.mark.skipif(shutil.which("avr-g++") is None or shutil.which("simavr") is None,
-                                reason="needs gcc-avr and simavr")
+pytestmark = needs_avr
 
 SRC = r"""
 #include "fixed.h"
@@ -77,14 +71,8 @@ int main() {
 def test_avr_fixed_point_matches_the_host_bit_for_bit(tmp_path):
     src = tmp_path / "fixed_check.cpp"
     src.write_text(SRC)
-    host = tmp_path / "host"
-    subprocess.run(["g++", "-std=c++14", "-O2", "-I", str(CORE), str(src), "-o", str(host)], check=True)
-    want = subprocess.run([str(host)], capture_output=True, text=True, check=True).stdout.strip()
-    elf = tmp_path / "avr.elf"
-    subprocess.run(["avr-g++", "-mmcu=atmega2560", "-std=gnu++14", "-Os", "-I", str(CORE), str(src), "-o", str(elf)],
-                   check=True)
-    r = subprocess.run(["simavr", "-m", "atmega2560", "-f", "16000000", str(elf)], capture_output=True,
-                       text=True, timeout=300)
-    got = re.findall(r"[0-9a-f]{8}", r.stdout + r.stderr)
-    assert re.fullmatch(r"[0-9a-f]{8}", want) and got, (want, r.stdout, r.stderr)
+    want = run_host([src], tmp_path / "host").strip()
+    out = run_avr([src], tmp_path / "avr.elf")
+    got = re.findall(r"[0-9a-f]{8}", out)
+    assert re.fullmatch(r"[0-9a-f]{8}", want) and got, (want, out)
     assert got[0] == want

@@ -8,17 +8,11 @@ cycles of one frame by each path on the AVR (Timer1 at clk/1)."""
 from __future__ import annotations
 
 import re
-import shutil
-import subprocess
-from pathlib import Path
 
-import pytest
 
-ROOT = Path(__file__).resolve().parents[1]
-CORE = ROOT / "firmware" / "core"
+from avr_check import CORE, needs_avr, run_avr, run_host  # tests/avr_check.py
 
-pytestmark = pytest.mark.skipif(shutil.which("avr-g++") is None or shutil.which("simavr") is None,
-                                reason="needs gcc-avr and simavr")
+pytestmark = needs_avr
 
 SRC = r"""
 #include "device.cpp"
@@ -112,16 +106,9 @@ def _core_sources():
 def test_avr_telemetry_emitter_matches_the_portable_path(tmp_path):
     src = tmp_path / "tel_check.cpp"
     src.write_text(SRC)
-    host = tmp_path / "host"
-    subprocess.run(["g++", "-std=c++14", "-O2", "-I", str(CORE), str(src), *_core_sources(), "-o", str(host)],
-                   check=True)
-    want = subprocess.run([str(host)], capture_output=True, text=True, check=True).stdout.split()
-    elf = tmp_path / "avr.elf"
-    subprocess.run(["avr-g++", "-mmcu=atmega2560", "-std=gnu++14", "-Os", "-ffunction-sections", "-fdata-sections",
-                    "-Wl,--gc-sections", "-I", str(CORE), str(src), *_core_sources(), "-o", str(elf)], check=True)
-    r = subprocess.run(["simavr", "-m", "atmega2560", "-f", "16000000", str(elf)], capture_output=True,
-                       text=True, timeout=600)
-    out = r.stdout + r.stderr
+    want = run_host([src, *_core_sources()], tmp_path / "host").split()
+    out = run_avr([src, *_core_sources()], tmp_path / "avr.elf",
+                  ("-std=gnu++14", "-Os", "-ffunction-sections", "-fdata-sections", "-Wl,--gc-sections"))
     m = re.search(r"([0-9a-f]{8}) ([0-9a-f]{8})", out)
     assert m, out
     assert m.group(2) == "00000000", out  # no frame differs between the asm and the C on the AVR

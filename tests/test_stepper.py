@@ -8,6 +8,7 @@ import subprocess
 from pathlib import Path
 
 import pytest
+from avr_check import needs_avr, run_avr  # tests/avr_check.py
 
 REPO = Path(__file__).resolve().parents[1]
 CORE = REPO / "firmware" / "core"
@@ -108,16 +109,11 @@ def test_bit_identical_to_the_reference_planner():
     assert _host_check(20000) == DIGEST_HOST_20000
 
 
-@pytest.mark.skipif(shutil.which("avr-g++") is None or shutil.which("simavr") is None,
-                    reason="needs gcc-avr and simavr")
+@needs_avr
 def test_avr_asm_paths_match_the_host(tmp_path):
     """The AVR build (asm udiv_q16, products) returns the host's bits, in simavr."""
     assert _host_check(40) == DIGEST_40
-    elf = tmp_path / "stepper_check.elf"
-    subprocess.run(["avr-g++", "-mmcu=atmega2560", "-std=gnu++14", "-Os", "-Wall", "-Wextra", "-Werror",
-                    "-DNSEQ=40", "-I", str(CORE), str(CHECK), "-o", str(elf)], check=True)
-    r = subprocess.run(["simavr", "-m", "atmega2560", "-f", "16000000", str(elf)], capture_output=True,
-                       text=True, timeout=120)
-    out = r.stdout + r.stderr
+    out = run_avr([CHECK], tmp_path / "stepper_check.elf",
+                  ("-std=gnu++14", "-Os", "-Wall", "-Wextra", "-Werror", "-DNSEQ=40"), timeout=120)
     assert "helpers differ" not in out
     assert DIGEST_40 in out, out[-500:]
