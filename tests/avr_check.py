@@ -11,22 +11,23 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 CORE = ROOT / "firmware" / "core"
+CHECK_IO = ROOT / "tests" / "native"  # check_io.h: the programs' output, end and generators
 
 needs_avr = pytest.mark.skipif(shutil.which("avr-g++") is None or shutil.which("simavr") is None,
                                reason="needs gcc-avr and simavr")
 
 
 def run_host(sources: list, out: Path, flags: tuple = ("-O2",)) -> str:
-    """Build `sources` with g++ (-I firmware/core) into `out`, run it, return its stdout."""
-    subprocess.run(["g++", "-std=c++14", *flags, "-I", str(CORE), *map(str, sources), "-o", str(out)], check=True)
+    """Build `sources` with g++ (-I firmware/core, tests/native) into `out`, run it, return its stdout."""
+    subprocess.run(["g++", "-std=c++14", *flags, "-I", str(CORE), "-I", str(CHECK_IO), *map(str, sources), "-o", str(out)], check=True)
     return subprocess.run([str(out)], capture_output=True, text=True, check=True).stdout
 
 
 def run_avr(sources: list, elf: Path, flags: tuple = ("-std=gnu++14", "-Os"), timeout: float = 600) -> str:
     """Build `sources` with avr-g++ for the ATmega2560 into `elf`, run it in simavr at 16 MHz,
     return what it printed (stdout and stderr: simavr's UART log goes to either)."""
-    subprocess.run(["avr-g++", "-mmcu=atmega2560", "-DF_CPU=16000000UL", *flags, "-I", str(CORE), *map(str, sources),
-                    "-o", str(elf)], check=True)
+    subprocess.run(["avr-g++", "-mmcu=atmega2560", "-DF_CPU=16000000UL", *flags, "-I", str(CORE), "-I", str(CHECK_IO),
+                    *map(str, sources), "-o", str(elf)], check=True)
     r = subprocess.run(["simavr", "-m", "atmega2560", "-f", "16000000", str(elf)], capture_output=True, text=True,
                        timeout=timeout)
     return r.stdout + r.stderr

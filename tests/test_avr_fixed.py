@@ -12,15 +12,10 @@ pytestmark = needs_avr
 
 SRC = r"""
 #include "fixed.h"
-#ifdef __AVR__
-#include <avr/io.h>
-static void put(uint8_t c) { while (!(UCSR0A & _BV(UDRE0))) {} UDR0 = c; }
-#else
-#include <stdio.h>
-#endif
+#include "check_io.h"
 using namespace wrist;
-static uint32_t st = 12345u;
-static uint32_t rnd() { st = st * 1664525u + 1013904223u; return st; }
+static CheckLcg st{12345u};
+static uint32_t rnd() { return st.next(); }
 static uint32_t acc = 0;
 static inline void mix(int32_t v) { acc = ((acc << 5) | (acc >> 27)) ^ static_cast<uint32_t>(v); }
 template <int S> void one(int32_t x, int16_t k) {
@@ -39,9 +34,7 @@ template <int S> void one(int32_t x, int16_t k) {
   one<15>(x, k); one<16>(x, k); one<17>(x, k); one<19>(x, k); one<20>(x, k); one<21>(x, k); one<22>(x, k); \
   one<23>(x, k); one<24>(x, k); one<26>(x, k); one<29>(x, k); one<31>(x, k);
 int main() {
-#ifdef __AVR__
-  UCSR0B = _BV(TXEN0);
-#endif
+  check_begin();
   const int32_t edge[] = {0, 1, -1, 2147483647, -2147483647 - 1, 1073741824, -1073741824, 65535, 65536,
                           -65536, 32767, -32768, 8388607, -8388608, 16383, -16385};
   const int16_t kedge[] = {0, 1, -1, 32767, -32768, 16384, -16384, 255, -256};
@@ -54,15 +47,8 @@ int main() {
     if (r & 0x80000u) x = -x;
     ALL(x, k)
   }
-  const char* hex = "0123456789abcdef";
-#ifdef __AVR__
-  for (int i = 7; i >= 0; --i) put(static_cast<uint8_t>(hex[(acc >> (4 * i)) & 15u]));
-  put('\n');
-  __asm__ volatile("cli\n\tsleep");
-#else
-  for (int i = 7; i >= 0; --i) putchar(hex[(acc >> (4 * i)) & 15u]);
-  putchar('\n');
-#endif
+  check_hex32_line(acc);
+  check_end();
   return 0;
 }
 """

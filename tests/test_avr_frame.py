@@ -17,21 +17,12 @@ pytestmark = needs_avr
 
 SRC = r"""
 #include "frame.h"
-#ifdef __AVR__
-#include <avr/io.h>
-static void put(uint8_t c) { while (!(UCSR0A & _BV(UDRE0))) {} UDR0 = c; }
-static uint16_t now() { return TCNT1; }
-#else
-#include <stdio.h>
-static void put(uint8_t c) { putchar(c); }
-static uint16_t now() { return 0; }
-#endif
+#include "check_io.h"
 using namespace wrist;
-static uint32_t st = 2463534242u;
-static uint32_t rnd() { st ^= st << 13; st ^= st >> 17; st ^= st << 5; return st; }
+static CheckXorshift st{2463534242u};
+static uint32_t rnd() { return st.next(); }
 static uint32_t acc = 0;
 static void mix(uint32_t v) { acc = ((acc << 5) | (acc >> 27)) ^ v; acc *= 2654435761u; }
-static void hex32(uint32_t v) { const char* h = "0123456789abcdef"; for (int i = 7; i >= 0; --i) put(static_cast<uint8_t>(h[(v >> (4 * i)) & 15u])); }
 
 static FrameParser rx(proto::Accept::kBoth);
 static void mix_counters() {
@@ -65,8 +56,8 @@ static uint8_t payload_len_for(uint8_t id) {
   }
 }
 int main() {
+  check_begin();
 #ifdef __AVR__
-  UCSR0B = _BV(TXEN0);
   TCCR1B = _BV(CS10);
 #endif
   uint8_t payload[proto::kMaxPayload], out[proto::kMaxWire + 8];
@@ -105,24 +96,22 @@ int main() {
     feed_all(out, w);
     mix_counters();
   }
-  hex32(acc);
-  put('\n');
+  check_hex32(acc);
+  check_put('\n');
   // cycles: one FEEDBACK frame through the parser (whole), one 53-byte encode
   for (uint8_t i = 0; i < 9; ++i) payload[i] = static_cast<uint8_t>(0x31 + 17 * i);
   const uint8_t w = encode_frame(0x0B, 7, payload, 9, out);
   const uint8_t* p = out;
-  uint16_t t0 = now();
+  uint16_t t0 = check_now();
   const bool ok = rx.feed(p, out + w);
-  uint16_t t1 = now();
-  put(ok ? 'F' : 'f'); put(' '); hex32(static_cast<uint16_t>(t1 - t0)); put('\n');
+  uint16_t t1 = check_now();
+  check_put(ok ? 'F' : 'f'); check_put(' '); check_hex32(static_cast<uint16_t>(t1 - t0)); check_put('\n');
   for (uint8_t i = 0; i < 53; ++i) payload[i] = static_cast<uint8_t>(i % 5u ? 0x40 + i : 0);
-  t0 = now();
+  t0 = check_now();
   encode_frame(0x86, 9, payload, 53, out);
-  t1 = now();
-  put('E'); put(' '); hex32(static_cast<uint16_t>(t1 - t0)); put('\n');
-#ifdef __AVR__
-  __asm__ volatile("cli\n\tsleep");
-#endif
+  t1 = check_now();
+  check_put('E'); check_put(' '); check_hex32(static_cast<uint16_t>(t1 - t0)); check_put('\n');
+  check_end();
   return 0;
 }
 """

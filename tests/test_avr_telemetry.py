@@ -16,21 +16,12 @@ pytestmark = needs_avr
 
 SRC = r"""
 #include "device.cpp"
-#ifdef __AVR__
-#include <avr/io.h>
-static void put(uint8_t c) { while (!(UCSR0A & _BV(UDRE0))) {} UDR0 = c; }
-static uint16_t now() { return TCNT1; }
-#else
-#include <stdio.h>
-static void put(uint8_t c) { putchar(c); }
-static uint16_t now() { return 0; }
-#endif
+#include "check_io.h"
 using namespace wrist;
-static uint32_t st = 2463534242u;
-static uint32_t rnd() { st ^= st << 13; st ^= st >> 17; st ^= st << 5; return st; }
+static CheckXorshift st{2463534242u};
+static uint32_t rnd() { return st.next(); }
 static uint32_t acc = 0;
 static void mix(uint32_t v) { acc = ((acc << 5) | (acc >> 27)) ^ v; acc *= 2654435761u; }
-static void hex32(uint32_t v) { const char* h = "0123456789abcdef"; for (int i = 7; i >= 0; --i) put(static_cast<uint8_t>(h[(v >> (4 * i)) & 15u])); }
 static const int32_t kEdges[] = {
   0, 1, -1, 8192, -8192, 1024, -1024, 16384, -16384, 2048, -2048,
   (32768L << 14) - 8192, -(32768L << 14) - 8192, (32768L << 11) - 1024, -(32768L << 11) - 1024,
@@ -64,8 +55,8 @@ static TelSrc make() {
   return TelSrc{&ref[0].pos.raw, &o, steps, static_cast<uint32_t>(val()), faults, targets, state, static_cast<uint8_t>(rnd())};
 }
 int main() {
+  check_begin();
 #ifdef __AVR__
-  UCSR0B = _BV(TXEN0);
   TCCR1B = _BV(CS10);
 #endif
   uint16_t bad = 0;
@@ -80,20 +71,20 @@ int main() {
     mix(wb);
     for (uint8_t i = 0; i < wb; ++i) mix(b[i]);
   }
-  hex32(acc);
-  put(' ');
-  hex32(bad);
-  put('\n');
+  check_hex32(acc);
+  check_put(' ');
+  check_hex32(bad);
+  check_put('\n');
 #ifdef __AVR__
   const TelSrc s = make();
-  uint16_t t0 = now();
+  uint16_t t0 = check_now();
   tel_frame_avr(s, a);
-  uint16_t t1 = now();
+  uint16_t t1 = check_now();
   tel_frame_c(s, b);
-  uint16_t t2 = now();
-  put('A'); put(' '); hex32(static_cast<uint16_t>(t1 - t0)); put(' '); hex32(static_cast<uint16_t>(t2 - t1)); put('\n');
-  __asm__ volatile("cli\n\tsleep");
+  uint16_t t2 = check_now();
+  check_put('A'); check_put(' '); check_hex32(static_cast<uint16_t>(t1 - t0)); check_put(' '); check_hex32(static_cast<uint16_t>(t2 - t1)); check_put('\n');
 #endif
+  check_end();
   return 0;
 }
 """

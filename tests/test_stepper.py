@@ -8,7 +8,7 @@ import subprocess
 from pathlib import Path
 
 import pytest
-from avr_check import needs_avr, run_avr  # tests/avr_check.py
+from avr_check import CHECK_IO, needs_avr, run_avr  # tests/avr_check.py
 
 REPO = Path(__file__).resolve().parents[1]
 CORE = REPO / "firmware" / "core"
@@ -97,9 +97,10 @@ DIGEST_40 = "49c0047f"
 def _host_check(nseq: int) -> str:
     OUT.mkdir(parents=True, exist_ok=True)
     exe = OUT / "stepper_check"
-    if not exe.exists() or exe.stat().st_mtime < max(CHECK.stat().st_mtime, (CORE / "stepper.cpp").stat().st_mtime,
-                                                      (CORE / "stepper.h").stat().st_mtime):
-        subprocess.run(["g++", "-std=c++14", "-O2", *STRICT, "-I", str(CORE), str(CHECK), "-o", str(exe)], check=True)
+    inputs = (CHECK, CORE / "stepper.cpp", CORE / "stepper.h", CHECK_IO / "check_io.h")
+    if not exe.exists() or exe.stat().st_mtime < max(f.stat().st_mtime for f in inputs):
+        subprocess.run(["g++", "-std=c++14", "-O2", *STRICT, "-I", str(CORE), "-I", str(CHECK_IO), str(CHECK), "-o",
+                        str(exe)], check=True)
     r = subprocess.run([str(exe), str(nseq)], capture_output=True, text=True, timeout=60, check=True)
     return r.stdout.strip()
 

@@ -8,29 +8,15 @@
 // extreme raw values, so that the saturating and clipping paths run too.
 #include <stdint.h>
 
+#include "check_io.h"
 #include "controller.h"
-
-#ifdef __AVR__
-#include <avr/io.h>
-static void put(uint8_t c) {
-    while (!(UCSR0A & _BV(UDRE0))) {
-    }
-    UDR0 = c;
-}
-#else
-#include <stdio.h>
-static void put(uint8_t c) { putchar(c); }
-#endif
 
 using namespace wrist;
 
 namespace {
 
-uint32_t g_rng = 12345u;
-uint32_t rnd() {
-    g_rng = g_rng * 1664525u + 1013904223u;
-    return g_rng;
-}
+CheckLcg g_rng{12345u};
+uint32_t rnd() { return g_rng.next(); }
 uint32_t g_acc = 0;
 void mix(int32_t v) { g_acc = ((g_acc << 5) | (g_acc >> 27)) ^ static_cast<uint32_t>(v); }
 
@@ -54,9 +40,7 @@ void plant_step(Plant& p, int32_t u_q24) {
 }  // namespace
 
 int main() {
-#ifdef __AVR__
-    UCSR0B = _BV(TXEN0);
-#endif
+    check_begin();
     g_tables = default_tables();
     g_ctl.init(&g_params, &g_tables, ControllerKind::Smc);
     Plant plant[kAxes] = {{0, 0}, {0, 0}};
@@ -117,11 +101,7 @@ int main() {
         mix(tanh_q16(Sigma{u >> 4}, g_tables));
         mix(tmb_angle(Force{u >> 2}, g_tables).raw);
     }
-    const char* hex = "0123456789abcdef";
-    for (int i = 7; i >= 0; --i) put(static_cast<uint8_t>(hex[(g_acc >> (4 * i)) & 15u]));
-    put('\n');
-#ifdef __AVR__
-    __asm__ volatile("cli\n\tsleep");
-#endif
+    check_hex32_line(g_acc);
+    check_end();
     return 0;
 }

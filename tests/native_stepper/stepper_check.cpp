@@ -8,29 +8,16 @@
 
 // The planner's own translation unit, for its internal helpers (div_small, mul16u).
 #include "stepper.cpp"
-#ifdef __AVR__
-#include <avr/io.h>
-static void put(uint8_t c) {
-  while (!(UCSR0A & _BV(UDRE0))) {
-  }
-  UDR0 = c;
-}
-#else
-#include <stdio.h>
+#include "check_io.h"
+#ifndef __AVR__
 #include <stdlib.h>
-static void put(uint8_t c) { putchar(c); }
 #endif
 
 using namespace wrist;
 
 namespace {
-uint32_t g_s = 2463534242u;
-uint32_t rnd() {
-  g_s ^= g_s << 13;
-  g_s ^= g_s >> 17;
-  g_s ^= g_s << 5;
-  return g_s;
-}
+CheckXorshift g_s{2463534242u};
+uint32_t rnd() { return g_s.next(); }
 uint32_t ru(uint32_t n) { return rnd() % n; }
 uint32_t g_acc = 0;
 void mix(uint32_t v) { g_acc = ((g_acc << 5) | (g_acc >> 27)) ^ v ^ (g_acc >> 11); }
@@ -213,23 +200,16 @@ int main(int argc, char** argv) {
 #ifdef __AVR__
   (void)argc;
   (void)argv;
-  UCSR0B = _BV(TXEN0);
   const uint32_t nseq = NSEQ;
 #else
   const uint32_t nseq = argc > 1 ? static_cast<uint32_t>(strtoul(argv[1], 0, 10)) : 100;
 #endif
-  if (!helpers_ok(static_cast<uint16_t>(nseq < 100u ? nseq : 100u))) {
-    const char* bad = "helpers differ\n";
-    while (*bad) put(static_cast<uint8_t>(*bad++));
-  }
+  check_begin();
+  if (!helpers_ok(static_cast<uint16_t>(nseq < 100u ? nseq : 100u))) check_puts("helpers differ\n");
   udiv_all(nseq * 10u);
   table_sweep(static_cast<uint8_t>(nseq < 16u ? nseq : 16u));
   for (uint32_t i = 0; i < nseq; ++i) one_sequence();
-  const char* hex = "0123456789abcdef";
-  for (int i = 7; i >= 0; --i) put(static_cast<uint8_t>(hex[(g_acc >> (4 * i)) & 15u]));
-  put('\n');
-#ifdef __AVR__
-  __asm__ volatile("cli\n\tsleep");
-#endif
+  check_hex32_line(g_acc);
+  check_end();
   return 0;
 }
