@@ -5,6 +5,7 @@
 
 #include "../firmware/core/controller.h"
 #include "plant_impl.h"
+#include "target_delay.h"
 
 namespace {
 
@@ -91,7 +92,7 @@ extern "C" int wr_sil_run(const wr_plant* plant, const wr_camera* cam, wr_sil* r
     if (run->actuation_delay < 0 || run->actuation_delay > wrist::Controller::kMaxDelay) return 1;
     const int delay = run->actuation_delay;
     ctl.set_actuation_delay(static_cast<uint8_t>(delay));
-    int32_t pending[wrist::Controller::kMaxDelay + 1][4] = {};  // targets not yet moved to, oldest first
+    wrsim::TargetDelay<wrist::Controller::kMaxDelay> pending;
     const bool one_axis = run->axes == 1;
 
     Rng rng = {cam->seed, false, 0.0};
@@ -104,6 +105,7 @@ extern "C" int wr_sil_run(const wr_plant* plant, const wr_camera* cam, wr_sil* r
     wrsim::Axis0 a0 = wrsim::axis0(pk);
     double x[4] = {0.0, 0.0, 0.0, 0.0};
     int32_t steps_prev[4] = {0, 0, 0, 0};
+    pending.reset(delay, steps_prev);
     const int S = run->substeps;
     const double h = kDt / S;
     const double inv_spm = 1.0 / run->steps_per_m, half_inv_spm = 0.5 * inv_spm;
@@ -152,14 +154,7 @@ extern "C" int wr_sil_run(const wr_plant* plant, const wr_camera* cam, wr_sil* r
         for (int i = 0; i < 4; ++i) prev_m[i] = static_cast<double>(steps_prev[i]) * inv_spm;
         ctl.tick(in, out);
         // the targets the motors move to during this tick: this tick's, or `delay` ticks older ones
-        int32_t moving[4];
-        const int32_t* mv = out.steps;
-        if (delay) {
-            memcpy(moving, pending[0], sizeof moving);
-            for (int d = 0; d + 1 < delay; ++d) memcpy(pending[d], pending[d + 1], sizeof moving);
-            memcpy(pending[delay - 1], out.steps, sizeof moving);
-            mv = moving;
-        }
+        const int32_t* mv = pending.push(out.steps);
 
         double tp[4] = {0.0, 0.0, 0.0, 0.0}, up[2] = {0.0, 0.0};
         if (want_tensions) {  // only recorded, never fed back: skipped when nobody reads it

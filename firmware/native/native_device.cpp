@@ -19,6 +19,7 @@
 #include <string.h>
 
 #include "../../sim/plant.h"
+#include "../../sim/target_delay.h"
 #include "../core/device.h"
 #include "../core/stepper.h"
 
@@ -41,9 +42,9 @@ struct NativeDevice {
   int substeps;
   uint64_t ticks;
   int32_t steps_prev[4];
-  // step targets not yet moved to, oldest first: the Mega's timing (its windows are planned
-  // kStepPlanAhead ticks ahead), so that the twin moves when the real board does
-  int32_t pending[wrist::kStepPlanAhead][4];
+  // step targets not yet moved to: the Mega's timing (its windows are planned kStepPlanAhead
+  // ticks ahead), so that the twin moves when the real board does
+  wrsim::TargetDelay<wrist::kStepPlanAhead> pending;
   // pins
   uint8_t enable;
   int8_t dir[4];
@@ -86,8 +87,7 @@ void boot(NativeDevice* d) {
   b.tables = nullptr;
   b.actuation_delay = wrist::kStepPlanAhead;  // as on the Mega (firmware/avr/main.cpp)
   d->dev.init(b);
-  for (int k = 0; k < wrist::kStepPlanAhead; ++k)
-    for (int m = 0; m < 4; ++m) d->pending[k][m] = d->steps_prev[m];
+  d->pending.reset(wrist::kStepPlanAhead, d->steps_prev);
 }
 
 void drain(NativeDevice* d) {
@@ -158,10 +158,7 @@ WR_API int wr_dev_run(void* h, int n, double* trace) {
     d->dev.background();
     drain(d);
     // the targets the motors move to during this tick: those of kStepPlanAhead ticks ago
-    int32_t st[4];
-    memcpy(st, d->pending[0], sizeof st);
-    for (int j = 0; j + 1 < wrist::kStepPlanAhead; ++j) memcpy(d->pending[j], d->pending[j + 1], sizeof st);
-    memcpy(d->pending[wrist::kStepPlanAhead - 1], d->dev.steps(), sizeof st);
+    const int32_t* st = d->pending.push(d->dev.steps());
     d->enable = d->dev.drivers_enabled() ? 1 : 0;
     for (int m = 0; m < 4; ++m) {
       const int32_t delta = st[m] - d->steps_prev[m];
