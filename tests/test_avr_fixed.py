@@ -23,6 +23,7 @@ template <int S> void one(int32_t x, int16_t k) {
   mix(mul_u16k_raw<S>(static_cast<uint16_t>(x), k)); mix(sar32<S>(x));
   mix(static_cast<int32_t>(shl32<S>(static_cast<uint32_t>(x))));
   mix(mul_ss16(static_cast<int16_t>(x), k)); mix(mul_us16(static_cast<uint16_t>(x >> 8), k));
+  mix(static_cast<int32_t>(mul_uu16(static_cast<uint16_t>(x >> 3), static_cast<uint16_t>(k))));
   mix(mulh16(x, k)); mix(mulf_raw<(S < 8 ? S + 8 : S)>(x, k));
   const int32_t y = static_cast<int32_t>(static_cast<uint32_t>(x) * 2654435761u) ^ (static_cast<int32_t>(k) << S);
   mix(sat_add32(x, y)); mix(sat_sub32(x, y)); mix(sat_add32(x, x)); mix(sat_sub32(x, -x));

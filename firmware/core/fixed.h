@@ -231,6 +231,18 @@ __attribute__((always_inline)) inline int32_t mul_us16(uint16_t a, int16_t b) {
 #endif
 }
 
+// (both unsigned: no sign correction)
+__attribute__((always_inline)) inline uint32_t mul_uu16(uint16_t a, uint16_t b) {
+#if defined(__AVR__)
+    uint32_t r;
+    uint8_t z;
+    __asm__(WRIST_MUL16U "clr  r1" : [r] "=&r"(r), [z] "=&r"(z) : [a] "r"(a), [b] "r"(b) : "r0");
+    return r;
+#else
+    return static_cast<uint32_t>(a) * b;
+#endif
+}
+
 // a b / 2^15 rounded (ties up) as int16, for |b| < 2^15 (a Q15 fraction: the result is within
 // |a|). On the AVR the product's bytes 1..3 shifted left once, the next bit added back.
 __attribute__((always_inline)) inline int16_t mul_q15(int16_t a, int16_t b) {

@@ -1,6 +1,7 @@
 // Step-timing planner (see stepper.h for the model).
 #include "stepper.h"
 
+#include "fixed.h"  // mul_uu16
 #include "progmem.h"
 
 namespace wrist {
@@ -58,36 +59,6 @@ const uint32_t kRecip[kRecipMax + 1] WRIST_PROGMEM = {
     0x010A6811u, 0x010953F4u, 0x01084211u, 0x01073261u, 0x010624DEu, 0x01051980u,
     0x01041042u, 0x0103091Cu, 0x01020409u, 0x01010102u, 0x01000000u,
 };
-
-// 16 x 16 -> 32. On the AVR inline with the hardware multiplier: avr-gcc 5.4 -Os otherwise
-// widens the operands and calls the 32 x 32 routine.
-__attribute__((always_inline)) inline uint32_t mul16u(uint16_t a, uint16_t b) {
-#if defined(__AVR__)
-  uint32_t r;
-  uint8_t z;
-  __asm__(
-      "clr  %[z]\n\t"
-      "mul  %A[a], %A[b]\n\t"
-      "movw %A[r], r0\n\t"
-      "mul  %B[a], %B[b]\n\t"
-      "movw %C[r], r0\n\t"
-      "mul  %B[a], %A[b]\n\t"
-      "add  %B[r], r0\n\t"
-      "adc  %C[r], r1\n\t"
-      "adc  %D[r], %[z]\n\t"
-      "mul  %A[a], %B[b]\n\t"
-      "add  %B[r], r0\n\t"
-      "adc  %C[r], r1\n\t"
-      "adc  %D[r], %[z]\n\t"
-      "clr  r1"
-      : [r] "=&r"(r), [z] "=&r"(z)
-      : [a] "r"(a), [b] "r"(b)
-      : "r0");
-  return r;
-#else
-  return static_cast<uint32_t>(a) * b;
-#endif
-}
 
 // floor(n m / 2^32) for 16-bit n and 32-bit m. On the AVR the eight byte products without the
 // lowest byte of the result (it cannot carry: it has one term).
@@ -257,7 +228,7 @@ inline int16_t target_lead(int16_t vt, uint16_t k) {
     return static_cast<int16_t>(static_cast<int16_t>(vt * static_cast<int16_t>(k)) / 2);
   }
   const uint8_t avt = static_cast<uint8_t>(vt < 0 ? -vt : vt);
-  const uint32_t vk = mul16u(avt, k) >> 1;
+  const uint32_t vk = mul_uu16(avt, k) >> 1;
   const int16_t lead = static_cast<int16_t>(vk > static_cast<uint32_t>(kMaxDistance) ? kMaxDistance : vk);
   return static_cast<int16_t>(vt < 0 ? -lead : lead);
 }
@@ -406,10 +377,10 @@ StepSegment StepPlanner::plan_moving(int32_t target) {
   uint16_t period = 0;
   if (disp > window) {  // the period fits 16 bits
     period = period_for(disp);
-    t1 = d1 > 0xFFFFu ? period : static_cast<uint16_t>(mul16u(static_cast<uint16_t>(d1), period) >> 16);
+    t1 = d1 > 0xFFFFu ? period : static_cast<uint16_t>(mul_uu16(static_cast<uint16_t>(d1), period) >> 16);
   } else {  // slow: at most one step in this window
     // (d1 <= 65536; d1 window as 16 x 16 unless d1 = 65536)
-    t1 = udiv_q16(d1 > 0xFFFFu ? static_cast<uint32_t>(window) << 16 : mul16u(static_cast<uint16_t>(d1), window), disp);
+    t1 = udiv_q16(d1 > 0xFFFFu ? static_cast<uint32_t>(window) << 16 : mul_uu16(static_cast<uint16_t>(d1), window), disp);
   }
 
   // Keep the DM542's spacing from the previous edge (16 bits: times within a window and a gap).

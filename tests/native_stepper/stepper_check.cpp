@@ -6,7 +6,7 @@
 // Usage (host): stepper_check NSEQ -> prints the digest in hex. AVR: NSEQ from -DNSEQ, on USART0.
 #include <stdint.h>
 
-// The planner's own translation unit, for its internal helpers (div_small, mul16u).
+// The planner's own translation unit, for its internal helpers (div_small, mulhi_16x32).
 #include "stepper.cpp"
 #include "check_io.h"
 #ifndef __AVR__
@@ -159,7 +159,7 @@ bool helpers_ok(uint16_t count) {
   }
   for (uint16_t i = 0; i < 64u * count; ++i) {
     const uint16_t a = static_cast<uint16_t>(rnd()), b = static_cast<uint16_t>(rnd() >> 16);
-    ok &= mul16u(a, b) == static_cast<uint32_t>(a) * b;
+    ok &= mul_uu16(a, b) == static_cast<uint32_t>(a) * b;
   }
   return ok;
 }
