@@ -26,6 +26,38 @@ inline Force clip19(int32_t u, const gen::Params& p, bool& saturated) {
     return Force{static_cast<int32_t>(shl32<24 - kSumFrac>(static_cast<uint32_t>(clamp32(u, -hi, hi))))};
 }
 
+// clip19's values without the shift of force_max: for f = force_max >= 0 and an integer u,
+// u > floor(f / 2^5) iff u 2^5 > f, and floor(f / 2^5) 2^5 is f with its low 5 bits cleared;
+// |u| >= 2^26 is beyond the clip (f < 2^31), below it u 2^5 fits. Returns 0, or +-1: clipped
+// (the sign of u).
+inline int8_t clip19_fast(int32_t u, int32_t f, int32_t& out) {
+    static_assert(24 - kSumFrac == 5, "the shift");
+    const int32_t top = static_cast<int32_t>(static_cast<uint32_t>(f) & ~uint32_t{31});
+    if (u >= -(int32_t{1} << 26) && u < (int32_t{1} << 26)) {
+        const int32_t v = static_cast<int32_t>(shl32<5>(static_cast<uint32_t>(u)));
+        if (v > f) {
+            out = top;
+            return 1;
+        }
+        if (v < -f) {
+            out = -top;
+            return -1;
+        }
+        out = v;
+        return 0;
+    }
+    out = u < 0 ? -top : top;
+    return u < 0 ? -1 : 1;
+}
+
+// clip19 as clip19_fast's result: out in Q7_24, 0 or the side it was clipped on (+1: u > 0).
+inline int8_t clip19_side(int32_t u, const gen::Params& p, int32_t& out) {
+    if (p.force_max.raw >= 0) return clip19_fast(u, p.force_max.raw, out);
+    bool sat;  // (a negative limit: not a useful one, clip19's values all the same)
+    out = clip19(u, p, sat).raw;
+    return sat ? (u > 0 ? 1 : -1) : 0;
+}
+
 // k (K<11>) times s (Q16, |s| <= 65536) in Q19: one 16x16 product, a byte shift.
 inline int32_t gain_times_unit(K<11> k, int32_t s) {
     static_assert(16 + 11 - kSumFrac == 8, "a byte shift");
@@ -38,20 +70,29 @@ inline int32_t gain_times_unit(K<11> k, int32_t s) {
 }  // namespace
 
 // (WRIST_TIMED, fixed.h: the PIL bench times the laws by their entry points)
-WRIST_TIMED Force smc_paper_law(bool sgn, const gen::Params& p, const Tables& t, const AxisRef& ref,
-                                              Angle theta, Rate omega, Sigma& sigma, bool& sat) {
+WRIST_TIMED LawOut smc_paper_law(bool sgn, const gen::Params& p, const Tables& t, const AxisRef& ref, Angle theta,
+                                 Rate omega, Sigma& sigma) {
     // sigma in Q18: both products with a 16-bit shift (no bit shifts); out in Q11_20
     const int32_t e = sat_sub32(theta.raw, ref.pos.raw);
-    const Fx<18> s18{sat_add32(mulf_raw<28 + 6 - 18>(e, p.sp_p1.raw), mulf_raw<24 + 10 - 18>(omega.raw, p.sp_p2.raw))};
-    sigma = Sigma{sat_shl32<2>(s18.raw)};
-    int32_t s;
-    if (sgn) {
-        s = s18.raw > 0 ? 65536 : (s18.raw < 0 ? -65536 : 0);
-    } else {
-        s = tanh_q16(s18, t);
+    // P2 = 1 (1024 in K<10>) is the default: its product is floor(omega 2^10 / 2^16), a shift
+    const int32_t p2w = p.sp_p2.raw == 1024 ? sar32<6>(omega.raw) : mulf_raw<24 + 10 - 18>(omega.raw, p.sp_p2.raw);
+    const int32_t s18 = sat_add32(mulf_raw<28 + 6 - 18>(e, p.sp_p1.raw), p2w);
+    sigma = Sigma{sat_shl32<2>(s18)};
+    // u = -(a theta' + b s(sigma)); b |s| by its magnitude (gain_times_unit's values), its sign
+    // by sigma's: s = sgn(sigma) or tanh(sigma)
+    int32_t u = -mulf_raw<24 + 11 - kSumFrac>(omega.raw, p.sp_a.raw);
+    if (s18 != 0) {
+        int32_t m;
+        if (sgn) {
+            m = static_cast<int32_t>(p.sp_b.raw) * (int32_t{1} << 8);
+        } else {
+            m = mul_us16(tanh_mag_q16<18>(static_cast<uint32_t>(abs32(s18)), t), p.sp_b.raw) >> 8;
+        }
+        u = s18 < 0 ? u + m : u - m;
     }
-    const int32_t u = -(mulf_raw<24 + 11 - kSumFrac>(omega.raw, p.sp_a.raw) + gain_times_unit(p.sp_b, s));
-    return clip19(u, p, sat);
+    int32_t out;
+    const uint8_t sat = clip19_side(u, p, out) != 0;
+    return LawOut{Force{out}, sat};
 }
 
 WRIST_TIMED LawOut smc_law(const gen::Params& p, const Tables& t, AxisControl& c, const AxisRef& ref,
@@ -75,30 +116,22 @@ WRIST_TIMED LawOut smc_law(const gen::Params& p, const Tables& t, AxisControl& c
     const Sigma arg = p.s_inv_phi.raw == 2048 ? sg : mulf<20>(sg, p.s_inv_phi);
     // u -= m eta tanh(arg): the magnitude from |arg| (tanh is odd), added or subtracted by arg's
     // sign (gain_times_unit's values without its sign round trip)
-    const int32_t mag = tanh_q16(Sigma{abs32(arg.raw)}, t);
-    const int32_t sw = mag >= 65536 ? static_cast<int32_t>(p.s_meta.raw) * (int32_t{1} << 8)
-                                    : mul_us16(static_cast<uint16_t>(mag), p.s_meta.raw) >> 8;
+    const uint16_t mag = tanh_mag_q16<20>(static_cast<uint32_t>(abs32(arg.raw)), t);
+    const int32_t sw = mul_us16(mag, p.s_meta.raw) >> 8;
     if (arg.raw < 0) {
         u += sw;
     } else {
         u -= sw;
     }
-    // clip19's values, its tests in clamp32's order, the no-windup hold in the clipped branches
-    const int32_t hi = sar32<24 - kSumFrac>(p.force_max.raw);
-    const int32_t lo = -hi;
-    int32_t uc = u;
-    uint8_t sat = 0;
-    bool hold = false;
-    if (u > hi || u < lo) {
-        sat = 1;
-        uc = u < lo ? lo : hi;
-        // no windup: hold the integral while saturated in the direction the error drives it
-        hold = u > 0 ? eneg : epos;
-    }
+    // clip19's values; the no-windup hold when clipped: the integral is held while saturated in
+    // the direction the error drives it
+    int32_t out;
+    const int8_t side = clip19_side(u, p, out);
+    const bool hold = side > 0 ? eneg : (side < 0 ? epos : false);
     if (!hold) {
         c.z = clamp(Angle{c.z.raw + dz}, -p.s_z_max, p.s_z_max);
     }
-    return LawOut{Force{static_cast<int32_t>(shl32<24 - kSumFrac>(static_cast<uint32_t>(uc)))}, sat};
+    return LawOut{Force{out}, static_cast<uint8_t>(side != 0)};
 }
 
 WRIST_TIMED Force pid_law(const gen::Params& p, AxisControl& c, const AxisRef& ref, Angle theta, Sigma& sigma, bool& sat) {

@@ -39,14 +39,14 @@ struct AxisRef {
 void control_reset(AxisControl& c);
 
 // The laws themselves (control_step dispatches to them).
-Force smc_paper_law(bool sgn, const gen::Params& p, const Tables& t, const AxisRef& ref, Angle theta, Rate omega,
-                    Sigma& sigma, bool& sat);
-// (smc_law returns the force and the clip flag together: 5 bytes come back in registers on the
+// (they return the force and the clip flag together: 5 bytes come back in registers on the
 // AVR, where a ninth argument, the flag's address, would go on the stack)
 struct LawOut {
     Force u;
     uint8_t sat;  // 1: the force was clipped
 };
+LawOut smc_paper_law(bool sgn, const gen::Params& p, const Tables& t, const AxisRef& ref, Angle theta, Rate omega,
+                     Sigma& sigma);
 LawOut smc_law(const gen::Params& p, const Tables& t, AxisControl& c, const AxisRef& ref, Angle theta, Rate omega,
                Sigma& sigma);
 
@@ -58,9 +58,11 @@ inline Force control_step(ControllerKind kind, const gen::Params& p, const Table
                           const AxisRef& ref, Angle theta, Rate omega, Sigma& sigma_out, bool& saturated) {
     switch (kind) {
         case ControllerKind::SmcPaper:
-            return smc_paper_law(false, p, t, ref, theta, omega, sigma_out, saturated);
-        case ControllerKind::SmcSgn:
-            return smc_paper_law(true, p, t, ref, theta, omega, sigma_out, saturated);
+        case ControllerKind::SmcSgn: {
+            const LawOut r = smc_paper_law(kind == ControllerKind::SmcSgn, p, t, ref, theta, omega, sigma_out);
+            saturated = r.sat != 0;
+            return r.u;
+        }
         case ControllerKind::Smc: {
             const LawOut r = smc_law(p, t, c, ref, theta, omega, sigma_out);
             saturated = r.sat != 0;

@@ -19,26 +19,31 @@ struct Tables {
 // The generated tables of the default config.
 Tables default_tables();
 
+// tanh(a 2^-F) for a magnitude a >= 0 (|x|.raw of an Fx<F>) as Q16 in [0, 65535]: linear
+// interpolation on the 2^-5 grid over [0, 8], saturated beyond 8. tanh_q16 below is this with
+// the sign. (Inline: the control laws call it every tick.)
+// How: below 8, a 2^(16 - SH) < 2^24 (SH: the fraction bits below one table step) holds the cell
+// in its byte 2 and the fraction, scaled to 16 bits, in its low half; one unsigned 16 x 16
+// product and the top half of it, rounded, are then floor(d fr / 2^SH + 1/2) exactly.
+template <int F>
+__attribute__((always_inline)) inline uint16_t tanh_mag_q16(uint32_t a, const Tables& t) {
+    constexpr int SH = F - gen::kTanhShift;
+    static_assert(SH >= 1 && SH <= 15, "tanh argument format");
+    static_assert(gen::kTanhN == 257, "the cell is one byte");
+    if (a >= (uint32_t{256} << SH)) return rd_u16(&t.tanh[gen::kTanhN - 1]);
+    const uint32_t a16 = shl32<16 - SH>(a);
+    const uint16_t* q = t.tanh + static_cast<uint8_t>(a16 >> 16);
+    const uint16_t t0 = rd_u16(q);
+    const int16_t d = static_cast<int16_t>(rd_u16(q + 1) - t0);  // 0 .. 2048
+    return static_cast<uint16_t>(t0 + rshr32<16>(mul_us16(static_cast<uint16_t>(a16), d)));
+}
+
 // tanh of a fixed-point argument (Q11_20 or any Fx with at least kTanhShift + 1 fraction bits)
 // as Q16 in [-65535, 65535] (65536 would be 1). Linear interpolation on a 2^-5 grid over
 // [0, 8], odd symmetry, saturated beyond 8: |error| < 1.2e-4 (plus 2^-F of the argument).
-// (Inline: the control laws call it every tick.)
 template <int F>
 __attribute__((always_inline)) inline int32_t tanh_q16(Fx<F> x, const Tables& t) {
-    constexpr int SH = F - gen::kTanhShift;  // fraction bits below one table step
-    static_assert(SH >= 1 && SH <= 15, "tanh argument format");
-    const int32_t a = abs32(x.raw);
-    const int32_t idx = sar32<SH>(a);
-    int32_t mag;
-    if (idx >= static_cast<int32_t>(gen::kTanhN - 1)) {
-        mag = static_cast<int32_t>(rd_u16(&t.tanh[gen::kTanhN - 1]));
-    } else {
-        const int16_t i = static_cast<int16_t>(idx);
-        const uint16_t t0 = rd_u16(&t.tanh[i]);
-        const int16_t d = static_cast<int16_t>(rd_u16(&t.tanh[i + 1]) - t0);  // 0 .. 2048
-        const int16_t fr = static_cast<int16_t>(static_cast<uint16_t>(a) & ((1u << SH) - 1u));
-        mag = static_cast<int32_t>(t0) + rshr32<SH>(mul_ss16(d, fr));
-    }
+    const int32_t mag = tanh_mag_q16<F>(static_cast<uint32_t>(abs32(x.raw)), t);
     return x.raw < 0 ? -mag : mag;
 }
 
