@@ -2,6 +2,8 @@
 #pragma GCC optimize("O2", "no-tree-pre")  // (no-tree-pre: fewer values kept live across the products)
 #include "control.h"
 
+#include <stddef.h>
+
 namespace wrist {
 
 void control_reset(AxisControl& c) {
@@ -58,20 +60,20 @@ inline int8_t clip19_side(int32_t u, const gen::Params& p, int32_t& out) {
     return sat ? (u > 0 ? 1 : -1) : 0;
 }
 
-// k (K<11>) times s (Q16, |s| <= 65536) in Q19: one 16x16 product, a byte shift.
-inline int32_t gain_times_unit(K<11> k, int32_t s) {
-    static_assert(16 + 11 - kSumFrac == 8, "a byte shift");
-    if (s >= 65536) return static_cast<int32_t>(k.raw) * (int32_t{1} << 8);
-    if (s <= -65536) return -static_cast<int32_t>(k.raw) * (int32_t{1} << 8);
-    const int32_t m = mul_us16(static_cast<uint16_t>(s < 0 ? -s : s), k.raw) >> 8;
-    return s < 0 ? -m : m;
-}
-
 }  // namespace
 
+// The paper's law in C++: the host's, and the AVR's for parameters off its assembly's path.
+#if defined(__AVR__)
+extern "C" __attribute__((noinline, used)) LawOut wrist_smc_paper_law_c(bool sgn, const gen::Params& p, const Tables& t,
+                                                                       const AxisRef& ref, Angle theta, Rate omega,
+                                                                       Sigma& sigma);
+extern "C" LawOut wrist_smc_paper_law_c(bool sgn, const gen::Params& p, const Tables& t, const AxisRef& ref,
+                                        Angle theta, Rate omega, Sigma& sigma) {
+#else
 // (WRIST_TIMED, fixed.h: the PIL bench times the laws by their entry points)
 WRIST_TIMED LawOut smc_paper_law(bool sgn, const gen::Params& p, const Tables& t, const AxisRef& ref, Angle theta,
                                  Rate omega, Sigma& sigma) {
+#endif
     // sigma in Q18: both products with a 16-bit shift (no bit shifts); out in Q11_20
     const int32_t e = sat_sub32(theta.raw, ref.pos.raw);
     // P2 = 1 (1024 in K<10>) is the default: its product is floor(omega 2^10 / 2^16), a shift
@@ -94,6 +96,400 @@ WRIST_TIMED LawOut smc_paper_law(bool sgn, const gen::Params& p, const Tables& t
     const uint8_t sat = clip19_side(u, p, out) != 0;
     return LawOut{Force{out}, sat};
 }
+
+#if defined(__AVR__)
+// The same values by hand on the AVR (avr-gcc spends more cycles moving and saving registers
+// than computing here), for P2 = 1 and force_max >= 0 (else it jumps to the C++ above): the same
+// steps, the products as mulh16's and mul_us16's byte products, the tanh as tanh_mag_q16's.
+// Arguments (avr-gcc's ABI): sgn r24, &p r23:r22, &t r21:r20, &ref r19:r18, theta r17..r14,
+// omega r13..r10, &sigma r9:r8; the LawOut back in r18..r22 (u, sat).
+// In the body: Z = &p; r2..r5 s18 (P1 e, then sigma's Q18); r24..r27 e, then u (Q19); T = sgn,
+// then s18's sign.
+static_assert(offsetof(gen::Params, force_max) == 14 && offsetof(gen::Params, sp_p1) == 22 &&
+                  offsetof(gen::Params, sp_p2) == 24 && offsetof(gen::Params, sp_a) == 26 &&
+                  offsetof(gen::Params, sp_b) == 28 && offsetof(Tables, tanh) == 0,
+              "the offsets in the assembly");
+// r = floor(x k / 2^16) (mulh16) for x in X3..X0, k in r23:r22, into R3..R0; scratch r18, r19
+#define WRIST_PAPER_MULH16(X0, X1, X2, X3, R0, R1, R2, R3) \
+    "clr  r19\n\t"                                          \
+    "mul  " X0 ", r22\n\t"                                  \
+    "mov  r18, r1\n\t"                                      \
+    "mul  " X1 ", r23\n\t"                                  \
+    "movw " R0 ", r0\n\t"                                   \
+    "mul  " X3 ", r23\n\t"                                  \
+    "movw " R2 ", r0\n\t"                                   \
+    "mul  " X1 ", r22\n\t"                                  \
+    "add  r18, r0\n\t"                                      \
+    "adc  " R0 ", r1\n\t"                                   \
+    "adc  " R1 ", r19\n\t"                                  \
+    "adc  " R2 ", r19\n\t"                                  \
+    "adc  " R3 ", r19\n\t"                                  \
+    "mul  " X0 ", r23\n\t"                                  \
+    "add  r18, r0\n\t"                                      \
+    "adc  " R0 ", r1\n\t"                                   \
+    "adc  " R1 ", r19\n\t"                                  \
+    "adc  " R2 ", r19\n\t"                                  \
+    "adc  " R3 ", r19\n\t"                                  \
+    "mul  " X2 ", r22\n\t"                                  \
+    "add  " R0 ", r0\n\t"                                   \
+    "adc  " R1 ", r1\n\t"                                   \
+    "adc  " R2 ", r19\n\t"                                  \
+    "adc  " R3 ", r19\n\t"                                  \
+    "mul  " X2 ", r23\n\t"                                  \
+    "add  " R1 ", r0\n\t"                                   \
+    "adc  " R2 ", r1\n\t"                                   \
+    "adc  " R3 ", r19\n\t"                                  \
+    "mul  " X3 ", r22\n\t"                                  \
+    "add  " R1 ", r0\n\t"                                   \
+    "adc  " R2 ", r1\n\t"                                   \
+    "adc  " R3 ", r19\n\t"                                  \
+    "sbrs r23, 7\n\t"                                       \
+    "rjmp 1f\n\t"                                           \
+    "sub  " R0 ", " X0 "\n\t"                               \
+    "sbc  " R1 ", " X1 "\n\t"                               \
+    "sbc  " R2 ", " X2 "\n\t"                               \
+    "sbc  " R3 ", " X3 "\n"                                 \
+    "1:\n\t"                                                \
+    "sbrs " X3 ", 7\n\t"                                    \
+    "rjmp 2f\n\t"                                           \
+    "sub  " R2 ", r22\n\t"                                  \
+    "sbc  " R3 ", r23\n"                                    \
+    "2:\n\t"
+
+WRIST_TIMED __attribute__((naked)) LawOut smc_paper_law(bool, const gen::Params&, const Tables&, const AxisRef&,
+                                                        Angle, Rate, Sigma&) {
+    __asm__ volatile(
+        // off the path: P2 != 1 or force_max < 0 (the arguments untouched)
+        "movw r30, r22\n\t"
+        "ldd  r26, Z+24\n\t"
+        "ldd  r27, Z+25\n\t"
+        "cpi  r26, 0x00\n\t"
+        "brne 90f\n\t"
+        "cpi  r27, 0x04\n\t"
+        "brne 90f\n\t"
+        "ldd  r26, Z+17\n\t"
+        "sbrs r26, 7\n\t"
+        "rjmp 91f\n"
+        "90:\n\t"
+        "jmp  wrist_smc_paper_law_c\n"
+        "91:\n\t"
+        "push r2\n\t"
+        "push r3\n\t"
+        "push r4\n\t"
+        "push r5\n\t"
+        "push r6\n\t"
+        "push r7\n\t"
+        "bst  r24, 0\n\t"
+        // e = theta - ref.pos, saturated (r27..r24)
+        "movw r26, r18\n\t"
+        "ld   r18, X+\n\t"
+        "ld   r19, X+\n\t"
+        "ld   r22, X+\n\t"
+        "ld   r23, X\n\t"
+        "movw r24, r14\n\t"
+        "movw r26, r16\n\t"
+        "sub  r24, r18\n\t"
+        "sbc  r25, r19\n\t"
+        "sbc  r26, r22\n\t"
+        "sbc  r27, r23\n\t"
+        "brvc 3f\n\t"
+        "sbrs r27, 7\n\t"
+        "rjmp 4f\n\t"
+        "ldi  r24, 0xFF\n\t"
+        "ldi  r25, 0xFF\n\t"
+        "ldi  r26, 0xFF\n\t"
+        "ldi  r27, 0x7F\n\t"
+        "rjmp 3f\n"
+        "4:\n\t"
+        "ldi  r24, 0x00\n\t"
+        "ldi  r25, 0x00\n\t"
+        "ldi  r26, 0x00\n\t"
+        "ldi  r27, 0x80\n"
+        "3:\n\t"
+        // P1 e (Q18) into r5..r2
+        "ldd  r22, Z+22\n\t"
+        "ldd  r23, Z+23\n\t"
+        WRIST_PAPER_MULH16("r24", "r25", "r26", "r27", "r2", "r3", "r4", "r5")
+        // P2 theta' = floor(omega / 2^6) (r27..r24), the sum saturated: s18 (r5..r2)
+        "mov  r18, r10\n\t"
+        "mov  r24, r11\n\t"
+        "mov  r25, r12\n\t"
+        "mov  r26, r13\n\t"
+        "clr  r27\n\t"
+        "sbrc r26, 7\n\t"
+        "com  r27\n\t"
+        "lsl  r18\n\t"
+        "rol  r24\n\t"
+        "rol  r25\n\t"
+        "rol  r26\n\t"
+        "rol  r27\n\t"
+        "lsl  r18\n\t"
+        "rol  r24\n\t"
+        "rol  r25\n\t"
+        "rol  r26\n\t"
+        "rol  r27\n\t"
+        "add  r2, r24\n\t"
+        "adc  r3, r25\n\t"
+        "adc  r4, r26\n\t"
+        "adc  r5, r27\n\t"
+        "brvc 3f\n\t"
+        "mov  r18, r5\n\t"
+        "clr  r2\n\t"
+        "clr  r3\n\t"
+        "clr  r4\n\t"
+        "ldi  r19, 0x80\n\t"
+        "mov  r5, r19\n\t"
+        "sbrs r18, 7\n\t"
+        "rjmp 3f\n\t"
+        "com  r2\n\t"
+        "com  r3\n\t"
+        "com  r4\n\t"
+        "ldi  r19, 0x7F\n\t"
+        "mov  r5, r19\n"
+        "3:\n\t"
+        // sigma = s18 2^2 saturated (Q20), stored
+        "movw r18, r2\n\t"
+        "movw r22, r4\n\t"
+        "mov  r24, r5\n\t"
+        "subi r24, 0xE0\n\t"
+        "andi r24, 0xC0\n\t"
+        "breq 3f\n\t"
+        "ldi  r18, 0x00\n\t"
+        "ldi  r19, 0x00\n\t"
+        "ldi  r22, 0x00\n\t"
+        "ldi  r23, 0x80\n\t"
+        "sbrc r5, 7\n\t"
+        "rjmp 4f\n\t"
+        "ldi  r18, 0xFF\n\t"
+        "ldi  r19, 0xFF\n\t"
+        "ldi  r22, 0xFF\n\t"
+        "ldi  r23, 0x7F\n\t"
+        "rjmp 4f\n"
+        "3:\n\t"
+        "lsl  r18\n\t"
+        "rol  r19\n\t"
+        "rol  r22\n\t"
+        "rol  r23\n\t"
+        "lsl  r18\n\t"
+        "rol  r19\n\t"
+        "rol  r22\n\t"
+        "rol  r23\n"
+        "4:\n\t"
+        "movw r26, r8\n\t"
+        "st   X+, r18\n\t"
+        "st   X+, r19\n\t"
+        "st   X+, r22\n\t"
+        "st   X, r23\n\t"
+        // u = -a theta' (Q19, r27..r24)
+        "ldd  r22, Z+26\n\t"
+        "ldd  r23, Z+27\n\t"
+        WRIST_PAPER_MULH16("r10", "r11", "r12", "r13", "r24", "r25", "r26", "r27")
+        "com  r27\n\t"
+        "com  r26\n\t"
+        "com  r25\n\t"
+        "neg  r24\n\t"
+        "sbci r25, 0xFF\n\t"
+        "sbci r26, 0xFF\n\t"
+        "sbci r27, 0xFF\n\t"
+        // sigma = 0: no switching term
+        "mov  r18, r2\n\t"
+        "or   r18, r3\n\t"
+        "or   r18, r4\n\t"
+        "or   r18, r5\n\t"
+        "brne 3f\n\t"
+        "rjmp 70f\n"
+        "3:\n\t"
+        "ldd  r22, Z+28\n\t"
+        "ldd  r23, Z+29\n\t"
+        "brtc 58f\n\t"
+        // sgn: m = b 2^8 (r21..r18), T s18's sign
+        "bst  r5, 7\n\t"
+        "clr  r18\n\t"
+        "mov  r19, r22\n\t"
+        "mov  r20, r23\n\t"
+        "clr  r21\n\t"
+        "sbrc r20, 7\n\t"
+        "com  r21\n\t"
+        "rjmp 65f\n"
+        "58:\n\t"
+        // tanh: |s18| (r5..r2), T its sign
+        "bst  r5, 7\n\t"
+        "brtc 3f\n\t"
+        "clr  r18\n\t"
+        "com  r2\n\t"
+        "com  r3\n\t"
+        "com  r4\n\t"
+        "com  r5\n\t"
+        "sec\n\t"
+        "adc  r2, r18\n\t"
+        "adc  r3, r18\n\t"
+        "adc  r4, r18\n\t"
+        "adc  r5, r18\n"
+        "3:\n\t"
+        "movw r6, r30\n\t"
+        "movw r30, r20\n\t"
+        "ld   r18, Z\n\t"
+        "ldd  r19, Z+1\n\t"
+        "movw r30, r18\n\t"
+        "tst  r5\n\t"
+        "brne 50f\n\t"
+        "ldi  r18, 0x20\n\t"
+        "cp   r4, r18\n\t"
+        "brsh 50f\n\t"
+        // |s18| < 8: 2^3 |s18| holds the cell in r4, the 16-bit fraction in r3:r2 (r5 = 0)
+        "lsl  r2\n\t"
+        "rol  r3\n\t"
+        "rol  r4\n\t"
+        "lsl  r2\n\t"
+        "rol  r3\n\t"
+        "rol  r4\n\t"
+        "lsl  r2\n\t"
+        "rol  r3\n\t"
+        "rol  r4\n\t"
+        "add  r30, r4\n\t"
+        "adc  r31, r5\n\t"
+        "add  r30, r4\n\t"
+        "adc  r31, r5\n\t"
+        "lpm  r18, Z+\n\t"
+        "lpm  r19, Z+\n\t"
+        "lpm  r20, Z+\n\t"
+        "lpm  r21, Z\n\t"
+        "sub  r20, r18\n\t"
+        "sbc  r21, r19\n\t"
+        // t0 + round(fr d / 2^16): bytes 1..3 of the product (fr unsigned, d signed)
+        "mul  r2, r20\n\t"
+        "mov  r4, r1\n\t"
+        "mul  r3, r21\n\t"
+        "movw r30, r0\n\t"
+        "mul  r3, r20\n\t"
+        "add  r4, r0\n\t"
+        "adc  r30, r1\n\t"
+        "adc  r31, r5\n\t"
+        "mul  r2, r21\n\t"
+        "add  r4, r0\n\t"
+        "adc  r30, r1\n\t"
+        "adc  r31, r5\n\t"
+        "sbrs r21, 7\n\t"
+        "rjmp 3f\n\t"
+        "sub  r30, r2\n\t"
+        "sbc  r31, r3\n"
+        "3:\n\t"
+        "lsl  r4\n\t"
+        "adc  r30, r5\n\t"
+        "adc  r31, r5\n\t"
+        "add  r30, r18\n\t"
+        "adc  r31, r19\n\t"
+        "rjmp 55f\n"
+        "50:\n\t"  // |s18| >= 8: the last entry
+        "subi r31, 0xFE\n\t"
+        "lpm  r18, Z+\n\t"
+        "lpm  r19, Z\n\t"
+        "movw r30, r18\n"
+        "55:\n\t"
+        // m = floor(mag b / 2^8) (mag r31:r30 unsigned, b r23:r22) into r21..r18
+        "clr  r21\n\t"
+        "mul  r30, r22\n\t"
+        "mov  r18, r1\n\t"
+        "mul  r31, r23\n\t"
+        "mov  r19, r0\n\t"
+        "mov  r20, r1\n\t"
+        "mul  r31, r22\n\t"
+        "add  r18, r0\n\t"
+        "adc  r19, r1\n\t"
+        "adc  r20, r21\n\t"
+        "mul  r30, r23\n\t"
+        "add  r18, r0\n\t"
+        "adc  r19, r1\n\t"
+        "adc  r20, r21\n\t"
+        "sbrs r23, 7\n\t"
+        "rjmp 3f\n\t"
+        "sub  r19, r30\n\t"
+        "sbc  r20, r31\n"
+        "3:\n\t"
+        "sbrc r20, 7\n\t"
+        "com  r21\n\t"
+        "movw r30, r6\n"
+        "65:\n\t"  // u -= m, or += for sigma < 0
+        "brts 3f\n\t"
+        "sub  r24, r18\n\t"
+        "sbc  r25, r19\n\t"
+        "sbc  r26, r20\n\t"
+        "sbc  r27, r21\n\t"
+        "rjmp 70f\n"
+        "3:\n\t"
+        "add  r24, r18\n\t"
+        "adc  r25, r19\n\t"
+        "adc  r26, r20\n\t"
+        "adc  r27, r21\n"
+        "70:\n\t"  // clip19_fast: f = force_max (r21..r18)
+        "ldd  r18, Z+14\n\t"
+        "ldd  r19, Z+15\n\t"
+        "ldd  r20, Z+16\n\t"
+        "ldd  r21, Z+17\n\t"
+        "mov  r22, r27\n\t"
+        "subi r22, 0xFC\n\t"
+        "andi r22, 0xF8\n\t"
+        "brne 75f\n\t"
+        ".rept 5\n\t"
+        "lsl  r24\n\t"
+        "rol  r25\n\t"
+        "rol  r26\n\t"
+        "rol  r27\n\t"
+        ".endr\n\t"
+        // v = 2^5 u: v > f for v >= 0, v < -f (v + f < 0, no overflow) for v < 0
+        "sbrc r27, 7\n\t"
+        "rjmp 72f\n\t"
+        "cp   r18, r24\n\t"
+        "cpc  r19, r25\n\t"
+        "cpc  r20, r26\n\t"
+        "cpc  r21, r27\n\t"
+        "brlt 76f\n\t"
+        "rjmp 79f\n"
+        "72:\n\t"
+        "movw r22, r24\n\t"
+        "movw r30, r26\n\t"
+        "add  r22, r18\n\t"
+        "adc  r23, r19\n\t"
+        "adc  r30, r20\n\t"
+        "adc  r31, r21\n\t"
+        "brmi 77f\n"
+        "79:\n\t"
+        "movw r18, r24\n\t"
+        "movw r20, r26\n\t"
+        "clr  r22\n\t"
+        "rjmp 80f\n"
+        "75:\n\t"  // |u| >= 2^26
+        "sbrc r27, 7\n\t"
+        "rjmp 77f\n"
+        "76:\n\t"
+        "andi r18, 0xE0\n\t"
+        "ldi  r22, 1\n\t"
+        "rjmp 80f\n"
+        "77:\n\t"
+        "andi r18, 0xE0\n\t"
+        "com  r21\n\t"
+        "com  r20\n\t"
+        "com  r19\n\t"
+        "neg  r18\n\t"
+        "sbci r19, 0xFF\n\t"
+        "sbci r20, 0xFF\n\t"
+        "sbci r21, 0xFF\n\t"
+        "ldi  r22, 1\n"
+        "80:\n\t"
+        "clr  r23\n\t"
+        "clr  r24\n\t"
+        "clr  r25\n\t"
+        "clr  r1\n\t"
+        "pop  r7\n\t"
+        "pop  r6\n\t"
+        "pop  r5\n\t"
+        "pop  r4\n\t"
+        "pop  r3\n\t"
+        "pop  r2\n\t"
+        "ret\n\t");
+}
+#undef WRIST_PAPER_MULH16
+#endif
 
 WRIST_TIMED LawOut smc_law(const gen::Params& p, const Tables& t, AxisControl& c, const AxisRef& ref,
                                          Angle theta, Rate omega, Sigma& sigma) {
