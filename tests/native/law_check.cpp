@@ -1,0 +1,113 @@
+// The control laws on their own, as one checksum per parameter set of every output of many calls:
+// built for the host (g++) and for the ATmega2560 (avr-g++, run in simavr) by
+// tests/test_avr_laws.py, which wants the same checksums from both. The AVR's smc and paper laws
+// are assembly for the default parameters and jump to the C++ otherwise: the sets cover both
+// (P2 != 1, 1/phi != 1, a negative force_max or s_z_max), and the inputs small tracking errors,
+// large ones, holding at 0 and raw extremes, so that every branch of the assembly runs.
+#include <stdint.h>
+
+#include "check_io.h"
+#include "control.h"
+
+using namespace wrist;
+
+namespace {
+
+CheckLcg g_rng{987654321u};
+uint32_t rnd() { return g_rng.next(); }
+int32_t sym(int32_t range) {
+    return static_cast<int32_t>(rnd() % (2u * static_cast<uint32_t>(range) + 1u)) - range;
+}
+int32_t raw32() { return static_cast<int32_t>(rnd()); }
+uint32_t g_acc = 0;
+void mix(int32_t v) { g_acc = ((g_acc << 5) | (g_acc >> 27)) ^ static_cast<uint32_t>(v); }
+
+struct In {
+    AxisRef ref;
+    Angle theta;
+    Rate omega;
+    Angle z;
+};
+
+In inputs(int kind) {
+    constexpr int32_t kRad = 268435456;  // 1 rad in Q3_28
+    constexpr int32_t kRate = 16777216;  // 1 rad/s in Q7_24
+    In in;
+    in.ref.pos = Angle{sym(kRad / 2)};
+    in.ref.vel = Rate{sym(2 * kRate)};
+    in.ref.acc = Accel{sym(30 * 1048576)};
+    switch (kind) {
+        case 0:  // tracking: small errors
+            in.theta = Angle{in.ref.pos.raw + sym(kRad / 200)};
+            in.omega = Rate{in.ref.vel.raw + sym(kRate / 10)};
+            in.z = Angle{sym(kRad / 500)};
+            break;
+        case 1:  // large errors
+            in.theta = Angle{in.ref.pos.raw + sym(kRad / 3)};
+            in.omega = Rate{sym(8 * kRate)};
+            in.z = Angle{sym(kRad / 4)};
+            break;
+        case 2:  // holding 0, sigma often exactly 0
+            in.ref = AxisRef{Angle{0}, Rate{0}, Accel{0}};
+            in.theta = Angle{(rnd() & 1u) ? 0 : sym(kRad / 3000)};
+            in.omega = Rate{(rnd() & 1u) ? 0 : sym(kRate / 50)};
+            in.z = Angle{sym(kRad / 5000)};
+            break;
+        default: {  // raw extremes
+            const int32_t ext[] = {kI32Min, kI32Max, 0, -1, 1};
+            in.ref = AxisRef{Angle{raw32()}, Rate{raw32()}, Accel{raw32()}};
+            in.theta = Angle{raw32()};
+            in.omega = Rate{raw32()};
+            in.z = Angle{raw32() >> (rnd() & 7u)};
+            if ((rnd() & 3u) == 0u) in.theta.raw = ext[rnd() % 5u];
+            if ((rnd() & 3u) == 0u) in.ref.pos.raw = ext[rnd() % 5u];
+            if ((rnd() & 3u) == 0u) in.omega.raw = ext[rnd() % 5u];
+            if ((rnd() & 3u) == 0u) in.ref.vel.raw = ext[rnd() % 5u];
+            break;
+        }
+    }
+    return in;
+}
+
+}  // namespace
+
+int main() {
+    check_begin();
+    const Tables t = default_tables();
+    for (int set = 0; set < 4; ++set) {
+        gen::Params p = gen::kDefaultParams;
+        if (set == 1) {
+            p.sp_p2.raw = 1000;
+            p.s_inv_phi.raw = 2000;
+        } else if (set == 2) {
+            p.force_max.raw = -p.force_max.raw;
+        } else if (set == 3) {
+            p.s_z_max.raw = -5;
+        }
+        g_acc = 0;
+        for (int kind = 0; kind < 4; ++kind) {
+            for (int n = 0; n < 250; ++n) {
+                const In in = inputs(kind);
+                for (int law = 0; law < 3; ++law) {
+                    AxisControl c;
+                    control_reset(c);
+                    c.z = in.z;
+                    Sigma sg{0};
+                    LawOut r;
+                    if (law == 0) {
+                        r = smc_law(p, t, c, in.ref, in.theta, in.omega, sg);
+                    } else {
+                        r = smc_paper_law(law == 2, p, t, in.ref, in.theta, in.omega, sg);
+                    }
+                    mix(r.u.raw);
+                    mix(r.sat);
+                    mix(sg.raw);
+                    mix(c.z.raw);
+                }
+            }
+        }
+        check_hex32_line(g_acc);
+    }
+    check_end();
+    return 0;
+}
