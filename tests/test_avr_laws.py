@@ -11,7 +11,7 @@ from avr_check import CORE, ROOT, needs_avr, run_avr, run_host  # tests/avr_chec
 from test_avr_controller import _image_flags
 
 SRC = ROOT / "tests" / "native" / "law_check.cpp"
-CORE_SOURCES = ["lookup.cpp", "control.cpp"]
+CORE_SOURCES = ["lookup.cpp", "control.cpp", "control_avr.cpp"]
 
 pytestmark = needs_avr
 
