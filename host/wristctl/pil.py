@@ -314,7 +314,8 @@ def run_pil(ms: float, *, elf: Path | str | None = None, pattern: int = 0, level
 
 BUDGETS = {
     "control_tick_cycles_max": 2000,
-    "smc_law_cycles": 400,
+    "smc_law_cycles": 400,  # the project's default law (smc: integral, feedforward, boundary layer)
+    "smc_paper_law_cycles": 400,  # the paper's law (smc-paper)
     "step_isr_cycles_max": 150,
     "step_error_cycles_max": 16,
     "dm542_violations": 0,
@@ -407,7 +408,7 @@ def bench_avr(*, sweep_ms: float = 2000.0, level_ms: float = 600.0, controller: 
     """Cycle-exact figures of the AVR image in the PIL twin (`wristctl bench avr --json`).
 
     Step figures: step pattern 1 (all four motors sweeping, reversals included) for the ISR,
-    timing and RAM figures, then pattern 2 (four motors ping-pong) at rising speed levels:
+    timing and RAM figures (step_isr_cycles_max: also over the rate levels that passed), then pattern 2 (four motors ping-pong) at rising speed levels:
     step_rate_max is the highest aggregate rate at which no rising edge was late and no DM542
     limit was broken, first with the device idle, then (step_rate_max_controller_running) with
     its controller running as in bench_controller(). Controller figures: bench_controller()
@@ -442,6 +443,9 @@ def bench_avr(*, sweep_ms: float = 2000.0, level_ms: float = 600.0, controller: 
             "ram_bytes_max", "ram_free_min_bytes")
     out: dict[str, Any] = {"bench": "avr", "f_cpu": F_CPU, "source": "simavr 1.6 PIL twin, cycles",
                            **{k: sweep[k] for k in keys}}
+    # the longest step interrupt of every run that kept up (the sweep and the rate levels that passed)
+    out["step_isr_cycles_max"] = max([sweep["step_isr_cycles_max"]] +
+                                     [lv["step_isr_cycles_max"] for lv in levels if lv["ok"]])
     out["step_pattern_tick_cycles_max"] = sweep["control_tick_cycles_max"]
     out["step_pattern_cpu_load"] = sweep["cpu_load"]
     out["step_pattern_tick_overruns"] = sweep["tick_overruns"]
@@ -506,13 +510,16 @@ def bench_avr(*, sweep_ms: float = 2000.0, level_ms: float = 600.0, controller: 
         out["ram_bytes_max"] = max(out["ram_bytes_max"], ctl["ram_bytes_max"])
         out["stack_max_bytes"] = max(out["stack_max_bytes"], ctl["stack_max_bytes"])
     out["budgets"] = BUDGETS
+    b = BUDGETS
     out["within_budget"] = {
-        "control_tick_cycles_max": (out.get("control_tick_cycles_max") or 10**9) <= 2000,
-        "smc_law_cycles": (out.get("smc_law_cycles") or 10**9) <= 400,
-        "step_isr_cycles_max": out["step_isr_cycles_max"] <= 150,
-        "step_error_cycles_max": out["step_error_cycles_max"] <= 16,
-        "dm542_violations": out["dm542_violations"] == 0,
-        "step_rate_max": min(rate_max, out.get("step_rate_max_controller_running", rate_max)) >= 40000,
-        "ram_bytes_max": out["ram_bytes_max"] <= 4096,
+        "control_tick_cycles_max": (out.get("control_tick_cycles_max") or 10**9) <= b["control_tick_cycles_max"],
+        "smc_law_cycles": (out.get("smc_law_cycles") or 10**9) <= b["smc_law_cycles"],
+        "smc_paper_law_cycles": (out.get("smc_paper_law_cycles") or 10**9) <= b["smc_paper_law_cycles"],
+        "step_isr_cycles_max": out["step_isr_cycles_max"] <= b["step_isr_cycles_max"],
+        "step_error_cycles_max": out["step_error_cycles_max"] <= b["step_error_cycles_max"],
+        "dm542_violations": out["dm542_violations"] <= b["dm542_violations"],
+        "step_rate_max": min(rate_max, out.get("step_rate_max_controller_running", rate_max))
+        >= b["step_rate_min_required"],
+        "ram_bytes_max": out["ram_bytes_max"] <= b["ram_bytes_max"],
     }
     return out
