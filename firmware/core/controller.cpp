@@ -17,7 +17,8 @@ void Controller::reset() {
     for (int a = 0; a < kAxes; ++a) {
         est_reset(est_[a], Angle{0});
         control_reset(ctl_[a]);
-        for (int k = 0; k < kMaxDelay + 2; ++k) u_[a][k] = Force{0};
+        for (Force& f : u_[a].u) f = Force{0};
+        u_[a].newest = 0;
     }
     act_reset(motors_);
 }
@@ -70,12 +71,6 @@ __attribute__((always_inline)) inline Force mean_force(Force a, Force b) {
     return Force{sar32<1>(a.raw) + sar32<1>(b.raw)};
 }
 
-// The newest force first; the older ones move down (the oldest drops out).
-__attribute__((always_inline)) inline void push_force(Force* u, Force f) {
-    for (int k = Controller::kMaxDelay + 1; k > 0; --k) u[k] = u[k - 1];
-    u[0] = f;
-}
-
 }  // namespace
 
 void Controller::tick(const TickInput& in, TickOutput& out) {
@@ -85,8 +80,8 @@ void Controller::tick(const TickInput& in, TickOutput& out) {
     // (1) estimate
     if (started_) {
         const uint8_t d = delay_;
-        est_predict(est_[0], p, mean_force(u_[0][d], u_[0][d + 1]));
-        if (both) est_predict(est_[1], p, mean_force(u_[1][d], u_[1][d + 1]));
+        est_predict(est_[0], p, mean_force(u_[0].at(d), u_[0].at(static_cast<uint8_t>(d + 1))));
+        if (both) est_predict(est_[1], p, mean_force(u_[1].at(d), u_[1].at(static_cast<uint8_t>(d + 1))));
     }
     if (in.camera.valid) {
         const HistoryAge age = est_age(in.now_us - in.camera.capture_us);
@@ -98,11 +93,11 @@ void Controller::tick(const TickInput& in, TickOutput& out) {
     // (2) control
     Angle next0, next1;
     const Force u0 = axis_control(kind_, p, *t_, ctl_[0], in.ref[0], est_[0], out, 0, next0, flags, delay_);
-    push_force(u_[0], u0);
+    u_[0].push(u0);
     Force u1{0};
     if (both) {
         u1 = axis_control(kind_, p, *t_, ctl_[1], in.ref[1], est_[1], out, 1, next1, flags, delay_);
-        push_force(u_[1], u1);
+        u_[1].push(u1);
     } else {  // the flexion axis is held: no force, its estimate as it is
         out.force[1] = Force{0};
         out.sigma[1] = Sigma{0};

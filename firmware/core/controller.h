@@ -82,10 +82,21 @@ private:
     AxisControl ctl_[kAxes];
     MotorState motors_[kMotors];
     uint8_t delay_ = 0;
-    // Forces of the last ticks, newest first: u_[a][0] the previous tick's (the motors move to a
-    // tick's targets during the tick after it, plus delay_ ticks: the mean of entries delay_ and
-    // delay_ + 1 is the force delivered during the last tick).
-    Force u_[kAxes][kMaxDelay + 2];
+    // Forces of the last ticks per axis, a ring: at(0) the previous tick's (the motors move to a
+    // tick's targets during the tick after it, plus delay_ ticks: the mean of at(delay_) and
+    // at(delay_ + 1) is the force delivered during the last tick). A ring: a push is one store.
+    struct ForceHistory {
+        static constexpr uint8_t kSize = kMaxDelay + 2;
+        static_assert((kSize & (kSize - 1)) == 0, "a power of two: the ring's index is masked");
+        Force u[kSize];
+        uint8_t newest;  // slot of at(0)
+        Force at(uint8_t k) const { return u[(newest + k) & (kSize - 1)]; }
+        void push(Force f) {
+            newest = static_cast<uint8_t>((newest - 1) & (kSize - 1));
+            u[newest] = f;
+        }
+    };
+    ForceHistory u_[kAxes];
 };
 
 }  // namespace wrist

@@ -40,7 +40,28 @@ struct HistoryAge {
     int16_t frac;  // Q15, 0 <= frac < 32768
     bool usable;   // false: older than the history
 };
-HistoryAge est_age(uint32_t age_us);
+// (Inline: the tick calls it once per sample.)
+__attribute__((always_inline)) inline HistoryAge est_age(uint32_t age_us) {
+    HistoryAge a;
+    a.usable = age_us < static_cast<uint32_t>(kHistory - 2) * uint32_t{1000};
+    if (!a.usable) {
+        a.ticks = 0;
+        a.frac = 0;
+        return a;
+    }
+    // age < 62,000: floor(age / 1000) from one 16x16 product (one less at most), then r / 1000
+    // in Q15 as (r 16777) >> 9 (r 2^15 / 1000 within one LSB).
+    const uint16_t u = static_cast<uint16_t>(age_us);
+    uint16_t q = static_cast<uint16_t>(static_cast<uint32_t>(mul_us16(u, 16777)) >> 24);
+    uint16_t r = static_cast<uint16_t>(u - static_cast<uint16_t>(q * 1000u));
+    if (r >= 1000u) {
+        ++q;
+        r = static_cast<uint16_t>(r - 1000u);
+    }
+    a.ticks = q;
+    a.frac = static_cast<int16_t>(sar32<9>(mul_us16(r, 16777)));
+    return a;
+}
 // est_correct() with the age in microseconds (tests, the C API); the tick uses the inline one
 // below with the age computed once for both axes.
 bool est_correct(AxisEstimator& e, const gen::Params& p, Angle y, uint32_t age_us);
