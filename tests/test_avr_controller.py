@@ -17,7 +17,7 @@ SRC = ROOT / "tests" / "native" / "controller_check.cpp"
 CORE_SOURCES = ["lookup.cpp", "estimator.cpp", "control.cpp", "actuation.cpp", "controller.cpp"]
 
 # Move only when the controller's values change on purpose (and say why in the commit).
-PINNED = "0ee0147c"
+PINNED = "fbfc14a0"
 
 pytestmark = needs_avr
 

@@ -1,4 +1,4 @@
-"""The fixed-point core's AVR code paths (fixed.h: mulk_raw, mulf_raw, mulh16, sat_add32/sub32, rshr32, sat_shl32, mul_u16k_raw with
+"""The fixed-point core's AVR code paths (fixed.h: mulk_raw, mulf_raw, mulh16, sat_add32/sub32, rshr32, sat_shl32, mul_u16k_raw, hi16_round with
 the unrolled constant shifts) give the same bits as the host's, run cycle by cycle in simavr:
 a checksum over edge cases and 20,000 random operands per shift, on both compilers."""
 from __future__ import annotations
@@ -28,7 +28,7 @@ template <int S> void one(int32_t x, int16_t k) {
   mix(mul_u16k_raw<S>(static_cast<uint16_t>(x), k)); mix(sar32<S>(x));
   mix(static_cast<int32_t>(shl32<S>(static_cast<uint32_t>(x))));
   mix(mul_ss16(static_cast<int16_t>(x), k)); mix(mul_us16(static_cast<uint16_t>(x >> 8), k));
-  mix(mulh16(x, k)); mix(mulf_raw<(S < 8 ? S + 8 : S)>(x, k));
+  mix(mulh16(x, k)); mix(mulf_raw<(S < 8 ? S + 8 : S)>(x, k)); mix(hi16_round(x));
   const int32_t y = static_cast<int32_t>(static_cast<uint32_t>(x) * 2654435761u) ^ (static_cast<int32_t>(k) << S);
   mix(sat_add32(x, y)); mix(sat_sub32(x, y)); mix(sat_add32(x, x)); mix(sat_sub32(x, -x));
   mix(mul_q15(static_cast<int16_t>(x), static_cast<int16_t>(k & 0x7FFF)));
@@ -76,3 +76,30 @@ def test_avr_fixed_point_matches_the_host_bit_for_bit(tmp_path):
     got = re.findall(r"[0-9a-f]{8}", out)
     assert re.fullmatch(r"[0-9a-f]{8}", want) and got, (want, out)
     assert got[0] == want
+
+
+HI16 = r"""
+#include <stdio.h>
+#include <stdint.h>
+#include "fixed.h"
+int main() {  // hi16_round(x) == floor(x / 2^16 + 1/2), clamped to int16
+  uint32_t st = 7u, bad = 0;
+  const int32_t edge[] = {0, 32767, 32768, -32768, -32769, 65535, 65536, -65536, 2147450879, 2147450880,
+                          2147483647, -2147483647 - 1, -2147483647 + 32767};
+  for (uint32_t n = 0; n < 200013u; ++n) {
+    st = st * 1664525u + 1013904223u;
+    const int32_t x = n < 13 ? edge[n] : static_cast<int32_t>(st) >> (st % 17u);
+    int64_t want = (static_cast<int64_t>(x) + 32768) >> 16;
+    if (want > 32767) want = 32767;
+    if (wrist::hi16_round(x) != want) ++bad;
+  }
+  printf("%u\n", bad);
+  return 0;
+}
+"""
+
+
+def test_hi16_round_is_the_rounded_high_word(tmp_path):
+    src = tmp_path / "hi16.cpp"
+    src.write_text(HI16)
+    assert run_host([src], tmp_path / "hi16").strip() == "0"

@@ -56,8 +56,10 @@ __attribute__((always_inline)) inline Force axis_control(ControllerKind kind, co
     out.force[a] = u;
     out.theta[a] = e.theta;
     out.omega[a] = e.omega;
-    // at the end of this tick, or `delay` ticks later (|omega dt| << 2^28: times 3 cannot overflow)
-    const int32_t step = mulf_raw<24 + 24 - 28>(e.omega.raw, p.est_dt.raw);
+    // at the end of this tick, or `delay` ticks later (|omega dt| << 2^28: times 3 cannot overflow).
+    // omega's rounded high word (Q7_8) is enough: the angle is off by 2e-6 rad a tick ahead at most,
+    // a 5e-8 m change of the tendon path (0.004 microsteps).
+    const int32_t step = rshr32<8 + 24 - 28>(mul_ss16(hi16_round(e.omega.raw), p.est_dt.raw));
     // (the multiples by additions: avr-gcc calls a 32 x 16 multiply routine for step * (1 + delay))
     const int32_t ahead = delay == 0   ? step
                           : delay == 1 ? step + step

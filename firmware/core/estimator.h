@@ -96,7 +96,7 @@ inline Angle est_history_at(const AxisEstimator& e, const HistoryAge& age) {
 }  // namespace detail
 
 
-// Products truncate (mulf, fixed.h). The three model terms are small (|u + b| <= 2 force_max
+// Products truncate (mulf, fixed.h) or round (the 16 x 16 ones). The three model terms are small (|u + b| <= 2 force_max
 // times dt/m, the others by their tiny coefficients), so they sum without saturation; the two
 // state updates saturate.
 // Advance one tick with the mean force over it, and record the prediction for the new tick.
@@ -106,8 +106,11 @@ __attribute__((always_inline)) inline void est_predict(AxisEstimator& e, const g
     const int32_t th = e.theta.raw;
     const int32_t f = u_mean.raw + e.bias.raw;  // both within +-force_max (clipped, clamped)
     int32_t dw = mulf_raw<19 + 24 - 24>(f, p.est_dt_m.raw);
-    dw -= mulf_raw<22 + 24 - 24>(w0, p.est_cdt_m.raw);
-    dw -= mulf_raw<20 + 28 - 24>(th, p.est_kdt_m.raw);
+    // damping and stiffness from the rounded high words of omega (Q7_8) and theta (Q3_12): a
+    // 16 x 16 product each. Half an LSB (2e-3 rad/s, 1.2e-4 rad) times c or k is a model force
+    // error below 2e-4 N: unbiased, and what the bias state absorbs.
+    dw -= rshr32<8 + 22 - 24>(mul_ss16(hi16_round(w0), p.est_cdt_m.raw));
+    dw -= rshr32<12 + 20 - 24>(mul_ss16(hi16_round(th), p.est_kdt_m.raw));
     const int32_t w1 = sat_add32(w0, dw);
     const int32_t wm = sar32<1>(w0) + sar32<1>(w1);
     e.theta = Angle{sat_add32(th, mulf_raw<24 + 24 - 28>(wm, p.est_dt.raw))};
@@ -123,15 +126,24 @@ __attribute__((always_inline)) inline void est_predict(AxisEstimator& e, const g
 __attribute__((always_inline)) inline bool est_correct(AxisEstimator& e, const gen::Params& p, Angle y,
                                                        const HistoryAge& age) {
     if (!age.usable) return false;
-    // the innovation in Q1_30 (saturating beyond +-2 rad): then two of the three gains' products
-    // need no shift and the third two bits
-    const int32_t nu = sat_shl32<2>(sat_sub32(y.raw, detail::est_history_at(e, age).raw));
+    // The innovation in 16 bits, so that the three gain products are 16 x 16: in units of 2^-22
+    // rad (2.4e-7) while below 0.0076 rad (tracking, camera noise), else of 2^-14 rad (Q1_14,
+    // saturating beyond +-2 rad; within 0.4 %). Rounded: the corrections carry no bias.
+    const int32_t d = sat_sub32(y.raw, detail::est_history_at(e, age).raw);  // Q3_28
+    const int16_t top = static_cast<int16_t>(d >> 16);
+    const bool fine = static_cast<uint16_t>(top + 31) < 62u;  // |d| < 31 2^16
+    const int16_t nu = fine ? static_cast<int16_t>(rshr32<28 - 22>(d))
+                            : static_cast<int16_t>(clamp32(rshr32<28 - 14>(d), -32768, 32767));
     // (each product's update stored before the next: fewer 32-bit values live at once)
-    const int32_t dth = mulf_raw<14 + 30 - 28>(nu, p.est_l1.raw);
+    const int32_t p1 = mul_ss16(nu, p.est_l1.raw);
+    const int32_t dth = fine ? rshr32<22 + 14 - 28>(p1) : p1;
     e.theta = Angle{sat_add32(e.theta.raw, dth)};
     e.corr = detail::wrap_add(e.corr, dth);
-    e.omega = Rate{sat_add32(e.omega.raw, mulf_raw<8 + 30 - 24>(nu, p.est_l2.raw))};
-    e.bias = clamp(Force{sat_add32(e.bias.raw, mulf_raw<10 + 30 - 24>(nu, p.est_l3.raw))}, -p.force_max, p.force_max);
+    const int32_t p2 = mul_ss16(nu, p.est_l2.raw);
+    e.omega = Rate{sat_add32(e.omega.raw, fine ? rshr32<22 + 8 - 24>(p2) : sat_shl32<24 - 14 - 8>(p2))};
+    const int32_t p3 = mul_ss16(nu, p.est_l3.raw);
+    const int32_t db = fine ? rshr32<22 + 10 - 24>(p3) : p3;
+    e.bias = clamp(Force{sat_add32(e.bias.raw, db)}, -p.force_max, p.force_max);
     return true;
 }
 

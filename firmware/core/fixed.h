@@ -523,4 +523,12 @@ inline Fx<Fo> mul_wide(Fx<Fa> a, Fx<Fb> b) {
     return Fx<Fo>{static_cast<int32_t>(p)};
 }
 
+// ---- perf-est: the high word of a 32-bit value, rounded (ties up), saturating ---------------
+// x / 2^16 to the nearest int16: register moves and one increment (a 16-bit operand for a
+// 16 x 16 product where the low word's precision is not needed).
+__attribute__((always_inline)) inline int16_t hi16_round(int32_t x) {
+    const int16_t h = static_cast<int16_t>(x >> 16);
+    return (static_cast<uint16_t>(x) & 0x8000u) && h != 32767 ? static_cast<int16_t>(h + 1) : h;
+}
+
 }  // namespace wrist
