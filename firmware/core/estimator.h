@@ -96,9 +96,9 @@ inline Angle est_history_at(const AxisEstimator& e, const HistoryAge& age) {
 }  // namespace detail
 
 
-// Products truncate (mulf, fixed.h) or round (the 16 x 16 ones). The three model terms are small (|u + b| <= 2 force_max
-// times dt/m, the others by their tiny coefficients), so they sum without saturation; the two
-// state updates saturate.
+// Products truncate (mulf, fixed.h) or round (the 16 x 16 ones). The three model terms are
+// small (|u + b| <= 2 force_max times dt/m, the others by their tiny coefficients), so they sum
+// without saturation; the two state updates saturate.
 // Advance one tick with the mean force over it, and record the prediction for the new tick.
 // (Inline: the tick calls it per axis.)
 __attribute__((always_inline)) inline void est_predict(AxisEstimator& e, const gen::Params& p, Force u_mean) {
