@@ -17,7 +17,8 @@ void Controller::reset() {
     for (int a = 0; a < kAxes; ++a) {
         est_reset(est_[a], Angle{0});
         control_reset(ctl_[a]);
-        for (Force& f : u_[a].u) f = Force{0};
+        for (Force& f : u_[a].mean) f = Force{0};
+        u_[a].half = 0;
         u_[a].newest = 0;
     }
     act_reset(motors_);
@@ -69,10 +70,6 @@ __attribute__((always_inline)) inline Force axis_control(ControllerKind kind, co
     return u;
 }
 
-__attribute__((always_inline)) inline Force mean_force(Force a, Force b) {
-    return Force{sar32<1>(a.raw) + sar32<1>(b.raw)};
-}
-
 }  // namespace
 
 void Controller::tick(const TickInput& in, TickOutput& out) {
@@ -82,8 +79,8 @@ void Controller::tick(const TickInput& in, TickOutput& out) {
     // (1) estimate
     if (started_) {
         const uint8_t d = delay_;
-        est_predict(est_[0], p, mean_force(u_[0].at(d), u_[0].at(static_cast<uint8_t>(d + 1))));
-        if (both) est_predict(est_[1], p, mean_force(u_[1].at(d), u_[1].at(static_cast<uint8_t>(d + 1))));
+        est_predict(est_[0], p, u_[0].at(d));
+        if (both) est_predict(est_[1], p, u_[1].at(d));
     }
     if (in.camera.valid) {
         const HistoryAge age = est_age(in.now_us - in.camera.capture_us);

@@ -78,25 +78,29 @@ private:
     ControllerKind kind_;
     uint8_t started_;
     uint8_t axes_;
-    AxisEstimator est_[kAxes];
-    AxisControl ctl_[kAxes];
-    MotorState motors_[kMotors];
     uint8_t delay_ = 0;
-    // Forces of the last ticks per axis, a ring: at(0) the previous tick's (the motors move to a
-    // tick's targets during the tick after it, plus delay_ ticks: the mean of at(delay_) and
-    // at(delay_ + 1) is the force delivered during the last tick). A ring: a push is one store.
+    // Per axis, a ring of the mean force the motors deliver during a tick: the motors move to a
+    // tick's targets during the tick after it, plus delay_ ticks, so the force delivered during the
+    // last tick is the mean of the forces of delay_ + 1 and delay_ + 2 ticks ago. Each push stores
+    // its force's mean with the one before it: the estimator reads one entry, at(delay_).
     struct ForceHistory {
-        static constexpr uint8_t kSize = kMaxDelay + 2;
+        static constexpr uint8_t kSize = kMaxDelay + 2;  // kMaxDelay + 1 used
         static_assert((kSize & (kSize - 1)) == 0, "a power of two: the ring's index is masked");
-        Force u[kSize];
-        uint8_t newest;  // slot of at(0)
-        Force at(uint8_t k) const { return u[(newest + k) & (kSize - 1)]; }
+        Force mean[kSize];
+        int32_t half;    // the last force pushed, halved
+        uint8_t newest;  // slot of at(0), the mean of the last force pushed and the one before
+        Force at(uint8_t k) const { return mean[(newest + k) & (kSize - 1)]; }
         void push(Force f) {
+            const int32_t h = sar32<1>(f.raw);
             newest = static_cast<uint8_t>((newest - 1) & (kSize - 1));
-            u[newest] = f;
+            mean[newest] = Force{h + half};
+            half = h;
         }
     };
     ForceHistory u_[kAxes];
+    AxisEstimator est_[kAxes];
+    AxisControl ctl_[kAxes];
+    MotorState motors_[kMotors];
 };
 
 }  // namespace wrist

@@ -26,9 +26,9 @@ struct AxisEstimator {
     Rate omega;
     Force bias;
     int32_t corr;  // sum of angle corrections (Q3_28)
-    int32_t hist[kHistory];  // predicted angle at each tick minus corr at the time it was stored
     uint8_t head;  // slot of the current tick
     uint8_t filled;
+    int32_t hist[kHistory];  // predicted angle at each tick minus corr at the time it was stored
 };
 
 void est_reset(AxisEstimator& e, Angle theta0);
