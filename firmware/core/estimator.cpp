@@ -9,14 +9,13 @@ void est_reset(AxisEstimator& e, Angle theta0) {
     e.corr = 0;
     for (int i = 0; i < kHistory; ++i) e.hist[i] = theta0.raw;
     e.head = 0;
-    e.filled = 1;
 }
 
 Angle est_history(const AxisEstimator& e, uint32_t age_us) {
     if (age_us >= uint32_t{65536}) age_us = uint32_t{65535};
     HistoryAge a = est_age(age_us);
     if (!a.usable) {  // beyond the corrections' limit: the oldest stored point
-        a.ticks = kHistory;
+        a.ticks = kHistory - 1;
         a.frac = 0;
     }
     return detail::est_history_at(e, a);

@@ -27,7 +27,6 @@ struct AxisEstimator {
     Force bias;
     int32_t corr;  // sum of angle corrections (Q3_28)
     uint8_t head;  // slot of the current tick
-    uint8_t filled;
     int32_t hist[kHistory];  // predicted angle at each tick minus corr at the time it was stored
 };
 
@@ -78,13 +77,9 @@ inline int32_t wrap_sub(int32_t a, int32_t b) {
     return static_cast<int32_t>(static_cast<uint32_t>(a) - static_cast<uint32_t>(b));
 }
 
-inline int32_t hist_at(const AxisEstimator& e, uint16_t back) {
-    return wrap_add(e.hist[(e.head - back) & (kHistory - 1)], e.corr);
-}
-
+// age.ticks + 1 < kHistory (a usable age). No test of how far the history has filled since the
+// reset: est_reset() stores the reset angle in every slot, the oldest prediction there is.
 inline Angle est_history_at(const AxisEstimator& e, const HistoryAge& age) {
-    const uint16_t avail = static_cast<uint16_t>(e.filled - 1);  // oldest usable age in ticks
-    if (age.ticks >= avail) return Angle{hist_at(e, avail)};
     const int32_t ha = e.hist[(e.head - age.ticks) & (kHistory - 1)];
     if (age.frac == 0) return Angle{wrap_add(ha, e.corr)};
     const int32_t hb = e.hist[(e.head - age.ticks - 1) & (kHistory - 1)];
@@ -118,7 +113,6 @@ __attribute__((always_inline)) inline void est_predict(AxisEstimator& e, const g
     const uint8_t h = static_cast<uint8_t>((e.head + 1) & (kHistory - 1));
     e.head = h;
     e.hist[h] = detail::wrap_sub(e.theta.raw, e.corr);
-    if (e.filled < kHistory) ++e.filled;
 }
 
 // Apply a camera sample captured at `age` before the current tick. Returns false (and changes
