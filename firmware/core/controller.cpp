@@ -44,6 +44,18 @@ __attribute__((always_inline)) inline Force axis_control(ControllerKind kind, co
                                                          AxisControl& c, const AxisRef& ref, const AxisEstimator& e,
                                                          TickOutput& out, int a, Angle& next, uint8_t& flags,
                                                          uint8_t delay) {
+    // (the estimate's outputs first: loaded once, before the law's call)
+    out.theta[a] = e.theta;
+    out.omega[a] = e.omega;
+    // at the end of this tick, or `delay` (<= kMaxDelay = 2) ticks later (|omega dt| << 2^28:
+    // times 3 cannot overflow). omega's rounded high word (Q7_8) is enough: the angle is off by
+    // 2e-6 rad a tick ahead at most, a 5e-8 m change of the tendon path (0.004 microsteps).
+    static_assert(Controller::kMaxDelay == 2, "the look-ahead adds up to three steps");
+    const int32_t step = rshr32<8 + 24 - 28>(mul_ss16(hi16_round(e.omega.raw), p.est_dt.raw));
+    int32_t ahead = step;  // (additions: avr-gcc calls a 32 x 16 multiply routine for step * (1 + delay))
+    if (delay >= 1) ahead += step;
+    if (delay >= 2) ahead += step;
+    next = Angle{sat_add32(e.theta.raw, ahead)};
     Force u;
     if (kind == ControllerKind::Smc) {  // (its flag comes back in a register: no flag in memory)
         const LawOut r = smc_law(p, t, c, ref, e.theta, e.omega, out.sigma[a]);
@@ -55,18 +67,6 @@ __attribute__((always_inline)) inline Force axis_control(ControllerKind kind, co
         if (sat) flags |= kTickForceClipped;
     }
     out.force[a] = u;
-    out.theta[a] = e.theta;
-    out.omega[a] = e.omega;
-    // at the end of this tick, or `delay` ticks later (|omega dt| << 2^28: times 3 cannot overflow).
-    // omega's rounded high word (Q7_8) is enough: the angle is off by 2e-6 rad a tick ahead at most,
-    // a 5e-8 m change of the tendon path (0.004 microsteps).
-    const int32_t step = rshr32<8 + 24 - 28>(mul_ss16(hi16_round(e.omega.raw), p.est_dt.raw));
-    // (the multiples by additions: avr-gcc calls a 32 x 16 multiply routine for step * (1 + delay))
-    const int32_t ahead = delay == 0   ? step
-                          : delay == 1 ? step + step
-                          : delay == 2 ? step + step + step
-                                       : step * (1 + delay);
-    next = Angle{sat_add32(e.theta.raw, ahead)};
     return u;
 }
 
