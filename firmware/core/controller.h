@@ -78,6 +78,8 @@ private:
     ControllerKind kind_;
     uint8_t started_;
     uint8_t axes_;
+    // (delay_ and the force rings ahead of the estimators: within reach of the AVR's 6-bit
+    // load/store displacements)
     uint8_t delay_ = 0;
     // Per axis, a ring of the mean force the motors deliver during a tick: the motors move to a
     // tick's targets during the tick after it, plus delay_ ticks, so the force delivered during the

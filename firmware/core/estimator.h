@@ -26,7 +26,7 @@ struct AxisEstimator {
     Rate omega;
     Force bias;
     int32_t corr;  // sum of angle corrections (Q3_28)
-    uint8_t head;  // slot of the current tick
+    uint8_t head;  // slot of the current tick (ahead of hist: a short displacement on the AVR)
     int32_t hist[kHistory];  // predicted angle at each tick minus corr at the time it was stored
 };
 
@@ -77,8 +77,8 @@ inline int32_t wrap_sub(int32_t a, int32_t b) {
     return static_cast<int32_t>(static_cast<uint32_t>(a) - static_cast<uint32_t>(b));
 }
 
-// age.ticks + 1 < kHistory (a usable age). No test of how far the history has filled since the
-// reset: est_reset() stores the reset angle in every slot, the oldest prediction there is.
+// For age.ticks + 1 < kHistory (a usable age). No bound for a history not yet filled since the
+// reset: the slots not yet written hold the reset angle (est_reset), its oldest prediction.
 inline Angle est_history_at(const AxisEstimator& e, const HistoryAge& age) {
     const int32_t ha = e.hist[(e.head - age.ticks) & (kHistory - 1)];
     if (age.frac == 0) return Angle{wrap_add(ha, e.corr)};
