@@ -17,7 +17,9 @@ void Controller::reset() {
     for (int a = 0; a < kAxes; ++a) {
         est_reset(est_[a], Angle{0});
         control_reset(ctl_[a]);
-        for (int k = 0; k < kMaxDelay + 2; ++k) u_[a][k] = Force{0};
+        for (Force& f : u_[a].mean) f = Force{0};
+        u_[a].half = 0;
+        u_[a].newest = 0;
     }
     act_reset(motors_);
 }
@@ -42,6 +44,18 @@ __attribute__((always_inline)) inline Force axis_control(ControllerKind kind, co
                                                          AxisControl& c, const AxisRef& ref, const AxisEstimator& e,
                                                          TickOutput& out, int a, Angle& next, uint8_t& flags,
                                                          uint8_t delay) {
+    // (the estimate's outputs first: loaded once, before the law's call)
+    out.theta[a] = e.theta;
+    out.omega[a] = e.omega;
+    // at the end of this tick, or `delay` (<= kMaxDelay = 2) ticks later (|omega dt| << 2^28:
+    // times 3 cannot overflow). omega's rounded high word (Q7_8) is enough: the angle is off by
+    // 2e-6 rad a tick ahead at most, a 5e-8 m change of the tendon path (0.004 microsteps).
+    static_assert(Controller::kMaxDelay == 2, "the look-ahead adds up to three steps");
+    const int32_t step = rshr32<8 + 24 - 28>(mul_ss16(hi16_round(e.omega.raw), p.est_dt.raw));
+    int32_t ahead = step;  // (additions: avr-gcc calls a 32 x 16 multiply routine for step * (1 + delay))
+    if (delay >= 1) ahead += step;
+    if (delay >= 2) ahead += step;
+    next = Angle{sat_add32(e.theta.raw, ahead)};
     Force u;
     if (kind == ControllerKind::Smc) {  // (its flag comes back in a register: no flag in memory)
         const LawOut r = smc_law(p, t, c, ref, e.theta, e.omega, out.sigma[a]);
@@ -53,27 +67,7 @@ __attribute__((always_inline)) inline Force axis_control(ControllerKind kind, co
         if (sat) flags |= kTickForceClipped;
     }
     out.force[a] = u;
-    out.theta[a] = e.theta;
-    out.omega[a] = e.omega;
-    // at the end of this tick, or `delay` ticks later (|omega dt| << 2^28: times 3 cannot overflow)
-    const int32_t step = mulf_raw<24 + 24 - 28>(e.omega.raw, p.est_dt.raw);
-    // (the multiples by additions: avr-gcc calls a 32 x 16 multiply routine for step * (1 + delay))
-    const int32_t ahead = delay == 0   ? step
-                          : delay == 1 ? step + step
-                          : delay == 2 ? step + step + step
-                                       : step * (1 + delay);
-    next = Angle{sat_add32(e.theta.raw, ahead)};
     return u;
-}
-
-__attribute__((always_inline)) inline Force mean_force(Force a, Force b) {
-    return Force{sar32<1>(a.raw) + sar32<1>(b.raw)};
-}
-
-// The newest force first; the older ones move down (the oldest drops out).
-__attribute__((always_inline)) inline void push_force(Force* u, Force f) {
-    for (int k = Controller::kMaxDelay + 1; k > 0; --k) u[k] = u[k - 1];
-    u[0] = f;
 }
 
 }  // namespace
@@ -85,8 +79,8 @@ void Controller::tick(const TickInput& in, TickOutput& out) {
     // (1) estimate
     if (started_) {
         const uint8_t d = delay_;
-        est_predict(est_[0], p, mean_force(u_[0][d], u_[0][d + 1]));
-        if (both) est_predict(est_[1], p, mean_force(u_[1][d], u_[1][d + 1]));
+        est_predict(est_[0], p, u_[0].at(d));
+        if (both) est_predict(est_[1], p, u_[1].at(d));
     }
     if (in.camera.valid) {
         const HistoryAge age = est_age(in.now_us - in.camera.capture_us);
@@ -98,11 +92,11 @@ void Controller::tick(const TickInput& in, TickOutput& out) {
     // (2) control
     Angle next0, next1;
     const Force u0 = axis_control(kind_, p, *t_, ctl_[0], in.ref[0], est_[0], out, 0, next0, flags, delay_);
-    push_force(u_[0], u0);
+    u_[0].push(u0);
     Force u1{0};
     if (both) {
         u1 = axis_control(kind_, p, *t_, ctl_[1], in.ref[1], est_[1], out, 1, next1, flags, delay_);
-        push_force(u_[1], u1);
+        u_[1].push(u1);
     } else {  // the flexion axis is held: no force, its estimate as it is
         out.force[1] = Force{0};
         out.sigma[1] = Sigma{0};
