@@ -2,6 +2,8 @@
 #pragma GCC optimize("O2")
 #include "actuation.h"
 
+#include <stddef.h>
+
 namespace wrist {
 
 void act_reset(MotorState m[kMotors]) {
@@ -21,21 +23,284 @@ __attribute__((always_inline)) inline int16_t q88_sat(uint32_t u) {
     return static_cast<int16_t>(static_cast<uint16_t>(u >> 8));
 }
 
-// Braking test on the magnitudes: min(uv >> 8, 32767)^2 >= 2 a8 min(ud >> 8, 32767).
-// Out of line: a leaf in the call-clobbered registers, so the caller keeps its state in place.
-// a8 in [1, 32767], d8 in [0, 32767]: 2 a8 d8 < 2^31, no saturation.
-__attribute__((noinline)) bool too_fast(uint32_t uv, uint32_t ud, int16_t a8) {
-    const int16_t v8 = q88_sat(uv), d8 = q88_sat(ud);
-    return static_cast<uint32_t>(mul_ss16(v8, v8)) >= (static_cast<uint32_t>(mul_ss16(a8, d8)) << 1);
+// The per-tick constants of the four motors (one struct: small offsets from one pointer; the
+// AVR's limiter reads a8, amax, vmax in this order).
+struct Limits {
+    int16_t a8;          // the acceleration limit in Q8.8, clamped to [1, 32767]
+    int32_t amax, vmax;  // >= 0 (positive in the config)
+    int32_t pre;         // T_pre
+    int16_t per_n, per_m;
+};
+#if defined(__AVR__)
+static_assert(offsetof(Limits, amax) == 2 && offsetof(Limits, vmax) == 6, "the limiter's reads");
+Limits g_lim;  // act_steps's, every tick: the limiter's assembly reads it by its address
+#endif
+
+// The spool target of a tendon in Q15_16 microsteps: s = (T - T_pre) / k_t - dl, from two 16 x 16
+// products: T - T_pre in Q10 (+-32 N, LSB 0.98 mN: 0.08 microsteps; the generator refuses a
+// config whose tension span does not fit) and dl in the table's m * 2^21.
+__attribute__((always_inline)) inline int32_t target_of(const Limits& L, Force tension, int16_t dl21) {
+    static_assert(10 + 7 - 16 == 1 && gen::kDlFracBits - 3 - 16 == 2, "the product shifts below");
+    const int32_t x = tension.raw - L.pre;  // T, T_pre in [0, 128) N
+    // x >> 14 fits 16 bits iff x's top three bits agree: (top byte + 0x20) mod 256 < 0x40
+    const uint8_t top = static_cast<uint8_t>(static_cast<uint32_t>(x) >> 24);
+    int16_t t10;
+    if (static_cast<uint8_t>(top + 0x20) >= 0x40) {
+        t10 = static_cast<int8_t>(top) < 0 ? -32768 : 32767;
+    } else {
+        t10 = static_cast<int16_t>(sar32<24 - 10>(x));
+    }
+    return sar32<1>(mul_ss16(t10, L.per_n)) - sar32<2>(mul_ss16(dl21, L.per_m));
 }
 
-// One motor: move towards its target within the speed and acceleration limits.
-// a8 = the acceleration limit in Q8.8, clamped to [1, 32767] (the same for every motor).
-// amax, vmax >= 0 (positive in the config); always inlined: the state stays in registers.
-__attribute__((always_inline)) inline uint8_t motor_step(const gen::Params& p, int16_t a8, int32_t target,
-                                                         MotorState& s, int32_t& steps) {
+// One motor: move towards its target within the speed and acceleration limits; twin: a motor
+// to be left in the same state (or nullptr). The braking test (already too fast to stop within
+// the distance left, v^2 >= 2 a |d|) in Q8.8, so that both products are 16x16 -> 32 bits.
+__attribute__((always_inline)) inline uint8_t motor_step(const Limits& L, Force tension, int16_t dl21, MotorState& s,
+                                                         int32_t& steps, MotorState* twin) {
+    const int32_t target = target_of(L, tension, dl21);
+#if defined(__AVR__)
+    // The C below, in registers: d = target - pos (saturating); V = vel; S, Q scratch; F the flags
+    // (set by bit; still 0 in the braking test, which uses it as the zero of its carries). The
+    // magnitudes of vel and d are negated by vel's sign (d's: the test needs them of one sign).
+    static_assert(kActAccel == 1 << 3 && kActSpeed == 1 << 2, "the flags' bits below");
+    int32_t r = target, V, S, Q;
+    uint8_t F;
+    __asm__(
+        "ld   %A[S], Z\n\t"
+        "ldd  %B[S], Z+1\n\t"
+        "ldd  %C[S], Z+2\n\t"
+        "ldd  %D[S], Z+3\n\t"
+        "sub  %A[r], %A[S]\n\t"
+        "sbc  %B[r], %B[S]\n\t"
+        "sbc  %C[r], %C[S]\n\t"
+        "sbc  %D[r], %D[S]\n\t" WRIST_SAT_TAIL "\n\t"
+        "ldd  %A[V], Z+4\n\t"
+        "ldd  %B[V], Z+5\n\t"
+        "ldd  %C[V], Z+6\n\t"
+        "ldd  %D[V], Z+7\n\t"
+        "clr  %[F]\n\t"
+        // moving towards the target: vel, d nonzero and of one sign
+        "mov  %A[Q], %A[V]\n\t"
+        "or   %A[Q], %B[V]\n\t"
+        "or   %A[Q], %C[V]\n\t"
+        "or   %A[Q], %D[V]\n\t"
+        "breq 3f\n\t"
+        "mov  %A[Q], %A[r]\n\t"
+        "or   %A[Q], %B[r]\n\t"
+        "or   %A[Q], %C[r]\n\t"
+        "or   %A[Q], %D[r]\n\t"
+        "breq 3f\n\t"
+        "mov  %A[Q], %D[V]\n\t"
+        "eor  %A[Q], %D[r]\n\t"
+        "brpl 13f\n"
+        "3:\n\t"  // not: S = amax
+        "lds  %A[S], %[lim]+2\n\t"
+        "lds  %B[S], %[lim]+3\n\t"
+        "lds  %C[S], %[lim]+4\n\t"
+        "lds  %D[S], %[lim]+5\n\t"
+        "rjmp 7f\n"
+        "13:\n\t"  // S = |vel|; v8 = min(S >> 8, 32767) in %B[S], %C[S]; Q = v8^2
+        "movw %A[S], %A[V]\n\t"
+        "movw %C[S], %C[V]\n\t"
+        "sbrs %D[V], 7\n\t"
+        "rjmp 4f\n\t"
+        "clr  %A[S]\n\t"
+        "clr  %B[S]\n\t"
+        "clr  %C[S]\n\t"
+        "clr  %D[S]\n\t"
+        "sub  %A[S], %A[V]\n\t"
+        "sbc  %B[S], %B[V]\n\t"
+        "sbc  %C[S], %C[V]\n\t"
+        "sbc  %D[S], %D[V]\n"
+        "4:\n\t"
+        "tst  %D[S]\n\t"
+        "brne 5f\n\t"
+        "sbrs %C[S], 7\n\t"
+        "rjmp 6f\n"
+        "5:\n\t"
+        "clr  %B[S]\n\t"
+        "dec  %B[S]\n\t"
+        "clr  %C[S]\n\t"
+        "dec  %C[S]\n\t"
+        "lsr  %C[S]\n"
+        "6:\n\t"
+        "mul  %B[S], %B[S]\n\t"
+        "movw %A[Q], r0\n\t"
+        "mul  %C[S], %C[S]\n\t"
+        "movw %C[Q], r0\n\t"
+        "mul  %B[S], %C[S]\n\t"
+        "add  %B[Q], r0\n\t"
+        "adc  %C[Q], r1\n\t"
+        "adc  %D[Q], %[F]\n\t"
+        "add  %B[Q], r0\n\t"
+        "adc  %C[Q], r1\n\t"
+        "adc  %D[Q], %[F]\n\t"
+        // S = |d|; d8 the same way
+        "movw %A[S], %A[r]\n\t"
+        "movw %C[S], %C[r]\n\t"
+        "sbrs %D[V], 7\n\t"
+        "rjmp 4f\n\t"
+        "clr  %A[S]\n\t"
+        "clr  %B[S]\n\t"
+        "clr  %C[S]\n\t"
+        "clr  %D[S]\n\t"
+        "sub  %A[S], %A[r]\n\t"
+        "sbc  %B[S], %B[r]\n\t"
+        "sbc  %C[S], %C[r]\n\t"
+        "sbc  %D[S], %D[r]\n"
+        "4:\n\t"
+        "tst  %D[S]\n\t"
+        "brne 5f\n\t"
+        "sbrs %C[S], 7\n\t"
+        "rjmp 6f\n"
+        "5:\n\t"
+        "clr  %B[S]\n\t"
+        "dec  %B[S]\n\t"
+        "clr  %C[S]\n\t"
+        "dec  %C[S]\n\t"
+        "lsr  %C[S]\n"
+        "6:\n\t"
+        // V = 2 a8 d8 (a8 in %A[S], %D[S]; all three factors >= 0, 2 a8 d8 < 2^31); then vel again
+        "lds  %A[S], %[lim]\n\t"
+        "lds  %D[S], %[lim]+1\n\t"
+        "mul  %A[S], %B[S]\n\t"
+        "movw %A[V], r0\n\t"
+        "mul  %D[S], %C[S]\n\t"
+        "movw %C[V], r0\n\t"
+        "mul  %A[S], %C[S]\n\t"
+        "add  %B[V], r0\n\t"
+        "adc  %C[V], r1\n\t"
+        "adc  %D[V], %[F]\n\t"
+        "mul  %D[S], %B[S]\n\t"
+        "add  %B[V], r0\n\t"
+        "adc  %C[V], r1\n\t"
+        "adc  %D[V], %[F]\n\t"
+        "clr  r1\n\t"
+        "lsl  %A[V]\n\t"
+        "rol  %B[V]\n\t"
+        "rol  %C[V]\n\t"
+        "rol  %D[V]\n\t"
+        "cp   %A[Q], %A[V]\n\t"
+        "cpc  %B[Q], %B[V]\n\t"
+        "cpc  %C[Q], %C[V]\n\t"
+        "cpc  %D[Q], %D[V]\n\t"
+        "ldd  %A[V], Z+4\n\t"
+        "ldd  %B[V], Z+5\n\t"
+        "ldd  %C[V], Z+6\n\t"
+        "ldd  %D[V], Z+7\n\t"
+        "lds  %A[S], %[lim]+2\n\t"
+        "lds  %B[S], %[lim]+3\n\t"
+        "lds  %C[S], %[lim]+4\n\t"
+        "lds  %D[S], %[lim]+5\n\t"
+        "brlo 7f\n\t"
+        // braking: v = vel -+ amax (one of the acceleration limits, so their test would pass)
+        "movw %A[r], %A[V]\n\t"
+        "movw %C[r], %C[V]\n\t"
+        "sbrc %D[V], 7\n\t"
+        "rjmp 8f\n\t"
+        "sub  %A[r], %A[S]\n\t"
+        "sbc  %B[r], %B[S]\n\t"
+        "sbc  %C[r], %C[S]\n\t"
+        "sbc  %D[r], %D[S]\n\t"
+        "rjmp 9f\n"
+        "8:\n\t"
+        "add  %A[r], %A[S]\n\t"
+        "adc  %B[r], %B[S]\n\t"
+        "adc  %C[r], %C[S]\n\t"
+        "adc  %D[r], %D[S]\n\t"
+        "rjmp 9f\n"
+        "7:\n\t"  // v = clamp(d, vel - amax, vel + amax)
+        "movw %A[Q], %A[V]\n\t"
+        "movw %C[Q], %C[V]\n\t"
+        "sub  %A[Q], %A[S]\n\t"
+        "sbc  %B[Q], %B[S]\n\t"
+        "sbc  %C[Q], %C[S]\n\t"
+        "sbc  %D[Q], %D[S]\n\t"
+        "cp   %A[r], %A[Q]\n\t"
+        "cpc  %B[r], %B[Q]\n\t"
+        "cpc  %C[r], %C[Q]\n\t"
+        "cpc  %D[r], %D[Q]\n\t"
+        "brge 10f\n\t"
+        "movw %A[r], %A[Q]\n\t"
+        "movw %C[r], %C[Q]\n\t"
+        "set\n\tbld  %[F], %[acc]\n\t"
+        "rjmp 9f\n"
+        "10:\n\t"
+        "movw %A[Q], %A[V]\n\t"
+        "movw %C[Q], %C[V]\n\t"
+        "add  %A[Q], %A[S]\n\t"
+        "adc  %B[Q], %B[S]\n\t"
+        "adc  %C[Q], %C[S]\n\t"
+        "adc  %D[Q], %D[S]\n\t"
+        "cp   %A[Q], %A[r]\n\t"
+        "cpc  %B[Q], %B[r]\n\t"
+        "cpc  %C[Q], %C[r]\n\t"
+        "cpc  %D[Q], %D[r]\n\t"
+        "brge 9f\n\t"
+        "movw %A[r], %A[Q]\n\t"
+        "movw %C[r], %C[Q]\n\t"
+        "set\n\tbld  %[F], %[acc]\n"
+        "9:\n\t"  // v = clamp(v, -vmax, vmax)
+        "lds  %A[S], %[lim]+6\n\t"
+        "lds  %B[S], %[lim]+7\n\t"
+        "lds  %C[S], %[lim]+8\n\t"
+        "lds  %D[S], %[lim]+9\n\t"
+        "cp   %A[S], %A[r]\n\t"
+        "cpc  %B[S], %B[r]\n\t"
+        "cpc  %C[S], %C[r]\n\t"
+        "cpc  %D[S], %D[r]\n\t"
+        "brge 11f\n\t"
+        "movw %A[r], %A[S]\n\t"
+        "movw %C[r], %C[S]\n\t"
+        "set\n\tbld  %[F], %[spd]\n\t"
+        "rjmp 12f\n"
+        "11:\n\t"
+        "clr  %A[Q]\n\t"
+        "clr  %B[Q]\n\t"
+        "clr  %C[Q]\n\t"
+        "clr  %D[Q]\n\t"
+        "sub  %A[Q], %A[S]\n\t"
+        "sbc  %B[Q], %B[S]\n\t"
+        "sbc  %C[Q], %C[S]\n\t"
+        "sbc  %D[Q], %D[S]\n\t"
+        "cp   %A[r], %A[Q]\n\t"
+        "cpc  %B[r], %B[Q]\n\t"
+        "cpc  %C[r], %C[Q]\n\t"
+        "cpc  %D[r], %D[Q]\n\t"
+        "brge 12f\n\t"
+        "movw %A[r], %A[Q]\n\t"
+        "movw %C[r], %C[Q]\n\t"
+        "set\n\tbld  %[F], %[spd]\n"
+        "12:\n\t"  // vel = v; pos += v (saturating)
+        "std  Z+4, %A[r]\n\t"
+        "std  Z+5, %B[r]\n\t"
+        "std  Z+6, %C[r]\n\t"
+        "std  Z+7, %D[r]\n\t"
+        "ld   %A[S], Z\n\t"
+        "ldd  %B[S], Z+1\n\t"
+        "ldd  %C[S], Z+2\n\t"
+        "ldd  %D[S], Z+3\n\t"
+        "add  %A[r], %A[S]\n\t"
+        "adc  %B[r], %B[S]\n\t"
+        "adc  %C[r], %C[S]\n\t"
+        "adc  %D[r], %D[S]\n\t" WRIST_SAT_TAIL "\n\t"
+        "st   Z, %A[r]\n\t"
+        "std  Z+1, %B[r]\n\t"
+        "std  Z+2, %C[r]\n\t"
+        "std  Z+3, %D[r]"
+        : [r] "+r"(r), [V] "=&r"(V), [S] "=&r"(S), [Q] "=&r"(Q), [F] "=&r"(F)
+        : "z"(&s), [lim] "i"(&g_lim), [acc] "n"(3), [spd] "n"(2)
+        : "r0", "memory");
+    steps = rshr32<16>(r);
+    if (twin) {
+        twin->pos = Steps{r};
+        twin->vel = s.vel;
+    }
+    return F;
+#else
     uint8_t flags = 0;
-    const int32_t vel = s.vel.raw, amax = p.act_amax.raw;
+    const int32_t vel = s.vel.raw, amax = L.amax;
     const int32_t pos0 = s.pos.raw;
     const int32_t d = sat_sub32(target, pos0);
     int32_t v = d;  // reach the target this tick if the limits allow
@@ -48,7 +313,9 @@ __attribute__((always_inline)) inline uint8_t motor_step(const gen::Params& p, i
         const bool fwd = vel > 0;
         const uint32_t uv = fwd ? static_cast<uint32_t>(vel) : 0u - static_cast<uint32_t>(vel);
         const uint32_t ud = fwd ? static_cast<uint32_t>(d) : 0u - static_cast<uint32_t>(d);
-        if (too_fast(uv, ud, a8)) {
+        const int16_t v8 = q88_sat(uv), d8 = q88_sat(ud);
+        // a8 in [1, 32767], d8 in [0, 32767]: 2 a8 d8 < 2^31, no saturation
+        if (static_cast<uint32_t>(mul_ss16(v8, v8)) >= (static_cast<uint32_t>(mul_ss16(L.a8, d8)) << 1)) {
             // vel -+ amax: one of the acceleration limits (amax >= 0), so that check passes
             v = fwd ? vel - amax : vel + amax;
             braked = true;
@@ -68,7 +335,7 @@ __attribute__((always_inline)) inline uint8_t motor_step(const gen::Params& p, i
             }
         }
     }
-    const int32_t vmax = p.act_vmax.raw;
+    const int32_t vmax = L.vmax;
     if (v > vmax) {
         v = vmax;
         flags |= kActSpeed;
@@ -80,38 +347,21 @@ __attribute__((always_inline)) inline uint8_t motor_step(const gen::Params& p, i
     const int32_t pos = sat_add32(pos0, v);
     s.pos = Steps{pos};
     steps = rshr32<16>(pos);
+    if (twin) *twin = s;
     return flags;
+#endif
 }
 
-// The spool target of a tendon in Q15_16 microsteps: s = (T - T_pre) / k_t - dl, from two 16 x 16
-// products: T - T_pre in Q10 (+-32 N, LSB 0.98 mN: 0.08 microsteps; the generator refuses a
-// config whose tension span does not fit) and dl in the table's m * 2^21.
-inline int32_t target_of(const gen::Params& p, Force tension, int16_t dl21) {
-    static_assert(10 + 7 - 16 == 1 && gen::kDlFracBits - 3 - 16 == 2, "the product shifts below");
-    const int32_t x = tension.raw - p.act_pre.raw;  // T, T_pre in [0, 128) N
-    // x >> 14 fits 16 bits iff x's top three bits agree: (top byte + 0x20) mod 256 < 0x40
-    const uint8_t top = static_cast<uint8_t>(static_cast<uint32_t>(x) >> 24);
-    int16_t t10;
-    if (static_cast<uint8_t>(top + 0x20) >= 0x40) {
-        t10 = static_cast<int8_t>(top) < 0 ? -32768 : 32767;
-    } else {
-        t10 = static_cast<int16_t>(sar32<24 - 10>(x));
-    }
-    return sar32<1>(mul_ss16(t10, p.act_steps_per_n.raw)) - sar32<2>(mul_ss16(dl21, p.act_steps_per_m.raw));
-}
-
-// Tendons 1, 2 (and 4, 5) have the same tension and path change whenever the flexion
-// force and angle are 0 (one-axis runs): a motor in the same state as its pair's then
-// makes the same move, bit for bit.
-__attribute__((always_inline)) inline uint8_t motor_pair(const gen::Params& p, int16_t a8, const Force* tension,
-                                                         const int16_t* dl, MotorState* m, int32_t* steps) {
-    const bool same = tension[1] == tension[0] && dl[1] == dl[0] && m[1].pos == m[0].pos && m[1].vel == m[0].vel;
-    uint8_t flags = motor_step(p, a8, target_of(p, tension[0], dl[0]), m[0], steps[0]);
+// Tendons 1, 2 (and 4, 5) have the same tension and path change in one-axis runs (no flexion
+// force, angle 0): a motor in the same state as its pair's then makes the same move, bit for bit.
+__attribute__((always_inline)) inline uint8_t motor_pair(const Limits& L, const Force* tension, const int16_t* dl,
+                                                         MotorState* m, int32_t* steps, bool one) {
+    const bool same = one && m[1].pos == m[0].pos && m[1].vel == m[0].vel;
+    uint8_t flags = motor_step(L, tension[0], dl[0], m[0], steps[0], same ? &m[1] : nullptr);
     if (same) {
-        m[1] = m[0];
         steps[1] = steps[0];  // and the same flags
     } else {
-        flags = static_cast<uint8_t>(flags | motor_step(p, a8, target_of(p, tension[1], dl[1]), m[1], steps[1]));
+        flags = static_cast<uint8_t>(flags | motor_step(L, tension[1], dl[1], m[1], steps[1], nullptr));
     }
     return flags;
 }
@@ -120,15 +370,20 @@ __attribute__((always_inline)) inline uint8_t motor_pair(const gen::Params& p, i
 
 uint8_t act_steps(const gen::Params& p, const Tables& t, const Force tension[kMotors], Angle theta_u,
                   Angle theta_f, MotorState m[kMotors], int32_t steps[kMotors]) {
-    uint8_t flags;
     int16_t dl[kMotors];
     tendon_dl21(theta_u, theta_f, t, dl);
     static_assert(kMotors == 4, "motors in pairs: tendons (1, 2), (4, 5)");
-    const int16_t a8 = static_cast<int16_t>(clamp32(sar32<8>(p.act_amax.raw), 1, 32767));
-    // unrolled: constant offsets instead of the loop's pointers (which avr-gcc spills)
-    flags = motor_pair(p, a8, tension, dl, m, steps);
-    flags = static_cast<uint8_t>(flags | motor_pair(p, a8, tension + 2, dl + 2, m + 2, steps + 2));
-    return flags;
+#if defined(__AVR__)
+    Limits& L = g_lim;
+#else
+    Limits L;
+#endif
+    L = Limits{static_cast<int16_t>(clamp32(sar32<8>(p.act_amax.raw), 1, 32767)), p.act_amax.raw, p.act_vmax.raw,
+               p.act_pre.raw, p.act_steps_per_n.raw, p.act_steps_per_m.raw};
+    // one axis: tendon_dl21 gives tendons 1, 2 (4, 5) the same path change when theta_f is 0
+    const bool one = theta_f.raw == 0 && tension[1] == tension[0] && tension[3] == tension[2];
+    const uint8_t flags = motor_pair(L, tension, dl, m, steps, one);
+    return static_cast<uint8_t>(flags | motor_pair(L, tension + 2, dl + 2, m + 2, steps + 2, one));
 }
 
 }  // namespace wrist
