@@ -32,7 +32,9 @@ struct Limits {
     int16_t per_n, per_m;
 };
 #if defined(__AVR__)
-static_assert(offsetof(Limits, amax) == 2 && offsetof(Limits, vmax) == 6, "the limiter's reads");
+static_assert(offsetof(Limits, amax) == 2 && offsetof(Limits, vmax) == 6 && offsetof(Limits, pre) == 10 &&
+                  offsetof(Limits, per_n) == 14 && offsetof(Limits, per_m) == 16,
+              "the assembly's reads");
 Limits g_lim;  // act_steps's, every tick: the limiter's assembly reads it by its address
 #endif
 
@@ -41,6 +43,119 @@ Limits g_lim;  // act_steps's, every tick: the limiter's assembly reads it by it
 // config whose tension span does not fit) and dl in the table's m * 2^21.
 __attribute__((always_inline)) inline int32_t target_of(const Limits& L, Force tension, int16_t dl21) {
     static_assert(10 + 7 - 16 == 1 && gen::kDlFracBits - 3 - 16 == 2, "the product shifts below");
+#if defined(__AVR__)
+    // The C below: x = T - T_pre; t10 (x's bytes 2, 3 after two bits left, or the saturated end) times
+    // per_n into R, dl times per_m into x, R / 2 - x / 4. (per_n, per_m: lds of the struct's words.)
+    int32_t x = tension.raw, R;
+    int16_t k;
+    uint8_t z, w;
+    (void)L;
+    __asm__(
+        "lds  %A[k], %[lim]+10\n\t"
+        "lds  %B[k], %[lim]+11\n\t"
+        "sub  %A[x], %A[k]\n\t"
+        "sbc  %B[x], %B[k]\n\t"
+        "lds  %A[k], %[lim]+12\n\t"
+        "lds  %B[k], %[lim]+13\n\t"
+        "sbc  %C[x], %A[k]\n\t"
+        "sbc  %D[x], %B[k]\n\t"
+        // x >> 14 fits 16 bits iff x's top three bits agree
+        "mov  %[w], %D[x]\n\t"
+        "lsl  %[w]\n\t"
+        "eor  %[w], %D[x]\n\t"
+        "andi %[w], 0xC0\n\t"
+        "breq 1f\n\t"
+        "bst  %D[x], 7\n\t"
+        "clr  %C[x]\n\t"
+        "clr  %D[x]\n\t"
+        "brts 2f\n\t"
+        "dec  %C[x]\n\t"
+        "dec  %D[x]\n\t"
+        "lsr  %D[x]\n\t"
+        "rjmp 3f\n"
+        "2:\n\t"
+        "sec\n\t"
+        "ror  %D[x]\n\t"
+        "rjmp 3f\n"
+        "1:\n\t"
+        "lsl  %B[x]\n\t"
+        "rol  %C[x]\n\t"
+        "rol  %D[x]\n\t"
+        "lsl  %B[x]\n\t"
+        "rol  %C[x]\n\t"
+        "rol  %D[x]\n"
+        "3:\n\t"  // R = t10 per_n (signed 16 x 16), t10 = %D[x]:%C[x]
+        "lds  %A[k], %[lim]+14\n\t"
+        "lds  %B[k], %[lim]+15\n\t"
+        "clr  %[z]\n\t"
+        "mul  %C[x], %A[k]\n\t"
+        "movw %A[R], r0\n\t"
+        "mul  %D[x], %B[k]\n\t"
+        "movw %C[R], r0\n\t"
+        "mul  %D[x], %A[k]\n\t"
+        "add  %B[R], r0\n\t"
+        "adc  %C[R], r1\n\t"
+        "adc  %D[R], %[z]\n\t"
+        "mul  %C[x], %B[k]\n\t"
+        "add  %B[R], r0\n\t"
+        "adc  %C[R], r1\n\t"
+        "adc  %D[R], %[z]\n\t"
+        "sbrs %D[x], 7\n\t"
+        "rjmp 4f\n\t"
+        "sub  %C[R], %A[k]\n\t"
+        "sbc  %D[R], %B[k]\n"
+        "4:\n\t"
+        "sbrs %B[k], 7\n\t"
+        "rjmp 5f\n\t"
+        "sub  %C[R], %C[x]\n\t"
+        "sbc  %D[R], %D[x]\n"
+        "5:\n\t"  // x = dl per_m
+        "lds  %A[k], %[lim]+16\n\t"
+        "lds  %B[k], %[lim]+17\n\t"
+        "mul  %A[d], %A[k]\n\t"
+        "movw %A[x], r0\n\t"
+        "mul  %B[d], %B[k]\n\t"
+        "movw %C[x], r0\n\t"
+        "mul  %B[d], %A[k]\n\t"
+        "add  %B[x], r0\n\t"
+        "adc  %C[x], r1\n\t"
+        "adc  %D[x], %[z]\n\t"
+        "mul  %A[d], %B[k]\n\t"
+        "add  %B[x], r0\n\t"
+        "adc  %C[x], r1\n\t"
+        "adc  %D[x], %[z]\n\t"
+        "clr  r1\n\t"
+        "sbrs %B[d], 7\n\t"
+        "rjmp 6f\n\t"
+        "sub  %C[x], %A[k]\n\t"
+        "sbc  %D[x], %B[k]\n"
+        "6:\n\t"
+        "sbrs %B[k], 7\n\t"
+        "rjmp 7f\n\t"
+        "sub  %C[x], %A[d]\n\t"
+        "sbc  %D[x], %B[d]\n"
+        "7:\n\t"  // R / 2 - x / 4 (arithmetic shifts)
+        "asr  %D[R]\n\t"
+        "ror  %C[R]\n\t"
+        "ror  %B[R]\n\t"
+        "ror  %A[R]\n\t"
+        "asr  %D[x]\n\t"
+        "ror  %C[x]\n\t"
+        "ror  %B[x]\n\t"
+        "ror  %A[x]\n\t"
+        "asr  %D[x]\n\t"
+        "ror  %C[x]\n\t"
+        "ror  %B[x]\n\t"
+        "ror  %A[x]\n\t"
+        "sub  %A[R], %A[x]\n\t"
+        "sbc  %B[R], %B[x]\n\t"
+        "sbc  %C[R], %C[x]\n\t"
+        "sbc  %D[R], %D[x]"
+        : [x] "+r"(x), [R] "=&r"(R), [k] "=&r"(k), [z] "=&r"(z), [w] "=&d"(w)
+        : [d] "r"(dl21), [lim] "i"(&g_lim)
+        : "r0");
+    return R;
+#else
     const int32_t x = tension.raw - L.pre;  // T, T_pre in [0, 128) N
     // x >> 14 fits 16 bits iff x's top three bits agree: (top byte + 0x20) mod 256 < 0x40
     const uint8_t top = static_cast<uint8_t>(static_cast<uint32_t>(x) >> 24);
@@ -51,6 +166,7 @@ __attribute__((always_inline)) inline int32_t target_of(const Limits& L, Force t
         t10 = static_cast<int16_t>(sar32<24 - 10>(x));
     }
     return sar32<1>(mul_ss16(t10, L.per_n)) - sar32<2>(mul_ss16(dl21, L.per_m));
+#endif
 }
 
 // One motor: move towards its target within the speed and acceleration limits; twin: a motor
