@@ -77,6 +77,69 @@ inline void grid(int32_t theta_raw, int32_t half, int16_t& idx, int16_t& fr) {
     fr = static_cast<int16_t>(sar32<SH - 15>(p & ((int32_t{1} << SH) - 1)));
 }
 
+// grid() of an angle and of its negation (sat_neg32), for the mirrored tendons. On the AVR, for
+// 1 <= half <= 127 (a whole grid within the top byte's range), one asm block: the top byte against
+// +-half, the fraction from bytes 1..2; a negation that overflows (INT32_MIN) is INT32_MAX's end.
+inline void grid_pm(int32_t theta_raw, int32_t half, int16_t& i, int16_t& f, int16_t& j, int16_t& g) {
+#if defined(__AVR__)
+    if (28 - gen::kDlShift == 24 && half >= 1 && half <= 127) {
+        const uint8_t h = static_cast<uint8_t>(half);
+        uint8_t ib, jb, t;
+        uint16_t fw, gw;
+        uint32_t y;
+// (X: the angle's operand; I, F: the index byte and fraction; t: scratch)
+#define WRIST_GRID(X, I, F)                 \
+    "mov  %[t], %[h]\n\t"                  \
+    "neg  %[t]\n\t"                        \
+    "cp   %D[" X "], %[h]\n\t"             \
+    "brge 1f\n\t"                          \
+    "cp   %D[" X "], %[t]\n\t"             \
+    "brlt 2f\n\t"                          \
+    "mov  %[" I "], %D[" X "]\n\t"         \
+    "add  %[" I "], %[h]\n\t"              \
+    "mov  %A[" F "], %B[" X "]\n\t"        \
+    "mov  %B[" F "], %C[" X "]\n\t"        \
+    "lsr  %B[" F "]\n\t"                   \
+    "ror  %A[" F "]\n\t"                   \
+    "rjmp 3f\n"                             \
+    "1:\n\t"                               \
+    "mov  %[" I "], %[h]\n\t"              \
+    "lsl  %[" I "]\n\t"                    \
+    "dec  %[" I "]\n\t"                    \
+    "clr  %A[" F "]\n\t"                   \
+    "dec  %A[" F "]\n\t"                   \
+    "mov  %B[" F "], %A[" F "]\n\t"        \
+    "lsr  %B[" F "]\n\t"                   \
+    "rjmp 3f\n"                             \
+    "2:\n\t"                               \
+    "clr  %[" I "]\n\t"                    \
+    "clr  %A[" F "]\n\t"                   \
+    "clr  %B[" F "]\n"                      \
+    "3:"
+        __asm__(WRIST_GRID("x", "i", "f") "\n\t"
+                "clr  %A[y]\n\t"
+                "clr  %B[y]\n\t"
+                "clr  %C[y]\n\t"
+                "clr  %D[y]\n\t"
+                "sub  %A[y], %A[x]\n\t"
+                "sbc  %B[y], %B[x]\n\t"
+                "sbc  %C[y], %C[x]\n\t"
+                "sbc  %D[y], %D[x]\n\t"
+                "brvs 1f\n\t" WRIST_GRID("y", "j", "g")
+                : [i] "=&r"(ib), [f] "=&r"(fw), [j] "=&r"(jb), [g] "=&r"(gw), [y] "=&r"(y), [t] "=&r"(t)
+                : [x] "r"(theta_raw), [h] "r"(h));
+#undef WRIST_GRID
+        i = static_cast<int16_t>(ib);
+        f = static_cast<int16_t>(fw);
+        j = static_cast<int16_t>(jb);
+        g = static_cast<int16_t>(gw);
+        return;
+    }
+#endif
+    grid(theta_raw, half, i, f);
+    grid(sat_neg32(theta_raw), half, j, g);
+}
+
 inline int32_t lerp36(int16_t a, int16_t b, int16_t fr) {
     // a 2^15 + (b - a) fr: Q(21+15) in int32 (|a| < 2^15, |b - a| fr < 2^30 for smooth tables)
     // (a 2^16 is register moves; the product is one 16x16 multiply)
@@ -240,15 +303,13 @@ WRIST_TIMED inline void tendon_dl21(Angle theta_u, Angle theta_f, const Tables& 
     const int32_t half = static_cast<int32_t>(t.dl_half);
     const int16_t n = static_cast<int16_t>(2 * t.dl_half + 1);
     int16_t iu, fu, ju, gu, jf, ff, kf, hf;
-    detail::grid(theta_u.raw, half, iu, fu);
-    detail::grid(sat_neg32(theta_u.raw), half, ju, gu);
+    detail::grid_pm(theta_u.raw, half, iu, fu, ju, gu);
     if (theta_f.raw == 0) {  // no flexion (one-axis runs): +f and -f are the same grid column
         out[0] = out[1] = detail::linear21_u(t.dl, n, ju, gu, static_cast<int16_t>(half));
         out[2] = out[3] = detail::linear21_u(t.dl, n, iu, fu, static_cast<int16_t>(half));
         return;
     }
-    detail::grid(theta_f.raw, half, jf, ff);
-    detail::grid(sat_neg32(theta_f.raw), half, kf, hf);
+    detail::grid_pm(theta_f.raw, half, jf, ff, kf, hf);
     out[0] = detail::bilinear21(t.dl, n, ju, gu, kf, hf);  // tendon 1 (225 deg): (-u, -f)
     out[1] = detail::bilinear21(t.dl, n, ju, gu, jf, ff);  // tendon 2 (135 deg): (-u, +f)
     out[2] = detail::bilinear21(t.dl, n, iu, fu, kf, hf);  // tendon 4 (315 deg): (+u, -f)
