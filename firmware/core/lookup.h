@@ -77,17 +77,8 @@ inline void grid(int32_t theta_raw, int32_t half, int16_t& idx, int16_t& fr) {
     fr = static_cast<int16_t>(sar32<SH - 15>(p & ((int32_t{1} << SH) - 1)));
 }
 
-// grid() of an angle and of its negation (sat_neg32), for the mirrored tendons. On the AVR, for
-// 1 <= half <= 127 (a whole grid within the top byte's range), one asm block: the top byte against
-// +-half, the fraction from bytes 1..2; a negation that overflows (INT32_MIN) is INT32_MAX's end.
-inline void grid_pm(int32_t theta_raw, int32_t half, int16_t& i, int16_t& f, int16_t& j, int16_t& g) {
 #if defined(__AVR__)
-    if (28 - gen::kDlShift == 24 && half >= 1 && half <= 127) {
-        const uint8_t h = static_cast<uint8_t>(half);
-        uint8_t ib, jb, t;
-        uint16_t fw, gw;
-        uint32_t y;
-// (X: the angle's operand; I, F: the index byte and fraction; t: scratch)
+// grid() for 1 <= h <= 127 of the angle operand X into the index byte I and the fraction F (t: scratch)
 #define WRIST_GRID(X, I, F)                 \
     "mov  %[t], %[h]\n\t"                  \
     "neg  %[t]\n\t"                        \
@@ -116,29 +107,29 @@ inline void grid_pm(int32_t theta_raw, int32_t half, int16_t& i, int16_t& f, int
     "clr  %A[" F "]\n\t"                   \
     "clr  %B[" F "]\n"                      \
     "3:"
-        __asm__(WRIST_GRID("x", "i", "f") "\n\t"
-                "clr  %A[y]\n\t"
-                "clr  %B[y]\n\t"
-                "clr  %C[y]\n\t"
-                "clr  %D[y]\n\t"
-                "sub  %A[y], %A[x]\n\t"
-                "sbc  %B[y], %B[x]\n\t"
-                "sbc  %C[y], %C[x]\n\t"
-                "sbc  %D[y], %D[x]\n\t"
-                "brvs 1f\n\t" WRIST_GRID("y", "j", "g")
-                : [i] "=&r"(ib), [f] "=&r"(fw), [j] "=&r"(jb), [g] "=&r"(gw), [y] "=&r"(y), [t] "=&r"(t)
-                : [x] "r"(theta_raw), [h] "r"(h));
-#undef WRIST_GRID
-        i = static_cast<int16_t>(ib);
-        f = static_cast<int16_t>(fw);
-        j = static_cast<int16_t>(jb);
-        g = static_cast<int16_t>(gw);
-        return;
-    }
-#endif
-    grid(theta_raw, half, i, f);
-    grid(sat_neg32(theta_raw), half, j, g);
+
+// grid() of an angle and of its negation (sat_neg32) for 1 <= h <= 127 (a whole grid within the
+// top byte's range): the top byte against +-h, the fraction from bytes 1..2; a negation that
+// overflows (INT32_MIN) is INT32_MAX's end.
+__attribute__((always_inline)) inline void grid_pm_avr(int32_t theta_raw, uint8_t h, uint8_t& i, uint16_t& f,
+                                                       uint8_t& j, uint16_t& g) {
+    static_assert(28 - gen::kDlShift == 24, "a grid cell is the angle's top byte");
+    uint8_t t;
+    uint32_t y;
+    __asm__(WRIST_GRID("x", "i", "f") "\n\t"
+            "clr  %A[y]\n\t"
+            "clr  %B[y]\n\t"
+            "clr  %C[y]\n\t"
+            "clr  %D[y]\n\t"
+            "sub  %A[y], %A[x]\n\t"
+            "sbc  %B[y], %B[x]\n\t"
+            "sbc  %C[y], %C[x]\n\t"
+            "sbc  %D[y], %D[x]\n\t"
+            "brvs 1f\n\t" WRIST_GRID("y", "j", "g")
+            : [i] "=&r"(i), [f] "=&r"(f), [j] "=&r"(j), [g] "=&r"(g), [y] "=&r"(y), [t] "=&r"(t)
+            : [x] "r"(theta_raw), [h] "r"(h));
 }
+#endif
 
 inline int32_t lerp36(int16_t a, int16_t b, int16_t fr) {
     // a 2^15 + (b - a) fr: Q(21+15) in int32 (|a| < 2^15, |b - a| fr < 2^30 for smooth tables)
@@ -295,25 +286,157 @@ inline int16_t linear21_u(const int16_t* tab, int16_t n, int16_t iu, int16_t fu,
     return lerp21_rows(tab + static_cast<int16_t>(iu * n + jf), static_cast<uint16_t>(2 * n - 1), fu);
 }
 
+#if defined(__AVR__)
+// The four bilinear lookups of tendon_dl21 (half in [1, 127]) as one asm block: the grid
+// coordinates through a scratch in RAM (lds: fewer registers held), a lookup's flash words by
+// lpm Z+ and its three lerps in place, WRIST_LERP15_ACC's arithmetic (the same values).
+struct DlGrid {
+    uint8_t iu, ju, jf, kf;
+    uint16_t fu, gu, ff, hf;
+};
+// (a template's static member: one definition from a header. Not reentrant: tendon_dl21's one
+// caller on the AVR is the control tick, in the main loop.)
+template <int N>
+struct DlScratch {
+    static DlGrid g;
+};
+template <int N>
+DlGrid DlScratch<N>::g;
+
+// A += round((B - A) F / 2^15), B clobbered (it holds B - A). Scratch: q (16 bits), p1; z = 0.
+#define WRIST_LERP15_IN(A, B, F)           \
+    "sub  %A[" B "], %A[" A "]\n\t"          \
+    "sbc  %B[" B "], %B[" A "]\n\t"          \
+    "mul  %A[" B "], %A[" F "]\n\t"          \
+    "mov  %[p1], r1\n\t"                    \
+    "mul  %B[" B "], %B[" F "]\n\t"          \
+    "movw %A[q], r0\n\t"                    \
+    "mul  %A[" B "], %B[" F "]\n\t"          \
+    "add  %[p1], r0\n\t"                    \
+    "adc  %A[q], r1\n\t"                    \
+    "adc  %B[q], %[z]\n\t"                  \
+    "mul  %B[" B "], %A[" F "]\n\t"          \
+    "add  %[p1], r0\n\t"                    \
+    "adc  %A[q], r1\n\t"                    \
+    "adc  %B[q], %[z]\n\t"                  \
+    "sbrs %B[" B "], 7\n\t"                 \
+    "rjmp 1f\n\t"                           \
+    "sub  %A[q], %A[" F "]\n\t"             \
+    "sbc  %B[q], %B[" F "]\n"                \
+    "1:\n\t"                                \
+    "lsl  %[p1]\n\t"                        \
+    "rol  %A[q]\n\t"                        \
+    "rol  %B[q]\n\t"                        \
+    "lsl  %[p1]\n\t"                        \
+    "adc  %A[q], %[z]\n\t"                  \
+    "adc  %B[q], %[z]\n\t"                  \
+    "add  %A[" A "], %A[q]\n\t"             \
+    "adc  %B[" A "], %B[q]\n\t"
+
+// One tendon: the cell at (row, col) of the scratch's bytes R, C, its fractions at FU, FF; out by X+.
+#define WRIST_DL_ONE(R, C, FU, FF)                  \
+    "lds  %[t], %[g]+" R "\n\t"                      \
+    "mul  %[t], %[n]\n\t"                           \
+    "lds  %[t], %[g]+" C "\n\t"                      \
+    "add  r0, %[t]\n\t"                             \
+    "adc  r1, %[z]\n\t"                             \
+    "lsl  r0\n\t"                                   \
+    "rol  r1\n\t"                                   \
+    "add  r0, %A[tab]\n\t"                          \
+    "adc  r1, %B[tab]\n\t"                          \
+    "movw r30, r0\n\t"                              \
+    "lpm  %A[a0], Z+\n\t"                           \
+    "lpm  %B[a0], Z+\n\t"                           \
+    "lpm  %A[c0], Z+\n\t"                           \
+    "lpm  %B[c0], Z+\n\t"                           \
+    "add  r30, %A[m]\n\t"                           \
+    "adc  r31, %B[m]\n\t"                           \
+    "lpm  %A[b], Z+\n\t"                            \
+    "lpm  %B[b], Z+\n\t"                            \
+    "lds  %A[f], %[g]+" FU "\n\t"                    \
+    "lds  %B[f], %[g]+" FU "+1\n\t"                  \
+    WRIST_LERP15_IN("a0", "b", "f")                  \
+    "lpm  %A[b], Z+\n\t"                            \
+    "lpm  %B[b], Z\n\t"                             \
+    WRIST_LERP15_IN("c0", "b", "f")                  \
+    "lds  %A[f], %[g]+" FF "\n\t"                    \
+    "lds  %B[f], %[g]+" FF "+1\n\t"                  \
+    WRIST_LERP15_IN("a0", "c0", "f")                 \
+    "st   X+, %A[a0]\n\t"                           \
+    "st   X+, %B[a0]\n\t"
+
+static_assert(sizeof(DlGrid) == 12, "the scratch's offsets below");
+// (the scratch's iu, ju, fu, gu set)
+__attribute__((always_inline)) inline void dl4_avr(int32_t theta_f, const Tables& t, int16_t out[4]) {
+    DlGrid& g = DlScratch<0>::g;
+    grid_pm_avr(theta_f, static_cast<uint8_t>(t.dl_half), g.jf, g.ff, g.kf, g.hf);
+    const uint8_t n = static_cast<uint8_t>(2 * t.dl_half + 1);
+    const uint16_t m = static_cast<uint16_t>(2 * n - 4);  // from tab[r + 2] to tab[r + n]
+    int16_t a0, c0, b, q, f;
+    uint8_t tt, p1, z;
+    int16_t* o = out;
+    // offsets: iu 0, ju 1, jf 2, kf 3, fu 4, gu 6, ff 8, hf 10
+    __asm__ volatile(
+        "clr  %[z]\n\t"
+        WRIST_DL_ONE("1", "3", "6", "10")  // tendon 1 (225 deg): (-u, -f)
+        WRIST_DL_ONE("1", "2", "6", "8")   // tendon 2 (135 deg): (-u, +f)
+        WRIST_DL_ONE("0", "3", "4", "10")  // tendon 4 (315 deg): (+u, -f)
+        WRIST_DL_ONE("0", "2", "4", "8")   // tendon 5 (45 deg): (+u, +f)
+        "clr  r1"
+        : [a0] "=&r"(a0), [c0] "=&r"(c0), [b] "=&r"(b), [q] "=&r"(q), [f] "=&r"(f), [t] "=&r"(tt), [p1] "=&r"(p1),
+          [z] "=&r"(z), "+x"(o)
+        : [n] "r"(n), [m] "r"(m), [tab] "r"(t.dl), [g] "i"(&g)
+        : "r0", "r30", "r31", "memory");
+}
+#undef WRIST_DL_ONE
+#undef WRIST_LERP15_IN
+#endif
+
+}  // namespace detail
+
+namespace detail {
+// tendon_dl21 in portable C++ (on the AVR for a grid beyond its assembly's range, out of line).
+#if defined(__AVR__)
+__attribute__((noinline))
+#endif
+inline void tendon_dl21_c(Angle theta_u, Angle theta_f, const Tables& t, int16_t out[4]) {
+    const int32_t half = static_cast<int32_t>(t.dl_half);
+    const int16_t n = static_cast<int16_t>(2 * t.dl_half + 1);
+    int16_t iu, fu, ju, gu, jf, ff, kf, hf;
+    grid(theta_u.raw, half, iu, fu);
+    grid(sat_neg32(theta_u.raw), half, ju, gu);
+    if (theta_f.raw == 0) {  // no flexion (one-axis runs): +f and -f are the same grid column
+        out[0] = out[1] = linear21_u(t.dl, n, ju, gu, static_cast<int16_t>(half));
+        out[2] = out[3] = linear21_u(t.dl, n, iu, fu, static_cast<int16_t>(half));
+        return;
+    }
+    grid(theta_f.raw, half, jf, ff);
+    grid(sat_neg32(theta_f.raw), half, kf, hf);
+    out[0] = bilinear21(t.dl, n, ju, gu, kf, hf);  // tendon 1 (225 deg): (-u, -f)
+    out[1] = bilinear21(t.dl, n, ju, gu, jf, ff);  // tendon 2 (135 deg): (-u, +f)
+    out[2] = bilinear21(t.dl, n, iu, fu, kf, hf);  // tendon 4 (315 deg): (+u, -f)
+    out[3] = bilinear21(t.dl, n, iu, fu, jf, ff);  // tendon 5 (45 deg): (+u, +f)
+}
 }  // namespace detail
 
 // Path-length change of the tendons 1, 2, 4, 5 in the table's units, m * 2^21 (LSB 0.48 um,
 // 0.04 motor microsteps), every product a 16 x 16 one.
 WRIST_TIMED inline void tendon_dl21(Angle theta_u, Angle theta_f, const Tables& t, int16_t out[4]) {
-    const int32_t half = static_cast<int32_t>(t.dl_half);
-    const int16_t n = static_cast<int16_t>(2 * t.dl_half + 1);
-    int16_t iu, fu, ju, gu, jf, ff, kf, hf;
-    detail::grid_pm(theta_u.raw, half, iu, fu, ju, gu);
-    if (theta_f.raw == 0) {  // no flexion (one-axis runs): +f and -f are the same grid column
-        out[0] = out[1] = detail::linear21_u(t.dl, n, ju, gu, static_cast<int16_t>(half));
-        out[2] = out[3] = detail::linear21_u(t.dl, n, iu, fu, static_cast<int16_t>(half));
+#if defined(__AVR__)
+    if (t.dl_half >= 1 && t.dl_half <= 127) {  // the same values in assembly
+        detail::DlGrid& g = detail::DlScratch<0>::g;
+        detail::grid_pm_avr(theta_u.raw, static_cast<uint8_t>(t.dl_half), g.iu, g.fu, g.ju, g.gu);
+        if (theta_f.raw == 0) {
+            const int16_t n = static_cast<int16_t>(2 * t.dl_half + 1);
+            out[0] = out[1] = detail::linear21_u(t.dl, n, g.ju, static_cast<int16_t>(g.gu), t.dl_half);
+            out[2] = out[3] = detail::linear21_u(t.dl, n, g.iu, static_cast<int16_t>(g.fu), t.dl_half);
+        } else {
+            detail::dl4_avr(theta_f.raw, t, out);
+        }
         return;
     }
-    detail::grid_pm(theta_f.raw, half, jf, ff, kf, hf);
-    out[0] = detail::bilinear21(t.dl, n, ju, gu, kf, hf);  // tendon 1 (225 deg): (-u, -f)
-    out[1] = detail::bilinear21(t.dl, n, ju, gu, jf, ff);  // tendon 2 (135 deg): (-u, +f)
-    out[2] = detail::bilinear21(t.dl, n, iu, fu, kf, hf);  // tendon 4 (315 deg): (+u, -f)
-    out[3] = detail::bilinear21(t.dl, n, iu, fu, jf, ff);  // tendon 5 (45 deg): (+u, +f)
+#endif
+    detail::tendon_dl21_c(theta_u, theta_f, t, out);
 }
 
 // The same as lengths (Q3_28): for tests and telemetry.
