@@ -388,6 +388,51 @@ __attribute__((always_inline)) inline void dl4_avr(int32_t theta_f, const Tables
         : [n] "r"(n), [m] "r"(m), [tab] "r"(t.dl), [g] "i"(&g)
         : "r0", "r30", "r31", "memory");
 }
+
+// One-axis runs (no flexion): two linear lookups along u in the column half, each for two tendons.
+#define WRIST_DL_U(R, FU)                           \
+    "lds  %[t], %[g]+" R "\n\t"                      \
+    "mul  %[t], %[n]\n\t"                           \
+    "add  r0, %[h]\n\t"                             \
+    "adc  r1, %[z]\n\t"                             \
+    "lsl  r0\n\t"                                   \
+    "rol  r1\n\t"                                   \
+    "add  r0, %A[tab]\n\t"                          \
+    "adc  r1, %B[tab]\n\t"                          \
+    "movw r30, r0\n\t"                              \
+    "lpm  %A[a0], Z+\n\t"                           \
+    "lpm  %B[a0], Z\n\t"                            \
+    "add  r30, %A[m]\n\t"                           \
+    "adc  r31, %B[m]\n\t"                           \
+    "lpm  %A[b], Z+\n\t"                            \
+    "lpm  %B[b], Z\n\t"                             \
+    "lds  %A[f], %[g]+" FU "\n\t"                    \
+    "lds  %B[f], %[g]+" FU "+1\n\t"                  \
+    WRIST_LERP15_IN("a0", "b", "f")                  \
+    "st   X+, %A[a0]\n\t"                           \
+    "st   X+, %B[a0]\n\t"                           \
+    "st   X+, %A[a0]\n\t"                           \
+    "st   X+, %B[a0]\n\t"
+
+// (the scratch's iu, ju, fu, gu set)
+__attribute__((always_inline)) inline void dl2_avr(const Tables& t, int16_t out[4]) {
+    const uint8_t h = static_cast<uint8_t>(t.dl_half);
+    const uint8_t n = static_cast<uint8_t>(2 * h + 1);
+    const uint16_t m = static_cast<uint16_t>(2 * n - 1);  // from tab[r]'s second byte to tab[r + n]
+    int16_t a0, b, q, f;
+    uint8_t tt, p1, z;
+    int16_t* o = out;
+    __asm__ volatile(
+        "clr  %[z]\n\t"
+        WRIST_DL_U("1", "6")  // tendons 1, 2: -u
+        WRIST_DL_U("0", "4")  // tendons 4, 5: +u
+        "clr  r1"
+        : [a0] "=&r"(a0), [b] "=&r"(b), [q] "=&r"(q), [f] "=&r"(f), [t] "=&r"(tt), [p1] "=&r"(p1), [z] "=&r"(z),
+          "+x"(o)
+        : [n] "r"(n), [h] "r"(h), [m] "r"(m), [tab] "r"(t.dl), [g] "i"(&DlScratch<0>::g)
+        : "r0", "r30", "r31", "memory");
+}
+#undef WRIST_DL_U
 #undef WRIST_DL_ONE
 #undef WRIST_LERP15_IN
 #endif
@@ -426,10 +471,8 @@ WRIST_TIMED inline void tendon_dl21(Angle theta_u, Angle theta_f, const Tables& 
     if (t.dl_half >= 1 && t.dl_half <= 127) {  // the same values in assembly
         detail::DlGrid& g = detail::DlScratch<0>::g;
         detail::grid_pm_avr(theta_u.raw, static_cast<uint8_t>(t.dl_half), g.iu, g.fu, g.ju, g.gu);
-        if (theta_f.raw == 0) {
-            const int16_t n = static_cast<int16_t>(2 * t.dl_half + 1);
-            out[0] = out[1] = detail::linear21_u(t.dl, n, g.ju, static_cast<int16_t>(g.gu), t.dl_half);
-            out[2] = out[3] = detail::linear21_u(t.dl, n, g.iu, static_cast<int16_t>(g.fu), t.dl_half);
+        if (theta_f.raw == 0) {  // no flexion (one-axis runs): +f and -f are the same grid column
+            detail::dl2_avr(t, out);
         } else {
             detail::dl4_avr(theta_f.raw, t, out);
         }
