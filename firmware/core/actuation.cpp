@@ -169,11 +169,12 @@ __attribute__((always_inline)) inline int32_t target_of(const Limits& L, Force t
 #endif
 }
 
-// One motor: move towards its target within the speed and acceleration limits; twin: a motor
-// to be left in the same state (or nullptr). The braking test (already too fast to stop within
+// One motor: move towards its target within the speed and acceleration limits; twin (only if
+// MaybeTwin): leave the next motor of the array (&s + 1) in the same state. The braking test (already too fast to stop within
 // the distance left, v^2 >= 2 a |d|) in Q8.8, so that both products are 16x16 -> 32 bits.
+template <bool MaybeTwin>
 __attribute__((always_inline)) inline uint8_t motor_step(const Limits& L, Force tension, int16_t dl21, MotorState& s,
-                                                         int32_t& steps, MotorState* twin) {
+                                                         int32_t& steps, bool twin) {
     const int32_t target = target_of(L, tension, dl21);
 #if defined(__AVR__)
     // The C below, in registers: d = target - pos (saturating); V = vel; S, Q scratch; F the flags
@@ -388,11 +389,20 @@ __attribute__((always_inline)) inline uint8_t motor_step(const Limits& L, Force 
         "movw %A[r], %A[Q]\n\t"
         "movw %C[r], %C[Q]\n\t"
         "set\n\tbld  %[F], %[spd]\n"
-        "12:\n\t"  // vel = v; pos += v (saturating)
+        "12:\n\t"  // vel = v; pos += v (saturating); the same into the twin (the next state)
         "std  Z+4, %A[r]\n\t"
         "std  Z+5, %B[r]\n\t"
         "std  Z+6, %C[r]\n\t"
         "std  Z+7, %D[r]\n\t"
+        ".if %[mt]\n\t"
+        "tst  %[tw]\n\t"
+        "breq 14f\n\t"
+        "std  Z+12, %A[r]\n\t"
+        "std  Z+13, %B[r]\n\t"
+        "std  Z+14, %C[r]\n\t"
+        "std  Z+15, %D[r]\n"
+        "14:\n\t"
+        ".endif\n\t"
         "ld   %A[S], Z\n\t"
         "ldd  %B[S], Z+1\n\t"
         "ldd  %C[S], Z+2\n\t"
@@ -404,15 +414,21 @@ __attribute__((always_inline)) inline uint8_t motor_step(const Limits& L, Force 
         "st   Z, %A[r]\n\t"
         "std  Z+1, %B[r]\n\t"
         "std  Z+2, %C[r]\n\t"
-        "std  Z+3, %D[r]"
+        "std  Z+3, %D[r]\n\t"
+        ".if %[mt]\n\t"
+        "tst  %[tw]\n\t"
+        "breq 15f\n\t"
+        "std  Z+8, %A[r]\n\t"
+        "std  Z+9, %B[r]\n\t"
+        "std  Z+10, %C[r]\n\t"
+        "std  Z+11, %D[r]\n"
+        "15:\n\t"
+        ".endif"
         : [r] "+r"(r), [V] "=&r"(V), [S] "=&r"(S), [Q] "=&r"(Q), [F] "=&r"(F)
-        : "z"(&s), [lim] "i"(&g_lim), [acc] "n"(3), [spd] "n"(2)
+        : "z"(&s), [tw] "r"(static_cast<uint8_t>(twin)), [mt] "n"(MaybeTwin ? 1 : 0), [lim] "i"(&g_lim), [acc] "n"(3), [spd] "n"(2)
         : "r0", "memory");
+    static_assert(sizeof(MotorState) == 8, "the twin at Z+8");
     steps = rshr32<16>(r);
-    if (twin) {
-        twin->pos = Steps{r};
-        twin->vel = s.vel;
-    }
     return F;
 #else
     uint8_t flags = 0;
@@ -463,7 +479,7 @@ __attribute__((always_inline)) inline uint8_t motor_step(const Limits& L, Force 
     const int32_t pos = sat_add32(pos0, v);
     s.pos = Steps{pos};
     steps = rshr32<16>(pos);
-    if (twin) *twin = s;
+    if (MaybeTwin && twin) (&s)[1] = s;
     return flags;
 #endif
 }
@@ -473,11 +489,11 @@ __attribute__((always_inline)) inline uint8_t motor_step(const Limits& L, Force 
 __attribute__((always_inline)) inline uint8_t motor_pair(const Limits& L, const Force* tension, const int16_t* dl,
                                                          MotorState* m, int32_t* steps, bool one) {
     const bool same = one && m[1].pos == m[0].pos && m[1].vel == m[0].vel;
-    uint8_t flags = motor_step(L, tension[0], dl[0], m[0], steps[0], same ? &m[1] : nullptr);
+    uint8_t flags = motor_step<true>(L, tension[0], dl[0], m[0], steps[0], same);
     if (same) {
         steps[1] = steps[0];  // and the same flags
     } else {
-        flags = static_cast<uint8_t>(flags | motor_step(L, tension[1], dl[1], m[1], steps[1], nullptr));
+        flags = static_cast<uint8_t>(flags | motor_step<false>(L, tension[1], dl[1], m[1], steps[1], false));
     }
     return flags;
 }
