@@ -23,8 +23,8 @@ __attribute__((always_inline)) inline int16_t q88_sat(uint32_t u) {
     return static_cast<int16_t>(static_cast<uint16_t>(u >> 8));
 }
 
-// The per-tick constants of the four motors (one struct: small offsets from one pointer; the
-// AVR's limiter reads a8, amax, vmax in this order).
+// The per-tick constants of the four motors, from the params. On the AVR a static that the
+// assembly below reads by its address (lds: no pointer register held), at these offsets.
 struct Limits {
     int16_t a8;          // the acceleration limit in Q8.8, clamped to [1, 32767]
     int32_t amax, vmax;  // >= 0 (positive in the config)
@@ -45,7 +45,8 @@ __attribute__((always_inline)) inline int32_t target_of(const Limits& L, Force t
     static_assert(10 + 7 - 16 == 1 && gen::kDlFracBits - 3 - 16 == 2, "the product shifts below");
 #if defined(__AVR__)
     // The C below: x = T - T_pre; t10 (x's bytes 2, 3 after two bits left, or the saturated end) times
-    // per_n into R, dl times per_m into x, R / 2 - x / 4. (per_n, per_m: lds of the struct's words.)
+    // per_n into R, dl times per_m into x, R / 2 - x / 4 (signed products: unsigned byte products
+    // and the sign corrections of mul_ss16).
     int32_t x = tension.raw, R;
     int16_t k;
     uint8_t z, w;
