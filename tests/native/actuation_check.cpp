@@ -4,16 +4,10 @@
 // both and the pinned one. (The AVR's limiter, spool targets and grid are assembly.)
 #include <stdint.h>
 #include "actuation.h"
-#ifdef __AVR__
-#include <avr/io.h>
-static void put(uint8_t c) { while (!(UCSR0A & _BV(UDRE0))) {} UDR0 = c; }
-#else
-#include <stdio.h>
-static void put(uint8_t c) { putchar(c); }
-#endif
+#include "check_io.h"
 using namespace wrist;
-static uint32_t g_rng = 987654321u;
-static uint32_t rnd() { g_rng = g_rng * 1664525u + 1013904223u; return g_rng; }
+static CheckLcg g_rng{987654321u};
+static uint32_t rnd() { return g_rng.next(); }
 static uint32_t g_acc = 0;
 static void mix(int32_t v) { g_acc = ((g_acc << 5) | (g_acc >> 27)) ^ static_cast<uint32_t>(v); }
 static int32_t pick(int32_t scale) {  // mostly in range, sometimes extreme
@@ -26,11 +20,8 @@ static int32_t pick(int32_t scale) {  // mostly in range, sometimes extreme
         default: return static_cast<int32_t>(rnd() % static_cast<uint32_t>(2 * scale + 1)) - scale;
     }
 }
-static void hex(uint32_t v) { for (int i = 28; i >= 0; i -= 4) put("0123456789abcdef"[(v >> i) & 15u]); put('\n'); }
 int main() {
-#ifdef __AVR__
-    UCSR0B = _BV(TXEN0);
-#endif
+    check_begin();
     gen::Params p = gen::kDefaultParams;
     Tables t = default_tables();
     MotorState m[kMotors];
@@ -51,9 +42,7 @@ int main() {
         mix(f);
         for (int i = 0; i < 4; ++i) { mix(ten[i].raw); mix(st[i]); mix(m[i].pos.raw); mix(m[i].vel.raw); }
     }
-    hex(g_acc);
-#ifdef __AVR__
-    __asm__ volatile("cli\n\tsleep");
-#endif
+    check_hex32_line(g_acc);
+    check_end();
     return 0;
 }
