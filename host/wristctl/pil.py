@@ -380,8 +380,10 @@ def bench_controller(elf: Path | str | None = None, hold_s: float = 0.6, camera:
         while time.monotonic() < deadline:
             c.ping()
             time.sleep(0.05)
-        s = p.summary()
+        # disarmed before the figures are read: a loaded host slow to read them must not leave the
+        # device running out of targets (target_underrun); a few ms disarmed change no maximum
         c.command("disarm")
+        s = p.summary()
     return {"before": before, "armed": s}
 
 
