@@ -8,6 +8,9 @@
  *   - every STEP edge against the edge the firmware planned (trace marker, firmware/avr/trace.h),
  *   - STEP high/low times and DIR setup against the DM542's limits (violations counted),
  *   - cycles per control tick and per planning pass (trace markers, minus interrupt time),
+ *   - how late in its own 1 ms period each tick's work began and ended (the latest of each: an
+ *     end at or after two periods is the firmware's tick overrun, so the largest end is the
+ *     margin a run left),
  *   - cycles per interrupt (simavr's "running" IRQ of each vector, entry to reti),
  *   - CPU load (cycles not asleep), RAM use at the deepest stack (the firmware paints the
  *     stack with 0xC5 at boot; read back at exit).
@@ -168,6 +171,11 @@ static uint64_t g_tick_begin, g_tick_isr0, g_plan_begin, g_plan_isr0;
 static int g_in_tick, g_in_plan;
 static stat_t g_tick, g_tick_wall, g_plan;
 static uint64_t g_ticks_late; /* ticks that ended in the next period (in time) */
+/* Tick work against the tick's own period (from the cycle its Timer2 period began): the latest
+   begin and end seen. An end at or after board::kPlanAhead periods (32,000 cycles) is an overrun:
+   tick_end_max_cycles is the margin the heaviest moment of a run left. */
+static uint64_t g_tick_period0, g_tick_begin_max, g_tick_end_max;
+static int g_tick_period_known;
 static uint64_t g_ticks, g_overruns, g_overrun_ticks, g_boot_mcusr = 0xFFFF, g_boots;
 static uint64_t g_idle_cycles;
 static uint64_t g_uart_in, g_uart_out;
@@ -404,6 +412,17 @@ static void on_marker(struct avr_irq_t *irq, uint32_t value, void *param) {
   }
   switch (code) {
     case T_TICK_BEGIN:
+      g_tick_period_known = 0;
+      if (g_clock_started && now >= g_clock0) {
+        /* the marker carries the tick's number (16 bits): its period is the latest one with it */
+        uint64_t n = (now - g_clock0) / TICK_CYCLES;
+        for (int k = 0; k < 64 && (uint16_t)n != val && n > 0; ++k) n--;
+        if ((uint16_t)n == val) {
+          g_tick_period0 = g_clock0 + n * TICK_CYCLES;
+          g_tick_period_known = 1;
+          if (now - g_tick_period0 > g_tick_begin_max) g_tick_begin_max = now - g_tick_period0;
+        }
+      }
       g_tick_begin = now;
       g_tick_isr0 = g_isr_cycles;
       g_in_tick = 1;
@@ -414,6 +433,7 @@ static void on_marker(struct avr_irq_t *irq, uint32_t value, void *param) {
         stat_add(&g_tick_wall, wall, 0);
         stat_add(&g_tick, wall - (g_isr_cycles - g_tick_isr0), 1);
         g_ticks++;
+        if (g_tick_period_known && now - g_tick_period0 > g_tick_end_max) g_tick_end_max = now - g_tick_period0;
       }
       g_in_tick = 0;
       break;
@@ -596,6 +616,7 @@ static void summary(FILE *f, const char *event) {
           "\"control_tick_wall_cycles_max\":%llu,\"control_ticks\":%llu,\"tick_overruns\":%llu,\"ticks_late\":%llu,",
           U(g_tick.n ? g_tick.min : 0), U(stat_median(&g_tick)), U(g_tick.max), U(g_tick_wall.max), U(g_ticks),
           U(g_overrun_ticks), U(g_ticks_late));
+  fprintf(f, "\"tick_begin_max_cycles\":%llu,\"tick_end_max_cycles\":%llu,", U(g_tick_begin_max), U(g_tick_end_max));
   fprintf(f, "\"stepper_plan_cycles_min\":%llu,\"stepper_plan_cycles_median\":%llu,\"stepper_plan_cycles_max\":%llu,",
           U(g_plan.n ? g_plan.min : 0), U(stat_median(&g_plan)), U(g_plan.max));
   fprintf(f, "\"step_isr_cycles_min\":%lld,\"step_isr_cycles_mean\":%.1f,\"step_isr_cycles_max\":%llu,\"step_isrs\":%llu,",
