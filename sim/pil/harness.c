@@ -8,9 +8,9 @@
  *   - every STEP edge against the edge the firmware planned (trace marker, firmware/avr/trace.h),
  *   - STEP high/low times and DIR setup against the DM542's limits (violations counted),
  *   - cycles per control tick and per planning pass (trace markers, minus interrupt time),
- *   - how late in its own 1 ms period each tick's work began and ended (the latest of each: an
+ *   - how late after its tick interrupt each tick's work began and ended (the latest of each: an
  *     end at or after two periods is the firmware's tick overrun, so the largest end is the
- *     margin a run left),
+ *     margin a run left), and tick interrupts lost (interrupts held off for over a period),
  *   - cycles per interrupt (simavr's "running" IRQ of each vector, entry to reti),
  *   - CPU load (cycles not asleep), RAM use at the deepest stack (the firmware paints the
  *     stack with 0xC5 at boot; read back at exit).
@@ -171,9 +171,12 @@ static uint64_t g_tick_begin, g_tick_isr0, g_plan_begin, g_plan_isr0;
 static int g_in_tick, g_in_plan;
 static stat_t g_tick, g_tick_wall, g_plan;
 static uint64_t g_ticks_late; /* ticks that ended in the next period (in time) */
-/* Tick work against the tick's own period (from the cycle its Timer2 period began): the latest
-   begin and end seen. An end at or after board::kPlanAhead periods (32,000 cycles) is an overrun:
-   tick_end_max_cycles is the margin the heaviest moment of a run left. */
+/* Tick work against its own period, from the tick interrupt that began it (the firmware's tick
+   count is the number of tick interrupts taken, as its overrun check counts): the latest begin
+   and end seen. An end at or after board::kPlanAhead periods (32,000 cycles) is an overrun:
+   tick_end_max_cycles is the margin the heaviest moment of a run left. A tick interrupt lost
+   (interrupts held off for more than a period) is counted apart. */
+static uint64_t g_tick_isr_at[64]; /* entry cycle of tick interrupt k at [k & 63] */
 static uint64_t g_tick_period0, g_tick_begin_max, g_tick_end_max;
 static int g_tick_period_known;
 static uint64_t g_ticks, g_overruns, g_overrun_ticks, g_boot_mcusr = 0xFFFF, g_boots;
@@ -379,6 +382,7 @@ static void on_vector(struct avr_irq_t *irq, uint32_t value, void *param) {
       v->start = avr->cycle;
       v->entries++;
       g_isr_depth++;
+      if ((intptr_t)param == V_TIMER2_COMPA) g_tick_isr_at[v->entries & 63] = avr->cycle;
     }
   } else if (v->running) {
     v->running = 0;
@@ -413,12 +417,12 @@ static void on_marker(struct avr_irq_t *irq, uint32_t value, void *param) {
   switch (code) {
     case T_TICK_BEGIN:
       g_tick_period_known = 0;
-      if (g_clock_started && now >= g_clock0) {
-        /* the marker carries the tick's number (16 bits): its period is the latest one with it */
-        uint64_t n = (now - g_clock0) / TICK_CYCLES;
-        for (int k = 0; k < 64 && (uint16_t)n != val && n > 0; ++k) n--;
-        if ((uint16_t)n == val) {
-          g_tick_period0 = g_clock0 + n * TICK_CYCLES;
+      {
+        /* the marker carries the tick count (16 bits): the interrupt that made it */
+        const uint64_t k = V[V_TIMER2_COMPA].entries;
+        const uint16_t back = (uint16_t)((uint16_t)k - val);
+        if (back < 64 && back < k) {
+          g_tick_period0 = g_tick_isr_at[(k - back) & 63];
           g_tick_period_known = 1;
           if (now - g_tick_period0 > g_tick_begin_max) g_tick_begin_max = now - g_tick_period0;
         }
@@ -616,7 +620,11 @@ static void summary(FILE *f, const char *event) {
           "\"control_tick_wall_cycles_max\":%llu,\"control_ticks\":%llu,\"tick_overruns\":%llu,\"ticks_late\":%llu,",
           U(g_tick.n ? g_tick.min : 0), U(stat_median(&g_tick)), U(g_tick.max), U(g_tick_wall.max), U(g_ticks),
           U(g_overrun_ticks), U(g_ticks_late));
-  fprintf(f, "\"tick_begin_max_cycles\":%llu,\"tick_end_max_cycles\":%llu,", U(g_tick_begin_max), U(g_tick_end_max));
+  /* periods begun (less a margin for the interrupt's latency) against tick interrupts taken */
+  const uint64_t periods = g_clock_started && avr->cycle > g_clock0 + 1000 ? (avr->cycle - g_clock0 - 1000) / TICK_CYCLES : 0;
+  const uint64_t taken = V[V_TIMER2_COMPA].entries;
+  fprintf(f, "\"tick_begin_max_cycles\":%llu,\"tick_end_max_cycles\":%llu,\"tick_interrupts_lost\":%llu,", U(g_tick_begin_max),
+          U(g_tick_end_max), U(periods > taken ? periods - taken : 0));
   fprintf(f, "\"stepper_plan_cycles_min\":%llu,\"stepper_plan_cycles_median\":%llu,\"stepper_plan_cycles_max\":%llu,",
           U(g_plan.n ? g_plan.min : 0), U(stat_median(&g_plan)), U(g_plan.max));
   fprintf(f, "\"step_isr_cycles_min\":%lld,\"step_isr_cycles_mean\":%.1f,\"step_isr_cycles_max\":%llu,\"step_isrs\":%llu,",
