@@ -36,7 +36,7 @@ static_assert(kStepTiming.step_high >= wrist::ns_to_ticks_ceil(wrist::dm542::kSt
 static_assert(kStepTiming.dir_setup >= wrist::ns_to_ticks_ceil(wrist::dm542::kDirSetupMinNs, kCpuHz),
               "DM542: DIR setup >= 5 us");
 
-// ---- USART0: interrupt-driven; RX into a 128-byte ring, TX in place from the device's ring ----
+// ---- USART0: interrupt-driven; RX into a 256-byte ring, TX in place from the device's ring ----
 void uart_init();
 bool uart_read(uint8_t* byte);             // false when nothing is waiting
 bool uart_rx_pending();

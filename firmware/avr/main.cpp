@@ -192,7 +192,7 @@ int main() {
     }
     // No tick due: the device's work ahead (the next target segment, one step a pass, with
     // interrupts enabled; an inline check while there is none) before the frames (the RX ring
-    // holds eight camera frames): else a loaded loop leaves it to the tick, the longest ticks.
+    // holds sixteen camera frames): else a loaded loop leaves it to the tick, the longest ticks.
     if (g_dev.background_pending()) {
       g_dev.background();
       if (board::tick_count() != last) continue;

@@ -1,29 +1,25 @@
 // USART0 at 1,000,000 baud: U2X, UBRR = 1 (16 MHz / (8 * 2) = 1 MHz exactly, 0 % error),
-// 8N1, interrupt-driven: RX into a 128-byte ring (holds more than a control tick's worth at full
-// rate: 100 bytes/ms); TX straight from the device's 256-byte ring (uart_tx_attach), no copy.
+// 8N1, interrupt-driven: RX into a 256-byte ring (16 camera frames: it holds what arrives while
+// the loop is behind, the ticks of a fast move back to back, rather than dropping it); TX straight
+// from the device's 256-byte ring (uart_tx_attach), no copy.
 #include <avr/interrupt.h>
 #include <avr/io.h>
-#include <stddef.h>
 
 #include "board.h"
 
 namespace {
-constexpr uint8_t kRxSize = 128;  // power of two
-constexpr uint8_t kRxMask = kRxSize - 1;
-// All of the UART's state in one 256-byte-aligned block: the RX interrupt's assembly forms a
-// ring slot's address as (hi8(block), index) with no 16-bit addition: rx at offset 0.
+constexpr uint16_t kRxSize = 256;  // 8-bit indices wrap by themselves (no mask)
+// The ring is 256-byte aligned: the RX interrupt's assembly forms a slot's address as
+// (hi8(ring), index), with no 16-bit addition.
+alignas(256) uint8_t rx_buf[kRxSize];
 struct Uart {
-  uint8_t rx[kRxSize];
   const uint8_t* tx_ring;             // the device's TX ring (256 bytes)
   volatile uint8_t rx_head, rx_tail;  // ISR writes head, main reads tail
   volatile uint8_t tx_tail, tx_end;   // ring indices: ISR writes tail, main writes end
   volatile uint16_t rx_overflow, rx_errors, tx_dropped;
   volatile uint16_t rx_lost;  // overflow + USART data overruns, not yet reported
 };
-alignas(256) Uart g_uart;
-static_assert(sizeof(Uart) <= 256 && offsetof(Uart, rx) == 0, "the ISRs' slot addresses");
-static_assert(kRxMask == 0x7F, "the mask in the ISR");
-uint8_t (&rx_buf)[kRxSize] = g_uart.rx;
+Uart g_uart;
 volatile uint8_t &rx_head = g_uart.rx_head, &rx_tail = g_uart.rx_tail;
 volatile uint16_t &rx_overflow = g_uart.rx_overflow, &rx_errors = g_uart.rx_errors, &tx_dropped = g_uart.tx_dropped;
 volatile uint16_t& rx_lost = g_uart.rx_lost;
@@ -35,12 +31,12 @@ static_assert(board::kCpuHz / (8UL * board::kBaud) - 1 == 1, "UBRR0 = 1 at 16 MH
 // out per ms), so every cycle here counts about 85 times a millisecond. They do not re-enable
 // interrupts: they are shorter than a step interrupt's own latency budget.
 //
-// RX (49 cycles with entry and reti; avr-gcc: 84): r24, r30, r31 and SREG saved. The byte is
+// RX (48 cycles with entry and reti; avr-gcc: 84): r24, r30, r31 and SREG saved. The byte is
 // stored at the head slot before the full check: that slot is never part of the waiting data
 // (tail..head-1), so a byte refused on overflow overwrites nothing. Same as the C it replaces:
 //   status = UCSR0A; c = UDR0;
 //   if (status & (FE0 | DOR0)) ++rx_errors;   if (status & DOR0) ++rx_lost;   (slow path)
-//   n = (head + 1) & mask; if (n == tail) { ++rx_overflow; ++rx_lost; } else { buf[head] = c; head = n; }
+//   n = head + 1 (8 bits); if (n == tail) { ++rx_overflow; ++rx_lost; } else { buf[head] = c; head = n; }
 ISR(USART0_RX_vect, ISR_NAKED) {
   __asm__ volatile(
       "push r30\n\t"
@@ -56,7 +52,6 @@ ISR(USART0_RX_vect, ISR_NAKED) {
       "lds  r24, %[udr]\n\t"
       "st   Z, r24\n\t"
       "inc  r30\n\t"
-      "andi r30, 0x7F\n\t"
       "lds  r24, %[tail]\n\t"
       "cp   r30, r24\n\t"
       "breq 4f\n\t"
@@ -93,7 +88,7 @@ ISR(USART0_RX_vect, ISR_NAKED) {
       "rjmp 2b\n"
       :
       : [ucsra] "n"(_SFR_MEM_ADDR(UCSR0A)), [udr] "n"(_SFR_MEM_ADDR(UDR0)),
-        [err] "n"(_BV(FE0) | _BV(DOR0)), [dor] "n"(DOR0), [buf] "i"(&g_uart), [head] "i"(&g_uart.rx_head),
+        [err] "n"(_BV(FE0) | _BV(DOR0)), [dor] "n"(DOR0), [buf] "i"(rx_buf), [head] "i"(&g_uart.rx_head),
         [tail] "i"(&g_uart.rx_tail), [errors] "i"(&g_uart.rx_errors), [lost] "i"(&g_uart.rx_lost),
         [overflow] "i"(&g_uart.rx_overflow));
 }
@@ -150,7 +145,7 @@ bool uart_read(uint8_t* byte) {
   const uint8_t t = rx_tail;
   if (t == rx_head) return false;
   *byte = rx_buf[t];
-  rx_tail = static_cast<uint8_t>((t + 1u) & kRxMask);
+  rx_tail = static_cast<uint8_t>(t + 1u);
   return true;
 }
 
@@ -163,7 +158,7 @@ const uint8_t* uart_rx_span(uint8_t* n) {
   return &rx_buf[t];
 }
 
-void uart_rx_consume(uint8_t n) { rx_tail = static_cast<uint8_t>((rx_tail + n) & kRxMask); }
+void uart_rx_consume(uint8_t n) { rx_tail = static_cast<uint8_t>(rx_tail + n); }
 
 void uart_tx_attach(const uint8_t* ring) {
   UCSR0B &= static_cast<uint8_t>(~_BV(UDRIE0));
