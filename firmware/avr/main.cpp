@@ -27,6 +27,9 @@
 namespace {
 
 constexpr uint8_t kRxBudget = 32;  // bytes per main-loop pass (a frame is at most 64)
+// Between back-to-back ticks: about one camera frame (FEEDBACK is 15 bytes on the wire), so that
+// the estimator keeps its feedback while the loop catches up.
+constexpr uint8_t kRxCatchUp = 16;
 
 // Planner limits for the device's targets: above the actuation's own limits (params
 // act_vmax 17 steps/ms, act_amax 1.7 steps/ms^2), so the planner follows them closely.
@@ -70,8 +73,11 @@ void set_drivers(bool on) {
 }
 
 // One control tick: the device (command layer, safety, controller), then the step plans.
-void control_tick(uint32_t tick) {
-  g_dev.tick(tick * 1000UL);
+// Returns true when the tick dropped a telemetry frame (behind: Device::tick).
+bool control_tick(uint32_t tick, bool behind) {
+  const uint32_t dropped = g_dev.tx_dropped();
+  g_dev.tick(tick * 1000UL, behind);
+  const bool skipped = g_dev.tx_dropped() != dropped;
 
   const uint8_t sel = read_pattern_select();
   const uint8_t pattern = sel & board::kDemoPatternMask;
@@ -109,11 +115,11 @@ void control_tick(uint32_t tick) {
     board::steps_push(m, s, origin);
   }
   trace::mark(trace::kPlanEnd);
+  return skipped;
 }
 
-void service_uart(uint32_t now_us) {
-  // In place from the RX ring (two spans when it wraps), at most kRxBudget bytes a pass.
-  uint8_t budget = kRxBudget;
+void service_uart(uint32_t now_us, uint8_t budget) {
+  // In place from the RX ring (two spans when it wraps), at most `budget` bytes a pass.
   for (uint8_t k = 0; k < 2 && budget; ++k) {
     uint8_t n;
     const uint8_t* p = board::uart_rx_span(&n);
@@ -166,6 +172,7 @@ int main() {
 
   set_sleep_mode(SLEEP_MODE_IDLE);
   uint32_t last = board::tick_count();
+  bool behind = false;  // the last tick ended after the next one was due
   for (;;) {
     board::watchdog_kick();
     // A due tick first: a late tick catches up before the next frame is handled (the frames wait
@@ -176,7 +183,7 @@ int main() {
       const uint32_t missed = now - last - 1u;
       last = now;
       trace::mark(trace::kTickBegin, static_cast<uint16_t>(now));
-      control_tick(now);
+      const bool skipped = control_tick(now, behind);
       trace::mark(trace::kTickEnd);
       // Overrun: ticks were missed before this one (their windows have no plan), or this tick's
       // work ended after the window it planned began (board::kPlanAhead). Ending within the
@@ -188,6 +195,8 @@ int main() {
       } else if (late) {
         trace::mark(trace::kTickLate);
       }
+      behind = board::tick_count() != last;
+      if (behind && skipped) service_uart(last * 1000UL, kRxCatchUp);
       continue;
     }
     // No tick due: the device's work ahead (the next target segment, one step a pass, with
@@ -197,7 +206,7 @@ int main() {
       g_dev.background();
       if (board::tick_count() != last) continue;
     }
-    service_uart(last * 1000UL);
+    service_uart(last * 1000UL, kRxBudget);
     service_tx();
     if (board::tick_count() != last) continue;
     // Nothing to do: idle until the next interrupt (tick, byte, step edge).

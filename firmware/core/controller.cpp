@@ -83,7 +83,9 @@ void Controller::tick(const TickInput& in, TickOutput& out) {
         if (both) est_predict(est_[1], p, u_[1].at(d));
     }
     if (in.camera.valid) {
-        const HistoryAge age = est_age(in.now_us - in.camera.capture_us);
+        // (a sample newer than this tick's time, see Device::on_feedback: as of the tick)
+        const uint32_t since = in.now_us - in.camera.capture_us;
+        const HistoryAge age = est_age(static_cast<int32_t>(since) < 0 ? 0u : since);
         bool ok = est_correct(est_[0], p, in.camera.angle[0], age);
         if (both) ok = est_correct(est_[1], p, in.camera.angle[1], age) && ok;
         flags = static_cast<uint8_t>(flags | (ok ? kTickSampleUsed : kTickSampleRejected));

@@ -724,13 +724,13 @@ void Device::on_feedback(const uint8_t* p, uint8_t n, uint32_t now_us) {
 #else
   capture = proto::get_u32(p);
 #endif
-  int32_t age = static_cast<int32_t>(now_us - capture);
-  if (age < -2000) return;  // from the future: the host's clock offset is wrong
-  if (age < 0) {
-    age = 0;
-    capture = now_us;
-  }
-  if (static_cast<uint32_t>(age) > max_age_us_) return;
+  // now_us is the board's time of the frame: on the Mega the last tick's (frames are read between
+  // ticks), so a capture up to a period or two after it is no error and keeps its time (the
+  // controller takes a sample newer than its tick as of the tick). Further ahead: the host's clock
+  // offset is wrong.
+  const int32_t age = static_cast<int32_t>(now_us - capture);
+  if (age < -2000) return;
+  if (age > 0 && static_cast<uint32_t>(age) > max_age_us_) return;
   // angle_from16 (angle16_q28): the 16 bits at bits 16..31, then >> 2, unrolled
   const int32_t y0 = sar_bits<2>(static_cast<int32_t>(static_cast<uint32_t>(proto::get_u16(p + 4)) << 16));
   const int32_t y1 = sar_bits<2>(static_cast<int32_t>(static_cast<uint32_t>(proto::get_u16(p + 6)) << 16));
@@ -813,7 +813,7 @@ bool Device::fault_cause_persists(uint16_t bits) const {
 // s01), T + T2). Evenly spaced points (T = T2 <= 65535 us, every point of one targets message):
 // acc = div_round(62500 (s12 - s01), T) and dv = s12 - s01, exactly, in 32 bits; otherwise (a
 // message boundary with another spacing) the 64-bit divisions.
-void Device::tick(uint32_t now_us) {
+void Device::tick(uint32_t now_us, bool behind) {
   flush_telemetry();  // normally done long before, by the board draining the ring
   const uint32_t elapsed = now_us - now_us_;
   now_us_ = now_us;
@@ -847,7 +847,11 @@ void Device::tick(uint32_t now_us) {
   if (state_ != State::kIdle) {
     if (++tick_count_ >= divider_) {
       tick_count_ = 0;
-      queue_telemetry(now_us);
+      if (behind) {
+        ++tx_dropped_;
+      } else {
+        queue_telemetry(now_us);
+      }
     }
   } else {
     tick_count_ = 0;

@@ -91,7 +91,9 @@ class Device {
   void note_rx_overrun(uint16_t lost) { rx_overrun_ += lost; }
   void note_tick_overrun();
   // The 1 kHz tick at MCU time now_us.
-  void tick(uint32_t now_us);
+  // behind: the board is catching up with its ticks (this one was due before the last ended): a
+  // telemetry frame due now is dropped (counted in tx_dropped), the time goes to the camera frames.
+  void tick(uint32_t now_us, bool behind = false);
   // Work of the coming ticks done ahead, in the main loop, one step a call (a few thousand
   // cycles, twice per target segment): the coefficients of the next target segment, then its
   // reference at its first tick. Optional: without it the tick computes them itself (same

@@ -9,7 +9,7 @@ namespace wrist {
 namespace proto {
 
 constexpr uint16_t kProtocolVersion = 1;
-constexpr uint32_t kProtocolHash = 0x52890B56UL;
+constexpr uint32_t kProtocolHash = 0x661CCCFEUL;
 constexpr uint8_t kMaxWire = 64;  // COBS block + 0x00 delimiter
 constexpr uint8_t kMaxRaw = 62;  // id + seq + payload + CRC
 constexpr uint8_t kMaxPayload = 58;
