@@ -44,8 +44,8 @@ def test_ulnar30_pil_agrees_with_sim():
     assert abs(res["pil"]["steady_state_error_rad"] - res["sim"]["steady_state_error_rad"]) <= math.radians(0.05), res
 
 
-# Real time against twins paced by the wall clock. In this release about one ulnar-30 run in five
-# on the AVR image meets tick_overrun as it starts running (measured: 3 of 14; the device faults
-# safely; README "The firmware on the Mega"): the open part of issue 5, not this test's subject
+# Real time against twins paced by the wall clock. The AVR image runs at its limit (README "The
+# firmware on the Mega": no fault in 26 ulnar-30 runs of this release, about one in five in the
+# last), and a stall of a loaded machine can trip a twin's watchdog: neither is this test's subject
 # (that a run agrees with the twin's), so the test runs a port again when its run faulted.
 pytestmark = [*(pytestmark if isinstance(pytestmark, list) else [pytestmark]), pytest.mark.flaky(reruns=1, reruns_delay=1)]

@@ -618,6 +618,15 @@ def run(port, baud, force, trajectory, controller, camera, calibration_path, con
         link = {"telemetry": res.stats.get("telemetry", 0), "mcu_frames_lost": res.stats.get("mcu_frames_lost", 0),
                 "retransmits": res.stats.get("retransmits", 0), "reconnects": res.stats.get("reconnects", 0),
                 "feedback_sent": cam.sent, "camera_frames_lost": cam.lost}
+        # the device's own counters (bad frames, bytes lost, telemetry frames it dropped: tx_dropped);
+        # a device that is gone has none to give
+        if status.startswith("link lost"):
+            link["device_counters"] = {"error": status}
+        else:
+            try:
+                link["device_counters"] = client.counters()
+            except (LinkError, DeviceError) as exc:
+                link["device_counters"] = {"error": str(exc)}
         if rec:
             rec.finish(status, m if m else None, link=link, safe_state=safe, camera_feed=cam.describe(), prepare=prep,
                        faults_reported=[dict(f.fields) for f in client.faults_seen], **info)
