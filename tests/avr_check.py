@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import shutil
 import subprocess
+import sys
 from pathlib import Path
 
 import pytest
@@ -31,3 +32,15 @@ def run_avr(sources: list, elf: Path, flags: tuple = ("-std=gnu++14", "-Os"), ti
     r = subprocess.run(["simavr", "-m", "atmega2560", "-f", "16000000", str(elf)], capture_output=True, text=True,
                        timeout=timeout)
     return r.stdout + r.stderr
+
+
+def image_flags() -> list[str]:
+    """The AVR image's own compiler flags (platformio.ini's build_flags, as firmware/avr/Makefile
+    reads them), its include paths made absolute, and -Wl,--gc-sections as the image links."""
+    sys.path.insert(0, str(ROOT / "firmware" / "avr"))
+    try:
+        import pio_env
+    finally:
+        sys.path.pop(0)
+    return [f.replace("-I", "-I" + str(ROOT) + "/", 1) if f.startswith("-I") else f for f in pio_env.flags()] + \
+        ["-Wl,--gc-sections"]

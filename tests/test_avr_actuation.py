@@ -8,11 +8,10 @@ assembly: this keeps them equal to the portable C++ beside them on inputs no scr
 from __future__ import annotations
 
 import re
-import sys
 
 import pytest
 
-from avr_check import CORE, ROOT, needs_avr, run_avr, run_host  # tests/avr_check.py
+from avr_check import CORE, ROOT, image_flags, needs_avr, run_avr, run_host  # tests/avr_check.py
 SRC = ROOT / "tests" / "native" / "actuation_check.cpp"
 CORE_SOURCES = ["lookup.cpp", "actuation.cpp"]
 
@@ -20,15 +19,6 @@ CORE_SOURCES = ["lookup.cpp", "actuation.cpp"]
 PINNED = "c4862195"
 
 pytestmark = needs_avr
-
-
-def _image_flags() -> list[str]:
-    sys.path.insert(0, str(ROOT / "firmware" / "avr"))
-    try:
-        import pio_env
-    finally:
-        sys.path.pop(0)
-    return [f.replace("-I", "-I" + str(ROOT) + "/", 1) if f.startswith("-I") else f for f in pio_env.flags()]
 
 
 @pytest.fixture(scope="module")
@@ -43,7 +33,7 @@ def test_host_checksum_is_the_pinned_one(host_checksum):
 
 def test_avr_actuation_matches_the_host_bit_for_bit(host_checksum, tmp_path):
     out = run_avr([SRC, *[CORE / s for s in CORE_SOURCES]], tmp_path / "actuation_check.elf",
-                  (*_image_flags(), "-Wl,--gc-sections"))
+                  image_flags())
     got = re.findall(r"[0-9a-f]{8}", out)
     assert got, out
     assert got[0] == host_checksum

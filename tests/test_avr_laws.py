@@ -7,8 +7,7 @@ from __future__ import annotations
 
 import re
 
-from avr_check import CORE, ROOT, needs_avr, run_avr, run_host  # tests/avr_check.py
-from test_avr_controller import _image_flags
+from avr_check import CORE, ROOT, image_flags, needs_avr, run_avr, run_host  # tests/avr_check.py
 
 SRC = ROOT / "tests" / "native" / "law_check.cpp"
 CORE_SOURCES = ["lookup.cpp", "control.cpp", "control_avr.cpp"]
@@ -19,6 +18,5 @@ pytestmark = needs_avr
 def test_avr_laws_match_the_host_bit_for_bit(tmp_path):
     host = re.findall(r"[0-9a-f]{8}", run_host([SRC, *[CORE / s for s in CORE_SOURCES]], tmp_path / "host"))
     assert len(host) == 4 and len(set(host)) == 4, host
-    out = run_avr([SRC, *[CORE / s for s in CORE_SOURCES]], tmp_path / "law_check.elf",
-                  (*_image_flags(), "-Wl,--gc-sections"))
+    out = run_avr([SRC, *[CORE / s for s in CORE_SOURCES]], tmp_path / "law_check.elf", image_flags())
     assert re.findall(r"[0-9a-f]{8}", out)[:4] == host, out
