@@ -15,6 +15,8 @@ BENCHES = {
     "vision": ("wristctl.vision.bench", "bench_vision", "ArUco pipeline at 640x480 on one core: fps, latency, angle error"),
     "avr": ("wristctl.pil", "bench_avr", "cycle-exact budgets of the AVR image in simavr"),
     "link": ("wristctl.link.bench", "bench_link", "ping round trip through the virtual device, frame overheads"),
+    "twins": ("wristctl.twins_bench", "bench_twins",
+              "wristctl run on --port sim and --port pil, several runs of three trajectories (minutes)"),
 }
 
 
@@ -27,11 +29,12 @@ def _run(name: str) -> dict:
     return fn()
 
 
-@click.command("bench", epilog="\b\nExamples:\n  wristctl bench sil --json\n  wristctl bench vision\n  wristctl bench all --json")
+@click.command("bench", epilog="\b\nExamples:\n  wristctl bench sil --json\n  wristctl bench vision\n  wristctl bench twins --json   # the AVR image against the virtual device\n  wristctl bench all --json")
 @click.argument("name", type=click.Choice([*BENCHES, "all"]))
 @click.option("--json", "as_json", is_flag=True, help="one JSON object (per bench) on stdout")
 def bench(name, as_json):
-    """Measure this machine: SIL speed, vision pipeline, AVR cycle budgets, link latency."""
+    """Measure this machine: SIL speed, vision pipeline, AVR cycle budgets, link latency, and how
+    the AVR image's runs compare with the virtual device's."""
     names = list(BENCHES) if name == "all" else [name]
     for n in names:
         click.echo(f"bench {n}: {BENCHES[n][2]} ...", err=True)
