@@ -44,6 +44,27 @@ def test_ulnar30_pil_agrees_with_sim():
     assert abs(res["pil"]["steady_state_error_rad"] - res["sim"]["steady_state_error_rad"]) <= math.radians(0.05), res
 
 
+
+def test_both_axes_run_on_the_avr():
+    """circle moves both axes at once, the AVR's heaviest load (README "The firmware on the Mega"):
+    it completes on the AVR image without a fault, and close to the virtual device's run (the
+    issue's 10 % is for ulnar-30; here the AVR is about 9 % off in RMSE: within 20 %)."""
+    import json
+
+    from click.testing import CliRunner
+
+    from wristctl.cmd_device import run
+
+    res = {}
+    for port in ("sim", "pil"):
+        r = CliRunner().invoke(run, ["--port", port, "--trajectory", "circle", "--json", "--no-save"])
+        line = [ln for ln in r.output.strip().splitlines() if ln.startswith("{")]
+        res[port] = json.loads(line[-1]) if line else {}
+        assert r.exit_code == 0 and res[port].get("status") == "ok", (port, r.output[-400:])
+    for k in ("rmse_rad", "peak_force_n"):
+        assert abs(res["pil"][k] - res["sim"][k]) <= 0.20 * abs(res["sim"][k]), (k, res)
+
+
 # Real time against twins paced by the wall clock. The AVR image runs at its limit (README "The
 # firmware on the Mega": no fault in 26 ulnar-30 runs of this release, about one in five in the
 # last), and a stall of a loaded machine can trip a twin's watchdog: neither is this test's subject
