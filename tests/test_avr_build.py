@@ -40,6 +40,20 @@ def test_avr_image_builds_without_warnings_and_reports_size(tmp_path):
 
 
 @needs_avr
+def test_the_rx_ring_leaves_no_padding_in_ram():
+    """The UART's 256-byte aligned RX ring starts .bss (firmware/avr/Makefile links uart.o first):
+    after the other variables its alignment would leave up to 255 bytes of RAM unused."""
+    elf = REPO / "build/avr/wristctl.elf"
+    r = subprocess.run(["avr-nm", "-n", "-S", "-C", str(elf)], capture_output=True, text=True)
+    if r.returncode:
+        pytest.skip("image not built")
+    syms = [ln.split(maxsplit=3) for ln in r.stdout.splitlines()]
+    start = next(int(a, 16) for a, *rest in syms if rest and rest[-1] == "__bss_start")
+    ring = next(int(f[0], 16) for f in syms if len(f) == 4 and f[3].endswith("rx_buf"))
+    assert ring == (start + 255) // 256 * 256, (hex(start), hex(ring))
+
+
+@needs_avr
 def test_tables_are_in_flash():
     """The step pattern's sine table and the controller's generated tables live in flash, not in RAM."""
     r = subprocess.run(["avr-nm", "-C", str(REPO / "build/avr/wristctl.elf")], capture_output=True, text=True)

@@ -26,8 +26,10 @@ $(OUT)/obj/%.o: $(ROOT)/%.cpp $(ROOT)/platformio.ini
 	@mkdir -p $(dir $@)
 	$(CXX) $(CXXFLAGS) -c $< -o $@
 
+# uart.o first: its 256-byte aligned RX ring then starts .bss (no padding before it; after the
+# other objects it would leave up to 255 bytes unused)
 $(ELF): $(OBJS)
-	$(CXX) $(LDFLAGS) $(OBJS) -o $@
+	$(CXX) $(LDFLAGS) $(filter %/uart.o,$(OBJS)) $(filter-out %/uart.o,$(OBJS)) -o $@
 
 $(HEX): $(ELF)
 	$(OBJCOPY) -O ihex -R .eeprom $< $@

@@ -9,9 +9,6 @@
 
 namespace {
 constexpr uint16_t kRxSize = 256;  // 8-bit indices wrap by themselves (no mask)
-// The ring is 256-byte aligned: the RX interrupt's assembly forms a slot's address as
-// (hi8(ring), index), with no 16-bit addition.
-alignas(256) uint8_t rx_buf[kRxSize];
 struct Uart {
   const uint8_t* tx_ring;             // the device's TX ring (256 bytes)
   volatile uint8_t rx_head, rx_tail;  // ISR writes head, main reads tail
@@ -20,6 +17,10 @@ struct Uart {
   volatile uint16_t rx_lost;  // overflow + USART data overruns, not yet reported
 };
 Uart g_uart;
+// The ring is 256-byte aligned: the RX interrupt's assembly forms a slot's address as
+// (hi8(ring), index), with no 16-bit addition. (Defined after g_uart: avr-gcc then emits it
+// first, and firmware/avr/Makefile links uart.o first, so the ring starts .bss: no padding.)
+alignas(256) uint8_t rx_buf[kRxSize];
 volatile uint8_t &rx_head = g_uart.rx_head, &rx_tail = g_uart.rx_tail;
 volatile uint16_t &rx_overflow = g_uart.rx_overflow, &rx_errors = g_uart.rx_errors, &tx_dropped = g_uart.tx_dropped;
 volatile uint16_t& rx_lost = g_uart.rx_lost;
