@@ -170,6 +170,36 @@ __attribute__((always_inline)) inline int32_t target_of(const Limits& L, Force t
 #endif
 }
 
+#if defined(__AVR__)
+// S = X, negated when vel (V) is negative (so |X| when X has vel's sign, as the braking test's
+// operands do); then min(S >> 8, 32767) (q88_sat) in %B[S], %C[S]. Labels 4..6.
+#define WRIST_MAG_Q88(X)               \
+    "movw %A[S], %A[" X "]\n\t"        \
+    "movw %C[S], %C[" X "]\n\t"        \
+    "sbrs %D[V], 7\n\t"               \
+    "rjmp 4f\n\t"                     \
+    "clr  %A[S]\n\t"                  \
+    "clr  %B[S]\n\t"                  \
+    "clr  %C[S]\n\t"                  \
+    "clr  %D[S]\n\t"                  \
+    "sub  %A[S], %A[" X "]\n\t"        \
+    "sbc  %B[S], %B[" X "]\n\t"        \
+    "sbc  %C[S], %C[" X "]\n\t"        \
+    "sbc  %D[S], %D[" X "]\n"          \
+    "4:\n\t"                          \
+    "tst  %D[S]\n\t"                  \
+    "brne 5f\n\t"                     \
+    "sbrs %C[S], 7\n\t"               \
+    "rjmp 6f\n"                        \
+    "5:\n\t"                          \
+    "clr  %B[S]\n\t"                  \
+    "dec  %B[S]\n\t"                  \
+    "clr  %C[S]\n\t"                  \
+    "dec  %C[S]\n\t"                  \
+    "lsr  %C[S]\n"                     \
+    "6:\n\t"
+#endif
+
 // One motor: move towards its target within the speed and acceleration limits; twin (only if
 // MaybeTwin): leave the next motor of the array (&s + 1) in the same state. The braking test (already too fast to stop within
 // the distance left, v^2 >= 2 a |d|) in Q8.8, so that both products are 16x16 -> 32 bits.
@@ -219,30 +249,7 @@ __attribute__((always_inline)) inline uint8_t motor_step(const Limits& L, Force 
         "lds  %D[S], %[lim]+5\n\t"
         "rjmp 7f\n"
         "13:\n\t"  // S = |vel|; v8 = min(S >> 8, 32767) in %B[S], %C[S]; Q = v8^2
-        "movw %A[S], %A[V]\n\t"
-        "movw %C[S], %C[V]\n\t"
-        "sbrs %D[V], 7\n\t"
-        "rjmp 4f\n\t"
-        "clr  %A[S]\n\t"
-        "clr  %B[S]\n\t"
-        "clr  %C[S]\n\t"
-        "clr  %D[S]\n\t"
-        "sub  %A[S], %A[V]\n\t"
-        "sbc  %B[S], %B[V]\n\t"
-        "sbc  %C[S], %C[V]\n\t"
-        "sbc  %D[S], %D[V]\n"
-        "4:\n\t"
-        "tst  %D[S]\n\t"
-        "brne 5f\n\t"
-        "sbrs %C[S], 7\n\t"
-        "rjmp 6f\n"
-        "5:\n\t"
-        "clr  %B[S]\n\t"
-        "dec  %B[S]\n\t"
-        "clr  %C[S]\n\t"
-        "dec  %C[S]\n\t"
-        "lsr  %C[S]\n"
-        "6:\n\t"
+        WRIST_MAG_Q88("V")
         "mul  %B[S], %B[S]\n\t"
         "movw %A[Q], r0\n\t"
         "mul  %C[S], %C[S]\n\t"
@@ -255,30 +262,7 @@ __attribute__((always_inline)) inline uint8_t motor_step(const Limits& L, Force 
         "adc  %C[Q], r1\n\t"
         "adc  %D[Q], %[F]\n\t"
         // S = |d|; d8 the same way
-        "movw %A[S], %A[r]\n\t"
-        "movw %C[S], %C[r]\n\t"
-        "sbrs %D[V], 7\n\t"
-        "rjmp 4f\n\t"
-        "clr  %A[S]\n\t"
-        "clr  %B[S]\n\t"
-        "clr  %C[S]\n\t"
-        "clr  %D[S]\n\t"
-        "sub  %A[S], %A[r]\n\t"
-        "sbc  %B[S], %B[r]\n\t"
-        "sbc  %C[S], %C[r]\n\t"
-        "sbc  %D[S], %D[r]\n"
-        "4:\n\t"
-        "tst  %D[S]\n\t"
-        "brne 5f\n\t"
-        "sbrs %C[S], 7\n\t"
-        "rjmp 6f\n"
-        "5:\n\t"
-        "clr  %B[S]\n\t"
-        "dec  %B[S]\n\t"
-        "clr  %C[S]\n\t"
-        "dec  %C[S]\n\t"
-        "lsr  %C[S]\n"
-        "6:\n\t"
+        WRIST_MAG_Q88("r")
         // V = 2 a8 d8 (a8 in %A[S], %D[S]; all three factors >= 0, 2 a8 d8 < 2^31); then vel again
         "lds  %A[S], %[lim]\n\t"
         "lds  %D[S], %[lim]+1\n\t"
@@ -484,6 +468,9 @@ __attribute__((always_inline)) inline uint8_t motor_step(const Limits& L, Force 
     return flags;
 #endif
 }
+#if defined(__AVR__)
+#undef WRIST_MAG_Q88
+#endif
 
 // Tendons 1, 2 (and 4, 5) have the same tension and path change in one-axis runs (no flexion
 // force, angle 0): a motor in the same state as its pair's then makes the same move, bit for bit.

@@ -218,38 +218,41 @@ inline int16_t lerp21_rows(const int16_t* p, uint16_t n2m1, int16_t fr) {
 }
 
 #if defined(__AVR__)
-// A += round((B - A) F / 2^15) as lerp21 (WRIST_LERP15's arithmetic, the sum into A). Scratch:
-// d (16 bits), q (16 bits), p1, z. Clobbers r0, r1.
-#define WRIST_LERP15_ACC(A, B, F)                 \
-    "clr  %[z]\n\t"                               \
-    "movw %A[d], %A[" B "]\n\t"                   \
-    "sub  %A[d], %A[" A "]\n\t"                   \
-    "sbc  %B[d], %B[" A "]\n\t"                   \
-    "mul  %A[d], %A[" F "]\n\t"                   \
-    "mov  %[p1], r1\n\t"                          \
-    "mul  %B[d], %B[" F "]\n\t"                   \
-    "movw %A[q], r0\n\t"                          \
-    "mul  %A[d], %B[" F "]\n\t"                   \
-    "add  %[p1], r0\n\t"                          \
-    "adc  %A[q], r1\n\t"                          \
-    "adc  %B[q], %[z]\n\t"                        \
-    "mul  %B[d], %A[" F "]\n\t"                   \
-    "add  %[p1], r0\n\t"                          \
-    "adc  %A[q], r1\n\t"                          \
-    "adc  %B[q], %[z]\n\t"                        \
-    "sbrs %B[d], 7\n\t"                           \
-    "rjmp 1f\n\t"                                 \
-    "sub  %A[q], %A[" F "]\n\t"                   \
-    "sbc  %B[q], %B[" F "]\n"                      \
-    "1:\n\t"                                      \
-    "lsl  %[p1]\n\t"                              \
-    "rol  %A[q]\n\t"                              \
-    "rol  %B[q]\n\t"                              \
-    "lsl  %[p1]\n\t"                              \
-    "adc  %A[q], %[z]\n\t"                        \
-    "adc  %B[q], %[z]\n\t"                        \
-    "add  %A[" A "], %A[q]\n\t"                   \
+// A += round((B - A) F / 2^15), B clobbered (it holds B - A). Scratch: q (16 bits), p1; z = 0.
+#define WRIST_LERP15_IN(A, B, F)           \
+    "sub  %A[" B "], %A[" A "]\n\t"          \
+    "sbc  %B[" B "], %B[" A "]\n\t"          \
+    "mul  %A[" B "], %A[" F "]\n\t"          \
+    "mov  %[p1], r1\n\t"                    \
+    "mul  %B[" B "], %B[" F "]\n\t"          \
+    "movw %A[q], r0\n\t"                    \
+    "mul  %A[" B "], %B[" F "]\n\t"          \
+    "add  %[p1], r0\n\t"                    \
+    "adc  %A[q], r1\n\t"                    \
+    "adc  %B[q], %[z]\n\t"                  \
+    "mul  %B[" B "], %A[" F "]\n\t"          \
+    "add  %[p1], r0\n\t"                    \
+    "adc  %A[q], r1\n\t"                    \
+    "adc  %B[q], %[z]\n\t"                  \
+    "sbrs %B[" B "], 7\n\t"                 \
+    "rjmp 1f\n\t"                           \
+    "sub  %A[q], %A[" F "]\n\t"             \
+    "sbc  %B[q], %B[" F "]\n"                \
+    "1:\n\t"                                \
+    "lsl  %[p1]\n\t"                        \
+    "rol  %A[q]\n\t"                        \
+    "rol  %B[q]\n\t"                        \
+    "lsl  %[p1]\n\t"                        \
+    "adc  %A[q], %[z]\n\t"                  \
+    "adc  %B[q], %[z]\n\t"                  \
+    "add  %A[" A "], %A[q]\n\t"             \
     "adc  %B[" A "], %B[q]\n\t"
+// A += round((B - A) F / 2^15) as lerp21 (WRIST_LERP15's arithmetic, the sum into A), B kept:
+// WRIST_LERP15_IN on a copy of B in d. Scratch: d (16 bits), q (16 bits), p1, z. Clobbers r0, r1.
+#define WRIST_LERP15_ACC(A, B, F) \
+    "clr  %[z]\n\t"               \
+    "movw %A[d], %A[" B "]\n\t"   \
+    WRIST_LERP15_IN(A, "d", F)
 #endif
 
 // Tendon length change in m * 2^21: along u at the two f columns, then along f. On the AVR one
@@ -294,7 +297,7 @@ inline int16_t linear21_u(const int16_t* tab, int16_t n, int16_t iu, int16_t fu,
 #if defined(__AVR__)
 // The four bilinear lookups of tendon_dl21 (half in [1, 127]) as one asm block: the grid
 // coordinates through a scratch in RAM (lds: fewer registers held), a lookup's flash words by
-// lpm Z+ and its three lerps in place, WRIST_LERP15_ACC's arithmetic (the same values).
+// lpm Z+ and its three lerps in place by WRIST_LERP15_IN (the same values).
 struct DlGrid {
     uint8_t iu, ju, jf, kf;
     uint16_t fu, gu, ff, hf;
@@ -308,35 +311,6 @@ struct DlScratch {
 template <int N>
 DlGrid DlScratch<N>::g;
 
-// A += round((B - A) F / 2^15), B clobbered (it holds B - A). Scratch: q (16 bits), p1; z = 0.
-#define WRIST_LERP15_IN(A, B, F)           \
-    "sub  %A[" B "], %A[" A "]\n\t"          \
-    "sbc  %B[" B "], %B[" A "]\n\t"          \
-    "mul  %A[" B "], %A[" F "]\n\t"          \
-    "mov  %[p1], r1\n\t"                    \
-    "mul  %B[" B "], %B[" F "]\n\t"          \
-    "movw %A[q], r0\n\t"                    \
-    "mul  %A[" B "], %B[" F "]\n\t"          \
-    "add  %[p1], r0\n\t"                    \
-    "adc  %A[q], r1\n\t"                    \
-    "adc  %B[q], %[z]\n\t"                  \
-    "mul  %B[" B "], %A[" F "]\n\t"          \
-    "add  %[p1], r0\n\t"                    \
-    "adc  %A[q], r1\n\t"                    \
-    "adc  %B[q], %[z]\n\t"                  \
-    "sbrs %B[" B "], 7\n\t"                 \
-    "rjmp 1f\n\t"                           \
-    "sub  %A[q], %A[" F "]\n\t"             \
-    "sbc  %B[q], %B[" F "]\n"                \
-    "1:\n\t"                                \
-    "lsl  %[p1]\n\t"                        \
-    "rol  %A[q]\n\t"                        \
-    "rol  %B[q]\n\t"                        \
-    "lsl  %[p1]\n\t"                        \
-    "adc  %A[q], %[z]\n\t"                  \
-    "adc  %B[q], %[z]\n\t"                  \
-    "add  %A[" A "], %A[q]\n\t"             \
-    "adc  %B[" A "], %B[q]\n\t"
 
 // One tendon: the cell at (row, col) of the scratch's bytes R, C, its fractions at FU, FF; out by X+.
 #define WRIST_DL_ONE(R, C, FU, FF)                  \
