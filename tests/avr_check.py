@@ -18,10 +18,20 @@ needs_avr = pytest.mark.skipif(shutil.which("avr-g++") is None or shutil.which("
                                reason="needs gcc-avr and simavr")
 
 
-def run_host(sources: list, out: Path, flags: tuple = ("-O2",)) -> str:
-    """Build `sources` with g++ (-I firmware/core, tests/native) into `out`, run it, return its stdout."""
+def build_host(sources: list, out: Path, flags: tuple = ("-O2",)) -> Path:
+    """Build `sources` with g++ (-I firmware/core, tests/native) into `out`; returns `out`."""
     subprocess.run(["g++", "-std=c++14", *flags, "-I", str(CORE), "-I", str(CHECK_IO), *map(str, sources), "-o", str(out)], check=True)
-    return subprocess.run([str(out)], capture_output=True, text=True, check=True).stdout
+    return out
+
+
+def core_sources() -> list[Path]:
+    """Every core source: what a native program linking the whole firmware core needs."""
+    return sorted(CORE.glob("*.cpp"))
+
+
+def run_host(sources: list, out: Path, flags: tuple = ("-O2",)) -> str:
+    """build_host, then run the program and return its stdout."""
+    return subprocess.run([str(build_host(sources, out, flags))], capture_output=True, text=True, check=True).stdout
 
 
 def run_avr(sources: list, elf: Path, flags: tuple = ("-std=gnu++14", "-Os"), timeout: float = 600) -> str:

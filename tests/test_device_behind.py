@@ -6,12 +6,9 @@ from __future__ import annotations
 
 import shutil
 import subprocess
-from pathlib import Path
 
 import pytest
-
-ROOT = Path(__file__).resolve().parents[1]
-CORE = ROOT / "firmware" / "core"
+from avr_check import build_host, core_sources  # tests/avr_check.py
 
 SRC = r"""
 #include <stdio.h>
@@ -57,9 +54,7 @@ int main() {
 def test_a_tick_behind_drops_its_telemetry_frame_and_nothing_else(tmp_path):
     src = tmp_path / "behind.cpp"
     src.write_text(SRC)
-    exe = tmp_path / "behind"
-    subprocess.run(["g++", "-std=c++14", "-O2", "-I", str(CORE), str(src), *map(str, sorted(CORE.glob("*.cpp"))),
-                    "-o", str(exe)], check=True)
+    exe = build_host([src, *core_sources()], tmp_path / "behind")
     out = subprocess.run([str(exe)], capture_output=True, text=True, timeout=60).stdout.split()
     assert len(out) == 6, out
     behind, dropped_a, dropped_b, bytes_a, bytes_b, telemetry_wire = map(int, out)

@@ -8,12 +8,9 @@ from __future__ import annotations
 
 import shutil
 import subprocess
-from pathlib import Path
 
 import pytest
-
-ROOT = Path(__file__).resolve().parents[1]
-CORE = ROOT / "firmware" / "core"
+from avr_check import build_host, core_sources  # tests/avr_check.py
 
 SRC = r"""
 #include <stdio.h>
@@ -74,9 +71,7 @@ int main(int argc, char** argv) {
 def test_in_place_transmit_matches_tx_read(tmp_path):
     src = tmp_path / "tx_inplace.cpp"
     src.write_text(SRC)
-    exe = tmp_path / "tx_inplace"
-    subprocess.run(["g++", "-std=c++14", "-O2", "-I", str(CORE), str(src), *map(str, sorted(CORE.glob("*.cpp"))),
-                    "-o", str(exe)], check=True)
+    exe = build_host([src, *core_sources()], tmp_path / "tx_inplace")
     for seed in range(4):
         r = subprocess.run([str(exe), str(seed)], capture_output=True, text=True, timeout=120)
         assert r.returncode == 0 and r.stdout.startswith("ok"), r.stdout + r.stderr
