@@ -486,11 +486,15 @@ __attribute__((always_inline)) inline uint8_t motor_pair(const Limits& L, const 
     return flags;
 }
 
+Limits limits_of(const gen::Params& p) {
+    return Limits{static_cast<int16_t>(clamp32(sar32<8>(p.act_amax.raw), 1, 32767)), p.act_amax.raw, p.act_vmax.raw,
+                  p.act_pre.raw, p.act_steps_per_n.raw, p.act_steps_per_m.raw};
+}
+
 }  // namespace
 
 uint8_t act_steps(const gen::Params& p, const Tables& t, const Force tension[kMotors], Angle theta_u,
-                  Angle theta_f, MotorState m[kMotors], int32_t steps[kMotors]) {
-    int16_t dl[kMotors];
+                  Angle theta_f, MotorState m[kMotors], int32_t steps[kMotors], int16_t dl[kMotors]) {
     tendon_dl21(theta_u, theta_f, t, dl);
     static_assert(kMotors == 4, "motors in pairs: tendons (1, 2), (4, 5)");
 #if defined(__AVR__)
@@ -498,12 +502,31 @@ uint8_t act_steps(const gen::Params& p, const Tables& t, const Force tension[kMo
 #else
     Limits L;
 #endif
-    L = Limits{static_cast<int16_t>(clamp32(sar32<8>(p.act_amax.raw), 1, 32767)), p.act_amax.raw, p.act_vmax.raw,
-               p.act_pre.raw, p.act_steps_per_n.raw, p.act_steps_per_m.raw};
+    L = limits_of(p);
     // one axis: tendon_dl21 gives tendons 1, 2 (4, 5) the same path change when theta_f is 0
     const bool one = theta_f.raw == 0 && tension[1] == tension[0] && tension[3] == tension[2];
     const uint8_t flags = motor_pair(L, tension, dl, m, steps, one);
     return static_cast<uint8_t>(flags | motor_pair(L, tension + 2, dl + 2, m + 2, steps + 2, one));
+}
+
+void act_shortfall(const gen::Params& p, const Force tension[kMotors], const int16_t dl[kMotors],
+                   const MotorState m[kMotors], Force& s_u, Force& s_f) {
+#if defined(__AVR__)
+    const Limits& L = g_lim;  // (act_steps's of this tick)
+    (void)p;
+#else
+    const Limits L = limits_of(p);
+#endif
+    int32_t r[kMotors];
+    for (int i = 0; i < kMotors; ++i) r[i] = sat_sub32(target_of(L, tension[i], dl[i]), m[i].pos.raw);
+    // signs of the tendons' cosines (1, 2, 4, 5 at 225, 135, 315, 45 deg): -, -, +, +; sines -, +, -, +.
+    // Within +-2^28 (4,096 microsteps, 34 N at the default config): the product stays in 32 bits.
+    constexpr int32_t kLim = int32_t{1} << 28;
+    const int32_t su = clamp32(sat_sub32(sat_add32(r[2], r[3]), sat_add32(r[0], r[1])), -kLim, kLim);
+    const int32_t sf = clamp32(sat_sub32(sat_add32(r[1], r[3]), sat_add32(r[0], r[2])), -kLim, kLim);
+    static_assert(16 + 21 - 24 == 13, "Q15_16 microsteps times K<21> N to Q7_24");
+    s_u = Force{mulf_raw<13>(su, p.act_cos_per_step.raw)};
+    s_f = Force{mulf_raw<13>(sf, p.act_cos_per_step.raw)};
 }
 
 }  // namespace wrist

@@ -94,11 +94,9 @@ void Controller::tick(const TickInput& in, TickOutput& out) {
     // (2) control
     Angle next0, next1;
     const Force u0 = axis_control(kind_, p, *t_, ctl_[0], in.ref[0], est_[0], out, 0, next0, flags, delay_);
-    u_[0].push(u0);
     Force u1{0};
     if (both) {
         u1 = axis_control(kind_, p, *t_, ctl_[1], in.ref[1], est_[1], out, 1, next1, flags, delay_);
-        u_[1].push(u1);
     } else {  // the flexion axis is held: no force, its estimate as it is
         out.force[1] = Force{0};
         out.sigma[1] = Sigma{0};
@@ -108,7 +106,20 @@ void Controller::tick(const TickInput& in, TickOutput& out) {
     }
     // (3) actuate
     const uint8_t ft = act_tensions(p, u0, u1, out.tension);
-    const uint8_t fs = act_steps(p, *t_, out.tension, next0, next1, motors_, out.steps);
+    int16_t dl[kMotors];
+    const uint8_t fs = act_steps(p, *t_, out.tension, next0, next1, motors_, out.steps, dl);
+    // (4) the force the estimator predicts with: what the planned spool positions deliver. It is
+    // the commanded one unless a motor was held back by its limits (a fast move's start), when
+    // the plant gets less; without this the estimate runs ahead until the camera corrects it.
+    if (fs & (kActSpeed | kActAccel)) {
+        Force s0, s1;
+        act_shortfall(p, out.tension, dl, motors_, s0, s1);
+        u_[0].push(clamp(u0 - s0, -p.force_max, p.force_max));
+        if (both) u_[1].push(clamp(u1 - s1, -p.force_max, p.force_max));
+    } else {
+        u_[0].push(u0);
+        if (both) u_[1].push(u1);
+    }
     // the actuation's four flags are the tick's, three bits up
     static_assert(kActLifted << 3 == kTickLifted && kActTensionMax << 3 == kTickTensionMax &&
                       kActSpeed << 3 == kTickSpeedLimit && kActAccel << 3 == kTickAccelLimit,

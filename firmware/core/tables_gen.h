@@ -21,7 +21,7 @@ constexpr int kDlHalf = 14;
 constexpr int kDlN = 29;
 constexpr int kTmbHalf = 18;
 constexpr int kTmbN = 37;
-constexpr int kParamCount = 38;
+constexpr int kParamCount = 39;
 
 // The parameter block, in the order of wristctl.firmware.tables.PARAMS.
 struct Params {
@@ -59,6 +59,7 @@ struct Params {
     Fx<24> act_tmax;  // maximum tension (N)
     K<7> act_steps_per_n;  // microsteps per N of tension change (steps_per_m / k_t)
     K<-3> act_steps_per_m;  // microsteps per metre of tendon
+    K<21> act_cos_per_step;  // |cos alpha| k_t / steps_per_m: axis force of a microstep of spool (N)
     Fx<16> act_vmax;  // spool speed limit (microsteps per tick)
     Fx<16> act_amax;  // spool acceleration limit (microsteps per tick^2)
     int32_t dl_half;  // tendon-length grid half width in cells of 2^-4 rad
@@ -100,6 +101,7 @@ constexpr Params kDefaultParams = {
     {static_cast<int32_t>(335544320L)},  // act_tmax = 20
     {static_cast<int16_t>(10865)},  // act_steps_per_n = 84.8826363
     {static_cast<int16_t>(10610)},  // act_steps_per_m = 84882.6363
+    {static_cast<int16_t>(17470)},  // act_cos_per_step = 0.00833040551
     {static_cast<int32_t>(1112574L)},  // act_vmax = 16.9765273
     {static_cast<int32_t>(111257L)},  // act_amax = 1.69765273
     14,  // dl_half
@@ -142,10 +144,11 @@ inline void params_from_array(Params& p, const int32_t* v) {
     p.act_tmax.raw = v[31];
     p.act_steps_per_n.raw = static_cast<int16_t>(v[32]);
     p.act_steps_per_m.raw = static_cast<int16_t>(v[33]);
-    p.act_vmax.raw = v[34];
-    p.act_amax.raw = v[35];
-    p.dl_half = v[36];
-    p.tmb_half = v[37];
+    p.act_cos_per_step.raw = static_cast<int16_t>(v[34]);
+    p.act_vmax.raw = v[35];
+    p.act_amax.raw = v[36];
+    p.dl_half = v[37];
+    p.tmb_half = v[38];
 }
 
 inline void params_to_array(const Params& p, int32_t* v) {
@@ -183,10 +186,11 @@ inline void params_to_array(const Params& p, int32_t* v) {
     v[31] = p.act_tmax.raw;
     v[32] = p.act_steps_per_n.raw;
     v[33] = p.act_steps_per_m.raw;
-    v[34] = p.act_vmax.raw;
-    v[35] = p.act_amax.raw;
-    v[36] = p.dl_half;
-    v[37] = p.tmb_half;
+    v[34] = p.act_cos_per_step.raw;
+    v[35] = p.act_vmax.raw;
+    v[36] = p.act_amax.raw;
+    v[37] = p.dl_half;
+    v[38] = p.tmb_half;
 }
 
 // tanh(|x|) for |x| = i 2^-5, uint16 Q0.16 (65535 stands for 1).

@@ -1,4 +1,4 @@
-// act_tensions + act_steps on random and extreme inputs (tensions, angles, motor states and limits
+// act_tensions + act_steps + act_shortfall on random and extreme inputs (tensions, angles, motor states and limits
 // beyond any run's, paired motors in one state and not), as one checksum of every output: built for
 // the host and for the ATmega2560 by tests/test_avr_actuation.py, which wants the same checksum from
 // both and the pinned one. (The AVR's limiter, spool targets and grid are assembly.)
@@ -38,9 +38,14 @@ int main() {
         if ((rnd() & 127u) == 0) { p.act_amax.raw = pick(INT32_C(1) << 18) & 0x7fffffff; p.act_vmax.raw = pick(INT32_C(1) << 22) & 0x7fffffff; }
         if ((rnd() & 255u) == 0) { p.act_amax.raw = gen::kDefaultParams.act_amax.raw; p.act_vmax.raw = gen::kDefaultParams.act_vmax.raw; }
         int32_t st[kMotors];
-        f = static_cast<uint8_t>(f | (act_steps(p, t, ten, tu, tf, m, st) << 4));
+        int16_t dl[kMotors];
+        f = static_cast<uint8_t>(f | (act_steps(p, t, ten, tu, tf, m, st, dl) << 4));
         mix(f);
         for (int i = 0; i < 4; ++i) { mix(ten[i].raw); mix(st[i]); mix(m[i].pos.raw); mix(m[i].vel.raw); }
+        Force su, sf;
+        act_shortfall(p, ten, dl, m, su, sf);
+        mix(su.raw);
+        mix(sf.raw);
     }
     check_hex32_line(g_acc);
     check_end();

@@ -93,6 +93,7 @@ PARAMS: list[tuple[str, str, int, str]] = [
     ("act_tmax", "q", 24, "maximum tension (N)"),
     ("act_steps_per_n", "k", 7, "microsteps per N of tension change (steps_per_m / k_t)"),
     ("act_steps_per_m", "k", -3, "microsteps per metre of tendon"),
+    ("act_cos_per_step", "k", 21, "|cos alpha| k_t / steps_per_m: axis force of a microstep of spool (N)"),
     ("act_vmax", "q", 16, "spool speed limit (microsteps per tick)"),
     ("act_amax", "q", 16, "spool acceleration limit (microsteps per tick^2)"),
     # tables
@@ -139,6 +140,11 @@ class FirmwareData:
 
 def _gains(cfg: WristConfig, name: str, gains: dict[str, float] | None) -> dict[str, float]:
     return cfg.gains_for(name, gains)
+
+
+def _sum_cos2() -> float:
+    """sum(cos^2 alpha) of the tendon azimuths: half_cos times it is |cos alpha|."""
+    return float(sum(math.cos(TENDONS[t]) ** 2 for t in TENDON_ORDER))
 
 
 def _half_cos() -> float:
@@ -251,6 +257,7 @@ def derive(
         "act_tmax": lim.tension_max_n,
         "act_steps_per_n": spm / a.tendon_stiffness_n_per_m,
         "act_steps_per_m": spm,
+        "act_cos_per_step": _half_cos() * _sum_cos2() * a.tendon_stiffness_n_per_m / spm,
         "act_vmax": lim.tendon_speed_max_m_s * spm * DT_S,
         "act_amax": lim.tendon_accel_max_m_s2 * spm * DT_S * DT_S,
         "dl_half": float(dl_grid_half(cfg)),
