@@ -68,3 +68,22 @@ def test_chattering_hf_ignores_a_smooth_transient_and_sees_oscillation():
     toggling = smooth + 0.01 * (-1.0) ** np.arange(len(t))  # 500 Hz chatter of 0.02 N peak to peak
     m2 = metrics.compute(t, np.zeros_like(t), np.zeros_like(t), toggling)
     assert m2["chattering_hf"] == pytest.approx(0.02 * 2000 / 2, rel=0.05)
+
+
+def test_rmse_is_over_time_so_dropped_samples_do_not_bias_it():
+    # the error of a fast move's start, 1 kHz; the record then loses every sample but one in
+    # 8 ms from 5 ms on (telemetry a device dropped while it ran behind)
+    t = np.arange(0.0, 2.0, 1e-3)
+    ref = 0.5 * (1.0 - np.exp(-t / 0.02))
+    theta = ref - 0.01 * np.exp(-t / 0.05)
+    u = np.zeros_like(t)
+    full = metrics.compute(t, theta, ref, u)
+    # evenly spaced: the plain mean over the samples
+    assert full["rmse_rad"] == pytest.approx(math.sqrt(np.mean((theta - ref) ** 2)), rel=1e-12)
+    keep = np.ones_like(t, dtype=bool)
+    keep[5:40] = False
+    keep[12:40:8] = True
+    gappy = metrics.compute(t[keep], theta[keep], ref[keep], u[keep])
+    biased = math.sqrt(np.mean((theta - ref)[keep] ** 2))  # what a mean over samples gives
+    assert abs(biased / full["rmse_rad"] - 1.0) > 0.05
+    assert gappy["rmse_rad"] == pytest.approx(full["rmse_rad"], rel=0.01)

@@ -3,6 +3,10 @@
 Conventions (the README states them too):
 * error e = theta_o - theta_ref, on both axes; RMSE = sqrt(mean(|e|^2)) with |e| the error
   vector's length, so a one-axis run gives that axis' RMSE.
+* means are over time, not over samples: each sample weighs half the interval to each of its
+  neighbours (the end ones, outwards, half the usual one), so evenly spaced samples weigh the same and a
+  record with gaps (telemetry a device dropped while it ran behind, frames lost on a link)
+  is not biased towards the samples that got through.
 * settling time: the first time after which the output stays within 2 % of the final
   reference (band = 0.02 |final reference|, on the axis that moves most). For a reference
   that is still moving at the end (sine, circle) the band is 2 % of the peak reference and
@@ -91,6 +95,13 @@ def chattering_hf(t, u, window_s: float = HF_WINDOW_S) -> float:
     return total / float(t[-n - 1] - t[n])
 
 
+def time_weights(t) -> np.ndarray:
+    """Each sample's share of the record's time (see the module's conventions)."""
+    dt = np.diff(np.asarray(t, dtype=float))
+    typical = 0.5 * float(np.median(dt))  # the ends' outer half: the record's usual spacing
+    return np.concatenate([0.5 * dt[:1] + typical, 0.5 * (dt[:-1] + dt[1:]), 0.5 * dt[-1:] + typical])
+
+
 def compute(t, theta, theta_ref, u, ss_window_s: float = 0.5) -> dict[str, float]:
     t = np.asarray(t, dtype=float)
     theta, theta_ref, u = _as2(theta), _as2(theta_ref), _as2(u)
@@ -99,10 +110,11 @@ def compute(t, theta, theta_ref, u, ss_window_s: float = 0.5) -> dict[str, float
     err = np.linalg.norm(theta - theta_ref, axis=1)
     duration = float(t[-1] - t[0])
     tail = t >= t[-1] - ss_window_s
+    w = time_weights(t)
     return {
-        "rmse_rad": float(np.sqrt(np.mean(err**2))),
+        "rmse_rad": float(np.sqrt(np.average(err**2, weights=w))),
         "settling_time_s": settling_time(t, theta, theta_ref),
-        "steady_state_error_rad": float(np.mean(err[tail])),
+        "steady_state_error_rad": float(np.average(err[tail], weights=w[tail])),
         "overshoot_rad": overshoot(theta, theta_ref),
         "chattering": float(np.sum(np.abs(np.diff(u, axis=0))) / duration) if duration > 0 else 0.0,
         "chattering_hf": chattering_hf(t, u),
