@@ -205,8 +205,9 @@ __attribute__((always_inline)) inline int32_t target_of(const Limits& L, Force t
 // the distance left, v^2 >= 2 a |d|) in Q8.8, so that both products are 16x16 -> 32 bits.
 template <bool MaybeTwin>
 __attribute__((always_inline)) inline uint8_t motor_step(const Limits& L, Force tension, int16_t dl21, MotorState& s,
-                                                         int32_t& steps, bool twin) {
+                                                         int32_t& steps, int32_t& target_out, bool twin) {
     const int32_t target = target_of(L, tension, dl21);
+    target_out = target;
 #if defined(__AVR__)
     // The C below, in registers: d = target - pos (saturating); V = vel; S, Q scratch; F the flags
     // (set by bit; still 0 in the braking test, which uses it as the zero of its carries). The
@@ -475,26 +476,23 @@ __attribute__((always_inline)) inline uint8_t motor_step(const Limits& L, Force 
 // Tendons 1, 2 (and 4, 5) have the same tension and path change in one-axis runs (no flexion
 // force, angle 0): a motor in the same state as its pair's then makes the same move, bit for bit.
 __attribute__((always_inline)) inline uint8_t motor_pair(const Limits& L, const Force* tension, const int16_t* dl,
-                                                         MotorState* m, int32_t* steps, bool one) {
+                                                         MotorState* m, int32_t* steps, int32_t* target, bool one) {
     const bool same = one && m[1].pos == m[0].pos && m[1].vel == m[0].vel;
-    uint8_t flags = motor_step<true>(L, tension[0], dl[0], m[0], steps[0], same);
+    uint8_t flags = motor_step<true>(L, tension[0], dl[0], m[0], steps[0], target[0], same);
     if (same) {
         steps[1] = steps[0];  // and the same flags
+        target[1] = target[0];
     } else {
-        flags = static_cast<uint8_t>(flags | motor_step<false>(L, tension[1], dl[1], m[1], steps[1], false));
+        flags = static_cast<uint8_t>(flags | motor_step<false>(L, tension[1], dl[1], m[1], steps[1], target[1], false));
     }
     return flags;
-}
-
-Limits limits_of(const gen::Params& p) {
-    return Limits{static_cast<int16_t>(clamp32(sar32<8>(p.act_amax.raw), 1, 32767)), p.act_amax.raw, p.act_vmax.raw,
-                  p.act_pre.raw, p.act_steps_per_n.raw, p.act_steps_per_m.raw};
 }
 
 }  // namespace
 
 uint8_t act_steps(const gen::Params& p, const Tables& t, const Force tension[kMotors], Angle theta_u,
-                  Angle theta_f, MotorState m[kMotors], int32_t steps[kMotors], int16_t dl[kMotors]) {
+                  Angle theta_f, MotorState m[kMotors], int32_t steps[kMotors], int32_t target[kMotors]) {
+    int16_t dl[kMotors];
     tendon_dl21(theta_u, theta_f, t, dl);
     static_assert(kMotors == 4, "motors in pairs: tendons (1, 2), (4, 5)");
 #if defined(__AVR__)
@@ -502,31 +500,45 @@ uint8_t act_steps(const gen::Params& p, const Tables& t, const Force tension[kMo
 #else
     Limits L;
 #endif
-    L = limits_of(p);
+    L = Limits{static_cast<int16_t>(clamp32(sar32<8>(p.act_amax.raw), 1, 32767)), p.act_amax.raw, p.act_vmax.raw,
+               p.act_pre.raw, p.act_steps_per_n.raw, p.act_steps_per_m.raw};
     // one axis: tendon_dl21 gives tendons 1, 2 (4, 5) the same path change when theta_f is 0
     const bool one = theta_f.raw == 0 && tension[1] == tension[0] && tension[3] == tension[2];
-    const uint8_t flags = motor_pair(L, tension, dl, m, steps, one);
-    return static_cast<uint8_t>(flags | motor_pair(L, tension + 2, dl + 2, m + 2, steps + 2, one));
+    const uint8_t flags = motor_pair(L, tension, dl, m, steps, target, one);
+    return static_cast<uint8_t>(flags | motor_pair(L, tension + 2, dl + 2, m + 2, steps + 2, target + 2, one));
 }
 
-void act_shortfall(const gen::Params& p, const Force tension[kMotors], const int16_t dl[kMotors],
-                   const MotorState m[kMotors], Force& s_u, Force& s_f) {
-#if defined(__AVR__)
-    const Limits& L = g_lim;  // (act_steps's of this tick)
-    (void)p;
-#else
-    const Limits L = limits_of(p);
-#endif
-    int32_t r[kMotors];
-    for (int i = 0; i < kMotors; ++i) r[i] = sat_sub32(target_of(L, tension[i], dl[i]), m[i].pos.raw);
-    // signs of the tendons' cosines (1, 2, 4, 5 at 225, 135, 315, 45 deg): -, -, +, +; sines -, +, -, +.
-    // Within +-2^28 (4,096 microsteps, 34 N at the default config): the product stays in 32 bits.
-    constexpr int32_t kLim = int32_t{1} << 28;
-    const int32_t su = clamp32(sat_sub32(sat_add32(r[2], r[3]), sat_add32(r[0], r[1])), -kLim, kLim);
-    const int32_t sf = clamp32(sat_sub32(sat_add32(r[1], r[3]), sat_add32(r[0], r[2])), -kLim, kLim);
-    static_assert(16 + 21 - 24 == 13, "Q15_16 microsteps times K<21> N to Q7_24");
-    s_u = Force{mulf_raw<13>(su, p.act_cos_per_step.raw)};
-    s_f = Force{mulf_raw<13>(sf, p.act_cos_per_step.raw)};
+namespace {
+
+// A motor's shortfall in whole microsteps: the difference of the target's and the position's
+// high words (within a step of the exact one, no bias on average; a step is 0.008 N of force at
+// the default config), clipped to +-2047 (17 N of tension, beyond any clipped force's) so that
+// act_shortfall's sums stay in 16 bits and their products (K<21> coefficient) within Q7_24.
+// At the default config every spool target lies within +-5,422 microsteps (T - T_pre within
+// +-32 N, the path change within the grid's), and positions follow targets, so the difference
+// is far from wrapping; in a state beyond, it wraps, and the estimator's force stays clipped to
+// +-force_max (Controller::tick).
+__attribute__((always_inline)) inline int16_t short_steps(int32_t target, const MotorState& m) {
+    const uint16_t th = static_cast<uint16_t>(static_cast<uint32_t>(target) >> 16);
+    const uint16_t ph = static_cast<uint16_t>(static_cast<uint32_t>(m.pos.raw) >> 16);
+    const int16_t d = static_cast<int16_t>(static_cast<uint16_t>(th - ph));
+    return d > 2047 ? int16_t{2047} : (d < -2047 ? int16_t{-2047} : d);
+}
+
+__attribute__((always_inline)) inline Force steps_force(int16_t steps, const gen::Params& p) {
+    static_assert(0 + 21 + 3 == 24, "microsteps times K<21> N, three bits up to Q7_24");
+    return Force{static_cast<int32_t>(static_cast<uint32_t>(mul_ss16(steps, p.act_cos_per_step.raw)) << 3)};
+}
+
+}  // namespace
+
+void act_shortfall(const gen::Params& p, const int32_t target[kMotors], const MotorState m[kMotors], Force& s_u,
+                   Force& s_f) {
+    const int16_t r0 = short_steps(target[0], m[0]), r1 = short_steps(target[1], m[1]);
+    const int16_t r2 = short_steps(target[2], m[2]), r3 = short_steps(target[3], m[3]);
+    // the tendons' cosines (1, 2, 4, 5 at 225, 135, 315, 45 deg) have the signs -, -, +, +; sines -, +, -, +
+    s_u = steps_force(static_cast<int16_t>((r2 + r3) - (r0 + r1)), p);
+    s_f = steps_force(static_cast<int16_t>((r1 + r3) - (r0 + r2)), p);
 }
 
 }  // namespace wrist

@@ -35,16 +35,17 @@ enum ActFlags : uint8_t {
 void act_reset(MotorState m[kMotors]);
 
 
-// Spool targets for those tensions at the bend (theta_u, theta_f), then limit and step; dl
-// gets the tendons' path changes it used (tendon_dl21's, for act_shortfall).
+// Spool targets for those tensions at the bend (theta_u, theta_f), then limit and step; target
+// gets each motor's spool target (Q15_16 microsteps) before the limits.
 uint8_t act_steps(const gen::Params& p, const Tables& t, const Force tension[kMotors], Angle theta_u,
-                  Angle theta_f, MotorState m[kMotors], int32_t steps[kMotors], int16_t dl[kMotors]);
+                  Angle theta_f, MotorState m[kMotors], int32_t steps[kMotors], int32_t target[kMotors]);
 
-// The axis forces the motors' planned positions fall short of those tensions (s_u, s_f; 0 when
-// no motor was held back by its speed or acceleration limit): a spool d microsteps short of its
-// target carries d k_t / steps_per_m less tension. For the same act_steps call (its dl, m after).
-void act_shortfall(const gen::Params& p, const Force tension[kMotors], const int16_t dl[kMotors],
-                   const MotorState m[kMotors], Force& s_u, Force& s_f);
+// The axis forces by which the motors' planned positions fall short of their targets (s_u,
+// s_f: both 0 when no motor was held back by its speed or acceleration limit): a spool d
+// microsteps short carries d k_t / steps_per_m less tension. For one act_steps call (its
+// target, m after it).
+void act_shortfall(const gen::Params& p, const int32_t target[kMotors], const MotorState m[kMotors], Force& s_u,
+                   Force& s_f);
 
 // Tensions for the forces (u_ulnar, u_flexion). (Inline: the tick calls it once.)
 __attribute__((always_inline)) inline uint8_t act_tensions(const gen::Params& p, Force u0, Force u1, Force tension[kMotors]) {

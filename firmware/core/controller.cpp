@@ -106,14 +106,14 @@ void Controller::tick(const TickInput& in, TickOutput& out) {
     }
     // (3) actuate
     const uint8_t ft = act_tensions(p, u0, u1, out.tension);
-    int16_t dl[kMotors];
-    const uint8_t fs = act_steps(p, *t_, out.tension, next0, next1, motors_, out.steps, dl);
+    int32_t target[kMotors];
+    const uint8_t fs = act_steps(p, *t_, out.tension, next0, next1, motors_, out.steps, target);
     // (4) the force the estimator predicts with: what the planned spool positions deliver. It is
     // the commanded one unless a motor was held back by its limits (a fast move's start), when
     // the plant gets less; without this the estimate runs ahead until the camera corrects it.
     if (fs & (kActSpeed | kActAccel)) {
         Force s0, s1;
-        act_shortfall(p, out.tension, dl, motors_, s0, s1);
+        act_shortfall(p, target, motors_, s0, s1);
         u_[0].push(clamp(u0 - s0, -p.force_max, p.force_max));
         if (both) u_[1].push(clamp(u1 - s1, -p.force_max, p.force_max));
     } else {

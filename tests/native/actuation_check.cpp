@@ -38,12 +38,13 @@ int main() {
         if ((rnd() & 127u) == 0) { p.act_amax.raw = pick(INT32_C(1) << 18) & 0x7fffffff; p.act_vmax.raw = pick(INT32_C(1) << 22) & 0x7fffffff; }
         if ((rnd() & 255u) == 0) { p.act_amax.raw = gen::kDefaultParams.act_amax.raw; p.act_vmax.raw = gen::kDefaultParams.act_vmax.raw; }
         int32_t st[kMotors];
-        int16_t dl[kMotors];
-        f = static_cast<uint8_t>(f | (act_steps(p, t, ten, tu, tf, m, st, dl) << 4));
+        int32_t tg[kMotors];
+        f = static_cast<uint8_t>(f | (act_steps(p, t, ten, tu, tf, m, st, tg) << 4));
         mix(f);
         for (int i = 0; i < 4; ++i) { mix(ten[i].raw); mix(st[i]); mix(m[i].pos.raw); mix(m[i].vel.raw); }
         Force su, sf;
-        act_shortfall(p, ten, dl, m, su, sf);
+        for (int i = 0; i < 4; ++i) mix(tg[i]);
+        act_shortfall(p, tg, m, su, sf);
         mix(su.raw);
         mix(sf.raw);
     }
