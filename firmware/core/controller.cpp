@@ -94,9 +94,11 @@ void Controller::tick(const TickInput& in, TickOutput& out) {
     // (2) control
     Angle next0, next1;
     const Force u0 = axis_control(kind_, p, *t_, ctl_[0], in.ref[0], est_[0], out, 0, next0, flags, delay_);
+    u_[0].push(u0);
     Force u1{0};
     if (both) {
         u1 = axis_control(kind_, p, *t_, ctl_[1], in.ref[1], est_[1], out, 1, next1, flags, delay_);
+        u_[1].push(u1);
     } else {  // the flexion axis is held: no force, its estimate as it is
         out.force[1] = Force{0};
         out.sigma[1] = Sigma{0};
@@ -114,11 +116,8 @@ void Controller::tick(const TickInput& in, TickOutput& out) {
     if (fs & (kActSpeed | kActAccel)) {
         Force s0, s1;
         act_shortfall(p, target, motors_, s0, s1);
-        u_[0].push(clamp(u0 - s0, -p.force_max, p.force_max));
-        if (both) u_[1].push(clamp(u1 - s1, -p.force_max, p.force_max));
-    } else {
-        u_[0].push(u0);
-        if (both) u_[1].push(u1);
+        u_[0].amend(clamp(out.force[0] - s0, -p.force_max, p.force_max));
+        if (both) u_[1].amend(clamp(out.force[1] - s1, -p.force_max, p.force_max));
     }
     // the actuation's four flags are the tick's, three bits up
     static_assert(kActLifted << 3 == kTickLifted && kActTensionMax << 3 == kTickTensionMax &&

@@ -98,6 +98,12 @@ private:
             mean[newest] = Force{h + half};
             half = h;
         }
+        // the last force pushed was f instead (the same as if f had been pushed)
+        void amend(Force f) {
+            const int32_t h = sar32<1>(f.raw);
+            mean[newest] = Force{mean[newest].raw - half + h};
+            half = h;
+        }
     };
     ForceHistory u_[kAxes];
     AxisEstimator est_[kAxes];
