@@ -3,6 +3,7 @@
 #include "actuation.h"
 
 #include <stddef.h>
+#include <string.h>
 
 namespace wrist {
 
@@ -14,6 +15,17 @@ void act_reset(MotorState m[kMotors]) {
 }
 
 namespace {
+
+// x's high word: its whole microsteps for a Q15_16 step count (floor).
+__attribute__((always_inline)) inline uint16_t high_word(const int32_t& x) {
+#if defined(__AVR__)
+    uint16_t h;  // (little-endian: two loads, where avr-gcc loads all four bytes for x >> 16)
+    memcpy(&h, reinterpret_cast<const uint8_t*>(&x) + 2, sizeof h);
+    return h;
+#else
+    return static_cast<uint16_t>(static_cast<uint32_t>(x) >> 16);
+#endif
+}
 
 // min(|x| >> 8, 32767) of a nonnegative-valued 32-bit magnitude u (u = |x| as unsigned, so
 // |INT32_MIN| = 2^31 saturates as sat_neg32's 2^31 - 1 does): from the high bytes, no 32-bit compare.
@@ -518,10 +530,8 @@ namespace {
 // +-32 N, the path change within the grid's), and positions follow targets, so the difference
 // is far from wrapping; in a state beyond, it wraps, and the estimator's force stays clipped to
 // +-force_max (Controller::tick).
-__attribute__((always_inline)) inline int16_t short_steps(int32_t target, const MotorState& m) {
-    const uint16_t th = static_cast<uint16_t>(static_cast<uint32_t>(target) >> 16);
-    const uint16_t ph = static_cast<uint16_t>(static_cast<uint32_t>(m.pos.raw) >> 16);
-    const int16_t d = static_cast<int16_t>(static_cast<uint16_t>(th - ph));
+__attribute__((always_inline)) inline int16_t short_steps(const int32_t& target, const MotorState& m) {
+    const int16_t d = static_cast<int16_t>(static_cast<uint16_t>(high_word(target) - high_word(m.pos.raw)));
     return d > 2047 ? int16_t{2047} : (d < -2047 ? int16_t{-2047} : d);
 }
 
