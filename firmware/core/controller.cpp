@@ -2,6 +2,8 @@
 #pragma GCC optimize("O2")
 #include "controller.h"
 
+#include <stddef.h>
+
 namespace wrist {
 
 void Controller::init(const gen::Params* p, const Tables* t, ControllerKind kind) {
@@ -36,6 +38,16 @@ void Controller::set_kind(ControllerKind kind) {
     }
 }
 
+#if defined(__AVR__)
+// smc_law as it is on the AVR (control_avr.cpp), its LawOut read as the registers it comes back in:
+// avr-gcc 5.4 stores a returned 5-byte struct to the frame and loads it back (18 cycles a call);
+// a uint64_t in the same registers (r18..r25, u in r18..r21, sat in r22) stays in them.
+static_assert(sizeof(LawOut) == 5 && offsetof(LawOut, u) == 0 && offsetof(LawOut, sat) == 4, "LawOut's registers");
+extern "C++" __complex__ long smc_law_regs(const gen::Params& p, const Tables& t, AxisControl& c, const AxisRef& ref, Angle theta,
+                      Rate omega, Sigma& sigma)
+    __asm__("_ZN5wrist7smc_lawERKNS_3gen6ParamsERKNS_6TablesERNS_11AxisControlERKNS_7AxisRefENS_2FxILi28EEENSC_ILi24EEERNSC_ILi20EEE");
+#endif
+
 namespace {
 
 // One axis's control step and what the tick reports of it; returns the force.
@@ -58,9 +70,15 @@ __attribute__((always_inline)) inline Force axis_control(ControllerKind kind, co
     next = Angle{sat_add32(e.theta.raw, ahead)};
     Force u;
     if (kind == ControllerKind::Smc) {  // (its flag comes back in a register: no flag in memory)
+#if defined(__AVR__)
+        const __complex__ long r = smc_law_regs(p, t, c, ref, e.theta, e.omega, out.sigma[a]);
+        u = Force{__real__ r};
+        if (static_cast<uint8_t>(__imag__ r)) flags |= kTickForceClipped;
+#else
         const LawOut r = smc_law(p, t, c, ref, e.theta, e.omega, out.sigma[a]);
         u = r.u;
         if (r.sat) flags |= kTickForceClipped;
+#endif
     } else {
         bool sat = false;
         u = control_step(kind, p, t, c, ref, e.theta, e.omega, out.sigma[a], sat);
