@@ -869,17 +869,6 @@ __attribute__((noinline)) void Device::check_watchdogs(uint32_t now_us) {
   }
 }
 
-// The motors' part of output_ok: tension[m] <= tmax and |steps[m] - prev[m]| <= vmax for all four
-// (a function of its own: avr-gcc then keeps the limits and pointers in registers).
-__attribute__((noinline)) static bool motors_ok(const Force* tension, const int32_t* steps, const int32_t* prev, int32_t tmax, int32_t vmax) {
-  for (uint8_t m = 0; m < kMotors; ++m) {
-    if (tension[m].raw > tmax) return false;
-    const int32_t dv = steps[m] - prev[m];
-    if (dv > vmax || dv < -vmax) return false;
-  }
-  return true;
-}
-
 // No watchdog due (host frames; while running, camera samples): check_watchdogs has nothing to do.
 inline bool Device::watchdogs_ok(uint32_t now_us) const {
   return now_us - last_frame_us_ <= host_us_ && (state_ != State::kRunning || now_us - last_feedback_us_ <= feedback_us_);

@@ -30,6 +30,112 @@ inline int32_t angle16_q28(int16_t a) {
   return static_cast<int32_t>(static_cast<uint32_t>(static_cast<uint16_t>(a)) << 16) >> 2;
 }
 
+// ---- per tick --------------------------------------------------------------------------------
+// The motors' part of Device::output_ok: tension[m] <= tmax and -vmax <= steps[m] - prev[m] <= vmax
+// for all four (the differences wrap as int32, as avr-gcc's do).
+inline bool motors_ok_c(const Force* tension, const int32_t* steps, const int32_t* prev, int32_t tmax, int32_t vmax) {
+  for (uint8_t m = 0; m < 4; ++m) {
+    if (tension[m].raw > tmax) return false;
+    const int32_t dv = static_cast<int32_t>(static_cast<uint32_t>(steps[m]) - static_cast<uint32_t>(prev[m]));
+    if (dv > vmax || dv < -vmax) return false;
+  }
+  return true;
+}
+#if defined(__AVR__)
+// The same by hand on the AVR (avr-gcc saves 14 registers for its loop: 290 cycles, this 190;
+// tests/test_avr_motors_ok.py checks it against motors_ok_c). Arguments: tension r25:r24,
+// steps r23:r22, prev r21:r20, tmax r19..r16, vmax r15..r12; the result in r24. Only the
+// call-used registers change (r18..r27, r30, r31, r0). -vmax: vmax is small (a speed limit in
+// steps a tick, + 2), its negation the C++'s.
+__attribute__((naked, noinline)) inline bool motors_ok(const Force*, const int32_t*, const int32_t*, int32_t, int32_t) {
+  // (the false exits within a branch's reach: one between the two loops, one at the end)
+  __asm__ volatile(
+      "movw r26, r24\n\t"  // X = tension
+      "movw r30, r22\n\t"  // Z = steps
+      ".rept 4\n\t"       // tension[m] > tmax: false
+      "ld   r22, X+\n\t"
+      "ld   r23, X+\n\t"
+      "ld   r24, X+\n\t"
+      "ld   r25, X+\n\t"
+      "cp   r16, r22\n\t"
+      "cpc  r17, r23\n\t"
+      "cpc  r18, r24\n\t"
+      "cpc  r19, r25\n\t"
+      "brlt 8f\n\t"
+      ".endr\n\t"
+      "rjmp 1f\n"
+      "8:\n\t"
+      "ldi  r24, 0\n\t"
+      "ret\n"
+      "1:\n\t"
+      "movw r26, r20\n\t"  // X = prev
+      "clr  r18\n\t"       // r21..r18 = -vmax
+      "clr  r19\n\t"
+      "movw r20, r18\n\t"
+      "sub  r18, r12\n\t"
+      "sbc  r19, r13\n\t"
+      "sbc  r20, r14\n\t"
+      "sbc  r21, r15\n\t"
+      ".rept 2\n\t"       // dv = steps[m] - prev[m] in r25..r22
+      "ld   r22, Z+\n\t"
+      "ld   r23, Z+\n\t"
+      "ld   r24, Z+\n\t"
+      "ld   r25, Z+\n\t"
+      "ld   r0, X+\n\t"
+      "sub  r22, r0\n\t"
+      "ld   r0, X+\n\t"
+      "sbc  r23, r0\n\t"
+      "ld   r0, X+\n\t"
+      "sbc  r24, r0\n\t"
+      "ld   r0, X+\n\t"
+      "sbc  r25, r0\n\t"
+      "cp   r12, r22\n\t"  // vmax < dv: false
+      "cpc  r13, r23\n\t"
+      "cpc  r14, r24\n\t"
+      "cpc  r15, r25\n\t"
+      "brlt 8b\n\t"
+      "cp   r22, r18\n\t"  // dv < -vmax: false
+      "cpc  r23, r19\n\t"
+      "cpc  r24, r20\n\t"
+      "cpc  r25, r21\n\t"
+      "brlt 8b\n\t"
+      ".endr\n\t"
+      ".rept 2\n\t"
+      "ld   r22, Z+\n\t"
+      "ld   r23, Z+\n\t"
+      "ld   r24, Z+\n\t"
+      "ld   r25, Z+\n\t"
+      "ld   r0, X+\n\t"
+      "sub  r22, r0\n\t"
+      "ld   r0, X+\n\t"
+      "sbc  r23, r0\n\t"
+      "ld   r0, X+\n\t"
+      "sbc  r24, r0\n\t"
+      "ld   r0, X+\n\t"
+      "sbc  r25, r0\n\t"
+      "cp   r12, r22\n\t"  // vmax < dv: false
+      "cpc  r13, r23\n\t"
+      "cpc  r14, r24\n\t"
+      "cpc  r15, r25\n\t"
+      "brlt 9f\n\t"
+      "cp   r22, r18\n\t"  // dv < -vmax: false
+      "cpc  r23, r19\n\t"
+      "cpc  r24, r20\n\t"
+      "cpc  r25, r21\n\t"
+      "brlt 9f\n\t"
+      ".endr\n\t"
+      "ldi  r24, 1\n\t"
+      "ret\n"
+      "9:\n\t"
+      "ldi  r24, 0\n\t"
+      "ret");
+}
+#else
+inline bool motors_ok(const Force* tension, const int32_t* steps, const int32_t* prev, int32_t tmax, int32_t vmax) {
+  return motors_ok_c(tension, steps, prev, tmax, vmax);
+}
+#endif
+
 }  // namespace device_util
 }  // namespace wrist
 
