@@ -91,11 +91,13 @@ private:
         Force mean[kSize];
         int32_t half;    // the last force pushed, halved
         uint8_t newest;  // slot of at(0), the mean of the last force pushed and the one before
-        Force at(uint8_t k) const { return mean[(newest + k) & (kSize - 1)]; }
+        // (byte-wide index arithmetic: avr-gcc otherwise widens it to 16 bits)
+        Force at(uint8_t k) const { return mean[static_cast<uint8_t>(static_cast<uint8_t>(newest + k) & (kSize - 1))]; }
         void push(Force f) {
             const int32_t h = sar32<1>(f.raw);
-            newest = static_cast<uint8_t>((newest - 1) & (kSize - 1));
-            mean[newest] = Force{h + half};
+            const uint8_t n = static_cast<uint8_t>(static_cast<uint8_t>(newest - 1) & (kSize - 1));
+            newest = n;
+            mean[n] = Force{h + half};
             half = h;
         }
     };
