@@ -39,13 +39,15 @@ void Controller::set_kind(ControllerKind kind) {
 }
 
 #if defined(__AVR__)
-// smc_law as it is on the AVR (control_avr.cpp), its LawOut read as the registers it comes back in:
-// avr-gcc 5.4 stores a returned 5-byte struct to the frame and loads it back (18 cycles a call);
-// a uint64_t in the same registers (r18..r25, u in r18..r21, sat in r22) stays in them.
+// smc_law as it is on the AVR (control_avr.cpp), its LawOut read in the registers it comes back in:
+// avr-gcc 5.4 stores a returned 5-byte struct to the frame and loads it back (18 cycles a call).
+// A complex long comes back in the same registers (real part r18..r21: u; imaginary r22..r25: sat
+// in r22) and stays in them (a uint64_t would, but its high bytes cost a library shift).
 static_assert(sizeof(LawOut) == 5 && offsetof(LawOut, u) == 0 && offsetof(LawOut, sat) == 4, "LawOut's registers");
-extern "C++" __complex__ long smc_law_regs(const gen::Params& p, const Tables& t, AxisControl& c, const AxisRef& ref, Angle theta,
-                      Rate omega, Sigma& sigma)
-    __asm__("_ZN5wrist7smc_lawERKNS_3gen6ParamsERKNS_6TablesERNS_11AxisControlERKNS_7AxisRefENS_2FxILi28EEENSC_ILi24EEERNSC_ILi20EEE");
+__complex__ long smc_law_regs(const gen::Params& p, const Tables& t, AxisControl& c, const AxisRef& ref, Angle theta,
+                              Rate omega, Sigma& sigma)
+    __asm__("_ZN5wrist7smc_lawERKNS_3gen6ParamsERKNS_6TablesERNS_11AxisControlERKNS_7AxisRefENS_2FxILi28EEENSC_ILi24EEE"
+            "RNSC_ILi20EEE");
 #endif
 
 namespace {

@@ -42,7 +42,7 @@ inline bool motors_ok_c(const Force* tension, const int32_t* steps, const int32_
   return true;
 }
 #if defined(__AVR__)
-// The same by hand on the AVR (avr-gcc saves 14 registers for its loop: 290 cycles, this 190;
+// The same by hand on the AVR (avr-gcc saves 18 registers for its loop: 289 cycles a call, this 190;
 // tests/test_avr_motors_ok.py checks it against motors_ok_c). Arguments: tension r25:r24,
 // steps r23:r22, prev r21:r20, tmax r19..r16, vmax r15..r12; the result in r24. Only the
 // call-used registers change (r18..r27, r30, r31, r0). -vmax: vmax is small (a speed limit in
