@@ -2,10 +2,12 @@
 from __future__ import annotations
 
 import shutil
+import subprocess
 from pathlib import Path
 
 import pytest
 
+from avr_check import ROOT, image_flags  # tests/avr_check.py
 from wristctl import pil
 
 pytestmark = pytest.mark.skipif(
@@ -64,3 +66,25 @@ def test_one_interrupt_per_step_and_no_lost_steps(sweep, pingpong):
         # a rising edge in the run's last few cycles may still wait for its interrupt (one per motor)
         assert 0 <= s["steps_total"] - s["step_isrs"] <= len(s["steps"]), s
     assert len(set(pingpong["steps"])) == 1, pingpong["steps"]
+
+
+def test_edge_cases_of_the_step_interrupt(tmp_path):
+    """tests/native/step_wrap_check.cpp: the image's step interrupt with segments queued by hand:
+    (1) an idle motor armed while the count passes its comparator's last value (an idle compare
+    unit still matches its last falling edge once a wrap: before the fix, a match between
+    connecting the toggle mode and loading the new edge raised STEP early or left it high, and
+    the interrupt waited some 20,000 cycles for its fall with interrupts off); (2) falling
+    edges at every count 0..7 just after the timers' wrap; (3) a late interrupt's fall (now +
+    kFallLead) swept across the wrap. Every pulse on its plan, none lost or added."""
+    elf = tmp_path / "step_wrap_check.elf"
+    subprocess.run(["avr-g++", "-mmcu=atmega2560", "-DF_CPU=16000000UL", *image_flags(),
+                    "-I", str(ROOT / "firmware" / "avr"), str(ROOT / "tests" / "native" / "step_wrap_check.cpp"),
+                    str(ROOT / "firmware" / "avr" / "steps.cpp"), "-o", str(elf)], check=True)
+    pil.build_pil()
+    s = pil.run_pil(4000, elf=elf)
+    assert s["control_ticks"] == 240 + 16 + 160, s      # every trial completed
+    assert s["steps"] == [184] * 4, s
+    assert s["step_edges_unplanned"] == 0 and s["step_edges_late"] == 0, s
+    assert s["step_error_cycles_max"] <= 4, s
+    assert s["step_isr_cycles_max"] <= 150, s
+    assert s["dm542_violations"] == 0, s

@@ -38,7 +38,10 @@ constexpr uint16_t kDirMin = 96;                       // DIR write -> rising ed
 // simavr 1.6 misses a compare a few cycles after the timer wraps (its overflow handler runs
 // after the instruction in progress, up to 5 cycles late, and drops a compare already due):
 // the edge then comes a wrap (4 ms) late and the motor stays behind. Counts below kMinCount
-// are moved to kMinCount: half a microsecond on the chip, where it does not matter.
+// are moved to kMinCount: half a microsecond on the chip, where it does not matter. A falling
+// edge needs none: the wrap before it passes inside its interrupt (interrupts off, no sleep),
+// where simavr runs the overflow at most a cycle late and keeps a compare at any count
+// (tests/native/step_wrap_check.cpp puts falls at counts 0..7).
 constexpr uint16_t kMinCount = 8;
 constexpr uint8_t kQueue = board::kStepQueue;          // segments per motor (power of two)
 
@@ -312,6 +315,16 @@ void arm() {
   bool dir_change = false;
   if (g_step_queue[M].busy || !next_segment<M>(m, dir_change)) return;
   if (dir_change) m.rise = apply_dir<M>(m, m.rise);
+  // The comparator off its old count before the pin is connected: an idle compare unit still
+  // matches its last value (the last falling edge) once a wrap, and a match between connecting
+  // the toggle mode and loading the new edge would raise STEP at once (an early step; or, its
+  // flag cleared below, no interrupt: STEP left high, every later pulse inverted) and run the
+  // interrupt with its falling edge after the new edge, up to 3 ms with interrupts off (ticks
+  // lost, a tick overrun). The chip's compare unit matches whether its pin is connected or not:
+  // the race is the chip's as much as simavr's. (A match at the new count from here to the
+  // load below, the pin not yet connected, only sets the flag: cleared, the load finds the
+  // count passed and moves the edge, counted late.)
+  T::ocr() = m.rise;
   T::tccra() = static_cast<uint8_t>((T::tccra() & ~T::kComMask) | T::kComToggle);
   T::tifr() = T::kOcf;  // a stale match flag from the idle time
   // Unmask before loading (interrupts are off here): simavr 1.6 does not raise a compare
