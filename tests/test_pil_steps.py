@@ -81,7 +81,21 @@ def test_edge_cases_of_the_step_interrupt(tmp_path):
                     "-I", str(ROOT / "firmware" / "avr"), str(ROOT / "tests" / "native" / "step_wrap_check.cpp"),
                     str(ROOT / "firmware" / "avr" / "steps.cpp"), "-o", str(elf)], check=True)
     pil.build_pil()
-    s = pil.run_pil(4000, elf=elf)
+    log = tmp_path / "events.csv"
+    s = pil.run_pil(4000, elf=elf, log=log)
+    # (1) swept the race: the new edge loaded from well before to well after the old count
+    # (0x5038, the last fall), timer counts from the first rise (its compare shows at P + 1)
+    first_plan, offset, loaded = {}, None, []
+    for ln in log.read_text().splitlines()[1:]:
+        cyc, ev, m, val = ln.split(",")
+        cyc, m, val = int(cyc), int(m), int(val)
+        if ev == "mark" and 0x10 <= m < 0x14:  # a rising edge planned for motor m - 0x10
+            first_plan.setdefault(m - 0x10, val)
+            if offset is not None and val == 0x5038 + 20000:
+                loaded.append((cyc - offset) % 65536 - 0x5038)
+        elif ev == "rise" and offset is None:
+            offset = cyc - (first_plan[m] + 1 + val)
+    assert len(loaded) == 240 and min(loaded) < -60 and max(loaded) > 60, loaded
     assert s["control_ticks"] == 240 + 16 + 160, s      # every trial completed
     assert s["steps"] == [184] * 4, s
     assert s["step_edges_unplanned"] == 0 and s["step_edges_late"] == 0, s
