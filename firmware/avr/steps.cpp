@@ -244,40 +244,37 @@ static_assert(kQueue == 4 && sizeof(Seg) == 8, "the assembly indexes the queue b
         "reti\n\t"                                                                                    \
         /* 2b. segment switch */                                                                      \
         "2:\n\t"                                                                                      \
-        "lds  r24, %[tail]\n\t"                                                                       \
+        "lds  r26, %[tail]\n\t"                                                                       \
         "lds  r25, %[head]\n\t"                                                                       \
-        "cp   r24, r25\n\t"                                                                           \
+        "cp   r26, r25\n\t"                                                                           \
         "breq 9f\n\t"                                                                                 \
-        "mov  r25, r24\n\t"                                                                           \
+        "mov  r25, r26\n\t"                                                                           \
         "inc  r25\n\t"                                                                                \
         "andi r25, 3\n\t"                                                                             \
         "sts  %[tail], r25\n\t"                                                                       \
-        "lsl  r24\n\t"                                                                                \
-        "lsl  r24\n\t"                                                                                \
-        "lsl  r24\n\t"                                                                                \
-        "ldi  r26, lo8(%[q])\n\t"                                                                     \
-        "ldi  r27, hi8(%[q])\n\t"                                                                     \
-        "add  r26, r24\n\t"                                                                           \
-        "brcc 10f\n\t"                                                                                \
-        "inc  r27\n\t"                                                                                \
-        "10:\n\t"                                                                                     \
-        "push r23\n\t"                                                                                \
+        "lsl  r26\n\t"                                                                                \
+        "lsl  r26\n\t"                                                                                \
+        "lsl  r26\n\t"                                                                                \
+        /* X = &q[t].period: period, count, dir first (r24, r25 free), then back to start */          \
+        "clr  r27\n\t"                                                                                \
+        "subi r26, lo8(-(%[q]+2))\n\t"                                                                \
+        "sbci r27, hi8(-(%[q]+2))\n\t"                                                                \
         "ld   r24, X+\n\t"                                                                            \
         "ld   r25, X+\n\t"                                                                            \
-        "ld   r23, X+\n\t"                                                                            \
-        "sts  %[period], r23\n\t"                                                                     \
-        "ld   r23, X+\n\t"                                                                            \
-        "sts  %[period]+1, r23\n\t"                                                                   \
-        "ld   r23, X+\n\t"                                                                            \
-        "dec  r23\n\t"                                                                                \
-        "sts  %[left], r23\n\t"                                                                       \
-        "ld   r23, X\n\t"                                                                             \
-        "lds  r26, %[dir]\n\t"                                                                        \
-        "sts  %[dir], r23\n\t"                                                                        \
+        "sts  %[period], r24\n\t"                                                                     \
+        "sts  %[period]+1, r25\n\t"                                                                   \
+        "ld   r24, X+\n\t"                                                                            \
+        "dec  r24\n\t"                                                                                \
+        "sts  %[left], r24\n\t"                                                                       \
+        "ld   r25, X\n\t"                                                                             \
+        "lds  r24, %[dir]\n\t"                                                                        \
+        "sts  %[dir], r25\n\t"                                                                        \
         "clt\n\t"                                                                                     \
-        "cpse r26, r23\n\t"                                                                           \
+        "cpse r24, r25\n\t"                                                                           \
         "set\n\t"                                                                                     \
-        "pop  r23\n\t"                                                                                \
+        "sbiw r26, 5\n\t"                                                                             \
+        "ld   r24, X+\n\t"                                                                            \
+        "ld   r25, X\n\t"                                                                             \
         "rjmp 3b\n\t"                                                                                 \
         /* 2c. queue empty: idle after the fall (the pin then reads PORT: low) */                     \
         "9:\n\t"                                                                                      \
