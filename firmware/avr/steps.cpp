@@ -113,7 +113,7 @@ __attribute__((always_inline)) inline uint16_t apply_dir(const Motor& m, uint16_
 }
 
 // The compare interrupt of a rising edge (the compare unit has just raised STEP at m.rise),
-// in assembly: five registers saved (r24-r27, SREG), about 100 cycles a step, 150 with a
+// in assembly: five registers saved (r24-r27, SREG), about 100 cycles a step, 145 with a
 // segment switch and a DIR change (avr-gcc 5.4 saves 13 registers and needs 170).
 //   1. falling edge at max(rise + kPulse, now + kFallLead) (now + kFallLead: this interrupt
 //      came late; the OCR write follows the TCNT read within 10 cycles, so it cannot pass);
