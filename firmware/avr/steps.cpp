@@ -38,7 +38,10 @@ constexpr uint16_t kDirMin = 96;                       // DIR write -> rising ed
 // simavr 1.6 misses a compare a few cycles after the timer wraps (its overflow handler runs
 // after the instruction in progress, up to 5 cycles late, and drops a compare already due):
 // the edge then comes a wrap (4 ms) late and the motor stays behind. Counts below kMinCount
-// are moved to kMinCount: half a microsecond on the chip, where it does not matter.
+// are moved to kMinCount: half a microsecond on the chip, where it does not matter. A falling
+// edge needs none: the wrap before it passes inside its interrupt (interrupts off, no sleep),
+// where simavr runs the overflow at most a cycle late and keeps a compare at any count
+// (tests/native/step_wrap_check.cpp puts falls at counts 0..7).
 constexpr uint16_t kMinCount = 8;
 constexpr uint8_t kQueue = board::kStepQueue;          // segments per motor (power of two)
 
@@ -110,7 +113,7 @@ __attribute__((always_inline)) inline uint16_t apply_dir(const Motor& m, uint16_
 }
 
 // The compare interrupt of a rising edge (the compare unit has just raised STEP at m.rise),
-// in assembly: five registers saved (r24-r27, SREG), about 100 cycles a step, 150 with a
+// in assembly: five registers saved (r24-r27, SREG), about 100 cycles a step, 145 with a
 // segment switch and a DIR change (avr-gcc 5.4 saves 13 registers and needs 170).
 //   1. falling edge at max(rise + kPulse, now + kFallLead) (now + kFallLead: this interrupt
 //      came late; the OCR write follows the TCNT read within 10 cycles, so it cannot pass);
@@ -241,40 +244,37 @@ static_assert(kQueue == 4 && sizeof(Seg) == 8, "the assembly indexes the queue b
         "reti\n\t"                                                                                    \
         /* 2b. segment switch */                                                                      \
         "2:\n\t"                                                                                      \
-        "lds  r24, %[tail]\n\t"                                                                       \
+        "lds  r26, %[tail]\n\t"                                                                       \
         "lds  r25, %[head]\n\t"                                                                       \
-        "cp   r24, r25\n\t"                                                                           \
+        "cp   r26, r25\n\t"                                                                           \
         "breq 9f\n\t"                                                                                 \
-        "mov  r25, r24\n\t"                                                                           \
+        "mov  r25, r26\n\t"                                                                           \
         "inc  r25\n\t"                                                                                \
         "andi r25, 3\n\t"                                                                             \
         "sts  %[tail], r25\n\t"                                                                       \
-        "lsl  r24\n\t"                                                                                \
-        "lsl  r24\n\t"                                                                                \
-        "lsl  r24\n\t"                                                                                \
-        "ldi  r26, lo8(%[q])\n\t"                                                                     \
-        "ldi  r27, hi8(%[q])\n\t"                                                                     \
-        "add  r26, r24\n\t"                                                                           \
-        "brcc 10f\n\t"                                                                                \
-        "inc  r27\n\t"                                                                                \
-        "10:\n\t"                                                                                     \
-        "push r23\n\t"                                                                                \
+        "lsl  r26\n\t"                                                                                \
+        "lsl  r26\n\t"                                                                                \
+        "lsl  r26\n\t"                                                                                \
+        /* X = &q[t].period: period, count, dir first (r24, r25 free), then back to start */          \
+        "clr  r27\n\t"                                                                                \
+        "subi r26, lo8(-(%[q]+2))\n\t"                                                                \
+        "sbci r27, hi8(-(%[q]+2))\n\t"                                                                \
         "ld   r24, X+\n\t"                                                                            \
         "ld   r25, X+\n\t"                                                                            \
-        "ld   r23, X+\n\t"                                                                            \
-        "sts  %[period], r23\n\t"                                                                     \
-        "ld   r23, X+\n\t"                                                                            \
-        "sts  %[period]+1, r23\n\t"                                                                   \
-        "ld   r23, X+\n\t"                                                                            \
-        "dec  r23\n\t"                                                                                \
-        "sts  %[left], r23\n\t"                                                                       \
-        "ld   r23, X\n\t"                                                                             \
-        "lds  r26, %[dir]\n\t"                                                                        \
-        "sts  %[dir], r23\n\t"                                                                        \
+        "sts  %[period], r24\n\t"                                                                     \
+        "sts  %[period]+1, r25\n\t"                                                                   \
+        "ld   r24, X+\n\t"                                                                            \
+        "dec  r24\n\t"                                                                                \
+        "sts  %[left], r24\n\t"                                                                       \
+        "ld   r25, X\n\t"                                                                             \
+        "lds  r24, %[dir]\n\t"                                                                        \
+        "sts  %[dir], r25\n\t"                                                                        \
         "clt\n\t"                                                                                     \
-        "cpse r26, r23\n\t"                                                                           \
+        "cpse r24, r25\n\t"                                                                           \
         "set\n\t"                                                                                     \
-        "pop  r23\n\t"                                                                                \
+        "sbiw r26, 5\n\t"                                                                             \
+        "ld   r24, X+\n\t"                                                                            \
+        "ld   r25, X\n\t"                                                                             \
         "rjmp 3b\n\t"                                                                                 \
         /* 2c. queue empty: idle after the fall (the pin then reads PORT: low) */                     \
         "9:\n\t"                                                                                      \
@@ -312,6 +312,16 @@ void arm() {
   bool dir_change = false;
   if (g_step_queue[M].busy || !next_segment<M>(m, dir_change)) return;
   if (dir_change) m.rise = apply_dir<M>(m, m.rise);
+  // The comparator off its old count before the pin is connected: an idle compare unit still
+  // matches its last value (the last falling edge) once a wrap, and a match between connecting
+  // the toggle mode and loading the new edge would raise STEP at once (an early step; or, its
+  // flag cleared below, no interrupt: STEP left high, every later pulse inverted) and run the
+  // interrupt with its falling edge after the new edge, up to 3 ms with interrupts off (ticks
+  // lost, a tick overrun). The chip's compare unit matches whether its pin is connected or not:
+  // the race is the chip's as much as simavr's. (A match at the new count from here to the
+  // load below, the pin not yet connected, only sets the flag: cleared, the load finds the
+  // count passed and moves the edge, counted late.)
+  T::ocr() = m.rise;
   T::tccra() = static_cast<uint8_t>((T::tccra() & ~T::kComMask) | T::kComToggle);
   T::tifr() = T::kOcf;  // a stale match flag from the idle time
   // Unmask before loading (interrupts are off here): simavr 1.6 does not raise a compare
