@@ -1,7 +1,7 @@
 """The estimator predicts with the force the motors deliver, not the one the law commands: at a
 fast move's start the spool speed and acceleration limits hold the motors back, the plant gets
 less force, and an estimate that assumed the commanded force ran ahead of the wrist until the
-next camera sample (firmware/core/controller.cpp, act_shortfall). Measured against the simulated
+next camera sample (firmware/core/controller.cpp, act_delivered). Measured against the simulated
 plant's true angle (sim/plant.cpp: tensions from the motors' actual steps), with a camera too slow
 to hide it."""
 import numpy as np

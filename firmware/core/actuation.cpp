@@ -524,31 +524,34 @@ namespace {
 
 // A motor's shortfall in whole microsteps: the difference of the target's and the position's
 // high words (within a step of the exact one, no bias on average; a step is 0.008 N of force at
-// the default config), clipped to +-2047 (17 N of tension, beyond any clipped force's) so that
-// act_shortfall's sums stay in 16 bits and their products (K<21> coefficient) within Q7_24.
-// At the default config every spool target lies within +-5,422 microsteps (T - T_pre within
-// +-32 N, the path change within the grid's), and positions follow targets, so the difference
-// is far from wrapping; in a state beyond, it wraps, and the estimator's force stays clipped to
-// +-force_max (Controller::tick).
+// the default config), clipped to +-1023 (8.5 N of tension at the default config) so that the
+// sums below stay within +-4092 and their forces within +-2^30 (a K<21> coefficient).
+// Every spool target lies within +-5,422 microsteps at the default config (T - T_pre within
+// +-32 N, the path change within the grid's) and positions follow targets, so the difference
+// is far from wrapping; in a state beyond, it wraps, and the force stays clipped.
 __attribute__((always_inline)) inline int16_t short_steps(const int32_t& target, const MotorState& m) {
     const int16_t d = static_cast<int16_t>(static_cast<uint16_t>(high_word(target) - high_word(m.pos.raw)));
-    return d > 2047 ? int16_t{2047} : (d < -2047 ? int16_t{-2047} : d);
+    return d > 1023 ? int16_t{1023} : (d < -1023 ? int16_t{-1023} : d);
 }
 
-__attribute__((always_inline)) inline Force steps_force(int16_t steps, const gen::Params& p) {
+// u less the force of `steps` microsteps of shortfall, clipped to +-force_max
+__attribute__((always_inline)) inline Force less_steps(Force u, int16_t steps, const gen::Params& p) {
     static_assert(0 + 21 + 3 == 24, "microsteps times K<21> N, three bits up to Q7_24");
-    return Force{static_cast<int32_t>(static_cast<uint32_t>(mul_ss16(steps, p.act_cos_per_step.raw)) << 3)};
+    const int32_t s = static_cast<int32_t>(static_cast<uint32_t>(mul_ss16(steps, p.act_cos_per_step.raw)) << 3);
+    // |u| <= force_max < 2^31 and |s| < 2^30: the difference needs no saturation when |u| < 2^30;
+    // beyond (a force limit over 64 N), saturate
+    const int32_t d = u.raw >= -(int32_t{1} << 30) && u.raw < (int32_t{1} << 30) ? u.raw - s : sat_sub32(u.raw, s);
+    return Force{clamp32(d, sat_neg32(p.force_max.raw), p.force_max.raw)};
 }
 
 }  // namespace
 
-void act_shortfall(const gen::Params& p, const int32_t target[kMotors], const MotorState m[kMotors], Force& s_u,
-                   Force& s_f) {
+void act_delivered(const gen::Params& p, const int32_t target[kMotors], const MotorState m[kMotors], Force u[2]) {
     const int16_t r0 = short_steps(target[0], m[0]), r1 = short_steps(target[1], m[1]);
     const int16_t r2 = short_steps(target[2], m[2]), r3 = short_steps(target[3], m[3]);
     // the tendons' cosines (1, 2, 4, 5 at 225, 135, 315, 45 deg) have the signs -, -, +, +; sines -, +, -, +
-    s_u = steps_force(static_cast<int16_t>((r2 + r3) - (r0 + r1)), p);
-    s_f = steps_force(static_cast<int16_t>((r1 + r3) - (r0 + r2)), p);
+    u[0] = less_steps(u[0], static_cast<int16_t>((r2 + r3) - (r0 + r1)), p);
+    u[1] = less_steps(u[1], static_cast<int16_t>((r1 + r3) - (r0 + r2)), p);
 }
 
 }  // namespace wrist

@@ -40,12 +40,11 @@ void act_reset(MotorState m[kMotors]);
 uint8_t act_steps(const gen::Params& p, const Tables& t, const Force tension[kMotors], Angle theta_u,
                   Angle theta_f, MotorState m[kMotors], int32_t steps[kMotors], int32_t target[kMotors]);
 
-// The axis forces by which the motors' planned positions fall short of their targets (s_u,
-// s_f: both 0 when no motor was held back by its speed or acceleration limit): a spool d
-// microsteps short carries d k_t / steps_per_m less tension. For one act_steps call (its
-// target, m after it).
-void act_shortfall(const gen::Params& p, const int32_t target[kMotors], const MotorState m[kMotors], Force& s_u,
-                   Force& s_f);
+// The forces (u_ulnar, u_flexion) that the motors' planned positions deliver where the law
+// asked for u: less the shortfall of each motor its speed or acceleration limit held back (a
+// spool d microsteps short of its target carries d k_t / steps_per_m less tension), clipped to
+// +-force_max. For one act_steps call (its target, m after it).
+void act_delivered(const gen::Params& p, const int32_t target[kMotors], const MotorState m[kMotors], Force u[2]);
 
 // Tensions for the forces (u_ulnar, u_flexion). (Inline: the tick calls it once.)
 __attribute__((always_inline)) inline uint8_t act_tensions(const gen::Params& p, Force u0, Force u1, Force tension[kMotors]) {

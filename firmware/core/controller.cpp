@@ -134,10 +134,10 @@ void Controller::tick(const TickInput& in, TickOutput& out) {
     // the commanded one unless a motor was held back by its limits (a fast move's start), when
     // the plant gets less; without this the estimate runs ahead until the camera corrects it.
     if (fs & (kActSpeed | kActAccel)) {
-        Force s0, s1;
-        act_shortfall(p, target, motors_, s0, s1);
-        u_[0].amend(clamp(out.force[0] - s0, -p.force_max, p.force_max));
-        if (both) u_[1].amend(clamp(out.force[1] - s1, -p.force_max, p.force_max));
+        Force u[2] = {out.force[0], out.force[1]};
+        act_delivered(p, target, motors_, u);
+        u_[0].amend(u[0]);
+        if (both) u_[1].amend(u[1]);
     }
     // the actuation's four flags are the tick's, three bits up
     static_assert(kActLifted << 3 == kTickLifted && kActTensionMax << 3 == kTickTensionMax &&

@@ -1,4 +1,4 @@
-// act_tensions + act_steps + act_shortfall on random and extreme inputs (tensions, angles, motor states and limits
+// act_tensions + act_steps + act_delivered on random and extreme inputs (tensions, angles, motor states and limits
 // beyond any run's, paired motors in one state and not), as one checksum of every output: built for
 // the host and for the ATmega2560 by tests/test_avr_actuation.py, which wants the same checksum from
 // both and the pinned one. (The AVR's limiter, spool targets and grid are assembly.)
@@ -42,11 +42,10 @@ int main() {
         f = static_cast<uint8_t>(f | (act_steps(p, t, ten, tu, tf, m, st, tg) << 4));
         mix(f);
         for (int i = 0; i < 4; ++i) { mix(ten[i].raw); mix(st[i]); mix(m[i].pos.raw); mix(m[i].vel.raw); }
-        Force su, sf;
-        for (int i = 0; i < 4; ++i) mix(tg[i]);
-        act_shortfall(p, tg, m, su, sf);
-        mix(su.raw);
-        mix(sf.raw);
+        Force ud[2] = {u0, u1};
+        act_delivered(p, tg, m, ud);
+        mix(ud[0].raw);
+        mix(ud[1].raw);
     }
     check_hex32_line(g_acc);
     check_end();
