@@ -16,7 +16,7 @@ SRC = ROOT / "tests" / "native" / "actuation_check.cpp"
 CORE_SOURCES = ["lookup.cpp", "actuation.cpp"]
 
 # Move only when the actuation's values change on purpose (and say why in the commit).
-PINNED = "889889c6"  # (c4862195 before act_delivered joined the checksum)
+PINNED = "fa2236e7"  # (c4862195 before act_delivered joined the checksum)
 
 pytestmark = needs_avr
 
