@@ -7,7 +7,7 @@ MCU ?= atmega2560
 BUILD ?= build
 PYTHON ?= ../.venv/bin/python
 
-CORE_SRC := core/lookup.cpp core/estimator.cpp core/control.cpp core/control_avr.cpp core/actuation.cpp core/controller.cpp
+CORE_SRC := core/lookup.cpp core/estimator.cpp core/estimator_avr.cpp core/control.cpp core/control_avr.cpp core/actuation.cpp core/controller.cpp
 CORE_HDR := $(wildcard core/*.h)
 WARN := -Wall -Wextra -Werror -Wpedantic -Wshadow -Wconversion -Wsign-conversion -Wdouble-promotion
 AVR_FLAGS := -mmcu=$(MCU) -Os -std=gnu++14 -fno-exceptions -fno-rtti -fno-threadsafe-statics \

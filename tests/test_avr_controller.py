@@ -13,7 +13,7 @@ import pytest
 
 from avr_check import CORE, ROOT, image_flags, needs_avr, run_avr, run_host  # tests/avr_check.py
 SRC = ROOT / "tests" / "native" / "controller_check.cpp"
-CORE_SOURCES = ["lookup.cpp", "estimator.cpp", "control.cpp", "control_avr.cpp", "actuation.cpp", "controller.cpp"]
+CORE_SOURCES = ["lookup.cpp", "estimator.cpp", "estimator_avr.cpp", "control.cpp", "control_avr.cpp", "actuation.cpp", "controller.cpp"]
 
 # Move only when the controller's values change on purpose (and say why in the commit).
 PINNED = "fbfc14a0"

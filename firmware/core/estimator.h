@@ -95,8 +95,9 @@ inline Angle est_history_at(const AxisEstimator& e, const HistoryAge& age) {
 // small (|u + b| <= 2 force_max times dt/m, the others by their tiny coefficients), so they sum
 // without saturation; the two state updates saturate.
 // Advance one tick with the mean force over it, and record the prediction for the new tick.
-// (Inline: the tick calls it per axis.)
-__attribute__((always_inline)) inline void est_predict(AxisEstimator& e, const gen::Params& p, Force u_mean) {
+// (est_predict_c and est_correct_c are the portable C++: the host's est_predict and est_correct,
+// on the AVR the reference of estimator_avr.cpp's assembly, tests/test_avr_estimator.py.)
+__attribute__((always_inline)) inline void est_predict_c(AxisEstimator& e, const gen::Params& p, Force u_mean) {
     const int32_t w0 = e.omega.raw;
     const int32_t th = e.theta.raw;
     const int32_t f = u_mean.raw + e.bias.raw;  // both within +-force_max (clipped, clamped)
@@ -116,9 +117,9 @@ __attribute__((always_inline)) inline void est_predict(AxisEstimator& e, const g
 }
 
 // Apply a camera sample captured at `age` before the current tick. Returns false (and changes
-// nothing) when the sample is older than the history. (Inline: the tick calls it per axis.)
-__attribute__((always_inline)) inline bool est_correct(AxisEstimator& e, const gen::Params& p, Angle y,
-                                                       const HistoryAge& age) {
+// nothing) when the sample is older than the history. (For the frac of est_age: 0 <= frac < 2^15.)
+__attribute__((always_inline)) inline bool est_correct_c(AxisEstimator& e, const gen::Params& p, Angle y,
+                                                         const HistoryAge& age) {
     if (!age.usable) return false;
     // The innovation in 16 bits, so that the three gain products are 16 x 16: in units of 2^-22
     // rad (2.4e-7) while below 0.0076 rad (tracking, camera noise), else of 2^-14 rad (Q1_14,
@@ -140,5 +141,47 @@ __attribute__((always_inline)) inline bool est_correct(AxisEstimator& e, const g
     e.bias = clamp(Force{sat_add32(e.bias.raw, db)}, -p.force_max, p.force_max);
     return true;
 }
+
+#if defined(__AVR__)
+// The same values by hand (estimator_avr.cpp: avr-gcc's code for these spends about as many
+// cycles moving and saving registers as computing), out of line, called with their own register
+// conventions: what they clobber the caller saves only if it lives there (the tick saves them
+// all anyway). EstAsm: only for these declarations, no C++ call can match them.
+struct EstAsm;
+void est_predict(EstAsm*);
+void est_correct(EstAsm*);
+__attribute__((always_inline)) inline void est_predict(AxisEstimator& e, const gen::Params& p, Force u_mean) {
+    AxisEstimator* z = &e;
+    const gen::Params* x = &p;
+    register int32_t u asm("r18") = u_mean.raw;
+    __asm__ volatile("call %x[f]"
+                     : "+z"(z), "+x"(x), "+r"(u)
+                     : [f] "i"(static_cast<void (*)(EstAsm*)>(&est_predict))
+                     : "r0", "r12", "r13", "r14", "r15", "r16", "r17", "r22", "r23", "r24", "r25", "memory");
+}
+__attribute__((always_inline)) inline bool est_correct(AxisEstimator& e, const gen::Params& p, const Angle& y,
+                                                       const HistoryAge& age) {
+    if (!age.usable) return false;
+    register AxisEstimator* pe asm("r24") = &e;
+    const gen::Params* x = &p;
+    register const Angle* py asm("r20") = &y;
+    register uint8_t ticks asm("r16") = static_cast<uint8_t>(age.ticks);
+    register int16_t frac asm("r14") = age.frac;
+    __asm__ volatile("call %x[f]"
+                     : "+r"(pe), "+x"(x), "+r"(py), "+r"(ticks), "+r"(frac)
+                     : [f] "i"(static_cast<void (*)(EstAsm*)>(&est_correct))
+                     : "r0", "r10", "r11", "r12", "r13", "r17", "r18", "r19", "r22", "r23", "r30", "r31", "memory");
+    return true;
+}
+#else
+// (Inline: the tick calls them per axis.)
+__attribute__((always_inline)) inline void est_predict(AxisEstimator& e, const gen::Params& p, Force u_mean) {
+    est_predict_c(e, p, u_mean);
+}
+__attribute__((always_inline)) inline bool est_correct(AxisEstimator& e, const gen::Params& p, Angle y,
+                                                       const HistoryAge& age) {
+    return est_correct_c(e, p, y, age);
+}
+#endif
 
 }  // namespace wrist
