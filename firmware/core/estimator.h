@@ -170,7 +170,8 @@ __attribute__((always_inline)) inline bool est_correct(AxisEstimator& e, const g
     __asm__ volatile("call %x[f]"
                      : "+r"(pe), "+x"(x), "+r"(py), "+r"(ticks), "+r"(frac)
                      : [f] "i"(static_cast<void (*)(EstAsm*)>(&est_correct))
-                     : "r0", "r10", "r11", "r12", "r13", "r17", "r18", "r19", "r22", "r23", "r30", "r31", "memory");
+                     : "r0", "r6", "r7", "r8", "r9", "r10", "r11", "r12", "r13", "r17", "r18", "r19", "r22", "r23", "r30",
+                       "r31", "memory");
     return true;
 }
 #else
