@@ -39,8 +39,9 @@ struct HistoryAge {
     int16_t frac;  // Q15, 0 <= frac < 32768
     bool usable;   // false: older than the history
 };
-// (Inline: the tick calls it once per sample.)
-__attribute__((always_inline)) inline HistoryAge est_age(uint32_t age_us) {
+// (Inline: the tick calls it once per sample. est_age_c: the portable C++, on the AVR the
+// reference of est_age's assembly.)
+__attribute__((always_inline)) inline HistoryAge est_age_c(uint32_t age_us) {
     HistoryAge a;
     a.usable = age_us < static_cast<uint32_t>(kHistory - 2) * uint32_t{1000};
     if (!a.usable) {
@@ -60,6 +61,81 @@ __attribute__((always_inline)) inline HistoryAge est_age(uint32_t age_us) {
     a.ticks = q;
     a.frac = static_cast<int16_t>(sar32<9>(mul_us16(r, 16777)));
     return a;
+}
+__attribute__((always_inline)) inline HistoryAge est_age(uint32_t age_us) {
+#if defined(__AVR__)
+    // The same steps with byte products: q the top byte of u 0x4189 (u 16777 < 2^31), r = u - 1000 q
+    // (q <= 61), then r 0x4189 < 2^24 shifted right by 9 (its bytes 2:1, one bit).
+    HistoryAge a;
+    a.usable = age_us < static_cast<uint32_t>(kHistory - 2) * uint32_t{1000};
+    if (!a.usable) {
+        a.ticks = 0;
+        a.frac = 0;
+        return a;
+    }
+    const uint16_t u = static_cast<uint16_t>(age_us);
+    uint8_t q, k, s, z;
+    uint16_t r;
+    int16_t f;
+    __asm__("clr  %[z]\n\t"
+            "clr  %[q]\n\t"
+            "ldi  %[k], 0x89\n\t"
+            "mul  %A[u], %[k]\n\t"
+            "mov  %A[f], r1\n\t"
+            "mul  %B[u], %[k]\n\t"
+            "add  %A[f], r0\n\t"
+            "mov  %[s], r1\n\t"
+            "adc  %[s], %[z]\n\t"
+            "ldi  %[k], 0x41\n\t"
+            "mul  %A[u], %[k]\n\t"
+            "add  %A[f], r0\n\t"
+            "adc  %[s], r1\n\t"
+            "adc  %[q], %[z]\n\t"
+            "mul  %B[u], %[k]\n\t"
+            "add  %[s], r0\n\t"
+            "adc  %[q], r1\n\t"
+            // r = u - 1000 q; r >= 1000: q + 1, r - 1000
+            "movw %A[r], %A[u]\n\t"
+            "ldi  %[k], 0xE8\n\t"
+            "mul  %[q], %[k]\n\t"
+            "sub  %A[r], r0\n\t"
+            "sbc  %B[r], r1\n\t"
+            "ldi  %[k], 0x03\n\t"
+            "mul  %[q], %[k]\n\t"
+            "sub  %B[r], r0\n\t"
+            "cpi  %A[r], 0xE8\n\t"
+            "cpc  %B[r], %[k]\n\t"
+            "brlo 1f\n\t"
+            "inc  %[q]\n\t"
+            "subi %A[r], 0xE8\n\t"
+            "sbci %B[r], 0x03\n"
+            "1:\n\t"
+            // frac = floor(r 0x4189 / 2^9)
+            "ldi  %[k], 0x89\n\t"
+            "mul  %A[r], %[k]\n\t"
+            "mov  %A[f], r1\n\t"
+            "mul  %B[r], %[k]\n\t"
+            "add  %A[f], r0\n\t"
+            "mov  %B[f], r1\n\t"
+            "adc  %B[f], %[z]\n\t"
+            "ldi  %[k], 0x41\n\t"
+            "mul  %A[r], %[k]\n\t"
+            "add  %A[f], r0\n\t"
+            "adc  %B[f], r1\n\t"
+            "mul  %B[r], %[k]\n\t"
+            "add  %B[f], r0\n\t"
+            "lsr  %B[f]\n\t"
+            "ror  %A[f]\n\t"
+            "clr  r1"
+            : [q] "=&r"(q), [k] "=&d"(k), [s] "=&r"(s), [z] "=&r"(z), [r] "=&d"(r), [f] "=&r"(f)
+            : [u] "r"(u)
+            : "r0");
+    a.ticks = q;
+    a.frac = f;
+    return a;
+#else
+    return est_age_c(age_us);
+#endif
 }
 // est_correct() with the age in microseconds (tests, the C API); the tick uses the inline one
 // below with the age computed once for both axes.

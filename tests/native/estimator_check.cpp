@@ -2,7 +2,7 @@
 // inputs: built for the host (g++) and for the ATmega2560 (avr-g++, run in simavr) by
 // tests/test_avr_estimator.py. Each case runs est_predict / est_correct (on the AVR the assembly of
 // estimator_avr.cpp) and est_predict_c / est_correct_c (the portable C++) from the same state and
-// compares every state word. Output: the checksum of est_*'s results, the checksum of est_*_c's,
+// compares every state word (and est_age with est_age_c over every age). Output: the checksum of est_*'s results, the checksum of est_*_c's,
 // the number of cases whose states differ (8 hex digits each), then, on the AVR, the cycles of
 // one prediction and one correction (decimal). The test wants the first two equal to the host's
 // and no difference.
@@ -228,6 +228,22 @@ int main() {
 #ifdef __AVR__
     TCCR1B = _BV(CS10);  // Timer1 at clk/1 (check_now)
 #endif
+    // est_age (assembly on the AVR) against est_age_c: every age to past the history, random ones
+    for (uint32_t n = 0; n < 70000u + 2000u; ++n) {
+        uint32_t us = n;
+        if (n >= 70000u) {
+            us = rnd();
+            us >>= rnd() & 15u;
+        }
+        const HistoryAge a = est_age(us), c = est_age_c(us);
+        mix(g_acc, a.ticks);
+        mix(g_acc, a.frac);
+        mix(g_acc, a.usable);
+        mix(g_acc_c, c.ticks);
+        mix(g_acc_c, c.frac);
+        mix(g_acc_c, c.usable);
+        if (a.ticks != c.ticks || a.frac != c.frac || a.usable != c.usable) ++g_bad;
+    }
     static AxisEstimator e;
     for (int set = 0; set < 7; ++set) {
         const gen::Params p = params(set);
