@@ -1,6 +1,8 @@
 // The estimator's prediction and correction by hand on the AVR: the same values as estimator.h's
 // C++ (est_predict_c, est_correct_c; tests/test_avr_estimator.py checks them bit for bit), in
-// well under half the cycles of the compiler's code. The same steps and products: mulh16 and
+// about 60 % of the cycles of the compiler's code out of line (530 + 430 -> 332 + 273), with no
+// register saves: the inline callers in estimator.h name what each clobbers, and the tick saves
+// those registers once in its prologue anyway. The same steps and products: mulh16 and
 // mulf_raw as byte products with the sign corrections after, the 16 x 16 ones with the hardware's
 // signed multiplies, each rounding shift's last bit added back through the carry. The assembly
 // reads states and parameters at fixed offsets: static_asserts stop the build when they move.
