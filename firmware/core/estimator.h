@@ -39,8 +39,9 @@ struct HistoryAge {
     int16_t frac;  // Q15, 0 <= frac < 32768
     bool usable;   // false: older than the history
 };
-// (Inline: the tick calls it once per sample.)
-__attribute__((always_inline)) inline HistoryAge est_age(uint32_t age_us) {
+// (Inline: the tick calls it once per sample. est_age_c: the portable C++, on the AVR the
+// reference of est_age's assembly.)
+__attribute__((always_inline)) inline HistoryAge est_age_c(uint32_t age_us) {
     HistoryAge a;
     a.usable = age_us < static_cast<uint32_t>(kHistory - 2) * uint32_t{1000};
     if (!a.usable) {
@@ -60,6 +61,81 @@ __attribute__((always_inline)) inline HistoryAge est_age(uint32_t age_us) {
     a.ticks = q;
     a.frac = static_cast<int16_t>(sar32<9>(mul_us16(r, 16777)));
     return a;
+}
+__attribute__((always_inline)) inline HistoryAge est_age(uint32_t age_us) {
+#if defined(__AVR__)
+    // The same steps with byte products: q the top byte of u 0x4189 (u 16777 < 2^31), r = u - 1000 q
+    // (q <= 61), then r 0x4189 < 2^24 shifted right by 9 (its bytes 2:1, one bit).
+    HistoryAge a;
+    a.usable = age_us < static_cast<uint32_t>(kHistory - 2) * uint32_t{1000};
+    if (!a.usable) {
+        a.ticks = 0;
+        a.frac = 0;
+        return a;
+    }
+    const uint16_t u = static_cast<uint16_t>(age_us);
+    uint8_t q, k, s, z;
+    uint16_t r;
+    int16_t f;
+    __asm__("clr  %[z]\n\t"
+            "clr  %[q]\n\t"
+            "ldi  %[k], 0x89\n\t"
+            "mul  %A[u], %[k]\n\t"
+            "mov  %A[f], r1\n\t"
+            "mul  %B[u], %[k]\n\t"
+            "add  %A[f], r0\n\t"
+            "mov  %[s], r1\n\t"
+            "adc  %[s], %[z]\n\t"
+            "ldi  %[k], 0x41\n\t"
+            "mul  %A[u], %[k]\n\t"
+            "add  %A[f], r0\n\t"
+            "adc  %[s], r1\n\t"
+            "adc  %[q], %[z]\n\t"
+            "mul  %B[u], %[k]\n\t"
+            "add  %[s], r0\n\t"
+            "adc  %[q], r1\n\t"
+            // r = u - 1000 q; r >= 1000: q + 1, r - 1000
+            "movw %A[r], %A[u]\n\t"
+            "ldi  %[k], 0xE8\n\t"
+            "mul  %[q], %[k]\n\t"
+            "sub  %A[r], r0\n\t"
+            "sbc  %B[r], r1\n\t"
+            "ldi  %[k], 0x03\n\t"
+            "mul  %[q], %[k]\n\t"
+            "sub  %B[r], r0\n\t"
+            "cpi  %A[r], 0xE8\n\t"
+            "cpc  %B[r], %[k]\n\t"
+            "brlo 1f\n\t"
+            "inc  %[q]\n\t"
+            "subi %A[r], 0xE8\n\t"
+            "sbci %B[r], 0x03\n"
+            "1:\n\t"
+            // frac = floor(r 0x4189 / 2^9)
+            "ldi  %[k], 0x89\n\t"
+            "mul  %A[r], %[k]\n\t"
+            "mov  %A[f], r1\n\t"
+            "mul  %B[r], %[k]\n\t"
+            "add  %A[f], r0\n\t"
+            "mov  %B[f], r1\n\t"
+            "adc  %B[f], %[z]\n\t"
+            "ldi  %[k], 0x41\n\t"
+            "mul  %A[r], %[k]\n\t"
+            "add  %A[f], r0\n\t"
+            "adc  %B[f], r1\n\t"
+            "mul  %B[r], %[k]\n\t"
+            "add  %B[f], r0\n\t"
+            "lsr  %B[f]\n\t"
+            "ror  %A[f]\n\t"
+            "clr  r1"
+            : [q] "=&r"(q), [k] "=&d"(k), [s] "=&r"(s), [z] "=&r"(z), [r] "=&d"(r), [f] "=&r"(f)
+            : [u] "r"(u)
+            : "r0");
+    a.ticks = q;
+    a.frac = f;
+    return a;
+#else
+    return est_age_c(age_us);
+#endif
 }
 // est_correct() with the age in microseconds (tests, the C API); the tick uses the inline one
 // below with the age computed once for both axes.
@@ -95,8 +171,9 @@ inline Angle est_history_at(const AxisEstimator& e, const HistoryAge& age) {
 // small (|u + b| <= 2 force_max times dt/m, the others by their tiny coefficients), so they sum
 // without saturation; the two state updates saturate.
 // Advance one tick with the mean force over it, and record the prediction for the new tick.
-// (Inline: the tick calls it per axis.)
-__attribute__((always_inline)) inline void est_predict(AxisEstimator& e, const gen::Params& p, Force u_mean) {
+// (est_predict_c and est_correct_c are the portable C++: the host's est_predict and est_correct,
+// on the AVR the reference of estimator_avr.cpp's assembly, tests/test_avr_estimator.py.)
+__attribute__((always_inline)) inline void est_predict_c(AxisEstimator& e, const gen::Params& p, Force u_mean) {
     const int32_t w0 = e.omega.raw;
     const int32_t th = e.theta.raw;
     const int32_t f = u_mean.raw + e.bias.raw;  // both within +-force_max (clipped, clamped)
@@ -116,9 +193,9 @@ __attribute__((always_inline)) inline void est_predict(AxisEstimator& e, const g
 }
 
 // Apply a camera sample captured at `age` before the current tick. Returns false (and changes
-// nothing) when the sample is older than the history. (Inline: the tick calls it per axis.)
-__attribute__((always_inline)) inline bool est_correct(AxisEstimator& e, const gen::Params& p, Angle y,
-                                                       const HistoryAge& age) {
+// nothing) when the sample is older than the history. (For the frac of est_age: 0 <= frac < 2^15.)
+__attribute__((always_inline)) inline bool est_correct_c(AxisEstimator& e, const gen::Params& p, Angle y,
+                                                         const HistoryAge& age) {
     if (!age.usable) return false;
     // The innovation in 16 bits, so that the three gain products are 16 x 16: in units of 2^-22
     // rad (2.4e-7) while below 0.0076 rad (tracking, camera noise), else of 2^-14 rad (Q1_14,
@@ -140,5 +217,48 @@ __attribute__((always_inline)) inline bool est_correct(AxisEstimator& e, const g
     e.bias = clamp(Force{sat_add32(e.bias.raw, db)}, -p.force_max, p.force_max);
     return true;
 }
+
+#if defined(__AVR__)
+// The same values by hand (estimator_avr.cpp: avr-gcc's code for these spends about as many
+// cycles moving and saving registers as computing), out of line, called with their own register
+// conventions: what they clobber the caller saves only if it lives there (the tick saves them
+// all anyway). EstAsm: only for these declarations, no C++ call can match them.
+struct EstAsm;
+void est_predict(EstAsm*);
+void est_correct(EstAsm*);
+__attribute__((always_inline)) inline void est_predict(AxisEstimator& e, const gen::Params& p, Force u_mean) {
+    AxisEstimator* z = &e;
+    const gen::Params* x = &p;
+    register int32_t u asm("r18") = u_mean.raw;
+    __asm__ volatile("call %x[f]"
+                     : "+z"(z), "+x"(x), "+r"(u)
+                     : [f] "i"(static_cast<void (*)(EstAsm*)>(&est_predict))
+                     : "r0", "r12", "r13", "r14", "r15", "r16", "r17", "r22", "r23", "r24", "r25", "memory");
+}
+__attribute__((always_inline)) inline bool est_correct(AxisEstimator& e, const gen::Params& p, const Angle& y,
+                                                       const HistoryAge& age) {
+    if (!age.usable) return false;
+    register AxisEstimator* pe asm("r24") = &e;
+    const gen::Params* x = &p;
+    register const Angle* py asm("r20") = &y;
+    register uint8_t ticks asm("r16") = static_cast<uint8_t>(age.ticks);
+    register int16_t frac asm("r14") = age.frac;
+    __asm__ volatile("call %x[f]"
+                     : "+r"(pe), "+x"(x), "+r"(py), "+r"(ticks), "+r"(frac)
+                     : [f] "i"(static_cast<void (*)(EstAsm*)>(&est_correct))
+                     : "r0", "r6", "r7", "r8", "r9", "r10", "r11", "r12", "r13", "r17", "r18", "r19", "r22", "r23", "r30",
+                       "r31", "memory");
+    return true;
+}
+#else
+// (Inline: the tick calls them per axis.)
+__attribute__((always_inline)) inline void est_predict(AxisEstimator& e, const gen::Params& p, Force u_mean) {
+    est_predict_c(e, p, u_mean);
+}
+__attribute__((always_inline)) inline bool est_correct(AxisEstimator& e, const gen::Params& p, Angle y,
+                                                       const HistoryAge& age) {
+    return est_correct_c(e, p, y, age);
+}
+#endif
 
 }  // namespace wrist
