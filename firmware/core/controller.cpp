@@ -128,7 +128,17 @@ void Controller::tick(const TickInput& in, TickOutput& out) {
     }
     // (3) actuate
     const uint8_t ft = act_tensions(p, u0, u1, out.tension);
-    const uint8_t fs = act_steps(p, *t_, out.tension, next0, next1, motors_, out.steps);
+    int32_t target[kMotors];
+    const uint8_t fs = act_steps(p, *t_, out.tension, next0, next1, motors_, out.steps, target);
+    // (4) the force the estimator predicts with: what the planned spool positions deliver. It is
+    // the commanded one unless a motor was held back by its limits (a fast move's start), when
+    // the plant gets less; without this the estimate runs ahead until the camera corrects it.
+    if (fs & (kActSpeed | kActAccel)) {
+        Force u[2] = {out.force[0], out.force[1]};
+        act_delivered(p, target, motors_, u);
+        u_[0].amend(u[0]);
+        if (both) u_[1].amend(u[1]);
+    }
     // the actuation's four flags are the tick's, three bits up
     static_assert(kActLifted << 3 == kTickLifted && kActTensionMax << 3 == kTickTensionMax &&
                       kActSpeed << 3 == kTickSpeedLimit && kActAccel << 3 == kTickAccelLimit,
