@@ -47,6 +47,33 @@ inline bool motors_ok_c(const Force* tension, const int32_t* steps, const int32_
 // steps r23:r22, prev r21:r20, tmax r19..r16, vmax r15..r12; the result in r24. Only the
 // call-used registers change (r18..r27, r30, r31, r0). -vmax: vmax is small (a speed limit in
 // steps a tick, + 2), its negation the C++'s.
+// Two motors' step changes dv = steps[m] - prev[m] (Z, X walk the arrays) within -vmax
+// (r21..r18) .. vmax (r15..r12), else a branch to FALSE.
+#define WRIST_MOTOR_DV_OK(FALSE)                                   \
+      ".rept 2\n\t"                                               \
+      "ld   r22, Z+\n\t"                                          \
+      "ld   r23, Z+\n\t"                                          \
+      "ld   r24, Z+\n\t"                                          \
+      "ld   r25, Z+\n\t"                                          \
+      "ld   r0, X+\n\t"                                           \
+      "sub  r22, r0\n\t"                                          \
+      "ld   r0, X+\n\t"                                           \
+      "sbc  r23, r0\n\t"                                          \
+      "ld   r0, X+\n\t"                                           \
+      "sbc  r24, r0\n\t"                                          \
+      "ld   r0, X+\n\t"                                           \
+      "sbc  r25, r0\n\t"                                          \
+      "cp   r12, r22\n\t"                                         \
+      "cpc  r13, r23\n\t"                                         \
+      "cpc  r14, r24\n\t"                                         \
+      "cpc  r15, r25\n\t"                                         \
+      "brlt " FALSE "\n\t"                                        \
+      "cp   r22, r18\n\t"                                         \
+      "cpc  r23, r19\n\t"                                         \
+      "cpc  r24, r20\n\t"                                         \
+      "cpc  r25, r21\n\t"                                         \
+      "brlt " FALSE "\n\t"                                        \
+      ".endr\n\t"
 __attribute__((naked, noinline)) inline bool motors_ok(const Force*, const int32_t*, const int32_t*, int32_t, int32_t) {
   // (the false exits within a branch's reach: one between the two loops, one at the end)
   __asm__ volatile(
@@ -76,60 +103,15 @@ __attribute__((naked, noinline)) inline bool motors_ok(const Force*, const int32
       "sbc  r19, r13\n\t"
       "sbc  r20, r14\n\t"
       "sbc  r21, r15\n\t"
-      ".rept 2\n\t"       // dv = steps[m] - prev[m] in r25..r22
-      "ld   r22, Z+\n\t"
-      "ld   r23, Z+\n\t"
-      "ld   r24, Z+\n\t"
-      "ld   r25, Z+\n\t"
-      "ld   r0, X+\n\t"
-      "sub  r22, r0\n\t"
-      "ld   r0, X+\n\t"
-      "sbc  r23, r0\n\t"
-      "ld   r0, X+\n\t"
-      "sbc  r24, r0\n\t"
-      "ld   r0, X+\n\t"
-      "sbc  r25, r0\n\t"
-      "cp   r12, r22\n\t"  // vmax < dv: false
-      "cpc  r13, r23\n\t"
-      "cpc  r14, r24\n\t"
-      "cpc  r15, r25\n\t"
-      "brlt 8b\n\t"
-      "cp   r22, r18\n\t"  // dv < -vmax: false
-      "cpc  r23, r19\n\t"
-      "cpc  r24, r20\n\t"
-      "cpc  r25, r21\n\t"
-      "brlt 8b\n\t"
-      ".endr\n\t"
-      ".rept 2\n\t"
-      "ld   r22, Z+\n\t"
-      "ld   r23, Z+\n\t"
-      "ld   r24, Z+\n\t"
-      "ld   r25, Z+\n\t"
-      "ld   r0, X+\n\t"
-      "sub  r22, r0\n\t"
-      "ld   r0, X+\n\t"
-      "sbc  r23, r0\n\t"
-      "ld   r0, X+\n\t"
-      "sbc  r24, r0\n\t"
-      "ld   r0, X+\n\t"
-      "sbc  r25, r0\n\t"
-      "cp   r12, r22\n\t"  // vmax < dv: false
-      "cpc  r13, r23\n\t"
-      "cpc  r14, r24\n\t"
-      "cpc  r15, r25\n\t"
-      "brlt 9f\n\t"
-      "cp   r22, r18\n\t"  // dv < -vmax: false
-      "cpc  r23, r19\n\t"
-      "cpc  r24, r20\n\t"
-      "cpc  r25, r21\n\t"
-      "brlt 9f\n\t"
-      ".endr\n\t"
+      WRIST_MOTOR_DV_OK("8b")  // motors 0, 1: the false exit before this block
+      WRIST_MOTOR_DV_OK("9f")  // motors 2, 3: the one after it (a branch reaches 63 words)
       "ldi  r24, 1\n\t"
       "ret\n"
       "9:\n\t"
       "ldi  r24, 0\n\t"
       "ret");
 }
+#undef WRIST_MOTOR_DV_OK
 #else
 inline bool motors_ok(const Force* tension, const int32_t* steps, const int32_t* prev, int32_t tmax, int32_t vmax) {
   return motors_ok_c(tension, steps, prev, tmax, vmax);

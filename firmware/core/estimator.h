@@ -39,16 +39,20 @@ struct HistoryAge {
     int16_t frac;  // Q15, 0 <= frac < 32768
     bool usable;   // false: older than the history
 };
-// (Inline: the tick calls it once per sample. est_age_c: the portable C++, on the AVR the
-// reference of est_age's assembly.)
-__attribute__((always_inline)) inline HistoryAge est_age_c(uint32_t age_us) {
-    HistoryAge a;
+// Both forms below start here: false, with a zero place, for a sample older than the history.
+__attribute__((always_inline)) inline bool est_age_usable(uint32_t age_us, HistoryAge& a) {
     a.usable = age_us < static_cast<uint32_t>(kHistory - 2) * uint32_t{1000};
     if (!a.usable) {
         a.ticks = 0;
         a.frac = 0;
-        return a;
     }
+    return a.usable;
+}
+// (Inline: the tick calls it once per sample. est_age_c: the portable C++, on the AVR the
+// reference of est_age's assembly.)
+__attribute__((always_inline)) inline HistoryAge est_age_c(uint32_t age_us) {
+    HistoryAge a;
+    if (!est_age_usable(age_us, a)) return a;
     // age < 62,000: floor(age / 1000) from one 16x16 product (one less at most), then r / 1000
     // in Q15 as (r 16777) >> 9 (r 2^15 / 1000 within one LSB).
     const uint16_t u = static_cast<uint16_t>(age_us);
@@ -67,12 +71,7 @@ __attribute__((always_inline)) inline HistoryAge est_age(uint32_t age_us) {
     // The same steps with byte products: q the top byte of u 0x4189 (u 16777 < 2^31), r = u - 1000 q
     // (q <= 61), then r 0x4189 < 2^24 shifted right by 9 (its bytes 2:1, one bit).
     HistoryAge a;
-    a.usable = age_us < static_cast<uint32_t>(kHistory - 2) * uint32_t{1000};
-    if (!a.usable) {
-        a.ticks = 0;
-        a.frac = 0;
-        return a;
-    }
+    if (!est_age_usable(age_us, a)) return a;
     const uint16_t u = static_cast<uint16_t>(age_us);
     uint8_t q, k, s, z;
     uint16_t r;
