@@ -3,7 +3,6 @@
 #include "actuation.h"
 
 #include <stddef.h>
-#include <string.h>
 
 namespace wrist {
 
@@ -15,17 +14,6 @@ void act_reset(MotorState m[kMotors]) {
 }
 
 namespace {
-
-// x's high word: its whole microsteps for a Q15_16 step count (floor).
-__attribute__((always_inline)) inline uint16_t high_word(const int32_t& x) {
-#if defined(__AVR__)
-    uint16_t h;  // (little-endian: two loads, where avr-gcc loads all four bytes for x >> 16)
-    memcpy(&h, reinterpret_cast<const uint8_t*>(&x) + 2, sizeof h);
-    return h;
-#else
-    return static_cast<uint16_t>(static_cast<uint32_t>(x) >> 16);
-#endif
-}
 
 // min(|x| >> 8, 32767) of a nonnegative-valued 32-bit magnitude u (u = |x| as unsigned, so
 // |INT32_MIN| = 2^31 saturates as sat_neg32's 2^31 - 1 does): from the high bytes, no 32-bit compare.
@@ -518,96 +506,6 @@ uint8_t act_steps(const gen::Params& p, const Tables& t, const Force tension[kMo
     const bool one = theta_f.raw == 0 && tension[1] == tension[0] && tension[3] == tension[2];
     const uint8_t flags = motor_pair(L, tension, dl, m, steps, target, one);
     return static_cast<uint8_t>(flags | motor_pair(L, tension + 2, dl + 2, m + 2, steps + 2, target + 2, one));
-}
-
-namespace {
-
-// A motor's shortfall in whole microsteps: the difference of the target's and the position's
-// high words (within a step of the exact one, no bias on average; a step is 0.008 N of force at
-// the default config), clipped to [-1024, 1023] (8.5 N of tension at the default config; the
-// high byte's range) so that the sums below stay within +-4094 and their forces (a K<21>
-// coefficient) in 32 bits.
-// Every spool target lies within +-5,422 microsteps at the default config (T - T_pre within
-// +-32 N, the path change within the grid's) and positions follow targets, so the difference
-// is far from wrapping; in a state beyond, it wraps, and the force stays clipped.
-__attribute__((always_inline)) inline int16_t short_steps(const int32_t& target, const MotorState& m) {
-    const int16_t d = static_cast<int16_t>(static_cast<uint16_t>(high_word(target) - high_word(m.pos.raw)));
-    return d > 1023 ? int16_t{1023} : (d < -1024 ? int16_t{-1024} : d);
-}
-
-// u less the force of `steps` microsteps of shortfall, clipped to +-force_max
-__attribute__((always_inline)) inline Force less_steps(Force u, int16_t steps, const gen::Params& p) {
-    static_assert(0 + 21 + 3 == 24, "microsteps times K<21> N, three bits up to Q7_24");
-    const int32_t s = static_cast<int32_t>(static_cast<uint32_t>(mul_ss16(steps, p.act_cos_per_step.raw)) << 3);
-    return Force{clamp32(sat_sub32(u.raw, s), sat_neg32(p.force_max.raw), p.force_max.raw)};
-}
-
-}  // namespace
-
-void act_delivered(const gen::Params& p, const int32_t target[kMotors], const MotorState m[kMotors], Force u[2]) {
-    // the tendons' cosines (1, 2, 4, 5 at 225, 135, 315, 45 deg) have the signs -, -, +, +; sines -, +, -, +
-#if defined(__AVR__)
-    // short_steps of each motor in a (X: the targets' high words in turn, Z: the positions'),
-    // summed into su, sf with those signs
-    static_assert(sizeof(MotorState) == 8 && offsetof(MotorState, pos) == 0, "the positions' offsets below");
-    int16_t su, sf, a, b;
-    uint8_t t;
-    const int32_t* x = target;
-#define WRIST_SHORT(I)                   \
-    "adiw %A[x], 2\n\t"                  \
-    "ld   %A[a], %a[x]+\n\t"             \
-    "ld   %B[a], %a[x]+\n\t"             \
-    "ldd  %A[b], Z+" #I "*8+2\n\t"       \
-    "ldd  %B[b], Z+" #I "*8+3\n\t"       \
-    "sub  %A[a], %A[b]\n\t"              \
-    "sbc  %B[a], %B[b]\n\t"              \
-    "mov  %[t], %B[a]\n\t"               \
-    "subi %[t], 0xFC\n\t"                \
-    "cpi  %[t], 8\n\t"                   \
-    "brlo 1f\n\t"                        \
-    "ldi  %A[a], 0xFF\n\t"               \
-    "sbrc %B[a], 7\n\t"                  \
-    "rjmp 2f\n\t"                        \
-    "ldi  %B[a], 0x03\n\t"               \
-    "rjmp 1f\n"                           \
-    "2:\n\t"                             \
-    "ldi  %A[a], 0x00\n\t"               \
-    "ldi  %B[a], 0xFC\n"                  \
-    "1:\n\t"
-    __asm__(
-        WRIST_SHORT(0)
-        "clr  %A[su]\n\t"
-        "clr  %B[su]\n\t"
-        "sub  %A[su], %A[a]\n\t"
-        "sbc  %B[su], %B[a]\n\t"
-        "movw %A[sf], %A[su]\n\t"
-        WRIST_SHORT(1)
-        "sub  %A[su], %A[a]\n\t"
-        "sbc  %B[su], %B[a]\n\t"
-        "add  %A[sf], %A[a]\n\t"
-        "adc  %B[sf], %B[a]\n\t"
-        WRIST_SHORT(2)
-        "add  %A[su], %A[a]\n\t"
-        "adc  %B[su], %B[a]\n\t"
-        "sub  %A[sf], %A[a]\n\t"
-        "sbc  %B[sf], %B[a]\n\t"
-        WRIST_SHORT(3)
-        "add  %A[su], %A[a]\n\t"
-        "adc  %B[su], %B[a]\n\t"
-        "add  %A[sf], %A[a]\n\t"
-        "adc  %B[sf], %B[a]"
-        : [su] "=&r"(su), [sf] "=&r"(sf), [a] "=&d"(a), [b] "=&r"(b), [t] "=&d"(t), [x] "+x"(x)
-        : "z"(m)
-        : "memory");
-#undef WRIST_SHORT
-#else
-    const int16_t r0 = short_steps(target[0], m[0]), r1 = short_steps(target[1], m[1]);
-    const int16_t r2 = short_steps(target[2], m[2]), r3 = short_steps(target[3], m[3]);
-    const int16_t su = static_cast<int16_t>((r2 + r3) - (r0 + r1));
-    const int16_t sf = static_cast<int16_t>((r1 + r3) - (r0 + r2));
-#endif
-    u[0] = less_steps(u[0], su, p);
-    u[1] = less_steps(u[1], sf, p);
 }
 
 }  // namespace wrist
