@@ -87,3 +87,12 @@ def test_rmse_is_over_time_so_dropped_samples_do_not_bias_it():
     biased = math.sqrt(np.mean((theta - ref)[keep] ** 2))  # what a mean over samples gives
     assert abs(biased / full["rmse_rad"] - 1.0) > 0.05
     assert gappy["rmse_rad"] == pytest.approx(full["rmse_rad"], rel=0.01)
+
+
+def test_time_weights_of_odd_records():
+    # a repeated or backwards time adds no time; a record of one instant weighs its samples alike
+    w = metrics.time_weights([0.0, 1.0, 1.0, 0.5, 2.0])
+    assert np.all(w >= 0.0)
+    assert metrics.time_weights([3.0, 3.0, 3.0]).tolist() == [1.0, 1.0, 1.0]
+    m = metrics.compute([3.0, 3.0], [0.1, 0.3], [0.0, 0.0], [0.0, 0.0])
+    assert m["rmse_rad"] == pytest.approx(math.sqrt((0.01 + 0.09) / 2))

@@ -83,6 +83,8 @@ def overshoot(y, y_ref) -> float:
 def chattering_hf(t, u, window_s: float = HF_WINDOW_S) -> float:
     t, u = np.asarray(t, dtype=float), _as2(u)
     dt = float(np.median(np.diff(t)))
+    if not dt > 0.0:  # no time between the samples: no frequency to speak of
+        return float("nan")
     n = max(1, int(round(window_s / dt)))
     if len(t) <= 2 * n + 1:
         return float("nan")
@@ -97,9 +99,11 @@ def chattering_hf(t, u, window_s: float = HF_WINDOW_S) -> float:
 
 def time_weights(t) -> np.ndarray:
     """Each sample's share of the record's time (see the module's conventions)."""
-    dt = np.diff(np.asarray(t, dtype=float))
+    # (a time that repeats or steps back, as an edited record may have, adds no time)
+    dt = np.clip(np.diff(np.asarray(t, dtype=float)), 0.0, None)
     typical = 0.5 * float(np.median(dt))  # the ends' outer half: the record's usual spacing
-    return np.concatenate([0.5 * dt[:1] + typical, 0.5 * (dt[:-1] + dt[1:]), 0.5 * dt[-1:] + typical])
+    w = np.concatenate([0.5 * dt[:1] + typical, 0.5 * (dt[:-1] + dt[1:]), 0.5 * dt[-1:] + typical])
+    return w if np.sum(w) > 0.0 else np.ones_like(w)  # one instant: every sample the same
 
 
 def compute(t, theta, theta_ref, u, ss_window_s: float = 0.5) -> dict[str, float]:
