@@ -191,37 +191,6 @@ void FrameParser::resync() {
   skipping_ = true;
 }
 
-namespace {
-// Copies up to n bytes from src to dst, stopping before a zero; returns the count copied.
-__attribute__((always_inline)) inline uint8_t copy_nonzero(uint8_t* dst, const uint8_t* src, uint8_t n) {
-#if defined(__AVR__)
-  // 9 cycles a byte (avr-gcc's loop: 11)
-  if (n == 0) return 0;
-  uint8_t left = n, b;
-  __asm__ volatile(
-      "1:\tld %[b], %a[src]+\n\t"
-      "tst %[b]\n\t"
-      "breq 2f\n\t"
-      "st %a[dst]+, %[b]\n\t"
-      "dec %[left]\n\t"
-      "brne 1b\n"
-      "2:\n"
-      : [b] "=&r"(b), [left] "+r"(left), [src] "+e"(src), [dst] "+e"(dst)
-      :
-      : "memory");
-  return static_cast<uint8_t>(n - left);
-#else
-  uint8_t k = 0;
-  for (; k != n; ++k) {
-    const uint8_t b = *src++;
-    if (b == 0) break;
-    *dst++ = b;
-  }
-  return k;
-#endif
-}
-}  // namespace
-
 // The bytes of a piece are kept as they came (a copy loop, no per-byte state machine); COBS
 // is undone once, at the delimiter (finish()).
 bool FrameParser::feed(const uint8_t*& src, const uint8_t* end) {
@@ -235,7 +204,7 @@ bool FrameParser::feed(const uint8_t*& src, const uint8_t* end) {
       const uint16_t avail = static_cast<uint16_t>(end - p);
       const uint8_t room = static_cast<uint8_t>(proto::kMaxWire - 1 - len_);
       const uint8_t n = avail < room ? static_cast<uint8_t>(avail) : room;
-      const uint8_t k = copy_nonzero(buf_ + len_, p, n);
+      const uint8_t k = frame_detail::copy_nonzero(buf_ + len_, p, n);
       p += k;
       len_ = static_cast<uint8_t>(len_ + k);
       if (p == end) break;

@@ -48,6 +48,37 @@ __attribute__((always_inline)) inline uint16_t crc16_step(uint16_t crc, uint8_t 
   return static_cast<uint16_t>(static_cast<uint16_t>(static_cast<uint8_t>(hi ^ static_cast<uint8_t>(crc)) << 8) | lo);
 }
 
+namespace frame_detail {
+// Copies up to n bytes from src to dst, stopping before a zero; returns the count copied.
+__attribute__((always_inline)) inline uint8_t copy_nonzero(uint8_t* dst, const uint8_t* src, uint8_t n) {
+#if defined(__AVR__)
+  // 9 cycles a byte (avr-gcc's loop: 11)
+  if (n == 0) return 0;
+  uint8_t left = n, b;
+  __asm__ volatile(
+      "1:\tld %[b], %a[src]+\n\t"
+      "tst %[b]\n\t"
+      "breq 2f\n\t"
+      "st %a[dst]+, %[b]\n\t"
+      "dec %[left]\n\t"
+      "brne 1b\n"
+      "2:\n"
+      : [b] "=&r"(b), [left] "+r"(left), [src] "+e"(src), [dst] "+e"(dst)
+      :
+      : "memory");
+  return static_cast<uint8_t>(n - left);
+#else
+  uint8_t k = 0;
+  for (; k != n; ++k) {
+    const uint8_t b = *src++;
+    if (b == 0) break;
+    *dst++ = b;
+  }
+  return k;
+#endif
+}
+}  // namespace frame_detail
+
 // Writes one complete frame (COBS block and the 0x00 delimiter) to out, which must hold
 // proto::kMaxWire bytes. Returns the number of bytes written, or 0 if len > kMaxPayload.
 // CRC and COBS in one pass straight into out: about 20 cycles a byte on the AVR.
@@ -86,6 +117,18 @@ class FrameParser {
   bool feed(uint8_t byte) {
     const uint8_t* p = &byte;
     return feed(p, p + 1);
+  }
+
+  // The first step of feed(), alone: when no piece overflowed, copies the bytes before the
+  // first zero of p[0..n) into the piece (as many as fit) and returns their count; 0 when
+  // skipping. feed() from p + the count then goes on as feed() from p would have. For the
+  // caller's common case, a chunk inside a frame, without feed()'s prologue.
+  __attribute__((always_inline)) uint8_t take(const uint8_t* p, uint8_t n) {
+    if (skipping_) return 0;
+    const uint8_t room = static_cast<uint8_t>(proto::kMaxWire - 1 - len_);
+    const uint8_t k = frame_detail::copy_nonzero(buf_ + len_, p, n < room ? n : room);
+    len_ = static_cast<uint8_t>(len_ + k);
+    return k;
   }
 
   uint8_t id() const { return buf_[1]; }
