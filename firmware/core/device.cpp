@@ -318,22 +318,30 @@ bool Device::apply_param(uint16_t id, const int32_t* v, gen::Params& p, PaperSet
 // ---- receive and dispatch ------------------------------------------------------------------------
 void Device::rx_byte(uint8_t byte, uint32_t now_us) { rx_bytes(&byte, 1, now_us); }
 
-// Most chunks lie inside a frame: rx_.take() copies them without a call, and only a chunk with a
-// delimiter (or an overflow) goes on to rx_bytes_rest.
+// Most chunks lie inside a frame: rx_.take() copies them without a call; the next most common
+// ends with its frame's delimiter (feed()'s next step there is end_piece()); the rest go through
+// rx_bytes_rest.
 void Device::rx_bytes(const uint8_t* data, uint8_t n, uint32_t now_us) {
   const uint8_t k = rx_.take(data, n);
-  if (k != n) rx_bytes_rest(data + k, static_cast<uint8_t>(n - k), now_us);
+  if (k == n) return;
+  if (k + 1 == n && data[k] == 0) {
+    if (rx_.end_piece()) dispatch(now_us);
+    return;
+  }
+  rx_bytes_rest(data + k, static_cast<uint8_t>(n - k), now_us);
 }
 
 void Device::rx_bytes_rest(const uint8_t* data, uint8_t n, uint32_t now_us) {
   const uint8_t* const end = data + n;
-  while (data != end && rx_.feed(data, end)) {
-    if (rx_.id() == proto::Feedback::kId) {  // the frequent one (1 kHz): not through on_frame's prologue
-      last_frame_us_ = now_us;
-      on_feedback(rx_.payload(), rx_.payload_len(), now_us);
-    } else {
-      on_frame(now_us);
-    }
+  while (data != end && rx_.feed(data, end)) dispatch(now_us);
+}
+
+inline void Device::dispatch(uint32_t now_us) {
+  if (rx_.id() == proto::Feedback::kId) {  // the frequent one (1 kHz): not through on_frame's prologue
+    last_frame_us_ = now_us;
+    on_feedback(rx_.payload(), rx_.payload_len(), now_us);
+  } else {
+    on_frame(now_us);
   }
 }
 

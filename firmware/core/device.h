@@ -144,6 +144,7 @@ class Device {
  private:
   // dispatch
   void rx_bytes_rest(const uint8_t* data, uint8_t n, uint32_t now_us);
+  void dispatch(uint32_t now_us);  // the frame rx_ holds
   void on_frame(uint32_t now_us);
   void reply_ack(uint8_t req_seq, uint8_t req_id);
   void reply_nack(uint8_t req_seq, uint8_t req_id, proto::Error e, uint16_t detail);

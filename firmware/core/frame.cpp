@@ -192,7 +192,7 @@ void FrameParser::resync() {
 }
 
 // The bytes of a piece are kept as they came (a copy loop, no per-byte state machine); COBS
-// is undone once, at the delimiter (finish()).
+// is undone once, at the delimiter (end_piece()).
 bool FrameParser::feed(const uint8_t*& src, const uint8_t* end) {
   const uint8_t* p = src;
   bool got = false;
@@ -215,7 +215,7 @@ bool FrameParser::feed(const uint8_t*& src, const uint8_t* end) {
       }
     }
     ++p;  // the delimiter
-    if (finish()) {
+    if (end_piece()) {
       got = true;
       break;
     }
@@ -240,7 +240,7 @@ __attribute__((always_inline)) inline bool FrameParser::undo_cobs(uint8_t n) {
   }
 }
 
-bool FrameParser::finish() {
+bool FrameParser::end_piece() {
   if (skipping_ || len_ == 0) {  // end of an overflow (already counted), or an empty piece
     restart();
     return false;

@@ -131,6 +131,9 @@ class FrameParser {
     return k;
   }
 
+  // What feed() does at a 0x00 byte: ends the piece; true when it was a checked frame.
+  bool end_piece();
+
   uint8_t id() const { return buf_[1]; }
   uint8_t seq() const { return buf_[2]; }
   const uint8_t* payload() const { return buf_ + 3; }
@@ -143,7 +146,6 @@ class FrameParser {
   void resync();
 
  private:
-  bool finish();
   bool undo_cobs(uint8_t n);
   void restart();
 
