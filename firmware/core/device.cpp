@@ -719,10 +719,28 @@ Error Device::cmd_targets(const uint8_t* p, uint8_t n, uint32_t now_us, uint16_t
   return Error::kOk;
 }
 
+namespace {
+__attribute__((always_inline)) inline uint32_t feedback_capture(const uint8_t* p) {
+#if defined(__AVR__)
+  uint32_t capture;
+  memcpy(&capture, p, 4);  // little endian, as get_u32 (its call: ~20 cycles)
+  return capture;
+#else
+  return proto::get_u32(p);
+#endif
+}
+// angle_from16 (angle16_q28): the 16 bits at bits 16..31, then >> 2, unrolled
+__attribute__((always_inline)) inline int32_t feedback_angle(const uint8_t* p) {
+  return sar_bits<2>(static_cast<int32_t>(static_cast<uint32_t>(proto::get_u16(p)) << 16));
+}
+}  // namespace
+
 // The checks of proto::decode(Feedback) and then the gates, in the same order, on the payload
 // bytes themselves (no Feedback struct, no frame on the stack); the sample written into
-// in_.camera directly (not through cam_, a reference the compiler reloads).
-void Device::on_feedback(const uint8_t* p, uint8_t n, uint32_t now_us) {
+// in_.camera directly (not through cam_, a reference the compiler reloads). Each field is read
+// from p where it is used (again for the sample) and nothing is called (flatten: sat_sub32 and
+// abs32 inline), so few values live across the function and it needs few saved registers.
+__attribute__((flatten)) void Device::on_feedback(const uint8_t* p, uint8_t n, uint32_t now_us) {
   static_assert(proto::Feedback::kMinSize == 9 && proto::Feedback::kMaxSize == 9, "the offsets below");
   if (n != proto::Feedback::kMaxSize) return;
   // quality gate: q / 255 < min_quality (q16), i.e. q * 65536 < min_quality * 255, the
@@ -733,31 +751,22 @@ void Device::on_feedback(const uint8_t* p, uint8_t n, uint32_t now_us) {
   __asm__("" : "+r"(minq8));  // (else avr-gcc folds the two back into a multiply call)
 #endif
   if (static_cast<int32_t>(static_cast<uint32_t>(p[8]) << 16) < static_cast<int32_t>(minq8 - minq)) return;
-  uint32_t capture;
-#if defined(__AVR__)
-  memcpy(&capture, p, 4);  // little endian, as get_u32 (its call: ~20 cycles)
-#else
-  capture = proto::get_u32(p);
-#endif
   // now_us is the board's time of the frame: on the Mega the last tick's (frames are read between
   // ticks), so a capture up to a period or two after it is no error and keeps its time (the
   // controller takes a sample newer than its tick as of the tick). Further ahead: the host's clock
   // offset is wrong.
-  const int32_t age = static_cast<int32_t>(now_us - capture);
+  const int32_t age = static_cast<int32_t>(now_us - feedback_capture(p));
   if (age < -2000) return;
   if (age > 0 && static_cast<uint32_t>(age) > max_age_us_) return;
-  // angle_from16 (angle16_q28): the 16 bits at bits 16..31, then >> 2, unrolled
-  const int32_t y0 = sar_bits<2>(static_cast<int32_t>(static_cast<uint32_t>(proto::get_u16(p + 4)) << 16));
-  const int32_t y1 = sar_bits<2>(static_cast<int32_t>(static_cast<uint32_t>(proto::get_u16(p + 6)) << 16));
   if (state_ == State::kArmed || state_ == State::kRunning) {
-    const int32_t jump = max_jump_;
-    if (abs32(sat_sub32(y0, out_.theta[0].raw)) > jump || abs32(sat_sub32(y1, out_.theta[1].raw)) > jump) return;
+    if (abs32(sat_sub32(feedback_angle(p + 4), out_.theta[0].raw)) > max_jump_) return;
+    if (abs32(sat_sub32(feedback_angle(p + 6), out_.theta[1].raw)) > max_jump_) return;
   }
   CameraSample& c = in_.camera;
   c.valid = 1;
-  c.capture_us = capture;
-  c.angle[0] = Angle{y0};
-  c.angle[1] = Angle{y1};
+  c.capture_us = feedback_capture(p);
+  c.angle[0] = Angle{feedback_angle(p + 4)};
+  c.angle[1] = Angle{feedback_angle(p + 6)};
   last_feedback_us_ = now_us;
 }
 
