@@ -238,7 +238,9 @@ void Device::refresh() {
   underrun_us_ = static_cast<uint32_t>(ms_to_us(value(Param::kWatchdogTargetUnderrunMs)));
   const int32_t div = value(Param::kTelemetryDivider);
   divider_ = static_cast<uint16_t>(div > 0 ? div : 1);
-  min_quality_ = value(Param::kCameraMinQuality);
+  // on_feedback's quality gate: q / 255 < min_quality (q16), i.e. q * 65536 < min_quality * 255
+  // (the product modulo 2^32, as a signed number)
+  min_quality255_ = static_cast<int32_t>(static_cast<uint32_t>(value(Param::kCameraMinQuality)) * 255u);
   max_age_us_ = q16s_to_us(value(Param::kCameraMaxAgeS));
   max_jump_ = value(Param::kCameraMaxJump) * 4096;  // q16 -> Q28
 }
@@ -743,14 +745,7 @@ __attribute__((always_inline)) inline int32_t feedback_angle(const uint8_t* p) {
 __attribute__((flatten)) void Device::on_feedback(const uint8_t* p, uint8_t n, uint32_t now_us) {
   static_assert(proto::Feedback::kMinSize == 9 && proto::Feedback::kMaxSize == 9, "the offsets below");
   if (n != proto::Feedback::kMaxSize) return;
-  // quality gate: q / 255 < min_quality (q16), i.e. q * 65536 < min_quality * 255, the
-  // products as byte moves: x * 255 = (x << 8) - x (avr-gcc calls a 32-bit multiply otherwise)
-  const uint32_t minq = static_cast<uint32_t>(min_quality_);
-  uint32_t minq8 = minq << 8;
-#if defined(__AVR__)
-  __asm__("" : "+r"(minq8));  // (else avr-gcc folds the two back into a multiply call)
-#endif
-  if (static_cast<int32_t>(static_cast<uint32_t>(p[8]) << 16) < static_cast<int32_t>(minq8 - minq)) return;
+  if (static_cast<int32_t>(static_cast<uint32_t>(p[8]) << 16) < min_quality255_) return;  // quality
   // now_us is the board's time of the frame: on the Mega the last tick's (frames are read between
   // ticks), so a capture up to a period or two after it is no error and keeps its time (the
   // controller takes a sample newer than its tick as of the tick). Further ahead: the host's clock

@@ -205,7 +205,7 @@ class Device {
   ControllerKind kind_;
   int32_t values_[proto::kParamCount];
   uint32_t host_us_, feedback_us_, hold_us_, underrun_us_, max_age_us_;
-  int32_t min_quality_, max_jump_;
+  int32_t min_quality255_, max_jump_;  // min_quality * 255 (on_feedback)
   uint16_t divider_;
 
   proto::State state_;
