@@ -143,6 +143,8 @@ class Device {
 
  private:
   // dispatch
+  void rx_bytes_rest(const uint8_t* data, uint8_t n, uint32_t now_us);
+  void dispatch(uint32_t now_us);  // the frame rx_ holds
   void on_frame(uint32_t now_us);
   void reply_ack(uint8_t req_seq, uint8_t req_id);
   void reply_nack(uint8_t req_seq, uint8_t req_id, proto::Error e, uint16_t detail);
@@ -203,7 +205,7 @@ class Device {
   ControllerKind kind_;
   int32_t values_[proto::kParamCount];
   uint32_t host_us_, feedback_us_, hold_us_, underrun_us_, max_age_us_;
-  int32_t min_quality_, max_jump_;
+  int32_t min_quality255_, max_jump_;  // min_quality * 255 (on_feedback)
   uint16_t divider_;
 
   proto::State state_;
