@@ -73,7 +73,7 @@ def test_both_axes_run_on_the_avr(tmp_path):
 
 
 # Real time against twins paced by the wall clock. The AVR image runs at its limit (README "The
-# firmware on the Mega": no fault in 26 ulnar-30 runs of this release, about one in five in the
-# last), and a stall of a loaded machine can trip a twin's watchdog: neither is this test's subject
-# (that a run agrees with the twin's), so the test runs a port again when its run faulted.
+# firmware on the Mega": the end of circle is its heaviest moment), and a stall of a loaded machine
+# can trip a twin's watchdog: neither is this test's subject (that a run agrees with the twin's),
+# so the test runs a port again when its run faulted.
 pytestmark = [*(pytestmark if isinstance(pytestmark, list) else [pytestmark]), pytest.mark.flaky(reruns=1, reruns_delay=1)]

@@ -130,7 +130,8 @@ __attribute__((always_inline)) inline Force less_steps(Force u, int16_t steps, c
 // spool d microsteps short of its target carries d k_t / steps_per_m less tension), clipped to
 // +-force_max. For one act_steps call (its target, m after it).
 // (Inline: the tick calls it on the ticks a motor was limited, with its registers saved already.)
-__attribute__((always_inline)) inline void act_delivered(const gen::Params& p, const int32_t target[kMotors], const MotorState m[kMotors], Force u[2]) {
+__attribute__((always_inline)) inline void act_delivered(const gen::Params& p, const int32_t target[kMotors],
+                                                        const MotorState m[kMotors], Force u[2]) {
     // the tendons' cosines (1, 2, 4, 5 at 225, 135, 315, 45 deg) have the signs -, -, +, +; sines -, +, -, +
 #if defined(__AVR__)
     // short_steps of each motor in a (X: the targets' high words in turn, Z: the positions'),
