@@ -4,9 +4,9 @@ Conventions (the README states them too):
 * error e = theta_o - theta_ref, on both axes; RMSE = sqrt(mean(|e|^2)) with |e| the error
   vector's length, so a one-axis run gives that axis' RMSE.
 * means are over time, not over samples: each sample weighs half the interval to each of its
-  neighbours (the end ones, outwards, half the usual one), so evenly spaced samples weigh the same and a
-  record with gaps (telemetry a device dropped while it ran behind, frames lost on a link)
-  is not biased towards the samples that got through.
+  neighbours (the end ones, outwards, half the usual one), so evenly spaced samples weigh the
+  same and a record with gaps (telemetry a device dropped while it ran behind, frames lost on a
+  link) is not biased towards the samples that got through.
 * settling time: the first time after which the output stays within 2 % of the final
   reference (band = 0.02 |final reference|, on the axis that moves most). For a reference
   that is still moving at the end (sine, circle) the band is 2 % of the peak reference and
