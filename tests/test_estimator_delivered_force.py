@@ -20,5 +20,6 @@ def test_estimate_follows_the_plant_while_the_motors_are_limited():
     assert np.max(np.abs(r.u[start, 0] - r.info["u_plant"][start, 0])) > 1.0
     # (with the commanded force the estimate ran 7.8e-3 rad ahead at most, 6.2e-3 rms)
     err = r.estimate[:, 0] - r.theta[:, 0]
+    print(f"\nestimate's error in the first 0.1 s: {np.max(np.abs(err[start])):.2e} rad at most")
     assert np.max(np.abs(err[start])) < 1.5e-3
     assert np.sqrt(np.mean(err[r.t >= 0.0] ** 2)) < 4e-4
