@@ -48,7 +48,8 @@ def test_ulnar30_pil_agrees_with_sim():
 def test_both_axes_run_on_the_avr(tmp_path):
     """circle moves both axes at once, the AVR's heaviest load (README "The firmware on the Mega"):
     it completes on the AVR image without a fault, and close to the virtual device's run (the
-    issue's 10 % is for ulnar-30; here the AVR is about 5 % off in RMSE: within 20 %)."""
+    issue's 10 % is for ulnar-30; here the AVR is about 5 % off in RMSE: within 20 %). circle ends
+    moving (0.55 rad/s): the run records the stream's smooth stop after it, to rest."""
     import csv
     import json
 
@@ -56,20 +57,19 @@ def test_both_axes_run_on_the_avr(tmp_path):
 
     from wristctl.cmd_device import run
 
-    res, peak = {}, {}
+    res = {}
     for port in ("sim", "pil"):
         r = CliRunner().invoke(run, ["--port", port, "--trajectory", "circle", "--json", "--out", str(tmp_path / port)])
         line = [ln for ln in r.output.strip().splitlines() if ln.startswith("{")]
         res[port] = json.loads(line[-1]) if line else {}
         assert r.exit_code == 0 and res[port].get("status") == "ok", (port, r.output[-400:])
-        # the peak force while it tracks: the run's last 0.1 s is the reference stopping the bend
-        # (2.4 N of braking within 10 ms), whose telemetry the AVR may drop while it runs behind
         with open(Path(res[port]["run_folder"]) / "timeseries.csv") as f:
-            rows = [row for row in csv.DictReader(f) if 0.0 <= float(row["t_s"]) < 7.9]
-        peak[port] = max(max(abs(float(row["u_u_n"])), abs(float(row["u_f_n"]))) for row in rows)
-    assert abs(res["pil"]["rmse_rad"] - res["sim"]["rmse_rad"]) <= 0.20 * abs(res["sim"]["rmse_rad"]), res
-    print(f"\npeak force while tracking: {peak}")
-    assert abs(peak["pil"] - peak["sim"]) <= 0.20 * peak["sim"], peak
+            rows = list(csv.DictReader(f))
+        last = [row for row in rows if float(row["t_s"]) >= 8.25 - 1e-6]
+        assert last and all(row["ref_u_rad"] == last[0]["ref_u_rad"] and row["ref_f_rad"] == last[0]["ref_f_rad"]
+                            for row in last), (port, "not at rest after the stop")
+    for k in ("rmse_rad", "peak_force_n"):
+        assert abs(res["pil"][k] - res["sim"][k]) <= 0.20 * abs(res["sim"][k]), (k, res)
 
 
 # Real time against twins paced by the wall clock. The AVR image runs at its limit (README "The

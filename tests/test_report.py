@@ -71,3 +71,29 @@ def test_a_run_cut_short_is_reported_from_what_it_has(tmp_path):
 def test_not_a_run_folder(tmp_path):
     res = CliRunner().invoke(main, ["report", str(tmp_path)])
     assert res.exit_code != 0 and "not a run folder" in res.output
+
+
+def test_a_cut_run_is_measured_over_its_trajectory_duration(tmp_path):
+    """A device run also records its stop after the trajectory's end (meta duration_s): a run cut
+    short before its metrics were written is measured over [0, duration] as the finished run is."""
+    import numpy as np
+
+    from wristctl import metrics as metrics_mod
+    from wristctl.runs import read_timeseries
+
+    a = _sim(tmp_path, "cut")
+    (a / "metrics.json").unlink()
+    meta = json.loads((a / "meta.json").read_text())
+    meta["duration_s"] = 1.0
+    (a / "meta.json").write_text(json.dumps(meta))
+    res = CliRunner().invoke(main, ["report", str(a), "--json"])
+    assert res.exit_code == 0, res.output
+    out = json.loads(res.output.splitlines()[0])
+    s = read_timeseries(a)
+
+    def rmse(keep):
+        pair = lambda base, unit: np.column_stack([s[f"{base}_u_{unit}"], s[f"{base}_f_{unit}"]])[keep]  # noqa: E731
+        return metrics_mod.compute(s["t_s"][keep], pair("theta", "rad"), pair("ref", "rad"), pair("u", "n"))["rmse_rad"]
+
+    assert out["rmse_rad"] == pytest.approx(rmse(s["t_s"] <= 1.0 + 1e-9), rel=1e-12)
+    assert out["rmse_rad"] != pytest.approx(rmse(s["t_s"] <= 2.0), rel=1e-3)  # (the whole run's differs)

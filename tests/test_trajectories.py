@@ -57,3 +57,36 @@ def test_parameters_and_errors(cfg):
         get_trajectory("sine:speed=3", cfg)
     with pytest.raises(TrajectoryError, match="not a number"):
         get_trajectory("sine:freq_hz=fast", cfg)
+
+
+@pytest.mark.parametrize("name", ["circle", "sine", "ulnar-30"])
+def test_the_stream_stops_smoothly_after_the_end(cfg, name):
+    """Past its end a trajectory's stream eases each axis to rest (no 10 ms jump to standstill):
+    position and velocity continuous at the end, at rest after stop_s, deceleration <= pi |v| / (2 stop_s)."""
+    tr = get_trajectory(name, cfg)
+    T, stop_s, dt = tr.duration_s, 0.25, 1e-4
+    t = np.arange(0.0, T + 0.5, dt)
+    pos = tr.stream_positions(t, cfg.limits.angle_max_rad, stop_s)
+    before = t <= T
+    assert np.array_equal(pos[before], tr.evaluate(t[before])[0])
+    v_end = tr.evaluate([T])[1][0]
+    vel = np.gradient(pos, dt, axis=0)
+    acc = np.gradient(vel, dt, axis=0)
+    i = int(np.searchsorted(t, T))
+    assert np.allclose(vel[i + 2], v_end, atol=1e-3)  # continuous across the end
+    rest = t > T + stop_s
+    assert np.allclose(pos[rest], pos[rest][0], atol=1e-12) and np.allclose(pos[rest][0], tr.evaluate([T])[0][0] + v_end * stop_s / 2)
+    tail = (t > T + 3 * dt) & (t < T + stop_s - 3 * dt)
+    assert np.all(np.abs(acc[tail]) <= math.pi * np.abs(v_end) / (2 * stop_s) * (1 + 1e-3) + 1e-6)
+    if name != "ulnar-30":
+        assert np.max(np.abs(v_end)) > 0.5  # (these do end moving)
+
+
+def test_the_stop_stays_in_range(cfg):
+    """A trajectory that ends at the range's edge moving outward stops shorter, not beyond it."""
+    lim = cfg.limits.angle_max_rad
+    tr = get_trajectory("sine:amp_deg=20,freq_hz=0.5", cfg, duration_s=6.0)  # ends at 0 at +1.1 rad/s
+    room = 0.05
+    pos = tr.stream_positions(np.arange(0.0, 6.5, 1e-3), 0.0 + room, 0.25)[6001:]
+    assert np.max(pos[:, 0]) == pytest.approx(room, abs=1e-9) and np.all(pos[:, 0] <= room + 1e-12)
+    assert np.all(np.abs(tr.stream_positions(np.arange(0.0, 6.5, 1e-3), lim, 0.25)) <= lim)

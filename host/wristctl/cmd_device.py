@@ -237,8 +237,12 @@ def run_trajectory(client: Client, cfg, traj, controller: str, camera=None, reco
             raise DeviceError("the device is in its fault state: clear it first (wristctl estop --clear)")
     n = int(round((traj.duration_s + tail_s) / point_dt_s)) + 1
     tp = np.arange(n) * point_dt_s
-    pos, _, _ = traj.evaluate(np.minimum(tp, traj.duration_s))
-    pos = np.asarray(pos, dtype=float).reshape(n, 2)
+    stop_s = min(0.25, tail_s)
+    pos = traj.stream_positions(tp, cfg.limits.angle_max_rad, stop_s)
+    # A trajectory that ends moving is stopped by its stream, and the run lasts until it has: the
+    # stop command holds the reference where it is, the jump to standstill the stream avoids.
+    # (The rows after the end are kept; the metrics are over [0, duration].)
+    moving = float(np.max(np.abs(traj.evaluate([traj.duration_s])[1]))) > 1e-3
     if camera:
         camera.enabled.set()
     if arm:
@@ -274,7 +278,7 @@ def run_trajectory(client: Client, cfg, traj, controller: str, camera=None, reco
             break
     client.command("start_trajectory", controller=controller)
     res.started = True
-    end_us = int(round(traj.duration_s * 1e6))
+    end_us = int(round((traj.duration_s + (stop_s if moving else 0.0)) * 1e6))
     wall_end = time.monotonic() + (timeout_s if timeout_s else 60.0 + 4 * traj.duration_s)
     held: collections.deque = collections.deque()  # telemetry waiting (<= 50 ms) for its true pose
     last_tel = time.monotonic()
@@ -521,7 +525,8 @@ def run(port, baud, force, trajectory, controller, camera, calibration_path, con
             telemetry_divider = telemetry_divider_for(hello_info)
         if twin is None or force_confirm:
             confirm_arm(port, trajectory, traj, yes)
-        meta = {"trajectory": trajectory, "controller": controller, "engine": "device", "camera": camera, "port": port,
+        meta = {"trajectory": trajectory, "duration_s": traj.duration_s, "controller": controller, "engine": "device",
+                "camera": camera, "port": port,
                 "speed": speed if twin is not None and twin.kind == "sim" else None,
                 "twin": ({"kind": twin.kind, "port": twin.port, **{k: v for k, v in twin.info.items() if k in ("pid", "board")}}
                          if twin is not None else None),

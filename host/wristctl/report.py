@@ -68,10 +68,12 @@ def load_run(folder: Path) -> Run:
         except json.JSONDecodeError:
             m = {}
     if not m:  # a run that ended before its metrics were written: compute them from what it has
-        ref = np.column_stack([series["ref_u_rad"], series["ref_f_rad"]])
-        theta = np.column_stack([series["theta_u_rad"], series["theta_f_rad"]])
-        u = np.column_stack([series["u_u_n"], series["u_f_n"]])
-        m = metrics_mod.compute(series["t_s"], theta, ref, u)
+        # (over the trajectory's duration, as the run would have: a device run also records its stop)
+        keep = np.asarray(series["t_s"]) <= float(meta.get("duration_s", math.inf)) + 1e-9
+        ref = np.column_stack([series["ref_u_rad"], series["ref_f_rad"]])[keep]
+        theta = np.column_stack([series["theta_u_rad"], series["theta_f_rad"]])[keep]
+        u = np.column_stack([series["u_u_n"], series["u_f_n"]])[keep]
+        m = metrics_mod.compute(np.asarray(series["t_s"])[keep], theta, ref, u)
         m["computed_from_partial_run"] = True
     return Run(folder, meta, series, m, cfg)
 
