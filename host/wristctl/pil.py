@@ -406,6 +406,32 @@ def bench_controller_run(elf: Path | str | None = None, trajectory: str = "ulnar
     return {"before": before, "running": s}
 
 
+def _running_step_rate(elf: Path, camera: str) -> tuple[int, list[dict[str, Any]]]:
+    """The highest aggregate step rate (pattern 2's levels) at which no edge was late and no DM542
+    limit broken while the controller runs with `camera`'s feedback; and each level's figures."""
+    from .link.client import DeviceError
+    from .link.transport import LinkError
+
+    levels: list[dict[str, Any]] = []
+    best = 0
+    for level in range(8):
+        rate = 4 * 5000 * (level + 1)
+        try:
+            s = bench_controller(elf, hold_s=0.4, camera=camera, pattern=2, level=level)["armed"]
+        except (LinkError, DeviceError) as exc:  # overloaded (overruns not latched here): the link starved
+            # or the device fell behind its targets
+            levels.append({"level": level, "aggregate_steps_s": rate, "ok": False, "link": str(exc)})
+            break
+        ok = s["step_edges_late"] == 0 and s["dm542_violations"] == 0 and s["step_edges_unplanned"] == 0
+        levels.append({"level": level, "aggregate_steps_s": rate, "ok": ok, "late": s["step_edges_late"],
+                       "step_error_cycles_max": s["step_error_cycles_max"], "cpu_load": s["cpu_load"],
+                       "tick_overruns": s["tick_overruns"]})
+        if not ok:
+            break
+        best = rate
+    return best, levels
+
+
 def bench_avr(*, sweep_ms: float = 2000.0, level_ms: float = 600.0, controller: bool = True) -> dict[str, Any]:
     """Cycle-exact figures of the AVR image in the PIL twin (`wristctl bench avr --json`).
 
@@ -413,7 +439,8 @@ def bench_avr(*, sweep_ms: float = 2000.0, level_ms: float = 600.0, controller: 
     timing and RAM figures (step_isr_cycles_max: also over the rate levels that passed), then pattern 2 (four motors ping-pong) at rising speed levels:
     step_rate_max is the highest aggregate rate at which no rising edge was late and no DM542
     limit was broken, first with the device idle, then (step_rate_max_controller_running) with
-    its controller running as in bench_controller(). Controller figures: bench_controller()
+    its controller running as in bench_controller(), the ideal camera's feedback every tick (and,
+    step_rate_max_controller_running_camera_60hz, the realistic camera's). Controller figures: bench_controller()
     (running, both axes, the ideal camera), functions timed by program counter.
     control_tick_cycles_*: Controller::tick (the issue's control tick: both axes' estimator and
     law, the tables, the actuation) over a whole ulnar-30 run (bench_controller_run);
@@ -460,27 +487,12 @@ def bench_avr(*, sweep_ms: float = 2000.0, level_ms: float = 600.0, controller: 
     out["flash_bytes"] = size["flash_bytes"]
     out["smc_law_cycles"] = None
     if controller:
-        running_levels = []
-        out["step_rate_max_controller_running"] = 0
-        from .link.client import DeviceError
-        from .link.transport import LinkError
-
-        for level in range(8):
-            rate = 4 * 5000 * (level + 1)
-            try:
-                s = bench_controller(elf, hold_s=0.4, pattern=2, level=level)["armed"]
-            except (LinkError, DeviceError) as exc:  # overloaded (overruns not latched here): the link starved
-                # or the device fell behind its targets
-                running_levels.append({"level": level, "aggregate_steps_s": rate, "ok": False, "link": str(exc)})
-                break
-            ok = s["step_edges_late"] == 0 and s["dm542_violations"] == 0 and s["step_edges_unplanned"] == 0
-            running_levels.append({"level": level, "aggregate_steps_s": rate, "ok": ok, "late": s["step_edges_late"],
-                                   "step_error_cycles_max": s["step_error_cycles_max"], "cpu_load": s["cpu_load"],
-                                   "tick_overruns": s["tick_overruns"]})
-            if not ok:
-                break
-            out["step_rate_max_controller_running"] = rate
-        out["step_rate_levels_controller_running"] = running_levels
+        # with the ideal camera (a feedback frame every tick: the worst case) and with the
+        # realistic one (60 Hz, as a real camera feeds it; the frames and corrections it saves
+        # are about a sixth of the CPU at 1 kHz)
+        for camera, key in (("ideal", "step_rate_max_controller_running"),
+                            ("realistic", "step_rate_max_controller_running_camera_60hz")):
+            out[key], out[key.replace("step_rate_max", "step_rate_levels")] = _running_step_rate(elf, camera)
         # the issue's control tick: Controller::tick (both axes: estimator, law, tables, actuation)
         # over a whole ulnar-30 run; the board tick (device + controller + step planning) beside it
         try:
