@@ -66,7 +66,7 @@ def test_the_stream_stops_smoothly_after_the_end(cfg, name):
     tr = get_trajectory(name, cfg)
     T, stop_s, dt = tr.duration_s, 0.25, 1e-4
     t = np.arange(0.0, T + 0.5, dt)
-    pos = tr.stream_positions(t, cfg.limits.angle_max_rad, stop_s)
+    pos = tr.stream_positions(t, stop_s)
     before = t <= T
     assert np.array_equal(pos[before], tr.evaluate(t[before])[0])
     v_end = tr.evaluate([T])[1][0]
@@ -82,11 +82,12 @@ def test_the_stream_stops_smoothly_after_the_end(cfg, name):
         assert np.max(np.abs(v_end)) > 0.5  # (these do end moving)
 
 
-def test_the_stop_stays_in_range(cfg):
-    """A trajectory that ends at the range's edge moving outward stops shorter, not beyond it."""
-    lim = cfg.limits.angle_max_rad
-    tr = get_trajectory("sine:amp_deg=20,freq_hz=0.5", cfg, duration_s=6.0)  # ends at 0 at +1.1 rad/s
-    room = 0.05
-    pos = tr.stream_positions(np.arange(0.0, 6.5, 1e-3), 0.0 + room, 0.25)[6001:]
-    assert np.max(pos[:, 0]) == pytest.approx(room, abs=1e-9) and np.all(pos[:, 0] <= room + 1e-12)
-    assert np.all(np.abs(tr.stream_positions(np.arange(0.0, 6.5, 1e-3), lim, 0.25)) <= lim)
+def test_the_stop_stays_within_the_trajectory_s_own_angles(cfg):
+    """A fast trajectory whose full stop would pass the largest angle it reaches stops shorter, at
+    that angle (here a 7 Hz sine that ends at 0 moving at 3.8 rad/s: 0.48 rad of travel > 0.087)."""
+    tr = get_trajectory("sine:amp_deg=5,freq_hz=7", cfg, duration_s=1.0)
+    t = np.arange(0.0, 1.5, 1e-4)
+    pos = tr.stream_positions(t, 0.25)
+    peak = math.radians(5)
+    assert np.max(np.abs(pos[:, 0])) == pytest.approx(peak, rel=1e-4) and np.all(np.abs(pos[:, 0]) <= peak + 1e-12)
+    assert np.all(pos[t > 1.25] == pos[-1]) and pos[-1, 0] == pytest.approx(peak, rel=1e-9)

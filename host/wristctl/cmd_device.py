@@ -238,7 +238,7 @@ def run_trajectory(client: Client, cfg, traj, controller: str, camera=None, reco
     n = int(round((traj.duration_s + tail_s) / point_dt_s)) + 1
     tp = np.arange(n) * point_dt_s
     stop_s = min(0.25, tail_s)
-    pos = traj.stream_positions(tp, cfg.limits.angle_max_rad, stop_s)
+    pos = traj.stream_positions(tp, stop_s)
     # A trajectory that ends moving is stopped by its stream, and the run lasts until it has: the
     # stop command holds the reference where it is, the jump to standstill the stream avoids.
     # (The rows after the end are kept; the metrics are over [0, duration].)

@@ -33,25 +33,27 @@ class Trajectory:
         t = np.atleast_1d(np.asarray(t, dtype=float))
         return self._fn(t)
 
-    def stream_positions(self, t, angle_max_rad: float, stop_s: float = 0.25) -> np.ndarray:
+    def stream_positions(self, t, stop_s: float = 0.25) -> np.ndarray:
         """The positions (len(t), 2) a device is given at times t: the trajectory up to its end, then
         a smooth stop where clamping at the end would be a jump to standstill (circle and sine end
         moving: 0.55 and 1.1 rad/s, a 10 ms stop that the tendons feel as a jerk and the MCU as its
         heaviest ticks). Each axis's end velocity v eases to zero over stop_s as v (1 + cos(pi s /
         stop_s)) / 2 (peak deceleration pi |v| / (2 stop_s)), travelling v stop_s / 2 beyond the
-        end; shorter where that would pass +-angle_max_rad, so the stop stays in the wrist's range."""
+        end; shorter where that would leave the angles the trajectory itself spans (checked
+        against the wrist's range when it was built), so the stop goes nowhere the user did not ask."""
         t = np.atleast_1d(np.asarray(t, dtype=float))
         pos = np.asarray(self.evaluate(np.minimum(t, self.duration_s))[0], dtype=float).reshape(len(t), 2).copy()
         after = t > self.duration_s
         if not after.any() or stop_s <= 0:
             return pos
         end, vel, _ = (np.asarray(x, dtype=float).reshape(2) for x in self.evaluate([self.duration_s]))
+        span = np.max(np.abs(self.evaluate(np.linspace(0.0, self.duration_s, 2001))[0]), axis=0)
         s = t[after] - self.duration_s
         for a in range(2):
             v = float(vel[a])
             if v == 0.0:
                 continue
-            room = max(0.0, angle_max_rad - math.copysign(1.0, v) * float(end[a]))
+            room = max(0.0, float(span[a]) - math.copysign(1.0, v) * float(end[a]))
             ts = min(stop_s, 2.0 * room / abs(v))
             if ts <= 0.0:
                 continue
