@@ -239,9 +239,9 @@ def run_trajectory(client: Client, cfg, traj, controller: str, camera=None, reco
     tp = np.arange(n) * point_dt_s
     stop_s = min(0.25, tail_s)
     pos = traj.stream_positions(tp, stop_s)
-    # A trajectory that ends moving is stopped by its stream, and the run lasts until it has: the
-    # stop command holds the reference where it is, the jump to standstill the stream avoids.
-    # (The rows after the end are kept; the metrics are over [0, duration].)
+    # A trajectory that ends moving is brought to rest by its stream, and the run goes on until
+    # it is (the stop command would hold the reference where it is: a jump to standstill). The
+    # rows after the end are recorded; the metrics are over [0, duration].
     moving = float(np.max(np.abs(traj.evaluate([traj.duration_s])[1]))) > 1e-3
     if camera:
         camera.enabled.set()

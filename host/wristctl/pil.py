@@ -489,7 +489,7 @@ def bench_avr(*, sweep_ms: float = 2000.0, level_ms: float = 600.0, controller: 
     if controller:
         # with the ideal camera (a feedback frame every tick: the worst case) and with the
         # realistic one (60 Hz, as a real camera feeds it; the frames and corrections it saves
-        # are about a sixth of the CPU at 1 kHz)
+        # are about a tenth of the CPU at 1 kHz)
         for camera, key in (("ideal", "step_rate_max_controller_running"),
                             ("realistic", "step_rate_max_controller_running_camera_60hz")):
             out[key], out[key.replace("step_rate_max", "step_rate_levels")] = _running_step_rate(elf, camera)

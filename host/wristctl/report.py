@@ -69,7 +69,11 @@ def load_run(folder: Path) -> Run:
             m = {}
     if not m:  # a run that ended before its metrics were written: compute them from what it has
         # (over the trajectory's duration, as the run would have: a device run also records its stop)
-        keep = np.asarray(series["t_s"]) <= float(meta.get("duration_s", math.inf)) + 1e-9
+        try:
+            duration = float(meta.get("duration_s", math.inf))
+        except (TypeError, ValueError):
+            duration = math.inf
+        keep = np.asarray(series["t_s"]) <= duration + 1e-9
         ref = np.column_stack([series["ref_u_rad"], series["ref_f_rad"]])[keep]
         theta = np.column_stack([series["theta_u_rad"], series["theta_f_rad"]])[keep]
         u = np.column_stack([series["u_u_n"], series["u_f_n"]])[keep]
