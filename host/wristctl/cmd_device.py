@@ -391,6 +391,31 @@ The run folder keeps everything recorded up to then (see docs/real-wrist.md).
 """
 
 
+# the device parameters that hold each controller's gains: "<prefix>.<gain>"
+GAIN_PARAM_PREFIX = {"smc-paper": "smc_paper", "smc-sgn": "smc_sgn", "smc": "smc", "pid": "pid"}
+
+
+def device_params(client: Client) -> dict:
+    """Every parameter as the device holds it (set over the link or loaded from its EEPROM)."""
+    from .link import params as P
+
+    return {p.name: client.get_param(p.name) for p in P.PARAMS.values()}
+
+
+def gains_run(controller: str, config_gains: dict, params: dict, rel_tol: float = 0.01) -> tuple[dict, list[str]]:
+    """The gains the device runs `controller` with: its parameters, where they differ from the
+    config's by more than the firmware's resolution (rel_tol covers it: pid.kd 0.2504 is held as
+    0.25); the config's values elsewhere. And a note per gain that differs."""
+    prefix = GAIN_PARAM_PREFIX.get(controller)
+    out, notes = dict(config_gains), []
+    for g, want in config_gains.items():
+        have = params.get(f"{prefix}.{g}") if prefix else None
+        if have is not None and not math.isclose(have, want, rel_tol=rel_tol, abs_tol=1e-9):
+            out[g] = have
+            notes.append(f"{prefix}.{g} = {have:g} on the device (the config says {want:g})")
+    return out, notes
+
+
 def telemetry_divider_for(hello_info: dict) -> int:
     """The run's telemetry divider when none is given: every tick (1 kHz) on the virtual device;
     every 2nd tick (500 Hz) on the ATmega2560, where each telemetry frame costs ~2,200 cycles to
@@ -521,6 +546,14 @@ def run(port, baud, force, trajectory, controller, camera, calibration_path, con
         pose_socket = pose_socket or (twin.pose_socket if twin is not None else None)
         cam = _open_camera(camera, client, pose_socket, calibration_path, cfg)
         hello_info = {k: v for k, v in (client.hello_info or {}).items()}
+        # the gains it runs with are the device's: set by `wristctl params set` or loaded from its EEPROM
+        try:
+            dev_params = device_params(client)
+        except (LinkError, DeviceError) as exc:
+            raise click.ClickException(f"could not read the device's parameters: {exc}") from None
+        gains, gain_notes = gains_run(controller, cfg.gains_for(controller), dev_params)
+        for note in gain_notes:
+            log(f"gains: {note}; the run records the device's")
         if telemetry_divider is None:
             telemetry_divider = telemetry_divider_for(hello_info)
         if twin is None or force_confirm:
@@ -531,14 +564,18 @@ def run(port, baud, force, trajectory, controller, camera, calibration_path, con
                 "twin": ({"kind": twin.kind, "port": twin.port, **{k: v for k, v in twin.info.items() if k in ("pid", "board")}}
                          if twin is not None else None),
                 "hello": hello_info, "config_matches_firmware": not hello_info.get("problems"),
-                "telemetry_divider": telemetry_divider,
+                "telemetry_divider": telemetry_divider, "gains": gains, "device_params": dev_params,
                 "config_source": cfg.source, "camera_feed": cam.describe()}
         if isinstance(cam, LiveCamera):
             meta["camera_calibration"] = cam.calibration.to_json()
             meta["camera_calibration_file"] = str(Path(calibration_path).resolve())
         if not no_save:
-            folder = unique_folder(out_root, name or default_run_name(f"{trajectory.split(':')[0]}-{controller}-device"))
-            rec = RunRecorder(folder, COLUMNS, {"config": cfg.raw, "config_hash": cfg.hash, **meta})
+            try:
+                folder = unique_folder(out_root, name or default_run_name(f"{trajectory.split(':')[0]}-{controller}-device"))
+                rec = RunRecorder(folder, COLUMNS, {"config": cfg.raw, "config_hash": cfg.hash, **meta})
+            except OSError as exc:
+                raise click.ClickException(f"cannot write the run folder under {out_root}: {exc.strerror or exc}; "
+                                           "nothing was armed") from None
             log(f"recording to {folder}")
         if live:
             why = live_view_unavailable()
@@ -636,13 +673,15 @@ def run(port, baud, force, trajectory, controller, camera, calibration_path, con
             rec.finish(status, m if m else None, link=link, safe_state=safe, camera_feed=cam.describe(), prepare=prep,
                        faults_reported=[dict(f.fields) for f in client.faults_seen], **info)
     finally:
-        if view is not None:
-            view.close()
-        if cam:
-            cam.stop()
-        client.close()
+        try:
+            if view is not None:
+                view.close()
+            if cam:
+                cam.stop()
+        finally:
+            client.close()  # (and with it a twin the run started)
     out = {**m, "status": status, "trajectory": trajectory, "controller": controller, "engine": "device", "camera": camera,
-           "gains": cfg.gains_for(controller), "stiffness_scale": 1.0, "payload_kg": 0.0, "config_hash": cfg.hash,
+           "gains": gains, "stiffness_scale": 1.0, "payload_kg": 0.0, "config_hash": cfg.hash,
            "run_folder": str(folder) if folder else None, "port": port, "link": link, "safe_state": safe, **info}
     if as_json:
         click.echo(json.dumps({k: (None if isinstance(v, float) and math.isnan(v) else v) for k, v in out.items()}))

@@ -64,7 +64,8 @@ class Feed(threading.Thread):
 
     def stop(self) -> None:
         self._halt.set()
-        self.join(2.0)
+        if self.ident is not None:  # (a run that failed before the feed started)
+            self.join(2.0)
 
     def _send(self, s: CameraSample) -> None:
         self.last = s

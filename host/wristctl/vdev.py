@@ -32,6 +32,7 @@ import subprocess
 import sys
 import tempfile
 import termios
+import threading
 import time
 import tty
 from dataclasses import dataclass
@@ -366,8 +367,13 @@ class SpawnedVdev:
 
 
 def spawn(speed: float = 1.0, observer: str = "realistic", timeout_s: float = 20.0) -> SpawnedVdev:
-    cmd = [sys.executable, "-m", "wristctl.vdev", "--json", "--speed", repr(float(speed)), "--observer", observer]
-    p = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    cmd = [sys.executable, "-m", "wristctl.vdev", "--json", "--speed", repr(float(speed)), "--observer", observer,
+           "--exit-with-stdin"]
+    # Its own session: a Ctrl-C at the terminal reaches only this process, which still needs the
+    # device to bring the wrist to its safe state. Its stdin is the lifeline: when this process
+    # ends, however it ends (SIGKILL included), the pipe closes and the device stops.
+    p = subprocess.Popen(cmd, stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                         start_new_session=True)
     deadline = time.monotonic() + timeout_s
     while time.monotonic() < deadline:
         r, _, _ = select.select([p.stdout], [], [], 0.1)
@@ -392,7 +398,8 @@ def pose_client(path: str) -> socket.socket:
     return s
 
 
-def run_vdev(speed: float, observer: str, as_json: bool, duration: float | None = None) -> None:
+def run_vdev(speed: float, observer: str, as_json: bool, duration: float | None = None,
+             exit_with_stdin: bool = False) -> None:
     vd = VirtualDevice(speed=speed, observer=observer)
 
     def _term(*_):
@@ -400,6 +407,13 @@ def run_vdev(speed: float, observer: str, as_json: bool, duration: float | None 
 
     signal.signal(signal.SIGTERM, _term)
     signal.signal(signal.SIGINT, _term)
+    if exit_with_stdin:
+        def _lifeline():
+            while sys.stdin.buffer.read(4096):
+                pass
+            vd.stop()
+
+        threading.Thread(target=_lifeline, name="stdin-lifeline", daemon=True).start()
     info = vd.info()
     if as_json:
         print(json.dumps(info), flush=True)
@@ -420,10 +434,19 @@ def _click_command():
                   help="estimator gains of the firmware build: for a 60 Hz camera (realistic) or a 1 kHz ideal one")
     @click.option("--duration", default=None, type=float, help="stop after this many simulated seconds")
     @click.option("--json", "as_json", is_flag=True, help="print one JSON line with the port and the side channel")
-    def vdev(speed, observer, duration, as_json):
-        """Serve the native firmware + simulated wrist on a pseudo-terminal (a virtual board)."""
+    @click.option("--exit-with-stdin", is_flag=True,
+                  help="stop when standard input closes (how `--port sim` ties the device to the command that started it)")
+    def vdev(speed, observer, duration, as_json, exit_with_stdin):
+        """Serve the native firmware + simulated wrist on a pseudo-terminal (a virtual board).
+
+        \b
+        Examples:
+          wristctl vdev                        # prints its port; Ctrl-C stops
+          wristctl vdev --json --speed 2       # one JSON line (port, pose side channel), twice real time
+          wristctl hello --port /dev/pts/5     # from another terminal, with the port it printed
+        """
         try:
-            run_vdev(speed, observer, as_json, duration)
+            run_vdev(speed, observer, as_json, duration, exit_with_stdin)
         except ValueError as exc:
             raise click.ClickException(str(exc)) from None
 

@@ -1,0 +1,93 @@
+"""`wristctl run` and the virtual device it starts: the run records the gains the device holds,
+a run refused before it arms is a one-line error that leaves no device behind, and a host that
+dies however it dies takes its virtual device with it."""
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+from click.testing import CliRunner
+
+pytest.importorskip("serial")
+vdev = pytest.importorskip("wristctl.vdev")
+from wristctl.cmd_device import gains_run, run  # noqa: E402
+from wristctl.link.client import Client  # noqa: E402
+
+pytestmark = pytest.mark.flaky(reruns=1, reruns_delay=1)  # real time against a twin (test_run_device)
+
+
+def _gone(pid: int, within_s: float) -> bool:
+    deadline = time.monotonic() + within_s
+    while time.monotonic() < deadline:
+        try:
+            os.kill(pid, 0)
+        except ProcessLookupError:
+            return True
+        try:  # (a zombie of this process's own child counts as gone)
+            if os.waitpid(pid, os.WNOHANG)[0] == pid:
+                return True
+        except ChildProcessError:
+            pass
+        time.sleep(0.05)
+    return False
+
+
+def test_the_run_records_the_gains_the_device_holds(tmp_path):
+    with vdev.spawn() as v:
+        c = Client.open(v.port)
+        try:
+            c.set_param("smc.lam", 5.0)
+        finally:
+            c.close()
+        r = CliRunner().invoke(run, ["--port", v.port, "--pose-socket", v.pose_socket, "--yes", "--json", "--duration", "1",
+                                     "--no-progress", "--out", str(tmp_path)], catch_exceptions=False)
+    assert r.exit_code == 0, r.output
+    out = json.loads(r.output.strip().splitlines()[-1])
+    assert out["gains"]["lam"] == 5.0 and out["gains"]["ki"] == 225.0
+    assert "smc.lam = 5 on the device (the config says 30)" in r.output  # (stderr is mixed in)
+    meta = json.loads((Path(out["run_folder"]) / "meta.json").read_text())
+    assert meta["gains"]["lam"] == 5.0 and meta["device_params"]["smc.lam"] == 5.0
+
+
+def test_gains_within_the_firmware_s_resolution_are_the_config_s():
+    cfg_gains = {"kp": 22.6, "ki": 38.16, "kd": 0.2504}
+    held = {"pid.kp": 22.6015625, "pid.ki": 38.16015625, "pid.kd": 0.25}
+    assert gains_run("pid", cfg_gains, held) == (cfg_gains, [])
+    gains, notes = gains_run("pid", cfg_gains, {**held, "pid.kd": 0.5})
+    assert gains == {**cfg_gains, "kd": 0.5} and notes == ["pid.kd = 0.5 on the device (the config says 0.2504)"]
+
+
+def test_a_run_refused_before_arming_is_one_line_and_leaves_no_device(tmp_path, monkeypatch):
+    started = []
+    spawn = vdev.spawn
+
+    def spy(*a, **kw):
+        started.append(spawn(*a, **kw))
+        return started[-1]
+
+    monkeypatch.setattr(vdev, "spawn", spy)
+    (tmp_path / "file").write_text("")
+    r = CliRunner().invoke(run, ["--port", "sim", "--no-progress", "--out", str(tmp_path / "file" / "sub")])
+    assert r.exit_code == 1 and "Traceback" not in r.output, r.output
+    assert "cannot write the run folder" in r.output and "nothing was armed" in r.output
+    assert started and _gone(started[0].process.pid, 5.0)
+
+
+def test_a_killed_host_takes_its_virtual_device_with_it(tmp_path):
+    host = subprocess.Popen([sys.executable, "-c", "import time, wristctl.vdev as v; d = v.spawn(); "
+                             "print(d.process.pid, flush=True); time.sleep(60)"], stdout=subprocess.PIPE, text=True)
+    try:
+        child = int(host.stdout.readline())
+        assert not _gone(child, 0.5)
+        host.send_signal(signal.SIGKILL)
+        host.wait(10)
+        assert _gone(child, 10.0), "the virtual device outlived the process that started it"
+    finally:
+        if host.poll() is None:
+            host.kill()
