@@ -91,3 +91,18 @@ def test_the_stop_stays_within_the_trajectory_s_own_angles(cfg):
     peak = math.radians(5)
     assert np.max(np.abs(pos[:, 0])) == pytest.approx(peak, rel=1e-4) and np.all(np.abs(pos[:, 0]) <= peak + 1e-12)
     assert np.all(pos[t > 1.25] == pos[-1]) and pos[-1, 0] == pytest.approx(peak, rel=1e-9)
+
+
+@pytest.mark.parametrize("spec, message", [
+    ("ulnar-30:amp_deg=inf", "not a finite number"),
+    ("sine:amp_deg=nan", "not a finite number"),
+    ("sine:freq_hz=-1", "freq_hz = -1 must be in"),
+    ("sine:freq_hz=0", "freq_hz = 0 must be in"),
+    ("sine:freq_hz=1e6", "freq_hz = 1e\\+06 must be in"),
+    ("circle:freq_hz=-1", "freq_hz"),
+    ("ulnar-30:tau_s=0", "tau_s = 0 must be > 0"),
+    ("ramp:ramp_s=0", "ramp_s = 0 must be > 0"),
+])
+def test_parameters_that_make_no_trajectory_are_refused(cfg, spec, message):
+    with pytest.raises(TrajectoryError, match=message):
+        get_trajectory(spec, cfg)

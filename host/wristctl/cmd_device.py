@@ -434,9 +434,13 @@ def _open_camera(spec: str, client: Client, pose_socket: str | None, calibration
             raise click.ClickException(
                 f"--camera {spec} is simulated from a twin's pose side channel; {client.transport.name} has none "
                 "(use --port sim or --port pil, or --pose-socket of a virtual device started elsewhere; a real camera: --camera 0)")
-        if spec == "sim":
-            return RenderedCamera(client, pose_socket)
-        return PoseCamera(client, pose_socket, spec)
+        try:
+            if spec == "sim":
+                return RenderedCamera(client, pose_socket)
+            return PoseCamera(client, pose_socket, spec)
+        except OSError as exc:
+            raise click.ClickException(f"--pose-socket {pose_socket}: cannot connect to the pose side channel "
+                                       f"({exc.strerror or exc}); is the virtual device still running?") from None
     # a real camera: index or /dev/video* path
     from .vision.layout import default_layout
     from .vision.sources import SourceError
@@ -503,7 +507,8 @@ def confirm_arm(port: str, traj_name: str, traj, yes: bool, stream_in=None) -> N
 @click.option("--calibration", "calibration_path", default=None, type=click.Path(dir_okay=False),
               help="camera calibration (wristctl camera calibrate): required with a real camera")
 @click.option("--config", "config_path", default=None, help="wrist config TOML (default: the shipped prisma-wrist)")
-@click.option("--speed", default=1.0, show_default=True, type=float, help="--port sim: simulated seconds per wall second")
+@click.option("--speed", default=1.0, show_default=True, type=click.FloatRange(0.01, 100.0),
+              help="--port sim: simulated seconds per wall second (0.01 .. 100)")
 @click.option("--pose-socket", default=None, help="pose side channel of a virtual device started elsewhere (wristctl vdev --json)")
 @click.option("--duration", default=None, type=float, help="override the trajectory's duration (s)")
 @click.option("--telemetry-divider", default=None, type=click.IntRange(1, 255),
@@ -715,10 +720,15 @@ def run(port, baud, force, trajectory, controller, camera, calibration_path, con
 @click.option("--json", "as_json", is_flag=True)
 def hello(port, baud, force, config_path, as_json):
     """Who is on the other end: protocol, firmware, build, clock, config hash, state, link timing."""
-    cfg = load_config(config_path)
-    c = _open(port, baud, force, cfg)
+    try:
+        cfg = load_config(config_path)
+    except ConfigError as exc:
+        raise click.ClickException(str(exc)) from None
+    c = _open(port, baud, True, cfg)  # (a diagnosis: it reports a mismatch rather than refusing)
     try:
         info = dict(c.hello_info or {})
+        if "mismatch" in info:
+            raise click.ClickException(info["mismatch"])
         off = c.clock_offset()
         info.update({"port": port, "config_matches": info.get("config_hash") == cfg.hash32,
                      "rtt_us": off.rtt_us, "clock_offset_us": off.offset_us})
@@ -732,6 +742,8 @@ def hello(port, baud, force, config_path, as_json):
                f"protocol {info.get('protocol_version')}, clock {info.get('mcu_clock_hz')} Hz, state {info.get('state')}")
     click.echo(f"config hash {info.get('config_hash', 0):08x} ({'matches' if info['config_matches'] else 'DIFFERS from'} {cfg.name}), "
                f"target buffer {info.get('target_capacity')} points, ping {info['rtt_us'] / 1000:.2f} ms")
+    if info.get("problems") and not force:  # (what `wristctl run` refuses; exit 1 for scripts)
+        raise click.ClickException("; ".join(info["problems"]))
 
 
 @click.group("params")

@@ -143,15 +143,14 @@ def sim(trajectory, controller, engine, camera, camera_rate, latency_ms, noise_d
         stiffness_scale, payload_kg, duration, out_root, name, no_save, as_json):
     """Simulate one run of the wrist and print its metrics beside the paper's SMC figures."""
     changes = {"rate_hz": camera_rate, "latency_s": None if latency_ms is None else latency_ms / 1e3, "noise_deg": noise_deg}
-    if any(v is not None for v in changes.values()):
-        if camera != "realistic":
-            raise click.UsageError("--camera-rate, --latency-ms and --noise-deg change the realistic camera: add --camera realistic")
-        from .sil import camera_model
-
-        camera_arg = camera_model("realistic", **changes)
-    else:
-        camera_arg = camera
+    camera_arg = camera
     try:
+        if any(v is not None for v in changes.values()):
+            if camera != "realistic":
+                raise click.UsageError("--camera-rate, --latency-ms and --noise-deg change the realistic camera: add --camera realistic")
+            from .sil import camera_model
+
+            camera_arg = camera_model("realistic", **changes)
         cfg = load_config(config_path)
         g, file_controller = parse_gains(gains)
         if file_controller:

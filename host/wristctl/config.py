@@ -208,6 +208,10 @@ class WristConfig:
             unknown = sorted(set(overrides) - set(out))
             if unknown:
                 raise ValueError(f"controller {controller} has no gain(s) {', '.join(unknown)}; it takes {', '.join(out)}")
+            for k, v in overrides.items():  # (the same ranges as the config file's)
+                spec = GAIN_SCHEMA[controller][k]
+                if not (isinstance(v, (int, float)) and math.isfinite(v) and spec.lo <= v <= spec.hi):
+                    raise ValueError(f"gain {k} = {v!r} of controller {controller} is out of range {spec.lo:g} .. {spec.hi:g}")
             out.update(overrides)
         return out
 

@@ -186,10 +186,27 @@ def parse_spec(spec: str) -> tuple[str, dict[str, float]]:
         if not eq:
             raise TrajectoryError(f"trajectory parameter {item!r} in {spec!r} is not key=value")
         try:
-            params[key.strip()] = float(value)
+            x = float(value)
         except ValueError:
             raise TrajectoryError(f"trajectory parameter {key}={value!r} in {spec!r} is not a number") from None
+        if not math.isfinite(x):
+            raise TrajectoryError(f"trajectory parameter {key}={value!r} in {spec!r} is not a finite number")
+        params[key.strip()] = x
     return name.strip(), params
+
+
+# A 10 ms target stream holds 10 points a period at 10 Hz (and the wrist follows a few Hz):
+# faster is aliased, not followed.
+FREQ_MAX_HZ = 10.0
+
+
+def _check_params(name: str, p: dict[str, float]) -> None:
+    for key, x in p.items():
+        if key.endswith("_s") and key != "duration_s" and x <= 0:
+            raise TrajectoryError(f"trajectory {name!r}: {key} = {x:g} must be > 0 (a time constant in s)")
+        if key == "freq_hz" and not 0 < x <= FREQ_MAX_HZ:
+            raise TrajectoryError(f"trajectory {name!r}: freq_hz = {x:g} must be in (0, {FREQ_MAX_HZ:g}] Hz "
+                                  "(the targets are streamed every 10 ms)")
 
 
 def get_trajectory(spec: str, cfg: WristConfig, duration_s: float | None = None) -> Trajectory:
@@ -206,10 +223,11 @@ def get_trajectory(spec: str, cfg: WristConfig, duration_s: float | None = None)
         p["duration_s"] = duration_s
     if not (0.0 < p["duration_s"] <= 3600.0):
         raise TrajectoryError(f"duration {p['duration_s']} s is out of range (0, 3600]")
+    _check_params(name, p)
     fn, duration = build(p, cfg)
     traj = Trajectory(name=spec, duration_s=float(duration), _fn=fn, description=desc)
     peak = traj.max_abs_angle()
-    if peak > cfg.limits.angle_max_rad + 1e-12:
+    if not peak <= cfg.limits.angle_max_rad + 1e-12:  # (NaN too)
         raise TrajectoryError(
             f"trajectory {spec!r} reaches {math.degrees(peak):.1f} deg, beyond the wrist's "
             f"+-{cfg.limits.angle_max_deg:g} deg range"

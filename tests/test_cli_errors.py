@@ -1,0 +1,44 @@
+"""Input a user controls gets a one-line error naming what is wrong, never a traceback."""
+from __future__ import annotations
+
+import json
+
+import pytest
+from click.testing import CliRunner
+
+from wristctl.cli import main
+
+
+@pytest.mark.parametrize("args, message", [
+    (["sim", "--camera", "realistic", "--camera-rate", "0"], "camera rate 0.0 Hz is out of range"),
+    (["sim", "--camera", "realistic", "--latency-ms", "80"], "camera latency 80 ms is out of range"),
+    (["sim", "--camera", "realistic", "--noise-deg", "-1"], "camera noise -1.0 deg is out of range"),
+    (["sim", "-c", "smc", "--gains", "phi=0"], "gain phi = 0.0 of controller smc is out of range 0.07"),
+    (["sim", "-c", "smc-paper", "--gains", "p1=-5"], "gain p1 = -5.0 of controller smc-paper is out of range"),
+    (["sim", "-t", "ramp:ramp_s=0"], "ramp_s = 0 must be > 0"),
+    (["sim", "-t", "ulnar-30:amp_deg=inf"], "not a finite number"),
+    (["run", "--port", "sim", "--speed", "0"], "0.01<=x<=100"),
+    (["hello", "--port", "sim", "--config", "/nonexistent.toml"], "not found"),
+])
+def test_bad_input_is_one_line(tmp_path, args, message):
+    r = CliRunner().invoke(main, [*args, *(["--no-save"] if args[0] == "sim" else [])])
+    assert r.exit_code in (1, 2) and message in r.output and "Traceback" not in r.output, r.output
+
+
+def test_run_with_a_pose_socket_that_is_gone(tmp_path):
+    r = CliRunner().invoke(main, ["run", "--port", "sim", "--pose-socket", str(tmp_path / "gone"), "--yes", "--no-save",
+                                  "--no-progress"])
+    assert r.exit_code == 1 and "cannot connect to the pose side channel" in r.output, r.output
+
+
+def test_hello_reports_a_config_mismatch_rather_than_refusing(tmp_path):
+    from wristctl.config import load_config
+
+    src = load_config().source
+    other = tmp_path / "other.toml"
+    other.write_text(open(src).read().replace('name = "prisma-wrist"', 'name = "other-wrist"', 1))
+    r = CliRunner().invoke(main, ["hello", "--port", "sim", "--config", str(other)])
+    assert r.exit_code == 1 and "DIFFERS from other-wrist" in r.output and "state idle" in r.output, r.output
+    r = CliRunner().invoke(main, ["hello", "--port", "sim", "--config", str(other), "--json"])
+    info = json.loads(r.output.strip().splitlines()[-1])
+    assert r.exit_code == 0 and info["config_matches"] is False and info["problems"]
