@@ -96,3 +96,13 @@ def test_time_weights_of_odd_records():
     assert metrics.time_weights([3.0, 3.0, 3.0]).tolist() == [1.0, 1.0, 1.0]
     m = metrics.compute([3.0, 3.0], [0.1, 0.3], [0.0, 0.0], [0.0, 0.0])
     assert m["rmse_rad"] == pytest.approx(math.sqrt((0.01 + 0.09) / 2))
+
+
+def test_a_final_reference_that_is_zero_but_for_rounding_has_no_overshoot():
+    t = np.linspace(0.0, 6.0, 6001)
+    ref = np.column_stack([0.35 * np.sin(np.pi * t), np.zeros_like(t)])  # ends at sin(6 pi) = -7e-16
+    assert ref[-1, 0] != 0.0
+    assert metrics.overshoot(ref + 1e-4, ref) == 0.0
+    assert metrics.overshoot(ref[:3001] * 1.01, ref[:3001]) == 0.0  # (sin(3 pi) too)
+    step = np.column_stack([np.minimum(t, 1.0), np.zeros_like(t)])
+    assert metrics.overshoot(step * 1.05, step) == pytest.approx(0.05)

@@ -691,12 +691,12 @@ def run(port, baud, force, trajectory, controller, camera, calibration_path, con
     if as_json:
         click.echo(json.dumps({k: (None if isinstance(v, float) and math.isnan(v) else v) for k, v in out.items()}))
     elif m:
-        from .cmd_sim import format_table
+        from .cmd_sim import format_table, paper_reference
 
         click.echo(f"wristctl run: {trajectory}, controller {controller}, port {port}, camera {camera}, config {cfg.name} ({cfg.hash[:8]})"
                    + ("" if status == "ok" else f"  [{status}; metrics from the {info['samples']} samples recorded, "
                                                 f"{info['recorded_s']:.2f} s]"))
-        click.echo(format_table(m, metrics_mod.PAPER_SMC_SIMULATION, "paper SMC (sim)"))
+        click.echo(format_table(m, paper_reference(trajectory, duration)))
         click.echo(f"link: {link['telemetry']} telemetry frames, {link['mcu_frames_lost']} lost, {link['retransmits']} retransmits"
                    + (f"; camera: {cam.sent} frames sent, {cam.lost} lost" if cam.kind in ("sim", "camera") else ""))
         if folder:

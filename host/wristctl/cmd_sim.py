@@ -58,11 +58,24 @@ def parse_gains(items: tuple[str, ...]) -> tuple[dict[str, float], str | None]:
     return out, controller
 
 
-def format_table(m: dict[str, float], reference: dict[str, float], ref_label: str) -> str:
+def _fmt(v) -> str:
+    return "n/a" if v is None or (isinstance(v, float) and math.isnan(v)) else f"{v:.4g}"
+
+
+def paper_reference(trajectory: str, duration: float | None) -> dict[str, float]:
+    """The paper's SMC figures where they are comparable: its own benchmark, ulnar-30 as it is."""
+    return metrics_mod.PAPER_SMC_SIMULATION if trajectory.strip() == "ulnar-30" and duration is None else {}
+
+
+def format_table(m: dict[str, float], reference: dict[str, float], ref_label: str = "paper SMC (sim)") -> str:
+    """The metrics, beside `reference` (the paper's) when it has figures."""
+    if not reference:
+        return "\n".join([f"{'metric':<26}{'ours':>12}"] +
+                         [f"{label:<26}{_fmt(m.get(key)):>12}" for key, label in METRIC_ROWS])
     lines = [f"{'metric':<26}{'ours':>12}{ref_label:>20}{'ours/paper':>12}"]
     for key, label in METRIC_ROWS:
         v = m.get(key)
-        ours = "n/a" if v is None or (isinstance(v, float) and math.isnan(v)) else f"{v:.4g}"
+        ours = _fmt(v)
         r = reference.get(key)
         ratio = f"{v / r:.2f}" if r and v is not None and not math.isnan(v) else ""
         lines.append(f"{label:<26}{ours:>12}{'' if r is None else f'{r:.4g}':>20}{ratio:>12}")
@@ -179,7 +192,7 @@ def sim(trajectory, controller, engine, camera, camera_rate, latency_ms, noise_d
                f"config {cfg.name} ({cfg.hash[:8]})"
                + (f", stiffness x{stiffness_scale:g}" if stiffness_scale != 1 else "")
                + (f", payload {payload_kg:g} kg" if payload_kg else ""))
-    click.echo(format_table(m, metrics_mod.PAPER_SMC_SIMULATION, "paper SMC (sim)"))
+    click.echo(format_table(m, paper_reference(trajectory, duration)))
     if folder:
         click.echo(f"run folder: {folder}  (timeseries.csv, meta.json, metrics.json, plots)")
     sys.stdout.flush()

@@ -74,7 +74,9 @@ def overshoot(y, y_ref) -> float:
     y, y_ref = _as2(y), _as2(y_ref)
     axis = int(np.argmax(np.max(np.abs(y_ref), axis=0)))
     final = y_ref[-1, axis]
-    if final == 0.0:
+    # a final reference of zero has no "past" side; one that is zero but for rounding (sin(6 pi)
+    # = -7e-16) neither: its sign is noise, and the whole amplitude would count as overshoot
+    if abs(final) <= 1e-9 * float(np.max(np.abs(y_ref[:, axis]))):
         return 0.0
     past = (y[:, axis] - final) * math.copysign(1.0, final)
     return float(max(0.0, np.max(past)))
