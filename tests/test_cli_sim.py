@@ -61,3 +61,14 @@ def test_the_demo_command_writes_its_run_folder(tmp_path):
     meta = json.loads((tmp_path / "demo" / "meta.json").read_text())
     assert meta["status"] == "ok" and meta["engine"] == "firmware" and meta["controller"] == "smc"
     assert (tmp_path / "demo" / "angle.png").is_file()
+
+
+def test_a_run_beyond_the_angle_limit_says_so(tmp_path):
+    """The SIL runs the controller without the device's safety: a run a device would fault on
+    (2 kg at the tip: the wrist sags past 50 deg) is not reported "ok"."""
+    r = CliRunner().invoke(main, ["sim", "--payload", "2", "--json", "--out", str(tmp_path), "--name", "heavy"])
+    out = json.loads(r.output.strip().splitlines()[-1])
+    assert r.exit_code == 0 and out["status"].startswith("beyond the angle limit"), r.output
+    assert json.loads((tmp_path / "heavy" / "meta.json").read_text())["status"] == out["status"]
+    ok = json.loads(CliRunner().invoke(main, ["sim", "--json", "--no-save"]).output.strip().splitlines()[-1])
+    assert ok["status"] == "ok"

@@ -7,6 +7,7 @@ import sys
 from pathlib import Path
 
 import click
+import numpy as np
 
 from . import metrics as metrics_mod
 from .config import HOST_ONLY_CONTROLLERS, ConfigError, WristConfig, load_config
@@ -99,14 +100,25 @@ def simulate(cfg: WristConfig, trajectory: str, controller: str, engine: str, ga
     return sil.run_firmware(cfg, traj, controller, gains or None, plant_options, camera=camera, actuation_delay=delay)
 
 
-def save_run(result: RunResult, cfg: WristConfig, out_root: Path, name: str, meta: dict, m: dict) -> Path:
+def sim_status(result: RunResult, cfg: WristConfig) -> str:
+    """ok, or the limit the run passed (the SIL runs the controller, not the device's safety:
+    a device would have faulted there)."""
+    peak = float(np.nanmax(np.abs(result.theta))) if len(result.theta) else 0.0
+    if not peak <= cfg.limits.angle_max_rad:
+        return (f"beyond the angle limit: {math.degrees(peak):.1f} deg > +-{cfg.limits.angle_max_deg:g} deg "
+                "(a device faults there: angle_limit)")
+    return "ok"
+
+
+def save_run(result: RunResult, cfg: WristConfig, out_root: Path, name: str, meta: dict, m: dict,
+             status: str = "ok") -> Path:
     from .plots import paper_figures
 
     folder = unique_folder(out_root, name)
     cols = result.columns()
     rec = RunRecorder(folder, list(cols), {"config": cfg.raw, "config_hash": cfg.hash, "config_source": cfg.source, **meta})
     rec.append_columns(cols)
-    rec.finish("ok", m)
+    rec.finish(status, m)
     paper_figures(folder, result.t, result.ref, result.theta, result.u, cfg, title=f"{meta.get('trajectory')} / {meta.get('controller')}")
     return folder
 
@@ -119,7 +131,7 @@ Examples:
   wristctl sim --camera realistic --latency-ms 60 --camera-rate 30
   wristctl sim --engine reference -c mpc         # float controllers, force applied directly
   wristctl sim --trajectory sine:freq_hz=1 --stiffness-scale 0.7
-  wristctl sim --gains p1=60,p3=45 --out /tmp/runs --name try1
+  wristctl sim -c smc-paper --gains p1=60,p3=45 --out /tmp/runs --name try1
   wristctl sim --timing mega                     # the motors 2 ms later, as on the Mega (--port pil, vdev)
 """
 
@@ -180,11 +192,15 @@ def sim(trajectory, controller, engine, camera, camera_rate, latency_ms, noise_d
     meta = {"trajectory": trajectory, "controller": controller, "engine": engine, "camera": camera_meta, "timing": timing,
             "gains": {**cfg.gains_for(controller), **g}, "stiffness_scale": stiffness_scale, "payload_kg": payload_kg,
             "info": {k: v for k, v in result.info.items() if not hasattr(v, "shape")}}  # series go to the CSV
+    status = sim_status(result, cfg)
+    if status != "ok":
+        click.echo(f"wristctl sim: warning: {status}", err=True)
     folder = None
     if not no_save:
-        folder = save_run(result, cfg, out_root, name or default_run_name(f"{trajectory.split(':')[0]}-{controller}"), meta, m)
+        folder = save_run(result, cfg, out_root, name or default_run_name(f"{trajectory.split(':')[0]}-{controller}"), meta, m,
+                          status)
     if as_json:
-        out = {**m, **{k: v for k, v in meta.items() if k != "info"}, "config_hash": cfg.hash,
+        out = {**m, "status": status, **{k: v for k, v in meta.items() if k != "info"}, "config_hash": cfg.hash,
                "run_folder": str(folder) if folder else None}
         click.echo(json.dumps({k: (None if isinstance(v, float) and math.isnan(v) else v) for k, v in out.items()}))
         return
