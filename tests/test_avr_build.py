@@ -113,3 +113,16 @@ def test_pin_map_is_one_header_with_arduino_numbers():
         assert pin in src
     others = [p for p in (REPO / "firmware/avr").glob("*.cpp") if "PORTA" in p.read_text()]
     assert not [p.name for p in others if p.name != "steps.cpp"]
+
+
+def test_flash_checks_its_image_and_port_before_avrdude(tmp_path):
+    from wristctl.flash import flash
+
+    r = CliRunner().invoke(flash, ["--hex", str(tmp_path / "none.hex"), "--dry-run"])
+    assert r.exit_code == 1 and "No such file" in r.output, r.output
+    (tmp_path / "notes.txt").write_text("not an image\n")
+    r = CliRunner().invoke(flash, ["--hex", str(tmp_path / "notes.txt"), "--dry-run"])
+    assert r.exit_code == 1 and "is not an Intel HEX image" in r.output, r.output
+    (tmp_path / "w.hex").write_text(":00000001FF\n")
+    r = CliRunner().invoke(flash, ["--hex", str(tmp_path / "w.hex"), "--port", str(tmp_path / "ttyUSB9")])
+    assert r.exit_code == 1 and "does not exist: is the Mega plugged in?" in r.output, r.output

@@ -25,7 +25,29 @@ def avrdude_command(port: str, hex_path: Path | str = AVR_HEX, baud: int = 11520
             "-U", f"flash:w:{hex_path}:i"]
 
 
-@click.command("flash")
+# A Mega 2560 takes about 25 s to write at 115200 baud; avrdude can wait forever on a port that
+# opened but has no bootloader behind it.
+AVRDUDE_TIMEOUT_S = 120.0
+
+
+def check_hex(path: Path) -> None:
+    """An Intel HEX image: a file whose first record starts with ':'."""
+    try:
+        with open(path, "rb") as f:
+            head = f.read(1)
+    except OSError as exc:
+        raise click.ClickException(f"--hex {path}: {exc.strerror or exc}") from None
+    if head != b":":
+        raise click.ClickException(f"--hex {path} is not an Intel HEX image (build one with `make avr`)")
+
+
+@click.command("flash", epilog="""\b
+Examples:
+  wristctl flash --port /dev/ttyACM0             # build build/avr/wristctl.hex and write it
+  wristctl flash --dry-run                       # print the avrdude command only
+  wristctl flash --hex my.hex --port /dev/ttyUSB0
+  wristctl flash --pio --port /dev/ttyACM0       # through PlatformIO (pio run -t upload)
+""")
 @click.option("--port", "-p", default="/dev/ttyACM0", show_default=True, help="serial port of the Mega")
 @click.option("--hex", "hex_path", type=click.Path(dir_okay=False, path_type=Path), default=None,
               help=f"image to write [default: build it, {AVR_HEX.relative_to(REPO)}]")
@@ -49,15 +71,23 @@ def flash(port: str, hex_path: Path | None, baud: int, dry_run: bool, use_pio: b
                 build_avr()
             except PilError as e:
                 raise click.ClickException(str(e)) from e
+    else:
+        check_hex(hex_path)
     cmd = avrdude_command(port, hex_path, baud)
     if dry_run:
         click.echo(shlex.join(cmd))
         return
-    if not Path(hex_path).exists():
-        raise click.ClickException(f"{hex_path} does not exist")
+    check_hex(hex_path)
+    if not Path(port).exists():
+        raise click.ClickException(f"port {port} does not exist: is the Mega plugged in? (ls /dev/ttyACM* /dev/ttyUSB*)")
     if shutil.which("avrdude") is None:
         raise click.ClickException("avrdude not found (Debian: apt-get install avrdude)")
-    raise SystemExit(subprocess.call(cmd))
+    try:
+        rc = subprocess.run(cmd, timeout=AVRDUDE_TIMEOUT_S).returncode
+    except subprocess.TimeoutExpired:
+        raise click.ClickException(f"avrdude did not finish within {AVRDUDE_TIMEOUT_S:g} s on {port}: no bootloader "
+                                   "answering there? (press the Mega's reset button, check the port)") from None
+    raise SystemExit(rc)
 
 
 @click.command("avr")
