@@ -102,3 +102,13 @@ def test_commands_tables(tmp_path):
     out.write_text("x")
     r = CliRunner().invoke(firmware, ["tables", "--check", "--out", str(out)])
     assert r.exit_code != 0 and "regenerate" in r.output
+
+
+@pytest.mark.parametrize("microsteps, fits", [(8, False), (10, True), (40, True), (64, False)])
+def test_microsteps_the_formats_cannot_hold_name_the_settings_they_can(microsteps, fits):
+    cfg = load_config().with_overrides(actuation={"microsteps": microsteps})
+    if fits:
+        fwt.derive(cfg)
+        return
+    with pytest.raises(ConfigError, match=rf"microsteps = {microsteps}, .* holds the DM542 settings 10, 16, 20, 25, 32, 40 microsteps"):
+        fwt.derive(cfg)

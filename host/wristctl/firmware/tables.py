@@ -103,6 +103,25 @@ PARAMS: list[tuple[str, str, int, str]] = [
 PARAM_NAMES = [p[0] for p in PARAMS]
 
 
+# The parameters that scale with microsteps per metre of tendon (the actuation's), and the
+# DM542's microstep settings (its SW5-SW8 table: 400 .. 25600 pulses a revolution of 200 steps).
+_PER_STEP = ("act_steps_per_n", "act_steps_per_m", "act_cos_per_step", "act_vmax", "act_amax")
+DM542_MICROSTEPS = (2, 4, 5, 8, 10, 16, 20, 25, 32, 40, 50, 64, 100, 125, 128)
+
+
+def _per_step_fits(v: dict[str, float], spm: float) -> bool:
+    """Whether the per-step parameters fit their formats at spm microsteps per metre."""
+    scaled = {name: v[name] * (spm / v["act_steps_per_m"]) ** (-1 if name == "act_cos_per_step" else 1)
+              for name in _PER_STEP}
+    try:
+        for name, kind, frac, _doc in PARAMS:
+            if name in scaled:
+                _fit(name, kind, frac, scaled[name])
+    except ConfigError:
+        return False
+    return True
+
+
 def _fit(name: str, kind: str, frac: int, value: float) -> int:
     raw = int(math.floor(value * 2.0**frac + 0.5))
     lim = (1 << 15) if kind == "k" else (1 << 31)
@@ -272,8 +291,17 @@ def derive(
     for name, kind, frac, _doc in PARAMS:
         if kind == "i":
             raw[name] = int(v[name])
-        else:
+            continue
+        try:
             raw[name] = _fit(name, kind, frac, v[name])
+        except ConfigError as exc:
+            if name not in _PER_STEP:
+                raise
+            fits = [n for n in DM542_MICROSTEPS if _per_step_fits(v, spm * n / a.microsteps)]
+            raise ConfigError(f"{exc}: it comes from [actuation] microsteps = {a.microsteps}, spool_radius_m = "
+                              f"{a.spool_radius_m:g} and steps_per_rev = {a.steps_per_rev} (with the tendon and "
+                              "speed limits); with this spool the firmware holds the DM542 settings "
+                              f"{', '.join(map(str, fits)) or 'none'} microsteps") from None
     return FirmwareData(
         cfg_name=cfg.name,
         cfg_hash=cfg.hash,
