@@ -67,6 +67,13 @@ class RunInterrupted(Exception):
     """The user (SIGINT, Ctrl-C) or the system (SIGTERM) asked the run to stop."""
 
 
+def _signum(name: str) -> int:
+    try:
+        return int(signal.Signals[name])
+    except KeyError:
+        return int(signal.SIGINT)
+
+
 class StopSignals:
     """While active, SIGINT and SIGTERM set `event` (and say so on stderr) instead of raising
     KeyboardInterrupt in the middle of a link exchange: the run loop notices within one
@@ -514,7 +521,7 @@ def confirm_arm(port: str, traj_name: str, traj, yes: bool, stream_in=None) -> N
 @click.option("--telemetry-divider", default=None, type=click.IntRange(1, 255),
               help="telemetry (and the recorded time series) every N ticks; default 1 (1 kHz) on the virtual device, "
                    "2 (500 Hz) on the ATmega2560 or its PIL twin")
-@click.option("--home-tolerance", "home_tol_deg", default=5.0, show_default=True, type=float,
+@click.option("--home-tolerance", "home_tol_deg", default=5.0, show_default=True, type=click.FloatRange(0.1, 45.0),
               help="camera feeds: the rest pose must read within this many deg before and after pretension")
 @click.option("--yes", "-y", is_flag=True, help="arm without asking (a real device asks for confirmation on a terminal)")
 @click.option("--confirm", "force_confirm", is_flag=True, help="ask for confirmation even on a simulated twin")
@@ -540,6 +547,9 @@ def run(port, baud, force, trajectory, controller, camera, calibration_path, con
         raise click.ClickException(str(exc)) from None
     if _is_real_camera(camera):
         check_calibration(camera, calibration_path)
+    elif calibration_path:
+        raise click.UsageError(f"--calibration is for a real camera (--camera 0, /dev/video0); --camera {camera} "
+                               "is simulated and uses none")
     observer = "ideal" if camera == "ideal" else "realistic"
     client = _open(port, baud, force, cfg, speed=speed, observer=observer)
     cam = None
@@ -640,7 +650,8 @@ def run(port, baud, force, trajectory, controller, camera, calibration_path, con
                 run_trajectory(client, cfg, traj, controller, cam, rec, telemetry_divider=telemetry_divider,
                                on_row=on_row_sync, res=res, stop=stop, arm=False, finish=False)
             except RunInterrupted as exc:
-                status, failure, exit_code = f"interrupted: {exc}", f"interrupted by {exc}", 130
+                # (the shell's convention: 128 + the signal's number, 130 for SIGINT, 143 for SIGTERM)
+                status, failure, exit_code = f"interrupted: {exc}", f"interrupted by {exc}", 128 + _signum(str(exc))
             except DeviceError as exc:
                 status, failure, exit_code = (f"fault: {exc}" if res.started or exc.error == "fault" else f"refused: {exc}"), str(exc), 1
             except LinkError as exc:
@@ -706,15 +717,20 @@ def run(port, baud, force, trajectory, controller, camera, calibration_path, con
         where = f"; run folder: {folder}" if folder else ""
         if unexpected is not None:
             raise unexpected
-        if exit_code == 130:
+        if exit_code > 128:
             how = "the wrist is in its safe state" if safe.get("confirmed") else "the safe state was NOT confirmed"
             log(f"stopped ({failure}); {how}{where}")
-            sys.exit(130)
+            sys.exit(exit_code)
         raise click.ClickException(f"{failure}{where}")
 
 
 # ---- small commands ----------------------------------------------------------------------------------
-@click.command("hello")
+@click.command("hello", epilog="""\b
+Examples:
+  wristctl hello --port /dev/ttyACM0              # a flashed Mega
+  wristctl hello --port sim --json                # the virtual device, one JSON object
+  wristctl hello --port pil --config my-wrist.toml  # does the image's config hash match mine?
+""")
 @_port_option
 @click.option("--config", "config_path", default=None, help="wrist config to check the firmware's config hash against")
 @click.option("--json", "as_json", is_flag=True)
@@ -746,7 +762,23 @@ def hello(port, baud, force, config_path, as_json):
         raise click.ClickException("; ".join(info["problems"]))
 
 
-@click.group("params")
+_THROWAWAY = ("note: --port sim started a virtual device for this command only, and it is gone with it; "
+              "to keep parameters across commands start one with `wristctl vdev` and use its port")
+
+
+def _throwaway_note(c: Client) -> None:
+    if c.twin is not None:
+        click.echo(_THROWAWAY, err=True)
+
+
+@click.group("params", epilog="""\b
+Examples:
+  wristctl params get --port /dev/ttyACM0                 # every parameter, with its unit
+  wristctl params get --port /dev/ttyACM0 smc.lam smc.ki --json
+  wristctl params set --port /dev/ttyACM0 smc.lam=25 limit.angle_max=0.7
+  wristctl params save --port /dev/ttyACM0                # keep them in EEPROM
+  wristctl params load --port /dev/ttyACM0 --defaults     # back to the built-in defaults
+""")
 def params_group():
     """Read, change and save the firmware's parameters (protocol/messages.toml [[param]])."""
 
@@ -789,6 +821,7 @@ def params_set(port, baud, force, assignments):
                 raise click.BadParameter(f"{a!r} is not NAME=VALUE")
             c.set_param(k.strip(), float(v))
             click.echo(f"{k.strip()} = {c.get_param(k.strip()):g}")
+        _throwaway_note(c)
     except (P.ParamError, DeviceError, ValueError) as exc:
         raise click.ClickException(str(exc)) from None
     finally:
@@ -803,6 +836,7 @@ def params_save(port, baud, force):
     try:
         c.command("param_save")
         click.echo("saved")
+        _throwaway_note(c)
     except DeviceError as exc:
         raise click.ClickException(str(exc)) from None
     finally:
@@ -824,7 +858,11 @@ def params_load(port, baud, force, defaults):
         c.close()
 
 
-@click.command("estop")
+@click.command("estop", epilog="""\b
+Examples:
+  wristctl estop --port /dev/ttyACM0           # from any terminal, also while a run goes on
+  wristctl estop --port /dev/ttyACM0 --clear   # clear the latched faults (fault -> idle)
+""")
 @_port_option
 @click.option("--clear", is_flag=True, help="instead: clear the latched faults (fault -> idle)")
 def estop(port, baud, force, clear):

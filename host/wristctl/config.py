@@ -249,21 +249,23 @@ def _check(section: str, key: str, value: Any, spec: Spec, source: str) -> Any:
     return value
 
 
-def _section(raw: Mapping[str, Any], name: str, schema: Mapping[str, Spec], source: str) -> dict[str, Any]:
+def _section(raw: Mapping[str, Any], name: str, schema: Mapping[str, Spec], source: str,
+             label: str | None = None) -> dict[str, Any]:
+    label = label or name  # (the section as the file spells it: [controller.smc])
     values = raw.get(name)
     if not isinstance(values, Mapping):
-        raise ConfigError(f"{source}: missing section [{name}]")
+        raise ConfigError(f"{source}: missing section [{label}]")
     unknown = sorted(set(values) - set(schema))
     if unknown:
-        raise ConfigError(f"{source}: [{name}] has unknown key(s) {', '.join(unknown)}; known: {', '.join(schema)}")
+        raise ConfigError(f"{source}: [{label}] has unknown key(s) {', '.join(unknown)}; known: {', '.join(schema)}")
     out = {}
     for key, spec in schema.items():
         if key not in values:
             if spec.required:
-                raise ConfigError(f"{source}: [{name}] lacks required key {key}")
+                raise ConfigError(f"{source}: [{label}] lacks required key {key}")
             out[key] = spec.default
         else:
-            out[key] = _check(name, key, values[key], spec, source)
+            out[key] = _check(label, key, values[key], spec, source)
     return out
 
 
@@ -279,7 +281,7 @@ def parse_config(raw: Mapping[str, Any], source: str = "<memory>") -> WristConfi
     for cname, values in ctrl.items():
         if cname not in GAIN_SCHEMA:
             raise ConfigError(f"{source}: unknown controller section [controller.{cname}]; known: {', '.join(GAIN_SCHEMA)}")
-        gains[cname] = _section(ctrl, cname, GAIN_SCHEMA[cname], source)
+        gains[cname] = _section(ctrl, cname, GAIN_SCHEMA[cname], source, label=f"controller.{cname}")
     g = Geometry(**sec["geometry"])
     if abs(g.disc_pitch_m * g.disc_count - g.section_length_m) > 1e-6 * g.section_length_m + 1e-9:
         raise ConfigError(

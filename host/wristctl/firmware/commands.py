@@ -20,7 +20,12 @@ def firmware() -> None:
     """Firmware build helpers: tables and parameters generated from a wrist config."""
 
 
-@firmware.command("tables")
+@firmware.command("tables", epilog="""\b
+Examples:
+  wristctl firmware tables --check                      # is tables_gen.h the shipped config's?
+  wristctl firmware tables --config my-wrist.toml       # regenerate it for my wrist (then make avr, flash)
+  wristctl firmware tables --config my-wrist.toml --out /tmp/tables_gen.h
+""")
 @click.option("--config", "config_path", default=None, metavar="PATH",
               help="wrist config (TOML file or shipped name; default: prisma-wrist)")
 @click.option("--out", "out_path", type=click.Path(dir_okay=False, path_type=Path), default=None, metavar="PATH",
