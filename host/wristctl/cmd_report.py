@@ -7,40 +7,79 @@ from pathlib import Path
 
 import click
 
-from .report import ReportError, comparison_page, load_run, run_page
+from .report import NotARun, ReportError, comparison_page, load_run, mixed_trajectories, run_page, status_note
+
+DEFAULT_COMPARISONS = Path("comparisons")  # beside runs/, not in it: `wristctl report runs/*` never meets one
 
 EPILOG = """\b
 Examples:
   wristctl report runs/20261214-101500-ulnar-30-smc-paper
-  wristctl report runs/*-ulnar-30-* --out runs/compare-ulnar   # overlays + comparison.html
+  wristctl report runs/*-ulnar-30-* --out comparisons/ulnar   # overlays + comparison.html
   wristctl report RUN --json                                     # the metrics as JSON
+\b
+A folder that is not a run is reported on stderr and skipped (a comparison folder, with a
+note); the others are still reported, and the exit code is 1 if any folder was bad.
 """
 
 
+def _num(m: dict, key: str) -> float:
+    v = m.get(key)
+    return float("nan") if v is None else v
+
+
 @click.command("report", epilog=EPILOG)
-@click.argument("runs", nargs=-1, required=True, type=click.Path(exists=True, file_okay=False, path_type=Path))
+@click.argument("runs", nargs=-1, required=True, type=click.Path(path_type=Path))
 @click.option("--out", "out_dir", default=None, type=click.Path(file_okay=False, path_type=Path),
-              help="folder for the comparison of several runs (default: runs/comparison-<first run>)")
+              help=f"folder for the comparison of several runs (default: {DEFAULT_COMPARISONS}/comparison-<first run>, "
+                   "in the current folder; created if missing)")
 @click.option("--json", "as_json", is_flag=True, help="print the metrics of each run as JSON lines")
 def report(runs, out_dir, as_json):
     """Report one or more run folders (from wristctl sim or wristctl run)."""
-    loaded = []
+    loaded, notes, failed = [], [], False
+
+    def warn(text):
+        click.echo(f"wristctl report: {text}", err=True)
+
     for folder in runs:
         try:
-            loaded.append(load_run(folder))
-        except (ReportError, OSError, KeyError, ValueError) as exc:
-            raise click.ClickException(f"{folder}: {exc}") from None
-    for r in loaded:
-        page = run_page(r)
+            run = load_run(folder)
+            page = run_page(run)
+        except NotARun as exc:
+            warn(str(exc))
+            notes.append(str(exc))
+            continue
+        except ReportError as exc:
+            warn(str(exc))
+            notes.append(f"{exc} (not reported)")
+            failed = True
+            continue
+        except (OSError, ValueError) as exc:
+            warn(f"{folder}: {exc}")
+            notes.append(f"{folder}: {exc} (not reported)")
+            failed = True
+            continue
+        loaded.append(run)
+        for w in run.warnings:
+            warn(f"{folder}: {w}")
         if as_json:
-            click.echo(json.dumps({"run": str(r.folder), "status": r.status, **r.metrics}, default=lambda o: None))
+            extra = {"data_truncated": run.data_truncated, **({"warnings": run.warnings} if run.warnings else {})}
+            click.echo(json.dumps({"run": str(run.folder), "status": run.status, **run.metrics, **extra},
+                                  default=lambda o: None))
         else:
-            note = "" if r.status == "ok" else f"  [{r.status}]"
-            click.echo(f"{r.folder}: RMSE {r.metrics.get('rmse_rad', float('nan')):.4g} rad, "
-                       f"settling {r.metrics.get('settling_time_s') or float('nan'):.3g} s, "
-                       f"sse {r.metrics.get('steady_state_error_rad', float('nan')):.3g} rad{note}\n  {page}")
+            note = "; ".join(filter(None, [status_note(run.status), "see the warnings" if run.warnings else ""]))
+            click.echo(f"{run.folder}: RMSE {_num(run.metrics, 'rmse_rad'):.4g} rad, "
+                       f"settling {_num(run.metrics, 'settling_time_s'):.3g} s, "
+                       f"sse {_num(run.metrics, 'steady_state_error_rad'):.3g} rad{f'  [{note}]' if note else ''}\n  {page}")
     if len(loaded) > 1:
-        out = out_dir or loaded[0].folder.parent / f"comparison-{loaded[0].folder.name}"
-        page = comparison_page(loaded, out)
+        mixed = mixed_trajectories(loaded)
+        if mixed:
+            warn(mixed)
+        out = out_dir or DEFAULT_COMPARISONS / f"comparison-{loaded[0].folder.name}"
+        try:
+            page = comparison_page(loaded, out, notes)
+        except OSError as exc:
+            raise click.ClickException(f"--out {out}: cannot write the comparison there ({exc.strerror or exc})") from None
         if not as_json:
             click.echo(f"comparison: {page}")
+    if failed or not loaded:
+        raise click.ClickException("some folders were not reported (above)" if loaded else "no run reported")

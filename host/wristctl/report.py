@@ -10,7 +10,7 @@ import base64
 import html
 import json
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -24,6 +24,61 @@ class ReportError(ValueError):
     pass
 
 
+class NotARun(ReportError):
+    """A folder that is known not to be a run (a comparison): skipped, not an error."""
+
+
+# the columns a report needs (wristctl sim's and wristctl run's folders both have them)
+REQUIRED_COLUMNS = ("t_s", "ref_u_rad", "ref_f_rad", "theta_u_rad", "theta_f_rad", "u_u_n", "u_f_n")
+PAPER_TRAJECTORY = "ulnar-30"  # the paper's Table 2 is for this step
+
+
+def _pair(series, base: str, unit: str = "rad") -> np.ndarray:
+    return np.column_stack([series[f"{base}_u_{unit}"], series[f"{base}_f_{unit}"]])
+
+
+def measured_angle(series, keep=slice(None)) -> tuple[np.ndarray, str]:
+    """The output angle of the rows `keep`: the true one where the record has it (a twin's side
+    channel, a sim's plant: more than 95 % of the rows, the few missing interpolated), else the
+    firmware's estimate. Returns the angles and which they are."""
+    t = np.asarray(series["t_s"], dtype=float)[keep]
+    theta = _pair(series, "theta")[keep]
+    ok = np.isfinite(theta).all(axis=1)
+    if not ok.mean() > 0.95:
+        if "estimate_u_rad" not in series:
+            raise ReportError("timeseries.csv has the true angle in too few rows and no column estimate_u_rad")
+        return _pair(series, "estimate")[keep], "firmware estimate"
+    if not ok.all():
+        for j in range(2):
+            okj = np.isfinite(theta[:, j])
+            theta[:, j] = np.interp(t, t[okj], theta[okj, j])
+    return theta, "plant (side channel)"
+
+
+def series_metrics(series, duration_s: float = math.inf) -> tuple[dict, dict]:
+    """The metrics of a recorded series over [0, duration_s] (a device run also records its
+    pretension before 0 and its stop after the duration), and what they were computed from.
+
+    `wristctl run` writes these to metrics.json, and a report that recomputes them from
+    timeseries.csv calls this too, so both give the same numbers (the CSV keeps every float exactly)."""
+    t = np.asarray(series["t_s"], dtype=float)
+    keep = (t >= 0.0) & (t <= duration_s + 1e-9)
+    if np.count_nonzero(keep) < 2:
+        return {}, {"theta_source": None, "samples": int(np.count_nonzero(keep)), "recorded_s": 0.0}
+    theta, source = measured_angle(series, keep)
+    m = metrics_mod.compute(t[keep], theta, _pair(series, "ref")[keep], _pair(series, "u", "n")[keep])
+    return m, {"theta_source": source, "samples": int(np.count_nonzero(keep)), "recorded_s": float(t[keep][-1])}
+
+
+def status_note(status: str) -> str:
+    """'' for a run that ended normally, else what its status means."""
+    if status == "ok":
+        return ""
+    if status == "running":  # nobody closed the run (runs.py)
+        return "did not finish (status running: the process was killed or crashed)"
+    return f"did not end normally: {status}"
+
+
 @dataclass
 class Run:
     folder: Path
@@ -31,6 +86,9 @@ class Run:
     series: dict[str, np.ndarray]
     metrics: dict
     cfg: WristConfig
+    theta: np.ndarray  # the output angle plotted: the one the metrics use (measured_angle)
+    warnings: list[str] = field(default_factory=list)
+    data_truncated: bool = False
 
     @property
     def label(self) -> str:
@@ -38,48 +96,112 @@ class Run:
         return f"{self.folder.name} ({m.get('controller', '?')}, {m.get('trajectory', '?')})"
 
     @property
+    def trajectory(self) -> str:
+        return str(self.meta.get("trajectory", "?"))
+
+    @property
     def status(self) -> str:
         return str(self.meta.get("status", "unknown"))
 
     def axis(self, base: str, unit: str = "rad") -> np.ndarray:
-        return np.column_stack([self.series[f"{base}_u_{unit}"], self.series[f"{base}_f_{unit}"]])
+        return _pair(self.series, base, unit)
+
+
+def _read_json(path: Path, notes: list[str]) -> dict | None:
+    """A JSON object from `path`; None (and a note) if it is missing, unreadable or not an object."""
+    if not path.is_file():
+        return None
+    try:
+        data = json.loads(path.read_text())
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        notes.append(f"{path.name} unreadable ({exc}): ignored")
+        return None
+    if not isinstance(data, dict):
+        notes.append(f"{path.name} is not a JSON object (a file from another tool?): ignored")
+        return None
+    return data
+
+
+def _duration(meta: dict) -> float:
+    try:
+        return float(meta.get("duration_s", math.inf))
+    except (TypeError, ValueError):
+        return math.inf
+
+
+def _truncation(meta: dict, t: np.ndarray) -> str | None:
+    """Why the recorded series looks shorter than the run that wrote it (None if it does not)."""
+    samples = meta.get("samples")  # the rows the recorder wrote (set when the run closed)
+    if isinstance(samples, int) and not isinstance(samples, bool) and len(t) < samples:
+        return f"timeseries.csv has {len(t)} of the {samples} samples the run recorded (it ends at {t[-1]:.3g} s)"
+    duration = _duration(meta)
+    slack = max(0.05, 10 * float(np.median(np.diff(t))))
+    if meta.get("status") == "ok" and math.isfinite(duration) and t[-1] < duration - slack:
+        return f"timeseries.csv ends at {t[-1]:.3g} s, before the run's duration {duration:g} s"
+    return None
 
 
 def load_run(folder: Path) -> Run:
     folder = Path(folder)
+    if not folder.is_dir():
+        raise ReportError(f"{folder}: no such folder")
     if not (folder / "timeseries.csv").is_file():
+        if (folder / "comparison.html").is_file():
+            raise NotARun(f"{folder}: a comparison (wristctl report's), not a run: skipped")
         raise ReportError(f"{folder}: not a run folder (no timeseries.csv)")
+    notes: list[str] = []
+    meta = _read_json(folder / "meta.json", notes)
+    if meta is None:
+        meta = {"status": "unknown (no readable meta.json)"}
     try:
-        meta = json.loads((folder / "meta.json").read_text())
-    except (OSError, json.JSONDecodeError) as exc:
-        meta = {"status": f"meta.json unreadable: {exc}"}
-    series = read_timeseries(folder)
+        series = read_timeseries(folder)
+    except (OSError, UnicodeDecodeError, ValueError) as exc:
+        raise ReportError(f"{folder}: timeseries.csv unreadable ({exc})") from None
+    missing = [c for c in REQUIRED_COLUMNS if c not in series]
+    if missing:
+        raise ReportError(f"{folder}: timeseries.csv has no column {', '.join(missing)} (a file from another tool?)")
     if len(series["t_s"]) < 2:
         raise ReportError(f"{folder}: fewer than 2 samples recorded")
     try:
         cfg = parse_config(meta["config"], source=f"{folder}/meta.json") if "config" in meta else load_config()
-    except ConfigError:
+    except (ConfigError, TypeError, AttributeError):
+        notes.append("meta.json's config unreadable: plotted with the shipped config")
         cfg = load_config()
     m = {}
-    mp = folder / "metrics.json"
-    if mp.is_file():
-        try:
-            m = json.loads(mp.read_text())
-        except json.JSONDecodeError:
-            m = {}
+    for k, v in (_read_json(folder / "metrics.json", notes) or {}).items():
+        if v is None or (isinstance(v, (int, float)) and not isinstance(v, bool)):
+            m[k] = v
+        else:
+            notes.append(f"metrics.json: {k} is not a number ({v!r}): ignored")
+    try:
+        theta, _ = measured_angle(series)
+    except ReportError as exc:
+        raise ReportError(f"{folder}: {exc}") from None
     if not m:  # a run that ended before its metrics were written: compute them from what it has
-        # (over the trajectory's duration, as the run would have: a device run also records its stop)
-        try:
-            duration = float(meta.get("duration_s", math.inf))
-        except (TypeError, ValueError):
-            duration = math.inf
-        keep = np.asarray(series["t_s"]) <= duration + 1e-9
-        ref = np.column_stack([series["ref_u_rad"], series["ref_f_rad"]])[keep]
-        theta = np.column_stack([series["theta_u_rad"], series["theta_f_rad"]])[keep]
-        u = np.column_stack([series["u_u_n"], series["u_f_n"]])[keep]
-        m = metrics_mod.compute(np.asarray(series["t_s"])[keep], theta, ref, u)
-        m["computed_from_partial_run"] = True
-    return Run(folder, meta, series, m, cfg)
+        m, _ = series_metrics(series, _duration(meta))
+        m["recomputed"] = True
+        if meta.get("status") != "ok":
+            m["computed_from_partial_run"] = True
+    truncated = _truncation(meta, np.asarray(series["t_s"], dtype=float))
+    if truncated:
+        notes.append(f"data truncated: {truncated}; the metrics may not describe the run")
+    return Run(folder, meta, series, m, cfg, theta, notes, truncated is not None)
+
+
+def run_plots(run: Run) -> list[Path]:
+    """The paper's figures of a run into its folder (wristctl sim's plots)."""
+    from .plots import paper_figures
+
+    return paper_figures(run.folder, run.series["t_s"], run.axis("ref"), run.theta, run.axis("u", "n"), run.cfg,
+                         title=f"{run.meta.get('trajectory')} / {run.meta.get('controller')}")
+
+
+def write_run_plots(folder: Path) -> list[Path]:
+    """Write a run folder's standard figures (angle.png, error_time.png, error_angle.png, force.png)
+    from what the folder holds, as `wristctl sim` does; nothing for a run of fewer than 2 samples."""
+    if len(read_timeseries(folder)["t_s"]) < 2:
+        return []
+    return run_plots(load_run(folder))
 
 
 def _png_data_url(path: Path) -> str:
@@ -125,23 +247,31 @@ _METRIC_LABELS = (
 )
 
 
+def _paper_rows(runs: list[Run]) -> list[tuple[str, dict]]:
+    """The paper's Table 2 beside runs of its trajectory only (it measured that step, nothing else)."""
+    return list(metrics_mod.PAPER_TABLE_2.items()) if all(r.trajectory == PAPER_TRAJECTORY for r in runs) else []
+
+
+def _warnings_html(warnings: list[str]) -> str:
+    return "".join(f"<p class='bad'>warning: {html.escape(w)}</p>" for w in warnings)
+
+
 def run_page(run: Run) -> Path:
     """Write the paper's figures (if missing) and report.html into the run folder."""
-    from .plots import FIGURES, paper_figures
+    from .plots import FIGURES
 
     if not all((run.folder / f).is_file() for f in FIGURES):
-        paper_figures(run.folder, run.series["t_s"], run.axis("ref"), run.axis("theta"), run.axis("u", "n"), run.cfg,
-                      title=run.label)
-    status = run.status
-    status_html = (f"<p>status: <b>{html.escape(status)}</b></p>" if status == "ok"
-                   else f"<p class='bad'>this run did not end normally: {html.escape(status)}; "
+        run_plots(run)
+    note = status_note(run.status)
+    status_html = (f"<p>status: <b>{html.escape(run.status)}</b></p>" if not note
+                   else f"<p class='bad'>this run {html.escape(note)}; "
                         f"reported from the {len(run.series['t_s'])} samples it recorded</p>")
     imgs = "".join(f"<img class='plot' alt='{f}' src='{_png_data_url(run.folder / f)}'>" for f in FIGURES)
     meta = {k: v for k, v in run.meta.items() if k != "config"}
     page = f"""<!doctype html><html><head><meta charset="utf-8"><title>wristctl run {html.escape(run.folder.name)}</title>
 <style>{_STYLE}</style>{_SCRIPT}</head><body>
-<h1>Run {html.escape(run.folder.name)}</h1>{status_html}
-<h2>Metrics</h2>{_metrics_table([(run.folder.name, run.metrics), *metrics_mod.PAPER_TABLE_2.items()])}
+<h1>Run {html.escape(run.folder.name)}</h1>{status_html}{_warnings_html(run.warnings)}
+<h2>Metrics</h2>{_metrics_table([(run.folder.name, run.metrics), *_paper_rows([run])])}
 <h2>Figures</h2><div class="figs">{imgs}</div>
 <h2>Metadata</h2><pre>{html.escape(json.dumps(meta, indent=2, sort_keys=True, default=str))}</pre>
 <h2>Wrist config ({html.escape(str(run.meta.get('config_hash', '')))})</h2>
@@ -152,28 +282,38 @@ def run_page(run: Run) -> Path:
     return path
 
 
-def comparison_page(runs: list[Run], out_dir: Path) -> Path:
+def mixed_trajectories(runs: list[Run]) -> str | None:
+    """A warning when the runs did not all follow the same trajectory (None when they did)."""
+    names = sorted({r.trajectory for r in runs})
+    if len(names) < 2:
+        return None
+    return f"the runs follow different trajectories ({', '.join(names)}): their errors and metrics are not comparable"
+
+
+def comparison_page(runs: list[Run], out_dir: Path, notes: list[str] = ()) -> Path:
+    """Overlays and the table of several runs into out_dir/comparison.html; `notes` (e.g. the
+    folders skipped) are shown with the runs' own warnings."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     out_dir.mkdir(parents=True, exist_ok=True)
+    mixed = mixed_trajectories(runs)
+    warnings = [mixed] * bool(mixed) + [f"{r.folder.name}: {w}" for r in runs for w in r.warnings] + list(notes)
     figs = []
-    for name, base, unit, ylabel in (("overlay_angle.png", "theta", "rad", "output angle (rad)"),
-                                     ("overlay_error.png", None, None, "error theta_o - theta_ref (rad)"),
-                                     ("overlay_force.png", "u", "n", "control force (N)")):
+    for name, base, ylabel in (("overlay_angle.png", "theta", "output angle (rad)"),
+                               ("overlay_error.png", "error", "error theta_o - theta_ref (rad)"),
+                               ("overlay_force.png", "u", "control force (N)")):
         fig, ax = plt.subplots(figsize=(7, 4))
         for i, r in enumerate(runs):
             a = int(np.argmax(np.max(np.abs(r.axis("ref")), axis=0)))
             t = r.series["t_s"]
-            if base is None:
-                y = r.axis("theta")[:, a] - r.axis("ref")[:, a]
-            else:
-                y = r.axis(base, unit)[:, a]
-            ax.plot(t, y, label=r.label)
-            if base == "theta" and i == 0:
-                ax.plot(t, r.axis("ref")[:, a], "k--", label="reference")
+            y = {"theta": r.theta[:, a], "error": r.theta[:, a] - r.axis("ref")[:, a], "u": r.axis("u", "n")[:, a]}[base]
+            line, = ax.plot(t, y, label=r.label)
+            if base == "theta" and (mixed or i == 0):  # one reference if they share it, else each run's own
+                ax.plot(t, r.axis("ref")[:, a], "--", color=line.get_color() if mixed else "k",
+                        label=f"reference ({r.trajectory})" if mixed else "reference")
         ax.set(xlabel="time (s)", ylabel=ylabel)
         ax.grid(True, alpha=0.3)
         ax.legend(fontsize=7)
@@ -185,8 +325,8 @@ def comparison_page(runs: list[Run], out_dir: Path) -> Path:
     links = "".join(f"<li><a href='{html.escape(str((r.folder / 'report.html').resolve().as_uri()))}'>{html.escape(r.label)}</a>"
                     f" ({html.escape(r.status)})</li>" for r in runs)
     page = f"""<!doctype html><html><head><meta charset="utf-8"><title>wristctl comparison</title>
-<style>{_STYLE}</style>{_SCRIPT}</head><body><h1>Comparison of {len(runs)} runs</h1>
-{_metrics_table([(r.label, r.metrics) for r in runs] + list(metrics_mod.PAPER_TABLE_2.items()))}
+<style>{_STYLE}</style>{_SCRIPT}</head><body><h1>Comparison of {len(runs)} runs</h1>{_warnings_html(warnings)}
+{_metrics_table([(r.label, r.metrics) for r in runs] + _paper_rows(runs))}
 <div class="figs">{imgs}</div><h2>Runs</h2><ul>{links}</ul></body></html>"""
     path = out_dir / "comparison.html"
     path.write_text(page, encoding="utf-8")

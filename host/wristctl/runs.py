@@ -111,6 +111,13 @@ def write_json(path: Path, data: Mapping[str, Any]) -> None:
     os.replace(tmp, path)
 
 
+def _cell(v) -> str:
+    # the shortest text that reads back as the same float: metrics recomputed from the file are
+    # the ones the run computed from its rows (wristctl report), not an approximation
+    s = repr(float(v))
+    return s[:-2] if s.endswith(".0") else s
+
+
 class RunRecorder:
     """Appends rows to timeseries.csv and keeps meta.json current.
 
@@ -156,7 +163,7 @@ class RunRecorder:
             if self._fh.closed:
                 raise ValueError("the run is finished: no more rows")
             for row in rows:
-                self._csv.writerow([f"{v:.9g}" for v in row])
+                self._csv.writerow([_cell(v) for v in row])
                 self.rows += 1
                 self._dirty = True
             due = time.monotonic() - self._last_flush >= FLUSH_INTERVAL_S
