@@ -63,9 +63,11 @@ def test_a_run_cut_short_is_reported_from_what_it_has(tmp_path):
     (a / "timeseries.csv").write_text("\n".join(lines[:1001]) + "\n" + lines[1001][:7])  # 1 s and a torn line
     res = CliRunner().invoke(main, ["report", str(a), "--json"])
     assert res.exit_code == 0, res.output
-    out = json.loads(res.output.splitlines()[0])
+    out = json.loads(res.stdout.splitlines()[0])
     assert out["status"] == "running" and out["computed_from_partial_run"] is True
-    assert "did not end normally" in (a / "report.html").read_text()
+    assert "did not finish (status running: the process was killed or crashed)" in (a / "report.html").read_text()
+    res = CliRunner().invoke(main, ["report", str(a)])
+    assert "did not finish (status running: the process was killed or crashed)" in res.stdout
 
 
 def test_not_a_run_folder(tmp_path):
@@ -88,7 +90,7 @@ def test_a_cut_run_is_measured_over_its_trajectory_duration(tmp_path):
     (a / "meta.json").write_text(json.dumps(meta))
     res = CliRunner().invoke(main, ["report", str(a), "--json"])
     assert res.exit_code == 0, res.output
-    out = json.loads(res.output.splitlines()[0])
+    out = json.loads(res.stdout.splitlines()[0])
     s = read_timeseries(a)
 
     def rmse(keep):
@@ -97,3 +99,124 @@ def test_a_cut_run_is_measured_over_its_trajectory_duration(tmp_path):
 
     assert out["rmse_rad"] == pytest.approx(rmse(s["t_s"] <= 1.0 + 1e-9), rel=1e-12)
     assert out["rmse_rad"] != pytest.approx(rmse(s["t_s"] <= 2.0), rel=1e-3)  # (the whole run's differs)
+
+
+# ---- QA: recomputing, truncated series, bad folders, mixed trajectories -----------------------
+def _json_lines(res):
+    return [json.loads(line) for line in res.stdout.splitlines() if line.startswith("{")]
+
+
+def test_a_complete_run_recomputed_reproduces_its_metrics_and_is_not_called_partial(tmp_path):
+    a = _sim(tmp_path, "full")
+    written = json.loads((a / "metrics.json").read_text())
+    (a / "metrics.json").unlink()
+    res = CliRunner().invoke(main, ["report", str(a), "--json"])
+    assert res.exit_code == 0, res.output
+    out = _json_lines(res)[0]
+    assert out["recomputed"] is True and "computed_from_partial_run" not in out
+    for key, v in written.items():
+        assert out[key] == pytest.approx(v, rel=1e-12, nan_ok=True), key
+
+
+def test_a_truncated_series_with_its_metrics_is_flagged(tmp_path):
+    a = _sim(tmp_path, "trunc")
+    lines = (a / "timeseries.csv").read_text().splitlines()
+    (a / "timeseries.csv").write_text("\n".join(lines[:942]) + "\n")  # cut at 0.94 s, metrics.json kept
+    res = CliRunner().invoke(main, ["report", str(a), "--json"])
+    assert res.exit_code == 0, res.output
+    out = _json_lines(res)[0]
+    assert out["status"] == "ok" and out["data_truncated"] is True and "truncated" in out["warnings"][0]
+    assert "truncated" in res.stderr
+    assert "data truncated" in (a / "report.html").read_text()
+    # a device run's meta also gives its duration: the series must reach it
+    meta = json.loads((a / "meta.json").read_text())
+    del meta["samples"]
+    meta["duration_s"] = 2.0
+    (a / "meta.json").write_text(json.dumps(meta))
+    out = _json_lines(CliRunner().invoke(main, ["report", str(a), "--json"]))[0]
+    assert out["data_truncated"] is True and "before the run's duration 2 s" in out["warnings"][0]
+
+
+def test_an_untruncated_run_is_not_flagged(tmp_path):
+    out = _json_lines(CliRunner().invoke(main, ["report", str(_sim(tmp_path, "whole")), "--json"]))[0]
+    assert out["data_truncated"] is False and "warnings" not in out
+
+
+def test_the_default_comparison_stays_out_of_the_runs_folder_and_a_comparison_is_skipped(tmp_path, monkeypatch):
+    mix = tmp_path / "mix"
+    a, b = _sim(mix, "a"), _sim(mix, "b", "--controller", "pid")
+    monkeypatch.chdir(tmp_path)
+    res = CliRunner().invoke(main, ["report", str(a), str(b)])
+    assert res.exit_code == 0, res.output
+    assert (tmp_path / "comparisons" / "comparison-a" / "comparison.html").is_file()
+    assert sorted(p.name for p in mix.iterdir()) == ["a", "b"]
+    # a comparison folder globbed with the runs (as `report mix/*` would, had one been put there)
+    res = CliRunner().invoke(main, ["report", str(a), str(b), "--out", str(mix / "comparison-a")])
+    assert res.exit_code == 0, res.output
+    res = CliRunner().invoke(main, ["report", *sorted(str(p) for p in mix.iterdir())])
+    assert res.exit_code == 0, res.output
+    assert "comparison-a: a comparison (wristctl report's), not a run: skipped" in res.stderr
+
+
+def test_a_bad_folder_among_several_is_skipped_and_the_others_reported(tmp_path):
+    a, b = _sim(tmp_path, "a"), _sim(tmp_path, "b")
+    (tmp_path / "nots").mkdir()
+    res = CliRunner().invoke(main, ["report", str(a), str(tmp_path / "nots"), str(b), "--out", str(tmp_path / "cmp")])
+    assert res.exit_code == 1
+    assert "nots: not a run folder (no timeseries.csv)" in res.stderr and "Traceback" not in res.output
+    assert (a / "report.html").is_file() and (b / "report.html").is_file()
+    page = (tmp_path / "cmp" / "comparison.html").read_text()
+    assert "nots: not a run folder" in page
+
+
+def test_mixed_trajectories_are_warned_and_each_reference_drawn(tmp_path, monkeypatch):
+    import matplotlib.axes
+
+    a, b = _sim(tmp_path, "circ", "-t", "circle"), _sim(tmp_path, "ulnar")
+    labels = []
+    plot = matplotlib.axes.Axes.plot
+    monkeypatch.setattr(matplotlib.axes.Axes, "plot", lambda self, *args, **kw: labels.append(kw.get("label")) or plot(self, *args, **kw))
+    res = CliRunner().invoke(main, ["report", str(a), str(b), "--out", str(tmp_path / "cmp")])
+    assert res.exit_code == 0, res.output
+    assert "different trajectories (circle, ulnar-30)" in res.stderr
+    page = (tmp_path / "cmp" / "comparison.html").read_text()
+    assert "different trajectories (circle, ulnar-30)" in page and "GVSC (paper)" not in page
+    assert "reference (circle)" in labels and "reference (ulnar-30)" in labels
+    assert "GVSC (paper)" not in (a / "report.html").read_text()  # the paper measured ulnar-30 only
+    assert "GVSC (paper)" in (b / "report.html").read_text()
+
+
+def test_files_from_another_tool_give_clear_errors_or_are_tolerated(tmp_path):
+    a = _sim(tmp_path, "cols")
+    lines = (a / "timeseries.csv").read_text().splitlines()
+    (a / "timeseries.csv").write_text("\n".join([lines[0].replace("theta_u_rad", "angle")] + lines[1:]) + "\n")
+    res = CliRunner().invoke(main, ["report", str(a)])
+    assert res.exit_code == 1 and "Traceback" not in res.output
+    assert f"{a}: timeseries.csv has no column theta_u_rad (a file from another tool?)" in res.stderr
+
+    b = _sim(tmp_path, "strmetric")
+    m = json.loads((b / "metrics.json").read_text())
+    m["settling_time_s"] = "soon"
+    (b / "metrics.json").write_text(json.dumps(m))
+    res = CliRunner().invoke(main, ["report", str(b), "--json"])
+    assert res.exit_code == 0, res.output
+    out = _json_lines(res)[0]
+    assert "settling_time_s" not in out and out["rmse_rad"] == m["rmse_rad"]
+    assert "settling_time_s is not a number ('soon'): ignored" in res.stderr
+
+    c = _sim(tmp_path, "listmeta")
+    (c / "meta.json").write_text("[1, 2]")
+    res = CliRunner().invoke(main, ["report", str(c)])
+    assert res.exit_code == 0, res.output
+    assert "meta.json is not a JSON object" in res.stderr and (c / "report.html").is_file()
+
+
+def test_out_parents_are_created_and_an_unwritable_out_is_a_clear_error(two_runs, tmp_path):
+    a, b = two_runs
+    res = CliRunner().invoke(main, ["report", str(a), str(b), "--out", str(tmp_path / "x" / "y" / "z")])
+    assert res.exit_code == 0, res.output
+    assert (tmp_path / "x" / "y" / "z" / "comparison.html").is_file()
+    (tmp_path / "afile").write_text("")
+    res = CliRunner().invoke(main, ["report", str(a), str(b), "--out", str(tmp_path / "afile" / "cmp")])
+    assert res.exit_code == 1 and "Traceback" not in res.output
+    assert f"--out {tmp_path / 'afile' / 'cmp'}: cannot write the comparison there" in res.output
