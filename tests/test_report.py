@@ -220,3 +220,21 @@ def test_out_parents_are_created_and_an_unwritable_out_is_a_clear_error(two_runs
     res = CliRunner().invoke(main, ["report", str(a), str(b), "--out", str(tmp_path / "afile" / "cmp")])
     assert res.exit_code == 1 and "Traceback" not in res.output
     assert f"--out {tmp_path / 'afile' / 'cmp'}: cannot write the comparison there" in res.output
+
+
+def test_write_run_plots_skips_a_run_with_nothing_to_plot(tmp_path):
+    from wristctl.report import REQUIRED_COLUMNS, write_run_plots
+    from wristctl.runs import RunRecorder
+
+    rec = RunRecorder(tmp_path / "one", REQUIRED_COLUMNS, {})
+    rec.append([[0.0] * len(REQUIRED_COLUMNS)])
+    rec.finish("fault: at once")
+    assert write_run_plots(tmp_path / "one") == [] and not list((tmp_path / "one").glob("*.png"))
+
+
+def test_the_json_has_no_nan(tmp_path):
+    a = _sim(tmp_path, "nan")
+    m = json.loads((a / "metrics.json").read_text())
+    (a / "metrics.json").write_text(json.dumps({**m, "settling_time_s": float("nan")}))
+    res = CliRunner().invoke(main, ["report", str(a), "--json"])
+    assert "NaN" not in res.stdout and _json_lines(res)[0]["settling_time_s"] is None

@@ -3,6 +3,7 @@ runs, overlays and a comparison table."""
 from __future__ import annotations
 
 import json
+import math
 from pathlib import Path
 
 import click
@@ -63,8 +64,8 @@ def report(runs, out_dir, as_json):
             warn(f"{folder}: {w}")
         if as_json:
             extra = {"data_truncated": run.data_truncated, **({"warnings": run.warnings} if run.warnings else {})}
-            click.echo(json.dumps({"run": str(run.folder), "status": run.status, **run.metrics, **extra},
-                                  default=lambda o: None))
+            out = {"run": str(run.folder), "status": run.status, **run.metrics, **extra}
+            click.echo(json.dumps({k: None if isinstance(v, float) and not math.isfinite(v) else v for k, v in out.items()}))
         else:
             note = "; ".join(filter(None, [status_note(run.status), "see the warnings" if run.warnings else ""]))
             click.echo(f"{run.folder}: RMSE {_num(run.metrics, 'rmse_rad'):.4g} rad, "

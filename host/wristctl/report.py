@@ -300,7 +300,7 @@ def comparison_page(runs: list[Run], out_dir: Path, notes: list[str] = ()) -> Pa
 
     out_dir.mkdir(parents=True, exist_ok=True)
     mixed = mixed_trajectories(runs)
-    warnings = [mixed] * bool(mixed) + [f"{r.folder.name}: {w}" for r in runs for w in r.warnings] + list(notes)
+    warnings = ([mixed] if mixed else []) + [f"{r.folder.name}: {w}" for r in runs for w in r.warnings] + list(notes)
     figs = []
     for name, base, ylabel in (("overlay_angle.png", "theta", "output angle (rad)"),
                                ("overlay_error.png", "error", "error theta_o - theta_ref (rad)"),
