@@ -175,7 +175,12 @@ def test_mixed_trajectories_are_warned_and_each_reference_drawn(tmp_path, monkey
     a, b = _sim(tmp_path, "circ", "-t", "circle"), _sim(tmp_path, "ulnar")
     labels = []
     plot = matplotlib.axes.Axes.plot
-    monkeypatch.setattr(matplotlib.axes.Axes, "plot", lambda self, *args, **kw: labels.append(kw.get("label")) or plot(self, *args, **kw))
+
+    def recording_plot(self, *args, **kw):
+        labels.append(kw.get("label"))
+        return plot(self, *args, **kw)
+
+    monkeypatch.setattr(matplotlib.axes.Axes, "plot", recording_plot)
     res = CliRunner().invoke(main, ["report", str(a), str(b), "--out", str(tmp_path / "cmp")])
     assert res.exit_code == 0, res.output
     assert "different trajectories (circle, ulnar-30)" in res.stderr

@@ -16,7 +16,7 @@ EPILOG = """\b
 Examples:
   wristctl report runs/20261214-101500-ulnar-30-smc-paper
   wristctl report runs/*-ulnar-30-* --out comparisons/ulnar   # overlays + comparison.html
-  wristctl report RUN --json                                     # the metrics as JSON
+  wristctl report RUN --json                                  # the metrics as JSON
 \b
 A folder that is not a run is reported on stderr and skipped (a comparison folder, with a
 note); the others are still reported, and the exit code is 1 if any folder was bad.

@@ -4,7 +4,8 @@ Layout:
   timeseries.csv  one row per control tick, appended while the run goes and flushed at least
                   every 100 ms of wall time (a background thread flushes every 50 ms, also
                   when the writer is blocked), so a crash, a kill or a pulled cable loses at
-                  most the last 100 ms
+                  most the last 100 ms; each float as the shortest text that reads back
+                  exactly, so metrics recomputed from the file are the run's own
   meta.json       config (values and hash), versions, command line, status ("running" until
                   the run closes it: a run killed with SIGKILL keeps "running"; "ok",
                   "interrupted: ...", "fault: ...", "link lost: ..." otherwise)
