@@ -363,26 +363,12 @@ def run_trajectory(client: Client, cfg, traj, controller: str, camera=None, reco
 
 
 def run_metrics(res: DeviceRun, duration_s: float) -> tuple[dict, dict]:
-    """Metrics of the recorded rows over [0, duration] (or what was recorded of it)."""
+    """Metrics of the recorded rows over [0, duration] (or what was recorded of it): the same
+    function a report that recomputes them from timeseries.csv calls."""
+    from .report import series_metrics
+
     a = np.asarray(res.rows, dtype=float).reshape(-1, len(COLUMNS))
-    keep = (a[:, 0] >= 0.0) & (a[:, 0] <= duration_s + 1e-9)
-    a = a[keep]
-    if len(a) < 2:
-        return {}, {"theta_source": None, "samples": int(len(a)), "recorded_s": 0.0}
-    t = a[:, 0]
-    ref = a[:, C["ref_u_rad"]:C["ref_u_rad"] + 2]
-    truth = a[:, C["theta_u_rad"]:C["theta_u_rad"] + 2].copy()
-    ok = np.isfinite(truth).all(axis=1)
-    use_truth = ok.mean() > 0.95
-    theta = truth if use_truth else a[:, C["estimate_u_rad"]:C["estimate_u_rad"] + 2]
-    if use_truth and not ok.all():  # fill the few missing by interpolation
-        for j in range(2):
-            okj = np.isfinite(theta[:, j])
-            theta[:, j] = np.interp(t, t[okj], theta[okj, j])
-    u = a[:, C["u_u_n"]:C["u_u_n"] + 2]
-    m = metrics_mod.compute(t, theta, ref, u)
-    return m, {"theta_source": "plant (side channel)" if use_truth else "firmware estimate", "samples": int(len(t)),
-               "recorded_s": float(t[-1])}
+    return series_metrics(dict(zip(COLUMNS, a.T)), duration_s)
 
 
 EPILOG = """\b
@@ -688,6 +674,12 @@ def run(port, baud, force, trajectory, controller, camera, calibration_path, con
         if rec:
             rec.finish(status, m if m else None, link=link, safe_state=safe, camera_feed=cam.describe(), prepare=prep,
                        faults_reported=[dict(f.fields) for f in client.faults_seen], **info)
+            from .report import write_run_plots
+
+            try:  # (the record is complete already: a plot that fails loses nothing)
+                write_run_plots(folder)
+            except Exception as exc:
+                log(f"the run's plots were not written ({type(exc).__name__}: {exc}); `wristctl report {folder}` retries")
     finally:
         try:
             if view is not None:
