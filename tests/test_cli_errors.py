@@ -19,9 +19,13 @@ from wristctl.cli import main
     (["sim", "-t", "ulnar-30:amp_deg=inf"], "not a finite number"),
     (["run", "--port", "sim", "--speed", "0"], "0.01<=x<=100"),
     (["hello", "--port", "sim", "--config", "/nonexistent.toml"], "not found"),
+    (["sim", "--name", "../elsewhere"], "is not a folder name"),
+    (["run", "--port", "sim", "--name", "/tmp/abs"], "is not a folder name"),
+    (["run", "--port", "sim", "--camera", "sim", "--calibration", "cam.json"], "--calibration is for a real camera"),
+    (["run", "--port", "sim", "--home-tolerance", "-1"], "0.1<=x<=45.0"),
 ])
 def test_bad_input_is_one_line(tmp_path, args, message):
-    r = CliRunner().invoke(main, [*args, *(["--no-save"] if args[0] == "sim" else [])])
+    r = CliRunner().invoke(main, [*args, *(["--no-save"] if args[0] == "sim" and "--name" not in args else [])])
     assert r.exit_code in (1, 2) and message in r.output and "Traceback" not in r.output, r.output
 
 

@@ -22,7 +22,7 @@ from .config import ConfigError, load_config
 from .link import messages
 from .link.client import Client, DeviceError, HelloMismatch, fault_names
 from .link.transport import LinkError
-from .runs import RunRecorder, default_run_name, unique_folder
+from .runs import RunRecorder, check_run_name, default_run_name, unique_folder
 from .trajectories import TrajectoryError, get_trajectory
 from .trajectories import names as trajectory_names
 from .device_camera import LiveCamera, PoseCamera, RenderedCamera
@@ -514,7 +514,7 @@ def confirm_arm(port: str, traj_name: str, traj, yes: bool, stream_in=None) -> N
 @click.option("--live", is_flag=True, help="a live plot window (when a display is available; otherwise it says why not)")
 @click.option("--no-progress", is_flag=True, help="no progress line on stderr")
 @click.option("--out", "out_root", default="runs", show_default=True, type=click.Path(file_okay=False, path_type=Path))
-@click.option("--name", default=None, help="run folder name")
+@click.option("--name", default=None, callback=check_run_name, help="run folder name (inside --out)")
 @click.option("--no-save", is_flag=True, help="do not write a run folder")
 @click.option("--json", "as_json", is_flag=True, help="print one JSON object (the keys of `wristctl sim --json`)")
 def run(port, baud, force, trajectory, controller, camera, calibration_path, config_path, speed, pose_socket, duration,

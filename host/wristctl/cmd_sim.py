@@ -11,7 +11,7 @@ import numpy as np
 
 from . import metrics as metrics_mod
 from .config import HOST_ONLY_CONTROLLERS, ConfigError, WristConfig, load_config
-from .runs import RunRecorder, default_run_name, unique_folder
+from .runs import RunRecorder, check_run_name, default_run_name, unique_folder
 from .sim.engine import RunResult, run_reference
 from .sim.plant import PlantOptions
 from .trajectories import TrajectoryError, get_trajectory
@@ -161,7 +161,8 @@ Examples:
 @click.option("--duration", default=None, type=float, help="override the trajectory's duration (s)")
 @click.option("--out", "out_root", default="runs", show_default=True, type=click.Path(file_okay=False, path_type=Path),
               help="folder that receives the run folder")
-@click.option("--name", default=None, help="run folder name (default: time stamp + trajectory + controller)")
+@click.option("--name", default=None, callback=check_run_name,
+              help="run folder name inside --out (default: time stamp + trajectory + controller)")
 @click.option("--no-save", is_flag=True, help="do not write a run folder")
 @click.option("--json", "as_json", is_flag=True, help="print one JSON object instead of the table")
 def sim(trajectory, controller, engine, camera, camera_rate, latency_ms, noise_deg, timing, config_path, gains,

@@ -43,6 +43,16 @@ def default_run_name(prefix: str) -> str:
     return f"{_dt.datetime.now().strftime('%Y%m%d-%H%M%S')}-{prefix}"
 
 
+def check_run_name(_ctx, _param, name: str | None) -> str | None:
+    """A click callback: --name is one folder inside --out, not a path that leaves it."""
+    if name is not None and (not name.strip() or Path(name).name != name or name in (".", "..")):
+        import click
+
+        raise click.BadParameter(f"{name!r} is not a folder name (no '/', not '.' or '..'): the run folder goes "
+                                 "inside --out")
+    return name
+
+
 def unique_folder(root: Path, name: str) -> Path:
     folder = root / name
     k = 1
