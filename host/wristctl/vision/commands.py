@@ -52,8 +52,8 @@ Examples:
 @click.option("--calibration", "-c", "calibration_path", type=click.Path(exists=True, dir_okay=False),
               help="Camera calibration JSON from 'wristctl camera calibrate' (default: the sim camera's).")
 @click.option("--record", type=click.Path(dir_okay=False), help="Save every frame's result as CSV (angles in rad).")
-@click.option("--frames", "-n", type=int, default=None, help="Stop after N frames (default: 300 for sim, else until the source ends or Ctrl-C).")
-@click.option("--fps", type=float, default=30.0, show_default=True, help="Frame rate that timestamps sim and image-folder frames.")
+@click.option("--frames", "-n", type=click.IntRange(min=1), default=None, help="Stop after N frames (default: 300 for sim, else until the source ends or Ctrl-C).")
+@click.option("--fps", type=click.FloatRange(min=0.1, max=1000.0), default=30.0, show_default=True, help="Frame rate that timestamps sim and image-folder frames.")
 @click.option("--every", type=int, default=10, show_default=True, help="Print one line every N frames.")
 @click.option("--model-fit/--no-model-fit", default=False, show_default=True,
               help="Refine the angles jointly over both markers through the constant-curvature kinematics.")
@@ -125,8 +125,8 @@ def track(source, calibration_path, record, frames, fps, every, model_fit, as_js
     elapsed = time.perf_counter() - t_start
     summary = {"source": source, "frames": n, "lost": lost, "fps": n / elapsed if elapsed > 0 else math.nan,
                "pipeline_fps": n / busy if busy > 0 else math.nan, "record": record}
-    if as_json:
-        click.echo(json.dumps(summary))
+    if as_json:  # (JSON has no NaN: null)
+        click.echo(json.dumps({k: None if isinstance(v, float) and not math.isfinite(v) else v for k, v in summary.items()}))
     else:
         click.echo(f"{n} frames, {lost} lost, {summary['fps']:.1f} fps overall, tracker alone "
                    f"{summary['pipeline_fps']:.1f} fps" + (f"; recorded to {record}" if record else ""))
