@@ -17,14 +17,13 @@ from pathlib import Path
 import click
 import numpy as np
 
-from . import metrics as metrics_mod
 from .config import ConfigError, load_config
 from .link import messages
 from .link.client import Client, DeviceError, HelloMismatch, fault_names
 from .link.transport import LinkError
 from .runs import RunRecorder, check_run_name, default_run_name, unique_folder
 from .trajectories import TrajectoryError, get_trajectory
-from .trajectories import names as trajectory_names
+from .trajectories import help_text as trajectory_help
 from .device_camera import LiveCamera, PoseCamera, RenderedCamera
 from .live import LiveView, Progress, live_view_unavailable
 from .vdev import vdev  # noqa: F401  (exported for cli.py)
@@ -492,7 +491,7 @@ def confirm_arm(port: str, traj_name: str, traj, yes: bool, stream_in=None) -> N
 @click.command("run", epilog=EPILOG)
 @_port_option
 @click.option("--trajectory", "-t", default="ulnar-30", show_default=True,
-              help=f"NAME[:key=value,...]; names: {', '.join(trajectory_names())}")
+              help=f"NAME[:key=value,...], e.g. sine:freq_hz=1,amp_deg=10; the names and their parameters: {trajectory_help()}")
 @click.option("--controller", "-c", default="smc", show_default=True, type=click.Choice(CONTROLLERS))
 @click.option("--camera", default="ideal", show_default=True,
               help="ideal / realistic: the twin's true pose; sim: rendered markers -> the real detector (twin side channel); "

@@ -15,7 +15,7 @@ from .runs import RunRecorder, check_run_name, default_run_name, unique_folder
 from .sim.engine import RunResult, run_reference
 from .sim.plant import PlantOptions
 from .trajectories import TrajectoryError, get_trajectory
-from .trajectories import names as trajectory_names
+from .trajectories import help_text as trajectory_help
 
 HOST_ONLY = HOST_ONLY_CONTROLLERS  # they run only in the reference engine (true state)
 
@@ -138,7 +138,7 @@ Examples:
 
 @click.command("sim", epilog=EPILOG)
 @click.option("--trajectory", "-t", default="ulnar-30", show_default=True,
-              help=f"NAME[:key=value,...]; names: {', '.join(trajectory_names())}")
+              help=f"NAME[:key=value,...], e.g. sine:freq_hz=1,amp_deg=10; the names and their parameters: {trajectory_help()}")
 @click.option("--controller", "-c", default="smc", show_default=True,
               type=click.Choice(["smc-paper", "smc-sgn", "smc", "pid", "mpc"]),
               help="smc-paper: the paper's law; smc: this project's default; mpc: host-only, --engine reference")

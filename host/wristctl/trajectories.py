@@ -178,6 +178,11 @@ def names() -> list[str]:
     return list(CATALOGUE)
 
 
+def help_text() -> str:
+    """Each trajectory with its parameters' defaults, for --trajectory's help."""
+    return "; ".join(f"{n} ({', '.join(f'{k}={v:g}' for k, v in d.items())})" for n, (d, _b, _desc) in CATALOGUE.items())
+
+
 def parse_spec(spec: str) -> tuple[str, dict[str, float]]:
     name, _, rest = spec.partition(":")
     params: dict[str, float] = {}
