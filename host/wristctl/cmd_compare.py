@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import json
 import math
+import sys
+import time
 from dataclasses import dataclass, replace
 from pathlib import Path
 
@@ -12,9 +14,11 @@ import numpy as np
 
 from .config import ConfigError, load_config
 from .metrics import PAPER_TABLE_2
+from .runs import _jsonable
 from .sim.plant import PlantOptions
 from .cmd_sim import HOST_ONLY
 from .sweep import Job, Sweeper
+from .trajectories import TrajectoryError, get_trajectory
 
 CONTROLLERS = ("smc-paper", "smc-sgn", "smc", "pid", "mpc")  # mpc: host-only, reference engine
 BENCHMARKS = ("ulnar-30", "radial-30", "ramp", "sine:freq_hz=0.5", "sine:freq_hz=1", "circle")
@@ -61,6 +65,23 @@ def monte_carlo_jobs(base: list[Job], n: int, seed: int) -> list[Job]:
             p = PlantOptions(stiffness_scale=float(rng.uniform(0.7, 1.2)), payload_kg=float(rng.uniform(0.0, 0.05)))
             out.append(replace(j, plant=p, tag=f"{j.tag}|mc{k}"))
     return out
+
+
+def _read_gains(path: Path, cfg) -> tuple[str, dict]:
+    """A tune result's controller and gains, checked against the controller's gain names."""
+    try:
+        data = json.loads(path.read_text())
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise click.BadParameter(f"{path}: not a JSON file ({exc})", param_hint="--gains") from None
+    if not (isinstance(data, dict) and isinstance(data.get("controller"), str) and isinstance(data.get("gains"), dict)):
+        raise click.BadParameter(f"{path}: not a tune result (no controller and gains; wristctl tune --out writes one)",
+                                 param_hint="--gains")
+    try:
+        gains = {k: float(v) for k, v in data["gains"].items()}
+        cfg.gains_for(data["controller"], gains)
+    except (TypeError, ValueError) as exc:  # a ConfigError too: an unknown controller or gain
+        raise click.BadParameter(f"{path}: {exc}", param_hint="--gains") from None
+    return data["controller"], gains
 
 
 def _bar_chart(path: Path, summary: dict, conditions: list[str], controllers: list[str]) -> None:
@@ -126,6 +147,11 @@ def compare(controllers, benchmarks, conditions, engine, mc, seed, gain_files, c
         raise click.ClickException(str(exc)) from None
     controllers = list(controllers) or list(CONTROLLERS)
     benchmarks = list(benchmarks) or list(BENCHMARKS)
+    for b in benchmarks:
+        try:
+            get_trajectory(b, cfg)
+        except TrajectoryError as exc:
+            raise click.ClickException(f"--benchmark {b}: {exc}") from None
     conds = [c for c in CONDITIONS if not conditions or c.name in conditions]
     if engine == "reference":
         dropped = [c.name for c in conds if c.camera != "ideal"]
@@ -134,8 +160,13 @@ def compare(controllers, benchmarks, conditions, engine, mc, seed, gain_files, c
             click.echo(f"note: the reference engine has no camera model; skipped: {', '.join(dropped)}", err=True)
     gains: dict[str, dict] = {}
     for f in gain_files:
-        data = json.loads(f.read_text())
-        gains[data["controller"]] = data["gains"]
+        c, g = _read_gains(f, cfg)
+        gains[c] = g
+    if chart_path:
+        try:
+            chart_path.parent.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise click.ClickException(f"--chart {chart_path}: {exc}") from None
     jobs = [Job(b, c, gains.get(c, {}), cond.plant, cond.camera, engine, tag=f"{cond.name}|{c}|{b}")
             for cond in conds for c in controllers for b in benchmarks]
     if mc:
@@ -143,8 +174,20 @@ def compare(controllers, benchmarks, conditions, engine, mc, seed, gain_files, c
     if not as_json:
         click.echo(f"compare: {len(controllers)} controllers x {len(benchmarks)} benchmarks x {len(conds)} conditions"
                    + (f" x {mc} Monte Carlo draws" if mc else "") + f" = {len(jobs)} runs", err=True)
-    with Sweeper(cfg, workers=workers, scheduler=scheduler) as sw:
-        results = sw.run(jobs)
+    try:
+        sw = Sweeper(cfg, workers=workers, scheduler=scheduler)
+    except RuntimeError as exc:
+        raise click.ClickException(str(exc)) from None
+    t0 = time.monotonic()
+    try:
+        with sw:
+            results = sw.run(jobs)
+    except RuntimeError as exc:  # a broken worker pool or cluster
+        raise click.ClickException(str(exc)) from None
+    except KeyboardInterrupt:
+        click.echo(f"\ncompare interrupted after {time.monotonic() - t0:.1f} s: {sw.completed} of {len(jobs)} runs done; "
+                   "nothing written (no table, JSON or chart)", err=True)
+        sys.exit(130)
     groups: dict[tuple, list[dict]] = {}
     for r in results:
         cond, c, b = r["tag"].split("|")[:3]
@@ -157,6 +200,9 @@ def compare(controllers, benchmarks, conditions, engine, mc, seed, gain_files, c
             v = v[np.isfinite(v)]
             out[k] = (float(np.mean(v)) if q == "mean" else float(np.percentile(v, 95))) if len(v) else float("nan")
         out["failed_runs"] = sum(1 for r in rs if r.get("failed"))
+        na = {r["not_applicable"] for r in rs if r.get("not_applicable")}
+        if na:
+            out["not_applicable"] = "; ".join(sorted(na))
         return out
 
     rows = []
@@ -172,9 +218,8 @@ def compare(controllers, benchmarks, conditions, engine, mc, seed, gain_files, c
     if chart_path:
         _bar_chart(chart_path, summary, [c.name for c in conds], controllers)
     if as_json:
-        click.echo(json.dumps({"engine": engine, "config_hash": cfg.hash, "monte_carlo": mc, "rows": rows,
-                               "paper_table_2": PAPER_TABLE_2},
-                              default=lambda o: None))
+        click.echo(json.dumps(_jsonable({"engine": engine, "config_hash": cfg.hash, "monte_carlo": mc, "rows": rows,
+                                         "paper_table_2": PAPER_TABLE_2}), allow_nan=False))
         return
     for cond in conds:
         click.echo(f"\n{main_bench}, {cond.name}" + (" (mean over draws)" if mc else ""))

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 import os
+import signal
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
 from typing import Sequence
@@ -32,7 +33,9 @@ def run_job(cfg: WristConfig, job: Job) -> dict:
     engine = job.engine
     if job.controller in HOST_ONLY:
         if job.camera != "ideal":
-            return {**{k: math.nan for k in metrics.KEYS}, "failed": "host-only controller: no camera model", "tag": job.tag}
+            # n/a by design, not a failure
+            return {**{k: math.nan for k in metrics.KEYS}, "not_applicable": "host-only controller: no camera model",
+                    "tag": job.tag}
         engine = "reference"
     camera = job.camera
     try:
@@ -51,6 +54,10 @@ def run_job(cfg: WristConfig, job: Job) -> dict:
     return {**m, "tag": job.tag}
 
 
+def _ignore_sigint() -> None:
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C reaches the whole process group: the parent handles it
+
+
 def _run_chunk(args) -> list[dict]:
     cfg, jobs = args
     return [run_job(cfg, j) for j in jobs]
@@ -61,12 +68,17 @@ def default_workers() -> int:
 
 
 class Sweeper:
-    """Runs lists of jobs; keeps its process pool (or Dask client) between calls."""
+    """Runs lists of jobs; keeps its process pool (or Dask client) between calls.
+
+    `completed` counts the runs done so far (what an interrupted sweep got through)."""
+
+    CONNECT_TIMEOUT_S = 10
 
     def __init__(self, cfg: WristConfig, workers: int | None = None, scheduler: str | None = None):
         self.cfg = cfg
         self.workers = workers or default_workers()
         self.scheduler = scheduler
+        self.completed = 0
         self._pool = None
         self._client = None
         if scheduler:
@@ -74,7 +86,13 @@ class Sweeper:
                 from dask.distributed import Client
             except ImportError:
                 raise RuntimeError("--scheduler needs dask.distributed: pip install 'dask[distributed]'") from None
-            self._client = Client(scheduler) if isinstance(scheduler, str) else scheduler
+            if isinstance(scheduler, str):
+                try:
+                    self._client = Client(scheduler, timeout=self.CONNECT_TIMEOUT_S)
+                except (OSError, TimeoutError, ValueError) as exc:
+                    raise RuntimeError(f"cannot reach the Dask scheduler {scheduler}: {exc}") from None
+            else:
+                self._client = scheduler
 
     def run(self, jobs: Sequence[Job]) -> list[dict]:
         jobs = list(jobs)
@@ -82,20 +100,38 @@ class Sweeper:
             return []
         if self._client is not None:
             futures = self._client.map(run_job, [self.cfg] * len(jobs), jobs, pure=False)
-            return self._client.gather(futures)
+            try:
+                out = self._client.gather(futures)
+            except BaseException:
+                self._client.cancel(futures)
+                raise
+            self.completed += len(out)
+            return out
         if self.workers <= 1 or len(jobs) == 1:
-            return [run_job(self.cfg, j) for j in jobs]
+            out = []
+            for j in jobs:
+                out.append(run_job(self.cfg, j))
+                self.completed += 1
+            return out
         if self._pool is None:
-            self._pool = ProcessPoolExecutor(max_workers=self.workers)
+            self._pool = ProcessPoolExecutor(max_workers=self.workers, initializer=_ignore_sigint)
         n = max(1, math.ceil(len(jobs) / (self.workers * 4)))
         chunks = [(self.cfg, jobs[i:i + n]) for i in range(0, len(jobs), n)]
-        out: list[dict] = []
+        out = []
         for part in self._pool.map(_run_chunk, chunks):
             out.extend(part)
+            self.completed += len(part)
         return out
 
-    def close(self) -> None:
+    def close(self, abort: bool = False) -> None:
+        """Shut the pool down; `abort` (an exception, Ctrl-C) stops the running jobs instead of waiting for them."""
         if self._pool is not None:
+            if abort:
+                # no public way to stop a ProcessPoolExecutor's busy workers before Python 3.14
+                procs = list((getattr(self._pool, "_processes", None) or {}).values())
+                self._pool.shutdown(wait=False, cancel_futures=True)
+                for proc in procs:
+                    proc.terminate()
             self._pool.shutdown()
             self._pool = None
         if self._client is not None and isinstance(self.scheduler, str):
@@ -104,5 +140,5 @@ class Sweeper:
     def __enter__(self):
         return self
 
-    def __exit__(self, *exc):
-        self.close()
+    def __exit__(self, exc_type, *exc):
+        self.close(abort=exc_type is not None)
