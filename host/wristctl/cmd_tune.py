@@ -3,17 +3,20 @@ from __future__ import annotations
 
 import json
 import math
+import shlex
 import sys
 import time
 from pathlib import Path
 
 import click
 import numpy as np
+from click.core import ParameterSource
 
-from .config import ConfigError, load_config
+from .config import GAIN_SCHEMA, ConfigError, load_config
 from .runs import write_json
 from .sim.plant import PlantOptions
 from .sweep import Sweeper
+from .trajectories import TrajectoryError, get_trajectory
 from .tuning import pso
 from .tuning.objective import Objective, Scenario, tuned_gains
 
@@ -28,7 +31,17 @@ Examples:
 """
 
 
-def _parse_bounds(items, names, defaults):
+class _Finite(click.FloatRange):
+    """A float range that refuses nan and inf."""
+
+    def convert(self, value, param, ctx):
+        rv = super().convert(value, param, ctx)
+        if not math.isfinite(rv):
+            self.fail(f"{value!r} is not a finite number", param, ctx)
+        return rv
+
+
+def _parse_bounds(items, names, defaults, controller):
     bounds = dict(defaults)
     for item in items:
         key, eq, rng = item.partition("=")
@@ -42,7 +55,45 @@ def _parse_bounds(items, names, defaults):
                                      param_hint="--bounds") from None
         if not bounds[key][0] < bounds[key][1]:
             raise click.BadParameter(f"{item!r}: LO must be below HI", param_hint="--bounds")
+        spec = GAIN_SCHEMA[controller].get(key)
+        if spec and ((spec.lo is not None and bounds[key][0] < spec.lo) or (spec.hi is not None and bounds[key][1] > spec.hi)):
+            raise click.BadParameter(f"{item!r}: {controller} takes {key} in [{spec.lo:g}, {spec.hi:g}]",
+                                     param_hint="--bounds")
     return bounds
+
+
+# the settings --resume takes from its file: option -> key in the file's settings
+_RESUMED = {"trajectories": "trajectories", "stiffness": "stiffness_scales", "payloads": "payloads_kg",
+            "camera": "camera", "chatter_weight": "chatter_weight", "engine": "engine", "particles": "particles",
+            "seed": "seed"}
+
+
+def _load_resume(path: Path, given: dict) -> dict:
+    """The result file to resume; options given on the command line must not differ from its settings
+    (--bounds and --start, the swarm's own, not at all)."""
+    try:
+        data = json.loads(path.read_text())
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise click.ClickException(f"--resume {path}: not a tune result file ({exc})") from None
+    if not (isinstance(data, dict) and data.get("method") == "pso" and isinstance(data.get("state"), dict)
+            and isinstance(data.get("settings"), dict) and data.get("controller") in GAIN_SCHEMA):
+        raise click.ClickException(f"{path}: not a resumable PSO result")
+    s = data["settings"]
+    theirs = {"controller": data["controller"], "method": "pso", **{k: s.get(v) for k, v in _RESUMED.items()}}
+    ctx = click.get_current_context()
+    flags = {p.name: p.opts[0] for p in ctx.command.params}
+    conflicts = []
+    for name, value in given.items():
+        if ctx.get_parameter_source(name) != ParameterSource.COMMANDLINE:
+            continue
+        if name not in theirs:
+            conflicts.append(flags[name])
+        elif (list(value) if isinstance(value, tuple) else value) != theirs[name]:
+            conflicts.append(f"{flags[name]} (the file's: {theirs[name]})")
+    if conflicts:
+        raise click.UsageError(f"--resume {path} carries on that run with its settings; these differ: "
+                               f"{', '.join(conflicts)} (drop them, or start a new tune)")
+    return data
 
 
 def _parse_start(text, names):
@@ -73,10 +124,11 @@ def _parse_start(text, names):
 @click.option("--start", default=None, help="start gains, e.g. 1,1,1 or p1=1,p2=1,p3=1 (one particle starts there)")
 @click.option("--bounds", multiple=True, help="NAME=LO:HI, per gain (defaults are printed)")
 @click.option("--trajectory", "-t", "trajectories", multiple=True, help="trajectory to tune on (repeat for several)")
-@click.option("--stiffness-scale", "stiffness", multiple=True, type=float, help="plant variation (repeat for several)")
-@click.option("--payload", "payloads", multiple=True, type=float, help="tip payload variation in kg (repeat)")
+@click.option("--stiffness-scale", "stiffness", multiple=True, type=_Finite(min=0, min_open=True),
+              help="plant variation (repeat for several)")
+@click.option("--payload", "payloads", multiple=True, type=_Finite(min=0), help="tip payload variation in kg (repeat)")
 @click.option("--camera", default="ideal", show_default=True, type=click.Choice(["ideal", "realistic"]))
-@click.option("--chatter-weight", default=1e-3, show_default=True, type=float,
+@click.option("--chatter-weight", default=1e-3, show_default=True, type=_Finite(min=0),
               help="cost = mean(RMSE + weight * chattering) over the scenarios")
 @click.option("--engine", default="firmware", show_default=True, type=click.Choice(["firmware", "reference"]))
 @click.option("--config", "config_path", default=None, help="wrist config TOML")
@@ -96,21 +148,30 @@ def tune(controller, method, particles, iterations, seed, start, bounds, traject
         raise click.ClickException(str(exc)) from None
     resumed = None
     if resume_path:
-        resumed = json.loads(resume_path.read_text())
-        if resumed.get("method") != "pso" or "state" not in resumed:
-            raise click.ClickException(f"{resume_path}: not a resumable PSO result")
+        resumed = _load_resume(resume_path, {
+            "controller": controller, "method": method, "trajectories": trajectories, "stiffness": stiffness,
+            "payloads": payloads, "camera": camera, "chatter_weight": chatter_weight, "engine": engine,
+            "particles": particles, "seed": seed, "bounds": bounds, "start": start})
         controller = resumed["controller"]
         s = resumed["settings"]
-        trajectories, stiffness, payloads = s["trajectories"], s["stiffness_scales"], s["payloads_kg"]
-        camera, chatter_weight, engine, method = s["camera"], s["chatter_weight"], s["engine"], "pso"
+        try:
+            trajectories, stiffness, payloads = s["trajectories"], s["stiffness_scales"], s["payloads_kg"]
+            camera, chatter_weight, engine, method = s["camera"], s["chatter_weight"], s["engine"], "pso"
+        except KeyError as exc:
+            raise click.ClickException(f"{resume_path}: not a resumable PSO result (no setting {exc})") from None
     defaults = tuned_gains(controller)
     names = list(defaults)
     bnd = (dict(zip(names, map(tuple, resumed["settings"]["bounds"]))) if resumed
-           else _parse_bounds(bounds, names, defaults))
+           else _parse_bounds(bounds, names, defaults, controller))
     lo = np.array([bnd[n][0] for n in names])
     hi = np.array([bnd[n][1] for n in names])
     x0 = _parse_start(start, names)
     trajectories = list(trajectories) or ["ulnar-30"]
+    for t in trajectories:
+        try:
+            get_trajectory(t, cfg)
+        except TrajectoryError as exc:
+            raise click.ClickException(f"--trajectory {t}: {exc}") from None
     stiffness = list(stiffness) or [1.0]
     payloads = list(payloads) or [0.0]
     scenarios = [Scenario(t, PlantOptions(stiffness_scale=k, payload_kg=p), camera)
@@ -122,55 +183,79 @@ def tune(controller, method, particles, iterations, seed, start, bounds, traject
                 "seed": seed, "gain_names": names, "config_hash": cfg.hash}
     if resumed:
         settings = {**resumed["settings"], "iterations": iterations}
+    try:
+        sweeper = Sweeper(cfg, workers=workers, scheduler=scheduler)
+    except RuntimeError as exc:
+        raise click.ClickException(str(exc)) from None
+    # the last state on disk, for the hint after Ctrl-C
+    checkpoint = {"path": resume_path, "generation": resumed["state"].get("iteration")} if resumed else {}
     t0 = time.monotonic()
-    with Sweeper(cfg, workers=workers, scheduler=scheduler) as sweeper:
-        objective = Objective(cfg, controller, names, scenarios, chatter_weight, engine, sweeper)
-        if not as_json:
-            click.echo(f"tuning {controller} ({', '.join(f'{n} in [{bnd[n][0]:g}, {bnd[n][1]:g}]' for n in names)}) "
-                       f"by {method} on {len(scenarios)} scenario(s), {sweeper.workers} worker(s)", err=True)
+    try:
+        with sweeper:
+            objective = Objective(cfg, controller, names, scenarios, chatter_weight, engine, sweeper)
+            if not as_json:
+                click.echo(f"tuning {controller} ({', '.join(f'{n} in [{bnd[n][0]:g}, {bnd[n][1]:g}]' for n in names)}) "
+                           f"by {method} on {len(scenarios)} scenario(s), {sweeper.workers} worker(s)", err=True)
 
-        def save(best_x, best_f, state=None, done=False):
-            write_json(out_path, {"controller": controller, "method": method,
-                                  "gains": dict(zip(names, map(float, best_x))), "cost": best_f,
-                                  "evaluations": objective.evaluations, "elapsed_s": time.monotonic() - t0,
-                                  "finished": done, "settings": settings,
-                                  **({"state": state.to_json()} if state is not None else {})})
-
-        if method == "pso":
-            state = pso.SwarmState.from_json(resumed["state"]) if resumed else None
-            total = iterations
-            with click.progressbar(length=total, label="pso", show_pos=True, file=sys.stderr,
-                                   item_show_func=lambda s: s) as bar:
+            def save(best_x, best_f, state=None, done=False):
+                # no gains while no evaluation has succeeded: the file must not pass for a result
+                gains = dict(zip(names, map(float, best_x))) if math.isfinite(best_f) else None
+                write_json(out_path, {"controller": controller, "method": method, "gains": gains, "cost": best_f,
+                                      "evaluations": objective.evaluations, "elapsed_s": time.monotonic() - t0,
+                                      "finished": done, "settings": settings,
+                                      **({"state": state.to_json()} if state is not None else {})})
                 if state is not None:
-                    bar.update(min(state.iteration, total))
+                    checkpoint.update(path=out_path, generation=state.iteration)
 
-                def progress(st):
-                    save(st.gbest_x, st.gbest_f, st)
-                    bar.update(1 if st.iteration > 0 else 0, f"best cost {st.gbest_f:.6g}")
-                    return False
+            if method == "pso":
+                state = pso.SwarmState.from_json(resumed["state"]) if resumed else None
+                total = iterations
+                with click.progressbar(length=total, label="pso", show_pos=True, file=sys.stderr,
+                                       item_show_func=lambda s: s) as bar:
+                    if state is not None:
+                        bar.update(min(state.iteration, total))
 
-                state = pso.minimize(objective, lo, hi, particles, iterations, seed, x0, state, progress)
-            best_x, best_f = state.gbest_x, state.gbest_f
-            save(best_x, best_f, state, done=True)
+                    def progress(st):
+                        save(st.gbest_x, st.gbest_f, st)
+                        bar.update(1 if st.iteration > 0 else 0, f"best cost {st.gbest_f:.6g}")
+                        return False
+
+                    state = pso.minimize(objective, lo, hi, particles, iterations, seed, x0, state, progress)
+                best_x, best_f = state.gbest_x, state.gbest_f
+                save(best_x, best_f, state, done=True)
+            else:
+                from scipy.optimize import differential_evolution
+
+                popsize = max(1, math.ceil(particles / len(names)))
+                gen = {"n": 0}
+
+                def cb(*args, **kwargs):
+                    gen["n"] += 1
+                    if not as_json:
+                        click.echo(f"de generation {gen['n']}: {objective.evaluations} evaluations", err=True)
+
+                res = differential_evolution(lambda x: objective(x.T), list(zip(lo, hi)), maxiter=iterations,
+                                             popsize=popsize, seed=seed, vectorized=True, updating="deferred",
+                                             polish=False, x0=None if x0 is None else np.clip(x0, lo, hi), callback=cb)
+                best_x, best_f = res.x, float(res.fun)
+                save(best_x, best_f, done=True)
+    except KeyboardInterrupt:
+        if checkpoint:
+            path = checkpoint["path"]
+            again = f"wristctl tune --resume {shlex.quote(str(path))} --iterations {iterations}"
+            if path != out_path:
+                again += f" --out {shlex.quote(str(out_path))}"
+            click.echo(f"\ninterrupted: {path} holds the swarm after generation {checkpoint['generation']} "
+                       f"of {iterations}; carry on with:\n  {again}", err=True)
         else:
-            from scipy.optimize import differential_evolution
-
-            popsize = max(1, math.ceil(particles / len(names)))
-            gen = {"n": 0}
-
-            def cb(*args, **kwargs):
-                gen["n"] += 1
-                if not as_json:
-                    click.echo(f"de generation {gen['n']}: {objective.evaluations} evaluations", err=True)
-
-            res = differential_evolution(lambda x: objective(x.T), list(zip(lo, hi)), maxiter=iterations,
-                                         popsize=popsize, seed=seed, vectorized=True, updating="deferred",
-                                         polish=False, x0=None if x0 is None else np.clip(x0, lo, hi), callback=cb)
-            best_x, best_f = res.x, float(res.fun)
-            save(best_x, best_f, done=True)
+            click.echo("\ninterrupted before the first generation was done: nothing written", err=True)
+        sys.exit(130)
+    if not math.isfinite(best_f):
+        raise click.ClickException(f"every evaluation failed ({objective.evaluations} in this run); the first: "
+                                   f"{objective.first_error or 'no finite cost'}. {out_path} holds no usable gains")
     result = json.loads(out_path.read_text())
     if as_json:
-        click.echo(json.dumps({k: v for k, v in result.items() if k != "state"}))
+        click.echo(json.dumps({k: v for k, v in result.items() if k != "state"}, allow_nan=False))
         return
     click.echo(f"best cost {best_f:.6g} after {result['evaluations']} evaluations in {result['elapsed_s']:.1f} s")
     click.echo("gains: " + ", ".join(f"{n} = {v:.6g}" for n, v in result["gains"].items()))

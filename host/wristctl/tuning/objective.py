@@ -59,6 +59,7 @@ class Objective:
     engine: str = "firmware"
     sweeper: Sweeper | None = None
     evaluations: int = 0
+    first_error: str | None = None  # the first failed run's message (why a cost is infinite)
 
     def jobs(self, x: np.ndarray) -> list[Job]:
         return [
@@ -75,6 +76,8 @@ class Objective:
         x = np.atleast_2d(x)
         sweeper = self.sweeper or Sweeper(self.cfg, workers=1)
         results = sweeper.run(self.jobs(x))
+        if self.first_error is None:
+            self.first_error = next((r["failed"] for r in results if r.get("failed")), None)
         k = len(self.scenarios)
         self.evaluations += len(x)
         return np.array([self.cost_of(results[i * k:(i + 1) * k]) for i in range(len(x))])

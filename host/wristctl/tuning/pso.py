@@ -40,9 +40,13 @@ class SwarmState:
         return cls(
             x=np.array(d["x"]), v=np.array(d["v"]), pbest_x=np.array(d["pbest_x"]),
             pbest_f=np.array([np.inf if f is None else f for f in d["pbest_f"]]),
-            gbest_x=np.array(d["gbest_x"]), gbest_f=float(d["gbest_f"]), iteration=int(d["iteration"]),
-            rng_state=d["rng_state"], history=list(d.get("history", [])),
+            gbest_x=np.array(d["gbest_x"]), gbest_f=_cost(d["gbest_f"]), iteration=int(d["iteration"]),
+            rng_state=d["rng_state"], history=[_cost(f) for f in d.get("history", [])],
         )
+
+
+def _cost(f) -> float:
+    return np.inf if f is None else float(f)  # JSON files hold null for an infinite (failed) cost
 
 
 def _finite(f: np.ndarray) -> np.ndarray:
