@@ -1,13 +1,15 @@
 """`wristctl compare`: the Table 2 layout with the paper's rows, JSON, Monte Carlo, chart."""
 import json
 
+import pytest
 from click.testing import CliRunner
 
 from wristctl.cli import main
+from wristctl.sweep import Sweeper
 
 
 def test_compare_json_has_our_rows_beside_the_papers(tmp_path):
-    chart = tmp_path / "c.png"
+    chart = tmp_path / "new" / "c.png"  # its folder is made
     res = CliRunner().invoke(main, ["compare", "--engine", "reference", "-c", "smc-paper", "-c", "pid",
                                     "-b", "ulnar-30:duration_s=2", "--condition", "nominal",
                                     "--condition", "springs 30% softer", "--workers", "1", "--json",
@@ -38,3 +40,47 @@ def test_table_output():
                                     "--condition", "nominal", "--workers", "1"])
     assert res.exit_code == 0, res.output
     assert "SMC (paper, simulation)" in res.output and "RMSE (rad)" in res.output
+
+
+@pytest.mark.parametrize("spec, message", [
+    ("ulnar30", "unknown trajectory 'ulnar30'; known: ulnar-30"),
+    ("sine:freq_hz=x", "is not a number"),
+    ("ulnar-30:amp_deg=80", "beyond the wrist's"),
+])
+def test_a_bad_benchmark_is_refused_before_anything_runs(spec, message):
+    res = CliRunner().invoke(main, ["compare", "--engine", "reference", "-c", "pid", "-b", "ulnar-30:duration_s=1",
+                                    "-b", spec, "--condition", "nominal", "--workers", "1"])
+    assert res.exit_code == 1, res.output
+    assert message in res.output and "runs" not in res.output and "RMSE" not in res.output
+
+
+def test_json_is_strict_and_na_by_design_is_not_a_failure():
+    # mpc is host-only: it has no camera model, so its camera rows are n/a (it is not run)
+    res = CliRunner().invoke(main, ["compare", "-c", "mpc", "-b", "ulnar-30:duration_s=1", "--condition", "nominal",
+                                    "--condition", "camera 30 Hz, 60 ms", "--workers", "1", "--json"])
+    assert res.exit_code == 0, res.output
+    out = json.loads(res.output, parse_constant=lambda c: pytest.fail(f"{c} in the JSON"))
+    rows = {r["condition"]: r for r in out["rows"]}
+    assert rows["nominal"]["rmse_rad"] > 0 and "not_applicable" not in rows["nominal"]
+    cam = rows["camera 30 Hz, 60 ms"]
+    assert cam["rmse_rad"] is None and cam["failed_runs"] == 0 and "no camera model" in cam["not_applicable"]
+
+
+def test_a_gains_file_that_is_not_a_tune_result_is_a_clear_error(tmp_path):
+    for text, message in (('{"rmse_rad": 0.01}', "not a tune result"), ("rmse 0.01", "not a JSON file"),
+                          ('{"controller": "pid", "gains": {"zz": 1}}', "has no gain(s) zz")):
+        f = tmp_path / "metrics.json"
+        f.write_text(text)
+        res = CliRunner().invoke(main, ["compare", "--engine", "reference", "-c", "pid", "-b", "ulnar-30:duration_s=1",
+                                        "--condition", "nominal", "--workers", "1", "--gains", str(f)])
+        assert res.exit_code == 2, res.output
+        assert message in res.output and isinstance(res.exception, SystemExit)
+
+
+def test_an_unreachable_scheduler_is_a_clear_error(monkeypatch):
+    pytest.importorskip("distributed")
+    monkeypatch.setattr(Sweeper, "CONNECT_TIMEOUT_S", 1)
+    res = CliRunner().invoke(main, ["compare", "--engine", "reference", "-c", "pid", "-b", "ulnar-30:duration_s=1",
+                                    "--condition", "nominal", "--scheduler", "tcp://127.0.0.1:1"])
+    assert res.exit_code == 1, res.output
+    assert "cannot reach the Dask scheduler tcp://127.0.0.1:1" in res.output and isinstance(res.exception, SystemExit)

@@ -97,3 +97,70 @@ def test_differential_evolution_method(tmp_path):
     result = json.loads(out.read_text())
     assert result["method"] == "de" and result["finished"] and np.isfinite(result["cost"])
     assert 0.1 <= result["gains"]["p1"] <= 200
+
+
+# ---- settings checked before anything runs; a tune that never succeeds is an error ---------------
+@pytest.mark.parametrize("args, code, message", [
+    (["-t", "ulnar30"], 1, "unknown trajectory 'ulnar30'; known: ulnar-30"),
+    (["-t", "ulnar-30:amp_deg=80"], 1, "beyond the wrist's"),
+    (["--stiffness-scale", "0"], 2, "--stiffness-scale"),
+    (["--stiffness-scale", "nan"], 2, "not a finite number"),
+    (["--payload", "-1"], 2, "--payload"),
+    (["--chatter-weight", "-1"], 2, "--chatter-weight"),
+    (["--bounds", "p1=-5:5"], 2, "smc-paper takes p1 in [0, "),
+    (["--bounds", "p2=0:1"], 2, "smc-paper takes p2 in [1e-06, "),
+])
+def test_tune_refuses_bad_settings_before_running(tmp_path, args, code, message):
+    out = tmp_path / "r.json"
+    res = CliRunner().invoke(main, ["tune", "--engine", "reference", "--particles", "3", "--iterations", "1",
+                                    "--workers", "1", "--out", str(out), *args])
+    assert res.exit_code == code, res.output
+    assert message in res.output and "result:" not in res.output
+    assert not out.exists()
+
+
+def test_tune_whose_every_evaluation_fails_is_an_error(tmp_path):
+    pytest.importorskip("wristctl.sil")
+    out = tmp_path / "r.json"
+    # p2 below 0.125 does not fit the firmware's K<10> format: every run is refused
+    args = ["tune", "--particles", "3", "--iterations", "1", "--workers", "1", "--bounds", "p2=0.01:0.1"]
+    res = CliRunner().invoke(main, [*args, "--out", str(out)])
+    assert res.exit_code == 1, res.output
+    assert "every evaluation failed" in res.output and "fewer than 8 significant bits" in res.output
+    assert f"{out} holds no usable gains" in res.output and "result:" not in res.output
+    result = json.loads(out.read_text())  # the state is kept (it resumes) but offers no gains
+    assert result["gains"] is None and result["cost"] is None
+    res = CliRunner().invoke(main, ["tune", "--resume", str(out), "--iterations", "2", "--workers", "1", "--json"])
+    assert res.exit_code == 1 and "every evaluation failed" in res.output, res.output
+
+
+def _small_result(tmp_path):
+    out = tmp_path / "r.json"
+    res = CliRunner().invoke(main, ["tune", "--engine", "reference", "--particles", "3", "--iterations", "1",
+                                    "--workers", "1", "-t", "ulnar-30:duration_s=0.5", "--out", str(out), "--json"])
+    assert res.exit_code == 0, res.output
+    return out
+
+
+def test_resume_refuses_options_that_differ_from_its_file(tmp_path):
+    out = _small_result(tmp_path)
+    for args, flag in ((["-c", "pid"], "--controller"), (["--method", "de"], "--method"),
+                       (["--engine", "firmware"], "--engine"), (["--bounds", "p1=1:2"], "--bounds")):
+        res = CliRunner().invoke(main, ["tune", "--resume", str(out), *args])
+        assert res.exit_code == 2, res.output
+        assert flag in res.output and "differ" in res.output
+    # the same settings again are no conflict
+    res = CliRunner().invoke(main, ["tune", "--resume", str(out), "-c", "smc-paper", "--engine", "reference",
+                                    "--iterations", "2", "--workers", "1", "--json"])
+    assert res.exit_code == 0, res.output
+    assert json.loads(res.output.splitlines()[-1])["settings"]["iterations"] == 2
+
+
+@pytest.mark.parametrize("text", ["not json\n", "[1, 2]", '{"controller": "smc-paper", "gains": {"p1": 1}}'])
+def test_resume_of_a_file_that_is_not_a_result_is_a_clear_error(tmp_path, text):
+    f = tmp_path / "regular.txt"
+    f.write_text(text)
+    res = CliRunner().invoke(main, ["tune", "--resume", str(f)])
+    assert res.exit_code == 1 and isinstance(res.exception, SystemExit), res.output
+    assert str(f) in res.output and "Traceback" not in res.output
+

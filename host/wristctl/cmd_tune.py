@@ -247,6 +247,8 @@ def tune(controller, method, particles, iterations, seed, start, bounds, traject
                 again += f" --out {shlex.quote(str(out_path))}"
             click.echo(f"\ninterrupted: {path} holds the swarm after generation {checkpoint['generation']} "
                        f"of {iterations}; carry on with:\n  {again}", err=True)
+        elif method == "de":
+            click.echo("\ninterrupted: differential evolution keeps no state to resume from; nothing written", err=True)
         else:
             click.echo("\ninterrupted before the first generation was done: nothing written", err=True)
         sys.exit(130)
