@@ -117,11 +117,13 @@ class Sweeper:
             self._pool = ProcessPoolExecutor(max_workers=self.workers, initializer=_ignore_sigint)
         n = max(1, math.ceil(len(jobs) / (self.workers * 4)))
         chunks = [(self.cfg, jobs[i:i + n]) for i in range(0, len(jobs), n)]
-        out = []
-        for part in self._pool.map(_run_chunk, chunks):
-            out.extend(part)
-            self.completed += len(part)
-        return out
+        # not pool.map: on Ctrl-C it cancels its futures, which Python 3.11's pool, once its workers are
+        # terminated (close(abort=True)), fails to mark broken with a traceback from its thread
+        futures = [self._pool.submit(_run_chunk, c) for c in chunks]
+        try:
+            return [r for f in futures for r in f.result()]
+        finally:
+            self.completed += sum(len(c[1]) for c, f in zip(chunks, futures) if f.done() and f.exception() is None)
 
     def close(self, abort: bool = False) -> None:
         """Shut the pool down; `abort` (an exception, Ctrl-C) stops the running jobs instead of waiting for them."""
@@ -129,7 +131,7 @@ class Sweeper:
             if abort:
                 # no public way to stop a ProcessPoolExecutor's busy workers before Python 3.14
                 procs = list((getattr(self._pool, "_processes", None) or {}).values())
-                self._pool.shutdown(wait=False, cancel_futures=True)
+                self._pool.shutdown(wait=False)
                 for proc in procs:
                     proc.terminate()
             self._pool.shutdown()
