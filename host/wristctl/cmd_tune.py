@@ -55,9 +55,10 @@ def _parse_bounds(items, names, defaults, controller):
                                      param_hint="--bounds") from None
         if not bounds[key][0] < bounds[key][1]:
             raise click.BadParameter(f"{item!r}: LO must be below HI", param_hint="--bounds")
-        spec = GAIN_SCHEMA[controller].get(key)
-        if spec and ((spec.lo is not None and bounds[key][0] < spec.lo) or (spec.hi is not None and bounds[key][1] > spec.hi)):
-            raise click.BadParameter(f"{item!r}: {controller} takes {key} in [{spec.lo:g}, {spec.hi:g}]",
+        spec = GAIN_SCHEMA[controller][key]  # what the controller accepts
+        allowed = (-math.inf if spec.lo is None else spec.lo, math.inf if spec.hi is None else spec.hi)
+        if bounds[key][0] < allowed[0] or bounds[key][1] > allowed[1]:
+            raise click.BadParameter(f"{item!r}: {controller} takes {key} in [{allowed[0]:g}, {allowed[1]:g}]",
                                      param_hint="--bounds")
     return bounds
 
