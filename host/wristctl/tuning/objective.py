@@ -25,9 +25,11 @@ def tuned_gains(controller: str) -> dict[str, tuple[float, float]]:
     if controller in TUNED:
         return dict(TUNED[controller])
     # a controller without a hand-made entry: every gain of its schema, 0 .. 5 x its default
+    # (within the schema's range: smc's lam stops at 127, what the firmware's format holds)
     out = {}
     for k, spec in GAIN_SCHEMA[controller].items():
         hi = 5 * spec.default if spec.default else 100.0
+        hi = min(hi, spec.hi) if spec.hi is not None else hi
         out[k] = (spec.lo if spec.lo is not None else 0.0, hi)
     return out
 
