@@ -106,3 +106,13 @@ def test_camera_calibrate_from_a_folder(tmp_path):
     cal = Calibration.load(out)
     assert cal.n_views == 9 and cal.rms_px < 0.5
     assert cal.fx == pytest.approx(700.0, rel=0.01)
+
+
+def test_outputs_go_into_new_folders_or_fail_in_one_line(tmp_path):
+    r = CliRunner().invoke(markers, ["-o", str(tmp_path / "new" / "sheet")])
+    assert r.exit_code == 0 and (tmp_path / "new" / "sheet.png").is_file(), r.output
+    r = CliRunner().invoke(track, ["-s", "sim", "-n", "2", "--record", str(tmp_path / "new2" / "a.csv")])
+    assert r.exit_code == 0 and (tmp_path / "new2" / "a.csv").is_file(), r.output
+    (tmp_path / "file").write_text("")
+    r = CliRunner().invoke(markers, ["-o", str(tmp_path / "file" / "sheet")])
+    assert r.exit_code == 1 and r.output.startswith("Error: --out") and "Traceback" not in r.output, r.output

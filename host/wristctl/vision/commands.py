@@ -9,6 +9,7 @@ from __future__ import annotations
 import csv
 import json
 import math
+import os
 import sys
 import time
 
@@ -78,7 +79,7 @@ def track(source, calibration_path, record, frames, fps, every, model_fit, as_js
     out = None
     writer = None
     if record:
-        out = open(record, "w", newline="", encoding="utf-8")
+        out = _open_output(record, "--record")
         writer = csv.writer(out)
         writer.writerow(CSV_COLUMNS)
     n = lost = 0
@@ -177,9 +178,22 @@ def calibrate_cmd(source, out, views, interval, min_views, max_rms):
         cal = calibrate(images, spec, min_views=min_views, max_rms_px=max_rms, source=str(source))
     except CalibrationError as exc:
         raise click.ClickException(f"calibration refused: {exc}") from None
-    cal.save(out)
+    try:
+        os.makedirs(os.path.dirname(os.path.abspath(out)), exist_ok=True)
+        cal.save(out)
+    except OSError as exc:
+        raise click.ClickException(f"--out {out}: {exc.strerror or exc}") from None
     click.echo(f"saved {out}: fx {cal.fx:.1f} px, fy {cal.fy:.1f} px, principal point ({cal.cx:.1f}, {cal.cy:.1f}) px, "
                f"RMS reprojection error {cal.rms_px:.3f} px over {cal.n_views} views")
+
+
+def _open_output(path: str, option: str):
+    """A text file to write, its folder made if missing; a clear error if it cannot be."""
+    try:
+        os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
+        return open(path, "w", newline="", encoding="utf-8")
+    except OSError as exc:
+        raise click.ClickException(f"{option} {path}: {exc.strerror or exc}") from None
 
 
 @click.command("markers", epilog="""\b
@@ -192,7 +206,11 @@ def markers(out):
     physical size, a 50 mm scale bar and the ChArUco calibration board."""
     from .sheet import write_sheet
 
-    png, pdf = write_sheet(out)
+    try:
+        os.makedirs(os.path.dirname(os.path.abspath(out)), exist_ok=True)
+        png, pdf = write_sheet(out)
+    except OSError as exc:
+        raise click.ClickException(f"--out {out}: {exc.strerror or exc}") from None
     click.echo(f"wrote {png} and {pdf}: print at 100 % and check the 50 mm scale bar")
 
 
