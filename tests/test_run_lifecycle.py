@@ -91,3 +91,22 @@ def test_a_killed_host_takes_its_virtual_device_with_it(tmp_path):
     finally:
         if host.poll() is None:
             host.kill()
+
+
+def test_one_program_at_a_time_on_a_port_but_estop_gets_through():
+    from wristctl.link.transport import PortBusy
+
+    with vdev.spawn() as v:
+        first = Client.open(v.port)
+        try:
+            with pytest.raises(PortBusy, match="in use by another program"):
+                Client.open(v.port)
+            r = CliRunner().invoke(run, ["--port", v.port, "--pose-socket", v.pose_socket, "--yes", "--no-save"])
+            assert r.exit_code == 1 and "in use by another program" in r.output, r.output
+            from wristctl.cmd_device import estop
+
+            r = CliRunner().invoke(estop, ["--port", v.port])
+            assert r.exit_code == 0 and "latched estop" in r.output, r.output
+            assert first.device_state()[0] == "fault"  # (the first client still talks to it)
+        finally:
+            first.close()

@@ -55,9 +55,11 @@ def _port_option(f):
 
 
 def _open(port, baud, force, config=None, **twin) -> Client:
+    from .pil import PilError  # (--port pil builds the AVR image and its twin first)
+
     try:
         return Client.open(port, baud=baud, config=config, force=force, **twin)
-    except (LinkError, HelloMismatch) as exc:
+    except (LinkError, HelloMismatch, PilError) as exc:
         raise click.ClickException(str(exc)) from None
 
 
@@ -858,7 +860,8 @@ Examples:
 @click.option("--clear", is_flag=True, help="instead: clear the latched faults (fault -> idle)")
 def estop(port, baud, force, clear):
     """Emergency stop: the device relaxes the tendons to pretension and disables the drivers."""
-    c = _open(port, baud, True if not clear else force)
+    # (not exclusive: an emergency stop must reach a device that a run holds)
+    c = _open(port, baud, True if not clear else force, exclusive=False)
     try:
         if clear:
             c.command("clear_fault", mask=0xFFFF)

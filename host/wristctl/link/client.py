@@ -120,8 +120,8 @@ class Client:
     # ---- opening ------------------------------------------------------------------------------
     @classmethod
     def open(cls, port: str, baud: int = DEFAULT_BAUD, config=None, force: bool = False, hello_timeout_s: float = 2.0,
-             **twin_options: Any) -> "Client":
-        t = open_transport(port, baud, **twin_options)
+             exclusive: bool = True, **twin_options: Any) -> "Client":
+        t = open_transport(port, baud, exclusive=exclusive, **twin_options)
         c = cls(t)
         try:
             c.hello(config=config, force=force, timeout_s=hello_timeout_s)

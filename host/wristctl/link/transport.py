@@ -67,14 +67,23 @@ def start_twin(kind: str, **options: Any) -> Twin:
     raise LinkError(f"unknown twin {kind!r}")
 
 
+class PortBusy(LinkError):
+    """Another program holds the port."""
+
+
 class Transport:
     """A pyserial port (any URL) with reopen; read() returns whatever arrived (b"" on timeout)."""
 
-    def __init__(self, url: str, baud: int = DEFAULT_BAUD, twin: Twin | None = None, read_timeout: float = 0.005):
+    def __init__(self, url: str, baud: int = DEFAULT_BAUD, twin: Twin | None = None, read_timeout: float = 0.005,
+                 exclusive: bool = True):
         self.url = url
         self.baud = baud
         self.twin = twin
         self.read_timeout = read_timeout
+        # A second program on a port reads the bytes the first expects (a run then fails with a
+        # fault that never happened): a port is locked (flock) unless a caller, estop, must
+        # reach the device while another holds it.
+        self.exclusive = exclusive
         self._ser = None
 
     @property
@@ -85,8 +94,11 @@ class Transport:
         serial = _serial()
         try:
             self._ser = serial.serial_for_url(self.url, baudrate=self.baud, timeout=self.read_timeout,
-                                              write_timeout=1.0, exclusive=None)
+                                              write_timeout=1.0, exclusive=self.exclusive or None)
         except (serial.SerialException, OSError, ValueError) as exc:
+            if "exclusively lock" in str(exc):
+                raise PortBusy(f"{self.url} is in use by another program (another wristctl run?): one program at a "
+                               "time talks to a device; `wristctl estop` still reaches it") from None
             raise LinkError(f"cannot open {self.url}: {exc}") from None
         try:
             self._ser.reset_input_buffer()
@@ -127,7 +139,7 @@ class Transport:
             raise LinkError(f"{self.url} is closed")
         try:
             s.write(data)
-        except (serial.SerialException, OSError, AttributeError) as exc:
+        except (serial.SerialException, OSError, TypeError, AttributeError) as exc:  # (TypeError: closed meanwhile)
             raise LinkError(f"{self.url} disappeared: {exc}") from None
 
     def close_port(self) -> None:
@@ -145,14 +157,14 @@ class Transport:
             self.twin = None
 
 
-def open_transport(spec: str, baud: int = DEFAULT_BAUD, **twin_options: Any) -> Transport:
+def open_transport(spec: str, baud: int = DEFAULT_BAUD, exclusive: bool = True, **twin_options: Any) -> Transport:
     """Open a port by name or URL; `sim` / `pil` start the twin first (twin_options: speed, observer)."""
     twin = None
     url = spec
     if spec in ("sim", "pil"):
         twin = start_twin(spec, **twin_options)
         url = twin.port
-    t = Transport(url, baud, twin)
+    t = Transport(url, baud, twin, exclusive=exclusive)
     try:
         t.open()
     except Exception:
