@@ -116,3 +116,8 @@ def test_outputs_go_into_new_folders_or_fail_in_one_line(tmp_path):
     (tmp_path / "file").write_text("")
     r = CliRunner().invoke(markers, ["-o", str(tmp_path / "file" / "sheet")])
     assert r.exit_code == 1 and r.output.startswith("Error: --out") and "Traceback" not in r.output, r.output
+
+
+def test_calibrate_refuses_the_sim_source_that_never_shows_the_board(tmp_path):
+    r = CliRunner().invoke(camera, ["calibrate", "-s", "sim", "-o", str(tmp_path / "c.json")])
+    assert r.exit_code == 1 and "not the ChArUco board" in r.output and not (tmp_path / "c.json").exists(), r.output

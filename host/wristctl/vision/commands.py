@@ -149,7 +149,9 @@ The board is on the sheet from 'wristctl markers'.
 @click.option("--interval", type=float, default=1.0, show_default=True, help="Live/video: seconds between collected views.")
 @click.option("--min-views", type=int, default=8, show_default=True, help="Refuse with fewer usable views.")
 @click.option("--max-rms", type=float, default=1.0, show_default=True, help="Refuse above this RMS reprojection error (px).")
-def calibrate_cmd(source, out, views, interval, min_views, max_rms):
+@click.option("--timeout", "timeout_s", type=click.FloatRange(min=1.0), default=300.0, show_default=True,
+              help="Live/video: give up after this many seconds without enough board views.")
+def calibrate_cmd(source, out, views, interval, min_views, max_rms, timeout_s):
     """Compute intrinsics and distortion from ChArUco board views and save them with their
     RMS reprojection error; a bad calibration is refused and nothing is written."""
     from .calibration import CalibrationError, calibrate, detect_board
@@ -157,6 +159,9 @@ def calibrate_cmd(source, out, views, interval, min_views, max_rms):
     from .sources import ImageFolderSource, SourceError, open_source
 
     spec = CharucoSpec()
+    if source == "sim":  # (its frames show the wrist's two markers, never the board)
+        raise click.ClickException("the sim source renders the wrist's markers, not the ChArUco board: calibrate from "
+                                   "a folder of board photos, a video or a live camera")
     try:
         src = open_source(source)
     except SourceError as exc:
@@ -164,9 +169,18 @@ def calibrate_cmd(source, out, views, interval, min_views, max_rms):
     images = []
     timed = not isinstance(src, ImageFolderSource)  # live or video: one view per --interval, board visible
     last = -math.inf
+    t0 = time.monotonic()
+    said = t0
     with src:
         for frame in src:
             if timed:
+                now = time.monotonic()
+                if now - t0 > timeout_s:
+                    raise click.ClickException(f"{len(images)} of {views} board views in {timeout_s:g} s: is the board "
+                                               "(wristctl markers) in view and lit? (--timeout to wait longer)")
+                if now - said > 5.0:
+                    said = now
+                    click.echo(f"waiting for the ChArUco board: {len(images)} of {views} views so far", err=True)
                 if frame.capture_time - last < interval or detect_board(frame.image, spec) is None:
                     continue
                 last = frame.capture_time
