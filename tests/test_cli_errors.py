@@ -23,6 +23,8 @@ from wristctl.cli import main
     (["run", "--port", "sim", "--name", "/tmp/abs"], "is not a folder name"),
     (["run", "--port", "sim", "--camera", "sim", "--calibration", "cam.json"], "--calibration is for a real camera"),
     (["run", "--port", "sim", "--home-tolerance", "-1"], "0.1<=x<=45.0"),
+    (["sim", "--payload", "nan"], "must be a finite number >= 0"),
+    (["sim", "--stiffness-scale", "1e6"], "the plant cannot be simulated with these settings"),
 ])
 def test_bad_input_is_one_line(tmp_path, args, message):
     r = CliRunner().invoke(main, [*args, *(["--no-save"] if args[0] == "sim" and "--name" not in args else [])])
@@ -46,3 +48,14 @@ def test_hello_reports_a_config_mismatch_rather_than_refusing(tmp_path):
     r = CliRunner().invoke(main, ["hello", "--port", "sim", "--config", str(other), "--json"])
     info = json.loads(r.output.strip().splitlines()[-1])
     assert r.exit_code == 0 and info["config_matches"] is False and info["problems"]
+
+
+@pytest.mark.parametrize("args", [
+    ["sim", "--out", "{f}/sub"],
+    ["firmware", "tables", "--out", "{f}/t.h"],
+    ["tune", "--particles", "2", "--iterations", "1", "--out", "{f}/x.json"],
+])
+def test_an_output_under_a_file_is_one_line(tmp_path, args):
+    (tmp_path / "file").write_text("")
+    r = CliRunner().invoke(main, [a.format(f=tmp_path / "file") for a in args])
+    assert r.exit_code == 1 and r.output.startswith("Error: --out") and "Traceback" not in r.output, r.output

@@ -184,10 +184,16 @@ def sim(trajectory, controller, engine, camera, camera_rate, latency_ms, noise_d
             if explicit and file_controller != controller:
                 raise click.UsageError(f"the gains file is for {file_controller}, not {controller}")
             controller = file_controller
+        if not (math.isfinite(stiffness_scale) and stiffness_scale > 0):
+            raise click.BadParameter(f"{stiffness_scale} must be a finite number > 0", param_hint="--stiffness-scale")
+        if not (math.isfinite(payload_kg) and payload_kg >= 0):
+            raise click.BadParameter(f"{payload_kg} must be a finite number >= 0 (kg)", param_hint="--payload")
         opts = PlantOptions(stiffness_scale=stiffness_scale, payload_kg=payload_kg)
         result = simulate(cfg, trajectory, controller, engine, g, opts, duration, camera_arg, timing)
     except (ConfigError, TrajectoryError, ValueError, RuntimeError) as exc:
         raise click.ClickException(str(exc)) from None
+    except FloatingPointError as exc:  # (e.g. springs a million times stiffer: the integrator's step is too long)
+        raise click.ClickException(f"{exc}: the plant cannot be simulated with these settings") from None
     m = metrics_mod.compute(result.t, result.theta, result.ref, result.u)
     camera_meta = camera if isinstance(camera_arg, str) else {"name": camera, **{k: v for k, v in vars(camera_arg).items()}}
     meta = {"trajectory": trajectory, "controller": controller, "engine": engine, "camera": camera_meta, "timing": timing,
@@ -198,8 +204,11 @@ def sim(trajectory, controller, engine, camera, camera_rate, latency_ms, noise_d
         click.echo(f"wristctl sim: warning: {status}", err=True)
     folder = None
     if not no_save:
-        folder = save_run(result, cfg, out_root, name or default_run_name(f"{trajectory.split(':')[0]}-{controller}"), meta, m,
-                          status)
+        try:
+            folder = save_run(result, cfg, out_root, name or default_run_name(f"{trajectory.split(':')[0]}-{controller}"),
+                              meta, m, status)
+        except OSError as exc:
+            raise click.ClickException(f"--out {out_root}: cannot write the run folder ({exc.strerror or exc})") from None
     if as_json:
         out = {**m, "status": status, **{k: v for k, v in meta.items() if k != "info"}, "config_hash": cfg.hash,
                "run_folder": str(folder) if folder else None}

@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import shlex
 import sys
 import time
@@ -178,6 +179,13 @@ def tune(controller, method, particles, iterations, seed, start, bounds, traject
     scenarios = [Scenario(t, PlantOptions(stiffness_scale=k, payload_kg=p), camera)
                  for t in trajectories for k in stiffness for p in payloads]
     out_path = out_path or resume_path or Path(f"tune-{controller}.json")
+    try:  # (before the first generation: its work is not lost to a folder that cannot be written)
+        out_path.parent.mkdir(parents=True, exist_ok=True)
+        with open(out_path.with_name(out_path.name + ".probe"), "w"):
+            pass
+        os.remove(out_path.with_name(out_path.name + ".probe"))
+    except OSError as exc:
+        raise click.ClickException(f"--out {out_path}: cannot write there ({exc.strerror or exc})") from None
     settings = {"trajectories": trajectories, "stiffness_scales": stiffness, "payloads_kg": payloads,
                 "camera": camera, "chatter_weight": chatter_weight, "engine": engine,
                 "bounds": [list(bnd[n]) for n in names], "particles": particles, "iterations": iterations,

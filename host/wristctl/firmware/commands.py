@@ -45,8 +45,11 @@ def tables_cmd(config_path: str | None, out_path: Path | None, check: bool) -> N
             raise click.ClickException(f"{out} does not match config {cfg.name} (hash {cfg.hash}): regenerate it")
         click.echo(f"{out}: up to date with {cfg.name} (hash {cfg.hash})")
         return
-    out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(text, encoding="utf-8")
+    try:
+        out.parent.mkdir(parents=True, exist_ok=True)
+        out.write_text(text, encoding="utf-8")
+    except OSError as exc:
+        raise click.ClickException(f"--out {out}: {exc.strerror or exc}") from None
     click.echo(f"wrote {out} from {cfg.name} (hash {cfg.hash})")
 
 
