@@ -110,5 +110,12 @@ def test_microsteps_the_formats_cannot_hold_name_the_settings_they_can(microstep
     if fits:
         fwt.derive(cfg)
         return
-    with pytest.raises(ConfigError, match=rf"microsteps = {microsteps}, .* holds the DM542 settings 10, 16, 20, 25, 32, 40 microsteps"):
+    with pytest.raises(ConfigError, match=rf"comes from .*\[actuation\].*microsteps.*microsteps = {microsteps} now; .* "
+                                          r"holds the DM542 settings 10, 16, 20, 25, 32, 40\)"):
+        fwt.derive(cfg)
+
+
+def test_a_config_value_the_formats_cannot_hold_names_its_config_keys():
+    cfg = load_config().with_overrides(dynamics={"stiffness_n_per_rad": 2.0})  # 3.3 x the default springs
+    with pytest.raises(ConfigError, match=r"est_kdt_m .* comes from \[dynamics\] stiffness_n_per_rad / \[dynamics\] effective_inertia_kg"):
         fwt.derive(cfg)

@@ -103,6 +103,29 @@ PARAMS: list[tuple[str, str, int, str]] = [
 PARAM_NAMES = [p[0] for p in PARAMS]
 
 
+# Where each firmware parameter comes from in the config (for the message when one does not fit).
+_M = "[dynamics] effective_inertia_kg"
+_ACT = "[actuation] microsteps, spool_radius_m, steps_per_rev"
+_SOURCES = {
+    "est_dt_m": _M, "est_cdt_m": f"[dynamics] damping_n_s_per_rad / {_M}",
+    "est_kdt_m": f"[dynamics] stiffness_n_per_rad / {_M}",
+    "est_l1": "the camera rate (the observer's gains)", "est_l2": "the camera rate (the observer's gains)",
+    "est_l3": "the camera rate (the observer's gains)",
+    "force_max": "[limits] force_max_n", "angle_max": "[limits] angle_max_deg",
+    "sp_p1": "[controller.smc-paper] p1", "sp_p2": "[controller.smc-paper] p2",
+    "sp_a": f"[controller.smc-paper] p1 / p2 times {_M}", "sp_b": f"[controller.smc-paper] p3 / p2 times {_M}",
+    "s_lam": "[controller.smc] lam", "s_ki": "[controller.smc] ki", "s_inv_phi": "[controller.smc] phi",
+    "s_k": "[dynamics] stiffness_n_per_rad", "s_c": "[dynamics] damping_n_s_per_rad", "s_m": _M,
+    "s_mlam": f"[controller.smc] lam times {_M}", "s_mki": f"[controller.smc] ki times {_M}",
+    "s_meta": f"[controller.smc] eta times {_M}", "s_z_max": f"[limits] force_max_n / ([controller.smc] ki times {_M})",
+    "pid_kp": "[controller.pid] kp", "pid_ki": "[controller.pid] ki", "pid_kd": "[controller.pid] kd",
+    "pid_alpha": "[controller.pid] derivative_filter_s",
+    "act_pre": "[actuation] pretension_n", "act_tmin": "[actuation] min_tension_n", "act_tmax": "[limits] tension_max_n",
+    "act_steps_per_n": f"{_ACT} / [actuation] tendon_stiffness_n_per_m", "act_steps_per_m": _ACT,
+    "act_cos_per_step": f"[actuation] tendon_stiffness_n_per_m / ({_ACT})",
+    "act_vmax": f"[limits] tendon_speed_max_m_s times {_ACT}", "act_amax": f"[limits] tendon_accel_max_m_s2 times {_ACT}",
+}
+
 # The parameters that scale with microsteps per metre of tendon (the actuation's), and the
 # DM542's microstep settings (its SW5-SW8 table: 400 .. 25600 pulses a revolution of 200 steps).
 _PER_STEP = ("act_steps_per_n", "act_steps_per_m", "act_cos_per_step", "act_vmax", "act_amax")
@@ -295,13 +318,12 @@ def derive(
         try:
             raw[name] = _fit(name, kind, frac, v[name])
         except ConfigError as exc:
-            if name not in _PER_STEP:
-                raise
-            fits = [n for n in DM542_MICROSTEPS if _per_step_fits(v, spm * n / a.microsteps)]
-            raise ConfigError(f"{exc}: it comes from [actuation] microsteps = {a.microsteps}, spool_radius_m = "
-                              f"{a.spool_radius_m:g} and steps_per_rev = {a.steps_per_rev} (with the tendon and "
-                              "speed limits); with this spool the firmware holds the DM542 settings "
-                              f"{', '.join(map(str, fits)) or 'none'} microsteps") from None
+            where = f"{exc}: it comes from {_SOURCES.get(name, 'the config')}"
+            if name in _PER_STEP:
+                fits = [n for n in DM542_MICROSTEPS if _per_step_fits(v, spm * n / a.microsteps)]
+                where += (f" (microsteps = {a.microsteps} now; with the other values as they are the firmware "
+                          f"holds the DM542 settings {', '.join(map(str, fits)) or 'none'})")
+            raise ConfigError(where) from None
     return FirmwareData(
         cfg_name=cfg.name,
         cfg_hash=cfg.hash,
