@@ -17,13 +17,15 @@ from wristctl.cli import main
     (["sim", "-c", "smc-paper", "--gains", "p1=-5"], "gain p1 = -5.0 of controller smc-paper is out of range"),
     (["sim", "-t", "ramp:ramp_s=0"], "ramp_s = 0 must be > 0"),
     (["sim", "-t", "ulnar-30:amp_deg=inf"], "not a finite number"),
-    (["run", "--port", "sim", "--speed", "0"], "0.01<=x<=100"),
+    (["run", "--port", "sim", "--speed", "0"], "0.01<=x<=5.0"),
     (["hello", "--port", "sim", "--config", "/nonexistent.toml"], "not found"),
     (["sim", "--name", "../elsewhere"], "is not a folder name"),
     (["run", "--port", "sim", "--name", "/tmp/abs"], "is not a folder name"),
     (["run", "--port", "sim", "--camera", "sim", "--calibration", "cam.json"], "--calibration is for a real camera"),
     (["run", "--port", "sim", "--home-tolerance", "-1"], "0.1<=x<=45.0"),
-    (["sim", "--payload", "nan"], "must be a finite number >= 0"),
+    (["sim", "--payload", "nan"], "is not a finite number"),
+    (["run", "--port", "sim", "--speed", "nan"], "is not a finite number"),
+    (["vdev", "--duration", "nan"], "is not a finite number"),
     (["sim", "--stiffness-scale", "1e6"], "the plant cannot be simulated with these settings"),
 ])
 def test_bad_input_is_one_line(tmp_path, args, message):
@@ -59,3 +61,20 @@ def test_an_output_under_a_file_is_one_line(tmp_path, args):
     (tmp_path / "file").write_text("")
     r = CliRunner().invoke(main, [a.format(f=tmp_path / "file") for a in args])
     assert r.exit_code == 1 and r.output.startswith("Error: --out") and "Traceback" not in r.output, r.output
+
+
+def test_params_set_checks_every_value_before_it_sends_one():
+    r = CliRunner().invoke(main, ["params", "set", "--port", "sim", "smc.lam=25", "smc.ki=abc"])
+    assert r.exit_code == 2 and "smc.ki = 'abc': not a number" in r.output and "smc.lam = 25" not in r.output, r.output
+    r = CliRunner().invoke(main, ["params", "set", "--port", "sim", "smc.lam=25", "smc.nope=1"])
+    assert r.exit_code == 2 and "smc.lam = 25" not in r.output, r.output
+
+
+def test_compare_refuses_a_config_the_firmware_cannot_hold_before_running(tmp_path):
+    from wristctl.config import load_config
+
+    stiff = tmp_path / "stiff.toml"
+    stiff.write_text(open(load_config().source).read().replace("stiffness_n_per_rad = 0.615", "stiffness_n_per_rad = 6.15", 1))
+    assert "6.15" in stiff.read_text()
+    r = CliRunner().invoke(main, ["compare", "-b", "ulnar-30", "-c", "smc", "--condition", "nominal", "--config", str(stiff)])
+    assert r.exit_code == 1 and "est_kdt_m" in r.output and "stiffness_n_per_rad" in r.output, r.output

@@ -12,7 +12,7 @@ from pathlib import Path
 import click
 import numpy as np
 
-from .config import ConfigError, load_config
+from .config import HOST_ONLY_CONTROLLERS, ConfigError, load_config
 from .metrics import PAPER_TABLE_2
 from .runs import _jsonable
 from .sim.plant import PlantOptions
@@ -162,6 +162,15 @@ def compare(controllers, benchmarks, conditions, engine, mc, seed, gain_files, c
     for f in gain_files:
         c, g = _read_gains(f, cfg)
         gains[c] = g
+    if engine == "firmware":  # the firmware's numbers for this config: a config it cannot hold fails here, not per run
+        from .firmware.tables import derive
+
+        for c in controllers:
+            if c not in HOST_ONLY_CONTROLLERS:
+                try:
+                    derive(cfg, c, gains.get(c) or None)
+                except (ConfigError, ValueError) as exc:
+                    raise click.ClickException(f"{c} in the firmware engine: {exc}") from None
     if chart_path:
         try:
             chart_path.parent.mkdir(parents=True, exist_ok=True)

@@ -17,6 +17,7 @@ from pathlib import Path
 import click
 import numpy as np
 
+from .cli_types import FiniteRange
 from .config import ConfigError, load_config
 from .link import messages
 from .link.client import Client, DeviceError, HelloMismatch, fault_names
@@ -501,14 +502,15 @@ def confirm_arm(port: str, traj_name: str, traj, yes: bool, stream_in=None) -> N
 @click.option("--calibration", "calibration_path", default=None, type=click.Path(dir_okay=False),
               help="camera calibration (wristctl camera calibrate): required with a real camera")
 @click.option("--config", "config_path", default=None, help="wrist config TOML (default: the shipped prisma-wrist)")
-@click.option("--speed", default=1.0, show_default=True, type=click.FloatRange(0.01, 100.0),
-              help="--port sim: simulated seconds per wall second (0.01 .. 100)")
+@click.option("--speed", default=1.0, show_default=True, type=FiniteRange(0.01, 5.0),
+              help="--port sim: simulated seconds per wall second (0.01 .. 5; faster, the host cannot keep the camera "
+                   "feedback inside the firmware's watchdog)")
 @click.option("--pose-socket", default=None, help="pose side channel of a virtual device started elsewhere (wristctl vdev --json)")
 @click.option("--duration", default=None, type=float, help="override the trajectory's duration (s)")
 @click.option("--telemetry-divider", default=None, type=click.IntRange(1, 255),
               help="telemetry (and the recorded time series) every N ticks; default 1 (1 kHz) on the virtual device, "
                    "2 (500 Hz) on the ATmega2560 or its PIL twin")
-@click.option("--home-tolerance", "home_tol_deg", default=5.0, show_default=True, type=click.FloatRange(0.1, 45.0),
+@click.option("--home-tolerance", "home_tol_deg", default=5.0, show_default=True, type=FiniteRange(0.1, 45.0),
               help="camera feeds: the rest pose must read within this many deg before and after pretension")
 @click.option("--yes", "-y", is_flag=True, help="arm without asking (a real device asks for confirmation on a terminal)")
 @click.option("--confirm", "force_confirm", is_flag=True, help="ask for confirmation even on a simulated twin")
@@ -652,6 +654,11 @@ def run(port, baud, force, trajectory, controller, camera, calibration_path, con
                     safe = bring_to_safe_state(client)
                 except (LinkError, DeviceError) as exc:
                     safe = {"state": "unknown", "confirmed": False, "error": str(exc)}
+                if safe.get("confirmed"):  # the run's telemetry rate back as it was (a later save would keep it)
+                    try:
+                        client.set_param("telemetry.divider", dev_params["telemetry.divider"])
+                    except (LinkError, DeviceError):
+                        pass
         if failure or not safe.get("confirmed"):
             if safe.get("confirmed"):
                 log(f"safe state: the device reports {safe['state']} ({safe['how']})")
@@ -700,7 +707,7 @@ def run(port, baud, force, trajectory, controller, camera, calibration_path, con
         click.echo(f"wristctl run: {trajectory}, controller {controller}, port {port}, camera {camera}, config {cfg.name} ({cfg.hash[:8]})"
                    + ("" if status == "ok" else f"  [{status}; metrics from the {info['samples']} samples recorded, "
                                                 f"{info['recorded_s']:.2f} s]"))
-        click.echo(format_table(m, paper_reference(trajectory, duration)))
+        click.echo(format_table(m, paper_reference(trajectory, duration) if status == "ok" else {}))
         click.echo(f"link: {link['telemetry']} telemetry frames, {link['mcu_frames_lost']} lost, {link['retransmits']} retransmits"
                    + (f"; camera: {cam.sent} frames sent, {cam.lost} lost" if cam.kind in ("sim", "camera") else ""))
         if folder:
@@ -806,17 +813,30 @@ def params_set(port, baud, force, assignments):
     """Set parameters in RAM: NAME=VALUE ... (wristctl params save writes them to EEPROM)."""
     from .link import params as P
 
+    # every value checked before any is sent (names, numbers, ranges): all or none of them
+    todo = []
+    for a in assignments:
+        k, eq, v = a.partition("=")
+        k = k.strip()
+        if not eq:
+            raise click.BadParameter(f"{a!r} is not NAME=VALUE")
+        try:
+            x = float(v)
+            P.param(k).to_raw(x)
+        except ValueError as exc:  # (ParamError is one)
+            raise click.BadParameter(str(exc) if isinstance(exc, P.ParamError) else f"{k} = {v!r}: not a number") from None
+        todo.append((k, x))
     c = _open(port, baud, force)
+    done = []
     try:
-        for a in assignments:
-            k, eq, v = a.partition("=")
-            if not eq:
-                raise click.BadParameter(f"{a!r} is not NAME=VALUE")
-            c.set_param(k.strip(), float(v))
-            click.echo(f"{k.strip()} = {c.get_param(k.strip()):g}")
+        for k, x in todo:
+            c.set_param(k, x)
+            done.append(k)
+            click.echo(f"{k} = {c.get_param(k):g}")
         _throwaway_note(c)
     except (P.ParamError, DeviceError, ValueError) as exc:
-        raise click.ClickException(str(exc)) from None
+        applied = f" ({', '.join(done)} set before it)" if done else " (none set)"
+        raise click.ClickException(f"{exc}{applied}") from None
     finally:
         c.close()
 

@@ -10,6 +10,7 @@ import click
 import numpy as np
 
 from . import metrics as metrics_mod
+from .cli_types import FiniteRange
 from .config import HOST_ONLY_CONTROLLERS, ConfigError, WristConfig, load_config
 from .runs import RunRecorder, check_run_name, default_run_name, unique_folder
 from .sim.engine import RunResult, run_reference
@@ -155,9 +156,9 @@ Examples:
                    "timing (it plans its step windows 2 ticks ahead), as its twins wristctl vdev and --port pil")
 @click.option("--config", "config_path", default=None, help="wrist config TOML (default: the shipped prisma-wrist)")
 @click.option("--gains", multiple=True, help="override gains: NAME=VALUE[,NAME=VALUE] or a tune result .json")
-@click.option("--stiffness-scale", default=1.0, show_default=True, type=float,
+@click.option("--stiffness-scale", default=1.0, show_default=True, type=FiniteRange(min=0, min_open=True),
               help="multiply the springs' stiffness in the plant only (the controller is not told)")
-@click.option("--payload", "payload_kg", default=0.0, show_default=True, type=float, help="tip payload (kg)")
+@click.option("--payload", "payload_kg", default=0.0, show_default=True, type=FiniteRange(min=0), help="tip payload (kg)")
 @click.option("--duration", default=None, type=float, help="override the trajectory's duration (s)")
 @click.option("--out", "out_root", default="runs", show_default=True, type=click.Path(file_okay=False, path_type=Path),
               help="folder that receives the run folder")
@@ -184,10 +185,6 @@ def sim(trajectory, controller, engine, camera, camera_rate, latency_ms, noise_d
             if explicit and file_controller != controller:
                 raise click.UsageError(f"the gains file is for {file_controller}, not {controller}")
             controller = file_controller
-        if not (math.isfinite(stiffness_scale) and stiffness_scale > 0):
-            raise click.BadParameter(f"{stiffness_scale} must be a finite number > 0", param_hint="--stiffness-scale")
-        if not (math.isfinite(payload_kg) and payload_kg >= 0):
-            raise click.BadParameter(f"{payload_kg} must be a finite number >= 0 (kg)", param_hint="--payload")
         opts = PlantOptions(stiffness_scale=stiffness_scale, payload_kg=payload_kg)
         result = simulate(cfg, trajectory, controller, engine, g, opts, duration, camera_arg, timing)
     except (ConfigError, TrajectoryError, ValueError, RuntimeError) as exc:

@@ -13,6 +13,7 @@ import click
 import numpy as np
 from click.core import ParameterSource
 
+from .cli_types import FiniteRange
 from .config import GAIN_SCHEMA, ConfigError, load_config
 from .runs import write_json
 from .sim.plant import PlantOptions
@@ -30,16 +31,6 @@ Examples:
   wristctl tune --method de --seed 3
   wristctl sim --gains tune-smc-paper.json                      # use the result
 """
-
-
-class _Finite(click.FloatRange):
-    """A float range that refuses nan and inf."""
-
-    def convert(self, value, param, ctx):
-        rv = super().convert(value, param, ctx)
-        if not math.isfinite(rv):
-            self.fail(f"{value!r} is not a finite number", param, ctx)
-        return rv
 
 
 def _parse_bounds(items, names, defaults, controller):
@@ -126,11 +117,11 @@ def _parse_start(text, names):
 @click.option("--start", default=None, help="start gains, e.g. 1,1,1 or p1=1,p2=1,p3=1 (one particle starts there)")
 @click.option("--bounds", multiple=True, help="NAME=LO:HI, per gain (defaults are printed)")
 @click.option("--trajectory", "-t", "trajectories", multiple=True, help="trajectory to tune on (repeat for several)")
-@click.option("--stiffness-scale", "stiffness", multiple=True, type=_Finite(min=0, min_open=True),
+@click.option("--stiffness-scale", "stiffness", multiple=True, type=FiniteRange(min=0, min_open=True),
               help="plant variation (repeat for several)")
-@click.option("--payload", "payloads", multiple=True, type=_Finite(min=0), help="tip payload variation in kg (repeat)")
+@click.option("--payload", "payloads", multiple=True, type=FiniteRange(min=0), help="tip payload variation in kg (repeat)")
 @click.option("--camera", default="ideal", show_default=True, type=click.Choice(["ideal", "realistic"]))
-@click.option("--chatter-weight", default=1e-3, show_default=True, type=_Finite(min=0),
+@click.option("--chatter-weight", default=1e-3, show_default=True, type=FiniteRange(min=0),
               help="cost = mean(RMSE + weight * chattering) over the scenarios")
 @click.option("--engine", default="firmware", show_default=True, type=click.Choice(["firmware", "reference"]))
 @click.option("--config", "config_path", default=None, help="wrist config TOML")

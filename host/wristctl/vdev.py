@@ -428,11 +428,13 @@ def run_vdev(speed: float, observer: str, as_json: bool, duration: float | None 
 def _click_command():
     import click
 
+    from .cli_types import FiniteRange
+
     @click.command("vdev")
     @click.option("--speed", default=1.0, show_default=True, type=float, help="simulated seconds per wall second")
     @click.option("--observer", default="realistic", show_default=True, type=click.Choice(OBSERVERS),
                   help="estimator gains of the firmware build: for a 60 Hz camera (realistic) or a 1 kHz ideal one")
-    @click.option("--duration", default=None, type=float, help="stop after this many simulated seconds")
+    @click.option("--duration", default=None, type=FiniteRange(min=0.001, max=1e7), help="stop after this many simulated seconds")
     @click.option("--json", "as_json", is_flag=True, help="print one JSON line with the port and the side channel")
     @click.option("--exit-with-stdin", is_flag=True,
                   help="stop when standard input closes (how `--port sim` ties the device to the command that started it)")

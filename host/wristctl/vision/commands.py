@@ -15,6 +15,8 @@ import time
 
 import click
 
+from ..cli_types import FiniteRange
+
 CSV_COLUMNS = [
     "capture_time_s", "ok", "theta_ulnar_rad", "theta_flexion_rad", "reason",
     "base_reprojection_px", "tip_reprojection_px", "fit_rms_px", "base_size_px", "tip_size_px",
@@ -53,8 +55,8 @@ Examples:
               help="Camera calibration JSON from 'wristctl camera calibrate' (default: the sim camera's).")
 @click.option("--record", type=click.Path(dir_okay=False), help="Save every frame's result as CSV (angles in rad).")
 @click.option("--frames", "-n", type=click.IntRange(min=1), default=None, help="Stop after N frames (default: 300 for sim, else until the source ends or Ctrl-C).")
-@click.option("--fps", type=click.FloatRange(min=0.1, max=1000.0), default=30.0, show_default=True, help="Frame rate that timestamps sim and image-folder frames.")
-@click.option("--every", type=int, default=10, show_default=True, help="Print one line every N frames.")
+@click.option("--fps", type=FiniteRange(min=0.1, max=1000.0), default=30.0, show_default=True, help="Frame rate that timestamps sim and image-folder frames.")
+@click.option("--every", type=click.IntRange(min=1), default=10, show_default=True, help="Print one line every N frames.")
 @click.option("--model-fit/--no-model-fit", default=False, show_default=True,
               help="Refine the angles jointly over both markers through the constant-curvature kinematics.")
 @click.option("--json", "as_json", is_flag=True, help="Print only a JSON summary at the end.")
@@ -149,7 +151,7 @@ The board is on the sheet from 'wristctl markers'.
 @click.option("--interval", type=float, default=1.0, show_default=True, help="Live/video: seconds between collected views.")
 @click.option("--min-views", type=int, default=8, show_default=True, help="Refuse with fewer usable views.")
 @click.option("--max-rms", type=float, default=1.0, show_default=True, help="Refuse above this RMS reprojection error (px).")
-@click.option("--timeout", "timeout_s", type=click.FloatRange(min=1.0), default=300.0, show_default=True,
+@click.option("--timeout", "timeout_s", type=FiniteRange(min=1.0), default=300.0, show_default=True,
               help="Live/video: give up after this many seconds without enough board views.")
 def calibrate_cmd(source, out, views, interval, min_views, max_rms, timeout_s):
     """Compute intrinsics and distortion from ChArUco board views and save them with their
