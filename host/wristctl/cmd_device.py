@@ -558,6 +558,12 @@ def run(port, baud, force, trajectory, controller, camera, calibration_path, con
         gains, gain_notes = gains_run(controller, cfg.gains_for(controller), dev_params)
         for note in gain_notes:
             log(f"gains: {note}; the run records the device's")
+        if hello_info.get("problems"):  # (--force: it runs, but on the firmware's config, not this one)
+            log(f"warning: {'; '.join(hello_info['problems'])}: the device runs its own tables, not {cfg.name}'s")
+        peak = traj.max_abs_angle()
+        if peak > cfg.limits.angle_max_rad - math.radians(2.0):
+            log(f"warning: {trajectory} reaches {math.degrees(peak):.1f} deg, within 2 deg of the "
+                f"+-{cfg.limits.angle_max_deg:g} deg limit: a tracking error past it faults the device (angle_limit)")
         if telemetry_divider is None:
             telemetry_divider = telemetry_divider_for(hello_info)
         if twin is None or force_confirm:
@@ -884,8 +890,9 @@ def estop(port, baud, force, clear):
     c = _open(port, baud, True if not clear else force, exclusive=False)
     try:
         if clear:
+            was = (c.hello_info or {}).get("state")
             c.command("clear_fault", mask=0xFFFF)
-            click.echo("faults cleared")
+            click.echo("faults cleared" if was == "fault" else f"no fault was latched (state {was})")
         else:
             c.command("estop")
             click.echo("estop: the device latched estop (clear with wristctl estop --clear)")
