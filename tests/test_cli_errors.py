@@ -78,3 +78,11 @@ def test_compare_refuses_a_config_the_firmware_cannot_hold_before_running(tmp_pa
     assert "6.15" in stiff.read_text()
     r = CliRunner().invoke(main, ["compare", "-b", "ulnar-30", "-c", "smc", "--condition", "nominal", "--config", str(stiff)])
     assert r.exit_code == 1 and "est_kdt_m" in r.output and "stiffness_n_per_rad" in r.output, r.output
+
+
+def test_tune_start_outside_the_bounds_and_zero_workers_are_refused():
+    r = CliRunner().invoke(main, ["tune", "-c", "smc", "--start", "lam=500,ki=1,eta=1,phi=1"])
+    assert r.exit_code == 2 and "lam = 500 not in [0, 127]" in r.output, r.output
+    for cmd in (["tune"], ["compare"]):
+        r = CliRunner().invoke(main, [*cmd, "--workers", "0"])
+        assert r.exit_code == 2 and "--workers" in r.output, r.output

@@ -133,7 +133,7 @@ Examples:
 @click.option("--gains", "gain_files", multiple=True, type=click.Path(exists=True, dir_okay=False, path_type=Path),
               help="tune result files (wristctl tune --out) to use for their controller")
 @click.option("--config", "config_path", default=None)
-@click.option("--workers", default=None, type=int)
+@click.option("--workers", default=None, type=click.IntRange(min=1), help="local processes (default: all cores)")
 @click.option("--scheduler", default=None, help="Dask scheduler address")
 @click.option("--chart", "chart_path", default=None, type=click.Path(dir_okay=False, path_type=Path),
               help="write a PNG bar chart (RMSE and steady-state error per condition)")

@@ -125,7 +125,7 @@ def _parse_start(text, names):
               help="cost = mean(RMSE + weight * chattering) over the scenarios")
 @click.option("--engine", default="firmware", show_default=True, type=click.Choice(["firmware", "reference"]))
 @click.option("--config", "config_path", default=None, help="wrist config TOML")
-@click.option("--workers", default=None, type=int, help="local processes (default: all cores)")
+@click.option("--workers", default=None, type=click.IntRange(min=1), help="local processes (default: all cores)")
 @click.option("--scheduler", default=None, help="Dask scheduler address, e.g. tcp://host:8786")
 @click.option("--out", "out_path", default=None, type=click.Path(dir_okay=False, path_type=Path),
               help="result file (default: tune-CONTROLLER.json); written after every generation")
@@ -159,6 +159,10 @@ def tune(controller, method, particles, iterations, seed, start, bounds, traject
     lo = np.array([bnd[n][0] for n in names])
     hi = np.array([bnd[n][1] for n in names])
     x0 = _parse_start(start, names)
+    if x0 is not None:
+        out = [f"{n} = {x:g} not in [{a:g}, {b:g}]" for n, x, a, b in zip(names, x0, lo, hi) if not a <= x <= b]
+        if out:
+            raise click.BadParameter(f"{'; '.join(out)} (the bounds; --bounds widens them)", param_hint="--start")
     trajectories = list(trajectories) or ["ulnar-30"]
     for t in trajectories:
         try:
