@@ -668,6 +668,9 @@ def run(port, baud, force, trajectory, controller, camera, calibration_path, con
         if failure or not safe.get("confirmed"):
             if safe.get("confirmed"):
                 log(f"safe state: the device reports {safe['state']} ({safe['how']})")
+            elif client.twin is not None and not client.twin.alive:  # (no wrist to stop: its process is gone)
+                log(f"the {client.twin.kind} twin's process ended during the run ({client.twin.port}); nothing is left "
+                    "running")
             else:
                 log(f"safe state NOT confirmed: {safe.get('error') or 'the device did not report idle'}; the device's "
                     "host watchdog stops the wrist on its own within watchdog.host_ms (500 ms) of the last frame")

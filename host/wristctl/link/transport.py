@@ -44,6 +44,12 @@ class Twin:
         if stop:
             stop()
 
+    @property
+    def alive(self) -> bool:
+        """Whether its process still runs (a vdev's .process, a PIL harness's .proc)."""
+        proc = getattr(self.handle, "process", None) or getattr(self.handle, "proc", None)
+        return proc is None or proc.poll() is None
+
 
 def start_twin(kind: str, **options: Any) -> Twin:
     if kind == "sim":
