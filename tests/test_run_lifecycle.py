@@ -110,3 +110,22 @@ def test_one_program_at_a_time_on_a_port_but_estop_gets_through():
             assert first.device_state()[0] == "fault"  # (the first client still talks to it)
         finally:
             first.close()
+
+
+def test_a_twin_that_dies_mid_run_is_said_as_such(tmp_path):
+    host = subprocess.Popen([sys.executable, "-m", "wristctl.cli", "run", "--port", "sim", "--no-save", "--no-progress"],
+                            stderr=subprocess.PIPE, text=True, cwd=tmp_path)
+    try:
+        for line in host.stderr:
+            if "armed:" in line:
+                break
+        time.sleep(1.0)
+        kids = subprocess.run(["pgrep", "-P", str(host.pid), "-f", "wristctl.vdev"], capture_output=True, text=True)
+        os.kill(int(kids.stdout.split()[0]), signal.SIGKILL)
+        err = host.stderr.read()
+        host.wait(30)
+    finally:
+        if host.poll() is None:
+            host.kill()
+    assert host.returncode == 1 and "the sim twin's process ended during the run" in err, err
+    assert "host watchdog stops the wrist" not in err
