@@ -84,3 +84,12 @@ def test_an_unreachable_scheduler_is_a_clear_error(monkeypatch):
                                     "--condition", "nominal", "--scheduler", "tcp://127.0.0.1:1"])
     assert res.exit_code == 1, res.output
     assert "cannot reach the Dask scheduler tcp://127.0.0.1:1" in res.output and isinstance(res.exception, SystemExit)
+
+
+def test_monte_carlo_prints_the_95th_percentile_too():
+    r = CliRunner().invoke(main, ["compare", "-b", "ulnar-30", "-c", "smc", "--condition", "nominal", "--monte-carlo", "2"])
+    assert r.exit_code == 0 and "(mean over draws)" in r.output and "(95th percentile over draws)" in r.output, r.output
+    r = CliRunner().invoke(main, ["compare", "-b", "ulnar-30", "-c", "smc", "--condition", "nominal", "--monte-carlo", "2",
+                                  "--json"])
+    row = json.loads(r.output.strip().splitlines()[-1])["rows"][0]
+    assert "failed_runs" in row and "failed_runs" not in row["p95"] and row["draws"] == 2

@@ -208,6 +208,8 @@ def compare(controllers, benchmarks, conditions, engine, mc, seed, gain_files, c
             v = np.array([r[k] for r in rs], dtype=float)
             v = v[np.isfinite(v)]
             out[k] = (float(np.mean(v)) if q == "mean" else float(np.percentile(v, 95))) if len(v) else float("nan")
+        if q != "mean":  # (the counts belong to the row, not to a percentile)
+            return out
         out["failed_runs"] = sum(1 for r in rs if r.get("failed"))
         na = {r["not_applicable"] for r in rs if r.get("not_applicable")}
         if na:
@@ -236,6 +238,10 @@ def compare(controllers, benchmarks, conditions, engine, mc, seed, gain_files, c
         if cond.name == "nominal":
             table_rows += list(PAPER_TABLE_2.items())
         click.echo(_table(table_rows))
+        if mc:
+            click.echo(f"\n{main_bench}, {cond.name} (95th percentile over draws)")
+            click.echo(_table([(c + (" (host-only)" if c in HOST_ONLY else ""), summary[cond.name][c]["p95"])
+                               for c in controllers]))
     if len(benchmarks) > 1:
         click.echo(f"\nmean over the benchmark set ({', '.join(benchmarks)}), nominal:")
         nominal = conds[0].name
