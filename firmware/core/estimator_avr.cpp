@@ -73,6 +73,22 @@ static_assert(offsetof(gen::Params, est_dt_m) == 0 && offsetof(gen::Params, est_
     "sub  " R2 ", " K0 "\n\t"                        \
     "sbc  " R3 ", " K1 "\n"                          \
     "2:\n\t"
+// r17..r14 = rshr32<SH>(mulh16(x, k)) for x in r21..r18, k in r23:r22 (the prediction's
+// mulf_raw products: the arithmetic shift's last bit out rounds); scratch r24, r25 zero
+#define WRIST_EST_MULF_RSHR(SH)                                                                      \
+    WRIST_EST_MULH_U("r18", "r19", "r20", "r21", "r22", "r23", "r14", "r15", "r16", "r17", "r24", "r25") \
+    WRIST_EST_MULH_KSIGN("r18", "r19", "r20", "r21", "r23", "r14", "r15", "r16", "r17")               \
+    WRIST_EST_MULH_XSIGN("r21", "r22", "r23", "r16", "r17")                                           \
+    ".rept " SH "\n\t"                                                                              \
+    "asr  r17\n\t"                                                                                  \
+    "ror  r16\n\t"                                                                                  \
+    "ror  r15\n\t"                                                                                  \
+    "ror  r14\n\t"                                                                                  \
+    ".endr\n\t"                                                                                     \
+    "adc  r14, r25\n\t"                                                                             \
+    "adc  r15, r25\n\t"                                                                             \
+    "adc  r16, r25\n\t"                                                                             \
+    "adc  r17, r25\n\t"
 // P3..P0 = a b, signed 16 x 16 (A1, B1 signed; all four in r16..r23; P0, P2 even), Z zero:
 // the high x low products signed (mulsu: C = the sign), sign-extended by the sbc before each add.
 #define WRIST_EST_MULS16(A0, A1, B0, B1, P0, P1, P2, P3, Z) \
@@ -140,19 +156,7 @@ WRIST_TIMED __attribute__((naked, used)) void est_predict(EstAsm*) {
         // dw = mulf_raw<19>(f, dt/m) = rshr32<3>(mulh16(f, dt/m))
         "ld   r22, X+\n\t"
         "ld   r23, X+\n\t"
-        WRIST_EST_MULH_U("r18", "r19", "r20", "r21", "r22", "r23", "r14", "r15", "r16", "r17", "r24", "r25")
-        WRIST_EST_MULH_KSIGN("r18", "r19", "r20", "r21", "r23", "r14", "r15", "r16", "r17")
-        WRIST_EST_MULH_XSIGN("r21", "r22", "r23", "r16", "r17")
-        ".rept 3\n\t"
-        "asr  r17\n\t"
-        "ror  r16\n\t"
-        "ror  r15\n\t"
-        "ror  r14\n\t"
-        ".endr\n\t"
-        "adc  r14, r25\n\t"
-        "adc  r15, r25\n\t"
-        "adc  r16, r25\n\t"
-        "adc  r17, r25\n\t"
+        WRIST_EST_MULF_RSHR("3")
         // dw -= rshr32<6>(hi16_round(omega) c dt/m): P (r13, r12, r19, r18) shifted left by 2
         // with its sign byte r20, the next bit the carry of the subtraction
         "ldd  r24, Z+5\n\t"
@@ -225,19 +229,7 @@ WRIST_TIMED __attribute__((naked, used)) void est_predict(EstAsm*) {
         // the angle step mulf_raw<20>(wm, dt) = rshr32<4>(mulh16(wm, dt)) (r17..r14)
         "ld   r22, X+\n\t"
         "ld   r23, X\n\t"
-        WRIST_EST_MULH_U("r18", "r19", "r20", "r21", "r22", "r23", "r14", "r15", "r16", "r17", "r24", "r25")
-        WRIST_EST_MULH_KSIGN("r18", "r19", "r20", "r21", "r23", "r14", "r15", "r16", "r17")
-        WRIST_EST_MULH_XSIGN("r21", "r22", "r23", "r16", "r17")
-        ".rept 4\n\t"
-        "asr  r17\n\t"
-        "ror  r16\n\t"
-        "ror  r15\n\t"
-        "ror  r14\n\t"
-        ".endr\n\t"
-        "adc  r14, r25\n\t"
-        "adc  r15, r25\n\t"
-        "adc  r16, r25\n\t"
-        "adc  r17, r25\n\t"
+        WRIST_EST_MULF_RSHR("4")
         // theta' = sat(theta + step), stored; the history's new slot: theta' - corr
         "ldd  r18, Z+0\n\t"
         "ldd  r19, Z+1\n\t"
