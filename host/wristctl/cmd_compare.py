@@ -14,7 +14,7 @@ import numpy as np
 
 from .config import HOST_ONLY_CONTROLLERS, ConfigError, load_config
 from .metrics import PAPER_TABLE_2
-from .runs import _jsonable
+from .runs import jsonable
 from .sim.plant import PlantOptions
 from .cmd_sim import HOST_ONLY
 from .sweep import Job, Sweeper
@@ -229,7 +229,7 @@ def compare(controllers, benchmarks, conditions, engine, mc, seed, gain_files, c
     if chart_path:
         _bar_chart(chart_path, summary, [c.name for c in conds], controllers)
     if as_json:
-        click.echo(json.dumps(_jsonable({"engine": engine, "config_hash": cfg.hash, "monte_carlo": mc, "rows": rows,
+        click.echo(json.dumps(jsonable({"engine": engine, "config_hash": cfg.hash, "monte_carlo": mc, "rows": rows,
                                          "paper_table_2": PAPER_TABLE_2}), allow_nan=False))
         return
     for cond in conds:

@@ -22,7 +22,7 @@ from .config import ConfigError, load_config
 from .link import messages
 from .link.client import Client, DeviceError, HelloMismatch, fault_names
 from .link.transport import LinkError
-from .runs import RunRecorder, check_run_name, default_run_name, unique_folder
+from .runs import RunRecorder, check_run_name, default_run_name, jsonable, unique_folder
 from .trajectories import TrajectoryError, get_trajectory
 from .trajectories import help_text as trajectory_help
 from .device_camera import LiveCamera, PoseCamera, RenderedCamera
@@ -709,7 +709,7 @@ def run(port, baud, force, trajectory, controller, camera, calibration_path, con
            "gains": gains, "stiffness_scale": 1.0, "payload_kg": 0.0, "config_hash": cfg.hash,
            "run_folder": str(folder) if folder else None, "port": port, "link": link, "safe_state": safe, **info}
     if as_json:
-        click.echo(json.dumps({k: (None if isinstance(v, float) and math.isnan(v) else v) for k, v in out.items()}))
+        click.echo(json.dumps(jsonable(out), allow_nan=False))
     elif m:
         from .cmd_sim import format_table, paper_reference
 

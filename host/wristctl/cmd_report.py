@@ -3,12 +3,12 @@ runs, overlays and a comparison table."""
 from __future__ import annotations
 
 import json
-import math
 from pathlib import Path
 
 import click
 
 from .report import NotARun, ReportError, comparison_page, load_run, mixed_trajectories, run_page, status_note
+from .runs import jsonable
 
 DEFAULT_COMPARISONS = Path("comparisons")  # beside runs/, not in it: `wristctl report runs/*` never meets one
 
@@ -65,7 +65,7 @@ def report(runs, out_dir, as_json):
         if as_json:
             extra = {"data_truncated": run.data_truncated, **({"warnings": run.warnings} if run.warnings else {})}
             out = {"run": str(run.folder), "status": run.status, **run.metrics, **extra}
-            click.echo(json.dumps({k: None if isinstance(v, float) and not math.isfinite(v) else v for k, v in out.items()}))
+            click.echo(json.dumps(jsonable(out), allow_nan=False))
         else:
             note = "; ".join(filter(None, [status_note(run.status), "see the warnings" if run.warnings else ""]))
             click.echo(f"{run.folder}: RMSE {_num(run.metrics, 'rmse_rad'):.4g} rad, "

@@ -12,7 +12,7 @@ import numpy as np
 from . import metrics as metrics_mod
 from .cli_types import FiniteRange
 from .config import HOST_ONLY_CONTROLLERS, ConfigError, WristConfig, load_config
-from .runs import RunRecorder, check_run_name, default_run_name, unique_folder
+from .runs import RunRecorder, check_run_name, default_run_name, jsonable, unique_folder
 from .sim.engine import RunResult, run_reference
 from .sim.plant import PlantOptions
 from .trajectories import TrajectoryError, get_trajectory
@@ -209,7 +209,7 @@ def sim(trajectory, controller, engine, camera, camera_rate, latency_ms, noise_d
     if as_json:
         out = {**m, "status": status, **{k: v for k, v in meta.items() if k != "info"}, "config_hash": cfg.hash,
                "run_folder": str(folder) if folder else None}
-        click.echo(json.dumps({k: (None if isinstance(v, float) and math.isnan(v) else v) for k, v in out.items()}))
+        click.echo(json.dumps(jsonable(out), allow_nan=False))
         return
     click.echo(f"wristctl sim: {trajectory}, controller {controller}, engine {engine}, camera {camera}, "
                f"config {cfg.name} ({cfg.hash[:8]})"

@@ -104,21 +104,23 @@ def _dist_version(name: str) -> str | None:
         return None
 
 
-def _jsonable(x: Any) -> Any:
+def jsonable(x: Any) -> Any:
+    """x as JSON can hold it: numpy scalars as Python numbers, nan and inf as null (JSON has
+    neither), mappings and sequences converted throughout. Every --json output and file uses it."""
     if isinstance(x, float) and not math.isfinite(x):
         return None
     if isinstance(x, (np.floating, np.integer)):
-        return _jsonable(x.item())
+        return jsonable(x.item())
     if isinstance(x, Mapping):
-        return {str(k): _jsonable(v) for k, v in x.items()}
+        return {str(k): jsonable(v) for k, v in x.items()}
     if isinstance(x, (list, tuple)):
-        return [_jsonable(v) for v in x]
+        return [jsonable(v) for v in x]
     return x
 
 
 def write_json(path: Path, data: Mapping[str, Any]) -> None:
     tmp = path.with_suffix(path.suffix + ".tmp")
-    tmp.write_text(json.dumps(_jsonable(data), indent=2, sort_keys=True) + "\n")
+    tmp.write_text(json.dumps(jsonable(data), indent=2, sort_keys=True) + "\n")
     os.replace(tmp, path)
 
 

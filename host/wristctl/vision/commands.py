@@ -127,8 +127,10 @@ def track(source, calibration_path, record, frames, fps, every, model_fit, as_js
     elapsed = time.perf_counter() - t_start
     summary = {"source": source, "frames": n, "lost": lost, "fps": n / elapsed if elapsed > 0 else math.nan,
                "pipeline_fps": n / busy if busy > 0 else math.nan, "record": record}
-    if as_json:  # (JSON has no NaN: null)
-        click.echo(json.dumps({k: None if isinstance(v, float) and not math.isfinite(v) else v for k, v in summary.items()}))
+    if as_json:
+        from ..runs import jsonable
+
+        click.echo(json.dumps(jsonable(summary), allow_nan=False))
     else:
         click.echo(f"{n} frames, {lost} lost, {summary['fps']:.1f} fps overall, tracker alone "
                    f"{summary['pipeline_fps']:.1f} fps" + (f"; recorded to {record}" if record else ""))
