@@ -112,3 +112,44 @@ def test_bench_link():
     r = bench_link(pings=50)
     assert r["rtt_ms_median"] > 0 and r["rtt_ms_p99"] >= r["rtt_ms_median"]
     assert r["telemetry_overhead_bytes"] == 6 and r["feedback_frame_bytes"] == 15 and r["telemetry_frame_bytes"] == 59
+
+
+def test_a_shared_port_tolerates_the_other_readers_empty_wakeups(monkeypatch):
+    import serial
+
+    from wristctl.link.transport import Transport
+
+    class Woken:  # select said readable, another reader took the bytes
+        is_open = True
+        in_waiting = 0
+
+        def read(self, n):
+            raise serial.SerialException("device reports readiness to read but returned no data "
+                                         "(device disconnected or multiple access on port?)")
+
+    for exclusive in (False, True):  # (estop's reader, or the run's while an estop reads too)
+        t = Transport("/dev/fake", exclusive=exclusive)
+        t._ser = Woken()
+        assert [t.read() for _ in range(Transport.EMPTY_READS_MAX)] == [b""] * Transport.EMPTY_READS_MAX
+        with pytest.raises(LinkError, match="disappeared"):  # a hung-up port: empty wake-ups without end
+            t.read()
+
+
+def test_a_request_while_the_reader_reopens_the_port_is_a_lost_try(dev):
+    import time
+
+    with Client.open(dev.port) as c:
+        t = c.transport
+        real_open, held_until = t.open, time.monotonic() + 0.3
+
+        def slow_open():  # the port comes back 0.3 s later (a USB re-plug, say)
+            if time.monotonic() < held_until:
+                raise LinkError("not yet")
+            real_open()
+
+        t.open = slow_open
+        t.close_port()
+        time.sleep(0.05)
+        assert c.link_down
+        assert c.get_param("pid.kp") > 0
+        assert c.stats["writes_while_down"] >= 1 and c.stats["reconnects"] == 1

@@ -106,7 +106,8 @@ def test_one_program_at_a_time_on_a_port_but_estop_gets_through():
             from wristctl.cmd_device import estop
 
             r = CliRunner().invoke(estop, ["--port", v.port])
-            assert r.exit_code == 0 and "latched estop" in r.output, r.output
+            # (the reply may go to the first client's reader: then it is said as not confirmed)
+            assert r.exit_code == 0 and ("latched estop" in r.output or "not confirmed here" in r.output), r.output
             assert first.device_state()[0] == "fault"  # (the first client still talks to it)
         finally:
             first.close()

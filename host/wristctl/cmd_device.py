@@ -884,23 +884,55 @@ def params_load(port, baud, force, defaults):
 Examples:
   wristctl estop --port /dev/ttyACM0           # from any terminal, also while a run goes on
   wristctl estop --port /dev/ttyACM0 --clear   # clear the latched faults (fault -> idle)
+\b
+While another program holds the port (a run), estop shares it: the command always reaches the
+device, but its reply may go to that program's reader. Then estop says it was sent and not
+confirmed here, and the program holding the port reports the estop fault.
 """)
 @_port_option
 @click.option("--clear", is_flag=True, help="instead: clear the latched faults (fault -> idle)")
 def estop(port, baud, force, clear):
     """Emergency stop: the device relaxes the tendons to pretension and disables the drivers."""
-    # (not exclusive: an emergency stop must reach a device that a run holds)
-    c = _open(port, baud, True if not clear else force, exclusive=False)
+    from .link.transport import PortBusy, open_transport
+
+    name, fields = ("clear_fault", {"mask": 0xFFFF}) if clear else ("estop", {})
     try:
+        c = Client.open(port, baud=baud, force=True if not clear else force)
+    except PortBusy:
+        _estop_shared(open_transport, port, baud, name, fields)
+        return
+    except (LinkError, HelloMismatch) as exc:
+        raise click.ClickException(str(exc)) from None
+    try:
+        was = (c.hello_info or {}).get("state")
+        c.command(name, **fields)
         if clear:
-            was = (c.hello_info or {}).get("state")
-            c.command("clear_fault", mask=0xFFFF)
             click.echo("faults cleared" if was == "fault" else f"no fault was latched (state {was})")
         else:
-            c.command("estop")
             click.echo("estop: the device latched estop (clear with wristctl estop --clear)")
+    except (DeviceError, LinkError) as exc:
+        raise click.ClickException(str(exc)) from None
+    finally:
+        c.close()
+
+
+def _estop_shared(open_transport, port, baud, name, fields):
+    """estop on a port another program holds: no hello (its reply may be read by the other
+    program), the command sent with every retry; confirmed only if one of its acks reaches us."""
+    try:
+        c = Client(open_transport(port, baud, exclusive=False), retries=9)
+    except LinkError as exc:
+        raise click.ClickException(str(exc)) from None
+    what = "estop" if name == "estop" else "clear_fault"
+    try:
+        c.command(name, **fields)
+        click.echo("estop: the device latched estop (clear with wristctl estop --clear)" if name == "estop"
+                   else "faults cleared")
     except DeviceError as exc:
         raise click.ClickException(str(exc)) from None
+    except LinkError:
+        click.echo(f"{what} sent {c.retries + 1} times on {port}, not confirmed here: another program holds the port "
+                   "and reads the device's replies; it reports the fault (check with wristctl hello once it is done)")
     finally:
         c.close()
 

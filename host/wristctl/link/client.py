@@ -242,9 +242,12 @@ class Client:
                 for attempt in range(self.retries + 1):
                     if attempt:
                         self.stats["retransmits"] += 1
-                        self._send_raw(b"\x00" + frame)
-                    else:
-                        self._send_raw(frame)
+                    try:
+                        self._send_raw(b"\x00" + frame if attempt else frame)
+                    except LinkError:
+                        if self._down is None and self.transport.is_open:
+                            raise
+                        self.stats["writes_while_down"] += 1  # (the reader is reopening the port: a lost try)
                     if p.event.wait(self.timeout_s):
                         break
                 else:

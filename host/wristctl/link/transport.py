@@ -80,6 +80,8 @@ class PortBusy(LinkError):
 class Transport:
     """A pyserial port (any URL) with reopen; read() returns whatever arrived (b"" on timeout)."""
 
+    EMPTY_READS_MAX = 100  # (empty wake-ups in a row before a port counts as gone)
+
     def __init__(self, url: str, baud: int = DEFAULT_BAUD, twin: Twin | None = None, read_timeout: float = 0.005,
                  exclusive: bool = True):
         self.url = url
@@ -91,6 +93,7 @@ class Transport:
         # reach the device while another holds it.
         self.exclusive = exclusive
         self._ser = None
+        self._empty_reads = 0
 
     @property
     def name(self) -> str:
@@ -134,9 +137,17 @@ class Transport:
             raise LinkError(f"{self.url} is closed")
         try:
             n = s.in_waiting
-            return s.read(n if n else 1)
+            data = s.read(n if n else 1)
         except (serial.SerialException, OSError, TypeError, AttributeError) as exc:
+            # A port shared with another reader (an estop during a run) often wakes both and only
+            # one gets the bytes: pyserial says "readiness to read but returned no data". A
+            # hung-up port says it on every read, back to back.
+            if "returned no data" in str(exc) and self._empty_reads < self.EMPTY_READS_MAX:
+                self._empty_reads += 1
+                return b""
             raise LinkError(f"{self.url} disappeared: {exc}") from None
+        self._empty_reads = 0
+        return data
 
     def write(self, data: bytes) -> None:
         serial = _serial()
