@@ -59,7 +59,7 @@ class Dev:
         return self.tx("targets", t0_us=t0 & 0xFFFFFFFF, dt_us=dt_us, points=pts)
 
     def armed_running(self, hold_deg=10.0, seconds=0.5):
-        assert self.tx("hello", protocol_version=1).name == "hello_reply"
+        assert self.tx("hello", protocol_version=M.PROTOCOL_VERSION).name == "hello_reply"
         assert self.tx("arm").name == "ack"
         t0 = self.d.now_us + 10_000
         pts = [(math.radians(hold_deg), 0.0)] * 13
@@ -70,9 +70,9 @@ class Dev:
 
 def test_hello_and_queries():
     d = Dev()
-    r = d.tx("hello", protocol_version=1)
+    r = d.tx("hello", protocol_version=M.PROTOCOL_VERSION)
     assert r["state"] == "idle" and r["board"] == "native" and r["target_capacity"] == 64
-    assert r["protocol_version"] == 1
+    assert r["protocol_version"] == M.PROTOCOL_VERSION == 2
     bad = d.tx("hello", protocol_version=99)
     assert bad.name == "nack" and bad["error"] == "version_mismatch"
     v = d.tx("get_param", param_id=P.param("watchdog.host_ms").id)
@@ -88,7 +88,7 @@ def test_param_defaults_follow_the_config():
 
     cfg = load_config()
     d = Dev()
-    d.tx("hello", protocol_version=1)
+    d.tx("hello", protocol_version=M.PROTOCOL_VERSION)
     for name, value in P.defaults(cfg).items():
         p = P.param(name)
         got = p.from_raw(d.tx("get_param", param_id=p.id)["value"])
@@ -97,7 +97,7 @@ def test_param_defaults_follow_the_config():
 
 def test_set_param_ranges_and_state():
     d = Dev()
-    d.tx("hello", protocol_version=1)
+    d.tx("hello", protocol_version=M.PROTOCOL_VERSION)
     kp = P.param("pid.kp")
     assert d.tx("set_param", param_id=kp.id, value=kp.to_raw(70.0)).name == "ack"
     assert P.param("pid.kp").from_raw(d.tx("get_param", param_id=kp.id)["value"]) == 70.0
@@ -111,7 +111,7 @@ def test_set_param_ranges_and_state():
 
 def test_param_save_load_and_bad_block():
     d = Dev()
-    d.tx("hello", protocol_version=1)
+    d.tx("hello", protocol_version=M.PROTOCOL_VERSION)
     hold = P.param("watchdog.hold_ms")
     d.tx("set_param", param_id=hold.id, value=123)
     assert d.tx("param_save").name == "ack"
@@ -121,7 +121,7 @@ def test_param_save_load_and_bad_block():
     # power cycle: the saved block is loaded, no warning
     d.d.reset()
     d.dec = M.MessageDecoder()
-    d.tx("hello", protocol_version=1)
+    d.tx("hello", protocol_version=M.PROTOCOL_VERSION)
     assert d.tx("get_param", param_id=hold.id)["value"] == 123
     assert d.d.faults == 0
     # corrupt one byte: defaults, and the params_default warning (does not block arming)
@@ -131,7 +131,7 @@ def test_param_save_load_and_bad_block():
     d.dec = M.MessageDecoder()
     d.collect()
     assert d.faults and d.faults[-1]["fault"] == 7
-    d.tx("hello", protocol_version=1)
+    d.tx("hello", protocol_version=M.PROTOCOL_VERSION)
     assert d.tx("get_param", param_id=hold.id)["value"] == 300
     assert d.d.faults == 1 << 7 and d.d.state == "idle"
     assert d.tx("param_load", source="eeprom")["error"] == "eeprom"
@@ -140,7 +140,7 @@ def test_param_save_load_and_bad_block():
 
 def test_target_beyond_limit_is_refused_with_a_clear_error():
     d = Dev()
-    d.tx("hello", protocol_version=1)
+    d.tx("hello", protocol_version=M.PROTOCOL_VERSION)
     d.tx("arm")
     t0 = d.d.now_us + 50_000
     pts = [(0.1, 0.0), (0.2, 0.0), (math.radians(55.0), 0.0), (0.3, 0.0)]
@@ -154,7 +154,7 @@ def test_target_beyond_limit_is_refused_with_a_clear_error():
 
 def test_lost_ack_never_applies_twice():
     d = Dev()
-    d.tx("hello", protocol_version=1)
+    d.tx("hello", protocol_version=M.PROTOCOL_VERSION)
     d.tx("arm")
     f = d.frame("targets", t0_us=d.d.now_us + 100_000, dt_us=10_000, points=[(0.1, 0.0)] * 5)
     first = d.feed(f)
@@ -221,7 +221,7 @@ def test_feedback_watchdog_holds_then_relaxes():
 
 def test_host_watchdog_within_its_time():
     d = Dev()
-    d.tx("hello", protocol_version=1)
+    d.tx("hello", protocol_version=M.PROTOCOL_VERSION)
     for name in ("watchdog.feedback_ms", "watchdog.target_underrun_ms"):  # only the host watchdog can trip
         d.tx("set_param", param_id=P.param(name).id, value=10000)
     d.armed_running(hold_deg=5.0)
@@ -246,8 +246,10 @@ def test_estop_and_underrun():
     d.run(400, feedback=True)
     assert d.d.pins()["enable"] == 0  # estop: relaxed, then disabled
     assert d.tx("start_trajectory", controller="smc")["error"] == "fault_latched"
+    h = d.tx("hello", protocol_version=M.PROTOCOL_VERSION)  # (a host that comes later learns which fault)
+    assert h["state"] == "fault" and M.flag_names("fault", h["faults"]) == ["estop"]
     d.tx("clear_fault", mask=0xFFFF)
-    assert d.d.state == "idle"
+    assert d.d.state == "idle" and d.tx("hello", protocol_version=M.PROTOCOL_VERSION)["faults"] == 0
     # underrun: the last target passes and nothing follows
     d.tx("arm")
     t0 = d.d.now_us + 10_000
@@ -261,7 +263,7 @@ def test_estop_and_underrun():
 
 def test_targets_rules():
     d = Dev()
-    d.tx("hello", protocol_version=1)
+    d.tx("hello", protocol_version=M.PROTOCOL_VERSION)
     assert d.targets(d.d.now_us + 10_000, [(0.0, 0.0)])["error"] == "bad_state"  # idle
     d.tx("arm")
     d.run(20)

@@ -19,7 +19,7 @@ def _snapshot(d):
 def _check_after(d, py, stream_counters_before):
     dec = M.MessageDecoder()
     d.read()
-    d.feed(b"\x00" + M.encode("hello", 7, protocol_version=1))
+    d.feed(b"\x00" + M.encode("hello", 7, protocol_version=M.PROTOCOL_VERSION))
     r = dec.feed(d.read())
     assert [m.name for m in r] == ["hello_reply"] and r[0]["req_seq"] == 7
 

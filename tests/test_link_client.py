@@ -34,7 +34,7 @@ def test_no_hello_gives_a_clear_error():
 def test_hello_checks_the_config_hash(dev):
     with Client.open(dev.port) as c:
         info = c.hello_info
-        assert info["protocol_version"] == 1 and info["board"] == "native" and info["problems"] == []
+        assert info["protocol_version"] == 2 and info["faults"] == 0 and info["board"] == "native" and info["problems"] == []
         fw_hash = info["config_hash"]
     class Fake:  # a config whose hash differs
         name = "other"

@@ -108,9 +108,15 @@ def test_one_program_at_a_time_on_a_port_but_estop_gets_through():
             r = CliRunner().invoke(estop, ["--port", v.port])
             # (the reply may go to the first client's reader: then it is said as not confirmed)
             assert r.exit_code == 0 and ("latched estop" in r.output or "not confirmed here" in r.output), r.output
-            assert first.device_state()[0] == "fault"  # (the first client still talks to it)
+            assert first.device_state() == ("fault", 1 << 6)  # (the first client still talks to it)
         finally:
             first.close()
+        from wristctl.cmd_device import hello
+
+        r = CliRunner().invoke(hello, ["--port", v.port])  # a host that comes later learns which fault
+        assert r.exit_code == 0 and "state fault (latched: estop)" in r.output, r.output
+        r = CliRunner().invoke(run, ["--port", v.port, "--pose-socket", v.pose_socket, "--yes", "--no-save"])
+        assert r.exit_code == 1 and "fault state (latched: estop)" in r.output, r.output
 
 
 def test_a_twin_that_dies_mid_run_is_said_as_such(tmp_path):

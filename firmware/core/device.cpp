@@ -381,6 +381,7 @@ void Device::on_frame(uint32_t now_us) {
       r.config_hash = gen::kConfigHash32;
       r.target_capacity = kTargetCapacity;
       r.state = static_cast<uint8_t>(state_);
+      r.faults = faults_;
       send(r, false);
       return;
     }

@@ -8,8 +8,8 @@
 namespace wrist {
 namespace proto {
 
-constexpr uint16_t kProtocolVersion = 1;
-constexpr uint32_t kProtocolHash = 0x661CCCFEUL;
+constexpr uint16_t kProtocolVersion = 2;
+constexpr uint32_t kProtocolHash = 0xB65BA118UL;
 constexpr uint8_t kMaxWire = 64;  // COBS block + 0x00 delimiter
 constexpr uint8_t kMaxRaw = 62;  // id + seq + payload + CRC
 constexpr uint8_t kMaxPayload = 58;
@@ -271,7 +271,7 @@ inline bool decode(const uint8_t*, uint8_t len, GetCounters&) { return len == 0;
 
 // hello_reply (0x81, mcu->host): who the firmware is; the host refuses to run on a protocol or config mismatch unless told to
 struct HelloReply {
-  enum : uint8_t { kId = 0x81, kMinSize = 27, kMaxSize = 27 };
+  enum : uint8_t { kId = 0x81, kMinSize = 29, kMaxSize = 29 };
   uint8_t req_seq;
   uint16_t protocol_version;
   uint32_t protocol_hash;
@@ -285,6 +285,7 @@ struct HelloReply {
   uint32_t config_hash;
   uint16_t target_capacity;
   uint8_t state;  // enum state
+  uint16_t faults;  // flags fault
 };
 inline uint8_t encode(const HelloReply& m, uint8_t* p) {
   p[0] = static_cast<uint8_t>(m.req_seq);
@@ -300,10 +301,11 @@ inline uint8_t encode(const HelloReply& m, uint8_t* p) {
   put_u32(p + 20, static_cast<uint32_t>(m.config_hash));
   put_u16(p + 24, static_cast<uint16_t>(m.target_capacity));
   p[26] = static_cast<uint8_t>(m.state);
-  return 27;
+  put_u16(p + 27, static_cast<uint16_t>(m.faults));
+  return 29;
 }
 inline bool decode(const uint8_t* p, uint8_t len, HelloReply& m) {
-  if (len != 27) return false;
+  if (len != 29) return false;
   m.req_seq = static_cast<uint8_t>(p[0]);
   m.protocol_version = static_cast<uint16_t>(get_u16(p + 1));
   m.protocol_hash = static_cast<uint32_t>(get_u32(p + 3));
@@ -317,6 +319,7 @@ inline bool decode(const uint8_t* p, uint8_t len, HelloReply& m) {
   m.config_hash = static_cast<uint32_t>(get_u32(p + 20));
   m.target_capacity = static_cast<uint16_t>(get_u16(p + 24));
   m.state = static_cast<uint8_t>(p[26]);
+  m.faults = static_cast<uint16_t>(get_u16(p + 27));
   return true;
 }
 
@@ -596,7 +599,7 @@ inline Check check_payload(uint8_t id, uint8_t len, Accept accept) {
       return (len == 0) ? Check::kOk : Check::kBadLength;
     case 0x81:
       if (accept == Accept::kHostToMcu) return Check::kUnknownId;
-      return (len == 27) ? Check::kOk : Check::kBadLength;
+      return (len == 29) ? Check::kOk : Check::kBadLength;
     case 0x82:
       if (accept == Accept::kHostToMcu) return Check::kUnknownId;
       return (len == 9) ? Check::kOk : Check::kBadLength;

@@ -152,12 +152,9 @@ def prepare(client: Client, camera, telemetry_divider: int = 1, home_tolerance_r
     the rest pose again. Returns what it saw (for meta.json). Leaves the device armed."""
     log = log or (lambda msg: None)
     client.set_param("telemetry.divider", telemetry_divider)
-    state, _ = client.device_state()
+    state, faults = client.device_state()
     if state == "fault":
-        client.drain_telemetry()
-        tel = client.telemetry(timeout=0.3)
-        names = fault_names(tel[-1]["faults"]) if tel else []
-        raise DeviceError(f"the device is in its fault state (latched: {', '.join(names) or 'unknown'}): "
+        raise DeviceError(f"the device is in its fault state (latched: {', '.join(fault_names(faults)) or 'none'}): "
                           "see docs/real-wrist.md, then clear it with wristctl estop --clear", "fault_latched")
     if state != "idle":
         raise DeviceError(f"the device is {state}, not idle: another host is driving it, or a run did not end "
@@ -224,7 +221,7 @@ def bring_to_safe_state(client: Client, timeout_s: float = 3.0) -> dict:
         if state == "fault":
             tel = client.telemetry(timeout=0.1)
             if tel and all(v == 0 for v in tel[-1]["motor_steps"]):
-                return {"state": "fault", "confirmed": True, "faults": fault_names(tel[-1]["faults"]),
+                return {"state": "fault", "confirmed": True, "faults": fault_names(faults),
                         "how": "the firmware's fault state: held, then relaxed to pretension"}
         time.sleep(0.05)
     return {"state": state, "confirmed": False}
@@ -243,7 +240,8 @@ def run_trajectory(client: Client, cfg, traj, controller: str, camera=None, reco
         client.set_param("telemetry.divider", telemetry_divider)
         hello = client.hello_info or {}
         if hello.get("state") == "fault" or (client.last_telemetry and client.last_telemetry["state"] == "fault"):
-            raise DeviceError("the device is in its fault state: clear it first (wristctl estop --clear)")
+            names = ", ".join(fault_names(hello.get("faults", 0))) or "see its telemetry"
+            raise DeviceError(f"the device is in its fault state (latched: {names}): clear it first (wristctl estop --clear)")
     n = int(round((traj.duration_s + tail_s) / point_dt_s)) + 1
     tp = np.arange(n) * point_dt_s
     stop_s = min(0.25, tail_s)
@@ -756,6 +754,7 @@ def hello(port, baud, force, config_path, as_json):
             raise click.ClickException(info["mismatch"])
         off = c.clock_offset()
         info.update({"port": port, "config_matches": info.get("config_hash") == cfg.hash32,
+                     "latched": fault_names(info.get("faults", 0)),
                      "rtt_us": off.rtt_us, "clock_offset_us": off.offset_us})
     finally:
         c.close()
@@ -764,7 +763,8 @@ def hello(port, baud, force, config_path, as_json):
         return
     click.echo(f"{port}: wristctl firmware {info.get('fw_major')}.{info.get('fw_minor')}.{info.get('fw_patch')} "
                f"(build {info.get('build_id', 0):08x}{' dirty' if info.get('build_flags', 0) & 1 else ''}) on {info.get('board')}, "
-               f"protocol {info.get('protocol_version')}, clock {info.get('mcu_clock_hz')} Hz, state {info.get('state')}")
+               f"protocol {info.get('protocol_version')}, clock {info.get('mcu_clock_hz')} Hz, state {info.get('state')}"
+               + (f" (latched: {', '.join(fault_names(info['faults']))})" if info.get("faults") else ""))
     click.echo(f"config hash {info.get('config_hash', 0):08x} ({'matches' if info['config_matches'] else 'DIFFERS from'} {cfg.name}), "
                f"target buffer {info.get('target_capacity')} points, ping {info['rtt_us'] / 1000:.2f} ms")
     if info.get("problems") and not force:  # (what `wristctl run` refuses; exit 1 for scripts)

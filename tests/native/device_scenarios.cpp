@@ -198,7 +198,7 @@ struct Runner {
     now = rng.chance(20) ? 0xFFFFFFFFu - static_cast<uint32_t>(rng.range(0, 3000000)) : rng.next() % 1000000u * 1000u;
     last_t = now;
     proto::Hello h;
-    h.protocol_version = 1;
+    h.protocol_version = proto::kProtocolVersion;
     send(h);
     send(proto::Arm{});
     const int n = 1500 + static_cast<int>(rng.below(2500));

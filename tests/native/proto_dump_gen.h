@@ -139,6 +139,7 @@ inline bool dump(uint8_t id, const uint8_t* p, uint8_t len, FILE* out) {
       fprintf(out, " %lld", static_cast<long long>(m.config_hash));
       fprintf(out, " %lld", static_cast<long long>(m.target_capacity));
       fprintf(out, " %lld", static_cast<long long>(m.state));
+      fprintf(out, " %lld", static_cast<long long>(m.faults));
       return true;
     }
     case 0x82: {
@@ -383,6 +384,8 @@ inline uint8_t fill(uint8_t id, const long long* v, int n, uint8_t* p) {
       m.target_capacity = static_cast<uint16_t>(v[k++]);
       if (k >= n) return kEncodeError;
       m.state = static_cast<uint8_t>(v[k++]);
+      if (k >= n) return kEncodeError;
+      m.faults = static_cast<uint16_t>(v[k++]);
       if (k != n) return kEncodeError;
       return encode(m, p);
     }

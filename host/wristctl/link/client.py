@@ -140,7 +140,7 @@ class Client:
         return self._down
 
     def device_state(self) -> tuple[str, int]:
-        """Ask the device for its state now (a hello exchange): (state name, latched fault bits or 0).
+        """Ask the device for its state now (a hello exchange): (state name, latched fault bits).
 
         Works in every state (telemetry stops when the device is idle). Raises LinkError when
         the device does not answer."""
@@ -149,8 +149,8 @@ class Client:
             raise DeviceError(f"hello refused by the device: {r['error']}", r["error"], r["detail"])
         if self.hello_info is not None and "state" in self.hello_info:
             self.hello_info["state"] = r["state"]
-        faults = self.last_telemetry["faults"] if self.last_telemetry is not None else 0
-        return r["state"], faults
+            self.hello_info["faults"] = r["faults"]
+        return r["state"], r["faults"]
 
     def __enter__(self) -> "Client":
         return self
