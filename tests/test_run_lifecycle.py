@@ -93,7 +93,7 @@ def test_a_killed_host_takes_its_virtual_device_with_it(tmp_path):
             host.kill()
 
 
-def test_one_program_at_a_time_on_a_port_but_estop_gets_through():
+def test_one_program_at_a_time_on_a_port_but_estop_gets_through(tmp_path):
     from wristctl.link.transport import PortBusy
 
     with vdev.spawn() as v:
@@ -115,8 +115,9 @@ def test_one_program_at_a_time_on_a_port_but_estop_gets_through():
 
         r = CliRunner().invoke(hello, ["--port", v.port])  # a host that comes later learns which fault
         assert r.exit_code == 0 and "state fault (latched: estop)" in r.output, r.output
-        r = CliRunner().invoke(run, ["--port", v.port, "--pose-socket", v.pose_socket, "--yes", "--no-save"])
+        r = CliRunner().invoke(run, ["--port", v.port, "--pose-socket", v.pose_socket, "--yes", "--out", str(tmp_path)])
         assert r.exit_code == 1 and "fault state (latched: estop)" in r.output, r.output
+        assert "no row was recorded" in r.output and list(tmp_path.iterdir()) == []  # (no empty run folder)
 
 
 def test_a_twin_that_dies_mid_run_is_said_as_such(tmp_path):

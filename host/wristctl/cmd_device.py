@@ -7,6 +7,7 @@ import collections
 import json
 import math
 import os
+import shutil
 import signal
 import sys
 import threading
@@ -686,6 +687,11 @@ def run(port, baud, force, trajectory, controller, camera, calibration_path, con
                 link["device_counters"] = client.counters()
             except (LinkError, DeviceError) as exc:
                 link["device_counters"] = {"error": str(exc)}
+        if rec and rec.rows == 0 and failure:  # (refused, or stopped before the first row: nothing to keep)
+            rec.finish(status)  # (its flusher and file closed first)
+            shutil.rmtree(folder, ignore_errors=True)
+            log(f"no row was recorded: {folder} removed")
+            rec = folder = None
         if rec:
             rec.finish(status, m if m else None, link=link, safe_state=safe, camera_feed=cam.describe(), prepare=prep,
                        faults_reported=[dict(f.fields) for f in client.faults_seen], **info)
