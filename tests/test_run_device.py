@@ -10,6 +10,7 @@ import socket
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 import pytest
 from click.testing import CliRunner
@@ -112,3 +113,28 @@ def test_stopped_camera_trips_the_feedback_watchdog():
             tel = c.telemetry(timeout=0.1)
             state = tel[-1]["state"] if tel else state
         assert state == "fault"
+
+
+def test_a_sim_twin_is_built_from_the_runs_config(tmp_path):
+    """`run --port sim --config X`: the virtual device has X's tables, parameters, hash and plant
+    (a Mega flashed with X's tables), so the run is not refused and holds X's stiffness."""
+    import csv
+
+    from wristctl.config import load_config
+
+    default = load_config()
+    src = (Path(vdev.__file__).parent / "configs" / "prisma-wrist.toml").read_text()
+    assert "stiffness_n_per_rad = 0.615" in src
+    path = tmp_path / "stiffer.toml"
+    path.write_text(src.replace("stiffness_n_per_rad = 0.615", "stiffness_n_per_rad = 0.9"))
+    cfg = load_config(str(path))
+    assert cfg.hash32 != default.hash32
+    with vdev.spawn(config=str(path)) as v, Client.open(v.port, config=cfg) as c:  # (a mismatch would raise)
+        assert c.hello_info["config_hash"] == cfg.hash32
+    r = CliRunner().invoke(run, ["--port", "sim", "--config", str(path), "--json", "--out", str(tmp_path / "runs")],
+                           catch_exceptions=False)
+    assert r.exit_code == 0, r.output
+    out = json.loads(r.output.strip().splitlines()[-1])
+    rows = list(csv.DictReader(open(Path(out["run_folder"]) / "timeseries.csv")))
+    held = [float(x["u_u_n"]) / float(x["theta_u_rad"]) for x in rows if 4.0 <= float(x["t_s"]) <= 4.5]
+    assert held and all(abs(k - 0.9) < 0.05 for k in held), held[:5]  # (the default's 0.615 would not pass)

@@ -196,7 +196,7 @@ void Device::init(const DeviceBoard& board) {
   load_defaults();
   if (board_.storage.read) {
     int32_t loaded[proto::kParamCount];
-    const StoreResult r = params_load(board_.storage, loaded);
+    const StoreResult r = params_load(board_.storage, loaded, board_.config_hash);
     if (r == StoreResult::kOk) {
       for (uint8_t i = 0; i < proto::kParamCount; ++i) values_[i] = loaded[i];
       paper_cache_all();
@@ -378,7 +378,7 @@ void Device::on_frame(uint32_t now_us) {
       r.build_flags = board_.build_flags;
       r.board = board_.board;
       r.mcu_clock_hz = board_.mcu_clock_hz;
-      r.config_hash = gen::kConfigHash32;
+      r.config_hash = board_.config_hash;
       r.target_capacity = kTargetCapacity;
       r.state = static_cast<uint8_t>(state_);
       r.faults = faults_;
@@ -501,7 +501,7 @@ Error Device::exec_command(uint8_t id, const uint8_t* p, uint8_t n, uint32_t now
       return cmd_set_param(p, n, detail);
     case proto::ParamSave::kId: {
       if (state_ == State::kArmed || state_ == State::kRunning) return Error::kBadState;
-      const StoreResult r = params_save(board_.storage, values_);
+      const StoreResult r = params_save(board_.storage, values_, board_.config_hash);
       detail = static_cast<uint16_t>(r);
       return r == StoreResult::kOk ? Error::kOk : Error::kEeprom;
     }
@@ -515,7 +515,7 @@ Error Device::exec_command(uint8_t id, const uint8_t* p, uint8_t n, uint32_t now
       }
       if (m.source != static_cast<uint8_t>(proto::ParamSource::kEeprom)) return Error::kBadField;
       int32_t loaded[proto::kParamCount];
-      const StoreResult r = params_load(board_.storage, loaded);
+      const StoreResult r = params_load(board_.storage, loaded, board_.config_hash);
       detail = static_cast<uint16_t>(r);
       if (r != StoreResult::kOk) return Error::kEeprom;
       for (uint8_t i = 0; i < proto::kParamCount; ++i) values_[i] = loaded[i];

@@ -63,6 +63,9 @@ struct DeviceBoard {
   // the device (the block is copied, the tables are not).
   const gen::Params* params = nullptr;
   const Tables* tables = nullptr;
+  // WristConfig.hash32 of the config params and tables come from (hello, the EEPROM block):
+  // the generated one's, or a twin's own config (firmware/native).
+  uint32_t config_hash = gen::kConfigHash32;
   // Ticks from a tick's step targets to the tick in which the motors move to them, beyond the
   // next one (Controller::set_actuation_delay): 0 natively, board::kPlanAhead on the AVR.
   uint8_t actuation_delay = 0;

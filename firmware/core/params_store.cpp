@@ -20,12 +20,12 @@ bool param_in_range(uint16_t id, int32_t raw) {
 
 namespace {
 
-void build(uint8_t* b, const int32_t* values) {
+void build(uint8_t* b, const int32_t* values, uint32_t config_hash) {
   proto::put_u16(b + 0, kParamBlockMagic);
   b[2] = kParamBlockVersion;
   b[3] = proto::kParamCount;
   proto::put_u32(b + 4, proto::kProtocolHash);
-  proto::put_u32(b + 8, gen::kConfigHash32);
+  proto::put_u32(b + 8, config_hash);
   for (uint8_t i = 0; i < proto::kParamCount; ++i) {
     proto::put_u32(b + 12 + 4 * i, static_cast<uint32_t>(values[i]));
   }
@@ -37,10 +37,10 @@ void build(uint8_t* b, const int32_t* values) {
 
 }  // namespace
 
-StoreResult params_save(const ParamStorage& s, const int32_t* values) {
+StoreResult params_save(const ParamStorage& s, const int32_t* values, uint32_t config_hash) {
   if (!s.read || !s.write || s.size < kParamBlockSize) return StoreResult::kIoError;
   uint8_t b[kParamBlockSize];
-  build(b, values);
+  build(b, values, config_hash);
   if (!s.write(s.ctx, 0, b, kParamBlockSize)) return StoreResult::kIoError;
   uint8_t back[kParamBlockSize];
   if (!s.read(s.ctx, 0, back, kParamBlockSize)) return StoreResult::kIoError;
@@ -50,7 +50,7 @@ StoreResult params_save(const ParamStorage& s, const int32_t* values) {
   return StoreResult::kOk;
 }
 
-StoreResult params_load(const ParamStorage& s, int32_t* values) {
+StoreResult params_load(const ParamStorage& s, int32_t* values, uint32_t config_hash) {
   if (!s.read || s.size < kParamBlockSize) return StoreResult::kIoError;
   uint8_t b[kParamBlockSize];
   if (!s.read(s.ctx, 0, b, kParamBlockSize)) return StoreResult::kIoError;
@@ -69,7 +69,7 @@ StoreResult params_load(const ParamStorage& s, int32_t* values) {
   if (proto::get_u16(b + n) != crc) return StoreResult::kBadCrc;
   if (b[2] != kParamBlockVersion || b[3] != proto::kParamCount || proto::get_u32(b + 4) != proto::kProtocolHash)
     return StoreResult::kBadVersion;
-  if (proto::get_u32(b + 8) != gen::kConfigHash32) return StoreResult::kBadConfig;
+  if (proto::get_u32(b + 8) != config_hash) return StoreResult::kBadConfig;
   int32_t tmp[proto::kParamCount];
   for (uint8_t i = 0; i < proto::kParamCount; ++i) {
     tmp[i] = static_cast<int32_t>(proto::get_u32(b + 12 + 4 * i));

@@ -9,7 +9,7 @@
 //   2  version      u8   kParamBlockVersion
 //   3  count        u8   proto::kParamCount
 //   4  proto_hash   u32  proto::kProtocolHash (the parameter table the values belong to)
-//   8  config_hash  u32  gen::kConfigHash32 (the wrist config the firmware was built for)
+//   8  config_hash  u32  the wrist config the firmware was built for (DeviceBoard::config_hash)
 //  12  values       i32[count], raw, in proto::param_id_at(i) order
 //  12+4*count crc   u16  CRC-16/IBM-3740 over bytes 0 .. 11+4*count
 // A block that fails any check (or holds a value outside its parameter's range) is not used:
@@ -52,9 +52,9 @@ enum class StoreResult : uint8_t {
 int8_t param_index(uint16_t id);
 
 // Write values (kParamCount raw values in block order) and read them back.
-StoreResult params_save(const ParamStorage& s, const int32_t* values);
+StoreResult params_save(const ParamStorage& s, const int32_t* values, uint32_t config_hash);
 // Read and check the block; values is written only when the result is kOk.
-StoreResult params_load(const ParamStorage& s, int32_t* values);
+StoreResult params_load(const ParamStorage& s, int32_t* values, uint32_t config_hash);
 // Check a raw value against its parameter's range (param_info); false for an unknown id.
 bool param_in_range(uint16_t id, int32_t raw);
 

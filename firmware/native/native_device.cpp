@@ -5,7 +5,10 @@
 // over the tick; spool = steps / steps_per_m; tendon tensions from the spools).
 //
 // C ABI for Python (wristctl.vdev loads it through ctypes from the package's native library):
-//   void* wr_dev_new(params, nparams, plant, steps_per_m, substeps)    params: NULL = generated
+//   void* wr_dev_new(params, nparams, plant, steps_per_m, substeps, tanh, dl, tmb, config_hash)
+//                                           params, tables: NULL = generated (tables given: all three,
+//                                           owned by the caller for the handle's life; their sizes
+//                                           follow params' dl_half and tmb_half); config_hash: hello's
 //   void  wr_dev_free(h)
 //   void  wr_dev_reset(h)                   power cycle: RAM state lost, EEPROM kept, clock kept
 //   void  wr_dev_feed(h, bytes, n)          bytes received now (between two ticks)
@@ -34,6 +37,9 @@ struct NativeDevice {
   wrist::Device dev;
   wrist::gen::Params params;
   bool has_params;
+  wrist::Tables tables;
+  bool has_tables;
+  uint32_t config_hash;
   uint8_t eeprom[kEepromSize];
   uint32_t eeprom_writes;
   wr_plant plant;
@@ -84,7 +90,8 @@ void boot(NativeDevice* d) {
   b.build_id = 0;
   b.build_flags = 0;
   b.params = d->has_params ? &d->params : nullptr;
-  b.tables = nullptr;
+  b.tables = d->has_tables ? &d->tables : nullptr;
+  b.config_hash = d->config_hash;
   b.actuation_delay = wrist::kStepPlanAhead;  // as on the Mega (firmware/avr/main.cpp)
   d->dev.init(b);
   d->pending.reset(wrist::kStepPlanAhead, d->steps_prev);
@@ -104,10 +111,15 @@ void drain(NativeDevice* d) {
 
 }  // namespace
 
-WR_API void* wr_dev_new(const int32_t* params, int nparams, const wr_plant* plant, double steps_per_m, int substeps) {
+WR_API void* wr_dev_new(const int32_t* params, int nparams, const wr_plant* plant, double steps_per_m, int substeps,
+                        const uint16_t* tanh, const int16_t* dl, const int32_t* tmb, uint32_t config_hash) {
   if (!plant || steps_per_m <= 0.0 || substeps < 1 || substeps > 1000) return nullptr;
   if (params && nparams != wrist::gen::kParamCount) return nullptr;
+  if ((tanh || dl || tmb) && !(tanh && dl && tmb && params)) return nullptr;
   NativeDevice* d = new NativeDevice;
+  d->has_tables = tanh != nullptr;
+  d->tables = wrist::Tables{tanh, dl, tmb, 0, 0};  // (the halves: Device::init, from the params)
+  d->config_hash = config_hash;
   memset(d->eeprom, 0xFF, sizeof d->eeprom);  // an erased EEPROM
   d->eeprom_writes = 0;
   d->has_params = params != nullptr;

@@ -500,7 +500,7 @@ def confirm_arm(port: str, traj_name: str, traj, yes: bool, stream_in=None) -> N
                    "0, 1, ... or /dev/videoN: a real camera (needs --calibration)")
 @click.option("--calibration", "calibration_path", default=None, type=click.Path(dir_okay=False),
               help="camera calibration (wristctl camera calibrate): required with a real camera")
-@click.option("--config", "config_path", default=None, help="wrist config TOML (default: the shipped prisma-wrist)")
+@click.option("--config", "config_path", default=None, help="wrist config TOML (default: the shipped prisma-wrist); --port sim builds its virtual device from it")
 @click.option("--speed", default=1.0, show_default=True, type=FiniteRange(0.01, 5.0),
               help="--port sim: simulated seconds per wall second (0.01 .. 5; faster, the host cannot keep the camera "
                    "feedback inside the firmware's watchdog)")
@@ -539,7 +539,7 @@ def run(port, baud, force, trajectory, controller, camera, calibration_path, con
         raise click.UsageError(f"--calibration is for a real camera (--camera 0, /dev/video0); --camera {camera} "
                                "is simulated and uses none")
     observer = "ideal" if camera == "ideal" else "realistic"
-    client = _open(port, baud, force, cfg, speed=speed, observer=observer)
+    client = _open(port, baud, force, cfg, speed=speed, observer=observer, config_file=config_path)  # (sim: built from it)
     cam = None
     folder = None
     rec = None
@@ -753,7 +753,7 @@ def hello(port, baud, force, config_path, as_json):
         cfg = load_config(config_path)
     except ConfigError as exc:
         raise click.ClickException(str(exc)) from None
-    c = _open(port, baud, True, cfg)  # (a diagnosis: it reports a mismatch rather than refusing)
+    c = _open(port, baud, True, cfg, config_file=config_path)  # (a diagnosis: it reports a mismatch rather than refusing)
     try:
         info = dict(c.hello_info or {})
         if "mismatch" in info:

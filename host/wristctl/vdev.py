@@ -59,7 +59,8 @@ def lib() -> ctypes.CDLL:
         return L
     u8p = ctypes.POINTER(ctypes.c_uint8)
     sig = {
-        "wr_dev_new": ([_P, ctypes.c_int, ctypes.POINTER(sil._Plant), ctypes.c_double, ctypes.c_int], _P),
+        "wr_dev_new": ([_P, ctypes.c_int, ctypes.POINTER(sil._Plant), ctypes.c_double, ctypes.c_int, _P, _P, _P,
+                        ctypes.c_uint32], _P),
         "wr_dev_free": ([_P], None),
         "wr_dev_reset": ([_P], None),
         "wr_dev_feed": ([_P, u8p, ctypes.c_int], None),
@@ -109,9 +110,14 @@ class NativeDevice:
         rate = 1000.0 if observer == "ideal" else 60.0
         fw = fwtables.derive(self.cfg, "smc-paper", None, camera_rate_hz=rate)
         self._params = np.ascontiguousarray(fw.params_array(), dtype=np.int32)
+        # the config's own tables and hash: the device a Mega flashed with this config's tables is
+        # (the arrays live as long as the handle)
+        self._tables = [np.ascontiguousarray(fw.tanh, dtype=np.uint16), np.ascontiguousarray(fw.dl.ravel(), dtype=np.int16),
+                        np.ascontiguousarray(fw.tmb, dtype=np.int32)]
         self._plant = sil.plant_struct(self.cfg, plant_options)
         self._h = L.wr_dev_new(sil.ptr(self._params), len(self._params), ctypes.byref(self._plant),
-                               self.cfg.actuation.steps_per_m, substeps)
+                               self.cfg.actuation.steps_per_m, substeps, *(sil.ptr(t) for t in self._tables),
+                               self.cfg.hash32)
         if not self._h:
             raise ValueError("wr_dev_new refused its arguments")
         self._L = L
@@ -366,9 +372,11 @@ class SpawnedVdev:
         self.stop()
 
 
-def spawn(speed: float = 1.0, observer: str = "realistic", timeout_s: float = 20.0) -> SpawnedVdev:
+def spawn(speed: float = 1.0, observer: str = "realistic", timeout_s: float = 20.0,
+          config: str | None = None) -> SpawnedVdev:
+    """A virtual device in its own process; config: a wrist config file (None: the default)."""
     cmd = [sys.executable, "-m", "wristctl.vdev", "--json", "--speed", repr(float(speed)), "--observer", observer,
-           "--exit-with-stdin"]
+           "--exit-with-stdin"] + (["--config", str(config)] if config else [])
     # Its own session: a Ctrl-C at the terminal reaches only this process, which still needs the
     # device to bring the wrist to its safe state. Its stdin is the lifeline: when this process
     # ends, however it ends (SIGKILL included), the pipe closes and the device stops.
@@ -399,8 +407,8 @@ def pose_client(path: str) -> socket.socket:
 
 
 def run_vdev(speed: float, observer: str, as_json: bool, duration: float | None = None,
-             exit_with_stdin: bool = False) -> None:
-    vd = VirtualDevice(speed=speed, observer=observer)
+             exit_with_stdin: bool = False, cfg=None) -> None:
+    vd = VirtualDevice(speed=speed, observer=observer, cfg=cfg)
 
     def _term(*_):
         vd.stop()
@@ -418,7 +426,8 @@ def run_vdev(speed: float, observer: str, as_json: bool, duration: float | None 
     if as_json:
         print(json.dumps(info), flush=True)
     else:
-        print(f"virtual device on {vd.port}  (pose side channel: {vd.pose_socket}, speed x{speed:g}); Ctrl-C stops", flush=True)
+        print(f"virtual device on {vd.port}  (config {vd.dev.cfg.name} {vd.dev.cfg.hash32:08x}, pose side channel: "
+              f"{vd.pose_socket}, speed x{speed:g}); Ctrl-C stops", flush=True)
     try:
         vd.serve(duration)
     finally:
@@ -438,18 +447,25 @@ def _click_command():
     @click.option("--json", "as_json", is_flag=True, help="print one JSON line with the port and the side channel")
     @click.option("--exit-with-stdin", is_flag=True,
                   help="stop when standard input closes (how `--port sim` ties the device to the command that started it)")
-    def vdev(speed, observer, duration, as_json, exit_with_stdin):
+    @click.option("--config", "config_path", default=None,
+                  help="wrist config the device is built from: its tables, parameter defaults, config hash and plant "
+                       "(default: the embedded prisma-wrist)")
+    def vdev(speed, observer, duration, as_json, exit_with_stdin, config_path):
         """Serve the native firmware + simulated wrist on a pseudo-terminal (a virtual board).
 
         \b
         Examples:
           wristctl vdev                        # prints its port; Ctrl-C stops
           wristctl vdev --json --speed 2       # one JSON line (port, pose side channel), twice real time
+          wristctl vdev --config my-wrist.toml # a device built from another wrist config
           wristctl hello --port /dev/pts/5     # from another terminal, with the port it printed
         """
+        from .config import ConfigError, load_config
+
         try:
-            run_vdev(speed, observer, as_json, duration, exit_with_stdin)
-        except ValueError as exc:
+            cfg = load_config(config_path)
+            run_vdev(speed, observer, as_json, duration, exit_with_stdin, cfg)
+        except (ValueError, ConfigError) as exc:
             raise click.ClickException(str(exc)) from None
 
     return vdev

@@ -55,7 +55,8 @@ def start_twin(kind: str, **options: Any) -> Twin:
     if kind == "sim":
         from .. import vdev
 
-        v = vdev.spawn(speed=float(options.get("speed", 1.0)), observer=options.get("observer", "realistic"))
+        v = vdev.spawn(speed=float(options.get("speed", 1.0)), observer=options.get("observer", "realistic"),
+                       config=options.get("config_file"))
         return Twin("sim", v.port, v, v.pose_socket, v.info)
     if kind == "pil":
         try:
@@ -175,7 +176,8 @@ class Transport:
 
 
 def open_transport(spec: str, baud: int = DEFAULT_BAUD, exclusive: bool = True, **twin_options: Any) -> Transport:
-    """Open a port by name or URL; `sim` / `pil` start the twin first (twin_options: speed, observer)."""
+    """Open a port by name or URL; `sim` / `pil` start the twin first (twin_options: speed, observer;
+    config_file, a wrist config the sim twin is built from: the PIL twin runs the AVR image's own)."""
     twin = None
     url = spec
     if spec in ("sim", "pil"):
