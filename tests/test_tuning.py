@@ -150,10 +150,14 @@ def test_resume_refuses_options_that_differ_from_its_file(tmp_path):
         assert res.exit_code == 2, res.output
         assert flag in res.output and "differ" in res.output
     # the same settings again are no conflict
+    first = json.loads(out.read_text())
     res = CliRunner().invoke(main, ["tune", "--resume", str(out), "-c", "smc-paper", "--engine", "reference",
                                     "--iterations", "2", "--workers", "1", "--json"])
     assert res.exit_code == 0, res.output
-    assert json.loads(res.output.splitlines()[-1])["settings"]["iterations"] == 2
+    again = json.loads(res.output.splitlines()[-1])
+    assert again["settings"]["iterations"] == 2
+    # the counts carry on: one more generation of 3 particles on top of the first session's
+    assert again["evaluations"] == first["evaluations"] + 3 and again["elapsed_s"] > first["elapsed_s"]
 
 
 @pytest.mark.parametrize("text", ["not json\n", "[1, 2]", '{"controller": "smc-paper", "gains": {"p1": 1}}'])

@@ -194,6 +194,9 @@ def tune(controller, method, particles, iterations, seed, start, bounds, traject
     # the last state on disk, for the hint after Ctrl-C
     checkpoint = {"path": resume_path, "generation": resumed["state"].get("iteration")} if resumed else {}
     t0 = time.monotonic()
+    # a resumed tune's counts carry on from its file's
+    before = {"evaluations": int(resumed.get("evaluations") or 0), "elapsed_s": float(resumed.get("elapsed_s") or 0.0)} \
+        if resumed else {"evaluations": 0, "elapsed_s": 0.0}
     try:
         with sweeper:
             objective = Objective(cfg, controller, names, scenarios, chatter_weight, engine, sweeper)
@@ -205,7 +208,8 @@ def tune(controller, method, particles, iterations, seed, start, bounds, traject
                 # no gains while no evaluation has succeeded: the file must not pass for a result
                 gains = dict(zip(names, map(float, best_x))) if math.isfinite(best_f) else None
                 write_json(out_path, {"controller": controller, "method": method, "gains": gains, "cost": best_f,
-                                      "evaluations": objective.evaluations, "elapsed_s": time.monotonic() - t0,
+                                      "evaluations": before["evaluations"] + objective.evaluations,
+                                      "elapsed_s": before["elapsed_s"] + time.monotonic() - t0,
                                       "finished": done, "settings": settings,
                                       **({"state": state.to_json()} if state is not None else {})})
                 if state is not None:
@@ -263,6 +267,7 @@ def tune(controller, method, particles, iterations, seed, start, bounds, traject
     if as_json:
         click.echo(json.dumps({k: v for k, v in result.items() if k != "state"}, allow_nan=False))
         return
-    click.echo(f"best cost {best_f:.6g} after {result['evaluations']} evaluations in {result['elapsed_s']:.1f} s")
+    click.echo(f"best cost {best_f:.6g} after {result['evaluations']} evaluations in {result['elapsed_s']:.1f} s"
+               + (f" ({objective.evaluations} in this session)" if resumed else ""))
     click.echo("gains: " + ", ".join(f"{n} = {v:.6g}" for n, v in result["gains"].items()))
     click.echo(f"result: {out_path}  (use: wristctl sim --controller {controller} --gains {out_path})")
