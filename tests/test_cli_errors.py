@@ -45,11 +45,16 @@ def test_hello_reports_a_config_mismatch_rather_than_refusing(tmp_path):
     src = load_config().source
     other = tmp_path / "other.toml"
     other.write_text(open(src).read().replace('name = "prisma-wrist"', 'name = "other-wrist"', 1))
+    from wristctl import vdev
+
+    with vdev.spawn() as v:  # (a device built from the default config; `--port sim` builds its own from --config)
+        r = CliRunner().invoke(main, ["hello", "--port", v.port, "--config", str(other)])
+        assert r.exit_code == 1 and "DIFFERS from other-wrist" in r.output and "state idle" in r.output, r.output
+        r = CliRunner().invoke(main, ["hello", "--port", v.port, "--config", str(other), "--json"])
+        info = json.loads(r.output.strip().splitlines()[-1])
+        assert r.exit_code == 0 and info["config_matches"] is False and info["problems"]
     r = CliRunner().invoke(main, ["hello", "--port", "sim", "--config", str(other)])
-    assert r.exit_code == 1 and "DIFFERS from other-wrist" in r.output and "state idle" in r.output, r.output
-    r = CliRunner().invoke(main, ["hello", "--port", "sim", "--config", str(other), "--json"])
-    info = json.loads(r.output.strip().splitlines()[-1])
-    assert r.exit_code == 0 and info["config_matches"] is False and info["problems"]
+    assert r.exit_code == 0 and "matches other-wrist" in r.output, r.output
 
 
 @pytest.mark.parametrize("args", [

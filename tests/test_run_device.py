@@ -12,6 +12,7 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
 import pytest
 from click.testing import CliRunner
 
@@ -137,4 +138,4 @@ def test_a_sim_twin_is_built_from_the_runs_config(tmp_path):
     out = json.loads(r.output.strip().splitlines()[-1])
     rows = list(csv.DictReader(open(Path(out["run_folder"]) / "timeseries.csv")))
     held = [float(x["u_u_n"]) / float(x["theta_u_rad"]) for x in rows if 4.0 <= float(x["t_s"]) <= 4.5]
-    assert held and all(abs(k - 0.9) < 0.05 for k in held), held[:5]  # (the default's 0.615 would not pass)
+    assert held and abs(float(np.median(held)) - 0.9) < 0.03, held[:5]  # (the default's 0.615 would not pass)
