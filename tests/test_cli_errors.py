@@ -52,7 +52,7 @@ def test_hello_reports_a_config_mismatch_rather_than_refusing(tmp_path):
         assert r.exit_code == 1 and "DIFFERS from other-wrist" in r.output and "state idle" in r.output, r.output
         r = CliRunner().invoke(main, ["hello", "--port", v.port, "--config", str(other), "--json"])
         info = json.loads(r.output.strip().splitlines()[-1])
-        assert r.exit_code == 0 and info["config_matches"] is False and info["problems"]
+        assert r.exit_code == 1 and info["config_matches"] is False and info["problems"]
     r = CliRunner().invoke(main, ["hello", "--port", "sim", "--config", str(other)])
     assert r.exit_code == 0 and "matches other-wrist" in r.output, r.output
 

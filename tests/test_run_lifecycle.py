@@ -105,6 +105,8 @@ def test_one_program_at_a_time_on_a_port_but_estop_gets_through(tmp_path):
             assert r.exit_code == 1 and "in use by another program" in r.output, r.output
             from wristctl.cmd_device import estop
 
+            r = CliRunner().invoke(estop, ["--port", v.port, "--clear"])  # (not an emergency: refused)
+            assert r.exit_code == 1 and "in use by another program" in r.output, r.output
             r = CliRunner().invoke(estop, ["--port", v.port])
             # (the reply may go to the first client's reader: then it is said as not confirmed)
             assert r.exit_code == 0 and ("latched estop" in r.output or "not confirmed here" in r.output), r.output
@@ -117,7 +119,8 @@ def test_one_program_at_a_time_on_a_port_but_estop_gets_through(tmp_path):
         assert r.exit_code == 0 and "state fault (latched: estop)" in r.output, r.output
         r = CliRunner().invoke(run, ["--port", v.port, "--pose-socket", v.pose_socket, "--yes", "--out", str(tmp_path)])
         assert r.exit_code == 1 and "fault state (latched: estop)" in r.output, r.output
-        assert "no row was recorded" in r.output and list(tmp_path.iterdir()) == []  # (no empty run folder)
+        # (refused from the hello, before a run folder is made)
+        assert "recording to" not in r.output and list(tmp_path.iterdir()) == [], r.output
 
 
 def test_a_twin_that_dies_mid_run_is_said_as_such(tmp_path):
@@ -137,3 +140,26 @@ def test_a_twin_that_dies_mid_run_is_said_as_such(tmp_path):
             host.kill()
     assert host.returncode == 1 and "the sim twin's process ended during the run" in err, err
     assert "host watchdog stops the wrist" not in err
+
+
+def test_ctrl_c_before_arming_exits_130_and_leaves_nothing(tmp_path, monkeypatch):
+    from wristctl import cmd_device
+
+    def interrupted(*a, **kw):  # (Ctrl-C after the run folder is made, before the run's own signal handling)
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(cmd_device, "Progress", interrupted)
+    r = CliRunner().invoke(run, ["--port", "sim", "--no-progress", "--out", str(tmp_path)])
+    assert r.exit_code == 130 and "Aborted" not in r.output, r.output
+    assert "interrupted before arming: nothing was armed" in r.output and list(tmp_path.iterdir()) == []
+
+
+def test_a_twin_that_cannot_start_is_one_line(tmp_path):
+    from wristctl.config import load_config
+
+    bad = tmp_path / "m64.toml"  # (the loader takes it; the firmware's fixed-point formats do not)
+    text = open(load_config().source).read()
+    assert "microsteps = 16" in text
+    bad.write_text(text.replace("microsteps = 16", "microsteps = 64"))
+    r = CliRunner().invoke(run, ["--port", "sim", "--config", str(bad), "--no-save", "--no-progress"])
+    assert r.exit_code == 1 and "Traceback" not in r.output and "the virtual device did not start" in r.output, r.output

@@ -168,3 +168,38 @@ def test_resume_of_a_file_that_is_not_a_result_is_a_clear_error(tmp_path, text):
     assert res.exit_code == 1 and isinstance(res.exception, SystemExit), res.output
     assert str(f) in res.output and "Traceback" not in res.output
 
+
+
+def test_resume_carries_on_with_the_files_config_and_refuses_what_cannot_carry_on(tmp_path):
+    from wristctl.config import load_config
+
+    src = open(load_config().source).read()
+    other = tmp_path / "stiffer.toml"
+    other.write_text(src.replace("stiffness_n_per_rad = 0.615", "stiffness_n_per_rad = 0.9"))
+    out = tmp_path / "c.json"
+    args = ["tune", "--engine", "reference", "--particles", "3", "--workers", "1", "-t", "ulnar-30:duration_s=0.5"]
+    assert CliRunner().invoke(main, [*args, "--iterations", "1", "--config", str(other), "--out", str(out)]).exit_code == 0
+    copy = tmp_path / "copy.json"
+    copy.write_text(out.read_text())
+    # without --config: the file's own config (the swarm has only seen that plant), the same as with it
+    a = CliRunner().invoke(main, ["tune", "--resume", str(out), "--iterations", "2", "--workers", "1", "--json"])
+    b = CliRunner().invoke(main, ["tune", "--resume", str(copy), "--iterations", "2", "--workers", "1", "--json",
+                                  "--config", str(other)])
+    assert a.exit_code == 0 and b.exit_code == 0, a.output + b.output
+    ra, rb = (json.loads(r.output.splitlines()[-1]) for r in (a, b))
+    assert ra["cost"] == rb["cost"] and ra["gains"] == rb["gains"]
+    # another config, fewer generations than done, a damaged swarm: refused before anything runs
+    r = CliRunner().invoke(main, ["tune", "--resume", str(out), "--iterations", "3", "--config", "prisma-wrist"])
+    assert r.exit_code == 2 and "--config (the file was tuned with config hash" in r.output, r.output
+    r = CliRunner().invoke(main, ["tune", "--resume", str(out), "--iterations", "2"])
+    assert r.exit_code == 2 and "is at generation 2 already" in r.output, r.output
+    other.write_text(src)  # (the recorded config changed since)
+    r = CliRunner().invoke(main, ["tune", "--resume", str(out), "--iterations", "3"])
+    assert r.exit_code == 1 and "pass the config it was tuned with" in r.output, r.output
+    bad = json.loads(copy.read_text())
+    bad["state"]["x"] = bad["state"]["x"][:2]
+    copy.write_text(json.dumps(bad))
+    r = CliRunner().invoke(main, ["tune", "--resume", str(copy), "--iterations", "5", "--config", "prisma-wrist"])
+    assert r.exit_code != 0 and "Traceback" not in r.output
+    r = CliRunner().invoke(main, ["tune", "--resume", str(copy), "--iterations", "5"])
+    assert r.exit_code == 1 and "does not match its settings" in r.output, r.output

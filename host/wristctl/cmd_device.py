@@ -146,6 +146,17 @@ def _row(f: dict, t0: int, camera, truth) -> list:
             *f["control"], *f["tension"], *f["motor_steps"], f["faults"], STATE_IDS.get(f["state"], -1), f["targets_buffered"]]
 
 
+def not_idle(state: str, faults: int) -> DeviceError | None:
+    """Why a run cannot start on a device in this state (None: idle)."""
+    if state == "fault":
+        return DeviceError(f"the device is in its fault state (latched: {', '.join(fault_names(faults)) or 'none'}): "
+                           "see docs/real-wrist.md, then clear it with wristctl estop --clear", "fault_latched")
+    if state != "idle":
+        return DeviceError(f"the device is {state}, not idle: another host is driving it, or a run did not end "
+                           "(wristctl estop, then wristctl estop --clear)", "bad_state")
+    return None
+
+
 def prepare(client: Client, camera, telemetry_divider: int = 1, home_tolerance_rad: float = math.radians(5.0),
             wait_s: float = 3.0, log=None, out: dict | None = None) -> dict:
     """Pretension and home: check the device is idle, the camera sees both markers at the rest
@@ -153,13 +164,9 @@ def prepare(client: Client, camera, telemetry_divider: int = 1, home_tolerance_r
     the rest pose again. Returns what it saw (for meta.json). Leaves the device armed."""
     log = log or (lambda msg: None)
     client.set_param("telemetry.divider", telemetry_divider)
-    state, faults = client.device_state()
-    if state == "fault":
-        raise DeviceError(f"the device is in its fault state (latched: {', '.join(fault_names(faults)) or 'none'}): "
-                          "see docs/real-wrist.md, then clear it with wristctl estop --clear", "fault_latched")
-    if state != "idle":
-        raise DeviceError(f"the device is {state}, not idle: another host is driving it, or a run did not end "
-                          "(wristctl estop, then wristctl estop --clear)", "bad_state")
+    refusal = not_idle(*client.device_state())
+    if refusal:
+        raise refusal
     out = out if out is not None else {}
 
     def home_check(when: str) -> None:
@@ -222,8 +229,9 @@ def bring_to_safe_state(client: Client, timeout_s: float = 3.0) -> dict:
         if state == "fault":
             tel = client.telemetry(timeout=0.1)
             if tel and all(v == 0 for v in tel[-1]["motor_steps"]):
-                return {"state": "fault", "confirmed": True, "faults": fault_names(faults),
-                        "how": "the firmware's fault state: held, then relaxed to pretension"}
+                how = ("estop: relaxed to pretension, then drivers disabled" if "estop" in fault_names(faults)
+                       else "the firmware's fault state: held, then relaxed to pretension")
+                return {"state": "fault", "confirmed": True, "faults": fault_names(faults), "how": how}
         time.sleep(0.05)
     return {"state": state, "confirmed": False}
 
@@ -544,11 +552,15 @@ def run(port, baud, force, trajectory, controller, camera, calibration_path, con
     folder = None
     rec = None
     view = None
+    arming = False
     try:
         twin = client.twin
         pose_socket = pose_socket or (twin.pose_socket if twin is not None else None)
         cam = _open_camera(camera, client, pose_socket, calibration_path, cfg)
         hello_info = {k: v for k, v in (client.hello_info or {}).items()}
+        refusal = not_idle(hello_info.get("state", "idle"), hello_info.get("faults", 0))
+        if refusal:  # (before a run folder is made; prepare() asks again before it arms)
+            raise click.ClickException(str(refusal))
         # the gains it runs with are the device's: set by `wristctl params set` or loaded from its EEPROM
         try:
             dev_params = device_params(client)
@@ -625,6 +637,7 @@ def run(port, baud, force, trajectory, controller, camera, calibration_path, con
         exit_code = 0
         safe = None
         prep = {}
+        arming = True
         with StopSignals(err) as stop:
             try:
                 if isinstance(cam, LiveCamera):
@@ -701,6 +714,12 @@ def run(port, baud, force, trajectory, controller, camera, calibration_path, con
                 write_run_plots(folder)
             except Exception as exc:
                 log(f"the run's plots were not written ({type(exc).__name__}: {exc}); `wristctl report {folder}` retries")
+    except KeyboardInterrupt:  # (outside StopSignals: before it, nothing was armed yet)
+        if rec is not None and rec.rows == 0:
+            rec.finish("interrupted: SIGINT")
+            shutil.rmtree(folder, ignore_errors=True)
+        log("interrupted" + ("" if arming else " before arming: nothing was armed"))
+        sys.exit(130)
     finally:
         try:
             if view is not None:
@@ -766,6 +785,8 @@ def hello(port, baud, force, config_path, as_json):
         c.close()
     if as_json:
         click.echo(json.dumps(info))
+        if info.get("problems") and not force:  # (the same exit code as the text's, for scripts)
+            sys.exit(1)
         return
     click.echo(f"{port}: wristctl firmware {info.get('fw_major')}.{info.get('fw_minor')}.{info.get('fw_patch')} "
                f"(build {info.get('build_id', 0):08x}{' dirty' if info.get('build_flags', 0) & 1 else ''}) on {info.get('board')}, "
@@ -893,7 +914,8 @@ Examples:
 \b
 While another program holds the port (a run), estop shares it: the command always reaches the
 device, but its reply may go to that program's reader. Then estop says it was sent and not
-confirmed here, and the program holding the port reports the estop fault.
+confirmed here, and the program holding the port reports the estop fault. --clear is refused
+on a port another program holds.
 """)
 @_port_option
 @click.option("--clear", is_flag=True, help="instead: clear the latched faults (fault -> idle)")
@@ -901,43 +923,46 @@ def estop(port, baud, force, clear):
     """Emergency stop: the device relaxes the tendons to pretension and disables the drivers."""
     from .link.transport import PortBusy, open_transport
 
-    name, fields = ("clear_fault", {"mask": 0xFFFF}) if clear else ("estop", {})
     try:
         c = Client.open(port, baud=baud, force=True if not clear else force)
-    except PortBusy:
-        _estop_shared(open_transport, port, baud, name, fields)
+    except PortBusy as exc:
+        if clear:  # (not an emergency: clearing under a running program would break its exchanges)
+            raise click.ClickException(f"{exc}; clear the faults once it is done") from None
+        _estop_shared(open_transport, port, baud)
         return
     except (LinkError, HelloMismatch) as exc:
         raise click.ClickException(str(exc)) from None
     try:
-        was = (c.hello_info or {}).get("state")
-        c.command(name, **fields)
         if clear:
+            was = (c.hello_info or {}).get("state")
+            c.command("clear_fault", mask=0xFFFF)
             click.echo("faults cleared" if was == "fault" else f"no fault was latched (state {was})")
         else:
-            click.echo("estop: the device latched estop (clear with wristctl estop --clear)")
+            c.command("estop")
+            click.echo(_LATCHED)
     except (DeviceError, LinkError) as exc:
         raise click.ClickException(str(exc)) from None
     finally:
         c.close()
 
 
-def _estop_shared(open_transport, port, baud, name, fields):
+_LATCHED = "estop: the device latched estop (clear with wristctl estop --clear)"
+
+
+def _estop_shared(open_transport, port, baud):
     """estop on a port another program holds: no hello (its reply may be read by the other
     program), the command sent with every retry; confirmed only if one of its acks reaches us."""
     try:
         c = Client(open_transport(port, baud, exclusive=False), retries=9)
     except LinkError as exc:
         raise click.ClickException(str(exc)) from None
-    what = "estop" if name == "estop" else "clear_fault"
     try:
-        c.command(name, **fields)
-        click.echo("estop: the device latched estop (clear with wristctl estop --clear)" if name == "estop"
-                   else "faults cleared")
+        c.command("estop")
+        click.echo(_LATCHED)
     except DeviceError as exc:
         raise click.ClickException(str(exc)) from None
     except LinkError:
-        click.echo(f"{what} sent {c.retries + 1} times on {port}, not confirmed here: another program holds the port "
+        click.echo(f"estop sent {c.retries + 1} times on {port}, not confirmed here: another program holds the port "
                    "and reads the device's replies; it reports the fault (check with wristctl hello once it is done)")
     finally:
         c.close()

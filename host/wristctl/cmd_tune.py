@@ -63,7 +63,9 @@ _RESUMED = {"trajectories": "trajectories", "stiffness": "stiffness_scales", "pa
 
 def _load_resume(path: Path, given: dict) -> dict:
     """The result file to resume; options given on the command line must not differ from its settings
-    (--bounds and --start, the swarm's own, not at all)."""
+    (--bounds and --start, the swarm's own, not at all); --iterations may grow."""
+    given = dict(given)
+    iterations = given.pop("iterations", None)
     try:
         data = json.loads(path.read_text())
     except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
@@ -86,7 +88,43 @@ def _load_resume(path: Path, given: dict) -> dict:
     if conflicts:
         raise click.UsageError(f"--resume {path} carries on that run with its settings; these differ: "
                                f"{', '.join(conflicts)} (drop them, or start a new tune)")
+    try:  # (a swarm of the file's particles and gains, or the file was edited)
+        st = pso.SwarmState.from_json(data["state"])
+        shape = (int(s["particles"]), len(s["gain_names"]))
+        ok = all(np.shape(a) == shape for a in (st.x, st.v, st.pbest_x)) and np.shape(st.pbest_f) == shape[:1] \
+            and np.shape(st.gbest_x) == shape[1:]
+    except (KeyError, TypeError, ValueError) as exc:
+        raise click.ClickException(f"{path}: its swarm state is damaged ({type(exc).__name__}: {exc})") from None
+    if not ok:
+        raise click.ClickException(f"{path}: its swarm state does not match its settings ({shape[0]} particles of "
+                                   f"{shape[1]} gains): the file was edited or damaged")
+    if iterations is not None and iterations <= st.iteration:
+        raise click.UsageError(f"--iterations {iterations}: {path} is at generation {st.iteration} already; "
+                               f"give more to carry on (e.g. --iterations {st.iteration + 10})")
     return data
+
+
+def _resumed_config(path: Path, settings: dict, given, given_path):
+    """The wrist config a resumed tune carries on with: its file's (the plant its swarm has seen)."""
+    want = settings.get("config_hash")
+    if given_path is not None:
+        if want is not None and given.hash != want:
+            raise click.UsageError(f"--resume {path} carries on that run with its settings; these differ: --config "
+                                   f"(the file was tuned with config hash {want[:8]}, {given_path} has {given.hash[:8]})")
+        return given
+    recorded = settings.get("config")
+    if recorded:
+        try:
+            cfg = load_config(recorded)
+        except ConfigError as exc:
+            raise click.ClickException(f"{path} was tuned with the config {recorded}, which cannot be read now ({exc}); "
+                                       "pass that config with --config") from None
+    else:
+        cfg = given  # (the default)
+    if want is not None and cfg.hash != want:
+        raise click.ClickException(f"{path} was tuned with config hash {want[:8]}, and {cfg.source} is now "
+                                   f"{cfg.hash[:8]}: pass the config it was tuned with (--config)")
+    return cfg
 
 
 def _parse_start(text, names):
@@ -144,7 +182,7 @@ def tune(controller, method, particles, iterations, seed, start, bounds, traject
         resumed = _load_resume(resume_path, {
             "controller": controller, "method": method, "trajectories": trajectories, "stiffness": stiffness,
             "payloads": payloads, "camera": camera, "chatter_weight": chatter_weight, "engine": engine,
-            "particles": particles, "seed": seed, "bounds": bounds, "start": start})
+            "particles": particles, "seed": seed, "bounds": bounds, "start": start, "iterations": iterations})
         controller = resumed["controller"]
         s = resumed["settings"]
         try:
@@ -152,6 +190,7 @@ def tune(controller, method, particles, iterations, seed, start, bounds, traject
             camera, chatter_weight, engine, method = s["camera"], s["chatter_weight"], s["engine"], "pso"
         except KeyError as exc:
             raise click.ClickException(f"{resume_path}: not a resumable PSO result (no setting {exc})") from None
+        cfg = _resumed_config(resume_path, s, cfg, config_path)
     defaults = tuned_gains(controller)
     names = list(defaults)
     bnd = (dict(zip(names, map(tuple, resumed["settings"]["bounds"]))) if resumed
@@ -184,7 +223,8 @@ def tune(controller, method, particles, iterations, seed, start, bounds, traject
     settings = {"trajectories": trajectories, "stiffness_scales": stiffness, "payloads_kg": payloads,
                 "camera": camera, "chatter_weight": chatter_weight, "engine": engine,
                 "bounds": [list(bnd[n]) for n in names], "particles": particles, "iterations": iterations,
-                "seed": seed, "gain_names": names, "config_hash": cfg.hash}
+                "seed": seed, "gain_names": names, "config_hash": cfg.hash,
+                "config": str(Path(config_path).resolve()) if config_path and Path(config_path).exists() else config_path}
     if resumed:
         settings = {**resumed["settings"], "iterations": iterations}
     try:

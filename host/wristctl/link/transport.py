@@ -55,8 +55,11 @@ def start_twin(kind: str, **options: Any) -> Twin:
     if kind == "sim":
         from .. import vdev
 
-        v = vdev.spawn(speed=float(options.get("speed", 1.0)), observer=options.get("observer", "realistic"),
-                       config=options.get("config_file"))
+        try:
+            v = vdev.spawn(speed=float(options.get("speed", 1.0)), observer=options.get("observer", "realistic"),
+                           config=options.get("config_file"))
+        except RuntimeError as exc:
+            raise LinkError(str(exc)) from None
         return Twin("sim", v.port, v, v.pose_socket, v.info)
     if kind == "pil":
         try:
