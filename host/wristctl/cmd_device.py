@@ -556,11 +556,11 @@ def run(port, baud, force, trajectory, controller, camera, calibration_path, con
     try:
         twin = client.twin
         pose_socket = pose_socket or (twin.pose_socket if twin is not None else None)
-        cam = _open_camera(camera, client, pose_socket, calibration_path, cfg)
         hello_info = {k: v for k, v in (client.hello_info or {}).items()}
         refusal = not_idle(hello_info.get("state", "idle"), hello_info.get("faults", 0))
-        if refusal:  # (before a run folder is made; prepare() asks again before it arms)
+        if refusal:  # (before the camera opens and a run folder is made; prepare() asks again before it arms)
             raise click.ClickException(str(refusal))
+        cam = _open_camera(camera, client, pose_socket, calibration_path, cfg)
         # the gains it runs with are the device's: set by `wristctl params set` or loaded from its EEPROM
         try:
             dev_params = device_params(client)
@@ -922,6 +922,7 @@ on a port another program holds.
 def estop(port, baud, force, clear):
     """Emergency stop: the device relaxes the tendons to pretension and disables the drivers."""
     from .link.transport import PortBusy, open_transport
+    from .pil import PilError
 
     try:
         c = Client.open(port, baud=baud, force=True if not clear else force)
@@ -930,7 +931,7 @@ def estop(port, baud, force, clear):
             raise click.ClickException(f"{exc}; clear the faults once it is done") from None
         _estop_shared(open_transport, port, baud)
         return
-    except (LinkError, HelloMismatch) as exc:
+    except (LinkError, HelloMismatch, PilError) as exc:
         raise click.ClickException(str(exc)) from None
     try:
         if clear:
