@@ -39,7 +39,10 @@ def test_table_output():
     res = CliRunner().invoke(main, ["compare", "--engine", "reference", "-c", "pid", "-b", "ulnar-30:duration_s=1",
                                     "--condition", "nominal", "--workers", "1"])
     assert res.exit_code == 0, res.output
-    assert "SMC (paper, simulation)" in res.output and "RMSE (rad)" in res.output
+    # (the paper's rows only beside its benchmark as it is: this is a 1 s cut of it)
+    assert "SMC (paper, simulation)" not in res.output and "RMSE (rad)" in res.output
+    res = CliRunner().invoke(main, ["compare", "-c", "pid", "-b", "ulnar-30", "--condition", "nominal", "--workers", "1"])
+    assert res.exit_code == 0 and "SMC (paper, simulation)" in res.output, res.output
 
 
 @pytest.mark.parametrize("spec, message", [

@@ -13,8 +13,9 @@ from wristctl.cli import main
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
 
 
-def _sim(tmp_path, name, *args):
-    res = CliRunner().invoke(main, ["sim", "--engine", "reference", "--duration", "2", "--out", str(tmp_path), "--name", name, *args])
+def _sim(tmp_path, name, *args, duration="2"):
+    cut = ["--duration", duration] if duration else []  # (None: the trajectory's own, the paper's benchmark as it is)
+    res = CliRunner().invoke(main, ["sim", "--engine", "reference", *cut, "--out", str(tmp_path), "--name", name, *args])
     assert res.exit_code == 0, res.output
     return tmp_path / name
 
@@ -32,7 +33,7 @@ def _rendered_plots(page, tmp_path):
 
 @pytest.fixture
 def two_runs(tmp_path):
-    return _sim(tmp_path, "a"), _sim(tmp_path, "b", "--controller", "pid")
+    return _sim(tmp_path, "a", duration=None), _sim(tmp_path, "b", "--controller", "pid", duration=None)
 
 
 def test_report_two_runs_gives_pages_and_a_comparison(two_runs, tmp_path):
@@ -172,7 +173,7 @@ def test_a_bad_folder_among_several_is_skipped_and_the_others_reported(tmp_path)
 def test_mixed_trajectories_are_warned_and_each_reference_drawn(tmp_path, monkeypatch):
     import matplotlib.axes
 
-    a, b = _sim(tmp_path, "circ", "-t", "circle"), _sim(tmp_path, "ulnar")
+    a, b = _sim(tmp_path, "circ", "-t", "circle", duration=None), _sim(tmp_path, "ulnar", duration=None)
     labels = []
     plot = matplotlib.axes.Axes.plot
 
@@ -243,3 +244,11 @@ def test_the_json_has_no_nan(tmp_path):
     (a / "metrics.json").write_text(json.dumps({**m, "settling_time_s": float("nan")}))
     res = CliRunner().invoke(main, ["report", str(a), "--json"])
     assert "NaN" not in res.stdout and _json_lines(res)[0]["settling_time_s"] is None
+
+
+def test_a_cut_run_is_not_the_papers_benchmark(tmp_path):
+    cut, full = _sim(tmp_path, "cut", "--controller", "pid", duration="1"), _sim(tmp_path, "full", duration=None)
+    res = CliRunner().invoke(main, ["report", str(cut), str(full), "--out", str(tmp_path / "cmp")])
+    assert res.exit_code == 0, res.output
+    assert "different trajectories (ulnar-30, ulnar-30 (1 s))" in res.stderr
+    assert "GVSC (paper)" not in (cut / "report.html").read_text() and "GVSC (paper)" in (full / "report.html").read_text()

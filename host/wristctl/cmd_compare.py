@@ -235,7 +235,7 @@ def compare(controllers, benchmarks, conditions, engine, mc, seed, gain_files, c
     for cond in conds:
         click.echo(f"\n{main_bench}, {cond.name}" + (" (mean over draws)" if mc else ""))
         table_rows = [(c + (" (host-only)" if c in HOST_ONLY else ""), summary[cond.name][c]) for c in controllers]
-        if cond.name == "nominal":
+        if cond.name == "nominal" and main_bench == "ulnar-30":  # (the paper measured that benchmark only)
             table_rows += list(PAPER_TABLE_2.items())
         click.echo(_table(table_rows))
         if mc:
@@ -243,8 +243,8 @@ def compare(controllers, benchmarks, conditions, engine, mc, seed, gain_files, c
             click.echo(_table([(c + (" (host-only)" if c in HOST_ONLY else ""), summary[cond.name][c]["p95"])
                                for c in controllers]))
     if len(benchmarks) > 1:
-        click.echo(f"\nmean over the benchmark set ({', '.join(benchmarks)}), nominal:")
         nominal = conds[0].name
+        click.echo(f"\nmean over the benchmark set ({', '.join(benchmarks)}), {nominal}:")
         click.echo(_table([(c, {k: float(np.mean([r[k] for r in rows if r["controller"] == c and r["condition"] == nominal]))
                                 for k in COLUMNS}) for c in controllers]))
     if chart_path:

@@ -579,7 +579,8 @@ def run(port, baud, force, trajectory, controller, camera, calibration_path, con
             telemetry_divider = telemetry_divider_for(hello_info)
         if twin is None or force_confirm:
             confirm_arm(port, trajectory, traj, yes)
-        meta = {"trajectory": trajectory, "duration_s": traj.duration_s, "controller": controller, "engine": "device",
+        meta = {"trajectory": trajectory, "duration_s": traj.duration_s, "duration_override_s": duration,
+                "controller": controller, "engine": "device",
                 "camera": camera, "port": port,
                 "speed": speed if twin is not None and twin.kind == "sim" else None,
                 "twin": ({"kind": twin.kind, "port": twin.port, **{k: v for k, v in twin.info.items() if k in ("pid", "board")}}

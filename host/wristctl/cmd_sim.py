@@ -193,7 +193,8 @@ def sim(trajectory, controller, engine, camera, camera_rate, latency_ms, noise_d
         raise click.ClickException(f"{exc}: the plant cannot be simulated with these settings") from None
     m = metrics_mod.compute(result.t, result.theta, result.ref, result.u)
     camera_meta = camera if isinstance(camera_arg, str) else {"name": camera, **{k: v for k, v in vars(camera_arg).items()}}
-    meta = {"trajectory": trajectory, "controller": controller, "engine": engine, "camera": camera_meta, "timing": timing,
+    meta = {"trajectory": trajectory, "duration_override_s": duration, "controller": controller, "engine": engine,
+            "camera": camera_meta, "timing": timing,
             "gains": {**cfg.gains_for(controller), **g}, "stiffness_scale": stiffness_scale, "payload_kg": payload_kg,
             "info": {k: v for k, v in result.info.items() if not hasattr(v, "shape")}}  # series go to the CSV
     status = sim_status(result, cfg)

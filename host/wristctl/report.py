@@ -97,7 +97,10 @@ class Run:
 
     @property
     def trajectory(self) -> str:
-        return str(self.meta.get("trajectory", "?"))
+        """The trajectory's name, with the duration when the run overrode it (--duration)."""
+        name = str(self.meta.get("trajectory", "?"))
+        d = self.meta.get("duration_override_s")
+        return f"{name} ({d:g} s)" if isinstance(d, (int, float)) else name
 
     @property
     def status(self) -> str:

@@ -166,7 +166,7 @@ def calibrate(
             f"need at least {min_views} views (tilt the board in different directions and fill the image)"
         )
     k0 = np.array([[max(size), 0, size[0] / 2], [0, max(size), size[1] / 2], [0, 0, 1]], dtype=float)
-    rms, k, d, _, _ = cv2.calibrateCamera(
+    rms, k, d, rvecs, _ = cv2.calibrateCamera(
         [v.object_points for v in views], [v.image_points for v in views], size, k0, np.zeros(5),
         flags=cv2.CALIB_USE_INTRINSIC_GUESS,
     )
@@ -177,4 +177,32 @@ def calibrate(
             f"RMS reprojection error {rms:.3f} px is above the limit {max_rms_px:.3f} px: refusing this calibration "
             f"(blurred or moving views, a bent board, or images from different cameras)"
         )
+    # A low RMS does not show that the views constrain the focal length: views of one pose fit
+    # any of a family of intrinsics equally well (and give fx != fy on square pixels).
+    spread = tilt_spread_deg(rvecs)
+    if spread < MIN_TILT_SPREAD_DEG:
+        raise CalibrationError(
+            f"the board's orientation varies by only {spread:.1f} deg over the {len(views)} views (need "
+            f">= {MIN_TILT_SPREAD_DEG:g} deg): tilt it left, right, up and down between views"
+        )
+    aspect = float(k[0, 0] / k[1, 1])
+    if abs(aspect - 1.0) > MAX_ASPECT_ERROR:
+        raise CalibrationError(
+            f"fx {k[0, 0]:.1f} px and fy {k[1, 1]:.1f} px differ by {abs(aspect - 1) * 100:.0f} % (square pixels give "
+            f"about 1 %): the views do not pin the focal length down; take more varied, tilted views"
+        )
     return Calibration(k, d.ravel(), size, float(rms), len(views), source)
+
+
+MIN_TILT_SPREAD_DEG = 10.0
+MAX_ASPECT_ERROR = 0.1
+
+
+def tilt_spread_deg(rvecs) -> float:
+    """The largest angle between the board's normals over the views (deg)."""
+    normals = [cv2.Rodrigues(np.asarray(r, dtype=float))[0][:, 2] for r in rvecs]
+    best = 0.0
+    for i, a in enumerate(normals):
+        for b in normals[i + 1:]:
+            best = max(best, math.degrees(math.acos(max(-1.0, min(1.0, float(np.dot(a, b)))))))
+    return best

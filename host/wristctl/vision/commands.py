@@ -33,9 +33,21 @@ def _load_calibration(path: str | None, source: str):
                        "no distortion). Angles from a real camera will be biased: run 'wristctl camera calibrate'.", err=True)
         return default_calibration()
     try:
-        return Calibration.load(path)
+        cal = Calibration.load(path)
     except CalibrationError as exc:
         raise click.ClickException(str(exc)) from None
+    if cal.rms_px > 1.0:  # (what `wristctl run` refuses; here a warning: track is the tool to look with)
+        click.echo(f"warning: {path} has an RMS reprojection error of {cal.rms_px:.2f} px (above 1 px): angles from it "
+                   "are unreliable, and `wristctl run` refuses it", err=True)
+    return cal
+
+
+def _check_frame_size(image, cal, path: str | None) -> None:
+    h, w = image.shape[:2]
+    if (w, h) != tuple(cal.image_size):
+        where = path or "the default sim calibration"
+        raise click.ClickException(f"the frames are {w}x{h} px but {where} was made at {cal.image_size[0]}x"
+                                   f"{cal.image_size[1]} px: use the same camera mode, or calibrate this one")
 
 
 def _fmt(v: float, spec: str = "+7.2f") -> str:
@@ -91,6 +103,8 @@ def track(source, calibration_path, record, frames, fps, every, model_fit, as_js
     try:
         with src:
             for frame in src:
+                if n == 0:
+                    _check_frame_size(frame.image, cal, calibration_path)
                 t0 = time.perf_counter()
                 m = tracker.process(frame.image, frame.capture_time)
                 busy += time.perf_counter() - t0
@@ -124,6 +138,10 @@ def track(source, calibration_path, record, frames, fps, every, model_fit, as_js
     finally:
         if out:
             out.close()
+    for name in getattr(src, "unreadable", []):
+        click.echo(f"warning: {name} could not be read as an image: skipped", err=True)
+    if n == 0:
+        raise click.ClickException(f"no frame could be read from {source}")
     elapsed = time.perf_counter() - t_start
     summary = {"source": source, "frames": n, "lost": lost, "fps": n / elapsed if elapsed > 0 else math.nan,
                "pipeline_fps": n / busy if busy > 0 else math.nan, "record": record}
@@ -149,10 +167,12 @@ The board is on the sheet from 'wristctl markers'.
 """)
 @click.option("--source", "-s", required=True, help="An image folder, a video file, or a camera index / device path (live).")
 @click.option("--out", "-o", default="camera.json", show_default=True, type=click.Path(dir_okay=False), help="Calibration file to write.")
-@click.option("--views", type=int, default=20, show_default=True, help="Live/video: board views to collect.")
-@click.option("--interval", type=float, default=1.0, show_default=True, help="Live/video: seconds between collected views.")
-@click.option("--min-views", type=int, default=8, show_default=True, help="Refuse with fewer usable views.")
-@click.option("--max-rms", type=float, default=1.0, show_default=True, help="Refuse above this RMS reprojection error (px).")
+@click.option("--views", type=click.IntRange(min=3), default=20, show_default=True, help="Live/video: board views to collect.")
+@click.option("--interval", type=FiniteRange(min=0.0), default=1.0, show_default=True,
+              help="Live/video: seconds between collected views.")
+@click.option("--min-views", type=click.IntRange(min=3), default=8, show_default=True, help="Refuse with fewer usable views.")
+@click.option("--max-rms", type=FiniteRange(min=0.01, max=10.0), default=1.0, show_default=True,
+              help="Refuse above this RMS reprojection error (px).")
 @click.option("--timeout", "timeout_s", type=FiniteRange(min=1.0), default=300.0, show_default=True,
               help="Live/video: give up after this many seconds without enough board views.")
 def calibrate_cmd(source, out, views, interval, min_views, max_rms, timeout_s):
@@ -163,6 +183,8 @@ def calibrate_cmd(source, out, views, interval, min_views, max_rms, timeout_s):
     from .sources import ImageFolderSource, SourceError, open_source
 
     spec = CharucoSpec()
+    if views < min_views:
+        raise click.UsageError(f"--views {views} is below --min-views {min_views}: the calibration would be refused")
     if source == "sim":  # (its frames show the wrist's two markers, never the board)
         raise click.ClickException("the sim source renders the wrist's markers, not the ChArUco board: calibrate from "
                                    "a folder of board photos, a video or a live camera")
@@ -192,6 +214,8 @@ def calibrate_cmd(source, out, views, interval, min_views, max_rms, timeout_s):
             images.append(frame.image)
             if timed and len(images) >= views:
                 break
+    for name in getattr(src, "unreadable", []):
+        click.echo(f"warning: {name} could not be read as an image: skipped", err=True)
     try:
         cal = calibrate(images, spec, min_views=min_views, max_rms_px=max_rms, source=str(source))
     except CalibrationError as exc:
@@ -224,6 +248,11 @@ def markers(out):
     physical size, a 50 mm scale bar and the ChArUco calibration board."""
     from .sheet import write_sheet
 
+    if not out.strip() or out.endswith(("/", os.sep)) or os.path.isdir(out):
+        raise click.UsageError(f"--out {out!r}: give a path without suffix, e.g. sheets/wrist (writes sheets/wrist.png "
+                               "and .pdf)")
+    if out.lower().endswith((".png", ".pdf")):
+        out = out[:-4]
     try:
         os.makedirs(os.path.dirname(os.path.abspath(out)), exist_ok=True)
         png, pdf = write_sheet(out)

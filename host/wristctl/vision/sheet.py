@@ -64,7 +64,7 @@ def write_sheet(prefix: str | Path, layout: MarkerLayout | None = None, board: C
     ax.text(gx, gy + bh + 4, (f"ChArUco calibration board: {board.squares_x} x {board.squares_y} squares of "
                               f"{board.square_m * 1000:.1f} mm, markers {board.marker_m * 1000:.1f} mm, {board.dictionary}.\n"
                               "Glue it flat to a rigid card; 'wristctl camera calibrate' needs views from many tilts."), **txt)
-    png, pdf = prefix.with_suffix(".png"), prefix.with_suffix(".pdf")
+    png, pdf = (prefix.with_name(prefix.name + ext) for ext in (".png", ".pdf"))  # (a dot in the name stays)
     fig.savefig(png, dpi=dpi)
     fig.savefig(pdf)
     plt.close(fig)

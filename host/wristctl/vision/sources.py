@@ -123,6 +123,7 @@ class ImageFolderSource(FrameSource):
             raise SourceError(f"no images ({', '.join(IMAGE_SUFFIXES)}) in {self.folder}")
         self.fps = fps
         self.index = 0
+        self.unreadable: list[str] = []  # files skipped: not decodable as images
 
     def read(self) -> Frame | None:
         while self.index < len(self.files):
@@ -131,6 +132,7 @@ class ImageFolderSource(FrameSource):
             img = cv2.imread(str(p), cv2.IMREAD_GRAYSCALE)
             if img is not None:
                 return Frame(img, (self.index - 1) / self.fps, self.index - 1)
+            self.unreadable.append(str(p))
         return None
 
 
