@@ -70,12 +70,15 @@ def test_camera_calibrate_refuses_and_writes_nothing(tmp_path):
 
 
 def test_bench_vision_json():
-    r = CliRunner().invoke(bench_vision_cmd, ["--frames", "12", "--sweep-step", "0", "--json"])
+    from wristctl.cli import main
+
+    # (through `wristctl bench`, whose vision command takes the pipeline's own options)
+    r = CliRunner().invoke(main, ["bench", "vision", "--frames", "12", "--sweep-step", "0", "--json"])
     assert r.exit_code == 0, r.output
     d = json.loads(r.output)
     for k in ("fps", "latency_ms", "median_abs_error_deg", "p99_abs_error_deg"):
         assert math.isfinite(d[k])
-    assert d["frames"] == 12 and d["lost"] == 0 and d["sweep_frames"] == 0
+    assert d["bench"] == "vision" and d["frames"] == 12 and d["lost"] == 0 and d["sweep_frames"] == 0
 
 
 def test_bench_vision_includes_the_axis_sweep():

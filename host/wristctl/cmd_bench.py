@@ -29,20 +29,54 @@ def _run(name: str) -> dict:
     return fn()
 
 
-@click.command("bench", epilog="\b\nExamples:\n  wristctl bench sil --json\n  wristctl bench vision\n  wristctl bench twins --json   # the AVR image against the virtual device\n  wristctl bench all --json")
-@click.argument("name", type=click.Choice([*BENCHES, "all"]))
-@click.option("--json", "as_json", is_flag=True, help="one JSON object (per bench) on stdout")
-def bench(name, as_json):
+def _show(n: str, result: dict, as_json: bool) -> None:
+    if as_json:
+        from .runs import jsonable
+
+        click.echo(json.dumps(jsonable(result), allow_nan=False))
+        return
+    click.echo(f"{n}:")
+    for k, v in result.items():
+        if k != "bench":
+            click.echo(f"  {k:<32} {v}")
+
+
+def _bench_command(n: str) -> click.Command:
+    @click.command(n, help=f"{BENCHES[n][2]}.")
+    @click.option("--json", "as_json", is_flag=True, help="one JSON object on stdout")
+    def cmd(as_json):
+        click.echo(f"bench {n}: {BENCHES[n][2]} ...", err=True)
+        _show(n, {"bench": n, **_run(n)}, as_json)
+
+    return cmd
+
+
+@click.group("bench", epilog="\b\nExamples:\n  wristctl bench sil --json\n  wristctl bench vision --frames 2000 --noise 2\n"
+                              "  wristctl bench twins --json   # the AVR image against the virtual device\n"
+                              "  wristctl bench all --json")
+def bench():
     """Measure this machine: SIL speed, vision pipeline, AVR cycle budgets, link latency, and how
     the AVR image's runs compare with the virtual device's."""
-    names = list(BENCHES) if name == "all" else [name]
-    for n in names:
+
+
+for _n in BENCHES:
+    if _n != "vision":
+        bench.add_command(_bench_command(_n))
+
+
+def _add_vision() -> None:
+    from .vision.commands import bench_vision_cmd  # (its own options: frames, noise, blur, ...)
+
+    bench.add_command(bench_vision_cmd, "vision")
+
+
+_add_vision()
+
+
+@bench.command("all")
+@click.option("--json", "as_json", is_flag=True, help="one JSON object per bench on stdout")
+def bench_all(as_json):
+    """Every bench above, with its defaults (several minutes: avr and twins run the AVR image)."""
+    for n in BENCHES:
         click.echo(f"bench {n}: {BENCHES[n][2]} ...", err=True)
-        result = {"bench": n, **_run(n)}
-        if as_json:
-            click.echo(json.dumps(result))
-        else:
-            click.echo(f"{n}:")
-            for k, v in result.items():
-                if k != "bench":
-                    click.echo(f"  {k:<32} {v}")
+        _show(n, {"bench": n, **_run(n)}, as_json)

@@ -266,22 +266,25 @@ Examples:
   wristctl bench vision --json
   wristctl bench vision --frames 2000 --noise 2
 """)
-@click.option("--frames", type=int, default=600, show_default=True, help="Rendered poses (11x11 grid, then random).")
-@click.option("--sweep-step", type=float, default=0.25, show_default=True,
+@click.option("--frames", type=click.IntRange(min=1), default=600, show_default=True,
+              help="Rendered poses (11x11 grid, then random).")
+@click.option("--sweep-step", type=FiniteRange(min=0.0), default=0.25, show_default=True,
               help="Plus a dense sweep along each axis at this step, deg (diagonals at 1 deg); 0: none.")
 @click.option("--seed", type=int, default=0, show_default=True)
-@click.option("--noise", type=float, default=0.0, show_default=True, help="Sensor noise sigma, grey levels.")
-@click.option("--blur", type=float, default=0.0, show_default=True, help="Optical blur sigma, px.")
+@click.option("--noise", type=FiniteRange(min=0.0), default=0.0, show_default=True, help="Sensor noise sigma, grey levels.")
+@click.option("--blur", type=FiniteRange(min=0.0), default=0.0, show_default=True, help="Optical blur sigma, px.")
 @click.option("--model-fit/--no-model-fit", default=False, show_default=True, help="Use the joint kinematic refinement.")
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object.")
 def bench_vision_cmd(frames, sweep_step, seed, noise, blur, model_fit, as_json):
-    """Frame rate, latency and angle error of the full vision pipeline (one core, 640x480)."""
+    """ArUco pipeline at 640x480 on one core: frame rate, latency and angle error."""
     from .bench import bench_vision
 
     r = bench_vision(n_frames=frames, seed=seed, noise_sigma=noise, blur_sigma_px=blur, kinematic_refinement=model_fit,
                      sweep_step_deg=sweep_step)
     if as_json:
-        click.echo(json.dumps(r))
+        from ..runs import jsonable
+
+        click.echo(json.dumps(jsonable({"bench": "vision", **r}), allow_nan=False))
         return
     click.echo(f"vision pipeline ({r['method']}, {r['frames']} frames {r['image_px'][0]}x{r['image_px'][1]}, 1 thread): "
                f"{r['fps']:.0f} fps, latency {r['latency_ms']:.2f} ms (p99 {r['latency_p99_ms']:.2f} ms)")
