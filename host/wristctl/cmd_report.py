@@ -3,6 +3,7 @@ runs, overlays and a comparison table."""
 from __future__ import annotations
 
 import json
+import math
 from pathlib import Path
 
 import click
@@ -68,9 +69,12 @@ def report(runs, out_dir, as_json):
             click.echo(json.dumps(jsonable(out), allow_nan=False))
         else:
             note = "; ".join(filter(None, [status_note(run.status), "see the warnings" if run.warnings else ""]))
-            click.echo(f"{run.folder}: RMSE {_num(run.metrics, 'rmse_rad'):.4g} rad, "
-                       f"settling {_num(run.metrics, 'settling_time_s'):.3g} s, "
-                       f"sse {_num(run.metrics, 'steady_state_error_rad'):.3g} rad{f'  [{note}]' if note else ''}\n  {page}")
+            def fig(key, spec, unit):  # (a metric that does not exist, e.g. a settling time never reached: n/a)
+                v = _num(run.metrics, key)
+                return f"{v:{spec}} {unit}" if math.isfinite(v) else "n/a"
+
+            click.echo(f"{run.folder}: RMSE {fig('rmse_rad', '.4g', 'rad')}, settling {fig('settling_time_s', '.3g', 's')}, "
+                       f"sse {fig('steady_state_error_rad', '.3g', 'rad')}{f'  [{note}]' if note else ''}\n  {page}")
     if len(loaded) > 1:
         mixed = mixed_trajectories(loaded)
         if mixed:

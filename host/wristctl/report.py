@@ -147,7 +147,7 @@ def _truncation(meta: dict, t: np.ndarray) -> str | None:
 def load_run(folder: Path) -> Run:
     folder = Path(folder)
     if not folder.is_dir():
-        raise ReportError(f"{folder}: no such folder")
+        raise ReportError(f"{folder}: " + ("a file, not a run folder" if folder.exists() else "no such folder"))
     if not (folder / "timeseries.csv").is_file():
         if (folder / "comparison.html").is_file():
             raise NotARun(f"{folder}: a comparison (wristctl report's), not a run: skipped")
