@@ -72,3 +72,22 @@ def test_a_run_beyond_the_angle_limit_says_so(tmp_path):
     assert json.loads((tmp_path / "heavy" / "meta.json").read_text())["status"] == out["status"]
     ok = json.loads(CliRunner().invoke(main, ["sim", "--json", "--no-save"]).output.strip().splitlines()[-1])
     assert ok["status"] == "ok"
+
+
+@pytest.mark.parametrize("trajectory, axes", [("circle", {"ulnar/radial", "flexion/extension"}), ("ulnar-30", set())])
+def test_the_figures_show_every_axis_the_reference_moves(tmp_path, monkeypatch, trajectory, axes):
+    import matplotlib.axes
+
+    labels = []
+    plot = matplotlib.axes.Axes.plot
+
+    def recording_plot(self, *args, **kw):
+        labels.append(kw.get("label") or "")
+        return plot(self, *args, **kw)
+
+    monkeypatch.setattr(matplotlib.axes.Axes, "plot", recording_plot)
+    res = CliRunner().invoke(main, ["sim", "-t", trajectory, "--out", str(tmp_path), "--name", "r"])
+    assert res.exit_code == 0, res.output
+    named = {n for n in ("ulnar/radial", "flexion/extension") if any(n in label for label in labels)}
+    assert named == axes, labels  # (one axis: the paper's own labels, no axis names)
+    assert ("desired (theta_b), flexion/extension" in labels) == bool(axes)

@@ -20,12 +20,26 @@ def _main_axis(ref: np.ndarray) -> int:
     return int(np.argmax(np.max(np.abs(ref), axis=0)))
 
 
+AXIS_NAMES = ("ulnar/radial", "flexion/extension")
+
+
+def moving_axes(ref: np.ndarray) -> list[int]:
+    """The axes the reference moves, the main one first (both for a circle, one for a bend)."""
+    ref = np.asarray(ref)
+    a = _main_axis(ref)
+    peak = np.max(np.abs(ref), axis=0)
+    return [a] + [i for i in range(ref.shape[1]) if i != a and peak[i] >= 0.05 * peak[a] > 0]
+
+
 def paper_figures(folder: Path, t, ref, theta, u, cfg: WristConfig, title: str = "") -> list[Path]:
     folder = Path(folder)
     ref, theta, u = np.asarray(ref), np.asarray(theta), np.asarray(u)
-    a = _main_axis(ref)
-    axis_name = ("ulnar/radial", "flexion/extension")[a]
-    err = theta[:, a] - ref[:, a]
+    axes = moving_axes(ref)
+    both = len(axes) > 1
+
+    def tag(label: str, a: int) -> str:  # (one axis: the paper's labels as they are)
+        return f"{label}, {AXIS_NAMES[a]}" if both else label
+
     beam = Beam.from_config(cfg)
     out = []
 
@@ -37,31 +51,40 @@ def paper_figures(folder: Path, t, ref, theta, u, cfg: WristConfig, title: str =
         out.append(path)
 
     fig, ax = plt.subplots(figsize=(6, 4))
-    ax.plot(t, ref[:, a], "--", label="desired (theta_b)")
-    ax.plot(t, theta[:, a], label="output (theta_o)")
-    ax.set(xlabel="time (s)", ylabel=f"{axis_name} bending angle (rad)", title=title or "desired vs output angle")
+    for a in axes:
+        ax.plot(t, ref[:, a], "--", label=tag("desired (theta_b)", a))
+        ax.plot(t, theta[:, a], label=tag("output (theta_o)", a))
+    ylabel = "bending angle (rad)" if both else f"{AXIS_NAMES[axes[0]]} bending angle (rad)"
+    ax.set(xlabel="time (s)", ylabel=ylabel, title=title or "desired vs output angle")
     ax.grid(True, alpha=0.3)
     ax.legend()
     save(fig, FIGURES[0])
 
     fig, ax = plt.subplots(figsize=(6, 4))
-    ax.plot(t, err)
+    for a in axes:
+        ax.plot(t, theta[:, a] - ref[:, a], label=AXIS_NAMES[a] if both else None)
     ax.set(xlabel="time (s)", ylabel="error theta_o - theta_b (rad)", title="error vs time")
     ax.grid(True, alpha=0.3)
+    if both:
+        ax.legend()
     save(fig, FIGURES[1])
 
     fig, ax = plt.subplots(figsize=(6, 4))
-    ax.plot(theta[:, a], err)
+    for a in axes:
+        ax.plot(theta[:, a], theta[:, a] - ref[:, a], label=AXIS_NAMES[a] if both else None)
     ax.set(xlabel="output angle (rad)", ylabel="error (rad)", title="error vs angle")
     ax.grid(True, alpha=0.3)
+    if both:
+        ax.legend()
     save(fig, FIGURES[2])
 
     fig, ax = plt.subplots(figsize=(6, 4))
-    ax.plot(t, beam.tmb_force(ref[:, a]), "--", label="reference force (TMB of theta_b)")
-    ax.plot(t, beam.tmb_force(theta[:, a]), label="output force (TMB of theta_o)")
-    ax.plot(t, u[:, a], alpha=0.6, label="control force U")
+    for a in axes:
+        ax.plot(t, beam.tmb_force(ref[:, a]), "--", label=tag("reference force (TMB of theta_b)", a))
+        ax.plot(t, beam.tmb_force(theta[:, a]), label=tag("output force (TMB of theta_o)", a))
+        ax.plot(t, u[:, a], alpha=0.6, label=tag("control force U", a))
     ax.set(xlabel="time (s)", ylabel="tendon force (N)", title="reference vs output tendon force")
     ax.grid(True, alpha=0.3)
-    ax.legend()
+    ax.legend(fontsize="small" if both else None)
     save(fig, FIGURES[3])
     return out
