@@ -36,7 +36,7 @@ def test_track_reports_lost_frames(tmp_path):
     cv2.imwrite(str(tmp_path / "blank.png"), np.full((480, 640), 128, np.uint8))
     r = CliRunner().invoke(track, ["-s", str(tmp_path), "--every", "1"])
     assert r.exit_code == 0, r.output
-    assert "LOST: base marker (id 0) not detected" in r.output
+    assert "LOST: no marker detected (base id 0, disc-5 id 1)" in r.output
 
 
 def test_markers_sheet_at_physical_size(tmp_path):

@@ -41,7 +41,7 @@ def test_missing_marker(rig, which, name):
 
 def test_blank_image(rig):
     _, t = rig
-    assert_lost(t.process(np.full((480, 640), 128, np.uint8), 0.0), "not detected")
+    assert_lost(t.process(np.full((480, 640), 128, np.uint8), 0.0), "no marker detected")
 
 
 def _box(c):
@@ -103,3 +103,11 @@ def test_marker_bits_scribbled_over_are_refused_or_exact(rig):
     m = t.process(img, 0.0)
     if m.ok:
         assert abs(m.theta_u - POSE[0]) < math.radians(0.5) and abs(m.theta_f - POSE[1]) < math.radians(0.5)
+
+
+def test_a_bend_beyond_the_range_is_named_as_such(rig):
+    from wristctl.vision.tracker import TrackerSettings
+
+    r, _ = rig
+    narrow = Tracker(r.calibration, r.layout, settings=TrackerSettings(max_bend_deg=20.0))
+    assert_lost(narrow.process(r.render(math.radians(30.0), 0.0), 0.0), "a bend beyond 20 deg", "angles 30.0")

@@ -144,6 +144,8 @@ class Tracker:
         h, w = gray.shape[:2]
         sel: dict[int, np.ndarray] = {}
         sizes: dict[int, float] = {}
+        if not any(found.get(mid) for mid in names):
+            return lost(f"no marker detected (base id {lay.base_id}, disc-5 id {lay.tip_id})")
         for mid, name in names.items():
             cs = found.get(mid, [])
             if not cs:
@@ -181,6 +183,8 @@ class Tracker:
             c = min(cands, key=lambda c: c.torsion) if cands else None
             detail = (f": torsion {math.degrees(c.torsion):.1f} deg, angles {math.degrees(c.theta_u):.1f}, "
                       f"{math.degrees(c.theta_f):.1f} deg" if c else "")
+            if c is not None and c.torsion <= max_tors:  # (a bend, but past the range the wrist can reach)
+                return lost(f"the markers' relative rotation is a bend beyond {st.max_bend_deg:g} deg" + detail, **q)
             return lost("the markers' relative rotation is not a bend of the wrist" + detail, **q)
         best = bends[0]
         tu, tf = best.theta_u, best.theta_f
