@@ -216,6 +216,8 @@ def calibrate_cmd(source, out, views, interval, min_views, max_rms, timeout_s):
                 break
     for name in getattr(src, "unreadable", []):
         click.echo(f"warning: {name} could not be read as an image: skipped", err=True)
+    if timed and len(images) < views:
+        click.echo(f"the source ended after {len(images)} of {views} board views", err=True)
     try:
         cal = calibrate(images, spec, min_views=min_views, max_rms_px=max_rms, source=str(source))
     except CalibrationError as exc:
