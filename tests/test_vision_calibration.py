@@ -106,3 +106,9 @@ def test_tracker_with_a_distorted_camera():
         m = t.process(r.render(u, f), 0.0)
         assert m.ok, m.reason
         assert abs(m.theta_u - u) < math.radians(0.3) and abs(m.theta_f - f) < math.radians(0.3)
+
+
+def test_views_of_one_pose_refused(views):
+    # (ten copies of one view fit a family of intrinsics at a tiny RMS: the pose must vary)
+    with pytest.raises(CalibrationError, match="orientation varies by only 0.0 deg"):
+        calibrate([views[0]] * 10, SPEC)
