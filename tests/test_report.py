@@ -187,7 +187,8 @@ def test_mixed_trajectories_are_warned_and_each_reference_drawn(tmp_path, monkey
     assert "different trajectories (circle, ulnar-30)" in res.stderr
     page = (tmp_path / "cmp" / "comparison.html").read_text()
     assert "different trajectories (circle, ulnar-30)" in page and "GVSC (paper)" not in page
-    assert "reference (circle)" in labels and "reference (ulnar-30)" in labels
+    assert "reference (ulnar-30)" in labels  # (and the circle's on both of its axes)
+    assert {"reference (circle), ulnar/radial", "reference (circle), flexion/extension"} <= set(labels)
     assert "GVSC (paper)" not in (a / "report.html").read_text()  # the paper measured ulnar-30 only
     assert "GVSC (paper)" in (b / "report.html").read_text()
 

@@ -301,6 +301,8 @@ def comparison_page(runs: list[Run], out_dir: Path, notes: list[str] = ()) -> Pa
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    from .plots import AXIS_NAMES, moving_axes
+
     out_dir.mkdir(parents=True, exist_ok=True)
     mixed = mixed_trajectories(runs)
     warnings = ([mixed] if mixed else []) + [f"{r.folder.name}: {w}" for r in runs for w in r.warnings] + list(notes)
@@ -310,13 +312,15 @@ def comparison_page(runs: list[Run], out_dir: Path, notes: list[str] = ()) -> Pa
                                ("overlay_force.png", "u", "control force (N)")):
         fig, ax = plt.subplots(figsize=(7, 4))
         for i, r in enumerate(runs):
-            a = int(np.argmax(np.max(np.abs(r.axis("ref")), axis=0)))
-            t = r.series["t_s"]
-            y = {"theta": r.theta[:, a], "error": r.theta[:, a] - r.axis("ref")[:, a], "u": r.axis("u", "n")[:, a]}[base]
-            line, = ax.plot(t, y, label=r.label)
-            if base == "theta" and (mixed or i == 0):  # one reference if they share it, else each run's own
-                ax.plot(t, r.axis("ref")[:, a], "--", color=line.get_color() if mixed else "k",
-                        label=f"reference ({r.trajectory})" if mixed else "reference")
+            ref, t = r.axis("ref"), r.series["t_s"]
+            axes = moving_axes(ref)  # (a circle: both axes, the second dotted)
+            for k, a in enumerate(axes):
+                tag = f", {AXIS_NAMES[a]}" if len(axes) > 1 else ""
+                y = {"theta": r.theta[:, a], "error": r.theta[:, a] - ref[:, a], "u": r.axis("u", "n")[:, a]}[base]
+                line, = ax.plot(t, y, ":" if k else "-", label=r.label + tag)
+                if base == "theta" and (mixed or i == 0):  # one reference if they share it, else each run's own
+                    ax.plot(t, ref[:, a], "--", color=line.get_color() if mixed else "k",
+                            label=(f"reference ({r.trajectory})" if mixed else "reference") + tag)
         ax.set(xlabel="time (s)", ylabel=ylabel)
         ax.grid(True, alpha=0.3)
         ax.legend(fontsize=7)
