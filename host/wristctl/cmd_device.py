@@ -249,8 +249,7 @@ def run_trajectory(client: Client, cfg, traj, controller: str, camera=None, reco
         client.set_param("telemetry.divider", telemetry_divider)
         hello = client.hello_info or {}
         if hello.get("state") == "fault" or (client.last_telemetry and client.last_telemetry["state"] == "fault"):
-            names = ", ".join(fault_names(hello.get("faults", 0))) or "see its telemetry"
-            raise DeviceError(f"the device is in its fault state (latched: {names}): clear it first (wristctl estop --clear)")
+            raise not_idle("fault", hello.get("faults", 0))
     n = int(round((traj.duration_s + tail_s) / point_dt_s)) + 1
     tp = np.arange(n) * point_dt_s
     stop_s = min(0.25, tail_s)
