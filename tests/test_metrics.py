@@ -106,3 +106,25 @@ def test_a_final_reference_that_is_zero_but_for_rounding_has_no_overshoot():
     assert metrics.overshoot(ref[:3001] * 1.01, ref[:3001]) == 0.0  # (sin(3 pi) too)
     step = np.column_stack([np.minimum(t, 1.0), np.zeros_like(t)])
     assert metrics.overshoot(step * 1.05, step) == pytest.approx(0.05)
+
+
+def test_two_moving_axes_settle_when_the_later_one_does_and_overshoot_counts_either():
+    # each axis a python-control second-order step; the slower (zeta 0.2) one decides
+    t, fast = _second_order(0.9)
+    _, slow = _second_order(0.2)
+    ref = np.column_stack([np.ones_like(t), 0.5 * np.ones_like(t)])
+    theta = np.column_stack([fast, 0.5 * slow])
+    info = control.step_info(slow, T=t, yfinal=1.0, SettlingTimeThreshold=0.02)
+    m = metrics.compute(t, theta, ref, np.zeros_like(theta))
+    assert m["settling_time_s"] == pytest.approx(info["SettlingTime"], abs=2e-3)
+    assert m["overshoot_rad"] == pytest.approx(0.5 * info["Overshoot"] / 100.0, abs=1e-9)
+
+
+def test_a_held_axis_does_not_count_for_settling():
+    t, y = _second_order(0.5)
+    theta = np.column_stack([y, 1e-3 * np.sin(40 * t)])  # the held axis wobbles a little
+    ref = np.column_stack([np.ones_like(t), np.zeros_like(t)])
+    one = metrics.compute(t, y, np.ones_like(t), np.zeros_like(t))
+    two = metrics.compute(t, theta, ref, np.zeros_like(theta))
+    assert two["settling_time_s"] == one["settling_time_s"]
+    assert two["overshoot_rad"] == one["overshoot_rad"]

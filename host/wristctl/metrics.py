@@ -8,11 +8,12 @@ Conventions (the README states them too):
   same and a record with gaps (telemetry a device dropped while it ran behind, frames lost on a
   link) is not biased towards the samples that got through.
 * settling time: the first time after which the output stays within 2 % of the final
-  reference (band = 0.02 |final reference|, on the axis that moves most). For a reference
-  that is still moving at the end (sine, circle) the band is 2 % of the peak reference and
-  is applied to the tracking error instead.
+  reference (band = 0.02 |final reference|), on every axis the reference moves (the latest
+  of them). For a reference that is still moving at the end (sine, circle) the band is 2 % of
+  the peak reference and is applied to the tracking error instead.
 * steady-state error: mean |e| over the last 0.5 s.
-* overshoot: the largest excursion of the output past the final reference, in rad (>= 0).
+* overshoot: the largest excursion of the output past the final reference, in rad (>= 0),
+  over the axes the reference moves.
 * chattering: total variation of the control signal per second, sum |du| / T, in N/s. It
   counts every change of force, the deliberate catch-up at the start included.
 * chattering_hf: the same over u minus its 20 ms centred moving average: only the
@@ -44,12 +45,12 @@ def _as2(a) -> np.ndarray:
     return a[:, None] if a.ndim == 1 else a
 
 
-def settling_time(t, y, y_ref, band_frac: float = 0.02) -> float:
-    """First time after which |y - target| stays inside the band (NaN if it never settles)."""
-    t = np.asarray(t, dtype=float)
-    y, y_ref = _as2(y), _as2(y_ref)
-    axis = int(np.argmax(np.max(np.abs(y_ref), axis=0)))
-    yr, ya = y_ref[:, axis], y[:, axis]
+def _moving_axes(y_ref: np.ndarray) -> list[int]:
+    """The axes whose reference is not zero throughout (a held axis has nothing to settle)."""
+    return [a for a in range(y_ref.shape[1]) if float(np.max(np.abs(y_ref[:, a]))) > 0.0]
+
+
+def _settling_time_axis(t, ya, yr, band_frac: float, fallback_band: float) -> float:
     tail = yr[t >= t[-1] - 0.1 * (t[-1] - t[0])]
     # 'still moving' = the last 10 % of the reference spans more than a tenth of the band
     step_like = np.ptp(tail) <= 0.1 * band_frac * float(np.max(np.abs(yr)))
@@ -59,6 +60,8 @@ def settling_time(t, y, y_ref, band_frac: float = 0.02) -> float:
     else:
         band = band_frac * float(np.max(np.abs(yr)))
         dev = np.abs(ya - yr)
+    if band == 0.0:  # this axis comes back to zero: the band of the largest reference
+        band = fallback_band
     if band == 0.0:
         return float("nan")
     outside = np.nonzero(dev > band)[0]
@@ -70,16 +73,35 @@ def settling_time(t, y, y_ref, band_frac: float = 0.02) -> float:
     return float(t[last + 1])
 
 
-def overshoot(y, y_ref) -> float:
+def settling_time(t, y, y_ref, band_frac: float = 0.02) -> float:
+    """First time after which every moving axis stays inside its band (NaN if one never settles).
+
+    Each axis that the reference moves gets its own band (2 % of its final reference, or of its
+    peak while it still moves at the end); the run has settled when the last of them has.
+    """
+    t = np.asarray(t, dtype=float)
     y, y_ref = _as2(y), _as2(y_ref)
-    axis = int(np.argmax(np.max(np.abs(y_ref), axis=0)))
-    final = y_ref[-1, axis]
-    # a final reference of zero has no "past" side; one that is zero but for rounding (sin(6 pi)
-    # = -7e-16) neither: its sign is noise, and the whole amplitude would count as overshoot
-    if abs(final) <= 1e-9 * float(np.max(np.abs(y_ref[:, axis]))):
-        return 0.0
-    past = (y[:, axis] - final) * math.copysign(1.0, final)
-    return float(max(0.0, np.max(past)))
+    axes = _moving_axes(y_ref)
+    if not axes:
+        return float("nan")
+    fallback = band_frac * float(np.max(np.abs(y_ref)))
+    times = [_settling_time_axis(t, y[:, a], y_ref[:, a], band_frac, fallback) for a in axes]
+    return float("nan") if any(math.isnan(x) for x in times) else max(times)
+
+
+def overshoot(y, y_ref) -> float:
+    """The largest excursion past the final reference over the moving axes, rad (>= 0)."""
+    y, y_ref = _as2(y), _as2(y_ref)
+    worst = 0.0
+    for a in _moving_axes(y_ref):
+        final = y_ref[-1, a]
+        # a final reference of zero has no "past" side; one that is zero but for rounding (sin(6 pi)
+        # = -7e-16) neither: its sign is noise, and the whole amplitude would count as overshoot
+        if abs(final) <= 1e-9 * float(np.max(np.abs(y_ref[:, a]))):
+            continue
+        past = (y[:, a] - final) * math.copysign(1.0, final)
+        worst = max(worst, float(np.max(past)))
+    return worst
 
 
 def chattering_hf(t, u, window_s: float = HF_WINDOW_S) -> float:
