@@ -53,8 +53,13 @@ def test_hello_reports_a_config_mismatch_rather_than_refusing(tmp_path):
         r = CliRunner().invoke(main, ["hello", "--port", v.port, "--config", str(other), "--json"])
         info = json.loads(r.output.strip().splitlines()[-1])
         assert r.exit_code == 1 and info["config_matches"] is False and info["problems"]
+        # both hashes spelled as run and sim record them: the firmware's is the default's prefix
+        assert info["config_hash"] == load_config().hash[:8] and info["host_config_hash"] == load_config(other).hash
     r = CliRunner().invoke(main, ["hello", "--port", "sim", "--config", str(other)])
     assert r.exit_code == 0 and "matches other-wrist" in r.output, r.output
+    r = CliRunner().invoke(main, ["hello", "--port", "sim", "--config", str(other), "--json"])
+    info = json.loads(r.output.strip().splitlines()[-1])
+    assert r.exit_code == 0 and info["host_config_hash"].startswith(info["config_hash"])
 
 
 @pytest.mark.parametrize("args", [

@@ -765,7 +765,8 @@ Examples:
 """)
 @_port_option
 @click.option("--config", "config_path", default=None, help="wrist config to check the firmware's config hash against")
-@click.option("--json", "as_json", is_flag=True)
+@click.option("--json", "as_json", is_flag=True,
+              help="one JSON object (config_hash: the firmware's 8 hex digits; host_config_hash: the config's 16)")
 def hello(port, baud, force, config_path, as_json):
     """Who is on the other end: protocol, firmware, build, clock, config hash, state, link timing."""
     try:
@@ -784,7 +785,9 @@ def hello(port, baud, force, config_path, as_json):
     finally:
         c.close()
     if as_json:
-        click.echo(json.dumps(info))
+        # the firmware holds the first 8 hex digits of the config hash that run and sim record
+        # (16): the same spelling here, so the two compare as strings
+        click.echo(json.dumps({**info, "config_hash": f"{info.get('config_hash', 0):08x}", "host_config_hash": cfg.hash}))
         if info.get("problems") and not force:  # (the same exit code as the text's, for scripts)
             sys.exit(1)
         return
