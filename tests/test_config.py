@@ -81,3 +81,21 @@ def test_file_errors(tmp_path):
     cut.write_text(builtin_config_path().read_text()[:400])  # a truncated file
     with pytest.raises(ConfigError):
         load_config(cut)
+
+
+def test_a_microstep_count_the_dm542_does_not_have_is_a_warning_not_an_error(cfg, tmp_path):
+    from click.testing import CliRunner
+
+    from wristctl.cli import main
+
+    assert cfg.warnings == ()
+    raw = _raw(cfg)
+    raw["actuation"]["microsteps"] = 17
+    odd = parse_config(raw, source="odd.toml")
+    assert len(odd.warnings) == 1 and "microsteps = 17 is not a DM542 setting" in odd.warnings[0]
+    raw["actuation"]["microsteps"] = 25  # (one of its decimal settings: 5,000 pulses a turn)
+    assert parse_config(raw).warnings == ()
+    path = tmp_path / "odd.toml"
+    path.write_text(builtin_config_path().read_text().replace("microsteps = 16", "microsteps = 17"))
+    res = CliRunner().invoke(main, ["sim", "--config", str(path), "--duration", "0.2", "--no-save"])
+    assert res.exit_code == 0 and "warning:" in res.output and "DM542" in res.output, res.output  # (output: stdout and stderr)

@@ -14,3 +14,9 @@ class FiniteRange(click.FloatRange):
         if not math.isfinite(rv):
             self.fail(f"{value!r} is not a finite number", param, ctx)
         return rv
+
+
+def warn_config(cfg) -> None:
+    """Print what the wrist config's loader found doubtful (WristConfig.warnings), on stderr."""
+    for w in cfg.warnings:
+        click.echo(f"wristctl: warning: {w}", err=True)

@@ -12,6 +12,7 @@ from pathlib import Path
 import click
 import numpy as np
 
+from .cli_types import warn_config
 from .config import HOST_ONLY_CONTROLLERS, ConfigError, load_config
 from .metrics import PAPER_TABLE_2
 from .runs import jsonable
@@ -145,6 +146,7 @@ def compare(controllers, benchmarks, conditions, engine, mc, seed, gain_files, c
         cfg = load_config(config_path)
     except ConfigError as exc:
         raise click.ClickException(str(exc)) from None
+    warn_config(cfg)
     controllers = list(controllers) or list(CONTROLLERS)
     benchmarks = list(benchmarks) or list(BENCHMARKS)
     for b in benchmarks:

@@ -18,7 +18,7 @@ from pathlib import Path
 import click
 import numpy as np
 
-from .cli_types import FiniteRange
+from .cli_types import FiniteRange, warn_config
 from .config import ConfigError, load_config
 from .link import messages
 from .link.client import Client, DeviceError, HelloMismatch, fault_names
@@ -540,6 +540,7 @@ def run(port, baud, force, trajectory, controller, camera, calibration_path, con
         traj = get_trajectory(trajectory, cfg, duration)
     except (ConfigError, TrajectoryError, ValueError) as exc:
         raise click.ClickException(str(exc)) from None
+    warn_config(cfg)
     if _is_real_camera(camera):
         check_calibration(camera, calibration_path)
     elif calibration_path:
@@ -773,6 +774,7 @@ def hello(port, baud, force, config_path, as_json):
         cfg = load_config(config_path)
     except ConfigError as exc:
         raise click.ClickException(str(exc)) from None
+    warn_config(cfg)
     c = _open(port, baud, True, cfg, config_file=config_path)  # (a diagnosis: it reports a mismatch rather than refusing)
     try:
         info = dict(c.hello_info or {})

@@ -10,7 +10,7 @@ import click
 import numpy as np
 
 from . import metrics as metrics_mod
-from .cli_types import FiniteRange
+from .cli_types import FiniteRange, warn_config
 from .config import HOST_ONLY_CONTROLLERS, ConfigError, WristConfig, load_config
 from .runs import RunRecorder, check_run_name, default_run_name, jsonable, unique_folder
 from .sim.engine import RunResult, run_reference
@@ -179,6 +179,7 @@ def sim(trajectory, controller, engine, camera, camera_rate, latency_ms, noise_d
 
             camera_arg = camera_model("realistic", **changes)
         cfg = load_config(config_path)
+        warn_config(cfg)
         g, file_controller = parse_gains(gains)
         if file_controller:
             explicit = click.get_current_context().get_parameter_source("controller") == click.core.ParameterSource.COMMANDLINE

@@ -13,7 +13,7 @@ import click
 import numpy as np
 from click.core import ParameterSource
 
-from .cli_types import FiniteRange
+from .cli_types import FiniteRange, warn_config
 from .config import GAIN_SCHEMA, ConfigError, load_config
 from .runs import write_json
 from .sim.plant import PlantOptions
@@ -177,6 +177,7 @@ def tune(controller, method, particles, iterations, seed, start, bounds, traject
         cfg = load_config(config_path)
     except ConfigError as exc:
         raise click.ClickException(str(exc)) from None
+    warn_config(cfg)
     resumed = None
     if resume_path:
         resumed = _load_resume(resume_path, {

@@ -74,6 +74,9 @@ SCHEMA: dict[str, dict[str, Spec]] = {
     },
 }
 
+# The DM542's microstep settings (its switches SW5-SW8: 400 to 25,600 pulses a turn of a 1.8 deg motor).
+DM542_MICROSTEPS = frozenset({2, 4, 5, 8, 10, 16, 20, 25, 32, 40, 50, 64, 100, 125, 128})
+
 # Controllers that do not fit the MCU: no firmware parameters, reference engine only.
 HOST_ONLY_CONTROLLERS = ("mpc",)
 
@@ -180,6 +183,8 @@ class WristConfig:
     gains: Mapping[str, Mapping[str, float]] = field(default_factory=dict)
     source: str = "<memory>"
     raw: Mapping[str, Any] = field(default_factory=dict, repr=False, compare=False)
+    # values the loader takes that are likely a mistake on a real wrist (the commands print them)
+    warnings: tuple[str, ...] = field(default=(), repr=False, compare=False)
 
     @property
     def hash(self) -> str:
@@ -298,6 +303,12 @@ def parse_config(raw: Mapping[str, Any], source: str = "<memory>") -> WristConfi
         raise ConfigError(f"{source}: [actuation] pretension_n = {a.pretension_n} must be below [limits] tension_max_n = {lim.tension_max_n}")
     canonical = dict(sec)
     canonical["controller"] = gains
+    warnings = []
+    if a.microsteps not in DM542_MICROSTEPS:
+        warnings.append(
+            f"{source}: [actuation] microsteps = {a.microsteps} is not a DM542 setting "
+            f"({', '.join(str(m) for m in sorted(DM542_MICROSTEPS))}): with the driver at another setting, "
+            "the spools turn by another angle than the firmware counts")
     return WristConfig(
         name=sec["wrist"]["name"],
         geometry=g,
@@ -308,6 +319,7 @@ def parse_config(raw: Mapping[str, Any], source: str = "<memory>") -> WristConfi
         gains=gains,
         source=source,
         raw=canonical,
+        warnings=tuple(warnings),
     )
 
 

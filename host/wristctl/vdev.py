@@ -460,10 +460,12 @@ def _click_command():
           wristctl vdev --config my-wrist.toml # a device built from another wrist config
           wristctl hello --port /dev/pts/5     # from another terminal, with the port it printed
         """
+        from .cli_types import warn_config
         from .config import ConfigError, load_config
 
         try:
             cfg = load_config(config_path)
+            warn_config(cfg)
             run_vdev(speed, observer, as_json, duration, exit_with_stdin, cfg)
         except (ValueError, ConfigError) as exc:
             raise click.ClickException(str(exc)) from None
