@@ -44,6 +44,12 @@ def test_report_two_runs_gives_pages_and_a_comparison(two_runs, tmp_path):
     page = (tmp_path / "cmp" / "comparison.html").read_text()
     assert "GVSC (paper)" in page and a.name in page and b.name in page
     assert page.count("data:image/png;base64,") == 3  # overlays embedded: no server, no side files
+    # the links to the runs' pages are relative: they still work after the folders move together
+    moved = tmp_path.parent / (tmp_path.name + "-moved")
+    shutil.copytree(tmp_path, moved)
+    hrefs = re.findall(r"<a href='([^']+)'", (moved / "cmp" / "comparison.html").read_text())
+    assert hrefs == ["../a/report.html", "../b/report.html"]
+    assert all((moved / "cmp" / h).resolve().is_file() for h in hrefs)
 
 
 @pytest.mark.skipif(CHROMIUM is None, reason="Debian's chromium is not installed (scripts/setup.sh installs it)")

@@ -10,6 +10,8 @@ import base64
 import html
 import json
 import math
+import os
+import urllib.parse
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -293,6 +295,16 @@ def mixed_trajectories(runs: list[Run]) -> str | None:
     return f"the runs follow different trajectories ({', '.join(names)}): their errors and metrics are not comparable"
 
 
+def _link(target: Path, page_dir: Path) -> str:
+    """A relative URL from a page in page_dir to target: the pages still link after the runs and
+    comparisons folders are moved or copied together (a file:// path would not)."""
+    try:
+        rel = os.path.relpath(target.resolve(), page_dir.resolve())
+    except ValueError:  # (another drive, on Windows: no relative path there)
+        return target.resolve().as_uri()
+    return urllib.parse.quote(Path(rel).as_posix())
+
+
 def comparison_page(runs: list[Run], out_dir: Path, notes: list[str] = ()) -> Path:
     """Overlays and the table of several runs into out_dir/comparison.html; `notes` (e.g. the
     folders skipped) are shown with the runs' own warnings."""
@@ -329,7 +341,7 @@ def comparison_page(runs: list[Run], out_dir: Path, notes: list[str] = ()) -> Pa
         plt.close(fig)
         figs.append(out_dir / name)
     imgs = "".join(f"<img class='plot' alt='{p.name}' src='{_png_data_url(p)}'>" for p in figs)
-    links = "".join(f"<li><a href='{html.escape(str((r.folder / 'report.html').resolve().as_uri()))}'>{html.escape(r.label)}</a>"
+    links = "".join(f"<li><a href='{html.escape(_link(r.folder / 'report.html', out_dir))}'>{html.escape(r.label)}</a>"
                     f" ({html.escape(r.status)})</li>" for r in runs)
     page = f"""<!doctype html><html><head><meta charset="utf-8"><title>wristctl comparison</title>
 <style>{_STYLE}</style>{_SCRIPT}</head><body><h1>Comparison of {len(runs)} runs</h1>{_warnings_html(warnings)}
