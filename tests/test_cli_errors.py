@@ -96,3 +96,30 @@ def test_tune_start_outside_the_bounds_and_zero_workers_are_refused():
     for cmd in (["tune"], ["compare"]):
         r = CliRunner().invoke(main, [*cmd, "--workers", "0"])
         assert r.exit_code == 2 and "--workers" in r.output, r.output
+
+
+def test_ctrl_c_while_the_command_line_imports_exits_130_without_a_traceback():
+    # (the installed `wristctl` script: a Ctrl-C in its first 0.3 s lands in these imports)
+    import subprocess
+    import sys
+
+    code = ("import builtins, sys\n"
+            "real = builtins.__import__\n"
+            "def imp(name, *a, **k):\n"
+            "    if name == 'cli' and a[3:4] == (1,):\n"
+            "        raise KeyboardInterrupt\n"
+            "    return real(name, *a, **k)\n"
+            "builtins.__import__ = imp\n"
+            "from wristctl.entry import main\n"
+            "main()\n")
+    res = subprocess.run([sys.executable, "-c", code, "--help"], capture_output=True, text=True, timeout=60)
+    assert res.returncode == 130 and "Traceback" not in res.stderr, res.stderr
+    assert res.stderr.strip() == "wristctl: interrupted while starting: nothing was done"
+
+
+def test_the_console_script_goes_through_the_guarded_entry_point():
+    import tomllib
+    from pathlib import Path
+
+    project = tomllib.loads((Path(__file__).resolve().parents[1] / "pyproject.toml").read_text())
+    assert project["project"]["scripts"]["wristctl"] == "wristctl.entry:main"
