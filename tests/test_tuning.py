@@ -76,6 +76,18 @@ def test_tune_cli_writes_a_result_that_sim_accepts(tmp_path):
     assert res.exit_code != 0 and "NAME=LO:HI" in res.output
 
 
+def test_tune_off_a_terminal_reports_each_generation_on_a_line(tmp_path):
+    # (CliRunner's stderr is not a terminal: what a log or CI sees, where a bar shows its label only)
+    res = CliRunner().invoke(main, ["tune", "--engine", "reference", "--particles", "2", "--iterations", "2",
+                                    "--workers", "1", "-t", "ulnar-30:duration_s=0.3", "--out", str(tmp_path / "r.json")])
+    assert res.exit_code == 0, res.output
+    lines = res.output.splitlines()
+    assert "pso" not in lines
+    for g, evaluations in ((1, 4), (2, 6)):  # (generation 0, the swarm's first look, is not a generation)
+        assert any(ln.startswith(f"pso generation {g}/2: best cost ") and ln.endswith(f", {evaluations} evaluations")
+                   for ln in lines), res.output
+
+
 def test_pso_from_ones_beats_the_papers_gains_on_the_firmware_engine(cfg):
     """Issue 8's acceptance at a CI-sized swarm: from (1, 1, 1) the swarm finds gains whose cost on
     ulnar-30 (fixed-point firmware logic in SIL) is no worse than the paper's (50, 1, 40)."""
