@@ -163,3 +163,16 @@ def test_a_twin_that_cannot_start_is_one_line(tmp_path):
     bad.write_text(text.replace("microsteps = 16", "microsteps = 64"))
     r = CliRunner().invoke(run, ["--port", "sim", "--config", str(bad), "--no-save", "--no-progress"])
     assert r.exit_code == 1 and "Traceback" not in r.output and "the virtual device did not start" in r.output, r.output
+
+
+def test_a_pose_socket_of_another_virtual_device_is_refused_before_arming(tmp_path):
+    with vdev.spawn() as a:
+        time.sleep(0.5)  # (started later: its clock half a second behind)
+        with vdev.spawn() as b:
+            r = CliRunner().invoke(run, ["--port", a.port, "--pose-socket", b.pose_socket, "--yes", "--out", str(tmp_path)])
+            assert r.exit_code == 1 and "belongs to another virtual device" in r.output, r.output
+            assert "armed: drivers enabled" not in r.output, r.output
+            from wristctl.link.client import Client as C
+
+            with C.open(a.port) as c:  # never armed: nothing latched
+                assert c.device_state() == ("idle", 0)

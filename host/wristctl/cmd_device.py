@@ -129,6 +129,28 @@ def _wrap(d: int) -> int:
     return (d + 2**31) % 2**32 - 2**31
 
 
+POSE_CLOCK_TOLERANCE_US = 250_000
+
+
+def pose_channel_check(client: Client, camera, wait_s: float = 2.0) -> None:
+    """A simulated camera's poses must come from the device on this port: their MCU times keep
+    within a few ticks of its clock. A --pose-socket of another virtual device (started at
+    another moment, so its clock is elsewhere) would feed another wrist's angles, and the run
+    would end in a feedback watchdog once armed."""
+    t_end = time.monotonic() + wait_s
+    while camera.latest_us is None and camera.error is None and time.monotonic() < t_end:
+        time.sleep(0.01)
+    latest = camera.latest_us
+    if latest is None:
+        raise DeviceError(f"the pose side channel sent nothing in {wait_s:g} s "
+                          f"({camera.error or 'is its virtual device still running?'})", "camera")
+    _t0, now, _t1 = client.ping()
+    lag = _wrap(now - latest)
+    if abs(lag) > POSE_CLOCK_TOLERANCE_US:
+        raise DeviceError(f"the pose side channel's clock is {lag / 1e6:+.2f} s away from the device's: it belongs to "
+                          "another virtual device; pass the pose_socket that was printed with this port", "camera")
+
+
 def _row(f: dict, t0: int, camera, truth) -> list:
     rel = _wrap(f["t_us"] - t0)
     cam = camera.sample_at(f["t_us"]) if camera is not None else None
@@ -191,6 +213,8 @@ def prepare(client: Client, camera, telemetry_divider: int = 1, home_tolerance_r
                               "mounts and the calibration", "camera")
         out[when.replace(" ", "_")] = {"theta_u_rad": s.theta_u, "theta_f_rad": s.theta_f}
 
+    if camera is not None and camera.has_truth:
+        pose_channel_check(client, camera)
     home_check("home before arming")
     client.drain_telemetry()
     client.command("arm")
