@@ -42,7 +42,8 @@ def test_track_reports_lost_frames(tmp_path):
 def test_markers_sheet_at_physical_size(tmp_path):
     r = CliRunner().invoke(markers, ["-o", str(tmp_path / "sheet")])
     assert r.exit_code == 0, r.output
-    assert (tmp_path / "sheet.pdf").read_bytes()[:4] == b"%PDF"
+    pdf = (tmp_path / "sheet.pdf").read_bytes()
+    assert pdf[:4] == b"%PDF" and b"/Subtype /Image" not in pdf  # vector: sharp at any printer resolution
     img = cv2.imread(str(tmp_path / "sheet.png"), cv2.IMREAD_GRAYSCALE)
     assert abs(img.shape[0] - 3508) <= 1 and abs(img.shape[1] - 2480) <= 1  # A4 at 300 dpi
     lay = default_layout()
@@ -124,3 +125,16 @@ def test_outputs_go_into_new_folders_or_fail_in_one_line(tmp_path):
 def test_calibrate_refuses_the_sim_source_that_never_shows_the_board(tmp_path):
     r = CliRunner().invoke(camera, ["calibrate", "-s", "sim", "-o", str(tmp_path / "c.json")])
     assert r.exit_code == 1 and "not the ChArUco board" in r.output and not (tmp_path / "c.json").exists(), r.output
+
+
+def test_the_sheets_rectangles_are_exactly_the_black_pixels():
+    from wristctl.vision.layout import CharucoSpec
+    from wristctl.vision.sheet import _black_rectangles
+
+    lay = default_layout()
+    for img in (lay.marker_image(lay.base_id, cell_px=1), CharucoSpec().image(px_per_square=350)):
+        back = np.zeros(img.shape, bool)
+        for c, r, w, h in _black_rectangles(img):
+            assert not back[r:r + h, c:c + w].any()  # no overlaps
+            back[r:r + h, c:c + w] = True
+        assert np.array_equal(back, img < 128)

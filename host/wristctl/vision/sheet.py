@@ -1,6 +1,6 @@
 """The printable marker sheet: both wrist markers at their physical size, a 50 mm scale bar
 to check the printer's scaling, and the ChArUco calibration board. A4 portrait, PNG
-(300 dpi) and PDF from the same matplotlib figure drawn in millimetres.
+(300 dpi) and a vector PDF from the same matplotlib figure drawn in millimetres.
 
 Print at 100 % ("actual size", no "fit to page") and measure the scale bar: marker sizes
 are the black squares' side lengths, which the tracker assumes.
@@ -17,10 +17,40 @@ A4_MM = (210.0, 297.0)
 SCALE_BAR_MM = 50.0
 
 
+def _black_rectangles(img: np.ndarray) -> list[tuple[int, int, int, int]]:
+    """The black pixels of img as rectangles (col, row, width, height): each row's runs, a run
+    that repeats in the next rows grown downwards."""
+    black = np.asarray(img) < 128
+    done: list[tuple[int, int, int, int]] = []
+    open_runs: dict[tuple[int, int], int] = {}  # (first col, end col) -> first row
+    for r in range(black.shape[0] + 1):
+        runs = set()
+        if r < black.shape[0]:
+            edges = np.flatnonzero(np.diff(np.concatenate(([0], black[r].astype(np.int8), [0]))))
+            runs = set(zip(edges[::2].tolist(), edges[1::2].tolist()))
+        for run in [k for k in open_runs if k not in runs]:
+            r0 = open_runs.pop(run)
+            done.append((run[0], r0, run[1] - run[0], r - r0))
+        for run in runs:
+            open_runs.setdefault(run, r)
+    return done
+
+
 def _image(ax, img: np.ndarray, x_mm: float, y_mm: float, w_mm: float, h_mm: float) -> None:
-    """Draw a grey image with its top-left corner at (x, y) mm (y measured down from the top)."""
-    ax.imshow(img, cmap="gray", vmin=0, vmax=255, interpolation="nearest",
-              extent=(x_mm, x_mm + w_mm, y_mm + h_mm, y_mm))
+    """Draw a black-and-white image as vector rectangles, its top-left corner at (x, y) mm (y
+    measured down from the top): the PDF prints sharp edges at any printer resolution. One
+    compound path, so that a viewer's anti-aliasing shows no seams between the rectangles."""
+    from matplotlib.patches import PathPatch
+    from matplotlib.path import Path as MplPath
+
+    sx, sy = w_mm / img.shape[1], h_mm / img.shape[0]
+    verts, codes = [], []
+    for c, r, w, h in _black_rectangles(img):
+        x0, y0, x1, y1 = x_mm + c * sx, y_mm + r * sy, x_mm + (c + w) * sx, y_mm + (r + h) * sy
+        verts += [(x0, y0), (x1, y0), (x1, y1), (x0, y1), (x0, y0)]
+        codes += [MplPath.MOVETO, MplPath.LINETO, MplPath.LINETO, MplPath.LINETO, MplPath.CLOSEPOLY]
+    if verts:
+        ax.add_patch(PathPatch(MplPath(verts, codes), facecolor="black", edgecolor="none", linewidth=0))
 
 
 def write_sheet(prefix: str | Path, layout: MarkerLayout | None = None, board: CharucoSpec = CharucoSpec(),
@@ -47,7 +77,7 @@ def write_sheet(prefix: str | Path, layout: MarkerLayout | None = None, board: C
     for mid, name, where in ((lay.base_id, "base marker", "fixed bracket beside the wrist base"),
                              (lay.tip_id, "disc-5 marker", "flag on disc 5")):
         tile = lay.tile_size_m(mid) * 1000.0
-        _image(ax, lay.marker_image(mid), x, y, tile, tile)
+        _image(ax, lay.marker_image(mid, cell_px=1), x, y, tile, tile)
         ax.text(x, y + tile + 3, f"{name}: {lay.dictionary} id {mid}\nblack square {lay.size_of(mid) * 1000:.1f} mm\n{where}", **txt)
         x += tile + 30.0
     # scale bar, 50 mm, with 10 mm ticks
@@ -60,7 +90,9 @@ def write_sheet(prefix: str | Path, layout: MarkerLayout | None = None, board: C
     bw, bh = (v * 1000.0 for v in board.size_m)
     gy = 95.0
     gx = (w_mm - bw) / 2
-    _image(ax, board.image(px_per_square=120), gx, gy, bw, bh)
+    # (350 px a square puts every marker cell edge on a pixel edge: 25 mm squares, 18 mm markers
+    # of 7 cells: 252 px, 36 a cell, margins of 49)
+    _image(ax, board.image(px_per_square=350), gx, gy, bw, bh)
     ax.text(gx, gy + bh + 4, (f"ChArUco calibration board: {board.squares_x} x {board.squares_y} squares of "
                               f"{board.square_m * 1000:.1f} mm, markers {board.marker_m * 1000:.1f} mm, {board.dictionary}.\n"
                               "Glue it flat to a rigid card; 'wristctl camera calibrate' needs views from many tilts."), **txt)
