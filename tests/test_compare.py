@@ -45,6 +45,24 @@ def test_table_output():
     assert res.exit_code == 0 and "SMC (paper, simulation)" in res.output, res.output
 
 
+def test_compare_off_a_terminal_reports_its_progress_in_tenths():
+    res = CliRunner().invoke(main, ["compare", "--engine", "reference", "-c", "pid", "-c", "smc",
+                                    "-b", "ulnar-30:duration_s=0.3", "--condition", "nominal", "--workers", "1"])
+    assert res.exit_code == 0, res.output
+    assert "compare: 1/2 runs" in res.output and "compare: 2/2 runs" in res.output
+
+
+@pytest.mark.parametrize("workers", [1, 2])
+def test_sweeper_reports_progress_up_to_every_run(cfg, workers):
+    from wristctl.sweep import Job
+
+    jobs = [Job("ulnar-30", "pid", {}, engine="reference", duration_s=0.2) for _ in range(5)]
+    seen = []
+    with Sweeper(cfg, workers=workers) as sw:
+        out = sw.run(jobs, lambda done, total: seen.append((done, total)))
+    assert len(out) == 5 and seen[-1] == (5, 5) and seen == sorted(seen) and all(t == 5 for _, t in seen)
+
+
 @pytest.mark.parametrize("spec, message", [
     ("ulnar30", "unknown trajectory 'ulnar30'; known: ulnar-30"),
     ("sine:freq_hz=x", "is not a number"),

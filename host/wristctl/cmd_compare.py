@@ -14,6 +14,7 @@ import numpy as np
 
 from .cli_types import warn_config
 from .config import HOST_ONLY_CONTROLLERS, ConfigError, load_config
+from .progress import runs_progress
 from .metrics import PAPER_TABLE_2
 from .runs import jsonable
 from .sim.plant import PlantOptions
@@ -191,8 +192,8 @@ def compare(controllers, benchmarks, conditions, engine, mc, seed, gain_files, c
         raise click.ClickException(str(exc)) from None
     t0 = time.monotonic()
     try:
-        with sw:
-            results = sw.run(jobs)
+        with sw, runs_progress(len(jobs), "compare", quiet=as_json) as shown:
+            results = sw.run(jobs, shown)
     except RuntimeError as exc:  # a broken worker pool or cluster
         raise click.ClickException(str(exc)) from None
     except KeyboardInterrupt:

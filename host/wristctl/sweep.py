@@ -5,9 +5,9 @@ from __future__ import annotations
 import math
 import os
 import signal
-from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass, field
-from typing import Sequence
+from typing import Callable, Sequence
 
 from . import metrics
 from .config import WristConfig
@@ -94,10 +94,13 @@ class Sweeper:
             else:
                 self._client = scheduler
 
-    def run(self, jobs: Sequence[Job]) -> list[dict]:
+    def run(self, jobs: Sequence[Job], progress: Callable[[int, int], None] | None = None) -> list[dict]:
+        """The jobs' results in their order; progress(done, total) after each run or chunk of runs
+        (not on a Dask cluster: its gather returns all at once)."""
         jobs = list(jobs)
         if not jobs:
             return []
+        tell = progress or (lambda done, total: None)
         if self._client is not None:
             futures = self._client.map(run_job, [self.cfg] * len(jobs), jobs, pure=False)
             try:
@@ -112,6 +115,7 @@ class Sweeper:
             for j in jobs:
                 out.append(run_job(self.cfg, j))
                 self.completed += 1
+                tell(len(out), len(jobs))
             return out
         if self._pool is None:
             self._pool = ProcessPoolExecutor(max_workers=self.workers, initializer=_ignore_sigint)
@@ -120,7 +124,13 @@ class Sweeper:
         # not pool.map: on Ctrl-C it cancels its futures, which Python 3.11's pool, once its workers are
         # terminated (close(abort=True)), fails to mark broken with a traceback from its thread
         futures = [self._pool.submit(_run_chunk, c) for c in chunks]
+        size = {f: len(c[1]) for c, f in zip(chunks, futures)}
         try:
+            done = 0
+            for f in as_completed(futures):
+                f.result()  # (a failed chunk raises here, at once)
+                done += size[f]
+                tell(done, len(jobs))
             return [r for f in futures for r in f.result()]
         finally:
             self.completed += sum(len(c[1]) for c, f in zip(chunks, futures) if f.done() and f.exception() is None)

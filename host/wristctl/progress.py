@@ -1,0 +1,30 @@
+"""Progress of a long sweep on stderr: a bar on a terminal; elsewhere (a log, CI, a pipe) a line
+at each tenth, since a bar there prints its label once and nothing after it."""
+from __future__ import annotations
+
+import contextlib
+import sys
+import time
+
+import click
+
+
+@contextlib.contextmanager
+def runs_progress(total: int, label: str, quiet: bool = False):
+    """Yields update(done, total); quiet (e.g. --json) shows nothing off a terminal."""
+    if sys.stderr.isatty():
+        with click.progressbar(length=total, label=label, show_pos=True, show_eta=True, file=sys.stderr) as bar:
+            def update(done, _total):
+                bar.update(done - bar.pos)
+            yield update
+        return
+    t0 = time.monotonic()
+    shown = {"tenth": 0}
+
+    def line(done, total_):
+        tenth = done * 10 // max(1, total_)
+        if quiet or tenth <= shown["tenth"]:
+            return
+        shown["tenth"] = tenth
+        click.echo(f"{label}: {done}/{total_} runs, {time.monotonic() - t0:.0f} s", err=True)
+    yield line
