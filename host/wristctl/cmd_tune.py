@@ -1,7 +1,6 @@
 """`wristctl tune`: gains by particle swarm (or differential evolution) on SIL runs."""
 from __future__ import annotations
 
-import contextlib
 import json
 import math
 import os
@@ -16,6 +15,7 @@ from click.core import ParameterSource
 
 from .cli_types import FiniteRange, warn_config
 from .config import GAIN_SCHEMA, ConfigError, load_config
+from .progress import generations_progress
 from .runs import write_json
 from .sim.plant import PlantOptions
 from .sweep import Sweeper
@@ -145,24 +145,6 @@ def _parse_start(text, names):
     return np.array(vals)
 
 
-@contextlib.contextmanager
-def _generations_progress(total: int, done: int, as_json: bool):
-    """PSO's progress on stderr: a bar on a terminal; elsewhere (a log, CI) one line a
-    generation, since a bar there prints its label once and nothing after it; with --json,
-    nothing but the bar. Yields shown(state, evaluations)."""
-    if sys.stderr.isatty():
-        with click.progressbar(length=total, label="pso", show_pos=True, file=sys.stderr,
-                               item_show_func=lambda s: s) as bar:
-            bar.update(min(done, total))
-            yield lambda st, _evals: bar.update(1 if st.iteration > 0 else 0, f"best cost {st.gbest_f:.6g}")
-        return
-
-    def line(st, evals):
-        if not as_json and st.iteration > 0:
-            click.echo(f"pso generation {st.iteration}/{total}: best cost {st.gbest_f:.6g}, {evals} evaluations", err=True)
-    yield line
-
-
 @click.command("tune", epilog=EPILOG)
 @click.option("--controller", "-c", default="smc-paper", show_default=True,
               type=click.Choice(["smc-paper", "smc-sgn", "smc", "pid"]))
@@ -278,7 +260,7 @@ def tune(controller, method, particles, iterations, seed, start, bounds, traject
             if method == "pso":
                 state = pso.SwarmState.from_json(resumed["state"]) if resumed else None
                 total = iterations
-                with _generations_progress(total, state.iteration if state is not None else 0, as_json) as shown:
+                with generations_progress(total, state.iteration if state is not None else 0, as_json) as shown:
                     def progress(st):
                         save(st.gbest_x, st.gbest_f, st)
                         shown(st, before["evaluations"] + objective.evaluations)

@@ -1,4 +1,4 @@
-"""Progress of a long sweep on stderr: a bar on a terminal; elsewhere (a log, CI, a pipe) a line
+"""Progress of long sweeps (compare, tune) on stderr: a bar on a terminal; elsewhere (a log, CI, a pipe) a line
 at each tenth, since a bar there prints its label once and nothing after it."""
 from __future__ import annotations
 
@@ -27,4 +27,21 @@ def runs_progress(total: int, label: str, quiet: bool = False):
             return
         shown["tenth"] = tenth
         click.echo(f"{label}: {done}/{total_} runs, {time.monotonic() - t0:.0f} s", err=True)
+    yield line
+
+
+@contextlib.contextmanager
+def generations_progress(total: int, done: int, quiet: bool = False):
+    """PSO's progress: a bar on a terminal, else a line a generation with its best cost (none
+    when quiet). Yields shown(state, evaluations)."""
+    if sys.stderr.isatty():
+        with click.progressbar(length=total, label="pso", show_pos=True, file=sys.stderr,
+                               item_show_func=lambda s: s) as bar:
+            bar.update(min(done, total))
+            yield lambda st, _evals: bar.update(1 if st.iteration > 0 else 0, f"best cost {st.gbest_f:.6g}")
+        return
+
+    def line(st, evals):
+        if not quiet and st.iteration > 0:
+            click.echo(f"pso generation {st.iteration}/{total}: best cost {st.gbest_f:.6g}, {evals} evaluations", err=True)
     yield line
