@@ -106,18 +106,22 @@ extern "C" LawOut wrist_smc_law_c(const gen::Params& p, const Tables& t, AxisCon
 WRIST_TIMED LawOut smc_law(const gen::Params& p, const Tables& t, AxisControl& c, const AxisRef& ref,
                                          Angle theta, Rate omega, Sigma& sigma) {
 #endif
-    // (the terms in an order that ends each 32-bit input as soon as it can: fewer values live at
-    // once, fewer spills on the AVR; the sum is the same, it does not overflow)
+    // k theta + c theta' from the estimate's rounded high words (theta in Q12, theta' in Q8):
+    // these model terms need no finer inputs (at the default k, c the rounding is at most 8e-5 N
+    // and 2e-4 N); both products in Q24 (c 2^4: for |c| < 0.5 N s/rad it is one 16-bit factor)
+    const int32_t model = sat_add32(mul_ss16(hi16_round(theta.raw), p.s_k.raw),
+                                    sat_shl32<4>(mul_ss16(hi16_round(omega.raw), p.s_c.raw)));
+    int32_t u = rshr32<24 - kSumFrac>(model);
+    // the error terms as mulf_raw<16>, <18>, <19> of mulh24 (their inputs' low bytes dropped:
+    // 2^-20 rad, 2^-16 rad/s, 2^-12 rad/s^2, errors below 2e-5 N and 3e-5 rad/s)
     const int32_t e = sat_sub32(theta.raw, ref.pos.raw);
-    int32_t u = mulf_raw<28 + 12 - kSumFrac>(theta.raw, p.s_k.raw);
     const int32_t ed = sat_sub32(omega.raw, ref.vel.raw);
-    u += mulf_raw<24 + 12 - kSumFrac>(omega.raw, p.s_c.raw);
-    u -= mulf_raw<24 + 11 - kSumFrac>(ed, p.s_mlam.raw);
+    u -= mulh24(ed, p.s_mlam.raw);
     // |ed| <= 128, |lam e| <= 127 x 8, |ki z| <= force_max / m: within Q11_20's +-2048
-    const Sigma sg{sar32<4>(ed) + mulf_raw<28 + 8 - 20>(e, p.s_lam.raw) + mulf_raw<28 + 4 - 20>(c.z.raw, p.s_ki.raw)};
+    const Sigma sg{sar32<4>(ed) + mulh24(e, p.s_lam.raw) + mulf_raw<28 + 4 - 20>(c.z.raw, p.s_ki.raw)};
     sigma = sg;
-    u += mulf_raw<20 + 18 - kSumFrac>(ref.acc.raw, p.s_m.raw);
-    u -= mulf_raw<28 + 9 - kSumFrac>(e, p.s_mki.raw);
+    u += rshr32<20 + 18 - 16 - kSumFrac>(mulh24(ref.acc.raw, p.s_m.raw));
+    u -= rshr32<28 + 9 - 16 - kSumFrac>(mulh24(e, p.s_mki.raw));
     // the integral's step (used unless held below)
     const int32_t dz = mulf_raw<28 + 24 - 28>(e, p.est_dt.raw);
     const bool eneg = e < 0, epos = e > 0;

@@ -408,10 +408,11 @@ WRIST_TIMED __attribute__((naked)) LawOut smc_paper_law(bool, const gen::Params&
         "ret\n\t");
 }
 
-// The same values by hand on the AVR, for 1/phi = 1, force_max >= 0 and s_z_max >= 0 (else it
-// jumps to control.cpp's C++): wrist_smc_law_c's steps in the order that keeps the fewest values
-// live (omega's terms, then e's, then z's), the products as mulh16's byte products, each term
-// rounded as mulf_raw rounds it, the tanh as tanh_mag_q16's.
+// The same values by hand on the AVR, for 1/phi = 1, force_max >= 0, s_z_max >= 0 and |c| < 0.5
+// N s/rad (|s_c| < 2^11: c 2^4 is one 16-bit factor) (else it jumps to control.cpp's C++):
+// wrist_smc_law_c's steps in the order that keeps the fewest values live (the model's terms, then
+// omega's, e's, z's), the products as mul_ss16's, mulh24's and mulh16's byte products, each term
+// rounded as the C++ rounds it, the tanh as tanh_mag_q16's.
 // Arguments (avr-gcc's ABI): &p r25:r24, &t r23:r22, &c r21:r20, &ref r19:r18, theta r17..r14,
 // omega r13..r10, &sigma r9:r8; the LawOut back in r18..r22 (u, sat).
 // In the body: Y = &p, Z = &ref; r5..r2 u (Q19); r13..r10 omega, then e' and sigma; r17..r14
@@ -458,10 +459,78 @@ static_assert(offsetof(gen::Params, est_dt) == 6 && offsetof(gen::Params, s_lam)
     "adc  r26, r18\n\t"                 \
     "adc  r27, r18\n\t"
 
+// r = x k (mul_ss16) for x in r21:r20 and k in r23:r22 (signed: muls/mulsu), into R3..R0;
+// scratch r19 (the zero). (mulsu leaves the partial product's sign in C: sbc extends it.)
+#define WRIST_ASM_MULS16(R0, R1, R2, R3) \
+    "clr  r19\n\t"                       \
+    "muls r21, r23\n\t"                  \
+    "movw " R2 ", r0\n\t"                \
+    "mul  r20, r22\n\t"                  \
+    "movw " R0 ", r0\n\t"                \
+    "mulsu r21, r22\n\t"                 \
+    "sbc  " R3 ", r19\n\t"               \
+    "add  " R1 ", r0\n\t"                \
+    "adc  " R2 ", r1\n\t"                \
+    "adc  " R3 ", r19\n\t"               \
+    "mulsu r23, r20\n\t"                 \
+    "sbc  " R3 ", r19\n\t"               \
+    "add  " R1 ", r0\n\t"                \
+    "adc  " R2 ", r1\n\t"                \
+    "adc  " R3 ", r19\n\t"
+// hi16_round of the 32-bit value whose high word is r21:r20 and byte 1 is B1: + 1 when B1's top
+// bit is set, unless the word is 0x7FFF (sbci's V: the increment overflowed, undone)
+#define WRIST_ASM_HI16_ROUND(B1) \
+    "sbrs " B1 ", 7\n\t"         \
+    "rjmp 17f\n\t"               \
+    "subi r20, 0xFF\n\t"         \
+    "sbci r21, 0xFF\n\t"         \
+    "brvc 17f\n\t"               \
+    "subi r20, 0x01\n\t"         \
+    "sbci r21, 0x00\n"           \
+    "17:\n\t"
+// r = floor(floor(x / 2^8) k / 2^8) (mulh24) for x's bytes X3..X1 and k in r23:r22, into
+// r27..r24: bytes 1..4 of the 40-bit product, then the signs as in mulh16 (x' k = X' K
+// - 2^16 [k < 0] X' - 2^24 [x < 0] K, mod 2^40); scratch r19 (the zero)
+#define WRIST_ASM_MULH24(X1, X2, X3) \
+    "clr  r19\n\t"                   \
+    "mul  " X1 ", r23\n\t"           \
+    "movw r24, r0\n\t"               \
+    "mul  " X3 ", r23\n\t"           \
+    "movw r26, r0\n\t"               \
+    "mul  " X1 ", r22\n\t"           \
+    "add  r24, r1\n\t"               \
+    "adc  r25, r19\n\t"              \
+    "adc  r26, r19\n\t"              \
+    "adc  r27, r19\n\t"              \
+    "mul  " X2 ", r22\n\t"           \
+    "add  r24, r0\n\t"               \
+    "adc  r25, r1\n\t"               \
+    "adc  r26, r19\n\t"              \
+    "adc  r27, r19\n\t"              \
+    "mul  " X2 ", r23\n\t"           \
+    "add  r25, r0\n\t"               \
+    "adc  r26, r1\n\t"               \
+    "adc  r27, r19\n\t"              \
+    "mul  " X3 ", r22\n\t"           \
+    "add  r25, r0\n\t"               \
+    "adc  r26, r1\n\t"               \
+    "adc  r27, r19\n\t"              \
+    "sbrs r23, 7\n\t"                \
+    "rjmp 1f\n\t"                    \
+    "sub  r25, " X1 "\n\t"           \
+    "sbc  r26, " X2 "\n\t"           \
+    "sbc  r27, " X3 "\n"             \
+    "1:\n\t"                         \
+    "sbrs " X3 ", 7\n\t"             \
+    "rjmp 2f\n\t"                    \
+    "sub  r26, r22\n\t"              \
+    "sbc  r27, r23\n"                \
+    "2:\n\t"
+
 WRIST_TIMED __attribute__((naked)) LawOut smc_law(const gen::Params&, const Tables&, AxisControl&, const AxisRef&,
                                                   Angle, Rate, Sigma&) {
     __asm__ volatile(
-        // off the path: 1/phi != 1, force_max < 0 or s_z_max < 0 (the arguments untouched)
+        // off the path: 1/phi != 1, force_max < 0, |c| >= 2^11 or s_z_max < 0 (the arguments untouched)
         "movw r30, r24\n\t"
         "ldd  r26, Z+34\n\t"
         "ldd  r27, Z+35\n\t"
@@ -472,6 +541,10 @@ WRIST_TIMED __attribute__((naked)) LawOut smc_law(const gen::Params&, const Tabl
         "ldd  r26, Z+17\n\t"
         "sbrc r26, 7\n\t"
         "rjmp 90f\n\t"
+        "ldd  r26, Z+39\n\t"
+        "subi r26, 0xF8\n\t"
+        "andi r26, 0xF0\n\t"
+        "brne 90f\n\t"
         "ldd  r26, Z+51\n\t"
         "sbrs r26, 7\n\t"
         "rjmp 91f\n"
@@ -503,10 +576,26 @@ WRIST_TIMED __attribute__((naked)) LawOut smc_law(const gen::Params&, const Tabl
         "push r24\n\t"
         "push r25\n\t"
         "movw r30, r18\n\t"
-        // u = k theta (Q19: mulh16 rounded right by 5 bits: 2^3 h, the top 4 of its 5 bytes)
+        // u = rshr5(th16 k + om16 c 2^4) (Q24 to Q19: 2^3 of it, the top 4 of its 5 bytes, the
+        // next bit rounding); th16, om16: theta's and omega's rounded high words
+        "movw r20, r16\n\t"
+        WRIST_ASM_HI16_ROUND("r15")
         "ldd  r22, Y+36\n\t"
         "ldd  r23, Y+37\n\t"
-        WRIST_ASM_MULH16("r14", "r15", "r16", "r17", "r24", "r25", "r26", "r27")
+        WRIST_ASM_MULS16("r2", "r3", "r4", "r5")
+        "movw r20, r12\n\t"
+        WRIST_ASM_HI16_ROUND("r11")
+        "ldd  r22, Y+38\n\t"
+        "ldd  r23, Y+39\n\t"
+        ".rept 4\n\t"
+        "lsl  r22\n\t"
+        "rol  r23\n\t"
+        ".endr\n\t"
+        WRIST_ASM_MULS16("r24", "r25", "r26", "r27")
+        "add  r24, r2\n\t"
+        "adc  r25, r3\n\t"
+        "adc  r26, r4\n\t"
+        "adc  r27, r5\n\t"
         "clr  r19\n\t"
         "sbrc r27, 7\n\t"
         "com  r19\n\t"
@@ -527,15 +616,6 @@ WRIST_TIMED __attribute__((naked)) LawOut smc_law(const gen::Params&, const Tabl
         "adc  r3, r18\n\t"
         "adc  r4, r18\n\t"
         "adc  r5, r18\n\t"
-        // u += c theta' (mulh16 rounded right by 1)
-        "ldd  r22, Y+38\n\t"
-        "ldd  r23, Y+39\n\t"
-        WRIST_ASM_MULH16("r10", "r11", "r12", "r13", "r24", "r25", "r26", "r27")
-        WRIST_ASM_RSHR_BITS(1)
-        "add  r2, r24\n\t"
-        "adc  r3, r25\n\t"
-        "adc  r4, r26\n\t"
-        "adc  r5, r27\n\t"
         // e' = theta' - theta_r', saturated, in place; u -= m lam e'; sigma = e' / 2^4 (floor)
         "ldd  r24, Z+4\n\t"
         "ldd  r25, Z+5\n\t"
@@ -548,7 +628,7 @@ WRIST_TIMED __attribute__((naked)) LawOut smc_law(const gen::Params&, const Tabl
         WRIST_ASM_SAT_LOW("r10", "r11", "r12", "r13")
         "ldd  r22, Y+42\n\t"
         "ldd  r23, Y+43\n\t"
-        WRIST_ASM_MULH16("r10", "r11", "r12", "r13", "r24", "r25", "r26", "r27")
+        WRIST_ASM_MULH24("r11", "r12", "r13")
         "sub  r2, r24\n\t"
         "sbc  r3, r25\n\t"
         "sbc  r4, r26\n\t"
@@ -579,18 +659,18 @@ WRIST_TIMED __attribute__((naked)) LawOut smc_law(const gen::Params&, const Tabl
         "ldi  r18, 0x80\n"
         "20:\n\t"
         "push r18\n\t"
-        // sigma += lam e (mulh16 as it is)
+        // sigma += lam e (mulh24 as it is)
         "ldd  r22, Y+30\n\t"
         "ldd  r23, Y+31\n\t"
-        WRIST_ASM_MULH16("r14", "r15", "r16", "r17", "r24", "r25", "r26", "r27")
+        WRIST_ASM_MULH24("r15", "r16", "r17")
         "add  r10, r24\n\t"
         "adc  r11, r25\n\t"
         "adc  r12, r26\n\t"
         "adc  r13, r27\n\t"
-        // u -= m ki e (mulh16 rounded right by 2)
+        // u -= m ki e (mulh24 rounded right by 2)
         "ldd  r22, Y+44\n\t"
         "ldd  r23, Y+45\n\t"
-        WRIST_ASM_MULH16("r14", "r15", "r16", "r17", "r24", "r25", "r26", "r27")
+        WRIST_ASM_MULH24("r15", "r16", "r17")
         WRIST_ASM_RSHR_BITS(2)
         "sub  r2, r24\n\t"
         "sbc  r3, r25\n\t"
@@ -694,14 +774,13 @@ WRIST_TIMED __attribute__((naked)) LawOut smc_law(const gen::Params&, const Tabl
         "movw r14, r22\n\t"
         "movw r16, r24\n"
         "25:\n\t"
-        // u += m theta_r'' (mulh16 rounded right by 3)
-        "ldd  r6, Z+8\n\t"
+        // u += m theta_r'' (mulh24 rounded right by 3)
         "ldd  r7, Z+9\n\t"
         "ldd  r20, Z+10\n\t"
         "ldd  r21, Z+11\n\t"
         "ldd  r22, Y+40\n\t"
         "ldd  r23, Y+41\n\t"
-        WRIST_ASM_MULH16("r6", "r7", "r20", "r21", "r24", "r25", "r26", "r27")
+        WRIST_ASM_MULH24("r7", "r20", "r21")
         WRIST_ASM_RSHR_BITS(3)
         "add  r2, r24\n\t"
         "adc  r3, r25\n\t"
@@ -915,6 +994,9 @@ WRIST_TIMED __attribute__((naked)) LawOut smc_law(const gen::Params&, const Tabl
         "ret\n\t");
 }
 #undef WRIST_ASM_MULH16
+#undef WRIST_ASM_MULS16
+#undef WRIST_ASM_HI16_ROUND
+#undef WRIST_ASM_MULH24
 #undef WRIST_ASM_SAT_LOW
 #undef WRIST_ASM_RSHR_BITS
 
