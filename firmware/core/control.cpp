@@ -5,7 +5,7 @@
 namespace wrist {
 
 void control_reset(AxisControl& c) {
-    c.z = Angle{0};
+    c.w = Sigma{0};
     c.pid_i = Angle{0};
     c.pid_prev = Angle{0};
     c.pid_d = Rate{0};
@@ -117,13 +117,13 @@ WRIST_TIMED LawOut smc_law(const gen::Params& p, const Tables& t, AxisControl& c
     const int32_t e = sat_sub32(theta.raw, ref.pos.raw);
     const int32_t ed = sat_sub32(omega.raw, ref.vel.raw);
     u -= mulh24(ed, p.s_mlam.raw);
-    // |ed| <= 128, |lam e| <= 127 x 8, |ki z| <= force_max / m: within Q11_20's +-2048
-    const Sigma sg{sar32<4>(ed) + mulh24(e, p.s_lam.raw) + mulf_raw<28 + 4 - 20>(c.z.raw, p.s_ki.raw)};
+    // |ed| <= 128, |lam e| <= 127 x 8, |w| <= force_max / m: within Q11_20's +-2048
+    const Sigma sg{sar32<4>(ed) + mulh24(e, p.s_lam.raw) + c.w.raw};
     sigma = sg;
     u += rshr32<20 + 18 - 16 - kSumFrac>(mulh24(ref.acc.raw, p.s_m.raw));
     u -= rshr32<28 + 9 - 16 - kSumFrac>(mulh24(e, p.s_mki.raw));
-    // the integral's step (used unless held below)
-    const int32_t dz = mulf_raw<28 + 24 - 28>(e, p.est_dt.raw);
+    // w's step ki dt e (used unless held below)
+    const int32_t dw = mulf_raw<28 + 14 - 20>(e, p.s_kidt.raw);
     const bool eneg = e < 0, epos = e > 0;
     // phi = 1 (1/phi = 2048 in K<11>) is the default: its product is the identity
     const Sigma arg = p.s_inv_phi.raw == 2048 ? sg : mulf<20>(sg, p.s_inv_phi);
@@ -142,7 +142,7 @@ WRIST_TIMED LawOut smc_law(const gen::Params& p, const Tables& t, AxisControl& c
     const int8_t side = clip19_side(u, p, out);
     const bool hold = side > 0 ? eneg : (side < 0 ? epos : false);
     if (!hold) {
-        c.z = clamp(Angle{c.z.raw + dz}, -p.s_z_max, p.s_z_max);
+        c.w = clamp(Sigma{c.w.raw + dw}, -p.s_w_max, p.s_w_max);
     }
     return LawOut{Force{out}, static_cast<uint8_t>(side != 0)};
 }

@@ -4,12 +4,12 @@
 // smc-paper / smc-sgn (Sulaiman et al.): e = theta - theta_b, sigma = P1 e + P2 theta',
 //     U = -(m/P2) (P1 theta' + P3 s(sigma)), s = tanh (table) or sgn.
 // smc (this project's default): e = theta - theta_r, e' = theta' - theta_r', z = int e dt,
-//     sigma = e' + lam e + ki z,
+//     sigma = e' + lam e + w with w = ki z (the state: w += ki dt e, one product a tick),
 //     U = k theta + c theta' + m theta_r'' - m lam e' - m ki e - m eta tanh(sigma / phi)
 //     (U_eq with the known stiffness and damping and the reference feedforward, U_sw with a
 //     boundary layer phi; the integral in the surface removes the steady-state offset that
 //     model error leaves; z only integrates when the output is not saturated in the direction
-//     the error pushes it, and is clamped so that m ki |z| <= force_max).
+//     the error pushes it, and is clamped so that m |w| <= force_max).
 // pid: e = theta_r - theta, u = kp e + ki I + kd d, d = first-order filtered -theta',
 //     differentiated from the angle (no kick), clamping anti-windup (as wristctl.control.Pid).
 #pragma once
@@ -23,7 +23,7 @@ namespace wrist {
 enum class ControllerKind : uint8_t { SmcPaper = 0, SmcSgn = 1, Smc = 2, Pid = 3 };
 
 struct AxisControl {
-    Angle z;  // smc: integral of the error (rad s)
+    Sigma w;  // smc: ki times the integral of the error (rad/s, Q20), |w| <= s_w_max
     Angle pid_i;  // pid: integral of the error (rad s)
     Angle pid_prev;
     Rate pid_d;

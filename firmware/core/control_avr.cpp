@@ -408,21 +408,21 @@ WRIST_TIMED __attribute__((naked)) LawOut smc_paper_law(bool, const gen::Params&
         "ret\n\t");
 }
 
-// The same values by hand on the AVR, for 1/phi = 1, force_max >= 0, s_z_max >= 0 and |c| < 0.5
+// The same values by hand on the AVR, for 1/phi = 1, force_max >= 0, s_w_max >= 0 and |c| < 0.5
 // N s/rad (|s_c| < 2^11: c 2^4 is one 16-bit factor) (else it jumps to control.cpp's C++):
 // wrist_smc_law_c's steps in the order that keeps the fewest values live (the model's terms, then
-// omega's, e's, z's), the products as mul_ss16's, mulh24's and mulh16's byte products, each term
+// omega's, e's, w's), the products as mul_ss16's, mulh24's and mulh16's byte products, each term
 // rounded as the C++ rounds it, the tanh as tanh_mag_q16's.
 // Arguments (avr-gcc's ABI): &p r25:r24, &t r23:r22, &c r21:r20, &ref r19:r18, theta r17..r14,
 // omega r13..r10, &sigma r9:r8; the LawOut back in r18..r22 (u, sat).
 // In the body: Y = &p, Z = &ref; r5..r2 u (Q19); r13..r10 omega, then e' and sigma; r17..r14
-// theta, then e, dz and the clamped z + dz; on the stack &c, t.tanh and e's sign (0, 1 or 0x80).
-static_assert(offsetof(gen::Params, est_dt) == 6 && offsetof(gen::Params, s_lam) == 30 &&
-                  offsetof(gen::Params, s_ki) == 32 && offsetof(gen::Params, s_inv_phi) == 34 &&
+// theta, then e, dw and the clamped w + dw; on the stack &c, t.tanh and e's sign (0, 1 or 0x80).
+static_assert(offsetof(gen::Params, s_lam) == 30 && offsetof(gen::Params, s_inv_phi) == 34 &&
                   offsetof(gen::Params, s_k) == 36 && offsetof(gen::Params, s_c) == 38 &&
                   offsetof(gen::Params, s_m) == 40 && offsetof(gen::Params, s_mlam) == 42 &&
                   offsetof(gen::Params, s_mki) == 44 && offsetof(gen::Params, s_meta) == 46 &&
-                  offsetof(gen::Params, s_z_max) == 48 && offsetof(AxisControl, z) == 0 &&
+                  offsetof(gen::Params, s_w_max) == 48 && offsetof(gen::Params, s_kidt) == 52 &&
+                  offsetof(AxisControl, w) == 0 &&
                   offsetof(AxisRef, vel) == 4 && offsetof(AxisRef, acc) == 8,
               "the offsets in the assembly");
 // A wrapped difference R3..R0 (of a sub/sbc: V set) saturated: its sign is the opposite of the
@@ -530,7 +530,7 @@ static_assert(offsetof(gen::Params, est_dt) == 6 && offsetof(gen::Params, s_lam)
 WRIST_TIMED __attribute__((naked)) LawOut smc_law(const gen::Params&, const Tables&, AxisControl&, const AxisRef&,
                                                   Angle, Rate, Sigma&) {
     __asm__ volatile(
-        // off the path: 1/phi != 1, force_max < 0, |c| >= 2^11 or s_z_max < 0 (the arguments untouched)
+        // off the path: 1/phi != 1, force_max < 0, |c| >= 2^11 or s_w_max < 0 (the arguments untouched)
         "movw r30, r24\n\t"
         "ldd  r26, Z+34\n\t"
         "ldd  r27, Z+35\n\t"
@@ -676,24 +676,32 @@ WRIST_TIMED __attribute__((naked)) LawOut smc_law(const gen::Params&, const Tabl
         "sbc  r3, r25\n\t"
         "sbc  r4, r26\n\t"
         "sbc  r5, r27\n\t"
-        // dz = e dt (Q28: mulh16 rounded right by a byte), into r17..r14
-        "ldd  r22, Y+6\n\t"
-        "ldd  r23, Y+7\n\t"
+        // dw = ki dt e (Q20: mulh16 rounded right by 6 bits: a byte right, 2 bits back left, the
+        // next bit rounding), into r17..r14
+        "ldd  r22, Y+52\n\t"
+        "ldd  r23, Y+53\n\t"
         WRIST_ASM_MULH16("r14", "r15", "r16", "r17", "r24", "r25", "r26", "r27")
         "clr  r18\n\t"
         "clr  r19\n\t"
         "sbrc r27, 7\n\t"
         "com  r19\n\t"
-        "lsl  r24\n\t"
         "mov  r14, r25\n\t"
         "mov  r15, r26\n\t"
         "mov  r16, r27\n\t"
         "mov  r17, r19\n\t"
+        ".rept 2\n\t"
+        "lsl  r24\n\t"
+        "rol  r14\n\t"
+        "rol  r15\n\t"
+        "rol  r16\n\t"
+        "rol  r17\n\t"
+        ".endr\n\t"
+        "lsl  r24\n\t"
         "adc  r14, r18\n\t"
         "adc  r15, r18\n\t"
         "adc  r16, r18\n\t"
         "adc  r17, r18\n\t"
-        // z (r21, r20, r7, r6) from &c on the stack; sigma += ki z (mulh16 2^4, saturated)
+        // w (r21, r20, r7, r6) from &c on the stack; sigma += w, stored
         "in   r26, 0x3d\n\t"
         "in   r27, 0x3e\n\t"
         "adiw r26, 4\n\t"
@@ -704,44 +712,16 @@ WRIST_TIMED __attribute__((naked)) LawOut smc_law(const gen::Params&, const Tabl
         "ld   r7, X+\n\t"
         "ld   r20, X+\n\t"
         "ld   r21, X\n\t"
-        "ldd  r22, Y+32\n\t"
-        "ldd  r23, Y+33\n\t"
-        WRIST_ASM_MULH16("r6", "r7", "r20", "r21", "r24", "r25", "r26", "r27")
-        "mov  r18, r27\n\t"
-        "subi r18, 0xF8\n\t"
-        "andi r18, 0xF0\n\t"
-        "breq 22f\n\t"
-        "sbrs r27, 7\n\t"
-        "rjmp 21f\n\t"
-        "ldi  r24, 0x00\n\t"
-        "ldi  r25, 0x00\n\t"
-        "ldi  r26, 0x00\n\t"
-        "ldi  r27, 0x80\n\t"
-        "rjmp 23f\n"
-        "21:\n\t"
-        "ldi  r24, 0xFF\n\t"
-        "ldi  r25, 0xFF\n\t"
-        "ldi  r26, 0xFF\n\t"
-        "ldi  r27, 0x7F\n\t"
-        "rjmp 23f\n"
-        "22:\n\t"
-        ".rept 4\n\t"
-        "lsl  r24\n\t"
-        "rol  r25\n\t"
-        "rol  r26\n\t"
-        "rol  r27\n\t"
-        ".endr\n"
-        "23:\n\t"
-        "add  r10, r24\n\t"
-        "adc  r11, r25\n\t"
-        "adc  r12, r26\n\t"
-        "adc  r13, r27\n\t"
+        "add  r10, r6\n\t"
+        "adc  r11, r7\n\t"
+        "adc  r12, r20\n\t"
+        "adc  r13, r21\n\t"
         "movw r26, r8\n\t"
         "st   X+, r10\n\t"
         "st   X+, r11\n\t"
         "st   X+, r12\n\t"
         "st   X, r13\n\t"
-        // the integral's candidate: clamp(z + dz, -z_max, z_max) into r17..r14
+        // w's candidate: clamp(w + dw, -w_max, w_max) into r17..r14
         "add  r14, r6\n\t"
         "adc  r15, r7\n\t"
         "adc  r16, r20\n\t"
@@ -945,7 +925,7 @@ WRIST_TIMED __attribute__((naked)) LawOut smc_law(const gen::Params&, const Tabl
         "movw r4, r24\n\t"
         "ldi  r19, 0xFF\n"
         "38:\n\t"
-        // the stack: e's sign, t.tanh, &c; z stored unless held (clipped the way e drives it)
+        // the stack: e's sign, t.tanh, &c; w stored unless held (clipped the way e drives it)
         "pop  r18\n\t"
         "pop  r0\n\t"
         "pop  r0\n\t"

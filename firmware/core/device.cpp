@@ -86,16 +86,19 @@ bool apply_paper(const int32_t* values, bool sgn, gen::Params& p) {
   return ok;
 }
 
-bool apply_z_max(const int32_t* values, gen::Params& p) {
+// w's clamp (Q20): ki times the integral's former clamp min(7.9 rad s, force_max / (m ki)), i.e.
+// min(7.9 ki, force_max / m), at most 2047 rad/s (as wristctl.firmware.tables derives it)
+bool apply_w_max(const int32_t* values, gen::Params& p) {
   const int64_t ki = get(values, Param::kSmcKi);
   if (ki <= 0 || p.s_m.raw <= 0) {
-    p.s_z_max.raw = 0;
+    p.s_w_max.raw = 0;
     return true;
   }
-  int64_t zq16 = div_round(static_cast<int64_t>(p.force_max.raw) * p2(26), static_cast<int64_t>(p.s_m.raw) * ki);
-  const int64_t lim = 2120640102LL;  // 7.9 rad s in Q28
-  int64_t z = zq16 > (lim >> 12) ? lim : zq16 * p2(12);
-  return fit32(z, p.s_z_max.raw);
+  const int64_t wf = div_round(static_cast<int64_t>(p.force_max.raw) * p2(14), p.s_m.raw);  // force_max / m
+  const int64_t wk = div_round(ki * 2120640102LL, p2(24));  // ki (Q16) times 7.9 rad s (Q28)
+  int64_t w = wf < wk ? wf : wk;
+  if (w > 2047LL * p2(20)) w = 2047LL * p2(20);
+  return fit32(w, p.s_w_max.raw);
 }
 
 inline int16_t sat16(int32_t v) {
@@ -298,7 +301,9 @@ bool Device::apply_param(uint16_t id, const int32_t* v, gen::Params& p, PaperSet
     case Param::kSmcLam:
       return q16_to_k(x, p.s_lam) && fit16(div_round(m * x, p2(23)), p.s_mlam.raw);
     case Param::kSmcKi:
-      return q16_to_k(x, p.s_ki) && fit16(div_round(m * x, p2(25)), p.s_mki.raw) && apply_z_max(v, p);
+      // (s_kidt: ki (Q16) times dt = 1 ms in K<14>)
+      return q16_to_k(x, p.s_ki) && fit16(div_round(m * x, p2(25)), p.s_mki.raw) &&
+             fit16(div_round(x, 4000), p.s_kidt.raw) && apply_w_max(v, p);
     case Param::kSmcEta: return fit16(div_round(m * x, p2(23)), p.s_meta.raw);
     case Param::kSmcPhi: return x > 0 && fit16(div_round(p2(27), x), p.s_inv_phi.raw);
     case Param::kPidKp: return q16_to_k(x, p.pid_kp);
@@ -308,7 +313,7 @@ bool Device::apply_param(uint16_t id, const int32_t* v, gen::Params& p, PaperSet
       return fit16(div_round(p2(15) * p2(16), 1000 * static_cast<int64_t>(x) + p2(16)), p.pid_alpha.raw);
     case Param::kLimitAngleMax: return fit32(static_cast<int64_t>(x) * p2(12), p.angle_max.raw);
     case Param::kLimitForceMax:
-      return fit32(static_cast<int64_t>(x) * p2(8), p.force_max.raw) && apply_z_max(v, p);
+      return fit32(static_cast<int64_t>(x) * p2(8), p.force_max.raw) && apply_w_max(v, p);
     case Param::kLimitTensionMax: return fit32(static_cast<int64_t>(x) * p2(8), p.act_tmax.raw);
     case Param::kLimitTendonSpeedMax: return fit32(div_round(x * steps_per_m(p), 1000), p.act_vmax.raw);
     case Param::kLimitTendonAccelMax: return fit32(div_round(x * steps_per_m(p), 1000000), p.act_amax.raw);

@@ -21,7 +21,7 @@ constexpr int kDlHalf = 14;
 constexpr int kDlN = 29;
 constexpr int kTmbHalf = 18;
 constexpr int kTmbN = 37;
-constexpr int kParamCount = 39;
+constexpr int kParamCount = 40;
 
 // The parameter block, in the order of wristctl.firmware.tables.PARAMS.
 struct Params {
@@ -47,7 +47,8 @@ struct Params {
     K<11> s_mlam;  // m lambda
     K<9> s_mki;  // m ki
     K<11> s_meta;  // m eta (N)
-    Fx<28> s_z_max;  // integral clamp (rad s): m ki z_max = force_max
+    Fx<20> s_w_max;  // clamp of w = ki z, the integral's term (rad/s): m w_max = force_max
+    K<14> s_kidt;  // ki dt (1/s): w's step per unit of error
     K<8> pid_kp;  // kp (N/rad)
     K<8> pid_ki;  // ki (N/(rad s))
     K<10> pid_kd;  // kd (N s/rad)
@@ -89,7 +90,8 @@ constexpr Params kDefaultParams = {
     {static_cast<int16_t>(2703)},  // s_mlam = 1.32
     {static_cast<int16_t>(5069)},  // s_mki = 9.9
     {static_cast<int16_t>(3604)},  // s_meta = 1.76
-    {static_cast<int32_t>(271146925L)},  // s_z_max = 1.01010101
+    {static_cast<int32_t>(238312727L)},  // s_w_max = 227.272727
+    {static_cast<int16_t>(3686)},  // s_kidt = 0.225
     {static_cast<int16_t>(5786)},  // pid_kp = 22.6
     {static_cast<int16_t>(9769)},  // pid_ki = 38.16
     {static_cast<int16_t>(256)},  // pid_kd = 0.2504
@@ -132,23 +134,24 @@ inline void params_from_array(Params& p, const int32_t* v) {
     p.s_mlam.raw = static_cast<int16_t>(v[19]);
     p.s_mki.raw = static_cast<int16_t>(v[20]);
     p.s_meta.raw = static_cast<int16_t>(v[21]);
-    p.s_z_max.raw = v[22];
-    p.pid_kp.raw = static_cast<int16_t>(v[23]);
-    p.pid_ki.raw = static_cast<int16_t>(v[24]);
-    p.pid_kd.raw = static_cast<int16_t>(v[25]);
-    p.pid_alpha.raw = static_cast<int16_t>(v[26]);
-    p.pid_inv_dt.raw = static_cast<int16_t>(v[27]);
-    p.act_half_cos.raw = static_cast<int16_t>(v[28]);
-    p.act_pre.raw = v[29];
-    p.act_tmin.raw = v[30];
-    p.act_tmax.raw = v[31];
-    p.act_steps_per_n.raw = static_cast<int16_t>(v[32]);
-    p.act_steps_per_m.raw = static_cast<int16_t>(v[33]);
-    p.act_cos_per_step.raw = static_cast<int16_t>(v[34]);
-    p.act_vmax.raw = v[35];
-    p.act_amax.raw = v[36];
-    p.dl_half = v[37];
-    p.tmb_half = v[38];
+    p.s_w_max.raw = v[22];
+    p.s_kidt.raw = static_cast<int16_t>(v[23]);
+    p.pid_kp.raw = static_cast<int16_t>(v[24]);
+    p.pid_ki.raw = static_cast<int16_t>(v[25]);
+    p.pid_kd.raw = static_cast<int16_t>(v[26]);
+    p.pid_alpha.raw = static_cast<int16_t>(v[27]);
+    p.pid_inv_dt.raw = static_cast<int16_t>(v[28]);
+    p.act_half_cos.raw = static_cast<int16_t>(v[29]);
+    p.act_pre.raw = v[30];
+    p.act_tmin.raw = v[31];
+    p.act_tmax.raw = v[32];
+    p.act_steps_per_n.raw = static_cast<int16_t>(v[33]);
+    p.act_steps_per_m.raw = static_cast<int16_t>(v[34]);
+    p.act_cos_per_step.raw = static_cast<int16_t>(v[35]);
+    p.act_vmax.raw = v[36];
+    p.act_amax.raw = v[37];
+    p.dl_half = v[38];
+    p.tmb_half = v[39];
 }
 
 inline void params_to_array(const Params& p, int32_t* v) {
@@ -174,23 +177,24 @@ inline void params_to_array(const Params& p, int32_t* v) {
     v[19] = p.s_mlam.raw;
     v[20] = p.s_mki.raw;
     v[21] = p.s_meta.raw;
-    v[22] = p.s_z_max.raw;
-    v[23] = p.pid_kp.raw;
-    v[24] = p.pid_ki.raw;
-    v[25] = p.pid_kd.raw;
-    v[26] = p.pid_alpha.raw;
-    v[27] = p.pid_inv_dt.raw;
-    v[28] = p.act_half_cos.raw;
-    v[29] = p.act_pre.raw;
-    v[30] = p.act_tmin.raw;
-    v[31] = p.act_tmax.raw;
-    v[32] = p.act_steps_per_n.raw;
-    v[33] = p.act_steps_per_m.raw;
-    v[34] = p.act_cos_per_step.raw;
-    v[35] = p.act_vmax.raw;
-    v[36] = p.act_amax.raw;
-    v[37] = p.dl_half;
-    v[38] = p.tmb_half;
+    v[22] = p.s_w_max.raw;
+    v[23] = p.s_kidt.raw;
+    v[24] = p.pid_kp.raw;
+    v[25] = p.pid_ki.raw;
+    v[26] = p.pid_kd.raw;
+    v[27] = p.pid_alpha.raw;
+    v[28] = p.pid_inv_dt.raw;
+    v[29] = p.act_half_cos.raw;
+    v[30] = p.act_pre.raw;
+    v[31] = p.act_tmin.raw;
+    v[32] = p.act_tmax.raw;
+    v[33] = p.act_steps_per_n.raw;
+    v[34] = p.act_steps_per_m.raw;
+    v[35] = p.act_cos_per_step.raw;
+    v[36] = p.act_vmax.raw;
+    v[37] = p.act_amax.raw;
+    v[38] = p.dl_half;
+    v[39] = p.tmb_half;
 }
 
 // tanh(|x|) for |x| = i 2^-5, uint16 Q0.16 (65535 stands for 1).

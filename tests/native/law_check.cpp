@@ -2,7 +2,7 @@
 // built for the host (g++) and for the ATmega2560 (avr-g++, run in simavr) by
 // tests/test_avr_laws.py, which wants the same checksums from both. The AVR's smc and paper laws
 // are assembly for the default parameters and jump to the C++ otherwise: the sets cover both
-// (P2 != 1, 1/phi != 1, a negative force_max or s_z_max), and the inputs small tracking errors,
+// (P2 != 1, 1/phi != 1, a negative force_max or s_w_max), and the inputs small tracking errors,
 // large ones, holding at 0 and raw extremes, so that every branch of the assembly runs.
 #include <stdint.h>
 
@@ -26,12 +26,13 @@ struct In {
     AxisRef ref;
     Angle theta;
     Rate omega;
-    Angle z;
+    Sigma w;  // the smc's integral term ki z
 };
 
 In inputs(int kind) {
     constexpr int32_t kRad = 268435456;  // 1 rad in Q3_28
     constexpr int32_t kRate = 16777216;  // 1 rad/s in Q7_24
+    constexpr int32_t kS = 1048576;      // 1 rad/s in Q11_20
     In in;
     in.ref.pos = Angle{sym(kRad / 2)};
     in.ref.vel = Rate{sym(2 * kRate)};
@@ -40,25 +41,25 @@ In inputs(int kind) {
         case 0:  // tracking: small errors
             in.theta = Angle{in.ref.pos.raw + sym(kRad / 200)};
             in.omega = Rate{in.ref.vel.raw + sym(kRate / 10)};
-            in.z = Angle{sym(kRad / 500)};
+            in.w = Sigma{sym(kS / 2)};
             break;
         case 1:  // large errors
             in.theta = Angle{in.ref.pos.raw + sym(kRad / 3)};
             in.omega = Rate{sym(8 * kRate)};
-            in.z = Angle{sym(kRad / 4)};
+            in.w = Sigma{sym(60 * kS)};
             break;
         case 2:  // holding 0, sigma often exactly 0
             in.ref = AxisRef{Angle{0}, Rate{0}, Accel{0}};
             in.theta = Angle{(rnd() & 1u) ? 0 : sym(kRad / 3000)};
             in.omega = Rate{(rnd() & 1u) ? 0 : sym(kRate / 50)};
-            in.z = Angle{sym(kRad / 5000)};
+            in.w = Sigma{sym(kS / 20)};
             break;
         default: {  // raw extremes
             const int32_t ext[] = {kI32Min, kI32Max, 0, -1, 1};
             in.ref = AxisRef{Angle{raw32()}, Rate{raw32()}, Accel{raw32()}};
             in.theta = Angle{raw32()};
             in.omega = Rate{raw32()};
-            in.z = Angle{raw32() >> (rnd() & 7u)};
+            in.w = Sigma{raw32() >> (rnd() & 7u)};
             if ((rnd() & 3u) == 0u) in.theta.raw = ext[rnd() % 5u];
             if ((rnd() & 3u) == 0u) in.ref.pos.raw = ext[rnd() % 5u];
             if ((rnd() & 3u) == 0u) in.omega.raw = ext[rnd() % 5u];
@@ -82,7 +83,7 @@ int main() {
         } else if (set == 2) {
             p.force_max.raw = -p.force_max.raw;
         } else if (set == 3) {
-            p.s_z_max.raw = -5;
+            p.s_w_max.raw = -5;
         }
         g_acc = 0;
         for (int kind = 0; kind < 4; ++kind) {
@@ -91,7 +92,7 @@ int main() {
                 for (int law = 0; law < 3; ++law) {
                     AxisControl c;
                     control_reset(c);
-                    c.z = in.z;
+                    c.w = in.w;
                     Sigma sg{0};
                     LawOut r;
                     if (law == 0) {
@@ -102,7 +103,7 @@ int main() {
                     mix(r.u.raw);
                     mix(r.sat);
                     mix(sg.raw);
-                    mix(c.z.raw);
+                    mix(c.w.raw);
                 }
             }
         }

@@ -68,7 +68,7 @@ PARAMS: list[tuple[str, str, int, str]] = [
     ("sp_p2", "k", 10, "P2"),
     ("sp_a", "k", 11, "m P1 / P2 (N s/rad)"),
     ("sp_b", "k", 11, "m P3 / P2 (N)"),
-    # smc (default): sigma = e' + lam e + ki z, z = int e dt;
+    # smc (default): sigma = e' + lam e + w, w = ki z = int ki e dt;
     # U = k theta + c omega + m acc_ref - m lam e' - m ki e - m eta tanh(sigma / phi)
     ("s_lam", "k", 8, "lambda (1/s)"),
     ("s_ki", "k", 4, "ki (1/s^2)"),
@@ -79,7 +79,8 @@ PARAMS: list[tuple[str, str, int, str]] = [
     ("s_mlam", "k", 11, "m lambda"),
     ("s_mki", "k", 9, "m ki"),
     ("s_meta", "k", 11, "m eta (N)"),
-    ("s_z_max", "q", 28, "integral clamp (rad s): m ki z_max = force_max"),
+    ("s_w_max", "q", 20, "clamp of w = ki z, the integral's term (rad/s): m w_max = force_max"),
+    ("s_kidt", "k", 14, "ki dt (1/s): w's step per unit of error"),
     # PID: u = kp e + ki I + kd d, d filtered derivative of -theta
     ("pid_kp", "k", 8, "kp (N/rad)"),
     ("pid_ki", "k", 8, "ki (N/(rad s))"),
@@ -117,7 +118,8 @@ _SOURCES = {
     "s_lam": "[controller.smc] lam", "s_ki": "[controller.smc] ki", "s_inv_phi": "[controller.smc] phi",
     "s_k": "[dynamics] stiffness_n_per_rad", "s_c": "[dynamics] damping_n_s_per_rad", "s_m": _M,
     "s_mlam": f"[controller.smc] lam times {_M}", "s_mki": f"[controller.smc] ki times {_M}",
-    "s_meta": f"[controller.smc] eta times {_M}", "s_z_max": f"[limits] force_max_n / ([controller.smc] ki times {_M})",
+    "s_meta": f"[controller.smc] eta times {_M}", "s_w_max": f"[limits] force_max_n / {_M}",
+    "s_kidt": "[controller.smc] ki",
     "pid_kp": "[controller.pid] kp", "pid_ki": "[controller.pid] ki", "pid_kd": "[controller.pid] kd",
     "pid_alpha": "[controller.pid] derivative_filter_s",
     "act_pre": "[actuation] pretension_n", "act_tmin": "[actuation] min_tension_n", "act_tmax": "[limits] tension_max_n",
@@ -287,7 +289,9 @@ def derive(
         "s_mlam": m * s["lam"],
         "s_mki": m * s["ki"],
         "s_meta": m * s["eta"],
-        "s_z_max": min(7.9, lim.force_max_n / (m * s["ki"])) if s["ki"] > 0 else 0.0,
+        # (ki times the former clamp of z, min(7.9 rad s, force_max / (m ki)); within Q20's range)
+        "s_w_max": min(7.9 * s["ki"], lim.force_max_n / m, 2047.0) if s["ki"] > 0 else 0.0,
+        "s_kidt": s["ki"] * DT_S,
         "pid_kp": pid["kp"],
         "pid_ki": pid["ki"],
         "pid_kd": pid["kd"],
