@@ -147,7 +147,7 @@ WR_API void wr_law_step(void* hp, const int32_t in[5], int32_t out[3]) {
     AxisRef r;
     r.pos.raw = in[0];
     r.vel.raw = in[1];
-    r.acc.raw = in[2];
+    r.ff = ref_ff(h->b.params, Accel{in[2]});
     Sigma s{0};
     bool sat = false;
     const Force u = control_step(h->kind, h->b.params, h->b.tables, h->c, r, Angle{in[3]}, Rate{in[4]}, s, sat);
@@ -195,7 +195,7 @@ WR_API void wr_ctl_tick(void* hp, const int64_t in[11], int32_t out[17]) {
     for (int a = 0; a < 2; ++a) {
         ti.ref[a].pos.raw = static_cast<int32_t>(in[1 + 3 * a]);
         ti.ref[a].vel.raw = static_cast<int32_t>(in[2 + 3 * a]);
-        ti.ref[a].acc.raw = static_cast<int32_t>(in[3 + 3 * a]);
+        ti.ref[a].ff = ref_ff(h->b.params, Accel{static_cast<int32_t>(in[3 + 3 * a])});
     }
     ti.camera.valid = in[7] ? 1 : 0;
     ti.camera.capture_us = static_cast<uint32_t>(in[8]);

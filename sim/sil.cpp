@@ -125,7 +125,7 @@ extern "C" int wr_sil_run(const wr_plant* plant, const wr_camera* cam, wr_sil* r
         for (int a = 0; a < nax; ++a) {  // the firmware reads no reference of an axis it does not run
             in.ref[a].pos.raw = to_fx(rs.ref_pos[2 * k + a], kQ28);
             in.ref[a].vel.raw = to_fx(rs.ref_vel[2 * k + a], kQ24);
-            in.ref[a].acc.raw = to_fx(rs.ref_acc[2 * k + a], kQ20);
+            in.ref[a].ff = wrist::ref_ff(params, wrist::Accel{to_fx(rs.ref_acc[2 * k + a], kQ20)});
         }
         in.camera.valid = 0;
         double meas[2] = {NAN, NAN};

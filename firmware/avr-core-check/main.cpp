@@ -26,7 +26,7 @@ int main() {
         for (int a = 0; a < wrist::kAxes; ++a) {
             in.ref[a].pos.raw = g_in[3 * a];
             in.ref[a].vel.raw = g_in[3 * a + 1];
-            in.ref[a].acc.raw = g_in[3 * a + 2];
+            in.ref[a].ff = wrist::ref_ff(g_params, wrist::Accel{g_in[3 * a + 2]});
         }
         in.camera.valid = static_cast<uint8_t>(g_in[6] & 1);
         in.camera.capture_us = now - static_cast<uint32_t>(g_in[7] & 0xFFFF);

@@ -112,15 +112,16 @@ WRIST_TIMED LawOut smc_law(const gen::Params& p, const Tables& t, AxisControl& c
     const int32_t model = sat_add32(mul_ss16(hi16_round(theta.raw), p.s_k.raw),
                                     sat_shl32<4>(mul_ss16(hi16_round(omega.raw), p.s_c.raw)));
     int32_t u = rshr32<24 - kSumFrac>(model);
-    // the error terms as mulf_raw<16>, <18>, <19> of mulh24 (their inputs' low bytes dropped:
-    // 2^-20 rad, 2^-16 rad/s, 2^-12 rad/s^2, errors below 2e-5 N and 3e-5 rad/s)
+    // the error terms as mulf_raw<16>, <18> of mulh24 (their inputs' low bytes dropped: 2^-20 rad,
+    // 2^-16 rad/s, errors below 2e-5 N and 3e-5 rad/s; ref_ff likewise, 2^-12 rad/s^2)
     const int32_t e = sat_sub32(theta.raw, ref.pos.raw);
     const int32_t ed = sat_sub32(omega.raw, ref.vel.raw);
     u -= mulh24(ed, p.s_mlam.raw);
     // |ed| <= 128, |lam e| <= 127 x 8, |w| <= force_max / m: within Q11_20's +-2048
     const Sigma sg{sar32<4>(ed) + mulh24(e, p.s_lam.raw) + c.w.raw};
     sigma = sg;
-    u += rshr32<20 + 18 - 16 - kSumFrac>(mulh24(ref.acc.raw, p.s_m.raw));
+    static_assert(kSumFrac == 19, "ref.ff's format");
+    u += ref.ff.raw;
     u -= rshr32<28 + 9 - 16 - kSumFrac>(mulh24(e, p.s_mki.raw));
     // w's step ki dt e (used unless held below)
     const int32_t dw = mulf_raw<28 + 14 - 20>(e, p.s_kidt.raw);

@@ -6,6 +6,7 @@
 // smc (this project's default): e = theta - theta_r, e' = theta' - theta_r', z = int e dt,
 //     sigma = e' + lam e + w with w = ki z (the state: w += ki dt e, one product a tick),
 //     U = k theta + c theta' + m theta_r'' - m lam e' - m ki e - m eta tanh(sigma / phi)
+//     (m theta_r'' comes with the reference: AxisRef::ff)
 //     (U_eq with the known stiffness and damping and the reference feedforward, U_sw with a
 //     boundary layer phi; the integral in the surface removes the steady-state offset that
 //     model error leaves; z only integrates when the output is not saturated in the direction
@@ -33,8 +34,16 @@ struct AxisControl {
 struct AxisRef {
     Angle pos;
     Rate vel;
-    Accel acc;
+    // m theta_r'': the smc law's feedforward force (N, Q19), ref_ff of the reference's acceleration,
+    // computed where the reference is made (a segment's acceleration is constant: the device
+    // computes it once a segment, not in every law call)
+    Fx<19> ff;
 };
+
+// m acc as the smc law sums it (Q19): mulh24's product rounded right by 3 bits
+inline Fx<19> ref_ff(const gen::Params& p, Accel acc) {
+    return Fx<19>{rshr32<20 + 18 - 16 - 19>(mulh24(acc.raw, p.s_m.raw))};
+}
 
 void control_reset(AxisControl& c);
 

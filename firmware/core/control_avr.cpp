@@ -419,11 +419,11 @@ WRIST_TIMED __attribute__((naked)) LawOut smc_paper_law(bool, const gen::Params&
 // theta, then e, dw and the clamped w + dw; on the stack &c, t.tanh and e's sign (0, 1 or 0x80).
 static_assert(offsetof(gen::Params, s_lam) == 30 && offsetof(gen::Params, s_inv_phi) == 34 &&
                   offsetof(gen::Params, s_k) == 36 && offsetof(gen::Params, s_c) == 38 &&
-                  offsetof(gen::Params, s_m) == 40 && offsetof(gen::Params, s_mlam) == 42 &&
+                  offsetof(gen::Params, s_mlam) == 42 &&
                   offsetof(gen::Params, s_mki) == 44 && offsetof(gen::Params, s_meta) == 46 &&
                   offsetof(gen::Params, s_w_max) == 48 && offsetof(gen::Params, s_kidt) == 52 &&
                   offsetof(AxisControl, w) == 0 &&
-                  offsetof(AxisRef, vel) == 4 && offsetof(AxisRef, acc) == 8,
+                  offsetof(AxisRef, vel) == 4 && offsetof(AxisRef, ff) == 8,
               "the offsets in the assembly");
 // A wrapped difference R3..R0 (of a sub/sbc: V set) saturated: its sign is the opposite of the
 // true one. Scratch r18.
@@ -754,14 +754,11 @@ WRIST_TIMED __attribute__((naked)) LawOut smc_law(const gen::Params&, const Tabl
         "movw r14, r22\n\t"
         "movw r16, r24\n"
         "25:\n\t"
-        // u += m theta_r'' (mulh24 rounded right by 3)
-        "ldd  r7, Z+9\n\t"
-        "ldd  r20, Z+10\n\t"
-        "ldd  r21, Z+11\n\t"
-        "ldd  r22, Y+40\n\t"
-        "ldd  r23, Y+41\n\t"
-        WRIST_ASM_MULH24("r7", "r20", "r21")
-        WRIST_ASM_RSHR_BITS(3)
+        // u += m theta_r'' (ref.ff, Q19)
+        "ldd  r24, Z+8\n\t"
+        "ldd  r25, Z+9\n\t"
+        "ldd  r26, Z+10\n\t"
+        "ldd  r27, Z+11\n\t"
         "add  r2, r24\n\t"
         "adc  r3, r25\n\t"
         "adc  r4, r26\n\t"

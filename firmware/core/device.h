@@ -236,7 +236,7 @@ class Device {
   TargetPoint targets_[kTargetCapacity];
   uint16_t t_head_;
   uint16_t t_count_;
-  Angle hold_pos_[kAxes];  // armed: the reference held (at rest: vel = acc = 0)
+  Angle hold_pos_[kAxes];  // armed: the reference held (at rest: vel = 0, ff = 0)
   AxisRef (&last_ref_)[kAxes] = in_.ref;
   // One segment e0 -> e1 of the target buffer, ready for reference_at: what the tick needs
   // beyond the two points (their slopes and the acceleration through e0, e1, e2), and the
@@ -253,7 +253,7 @@ class Device {
     bool primed : 1;          // (prepared) start_, f_rem, vel_r, ticks: the reference of its first tick
     Rate s01[kAxes];          // slope e0 -> e1 (Q24 rad/s)
     int32_t dv[kAxes];        // velocity change across the segment (Q24)
-    Accel acc[kAxes];         // acceleration (Q20)
+    Fx<19> ff[kAxes];         // ref_ff of its acceleration: m acc (Q19), the smc law's feedforward
     // The reference carried from tick to tick. At dt (0 <= dt < T) with frac12 = floor((dt << 12)
     // / T) and remainder f_rem, per axis: pos = e0 + d frac12 / 4096 (Q28), vel = s01 +
     // round(dv (frac12 - 2048) / 4096) (Q24), whose fraction is vel_r / 4096 (0 <= vel_r < 4096,
@@ -266,7 +266,7 @@ class Device {
     uint16_t vel_r[kAxes];
     RefStep step[2][kAxes];
   };
-  // The prepared segment's first tick (primed): at start_us_, pos and vel (acc: the segment's).
+  // The prepared segment's first tick (primed): at start_us_, pos and vel (ff: the segment's).
   Angle start_pos_[kAxes];
   Rate start_vel_[kAxes];
   uint32_t start_us_;

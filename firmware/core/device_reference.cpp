@@ -1,5 +1,6 @@
 // wrist::Device, the reference: the angle, rate and acceleration the controller follows at each
-// tick, from the buffered targets (device.h). A target segment's coefficients come from
+// tick, from the buffered targets (device.h); the acceleration as the smc law's feedforward m acc
+// (AxisRef::ff, ref_ff: once a segment). A target segment's coefficients come from
 // compute_segment() (ahead of time in background(), or in the tick when that did not run); the
 // usual tick then only adds (reference_at). No 64-bit arithmetic in the tick.
 #include "device.h"
@@ -166,8 +167,8 @@ static_assert(kEvenQstep * kEvenUs + kEvenRstep == (kTickUs << 12) && kEvenRstep
 // tick steps, all from 16x16 products (above); the steps' validity as compute_segment's loop
 // (an axis' steps written while the axes before it were valid). Seg: Device::Segment (private).
 template <class Seg>
-static __attribute__((noinline)) WRIST_TICK_HOT bool even_segment(Seg& s, const TargetPoint& e0, const TargetPoint& e1, const TargetPoint& e2,
-                                            bool has_next) {
+static __attribute__((noinline)) WRIST_TICK_HOT bool even_segment(Seg& s, const gen::Params& p, const TargetPoint& e0,
+                                                                  const TargetPoint& e1, const TargetPoint& e2, bool has_next) {
   bool steps = true;
   for (int a = 0; a < kAxes; ++a) {
     const int16_t u01 = even_units(static_cast<int32_t>(e1.a[a]) - e0.a[a]);
@@ -175,7 +176,7 @@ static __attribute__((noinline)) WRIST_TICK_HOT bool even_segment(Seg& s, const 
     const int16_t j = has_next ? static_cast<int16_t>(u12 - u01) : 0;  // |j| <= 41942
     const uint16_t mj = static_cast<uint16_t>(j < 0 ? -j : j);
     const bool fits = mj <= 20971u;  // dv = j 102400 (else 0)
-    s.acc[a] = Accel{mj <= 3355u ? smul16u(j < 0, static_cast<uint16_t>(mj << 4), 40000u) : 0};  // j 640000
+    s.ff[a] = ref_ff(p, Accel{mj <= 3355u ? smul16u(j < 0, static_cast<uint16_t>(mj << 4), 40000u) : 0});  // j 640000
     const int32_t s01 = times102400(u01), dv = fits ? times102400(j) : 0;
     s.s01[a] = Rate{s01};
     s.dv[a] = dv;
@@ -205,7 +206,7 @@ void Device::compute_segment(Segment& s, uint16_t head, bool has_next) const {
   s.primed = false;
   s.T = static_cast<uint16_t>(T);
   if (T == kEvenUs && T2 == kEvenUs) {
-    s.steps = even_segment(s, e0, e1, e2, has_next);
+    s.steps = even_segment(s, p_, e0, e1, e2, has_next);
     s.f_rstep = kEvenRstep;
     return;
   }
@@ -230,7 +231,7 @@ void Device::compute_segment(Segment& s, uint16_t head, bool has_next) const {
     }
     s.s01[a] = Rate{s01};
     s.dv[a] = dv;
-    s.acc[a] = Accel{acc};
+    s.ff[a] = ref_ff(p_, Accel{acc});
   }
   // tick steps for segments longer than a tick (and at most 65535 us: a 16-bit remainder)
   s.steps = T > kTickUs && T <= 0xFFFFu;
@@ -250,7 +251,7 @@ void Device::compute_segment(Segment& s, uint16_t head, bool has_next) const {
 
 // The reference at dt (0 <= dt < T) into ref, by the definition itself: frac12 = floor((dt << 12) /
 // T) (T and dt halved first while T > 2^19, as the reference has always been defined), pos = e0 +
-// d frac12 / 4096, vel = s01 + round(dv (frac12 - 2048) / 4096) (mulk), acc; with the state the
+// d frac12 / 4096, vel = s01 + round(dv (frac12 - 2048) / 4096) (mulk), ff; with the state the
 // tick steps carry on (f_rem, vel_r, the position's steps). True when they apply (the segment's
 // T, its steps valid). e0, e1 are the buffer's: a segment computed before a stop keeps its
 // coefficients when new points start at the same time (as ever), but its points are the new ones.
@@ -277,7 +278,7 @@ __attribute__((noinline)) WRIST_TICK_HOT bool Device::segment_at(Segment& s, con
     const int32_t step = static_cast<int32_t>(mul16u(mag16(d), frac14));
     ref[a].pos = Angle{angle16_q28(e0.a[a]) + (d < 0 ? -step : step)};
     ref[a].vel = Rate{sat_add32(s.s01[a].raw, mulk_raw<12>(s.dv[a], k))};
-    ref[a].acc = s.acc[a];
+    ref[a].ff = s.ff[a];
     // dv k + 2048 = round(dv k / 4096) 4096 + vel_r: the low 12 bits from the product's low 16
     const uint32_t low = mul16u(static_cast<uint16_t>(static_cast<uint32_t>(s.dv[a]) & 0xFFFFu), static_cast<uint16_t>(k));
     s.vel_r[a] = static_cast<uint16_t>((low + 2048u) & 0xFFFu);
@@ -307,7 +308,7 @@ WRIST_TICK_HOT inline void ref_step(AxisRef& r, uint16_t& vel_r, const RefStep& 
 __attribute__((noinline)) void Device::hold_ref(AxisRef& r, Angle pos) {
   r.pos = pos;
   r.vel = Rate{0};
-  r.acc = Accel{0};
+  r.ff = Fx<19>{0};
 }
 
 // The live reference (in_.ref) one tick on: frac12 grows by f_qstep, one more when the remainder
@@ -362,10 +363,10 @@ inline void Device::start_ref(AxisRef ref[kAxes], const Segment& p) {
   static_assert(kAxes == 2, "two axes");
   ref[0].pos = start_pos_[0];
   ref[0].vel = start_vel_[0];
-  ref[0].acc = p.acc[0];
+  ref[0].ff = p.ff[0];
   ref[1].pos = start_pos_[1];
   ref[1].vel = start_vel_[1];
-  ref[1].acc = p.acc[1];
+  ref[1].ff = p.ff[1];
 }
 
 // The live segment's e1 reached on the tick grid: the next segment as background() prepared and
@@ -419,7 +420,7 @@ void Device::reference_new(uint32_t now_us) {
     for (int a = 0; a < kAxes; ++a) {
       ref[a].pos = angle_from16(e0.a[a]);
       ref[a].vel = Rate{0};
-      ref[a].acc = Accel{0};
+      ref[a].ff = Fx<19>{0};
     }
     return;
   }

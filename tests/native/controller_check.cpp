@@ -59,7 +59,7 @@ int main() {
             for (int a = 0; a < kAxes; ++a) {
                 // ramps of +-0.5 rad/s that reverse every 400 ticks (the flexion axis at half speed)
                 const int32_t v = ((n / 400) & 1 ? -1 : 1) * (a == 0 ? 8388608 : 4194304);
-                in.ref[a].acc.raw = (v - ref_vel[a]) << 6;  // Q11_20 per ms
+                in.ref[a].ff = ref_ff(g_params, Accel{(v - ref_vel[a]) << 6});  // Q11_20 per ms
                 ref_vel[a] = v;
                 in.ref[a].vel.raw = v;
                 in.ref[a].pos.raw += (v >> 6) * 4 / 61;

@@ -95,14 +95,14 @@ struct Runner {
       const wrist::AxisRef& r = dev.last_ref_[a];
       hash.u32(static_cast<uint32_t>(r.pos.raw));
       hash.u32(static_cast<uint32_t>(r.vel.raw));
-      hash.u32(static_cast<uint32_t>(r.acc.raw));
+      hash.u32(static_cast<uint32_t>(r.ff.raw));
       hash.u32(static_cast<uint32_t>(o.force[a].raw));
       hash.u32(static_cast<uint32_t>(o.sigma[a].raw));
       hash.u32(static_cast<uint32_t>(o.theta[a].raw));
       hash.u32(static_cast<uint32_t>(o.omega[a].raw));
       if (dump)
         printf("t %u ref %ld %ld %ld th %ld ", static_cast<unsigned>(now), static_cast<long>(r.pos.raw),
-               static_cast<long>(r.vel.raw), static_cast<long>(r.acc.raw), static_cast<long>(o.theta[a].raw));
+               static_cast<long>(r.vel.raw), static_cast<long>(r.ff.raw), static_cast<long>(o.theta[a].raw));
     }
     for (int m = 0; m < wrist::kMotors; ++m) {
       hash.u32(static_cast<uint32_t>(dev.steps()[m]));

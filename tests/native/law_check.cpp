@@ -23,7 +23,8 @@ uint32_t g_acc = 0;
 void mix(int32_t v) { g_acc = ((g_acc << 5) | (g_acc >> 27)) ^ static_cast<uint32_t>(v); }
 
 struct In {
-    AxisRef ref;
+    AxisRef ref;  // (its ff from acc and the set's parameters, at the call)
+    Accel acc;
     Angle theta;
     Rate omega;
     Sigma w;  // the smc's integral term ki z
@@ -36,7 +37,7 @@ In inputs(int kind) {
     In in;
     in.ref.pos = Angle{sym(kRad / 2)};
     in.ref.vel = Rate{sym(2 * kRate)};
-    in.ref.acc = Accel{sym(30 * 1048576)};
+    in.acc = Accel{sym(30 * 1048576)};
     switch (kind) {
         case 0:  // tracking: small errors
             in.theta = Angle{in.ref.pos.raw + sym(kRad / 200)};
@@ -49,14 +50,16 @@ In inputs(int kind) {
             in.w = Sigma{sym(60 * kS)};
             break;
         case 2:  // holding 0, sigma often exactly 0
-            in.ref = AxisRef{Angle{0}, Rate{0}, Accel{0}};
+            in.ref = AxisRef{Angle{0}, Rate{0}, Fx<19>{0}};
+            in.acc = Accel{0};
             in.theta = Angle{(rnd() & 1u) ? 0 : sym(kRad / 3000)};
             in.omega = Rate{(rnd() & 1u) ? 0 : sym(kRate / 50)};
             in.w = Sigma{sym(kS / 20)};
             break;
         default: {  // raw extremes
             const int32_t ext[] = {kI32Min, kI32Max, 0, -1, 1};
-            in.ref = AxisRef{Angle{raw32()}, Rate{raw32()}, Accel{raw32()}};
+            in.ref = AxisRef{Angle{raw32()}, Rate{raw32()}, Fx<19>{0}};
+            in.acc = Accel{raw32()};
             in.theta = Angle{raw32()};
             in.omega = Rate{raw32()};
             in.w = Sigma{raw32() >> (rnd() & 7u)};
@@ -88,7 +91,8 @@ int main() {
         g_acc = 0;
         for (int kind = 0; kind < 4; ++kind) {
             for (int n = 0; n < 250; ++n) {
-                const In in = inputs(kind);
+                In in = inputs(kind);
+                in.ref.ff = ref_ff(p, in.acc);
                 for (int law = 0; law < 3; ++law) {
                     AxisControl c;
                     control_reset(c);
