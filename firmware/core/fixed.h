@@ -504,12 +504,6 @@ __attribute__((always_inline)) inline int32_t mulh16(int32_t x, int16_t k) {
 #endif
 }
 
-// x k / 2^S for the per-tick path. S > 16: rounded to nearest from floor(x k / 2^16) (within
-// one LSB of mulk's exact rounding, and unbiased: the integrators use these). S <= 16: floor,
-// computed as floor(x k / 2^16) 2^(16 - S) (saturating), which keeps the 2^(16-S) granularity
-// of that product. Why: mulk's exact rounding and 48-bit shifts cost about twice the cycles,
-// and the per-tick formats carry far more fraction bits than the quantities need (a Q7_24
-// force with S = 11 keeps steps of 2^-19 N = 1.9e-6 N). The same values on every compiler.
 // floor(floor(x / 2^8) k / 2^8): mulh16 without x's low byte (on the AVR, control_avr.cpp's
 // assembly: six byte products instead of eight). Off by at most |k| 2^-8 + 1 LSB from mulh16:
 // for the terms whose input keeps far more fraction bits than it needs.
@@ -517,6 +511,12 @@ inline int32_t mulh24(int32_t x, int16_t k) {
     return mulh16(static_cast<int32_t>(static_cast<uint32_t>(x) & ~uint32_t{0xFF}), k);
 }
 
+// x k / 2^S for the per-tick path. S > 16: rounded to nearest from floor(x k / 2^16) (within
+// one LSB of mulk's exact rounding, and unbiased: the integrators use these). S <= 16: floor,
+// computed as floor(x k / 2^16) 2^(16 - S) (saturating), which keeps the 2^(16-S) granularity
+// of that product. Why: mulk's exact rounding and 48-bit shifts cost about twice the cycles,
+// and the per-tick formats carry far more fraction bits than the quantities need (a Q7_24
+// force with S = 11 keeps steps of 2^-19 N = 1.9e-6 N). The same values on every compiler.
 template <int S>
 __attribute__((always_inline)) inline int32_t mulf_raw(int32_t x, int16_t k) {
     static_assert(S >= 8 && S <= 31, "product shift out of range");
