@@ -408,21 +408,22 @@ WRIST_TIMED __attribute__((naked)) LawOut smc_paper_law(bool, const gen::Params&
         "ret\n\t");
 }
 
-// The same values by hand on the AVR, for 1/phi = 1, force_max >= 0 and s_z_max >= 0 (else it
-// jumps to control.cpp's C++): wrist_smc_law_c's steps in the order that keeps the fewest values
-// live (omega's terms, then e's, then z's), the products as mulh16's byte products, each term
-// rounded as mulf_raw rounds it, the tanh as tanh_mag_q16's.
+// The same values by hand on the AVR, for 1/phi = 1, force_max >= 0, s_w_max >= 0 and |c| < 0.5
+// N s/rad (|s_c| < 2^11: c 2^4 is one 16-bit factor) (else it jumps to control.cpp's C++):
+// wrist_smc_law_c's steps in the order that keeps the fewest values live (the model's terms, then
+// omega's, e's, w's), the products as mul_ss16's, mulh24's and mulh16's byte products, each term
+// rounded as the C++ rounds it, the tanh as tanh_mag_q16's.
 // Arguments (avr-gcc's ABI): &p r25:r24, &t r23:r22, &c r21:r20, &ref r19:r18, theta r17..r14,
 // omega r13..r10, &sigma r9:r8; the LawOut back in r18..r22 (u, sat).
-// In the body: Y = &p, Z = &ref; r5..r2 u (Q19); r13..r10 omega, then e' and sigma; r17..r14
-// theta, then e, dz and the clamped z + dz; on the stack &c, t.tanh and e's sign (0, 1 or 0x80).
-static_assert(offsetof(gen::Params, est_dt) == 6 && offsetof(gen::Params, s_lam) == 30 &&
-                  offsetof(gen::Params, s_ki) == 32 && offsetof(gen::Params, s_inv_phi) == 34 &&
+// In the body: Y = &p, Z = &ref; r7:r6 &c; r5..r2 u (Q19); r13..r10 omega, then e', sigma, |sigma|; r17..r14
+// theta, then e, dw and the clamped w + dw; on the stack t.tanh and e's sign (0, 1 or 0x80).
+static_assert(offsetof(gen::Params, s_lam) == 30 && offsetof(gen::Params, s_inv_phi) == 34 &&
                   offsetof(gen::Params, s_k) == 36 && offsetof(gen::Params, s_c) == 38 &&
-                  offsetof(gen::Params, s_m) == 40 && offsetof(gen::Params, s_mlam) == 42 &&
+                  offsetof(gen::Params, s_mlam) == 42 &&
                   offsetof(gen::Params, s_mki) == 44 && offsetof(gen::Params, s_meta) == 46 &&
-                  offsetof(gen::Params, s_z_max) == 48 && offsetof(AxisControl, z) == 0 &&
-                  offsetof(AxisRef, vel) == 4 && offsetof(AxisRef, acc) == 8,
+                  offsetof(gen::Params, s_w_max) == 48 && offsetof(gen::Params, s_kidt) == 52 &&
+                  offsetof(AxisControl, w) == 0 &&
+                  offsetof(AxisRef, vel) == 4 && offsetof(AxisRef, ff) == 8,
               "the offsets in the assembly");
 // A wrapped difference R3..R0 (of a sub/sbc: V set) saturated: its sign is the opposite of the
 // true one. Scratch r18.
@@ -458,10 +459,78 @@ static_assert(offsetof(gen::Params, est_dt) == 6 && offsetof(gen::Params, s_lam)
     "adc  r26, r18\n\t"                 \
     "adc  r27, r18\n\t"
 
+// r = x k (mul_ss16) for x in r21:r20 and k in r23:r22 (signed: muls/mulsu), into R3..R0;
+// scratch r19 (the zero). (mulsu leaves the partial product's sign in C: sbc extends it.)
+#define WRIST_ASM_MULS16(R0, R1, R2, R3) \
+    "clr  r19\n\t"                       \
+    "muls r21, r23\n\t"                  \
+    "movw " R2 ", r0\n\t"                \
+    "mul  r20, r22\n\t"                  \
+    "movw " R0 ", r0\n\t"                \
+    "mulsu r21, r22\n\t"                 \
+    "sbc  " R3 ", r19\n\t"               \
+    "add  " R1 ", r0\n\t"                \
+    "adc  " R2 ", r1\n\t"                \
+    "adc  " R3 ", r19\n\t"               \
+    "mulsu r23, r20\n\t"                 \
+    "sbc  " R3 ", r19\n\t"               \
+    "add  " R1 ", r0\n\t"                \
+    "adc  " R2 ", r1\n\t"                \
+    "adc  " R3 ", r19\n\t"
+// hi16_round of the 32-bit value whose high word is r21:r20 and byte 1 is B1: + 1 when B1's top
+// bit is set, unless the word is 0x7FFF (sbci's V: the increment overflowed, undone)
+#define WRIST_ASM_HI16_ROUND(B1) \
+    "sbrs " B1 ", 7\n\t"         \
+    "rjmp 17f\n\t"               \
+    "subi r20, 0xFF\n\t"         \
+    "sbci r21, 0xFF\n\t"         \
+    "brvc 17f\n\t"               \
+    "subi r20, 0x01\n\t"         \
+    "sbci r21, 0x00\n"           \
+    "17:\n\t"
+// r = floor(floor(x / 2^8) k / 2^8) (mulh24) for x's bytes X3..X1 and k in r23:r22, into
+// r27..r24: bytes 1..4 of the 40-bit product, then the signs as in mulh16 (x' k = X' K
+// - 2^16 [k < 0] X' - 2^24 [x < 0] K, mod 2^40); scratch r19 (the zero)
+#define WRIST_ASM_MULH24(X1, X2, X3) \
+    "clr  r19\n\t"                   \
+    "mul  " X1 ", r23\n\t"           \
+    "movw r24, r0\n\t"               \
+    "mul  " X3 ", r23\n\t"           \
+    "movw r26, r0\n\t"               \
+    "mul  " X1 ", r22\n\t"           \
+    "add  r24, r1\n\t"               \
+    "adc  r25, r19\n\t"              \
+    "adc  r26, r19\n\t"              \
+    "adc  r27, r19\n\t"              \
+    "mul  " X2 ", r22\n\t"           \
+    "add  r24, r0\n\t"               \
+    "adc  r25, r1\n\t"               \
+    "adc  r26, r19\n\t"              \
+    "adc  r27, r19\n\t"              \
+    "mul  " X2 ", r23\n\t"           \
+    "add  r25, r0\n\t"               \
+    "adc  r26, r1\n\t"               \
+    "adc  r27, r19\n\t"              \
+    "mul  " X3 ", r22\n\t"           \
+    "add  r25, r0\n\t"               \
+    "adc  r26, r1\n\t"               \
+    "adc  r27, r19\n\t"              \
+    "sbrs r23, 7\n\t"                \
+    "rjmp 1f\n\t"                    \
+    "sub  r25, " X1 "\n\t"           \
+    "sbc  r26, " X2 "\n\t"           \
+    "sbc  r27, " X3 "\n"             \
+    "1:\n\t"                         \
+    "sbrs " X3 ", 7\n\t"             \
+    "rjmp 2f\n\t"                    \
+    "sub  r26, r22\n\t"              \
+    "sbc  r27, r23\n"                \
+    "2:\n\t"
+
 WRIST_TIMED __attribute__((naked)) LawOut smc_law(const gen::Params&, const Tables&, AxisControl&, const AxisRef&,
                                                   Angle, Rate, Sigma&) {
     __asm__ volatile(
-        // off the path: 1/phi != 1, force_max < 0 or s_z_max < 0 (the arguments untouched)
+        // off the path: 1/phi != 1, force_max < 0, |c| >= 2^11 or s_w_max < 0 (the arguments untouched)
         "movw r30, r24\n\t"
         "ldd  r26, Z+34\n\t"
         "ldd  r27, Z+35\n\t"
@@ -472,6 +541,10 @@ WRIST_TIMED __attribute__((naked)) LawOut smc_law(const gen::Params&, const Tabl
         "ldd  r26, Z+17\n\t"
         "sbrc r26, 7\n\t"
         "rjmp 90f\n\t"
+        "ldd  r26, Z+39\n\t"
+        "subi r26, 0xF8\n\t"
+        "andi r26, 0xF0\n\t"
+        "brne 90f\n\t"
         "ldd  r26, Z+51\n\t"
         "sbrs r26, 7\n\t"
         "rjmp 91f\n"
@@ -495,18 +568,33 @@ WRIST_TIMED __attribute__((naked)) LawOut smc_law(const gen::Params&, const Tabl
         "push r28\n\t"
         "push r29\n\t"
         "movw r28, r24\n\t"
-        "push r20\n\t"
-        "push r21\n\t"
+        "movw r6, r20\n\t"
         "movw r30, r22\n\t"
         "ld   r24, Z\n\t"
         "ldd  r25, Z+1\n\t"
         "push r24\n\t"
         "push r25\n\t"
         "movw r30, r18\n\t"
-        // u = k theta (Q19: mulh16 rounded right by 5 bits: 2^3 h, the top 4 of its 5 bytes)
+        // u = rshr5(th16 k + om16 c 2^4) (Q24 to Q19: 2^3 of it, the top 4 of its 5 bytes, the
+        // next bit rounding); th16, om16: theta's and omega's rounded high words
+        "movw r20, r16\n\t"
+        WRIST_ASM_HI16_ROUND("r15")
         "ldd  r22, Y+36\n\t"
         "ldd  r23, Y+37\n\t"
-        WRIST_ASM_MULH16("r14", "r15", "r16", "r17", "r24", "r25", "r26", "r27")
+        WRIST_ASM_MULS16("r2", "r3", "r4", "r5")
+        "movw r20, r12\n\t"
+        WRIST_ASM_HI16_ROUND("r11")
+        "ldd  r22, Y+38\n\t"
+        "ldd  r23, Y+39\n\t"
+        ".rept 4\n\t"
+        "lsl  r22\n\t"
+        "rol  r23\n\t"
+        ".endr\n\t"
+        WRIST_ASM_MULS16("r24", "r25", "r26", "r27")
+        "add  r24, r2\n\t"
+        "adc  r25, r3\n\t"
+        "adc  r26, r4\n\t"
+        "adc  r27, r5\n\t"
         "clr  r19\n\t"
         "sbrc r27, 7\n\t"
         "com  r19\n\t"
@@ -527,15 +615,6 @@ WRIST_TIMED __attribute__((naked)) LawOut smc_law(const gen::Params&, const Tabl
         "adc  r3, r18\n\t"
         "adc  r4, r18\n\t"
         "adc  r5, r18\n\t"
-        // u += c theta' (mulh16 rounded right by 1)
-        "ldd  r22, Y+38\n\t"
-        "ldd  r23, Y+39\n\t"
-        WRIST_ASM_MULH16("r10", "r11", "r12", "r13", "r24", "r25", "r26", "r27")
-        WRIST_ASM_RSHR_BITS(1)
-        "add  r2, r24\n\t"
-        "adc  r3, r25\n\t"
-        "adc  r4, r26\n\t"
-        "adc  r5, r27\n\t"
         // e' = theta' - theta_r', saturated, in place; u -= m lam e'; sigma = e' / 2^4 (floor)
         "ldd  r24, Z+4\n\t"
         "ldd  r25, Z+5\n\t"
@@ -548,7 +627,7 @@ WRIST_TIMED __attribute__((naked)) LawOut smc_law(const gen::Params&, const Tabl
         WRIST_ASM_SAT_LOW("r10", "r11", "r12", "r13")
         "ldd  r22, Y+42\n\t"
         "ldd  r23, Y+43\n\t"
-        WRIST_ASM_MULH16("r10", "r11", "r12", "r13", "r24", "r25", "r26", "r27")
+        WRIST_ASM_MULH24("r11", "r12", "r13")
         "sub  r2, r24\n\t"
         "sbc  r3, r25\n\t"
         "sbc  r4, r26\n\t"
@@ -579,110 +658,85 @@ WRIST_TIMED __attribute__((naked)) LawOut smc_law(const gen::Params&, const Tabl
         "ldi  r18, 0x80\n"
         "20:\n\t"
         "push r18\n\t"
-        // sigma += lam e (mulh16 as it is)
+        // sigma += lam e (mulh24 as it is)
         "ldd  r22, Y+30\n\t"
         "ldd  r23, Y+31\n\t"
-        WRIST_ASM_MULH16("r14", "r15", "r16", "r17", "r24", "r25", "r26", "r27")
+        WRIST_ASM_MULH24("r15", "r16", "r17")
         "add  r10, r24\n\t"
         "adc  r11, r25\n\t"
         "adc  r12, r26\n\t"
         "adc  r13, r27\n\t"
-        // u -= m ki e (mulh16 rounded right by 2)
+        // u -= m ki e (mulh24 rounded right by 2)
         "ldd  r22, Y+44\n\t"
         "ldd  r23, Y+45\n\t"
-        WRIST_ASM_MULH16("r14", "r15", "r16", "r17", "r24", "r25", "r26", "r27")
+        WRIST_ASM_MULH24("r15", "r16", "r17")
         WRIST_ASM_RSHR_BITS(2)
         "sub  r2, r24\n\t"
         "sbc  r3, r25\n\t"
         "sbc  r4, r26\n\t"
         "sbc  r5, r27\n\t"
-        // dz = e dt (Q28: mulh16 rounded right by a byte), into r17..r14
-        "ldd  r22, Y+6\n\t"
-        "ldd  r23, Y+7\n\t"
+        // dw = ki dt e (Q20: mulh16 rounded right by 6 bits: a byte right, 2 bits back left, the
+        // next bit rounding), into r17..r14
+        "ldd  r22, Y+52\n\t"
+        "ldd  r23, Y+53\n\t"
         WRIST_ASM_MULH16("r14", "r15", "r16", "r17", "r24", "r25", "r26", "r27")
         "clr  r18\n\t"
         "clr  r19\n\t"
         "sbrc r27, 7\n\t"
         "com  r19\n\t"
-        "lsl  r24\n\t"
         "mov  r14, r25\n\t"
         "mov  r15, r26\n\t"
         "mov  r16, r27\n\t"
         "mov  r17, r19\n\t"
+        ".rept 2\n\t"
+        "lsl  r24\n\t"
+        "rol  r14\n\t"
+        "rol  r15\n\t"
+        "rol  r16\n\t"
+        "rol  r17\n\t"
+        ".endr\n\t"
+        "lsl  r24\n\t"
         "adc  r14, r18\n\t"
         "adc  r15, r18\n\t"
         "adc  r16, r18\n\t"
         "adc  r17, r18\n\t"
-        // z (r21, r20, r7, r6) from &c on the stack; sigma += ki z (mulh16 2^4, saturated)
-        "in   r26, 0x3d\n\t"
-        "in   r27, 0x3e\n\t"
-        "adiw r26, 4\n\t"
-        "ld   r25, X+\n\t"
-        "ld   r24, X\n\t"
-        "movw r26, r24\n\t"
-        "ld   r6, X+\n\t"
-        "ld   r7, X+\n\t"
+        // w (r21..r18) from &c (r7:r6); sigma += w, stored
+        "movw r26, r6\n\t"
+        "ld   r18, X+\n\t"
+        "ld   r19, X+\n\t"
         "ld   r20, X+\n\t"
         "ld   r21, X\n\t"
-        "ldd  r22, Y+32\n\t"
-        "ldd  r23, Y+33\n\t"
-        WRIST_ASM_MULH16("r6", "r7", "r20", "r21", "r24", "r25", "r26", "r27")
-        "mov  r18, r27\n\t"
-        "subi r18, 0xF8\n\t"
-        "andi r18, 0xF0\n\t"
-        "breq 22f\n\t"
-        "sbrs r27, 7\n\t"
-        "rjmp 21f\n\t"
-        "ldi  r24, 0x00\n\t"
-        "ldi  r25, 0x00\n\t"
-        "ldi  r26, 0x00\n\t"
-        "ldi  r27, 0x80\n\t"
-        "rjmp 23f\n"
-        "21:\n\t"
-        "ldi  r24, 0xFF\n\t"
-        "ldi  r25, 0xFF\n\t"
-        "ldi  r26, 0xFF\n\t"
-        "ldi  r27, 0x7F\n\t"
-        "rjmp 23f\n"
-        "22:\n\t"
-        ".rept 4\n\t"
-        "lsl  r24\n\t"
-        "rol  r25\n\t"
-        "rol  r26\n\t"
-        "rol  r27\n\t"
-        ".endr\n"
-        "23:\n\t"
-        "add  r10, r24\n\t"
-        "adc  r11, r25\n\t"
-        "adc  r12, r26\n\t"
-        "adc  r13, r27\n\t"
+        "add  r10, r18\n\t"
+        "adc  r11, r19\n\t"
+        "adc  r12, r20\n\t"
+        "adc  r13, r21\n\t"
         "movw r26, r8\n\t"
         "st   X+, r10\n\t"
         "st   X+, r11\n\t"
         "st   X+, r12\n\t"
         "st   X, r13\n\t"
-        // the integral's candidate: clamp(z + dz, -z_max, z_max) into r17..r14
-        "add  r14, r6\n\t"
-        "adc  r15, r7\n\t"
+        // w's candidate: clamp(w + dw, -w_max, w_max) into r17..r14
+        "add  r14, r18\n\t"
+        "adc  r15, r19\n\t"
         "adc  r16, r20\n\t"
         "adc  r17, r21\n\t"
         "ldd  r22, Y+48\n\t"
         "ldd  r23, Y+49\n\t"
         "ldd  r24, Y+50\n\t"
         "ldd  r25, Y+51\n\t"
-        "clr  r6\n\t"
-        "clr  r7\n\t"
-        "movw r20, r6\n\t"
-        "sub  r6, r22\n\t"
-        "sbc  r7, r23\n\t"
+        "clr  r18\n\t"
+        "clr  r19\n\t"
+        "movw r20, r18\n\t"
+        "sub  r18, r22\n\t"
+        "sbc  r19, r23\n\t"
         "sbc  r20, r24\n\t"
         "sbc  r21, r25\n\t"
-        "cp   r14, r6\n\t"
-        "cpc  r15, r7\n\t"
+        "cp   r14, r18\n\t"
+        "cpc  r15, r19\n\t"
         "cpc  r16, r20\n\t"
         "cpc  r17, r21\n\t"
         "brge 24f\n\t"
-        "movw r14, r6\n\t"
+        "movw r14, r18\n\t"
         "movw r16, r20\n\t"
         "rjmp 25f\n"
         "24:\n\t"
@@ -694,78 +748,72 @@ WRIST_TIMED __attribute__((naked)) LawOut smc_law(const gen::Params&, const Tabl
         "movw r14, r22\n\t"
         "movw r16, r24\n"
         "25:\n\t"
-        // u += m theta_r'' (mulh16 rounded right by 3)
-        "ldd  r6, Z+8\n\t"
-        "ldd  r7, Z+9\n\t"
-        "ldd  r20, Z+10\n\t"
-        "ldd  r21, Z+11\n\t"
-        "ldd  r22, Y+40\n\t"
-        "ldd  r23, Y+41\n\t"
-        WRIST_ASM_MULH16("r6", "r7", "r20", "r21", "r24", "r25", "r26", "r27")
-        WRIST_ASM_RSHR_BITS(3)
+        // u += m theta_r'' (ref.ff, Q19)
+        "ldd  r24, Z+8\n\t"
+        "ldd  r25, Z+9\n\t"
+        "ldd  r26, Z+10\n\t"
+        "ldd  r27, Z+11\n\t"
         "add  r2, r24\n\t"
         "adc  r3, r25\n\t"
         "adc  r4, r26\n\t"
         "adc  r5, r27\n\t"
-        // tanh(|sigma|) (r21, r20, r7, r6), T sigma's sign; Z = t.tanh from the stack
-        "movw r6, r10\n\t"
-        "movw r20, r12\n\t"
+        // tanh(|sigma|) (r13..r10, in place: sigma is stored), T sigma's sign; Z = t.tanh from the stack
         "bst  r13, 7\n\t"
         "brtc 26f\n\t"
         "clr  r18\n\t"
-        "com  r6\n\t"
-        "com  r7\n\t"
-        "com  r20\n\t"
-        "com  r21\n\t"
+        "com  r10\n\t"
+        "com  r11\n\t"
+        "com  r12\n\t"
+        "com  r13\n\t"
         "sec\n\t"
-        "adc  r6, r18\n\t"
-        "adc  r7, r18\n\t"
-        "adc  r20, r18\n\t"
-        "adc  r21, r18\n"
+        "adc  r10, r18\n\t"
+        "adc  r11, r18\n\t"
+        "adc  r12, r18\n\t"
+        "adc  r13, r18\n"
         "26:\n\t"
         "in   r26, 0x3d\n\t"
         "in   r27, 0x3e\n\t"
         "adiw r26, 2\n\t"
         "ld   r31, X+\n\t"
         "ld   r30, X\n\t"
-        "tst  r21\n\t"
+        "tst  r13\n\t"
         "brne 28f\n\t"
-        "sbrc r20, 7\n\t"
+        "sbrc r12, 7\n\t"
         "rjmp 28f\n\t"
-        // |sigma| < 8: 2 |sigma| holds the cell in r20, the 16-bit fraction in r7:r6 (r21 = 0)
-        "lsl  r6\n\t"
-        "rol  r7\n\t"
-        "rol  r20\n\t"
-        "add  r30, r20\n\t"
-        "adc  r31, r21\n\t"
-        "add  r30, r20\n\t"
-        "adc  r31, r21\n\t"
+        // |sigma| < 8: 2 |sigma| holds the cell in r12, the 16-bit fraction in r11:r10 (r13 = 0)
+        "lsl  r10\n\t"
+        "rol  r11\n\t"
+        "rol  r12\n\t"
+        "add  r30, r12\n\t"
+        "adc  r31, r13\n\t"
+        "add  r30, r12\n\t"
+        "adc  r31, r13\n\t"
         "lpm  r18, Z+\n\t"
         "lpm  r19, Z+\n\t"
         "lpm  r22, Z+\n\t"
         "lpm  r23, Z\n\t"
         "sub  r22, r18\n\t"
         "sbc  r23, r19\n\t"
-        "mul  r6, r22\n\t"
+        "mul  r10, r22\n\t"
         "mov  r20, r1\n\t"
-        "mul  r7, r23\n\t"
+        "mul  r11, r23\n\t"
         "movw r24, r0\n\t"
-        "mul  r7, r22\n\t"
+        "mul  r11, r22\n\t"
         "add  r20, r0\n\t"
         "adc  r24, r1\n\t"
-        "adc  r25, r21\n\t"
-        "mul  r6, r23\n\t"
+        "adc  r25, r13\n\t"
+        "mul  r10, r23\n\t"
         "add  r20, r0\n\t"
         "adc  r24, r1\n\t"
-        "adc  r25, r21\n\t"
+        "adc  r25, r13\n\t"
         "sbrs r23, 7\n\t"
         "rjmp 27f\n\t"
-        "sub  r24, r6\n\t"
-        "sbc  r25, r7\n"
+        "sub  r24, r10\n\t"
+        "sbc  r25, r11\n"
         "27:\n\t"
         "lsl  r20\n\t"
-        "adc  r24, r21\n\t"
-        "adc  r25, r21\n\t"
+        "adc  r24, r13\n\t"
+        "adc  r25, r13\n\t"
         "add  r24, r18\n\t"
         "adc  r25, r19\n\t"
         "rjmp 29f\n"
@@ -866,12 +914,11 @@ WRIST_TIMED __attribute__((naked)) LawOut smc_law(const gen::Params&, const Tabl
         "movw r4, r24\n\t"
         "ldi  r19, 0xFF\n"
         "38:\n\t"
-        // the stack: e's sign, t.tanh, &c; z stored unless held (clipped the way e drives it)
+        // the stack: e's sign, t.tanh; w stored at &c (r7:r6) unless held (clipped the way e drives it)
         "pop  r18\n\t"
         "pop  r0\n\t"
         "pop  r0\n\t"
-        "pop  r27\n\t"
-        "pop  r26\n\t"
+        "movw r26, r6\n\t"
         "tst  r19\n\t"
         "breq 40f\n\t"
         "sbrc r19, 7\n\t"
@@ -915,6 +962,9 @@ WRIST_TIMED __attribute__((naked)) LawOut smc_law(const gen::Params&, const Tabl
         "ret\n\t");
 }
 #undef WRIST_ASM_MULH16
+#undef WRIST_ASM_MULS16
+#undef WRIST_ASM_HI16_ROUND
+#undef WRIST_ASM_MULH24
 #undef WRIST_ASM_SAT_LOW
 #undef WRIST_ASM_RSHR_BITS
 
