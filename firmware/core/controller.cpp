@@ -58,18 +58,9 @@ __attribute__((always_inline)) inline Force axis_control(ControllerKind kind, co
                                                          AxisControl& c, const AxisRef& ref, const AxisEstimator& e,
                                                          TickOutput& out, int a, Angle& next, uint8_t& flags,
                                                          uint8_t delay) {
-    // (the estimate's outputs first: loaded once, before the law's call)
-    out.theta[a] = e.theta;
-    out.omega[a] = e.omega;
-    // at the end of this tick, or `delay` (<= kMaxDelay = 2) ticks later (|omega dt| << 2^28:
-    // times 3 cannot overflow). omega's rounded high word (Q7_8) is enough: the angle is off by
-    // 2e-6 rad a tick ahead at most, a 5e-8 m change of the tendon path (0.004 microsteps).
-    static_assert(Controller::kMaxDelay == 2, "the look-ahead adds up to three steps");
-    const int32_t step = rshr32<8 + 24 - 28>(mul_ss16(hi16_round(e.omega.raw), p.est_dt.raw));
-    int32_t ahead = step;  // (additions: avr-gcc calls a 32 x 16 multiply routine for step * (1 + delay))
-    if (delay >= 1) ahead += step;
-    if (delay >= 2) ahead += step;
-    next = Angle{sat_add32(e.theta.raw, ahead)};
+    // (the estimate's outputs and the look-ahead first, before the law's call)
+    static_assert(Controller::kMaxDelay == 2, "est_outputs: a look-ahead of up to two ticks more");
+    next = detail::est_outputs(e, out, a, p.est_dt, delay);
     Force u;
     if (kind == ControllerKind::Smc) {  // (its flag comes back in a register: no flag in memory)
 #if defined(__AVR__)

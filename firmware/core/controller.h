@@ -11,6 +11,7 @@
 // are for the angle predicted at the end of the tick in which they are reached.
 // No heap, no floating point, no hardware: the command layer and the SIL call it alike.
 #pragma once
+#include <stddef.h>
 #include <stdint.h>
 #include "actuation.h"
 #include "control.h"
@@ -54,6 +55,152 @@ struct TickOutput {
     int32_t steps[kMotors];  // step target per motor, reached at the end of this tick
     uint8_t flags;
 };
+
+namespace detail {
+
+// The estimate's outputs of axis a (out.theta[a], out.omega[a]) and its look-ahead: the angle at
+// the end of this tick, or `delay` (<= 2, Controller::kMaxDelay) ticks later (|omega dt| << 2^28:
+// times 3 cannot overflow). omega's rounded high word (Q7_8) is enough: the angle is off by
+// 2e-6 rad a tick ahead at most, a 5e-8 m change of the tendon path (0.004 microsteps).
+// (est_outputs_c: the portable C++, the host's est_outputs and on the AVR the reference of its
+// assembly, tests/test_avr_glue.py.)
+__attribute__((always_inline)) inline Angle est_outputs_c(const AxisEstimator& e, TickOutput& out, int a, K<24> dt,
+                                                          uint8_t delay) {
+    out.theta[a] = e.theta;
+    out.omega[a] = e.omega;
+    const int32_t step = rshr32<8 + 24 - 28>(mul_ss16(hi16_round(e.omega.raw), dt.raw));
+    int32_t ahead = step;  // (additions: avr-gcc calls a 32 x 16 multiply routine for step * (1 + delay))
+    if (delay >= 1) ahead += step;
+    if (delay >= 2) ahead += step;
+    return Angle{sat_add32(e.theta.raw, ahead)};
+}
+#if defined(__AVR__)
+// The same in one asm block: the estimate read once (X+), both outputs stored from those
+// registers, few registers held (avr-gcc's code reloads the estimate and its pointers).
+__attribute__((always_inline)) inline Angle est_outputs(const AxisEstimator& e, TickOutput& out, int a, K<24> dt,
+                                                        uint8_t delay) {
+    static_assert(offsetof(AxisEstimator, theta) == 0 && offsetof(AxisEstimator, omega) == 4,
+                  "the estimate's words in order (ld X+)");
+    static_assert(offsetof(TickOutput, omega) == offsetof(TickOutput, theta) + 4 * kAxes && kAxes == 2,
+                  "out.omega[a] at out.theta[a] + 8");
+    const AxisEstimator* x = &e;
+    int32_t n, w, q;
+    uint8_t z;
+    __asm__(
+        "ld   %A[n], X+\n\t"  // n = theta, w = omega: into out
+        "ld   %B[n], X+\n\t"
+        "ld   %C[n], X+\n\t"
+        "ld   %D[n], X+\n\t"
+        "ld   %A[w], X+\n\t"
+        "ld   %B[w], X+\n\t"
+        "ld   %C[w], X+\n\t"
+        "ld   %D[w], X+\n\t"
+        "st   Z, %A[n]\n\t"
+        "std  Z+1, %B[n]\n\t"
+        "std  Z+2, %C[n]\n\t"
+        "std  Z+3, %D[n]\n\t"
+        "std  Z+8, %A[w]\n\t"
+        "std  Z+9, %B[w]\n\t"
+        "std  Z+10, %C[w]\n\t"
+        "std  Z+11, %D[w]\n\t"
+        // h = hi16_round(omega) in %D[w]:%C[w]: up by bit 15 unless 32767 (the overflow undone)
+        "sbrs %B[w], 7\n\t"
+        "rjmp 1f\n\t"
+        "sec\n\t"
+        "adc  %C[w], __zero_reg__\n\t"
+        "adc  %D[w], __zero_reg__\n\t"
+        "brvc 1f\n\t"
+        "sec\n\t"
+        "sbc  %C[w], __zero_reg__\n\t"
+        "sbc  %D[w], __zero_reg__\n"
+        "1:\n\t"  // q = h dt (mul_ss16: unsigned byte products, then the signs)
+        "clr  %[z]\n\t"
+        "mul  %C[w], %A[k]\n\t"
+        "movw %A[q], r0\n\t"
+        "mul  %D[w], %B[k]\n\t"
+        "movw %C[q], r0\n\t"
+        "mul  %D[w], %A[k]\n\t"
+        "add  %B[q], r0\n\t"
+        "adc  %C[q], r1\n\t"
+        "adc  %D[q], %[z]\n\t"
+        "mul  %C[w], %B[k]\n\t"
+        "add  %B[q], r0\n\t"
+        "adc  %C[q], r1\n\t"
+        "adc  %D[q], %[z]\n\t"
+        "clr  r1\n\t"
+        "sbrs %D[w], 7\n\t"
+        "rjmp 2f\n\t"
+        "sub  %C[q], %A[k]\n\t"
+        "sbc  %D[q], %B[k]\n"
+        "2:\n\t"
+        "sbrs %B[k], 7\n\t"
+        "rjmp 3f\n\t"
+        "sub  %C[q], %C[w]\n\t"
+        "sbc  %D[q], %D[w]\n"
+        "3:\n\t"  // step = rshr32<4>(q): the last bit out rounds
+        ".rept 4\n\t"
+        "asr  %D[q]\n\t"
+        "ror  %C[q]\n\t"
+        "ror  %B[q]\n\t"
+        "ror  %A[q]\n\t"
+        ".endr\n\t"
+        "adc  %A[q], __zero_reg__\n\t"
+        "adc  %B[q], __zero_reg__\n\t"
+        "adc  %C[q], __zero_reg__\n\t"
+        "adc  %D[q], __zero_reg__\n\t"
+        // ahead = (1 + delay) step: 2 step, then 3 step for delay 2 (delay <= 2: bit 1 is delay 2)
+        "tst  %[d]\n\t"
+        "breq 5f\n\t"
+        "movw %A[w], %A[q]\n\t"
+        "movw %C[w], %C[q]\n\t"
+        "lsl  %A[w]\n\t"
+        "rol  %B[w]\n\t"
+        "rol  %C[w]\n\t"
+        "rol  %D[w]\n\t"
+        "sbrs %[d], 1\n\t"
+        "rjmp 4f\n\t"
+        "add  %A[w], %A[q]\n\t"
+        "adc  %B[w], %B[q]\n\t"
+        "adc  %C[w], %C[q]\n\t"
+        "adc  %D[w], %D[q]\n"
+        "4:\n\t"
+        "movw %A[q], %A[w]\n\t"
+        "movw %C[q], %C[w]\n"
+        "5:\n\t"  // next = sat_add32(theta, ahead)
+        "add  %A[n], %A[q]\n\t"
+        "adc  %B[n], %B[q]\n\t"
+        "adc  %C[n], %C[q]\n\t"
+        "adc  %D[n], %D[q]\n\t"
+        "brvc 7f\n\t"
+        "bst  %D[n], 7\n\t"
+        "clr  %A[n]\n\t"
+        "clr  %B[n]\n\t"
+        "clr  %C[n]\n\t"
+        "clr  %D[n]\n\t"
+        "brtc 6f\n\t"
+        "com  %A[n]\n\t"
+        "com  %B[n]\n\t"
+        "com  %C[n]\n\t"
+        "com  %D[n]\n\t"
+        "lsr  %D[n]\n\t"
+        "rjmp 7f\n"
+        "6:\n\t"
+        "sec\n\t"
+        "ror  %D[n]\n"
+        "7:"
+        : [n] "=&r"(n), [w] "=&r"(w), [q] "=&r"(q), [z] "=&r"(z), [x] "+x"(x)
+        : "z"(&out.theta[a]), [k] "r"(dt.raw), [d] "r"(delay)
+        : "r0", "memory");
+    return Angle{n};
+}
+#else
+__attribute__((always_inline)) inline Angle est_outputs(const AxisEstimator& e, TickOutput& out, int a, K<24> dt,
+                                                        uint8_t delay) {
+    return est_outputs_c(e, out, a, dt, delay);
+}
+#endif
+
+}  // namespace detail
 
 class Controller {
 public:

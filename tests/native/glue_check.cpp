@@ -1,0 +1,78 @@
+// The control tick's own assembly helpers against their portable C++, over random and extreme
+// inputs: built for the host (g++) and for the ATmega2560 (avr-g++, run in simavr) by
+// tests/test_avr_glue.py. Each case runs the helper (on the AVR its assembly) and its _c
+// reference (the portable C++, the host's only code) on the same inputs and compares every output.
+// Output: the checksum of the helpers' results, the checksum of the references', the number of
+// cases that differ (8 hex digits each). The test wants the first two equal to the host's and no
+// difference.
+//
+// est_outputs: estimates from tracking to raw extremes (omega's rounding at 32767, the look-ahead
+// saturating), any dt, every delay (0..2), both axes' slots.
+#include <stdint.h>
+#include <string.h>
+
+#include "check_io.h"
+#include "controller.h"
+
+using namespace wrist;
+
+namespace {
+
+CheckXorshift g_rng{88172645u};
+uint32_t rnd() { return g_rng.next(); }
+int32_t sym(int32_t range) {
+    const uint32_t r = static_cast<uint32_t>(range);
+    return static_cast<int32_t>(rnd() % (2u * r + 1u) - r);
+}
+const int32_t kExt[] = {kI32Min, kI32Max, 0, -1, 1, kI32Min + 1, kI32Max - 1};
+int32_t ext() { return kExt[rnd() % 7u]; }
+
+uint32_t g_acc = 0, g_acc_c = 0, g_bad = 0;
+void mix(uint32_t& acc, int32_t v) { acc = ((acc << 5) | (acc >> 27)) ^ static_cast<uint32_t>(v); }
+
+int32_t state_word(int32_t scale) {
+    switch (rnd() & 7u) {
+        case 0: return ext();
+        case 1: return static_cast<int32_t>(rnd());
+        case 2: return static_cast<int32_t>((rnd() & 0xffff8000u) | 0x7fff8000u);  // high word 32767, rounding up
+        default: return sym(scale);
+    }
+}
+
+void check_outputs() {
+    AxisEstimator e;
+    memset(&e, 0, sizeof e);
+    e.theta = Angle{state_word(INT32_C(1) << 28)};
+    e.omega = Rate{state_word(INT32_C(5) << 24)};
+    const K<24> dt{(rnd() & 3u) == 0 ? static_cast<int16_t>(rnd()) : gen::kDefaultParams.est_dt.raw};
+    const uint8_t delay = static_cast<uint8_t>(rnd() % 3u);
+    const int a = static_cast<int>(rnd() & 1u);
+    TickOutput oa, oc;
+    memset(&oa, 0x5a, sizeof oa);
+    memset(&oc, 0x5a, sizeof oc);
+    const Angle na = detail::est_outputs(e, oa, a, dt, delay);
+    const Angle nc = detail::est_outputs_c(e, oc, a, dt, delay);
+    mix(g_acc, na.raw);
+    mix(g_acc_c, nc.raw);
+    bool same = na.raw == nc.raw;
+    for (int i = 0; i < kAxes; ++i) {
+        mix(g_acc, oa.theta[i].raw);
+        mix(g_acc, oa.omega[i].raw);
+        mix(g_acc_c, oc.theta[i].raw);
+        mix(g_acc_c, oc.omega[i].raw);
+    }
+    same = same && memcmp(&oa, &oc, sizeof oa) == 0;
+    if (!same) ++g_bad;
+}
+
+}  // namespace
+
+int main() {
+    check_begin();
+    for (int i = 0; i < 6000; ++i) check_outputs();
+    check_hex32_line(g_acc);
+    check_hex32_line(g_acc_c);
+    check_hex32_line(g_bad);
+    check_end();
+    return 0;
+}

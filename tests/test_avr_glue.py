@@ -1,0 +1,23 @@
+"""The control tick's own assembly helpers give the same bits on the ATmega2560 as their portable
+C++ (tests/native/glue_check.cpp), built with the image's own flags and run in simavr: the program
+runs each case through the helper (on the AVR its assembly) and its _c reference from the same
+inputs and counts the cases whose outputs differ, over random and extreme inputs; the checksums of
+both must be the host's (where the helper is the C++)."""
+from __future__ import annotations
+
+import re
+
+from avr_check import ROOT, image_flags, needs_avr, run_avr, run_host  # tests/avr_check.py
+
+SRC = ROOT / "tests" / "native" / "glue_check.cpp"
+
+pytestmark = needs_avr
+
+
+def test_avr_tick_glue_matches_the_host_bit_for_bit(tmp_path):
+    host = re.findall(r"^[0-9a-f]{8}$", run_host([SRC], tmp_path / "host"), re.M)
+    assert len(host) == 3 and host[0] == host[1] and host[2] == "00000000", host
+    out = run_avr([SRC], tmp_path / "glue_check.elf", image_flags())
+    got = re.findall(r"[0-9a-f]{8}", out)
+    # the assembly's checksum, the C++'s (both the host's) and no case that differs
+    assert got[:3] == [host[0], host[0], "00000000"], out
