@@ -7,17 +7,18 @@ from __future__ import annotations
 
 import re
 
-from avr_check import ROOT, image_flags, needs_avr, run_avr, run_host  # tests/avr_check.py
+from avr_check import CORE, ROOT, image_flags, needs_avr, run_avr, run_host  # tests/avr_check.py
 
 SRC = ROOT / "tests" / "native" / "glue_check.cpp"
+CORE_SOURCES = ["estimator.cpp", "estimator_avr.cpp"]  # est_predict_from calls the estimator
 
 pytestmark = needs_avr
 
 
 def test_avr_tick_glue_matches_the_host_bit_for_bit(tmp_path):
-    host = re.findall(r"^[0-9a-f]{8}$", run_host([SRC], tmp_path / "host"), re.M)
+    host = re.findall(r"^[0-9a-f]{8}$", run_host([SRC, *[CORE / s for s in CORE_SOURCES]], tmp_path / "host"), re.M)
     assert len(host) == 3 and host[0] == host[1] and host[2] == "00000000", host
-    out = run_avr([SRC], tmp_path / "glue_check.elf", image_flags())
+    out = run_avr([SRC, *[CORE / s for s in CORE_SOURCES]], tmp_path / "glue_check.elf", image_flags())
     got = re.findall(r"[0-9a-f]{8}", out)
     # the assembly's checksum, the C++'s (both the host's) and no case that differs
     assert got[:3] == [host[0], host[0], "00000000"], out

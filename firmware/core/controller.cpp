@@ -90,8 +90,8 @@ void Controller::tick(const TickInput& in, TickOutput& out) {
     // (1) estimate
     if (started_) {
         const uint8_t d = delay_;
-        est_predict(est_[0], p, u_[0].at(d));
-        if (both) est_predict(est_[1], p, u_[1].at(d));
+        detail::est_predict_from(est_[0], p, u_[0], d);
+        if (both) detail::est_predict_from(est_[1], p, u_[1], d);
     }
     if (in.camera.valid) {
         // (a sample newer than this tick's time, see Device::on_feedback: as of the tick)

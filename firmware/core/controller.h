@@ -219,15 +219,6 @@ public:
 
     const AxisEstimator& estimator(int axis) const { return est_[axis]; }
 
-private:
-    const gen::Params* p_;
-    const Tables* t_;
-    ControllerKind kind_;
-    uint8_t started_;
-    uint8_t axes_;
-    // (delay_ and the force rings ahead of the estimators: within reach of the AVR's 6-bit
-    // load/store displacements)
-    uint8_t delay_ = 0;
     // Per axis, a ring of the mean force the motors deliver during a tick: the motors move to a
     // tick's targets during the tick after it, plus delay_ ticks, so the force delivered during the
     // last tick is the mean of the forces of delay_ + 1 and delay_ + 2 ticks ago. Each push stores
@@ -254,10 +245,58 @@ private:
             half = h;
         }
     };
+
+private:
+    const gen::Params* p_;
+    const Tables* t_;
+    ControllerKind kind_;
+    uint8_t started_;
+    uint8_t axes_;
+    // (delay_ and the force rings ahead of the estimators: within reach of the AVR's 6-bit
+    // load/store displacements)
+    uint8_t delay_ = 0;
     ForceHistory u_[kAxes];
     AxisEstimator est_[kAxes];
     AxisControl ctl_[kAxes];
     MotorState motors_[kMotors];
 };
+
+namespace detail {
+
+// est_predict with the force delivered during the last tick, h.at(d) (d <= Controller::kMaxDelay).
+// On the AVR the history's slot is read in the call's assembly, into the registers est_predict
+// takes it in (avr-gcc's code for at() reloads the ring's pointer and multiplies its index).
+__attribute__((always_inline)) inline void est_predict_from(AxisEstimator& e, const gen::Params& p,
+                                                            const Controller::ForceHistory& h, uint8_t d) {
+#if defined(__AVR__)
+    static_assert(offsetof(Controller::ForceHistory, mean) == 0 && offsetof(Controller::ForceHistory, newest) == 20 &&
+                      Controller::ForceHistory::kSize == 4 && sizeof(Force) == 4,
+                  "the ring's offsets below");
+    const Controller::ForceHistory* z = &h;
+    const gen::Params* x = &p;
+    __asm__ volatile(
+        "ldd  r24, Z+20\n\t"  // Z += 4 ((newest + d) & 3): the slot's mean into r21..r18
+        "add  r24, %[d]\n\t"
+        "andi r24, 3\n\t"
+        "lsl  r24\n\t"
+        "lsl  r24\n\t"
+        "add  r30, r24\n\t"
+        "adc  r31, __zero_reg__\n\t"
+        "ld   r18, Z\n\t"
+        "ldd  r19, Z+1\n\t"
+        "ldd  r20, Z+2\n\t"
+        "ldd  r21, Z+3\n\t"
+        "movw r30, %[e]\n\t"
+        "call %x[f]"
+        : "+z"(z), "+x"(x)
+        : [e] "r"(&e), [d] "r"(d), [f] "i"(static_cast<void (*)(EstAsm*)>(&est_predict))
+        : "r0", "r12", "r13", "r14", "r15", "r16", "r17", "r18", "r19", "r20", "r21", "r22", "r23", "r24", "r25",
+          "memory");
+#else
+    est_predict(e, p, h.at(d));
+#endif
+}
+
+}  // namespace detail
 
 }  // namespace wrist

@@ -8,6 +8,8 @@
 //
 // est_outputs: estimates from tracking to raw extremes (omega's rounding at 32767, the look-ahead
 // saturating), any dt, every delay (0..2), both axes' slots.
+// est_predict_from: every slot of the force ring and delay, raw forces in it, the prediction
+// (est_predict's own assembly, tests/test_avr_estimator.py) from states in range.
 #include <stdint.h>
 #include <string.h>
 
@@ -65,11 +67,41 @@ void check_outputs() {
     if (!same) ++g_bad;
 }
 
+void check_predict_from() {
+    AxisEstimator ea, ec;
+    memset(&ea, 0, sizeof ea);
+    ea.theta = Angle{sym(INT32_C(1) << 28)};
+    ea.omega = Rate{sym(INT32_C(5) << 24)};
+    ea.bias = Force{sym(INT32_C(2) << 24)};
+    ea.corr = static_cast<int32_t>(rnd());
+    ea.head = static_cast<uint8_t>(rnd() & (kHistory - 1));
+    for (int i = 0; i < kHistory; ++i) ea.hist[i] = static_cast<int32_t>(rnd());
+    ec = ea;
+    Controller::ForceHistory h;
+    for (Force& f : h.mean) f = Force{(rnd() & 3u) == 0 ? static_cast<int32_t>(rnd()) : sym(INT32_C(10) << 24)};
+    h.half = static_cast<int32_t>(rnd());
+    h.newest = static_cast<uint8_t>(rnd() & (Controller::ForceHistory::kSize - 1));
+    const uint8_t d = static_cast<uint8_t>(rnd() % (Controller::kMaxDelay + 1u));
+    const gen::Params& p = gen::kDefaultParams;
+    // the force in range for the prediction (|u + bias| within its bound): only the slot matters here
+    for (Force& f : h.mean) f = Force{f.raw >> 3};
+    detail::est_predict_from(ea, p, h, d);
+    est_predict_c(ec, p, h.at(d));
+    mix(g_acc, ea.theta.raw);
+    mix(g_acc, ea.omega.raw);
+    mix(g_acc, ea.hist[ea.head]);
+    mix(g_acc_c, ec.theta.raw);
+    mix(g_acc_c, ec.omega.raw);
+    mix(g_acc_c, ec.hist[ec.head]);
+    if (memcmp(&ea, &ec, sizeof ea) != 0) ++g_bad;
+}
+
 }  // namespace
 
 int main() {
     check_begin();
     for (int i = 0; i < 6000; ++i) check_outputs();
+    for (int i = 0; i < 3000; ++i) check_predict_from();
     check_hex32_line(g_acc);
     check_hex32_line(g_acc_c);
     check_hex32_line(g_bad);
