@@ -231,13 +231,60 @@ public:
         uint8_t newest;  // slot of at(0), the mean of the last force pushed and the one before
         // (byte-wide index arithmetic: avr-gcc otherwise widens it to 16 bits)
         Force at(uint8_t k) const { return mean[static_cast<uint8_t>(static_cast<uint8_t>(newest + k) & (kSize - 1))]; }
-        void push(Force f) {
+        // (push_c: the portable C++, the host's push and on the AVR the reference of its assembly)
+        void push_c(Force f) {
             const int32_t h = sar32<1>(f.raw);
             const uint8_t n = static_cast<uint8_t>(static_cast<uint8_t>(newest - 1) & (kSize - 1));
             newest = n;
             mean[n] = Force{h + half};
             half = h;
         }
+#if defined(__AVR__)
+        // The same by hand: this ring by Z with displacements, f left in its registers (avr-gcc's
+        // code reloads the ring's pointer for each field and multiplies the index).
+        __attribute__((always_inline)) void push(Force f) {
+            static_assert(kSize == 4 && sizeof(Force) == 4, "the slot's offset: 4 (index & 3)");
+            ForceHistory* z = this;
+            int32_t h, m;
+            uint8_t n;
+            __asm__ volatile(
+                "movw %A[h], %A[f]\n\t"  // h = f >> 1
+                "movw %C[h], %C[f]\n\t"
+                "asr  %D[h]\n\t"
+                "ror  %C[h]\n\t"
+                "ror  %B[h]\n\t"
+                "ror  %A[h]\n\t"
+                "ldd  %[n], Z+%[on]\n\t"  // newest = n = (newest - 1) & 3
+                "subi %[n], 1\n\t"
+                "andi %[n], 3\n\t"
+                "std  Z+%[on], %[n]\n\t"
+                "ldd  %A[m], Z+%[oh]\n\t"  // m = h + half; half = h
+                "ldd  %B[m], Z+%[oh]+1\n\t"
+                "ldd  %C[m], Z+%[oh]+2\n\t"
+                "ldd  %D[m], Z+%[oh]+3\n\t"
+                "add  %A[m], %A[h]\n\t"
+                "adc  %B[m], %B[h]\n\t"
+                "adc  %C[m], %C[h]\n\t"
+                "adc  %D[m], %D[h]\n\t"
+                "std  Z+%[oh], %A[h]\n\t"
+                "std  Z+%[oh]+1, %B[h]\n\t"
+                "std  Z+%[oh]+2, %C[h]\n\t"
+                "std  Z+%[oh]+3, %D[h]\n\t"
+                "lsl  %[n]\n\t"  // mean[n] = m
+                "lsl  %[n]\n\t"
+                "add  r30, %[n]\n\t"
+                "adc  r31, __zero_reg__\n\t"
+                "st   Z, %A[m]\n\t"
+                "std  Z+1, %B[m]\n\t"
+                "std  Z+2, %C[m]\n\t"
+                "std  Z+3, %D[m]"
+                : "+z"(z), [h] "=&r"(h), [m] "=&r"(m), [n] "=&d"(n)
+                : [f] "r"(f.raw), [on] "n"(offsetof(ForceHistory, newest)), [oh] "n"(offsetof(ForceHistory, half))
+                : "memory");
+        }
+#else
+        void push(Force f) { push_c(f); }
+#endif
         // the last force pushed was f instead (the same as if f had been pushed)
         void amend(Force f) {
             const int32_t h = sar32<1>(f.raw);

@@ -10,6 +10,8 @@
 // saturating), any dt, every delay (0..2), both axes' slots.
 // est_predict_from: every slot of the force ring and delay, raw forces in it, the prediction
 // (est_predict's own assembly, tests/test_avr_estimator.py) from states in range.
+// ForceHistory::push: raw forces (INT32_MIN's half included) into every slot, a half that is
+// another force's (|half| <= 2^30: the sum is in range).
 #include <stdint.h>
 #include <string.h>
 
@@ -96,12 +98,35 @@ void check_predict_from() {
     if (memcmp(&ea, &ec, sizeof ea) != 0) ++g_bad;
 }
 
+void check_push() {
+    Controller::ForceHistory a;
+    for (Force& f : a.mean) f = Force{static_cast<int32_t>(rnd())};
+    a.half = static_cast<int32_t>(rnd()) >> 1;
+    a.newest = static_cast<uint8_t>(rnd() & (Controller::ForceHistory::kSize - 1));
+    Controller::ForceHistory c = a;
+    const Force f{(rnd() & 3u) == 0 ? ext() : static_cast<int32_t>(rnd())};
+    a.push(f);
+    c.push_c(f);
+    bool same = a.half == c.half && a.newest == c.newest;
+    mix(g_acc, a.half);
+    mix(g_acc, a.newest);
+    mix(g_acc_c, c.half);
+    mix(g_acc_c, c.newest);
+    for (int i = 0; i < Controller::ForceHistory::kSize; ++i) {
+        mix(g_acc, a.mean[i].raw);
+        mix(g_acc_c, c.mean[i].raw);
+        same = same && a.mean[i].raw == c.mean[i].raw;
+    }
+    if (!same) ++g_bad;
+}
+
 }  // namespace
 
 int main() {
     check_begin();
     for (int i = 0; i < 6000; ++i) check_outputs();
     for (int i = 0; i < 3000; ++i) check_predict_from();
+    for (int i = 0; i < 3000; ++i) check_push();
     check_hex32_line(g_acc);
     check_hex32_line(g_acc_c);
     check_hex32_line(g_bad);
