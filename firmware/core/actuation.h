@@ -57,8 +57,10 @@ void act_reset(MotorState m[kMotors]);
 uint8_t act_steps(const gen::Params& p, const Tables& t, const Force tension[kMotors], Angle theta_u,
                   Angle theta_f, MotorState m[kMotors], int32_t steps[kMotors], int32_t target[kMotors]);
 
-// Tensions for the forces (u_ulnar, u_flexion). (Inline: the tick calls it once.)
-__attribute__((always_inline)) inline uint8_t act_tensions(const gen::Params& p, Force u0, Force u1, Force tension[kMotors]) {
+// Tensions for the forces (u_ulnar, u_flexion). (Inline: the tick calls it once. act_tensions_c:
+// the portable C++, the host's act_tensions and on the AVR the reference of its assembly below,
+// tests/test_avr_glue.py.)
+__attribute__((always_inline)) inline uint8_t act_tensions_c(const gen::Params& p, Force u0, Force u1, Force tension[kMotors]) {
     uint8_t flags = 0;
     // |u| <= force_max and half_cos < 1/2: |a| < 64 N, so pre +- a fits, the second split saturates
     const int32_t a0 = mulf_raw<16 + 24 - 24>(u0.raw, p.act_half_cos.raw);
@@ -99,6 +101,143 @@ __attribute__((always_inline)) inline uint8_t act_tensions(const gen::Params& p,
     tension[3] = Force{t3};
     return flags;
 }
+
+
+#if defined(__AVR__)
+// After a 32-bit add or subtract into operand R: on overflow (V) the saturated value (sat_add32,
+// sat_sub32: WRIST_SAT_TAIL for a named operand). Labels 1, 2; uses the T flag.
+#define WRIST_ACT_SAT(R)      \
+    "brvc 1f\n\t"              \
+    "bst  %D[" R "], 7\n\t"    \
+    "clr  %A[" R "]\n\t"       \
+    "clr  %B[" R "]\n\t"       \
+    "clr  %C[" R "]\n\t"       \
+    "clr  %D[" R "]\n\t"       \
+    "brtc 2f\n\t"              \
+    "com  %A[" R "]\n\t"       \
+    "com  %B[" R "]\n\t"       \
+    "com  %C[" R "]\n\t"       \
+    "com  %D[" R "]\n\t"       \
+    "lsr  %D[" R "]\n\t"       \
+    "rjmp 1f\n"                \
+    "2:\n\t"                   \
+    "sec\n\t"                  \
+    "ror  %D[" R "]\n"         \
+    "1:\n\t"
+// X op= Y on 32-bit operands (OP, OPC: the low byte's and the carry chain's instructions)
+#define WRIST_ACT_OP4(OP, OPC, X, Y) \
+    OP "  %A[" X "], %A[" Y "]\n\t"  \
+    OPC "  %B[" X "], %B[" Y "]\n\t" \
+    OPC "  %C[" X "], %C[" Y "]\n\t" \
+    OPC "  %D[" X "], %D[" Y "]\n\t"
+#define WRIST_ACT_MOV4(X, Y) "movw %A[" X "], %A[" Y "]\n\t" "movw %C[" X "], %C[" Y "]\n\t"
+#define WRIST_ACT_LD4(X) "ld   %A[" X "], X+\n\t" "ld   %B[" X "], X+\n\t" "ld   %C[" X "], X+\n\t" "ld   %D[" X "], X+\n\t"
+#define WRIST_ACT_LDD4(X, O) \
+    "ldd  %A[" X "], Z+" O "\n\t" "ldd  %B[" X "], Z+" O "+1\n\t" "ldd  %C[" X "], Z+" O "+2\n\t" "ldd  %D[" X "], Z+" O "+3\n\t"
+#define WRIST_ACT_STD4(O, X) \
+    "std  Z+" O ", %A[" X "]\n\t" "std  Z+" O "+1, %B[" X "]\n\t" "std  Z+" O "+2, %C[" X "]\n\t" "std  Z+" O "+3, %D[" X "]\n\t"
+// tension O = sat(B OP a1), stored
+#define WRIST_ACT_TENSION(O, B, OP, OPC) WRIST_ACT_MOV4("t", B) WRIST_ACT_OP4(OP, OPC, "t", "b") WRIST_ACT_SAT("t") WRIST_ACT_STD4(O, "t")
+// a, u = min, max of a, u
+#define WRIST_ACT_SORT                       \
+    WRIST_ACT_OP4("cp ", "cpc", "u", "a")    \
+    "brge 3f\n\t"                            \
+    WRIST_ACT_MOV4("t", "a")                 \
+    WRIST_ACT_MOV4("a", "u")                 \
+    WRIST_ACT_MOV4("u", "t")                 \
+    "3:\n\t"
+// The same values as act_tensions_c, each tension stored as it is made, with few registers held
+// (avr-gcc's code keeps all four and the bounds live, and spills the tick's state around them).
+// The lowest and the highest tension come from the two bases (pre -+ a0) and |a1| (saturation
+// is monotonic); the lift and the clip, when needed, work on the stored tensions. The two
+// products stay mulh16 (fixed.h); the flexion one is skipped for u1 = 0 (a1 = 0: x - 0 and x + 0
+// are x, as act_tensions_c's branch).
+__attribute__((always_inline)) inline uint8_t act_tensions(const gen::Params& p, Force u0, Force u1, Force tension[kMotors]) {
+    static_assert(offsetof(gen::Params, act_tmin) == offsetof(gen::Params, act_pre) + 4 &&
+                      offsetof(gen::Params, act_tmax) == offsetof(gen::Params, act_pre) + 8,
+                  "pre, tmin, tmax read in turn (ld X+)");
+    static_assert(kActLifted == 1 && kActTensionMax == 2 && sizeof(Force) == 4, "the flags' bits, the offsets below");
+    int32_t a = mulf_raw<16 + 24 - 24>(u0.raw, p.act_half_cos.raw);
+    int32_t b = u1.raw == 0 ? 0 : mulf_raw<16 + 24 - 24>(u1.raw, p.act_half_cos.raw);
+    int32_t u, t;
+    uint8_t f;
+    const Fx<24>* x = &p.act_pre;
+    __asm__ volatile(
+        WRIST_ACT_LD4("t")  // a = pre - a0 (radial), u = pre + a0 (ulnar)
+        WRIST_ACT_MOV4("u", "t")
+        WRIST_ACT_OP4("add", "adc", "u", "a")
+        WRIST_ACT_OP4("sub", "sbc", "t", "a")
+        WRIST_ACT_MOV4("a", "t")
+        "clr  %[f]\n\t"
+        "cp   %A[b], __zero_reg__\n\t"
+        "cpc  %B[b], __zero_reg__\n\t"
+        "cpc  %C[b], __zero_reg__\n\t"
+        "cpc  %D[b], __zero_reg__\n\t"
+        "brne 20f\n\t"
+        WRIST_ACT_STD4("0", "a")  // a1 = 0: tendons 1, 2 radial, 4, 5 ulnar; lowest, highest
+        WRIST_ACT_STD4("4", "a")
+        WRIST_ACT_STD4("8", "u")
+        WRIST_ACT_STD4("12", "u")
+        WRIST_ACT_SORT
+        "rjmp 24f\n"
+        "20:\n\t"
+        WRIST_ACT_TENSION("0", "a", "sub", "sbc")   // tendon 1: radial + extension
+        WRIST_ACT_TENSION("4", "a", "add", "adc")   // tendon 2: radial + flexion
+        WRIST_ACT_TENSION("8", "u", "sub", "sbc")   // tendon 4: ulnar + extension
+        WRIST_ACT_TENSION("12", "u", "add", "adc")  // tendon 5: ulnar + flexion
+        WRIST_ACT_SORT  // the lowest: the lower base -| a1|, the highest: the higher base +| a1|
+        "sbrc %D[b], 7\n\t"
+        "rjmp 23f\n\t"
+        WRIST_ACT_OP4("sub", "sbc", "a", "b") WRIST_ACT_SAT("a")
+        WRIST_ACT_OP4("add", "adc", "u", "b") WRIST_ACT_SAT("u")
+        "rjmp 24f\n"
+        "23:\n\t"
+        WRIST_ACT_OP4("add", "adc", "a", "b") WRIST_ACT_SAT("a")
+        WRIST_ACT_OP4("sub", "sbc", "u", "b") WRIST_ACT_SAT("u")
+        "24:\n\t"  // below tmin: every tension (and the highest) up by tmin - lowest (wrapping as the C's)
+        WRIST_ACT_LD4("b")
+        WRIST_ACT_OP4("cp ", "cpc", "a", "b")
+        "brlt 26f\n\t"
+        "rjmp 25f\n"
+        "26:\n\t"
+        WRIST_ACT_OP4("sub", "sbc", "b", "a")
+        WRIST_ACT_LDD4("t", "0") WRIST_ACT_OP4("add", "adc", "t", "b") WRIST_ACT_SAT("t") WRIST_ACT_STD4("0", "t")
+        WRIST_ACT_LDD4("t", "4") WRIST_ACT_OP4("add", "adc", "t", "b") WRIST_ACT_SAT("t") WRIST_ACT_STD4("4", "t")
+        WRIST_ACT_LDD4("t", "8") WRIST_ACT_OP4("add", "adc", "t", "b") WRIST_ACT_SAT("t") WRIST_ACT_STD4("8", "t")
+        WRIST_ACT_LDD4("t", "12") WRIST_ACT_OP4("add", "adc", "t", "b") WRIST_ACT_SAT("t") WRIST_ACT_STD4("12", "t")
+        WRIST_ACT_OP4("add", "adc", "u", "b") WRIST_ACT_SAT("u")
+        "inc  %[f]\n"
+        "25:\n\t"  // above tmax: clipped
+        WRIST_ACT_LD4("b")
+        WRIST_ACT_OP4("cp ", "cpc", "b", "u")
+        "brlt 27f\n\t"
+        "rjmp 28f\n"
+        "27:\n\t"
+        WRIST_ACT_LDD4("t", "0") WRIST_ACT_OP4("cp ", "cpc", "b", "t") "brge 3f\n\t" WRIST_ACT_STD4("0", "b") "3:\n\t"
+        WRIST_ACT_LDD4("t", "4") WRIST_ACT_OP4("cp ", "cpc", "b", "t") "brge 3f\n\t" WRIST_ACT_STD4("4", "b") "3:\n\t"
+        WRIST_ACT_LDD4("t", "8") WRIST_ACT_OP4("cp ", "cpc", "b", "t") "brge 3f\n\t" WRIST_ACT_STD4("8", "b") "3:\n\t"
+        WRIST_ACT_LDD4("t", "12") WRIST_ACT_OP4("cp ", "cpc", "b", "t") "brge 3f\n\t" WRIST_ACT_STD4("12", "b") "3:\n\t"
+        "set\n\t"
+        "bld  %[f], 1\n"
+        "28:"
+        : [a] "+r"(a), [b] "+r"(b), [u] "=&r"(u), [t] "=&r"(t), [f] "=&r"(f), "+x"(x)
+        : "z"(tension)
+        : "memory");
+    return f;
+}
+#undef WRIST_ACT_SAT
+#undef WRIST_ACT_OP4
+#undef WRIST_ACT_MOV4
+#undef WRIST_ACT_LD4
+#undef WRIST_ACT_LDD4
+#undef WRIST_ACT_STD4
+#undef WRIST_ACT_TENSION
+#undef WRIST_ACT_SORT
+#else
+__attribute__((always_inline)) inline uint8_t act_tensions(const gen::Params& p, Force u0, Force u1, Force tension[kMotors]) {
+    return act_tensions_c(p, u0, u1, tension);
+}
+#endif
 
 
 namespace detail {

@@ -12,9 +12,14 @@
 // (est_predict's own assembly, tests/test_avr_estimator.py) from states in range.
 // ForceHistory::push: raw forces (INT32_MIN's half included) into every slot, a half that is
 // another force's (|half| <= 2^30: the sum is in range).
+// act_tensions: forces in range, beyond it and raw extremes (INT32_MIN, INT32_MAX, 0, +-1), the
+// flexion force 0 (one-axis runs) or not, the default parameters and random ones (any half_cos,
+// pretension and bounds: lifted, clipped and saturated tensions, tmin > tmax). A case whose C++
+// would overflow a plain (non-saturating) int32 operation is left out: its value is undefined.
 #include <stdint.h>
 #include <string.h>
 
+#include "actuation.h"
 #include "check_io.h"
 #include "controller.h"
 
@@ -120,6 +125,70 @@ void check_push() {
     if (!same) ++g_bad;
 }
 
+int32_t force(int kind) {
+    switch (kind & 7) {
+        case 0: return ext();
+        case 1: return static_cast<int32_t>(rnd());
+        case 2: return 0;
+        default: return sym(INT32_C(20) << 24);  // +-20 N
+    }
+}
+
+int64_t clamp64(int64_t v) { return v < kI32Min ? kI32Min : (v > kI32Max ? kI32Max : v); }
+
+// act_tensions_c's plain int32 operations stay defined: pre -+ a0 and tmin - lowest
+bool defined_tensions(const gen::Params& p, Force u0, Force u1) {
+    const int64_t a0 = mulf_raw<16>(u0.raw, p.act_half_cos.raw);
+    const int64_t a1 = u1.raw == 0 ? 0 : mulf_raw<16>(u1.raw, p.act_half_cos.raw);
+    const int64_t rad = p.act_pre.raw - a0, uln = p.act_pre.raw + a0;
+    if (rad != clamp64(rad) || uln != clamp64(uln)) return false;
+    int64_t lo = clamp64(rad - a1);
+    const int64_t t[3] = {clamp64(rad + a1), clamp64(uln - a1), clamp64(uln + a1)};
+    for (int64_t v : t) lo = v < lo ? v : lo;
+    const int64_t lift = p.act_tmin.raw - lo;
+    return lo >= p.act_tmin.raw || lift == clamp64(lift);
+}
+
+void check_tensions(const gen::Params& p, Force u0, Force u1) {
+    if (!defined_tensions(p, u0, u1)) return;
+    Force a[kMotors], c[kMotors];
+    const uint8_t fa = act_tensions(p, u0, u1, a);
+    const uint8_t fc = act_tensions_c(p, u0, u1, c);
+    bool same = fa == fc;
+    mix(g_acc, fa);
+    mix(g_acc_c, fc);
+    for (int i = 0; i < kMotors; ++i) {
+        mix(g_acc, a[i].raw);
+        mix(g_acc_c, c[i].raw);
+        same = same && a[i].raw == c[i].raw;
+    }
+    if (!same) ++g_bad;
+}
+
+gen::Params tension_params(int set) {
+    gen::Params p = gen::kDefaultParams;
+    switch (set) {
+        case 1:  // random coefficient and bounds around the defaults' scale
+            p.act_half_cos.raw = static_cast<int16_t>(rnd());
+            p.act_pre.raw = sym(INT32_C(40) << 24);
+            p.act_tmin.raw = sym(INT32_C(40) << 24);
+            p.act_tmax.raw = sym(INT32_C(80) << 24);
+            break;
+        case 2:  // raw bounds
+            p.act_half_cos.raw = static_cast<int16_t>(rnd());
+            p.act_pre.raw = static_cast<int32_t>(rnd()) >> (rnd() & 3u);
+            p.act_tmin.raw = static_cast<int32_t>(rnd());
+            p.act_tmax.raw = (rnd() & 1u) ? ext() : static_cast<int32_t>(rnd());
+            break;
+        case 3:  // extreme coefficient
+            p.act_half_cos.raw = (rnd() & 1u) ? int16_t{-32768} : int16_t{32767};
+            break;
+        default:
+            break;
+    }
+    return p;
+}
+
 }  // namespace
 
 int main() {
@@ -127,6 +196,14 @@ int main() {
     for (int i = 0; i < 6000; ++i) check_outputs();
     for (int i = 0; i < 3000; ++i) check_predict_from();
     for (int i = 0; i < 3000; ++i) check_push();
+    for (int set = 0; set < 4; ++set) {
+        for (int i = 0; i < 1500; ++i) {
+            const gen::Params p = tension_params(set);
+            const Force u0{force(static_cast<int>(rnd() & 7u))};
+            const Force u1{(rnd() & 3u) == 0 ? 0 : force(static_cast<int>(rnd() & 7u))};
+            check_tensions(p, u0, u1);
+        }
+    }
     check_hex32_line(g_acc);
     check_hex32_line(g_acc_c);
     check_hex32_line(g_bad);
