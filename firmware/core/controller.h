@@ -285,12 +285,61 @@ public:
 #else
         void push(Force f) { push_c(f); }
 #endif
-        // the last force pushed was f instead (the same as if f had been pushed)
-        void amend(Force f) {
+        // the last force pushed was f instead (the same as if f had been pushed; amend_c: the
+        // portable C++, on the AVR the reference of its assembly)
+        void amend_c(Force f) {
             const int32_t h = sar32<1>(f.raw);
             mean[newest] = Force{mean[newest].raw - half + h};
             half = h;
         }
+#if defined(__AVR__)
+        __attribute__((always_inline)) void amend(Force f) {
+            ForceHistory* z = this;
+            int32_t h, t, m;
+            uint8_t n;
+            __asm__ volatile(
+                "movw %A[h], %A[f]\n\t"  // h = f >> 1
+                "movw %C[h], %C[f]\n\t"
+                "asr  %D[h]\n\t"
+                "ror  %C[h]\n\t"
+                "ror  %B[h]\n\t"
+                "ror  %A[h]\n\t"
+                "ldd  %A[t], Z+%[oh]\n\t"  // t = half; half = h
+                "ldd  %B[t], Z+%[oh]+1\n\t"
+                "ldd  %C[t], Z+%[oh]+2\n\t"
+                "ldd  %D[t], Z+%[oh]+3\n\t"
+                "std  Z+%[oh], %A[h]\n\t"
+                "std  Z+%[oh]+1, %B[h]\n\t"
+                "std  Z+%[oh]+2, %C[h]\n\t"
+                "std  Z+%[oh]+3, %D[h]\n\t"
+                "ldd  %[n], Z+%[on]\n\t"  // mean[newest] += h - t (wrapping as the C's)
+                "lsl  %[n]\n\t"
+                "lsl  %[n]\n\t"
+                "add  r30, %[n]\n\t"
+                "adc  r31, __zero_reg__\n\t"
+                "ld   %A[m], Z\n\t"
+                "ldd  %B[m], Z+1\n\t"
+                "ldd  %C[m], Z+2\n\t"
+                "ldd  %D[m], Z+3\n\t"
+                "sub  %A[m], %A[t]\n\t"
+                "sbc  %B[m], %B[t]\n\t"
+                "sbc  %C[m], %C[t]\n\t"
+                "sbc  %D[m], %D[t]\n\t"
+                "add  %A[m], %A[h]\n\t"
+                "adc  %B[m], %B[h]\n\t"
+                "adc  %C[m], %C[h]\n\t"
+                "adc  %D[m], %D[h]\n\t"
+                "st   Z, %A[m]\n\t"
+                "std  Z+1, %B[m]\n\t"
+                "std  Z+2, %C[m]\n\t"
+                "std  Z+3, %D[m]"
+                : "+z"(z), [h] "=&r"(h), [t] "=&r"(t), [m] "=&r"(m), [n] "=&r"(n)
+                : [f] "r"(f.raw), [on] "n"(offsetof(ForceHistory, newest)), [oh] "n"(offsetof(ForceHistory, half))
+                : "memory");
+        }
+#else
+        void amend(Force f) { amend_c(f); }
+#endif
     };
 
 private:

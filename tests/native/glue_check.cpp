@@ -10,8 +10,8 @@
 // saturating), any dt, every delay (0..2), both axes' slots.
 // est_predict_from: every slot of the force ring and delay, raw forces in it, the prediction
 // (est_predict's own assembly, tests/test_avr_estimator.py) from states in range.
-// ForceHistory::push: raw forces (INT32_MIN's half included) into every slot, a half that is
-// another force's (|half| <= 2^30: the sum is in range).
+// ForceHistory::push, amend: raw forces (INT32_MIN's half included) into every slot, a half that
+// is another force's (|half| <= 2^30), slots that are sums of two such (the sums are in range).
 // act_tensions: forces in range, beyond it and raw extremes (INT32_MIN, INT32_MAX, 0, +-1), the
 // flexion force 0 (one-axis runs) or not, the default parameters and random ones (any half_cos,
 // pretension and bounds: lifted, clipped and saturated tensions, tmin > tmax). A case whose C++
@@ -110,8 +110,15 @@ void check_push() {
     a.newest = static_cast<uint8_t>(rnd() & (Controller::ForceHistory::kSize - 1));
     Controller::ForceHistory c = a;
     const Force f{(rnd() & 3u) == 0 ? ext() : static_cast<int32_t>(rnd())};
-    a.push(f);
-    c.push_c(f);
+    if (rnd() & 1u) {
+        for (Force& m : a.mean) m = Force{(static_cast<int32_t>(rnd()) >> 1) + a.half};
+        c = a;
+        a.amend(f);
+        c.amend_c(f);
+    } else {
+        a.push(f);
+        c.push_c(f);
+    }
     bool same = a.half == c.half && a.newest == c.newest;
     mix(g_acc, a.half);
     mix(g_acc, a.newest);
