@@ -500,8 +500,8 @@ uint8_t act_steps(const gen::Params& p, const Tables& t, const Force tension[kMo
 #else
     Limits L;
 #endif
-    L = Limits{static_cast<int16_t>(clamp32(sar32<8>(p.act_amax.raw), 1, 32767)), p.act_amax.raw, p.act_vmax.raw,
-               p.act_pre.raw, p.act_steps_per_n.raw, p.act_steps_per_m.raw};
+    L = Limits{detail::accel_q88(p.act_amax.raw), p.act_amax.raw, p.act_vmax.raw, p.act_pre.raw, p.act_steps_per_n.raw,
+               p.act_steps_per_m.raw};
     // one axis: tendon_dl21 gives tendons 1, 2 (4, 5) the same path change when theta_f is 0
     const bool one = theta_f.raw == 0 && tension[1] == tension[0] && tension[3] == tension[2];
     const uint8_t flags = motor_pair(L, tension, dl, m, steps, target, one);

@@ -242,6 +242,45 @@ __attribute__((always_inline)) inline uint8_t act_tensions(const gen::Params& p,
 
 namespace detail {
 
+// The acceleration limit in Q8.8 for act_steps's braking test: amax >> 8 clamped to [1, 32767]
+// (accel_q88_c: the portable C++, on the AVR the reference of the assembly, tests/test_avr_glue.py).
+__attribute__((always_inline)) inline int16_t accel_q88_c(int32_t amax) {
+    return static_cast<int16_t>(clamp32(sar32<8>(amax), 1, 32767));
+}
+__attribute__((always_inline)) inline int16_t accel_q88(int32_t amax) {
+#if defined(__AVR__)
+    // from amax's bytes: negative or below 2^8 -> 1, from 2^23 -> 32767, else bytes 2:1
+    uint16_t a;
+    __asm__("mov  %A[a], %B[x]\n\t"
+            "mov  %B[a], %C[x]\n\t"
+            "sbrc %D[x], 7\n\t"
+            "rjmp 1f\n\t"
+            "tst  %D[x]\n\t"
+            "brne 2f\n\t"
+            "sbrc %B[a], 7\n\t"
+            "rjmp 2f\n\t"
+            "cp   %A[a], __zero_reg__\n\t"
+            "cpc  %B[a], __zero_reg__\n\t"
+            "brne 3f\n"
+            "1:\n\t"
+            "clr  %B[a]\n\t"
+            "clr  %A[a]\n\t"
+            "inc  %A[a]\n\t"
+            "rjmp 3f\n"
+            "2:\n\t"
+            "clr  %A[a]\n\t"
+            "dec  %A[a]\n\t"
+            "mov  %B[a], %A[a]\n\t"
+            "lsr  %B[a]\n"
+            "3:"
+            : [a] "=&r"(a)
+            : [x] "r"(amax));
+    return static_cast<int16_t>(a);
+#else
+    return accel_q88_c(amax);
+#endif
+}
+
 // A motor's shortfall in whole microsteps: the difference of the target's and the position's
 // high words (within a step of the exact one, no bias on average; a step is 0.008 N of force at
 // the default config), clipped to [-1024, 1023] (8.5 N of tension at the default config; the

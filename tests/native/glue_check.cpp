@@ -12,6 +12,7 @@
 // (est_predict's own assembly, tests/test_avr_estimator.py) from states in range.
 // ForceHistory::push, amend: raw forces (INT32_MIN's half included) into every slot, a half that
 // is another force's (|half| <= 2^30), slots that are sums of two such (the sums are in range).
+// detail::accel_q88: amax of every magnitude, both signs, the clamp's edges.
 // act_tensions: forces in range, beyond it and raw extremes (INT32_MIN, INT32_MAX, 0, +-1), the
 // flexion force 0 (one-axis runs) or not, the default parameters and random ones (any half_cos,
 // pretension and bounds: lifted, clipped and saturated tensions, tmin > tmax). A case whose C++
@@ -172,6 +173,22 @@ void check_tensions(const gen::Params& p, Force u0, Force u1) {
     if (!same) ++g_bad;
 }
 
+void check_accel() {
+    const int32_t edges[] = {0, 1, 255, 256, 257, 511, 0x7fff00, 0x7fffff, 0x800000, 0x800100, -1, -256, -257};
+    const uint32_t r = rnd();
+    int32_t x;
+    switch (r & 3u) {
+        case 0: x = edges[(r >> 2) % 13u]; break;
+        case 1: x = ext(); break;
+        case 2: x = static_cast<int32_t>(rnd() >> (rnd() % 32u)) * ((rnd() & 1u) ? 1 : -1); break;
+        default: x = static_cast<int32_t>(rnd()); break;
+    }
+    const int16_t a = detail::accel_q88(x), c = detail::accel_q88_c(x);
+    mix(g_acc, a);
+    mix(g_acc_c, c);
+    if (a != c) ++g_bad;
+}
+
 gen::Params tension_params(int set) {
     gen::Params p = gen::kDefaultParams;
     switch (set) {
@@ -203,6 +220,7 @@ int main() {
     for (int i = 0; i < 6000; ++i) check_outputs();
     for (int i = 0; i < 3000; ++i) check_predict_from();
     for (int i = 0; i < 3000; ++i) check_push();
+    for (int i = 0; i < 4000; ++i) check_accel();
     for (int set = 0; set < 4; ++set) {
         for (int i = 0; i < 1500; ++i) {
             const gen::Params p = tension_params(set);
