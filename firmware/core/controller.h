@@ -113,31 +113,23 @@ __attribute__((always_inline)) inline Angle est_outputs(const AxisEstimator& e, 
         "sec\n\t"
         "sbc  %C[w], __zero_reg__\n\t"
         "sbc  %D[w], __zero_reg__\n"
-        "1:\n\t"  // q = h dt (mul_ss16: unsigned byte products, then the signs)
+        "1:\n\t"  // q = h dt, signed 16 x 16 (the high x low products by mulsu, sign-extended by sbc)
         "clr  %[z]\n\t"
+        "muls %D[w], %B[k]\n\t"
+        "movw %C[q], r0\n\t"
         "mul  %C[w], %A[k]\n\t"
         "movw %A[q], r0\n\t"
-        "mul  %D[w], %B[k]\n\t"
-        "movw %C[q], r0\n\t"
-        "mul  %D[w], %A[k]\n\t"
+        "mulsu %D[w], %A[k]\n\t"
+        "sbc  %D[q], %[z]\n\t"
         "add  %B[q], r0\n\t"
         "adc  %C[q], r1\n\t"
         "adc  %D[q], %[z]\n\t"
-        "mul  %C[w], %B[k]\n\t"
+        "mulsu %B[k], %C[w]\n\t"
+        "sbc  %D[q], %[z]\n\t"
         "add  %B[q], r0\n\t"
         "adc  %C[q], r1\n\t"
         "adc  %D[q], %[z]\n\t"
-        "clr  r1\n\t"
-        "sbrs %D[w], 7\n\t"
-        "rjmp 2f\n\t"
-        "sub  %C[q], %A[k]\n\t"
-        "sbc  %D[q], %B[k]\n"
-        "2:\n\t"
-        "sbrs %B[k], 7\n\t"
-        "rjmp 3f\n\t"
-        "sub  %C[q], %C[w]\n\t"
-        "sbc  %D[q], %D[w]\n"
-        "3:\n\t"  // step = rshr32<4>(q): the last bit out rounds
+        "clr  r1\n\t"  // step = rshr32<4>(q): the last bit out rounds
         ".rept 4\n\t"
         "asr  %D[q]\n\t"
         "ror  %C[q]\n\t"
@@ -188,8 +180,8 @@ __attribute__((always_inline)) inline Angle est_outputs(const AxisEstimator& e, 
         "sec\n\t"
         "ror  %D[n]\n"
         "7:"
-        : [n] "=&r"(n), [w] "=&r"(w), [q] "=&r"(q), [z] "=&r"(z), [x] "+x"(x)
-        : "z"(&out.theta[a]), [k] "r"(dt.raw), [d] "r"(delay)
+        : [n] "=&r"(n), [w] "=&a"(w), [q] "=&r"(q), [z] "=&r"(z), [x] "+x"(x)
+        : "z"(&out.theta[a]), [k] "a"(dt.raw), [d] "r"(delay)
         : "r0", "memory");
     return Angle{n};
 }
