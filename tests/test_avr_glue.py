@@ -2,7 +2,8 @@
 C++ (tests/native/glue_check.cpp), built with the image's own flags and run in simavr: the program
 runs each case through the helper (on the AVR its assembly) and its _c reference from the same
 inputs and counts the cases whose outputs differ, over random and extreme inputs; the checksums of
-both must be the host's (where the helper is the C++)."""
+both must be the host's (where the helper is the C++). And act_steps's assembly gives the host's
+checksum with parameters beyond the defaults (tests/native/steps_params_check.cpp)."""
 from __future__ import annotations
 
 import re
@@ -22,3 +23,11 @@ def test_avr_tick_glue_matches_the_host_bit_for_bit(tmp_path):
     got = re.findall(r"[0-9a-f]{8}", out)
     # the assembly's checksum, the C++'s (both the host's) and no case that differs
     assert got[:3] == [host[0], host[0], "00000000"], out
+
+
+def test_avr_steps_match_the_host_with_any_parameters(tmp_path):
+    src = [ROOT / "tests" / "native" / "steps_params_check.cpp", CORE / "lookup.cpp", CORE / "actuation.cpp"]
+    host = re.findall(r"^[0-9a-f]{8}$", run_host(src, tmp_path / "host"), re.M)
+    assert len(host) == 1, host
+    got = re.findall(r"[0-9a-f]{8}", run_avr(src, tmp_path / "steps_params_check.elf", image_flags()))
+    assert got[:1] == host, (got, host)

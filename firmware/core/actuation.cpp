@@ -45,10 +45,10 @@ __attribute__((always_inline)) inline int32_t target_of(const Limits& L, Force t
     static_assert(10 + 7 - 16 == 1 && gen::kDlFracBits - 3 - 16 == 2, "the product shifts below");
 #if defined(__AVR__)
     // The C below: x = T - T_pre; t10 (x's bytes 2, 3 after two bits left, or the saturated end) times
-    // per_n into R, dl times per_m into x, R / 2 - x / 4 (signed products: unsigned byte products
-    // and the sign corrections of mul_ss16).
+    // per_n into R (the hardware's signed multiplies: their operands in r16..r23), dl times per_m
+    // into x (unsigned byte products and mul_ss16's sign corrections), R / 2 - x / 4.
     int32_t x = tension.raw, R;
-    int16_t k;
+    int16_t k, t;
     uint8_t z, w;
     (void)L;
     __asm__(
@@ -85,32 +85,29 @@ __attribute__((always_inline)) inline int32_t target_of(const Limits& L, Force t
         "lsl  %B[x]\n\t"
         "rol  %C[x]\n\t"
         "rol  %D[x]\n"
-        "3:\n\t"  // R = t10 per_n (signed 16 x 16), t10 = %D[x]:%C[x]
+        "3:\n\t"  // R = t10 per_n (t10 = %D[x]:%C[x], copied to t; signed 16 x 16: the high x low
+        // products by mulsu, sign-extended by sbc)
         "lds  %A[k], %[lim]+14\n\t"
         "lds  %B[k], %[lim]+15\n\t"
+        "mov  %A[t], %C[x]\n\t"
+        "mov  %B[t], %D[x]\n\t"
         "clr  %[z]\n\t"
-        "mul  %C[x], %A[k]\n\t"
-        "movw %A[R], r0\n\t"
-        "mul  %D[x], %B[k]\n\t"
+        "muls %B[t], %B[k]\n\t"
         "movw %C[R], r0\n\t"
-        "mul  %D[x], %A[k]\n\t"
+        "mul  %A[t], %A[k]\n\t"
+        "movw %A[R], r0\n\t"
+        "mulsu %B[t], %A[k]\n\t"
+        "sbc  %D[R], %[z]\n\t"
         "add  %B[R], r0\n\t"
         "adc  %C[R], r1\n\t"
         "adc  %D[R], %[z]\n\t"
-        "mul  %C[x], %B[k]\n\t"
+        "mulsu %B[k], %A[t]\n\t"
+        "sbc  %D[R], %[z]\n\t"
         "add  %B[R], r0\n\t"
         "adc  %C[R], r1\n\t"
         "adc  %D[R], %[z]\n\t"
-        "sbrs %D[x], 7\n\t"
-        "rjmp 4f\n\t"
-        "sub  %C[R], %A[k]\n\t"
-        "sbc  %D[R], %B[k]\n"
-        "4:\n\t"
-        "sbrs %B[k], 7\n\t"
-        "rjmp 5f\n\t"
-        "sub  %C[R], %C[x]\n\t"
-        "sbc  %D[R], %D[x]\n"
-        "5:\n\t"  // x = dl per_m
+        // x = dl per_m (unsigned byte products and the sign corrections of mul_ss16: dl's register
+        // is the compiler's)
         "lds  %A[k], %[lim]+16\n\t"
         "lds  %B[k], %[lim]+17\n\t"
         "mul  %A[d], %A[k]\n\t"
@@ -152,7 +149,7 @@ __attribute__((always_inline)) inline int32_t target_of(const Limits& L, Force t
         "sbc  %B[R], %B[x]\n\t"
         "sbc  %C[R], %C[x]\n\t"
         "sbc  %D[R], %D[x]"
-        : [x] "+r"(x), [R] "=&r"(R), [k] "=&r"(k), [z] "=&r"(z), [w] "=&d"(w)
+        : [x] "+r"(x), [R] "=&r"(R), [k] "=&a"(k), [t] "=&a"(t), [z] "=&r"(z), [w] "=&d"(w)
         : [d] "r"(dl21), [lim] "i"(&g_lim)
         : "r0");
     return R;
