@@ -86,7 +86,7 @@ __attribute__((always_inline)) inline Angle est_outputs(const AxisEstimator& e, 
     const AxisEstimator* x = &e;
     int32_t n, w, q;
     uint8_t z;
-    __asm__(
+    __asm__ volatile(  // (volatile: its stores into out are a side effect, not only the angle)
         "ld   %A[n], X+\n\t"  // n = theta, w = omega: into out
         "ld   %B[n], X+\n\t"
         "ld   %C[n], X+\n\t"
