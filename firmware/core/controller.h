@@ -11,6 +11,7 @@
 // are for the angle predicted at the end of the tick in which they are reached.
 // No heap, no floating point, no hardware: the command layer and the SIL call it alike.
 #pragma once
+#include <stddef.h>
 #include <stdint.h>
 #include "actuation.h"
 #include "control.h"
@@ -55,6 +56,144 @@ struct TickOutput {
     uint8_t flags;
 };
 
+namespace detail {
+
+// The estimate's outputs of axis a (out.theta[a], out.omega[a]) and its look-ahead: the angle at
+// the end of this tick, or `delay` (<= 2, Controller::kMaxDelay) ticks later (|omega dt| << 2^28:
+// times 3 cannot overflow). omega's rounded high word (Q7_8) is enough: the angle is off by
+// 2e-6 rad a tick ahead at most, a 5e-8 m change of the tendon path (0.004 microsteps).
+// (est_outputs_c: the portable C++, the host's est_outputs and on the AVR the reference of its
+// assembly, tests/test_avr_glue.py.)
+__attribute__((always_inline)) inline Angle est_outputs_c(const AxisEstimator& e, TickOutput& out, int a, K<24> dt,
+                                                          uint8_t delay) {
+    out.theta[a] = e.theta;
+    out.omega[a] = e.omega;
+    const int32_t step = rshr32<8 + 24 - 28>(mul_ss16(hi16_round(e.omega.raw), dt.raw));
+    int32_t ahead = step;  // (additions: avr-gcc calls a 32 x 16 multiply routine for step * (1 + delay))
+    if (delay >= 1) ahead += step;
+    if (delay >= 2) ahead += step;
+    return Angle{sat_add32(e.theta.raw, ahead)};
+}
+#if defined(__AVR__)
+// The same in one asm block: the estimate read once (X+), both outputs stored from those
+// registers, few registers held (avr-gcc's code reloads the estimate and its pointers).
+__attribute__((always_inline)) inline Angle est_outputs(const AxisEstimator& e, TickOutput& out, int a, K<24> dt,
+                                                        uint8_t delay) {
+    static_assert(offsetof(AxisEstimator, theta) == 0 && offsetof(AxisEstimator, omega) == 4,
+                  "the estimate's words in order (ld X+)");
+    static_assert(offsetof(TickOutput, omega) == offsetof(TickOutput, theta) + 4 * kAxes && kAxes == 2,
+                  "out.omega[a] at out.theta[a] + 8");
+    const AxisEstimator* x = &e;
+    int32_t n, w, q;
+    uint8_t z;
+    __asm__ volatile(  // (volatile: its stores into out are a side effect, not only the angle)
+        "ld   %A[n], X+\n\t"  // n = theta, w = omega: into out
+        "ld   %B[n], X+\n\t"
+        "ld   %C[n], X+\n\t"
+        "ld   %D[n], X+\n\t"
+        "ld   %A[w], X+\n\t"
+        "ld   %B[w], X+\n\t"
+        "ld   %C[w], X+\n\t"
+        "ld   %D[w], X+\n\t"
+        "st   Z, %A[n]\n\t"
+        "std  Z+1, %B[n]\n\t"
+        "std  Z+2, %C[n]\n\t"
+        "std  Z+3, %D[n]\n\t"
+        "std  Z+8, %A[w]\n\t"
+        "std  Z+9, %B[w]\n\t"
+        "std  Z+10, %C[w]\n\t"
+        "std  Z+11, %D[w]\n\t"
+        // h = hi16_round(omega) in %D[w]:%C[w]: up by bit 15 unless 32767 (the overflow undone)
+        "sbrs %B[w], 7\n\t"
+        "rjmp 1f\n\t"
+        "sec\n\t"
+        "adc  %C[w], __zero_reg__\n\t"
+        "adc  %D[w], __zero_reg__\n\t"
+        "brvc 1f\n\t"
+        "sec\n\t"
+        "sbc  %C[w], __zero_reg__\n\t"
+        "sbc  %D[w], __zero_reg__\n"
+        "1:\n\t"  // q = h dt, signed 16 x 16 (the high x low products by mulsu, sign-extended by sbc)
+        "clr  %[z]\n\t"
+        "muls %D[w], %B[k]\n\t"
+        "movw %C[q], r0\n\t"
+        "mul  %C[w], %A[k]\n\t"
+        "movw %A[q], r0\n\t"
+        "mulsu %D[w], %A[k]\n\t"
+        "sbc  %D[q], %[z]\n\t"
+        "add  %B[q], r0\n\t"
+        "adc  %C[q], r1\n\t"
+        "adc  %D[q], %[z]\n\t"
+        "mulsu %B[k], %C[w]\n\t"
+        "sbc  %D[q], %[z]\n\t"
+        "add  %B[q], r0\n\t"
+        "adc  %C[q], r1\n\t"
+        "adc  %D[q], %[z]\n\t"
+        "clr  r1\n\t"  // step = rshr32<4>(q): the last bit out rounds
+        ".rept 4\n\t"
+        "asr  %D[q]\n\t"
+        "ror  %C[q]\n\t"
+        "ror  %B[q]\n\t"
+        "ror  %A[q]\n\t"
+        ".endr\n\t"
+        "adc  %A[q], __zero_reg__\n\t"
+        "adc  %B[q], __zero_reg__\n\t"
+        "adc  %C[q], __zero_reg__\n\t"
+        "adc  %D[q], __zero_reg__\n\t"
+        // ahead = (1 + delay) step: 2 step, then 3 step for delay 2 (delay <= 2: bit 1 is delay 2)
+        "tst  %[d]\n\t"
+        "breq 5f\n\t"
+        "movw %A[w], %A[q]\n\t"
+        "movw %C[w], %C[q]\n\t"
+        "lsl  %A[w]\n\t"
+        "rol  %B[w]\n\t"
+        "rol  %C[w]\n\t"
+        "rol  %D[w]\n\t"
+        "sbrs %[d], 1\n\t"
+        "rjmp 4f\n\t"
+        "add  %A[w], %A[q]\n\t"
+        "adc  %B[w], %B[q]\n\t"
+        "adc  %C[w], %C[q]\n\t"
+        "adc  %D[w], %D[q]\n"
+        "4:\n\t"
+        "movw %A[q], %A[w]\n\t"
+        "movw %C[q], %C[w]\n"
+        "5:\n\t"  // next = sat_add32(theta, ahead)
+        "add  %A[n], %A[q]\n\t"
+        "adc  %B[n], %B[q]\n\t"
+        "adc  %C[n], %C[q]\n\t"
+        "adc  %D[n], %D[q]\n\t"
+        "brvc 7f\n\t"
+        "bst  %D[n], 7\n\t"
+        "clr  %A[n]\n\t"
+        "clr  %B[n]\n\t"
+        "clr  %C[n]\n\t"
+        "clr  %D[n]\n\t"
+        "brtc 6f\n\t"
+        "com  %A[n]\n\t"
+        "com  %B[n]\n\t"
+        "com  %C[n]\n\t"
+        "com  %D[n]\n\t"
+        "lsr  %D[n]\n\t"
+        "rjmp 7f\n"
+        "6:\n\t"
+        "sec\n\t"
+        "ror  %D[n]\n"
+        "7:"
+        : [n] "=&r"(n), [w] "=&a"(w), [q] "=&r"(q), [z] "=&r"(z), [x] "+x"(x)
+        : "z"(&out.theta[a]), [k] "a"(dt.raw), [d] "r"(delay)
+        : "r0", "memory");
+    return Angle{n};
+}
+#else
+__attribute__((always_inline)) inline Angle est_outputs(const AxisEstimator& e, TickOutput& out, int a, K<24> dt,
+                                                        uint8_t delay) {
+    return est_outputs_c(e, out, a, dt, delay);
+}
+#endif
+
+}  // namespace detail
+
 class Controller {
 public:
     // p and t must outlive the controller (they are not copied: flash/static on the AVR).
@@ -72,15 +211,6 @@ public:
 
     const AxisEstimator& estimator(int axis) const { return est_[axis]; }
 
-private:
-    const gen::Params* p_;
-    const Tables* t_;
-    ControllerKind kind_;
-    uint8_t started_;
-    uint8_t axes_;
-    // (delay_ and the force rings ahead of the estimators: within reach of the AVR's 6-bit
-    // load/store displacements)
-    uint8_t delay_ = 0;
     // Per axis, a ring of the mean force the motors deliver during a tick: the motors move to a
     // tick's targets during the tick after it, plus delay_ ticks, so the force delivered during the
     // last tick is the mean of the forces of delay_ + 1 and delay_ + 2 ticks ago. Each push stores
@@ -93,24 +223,168 @@ private:
         uint8_t newest;  // slot of at(0), the mean of the last force pushed and the one before
         // (byte-wide index arithmetic: avr-gcc otherwise widens it to 16 bits)
         Force at(uint8_t k) const { return mean[static_cast<uint8_t>(static_cast<uint8_t>(newest + k) & (kSize - 1))]; }
-        void push(Force f) {
+        // (push_c: the portable C++, the host's push and on the AVR the reference of its assembly)
+        void push_c(Force f) {
             const int32_t h = sar32<1>(f.raw);
             const uint8_t n = static_cast<uint8_t>(static_cast<uint8_t>(newest - 1) & (kSize - 1));
             newest = n;
             mean[n] = Force{h + half};
             half = h;
         }
-        // the last force pushed was f instead (the same as if f had been pushed)
-        void amend(Force f) {
+#if defined(__AVR__)
+        // The same by hand: this ring by Z with displacements, f left in its registers (avr-gcc's
+        // code reloads the ring's pointer for each field and multiplies the index).
+        __attribute__((always_inline)) void push(Force f) {
+            static_assert(kSize == 4 && sizeof(Force) == 4, "the slot's offset: 4 (index & 3)");
+            ForceHistory* z = this;
+            int32_t h, m;
+            uint8_t n;
+            __asm__ volatile(
+                "movw %A[h], %A[f]\n\t"  // h = f >> 1
+                "movw %C[h], %C[f]\n\t"
+                "asr  %D[h]\n\t"
+                "ror  %C[h]\n\t"
+                "ror  %B[h]\n\t"
+                "ror  %A[h]\n\t"
+                "ldd  %[n], Z+%[on]\n\t"  // newest = n = (newest - 1) & 3
+                "subi %[n], 1\n\t"
+                "andi %[n], 3\n\t"
+                "std  Z+%[on], %[n]\n\t"
+                "ldd  %A[m], Z+%[oh]\n\t"  // m = h + half; half = h
+                "ldd  %B[m], Z+%[oh]+1\n\t"
+                "ldd  %C[m], Z+%[oh]+2\n\t"
+                "ldd  %D[m], Z+%[oh]+3\n\t"
+                "add  %A[m], %A[h]\n\t"
+                "adc  %B[m], %B[h]\n\t"
+                "adc  %C[m], %C[h]\n\t"
+                "adc  %D[m], %D[h]\n\t"
+                "std  Z+%[oh], %A[h]\n\t"
+                "std  Z+%[oh]+1, %B[h]\n\t"
+                "std  Z+%[oh]+2, %C[h]\n\t"
+                "std  Z+%[oh]+3, %D[h]\n\t"
+                "lsl  %[n]\n\t"  // mean[n] = m
+                "lsl  %[n]\n\t"
+                "add  r30, %[n]\n\t"
+                "adc  r31, __zero_reg__\n\t"
+                "st   Z, %A[m]\n\t"
+                "std  Z+1, %B[m]\n\t"
+                "std  Z+2, %C[m]\n\t"
+                "std  Z+3, %D[m]"
+                : "+z"(z), [h] "=&r"(h), [m] "=&r"(m), [n] "=&d"(n)
+                : [f] "r"(f.raw), [on] "n"(offsetof(ForceHistory, newest)), [oh] "n"(offsetof(ForceHistory, half))
+                : "memory");
+        }
+#else
+        void push(Force f) { push_c(f); }
+#endif
+        // the last force pushed was f instead (the same as if f had been pushed; amend_c: the
+        // portable C++, on the AVR the reference of its assembly)
+        void amend_c(Force f) {
             const int32_t h = sar32<1>(f.raw);
             mean[newest] = Force{mean[newest].raw - half + h};
             half = h;
         }
+#if defined(__AVR__)
+        __attribute__((always_inline)) void amend(Force f) {
+            ForceHistory* z = this;
+            int32_t h, t, m;
+            uint8_t n;
+            __asm__ volatile(
+                "movw %A[h], %A[f]\n\t"  // h = f >> 1
+                "movw %C[h], %C[f]\n\t"
+                "asr  %D[h]\n\t"
+                "ror  %C[h]\n\t"
+                "ror  %B[h]\n\t"
+                "ror  %A[h]\n\t"
+                "ldd  %A[t], Z+%[oh]\n\t"  // t = half; half = h
+                "ldd  %B[t], Z+%[oh]+1\n\t"
+                "ldd  %C[t], Z+%[oh]+2\n\t"
+                "ldd  %D[t], Z+%[oh]+3\n\t"
+                "std  Z+%[oh], %A[h]\n\t"
+                "std  Z+%[oh]+1, %B[h]\n\t"
+                "std  Z+%[oh]+2, %C[h]\n\t"
+                "std  Z+%[oh]+3, %D[h]\n\t"
+                "ldd  %[n], Z+%[on]\n\t"  // mean[newest] += h - t (wrapping as the C's)
+                "lsl  %[n]\n\t"
+                "lsl  %[n]\n\t"
+                "add  r30, %[n]\n\t"
+                "adc  r31, __zero_reg__\n\t"
+                "ld   %A[m], Z\n\t"
+                "ldd  %B[m], Z+1\n\t"
+                "ldd  %C[m], Z+2\n\t"
+                "ldd  %D[m], Z+3\n\t"
+                "sub  %A[m], %A[t]\n\t"
+                "sbc  %B[m], %B[t]\n\t"
+                "sbc  %C[m], %C[t]\n\t"
+                "sbc  %D[m], %D[t]\n\t"
+                "add  %A[m], %A[h]\n\t"
+                "adc  %B[m], %B[h]\n\t"
+                "adc  %C[m], %C[h]\n\t"
+                "adc  %D[m], %D[h]\n\t"
+                "st   Z, %A[m]\n\t"
+                "std  Z+1, %B[m]\n\t"
+                "std  Z+2, %C[m]\n\t"
+                "std  Z+3, %D[m]"
+                : "+z"(z), [h] "=&r"(h), [t] "=&r"(t), [m] "=&r"(m), [n] "=&r"(n)
+                : [f] "r"(f.raw), [on] "n"(offsetof(ForceHistory, newest)), [oh] "n"(offsetof(ForceHistory, half))
+                : "memory");
+        }
+#else
+        void amend(Force f) { amend_c(f); }
+#endif
     };
+
+private:
+    const gen::Params* p_;
+    const Tables* t_;
+    ControllerKind kind_;
+    uint8_t started_;
+    uint8_t axes_;
+    // (delay_ and the force rings ahead of the estimators: within reach of the AVR's 6-bit
+    // load/store displacements)
+    uint8_t delay_ = 0;
     ForceHistory u_[kAxes];
     AxisEstimator est_[kAxes];
     AxisControl ctl_[kAxes];
     MotorState motors_[kMotors];
 };
+
+namespace detail {
+
+// est_predict with the force delivered during the last tick, h.at(d) (d <= Controller::kMaxDelay).
+// On the AVR the history's slot is read in the call's assembly, into the registers est_predict
+// takes it in (avr-gcc's code for at() reloads the ring's pointer and multiplies its index).
+__attribute__((always_inline)) inline void est_predict_from(AxisEstimator& e, const gen::Params& p,
+                                                            const Controller::ForceHistory& h, uint8_t d) {
+#if defined(__AVR__)
+    static_assert(offsetof(Controller::ForceHistory, mean) == 0 && offsetof(Controller::ForceHistory, newest) == 20 &&
+                      Controller::ForceHistory::kSize == 4 && sizeof(Force) == 4,
+                  "the ring's offsets below");
+    const Controller::ForceHistory* z = &h;
+    const gen::Params* x = &p;
+    __asm__ volatile(
+        "ldd  r24, Z+20\n\t"  // Z += 4 ((newest + d) & 3): the slot's mean into r21..r18
+        "add  r24, %[d]\n\t"
+        "andi r24, 3\n\t"
+        "lsl  r24\n\t"
+        "lsl  r24\n\t"
+        "add  r30, r24\n\t"
+        "adc  r31, __zero_reg__\n\t"
+        "ld   r18, Z\n\t"
+        "ldd  r19, Z+1\n\t"
+        "ldd  r20, Z+2\n\t"
+        "ldd  r21, Z+3\n\t"
+        "movw r30, %[e]\n\t"
+        "call %x[f]"
+        : "+z"(z), "+x"(x)
+        : [e] "r"(&e), [d] "r"(d), [f] "i"(static_cast<void (*)(EstAsm*)>(&est_predict))
+        : "r0", "r12", "r13", "r14", "r15", "r16", "r17", "r18", "r19", "r20", "r21", "r22", "r23", "r24", "r25",
+          "memory");
+#else
+    est_predict(e, p, h.at(d));
+#endif
+}
+
+}  // namespace detail
 
 }  // namespace wrist
