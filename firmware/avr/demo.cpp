@@ -52,17 +52,32 @@ int16_t sine(uint16_t phase_q8) {  // phase in 1/256 turn, Q8 fraction: linear i
 
 }  // namespace
 
-void targets(uint8_t pattern, uint8_t level, uint32_t t, int32_t* out) {
+// floor(t / kPingPongHalfPeriodMs) for t < kRepeatMs as (t * kHalfRecip) >> 21 (a 16 x 16 product,
+// not a division: the bench's pattern should cost the loop little beside the device): exact,
+// since the product's error t (kHalfRecip / 2^21 - 1 / 400) stays below 1 / 400 (checked below
+// over every t).
+constexpr uint32_t kHalfRecip = (1UL << 21) / kPingPongHalfPeriodMs + 1u;
+constexpr uint16_t half_index(uint16_t t) {
+  return static_cast<uint16_t>(static_cast<uint16_t>((static_cast<uint32_t>(t) * kHalfRecip) >> 16) >> 5);
+}
+constexpr bool half_index_exact() {
+  for (uint16_t t = 0; t < kRepeatMs; ++t)
+    if (half_index(t) != t / kPingPongHalfPeriodMs) return false;
+  return true;
+}
+static_assert(half_index_exact(), "the ping-pong's half period by a product");
+
+void targets(uint8_t pattern, uint8_t level, uint16_t t, int32_t* out) {
   (void)level;
   if (pattern == kPatternSweep) {
-    // 512 ms per turn: phase_q8 = t * 65536 / 512 = t * 128
+    // 512 ms per turn: phase_q8 = t * 65536 / 512 = t * 128 (modulo 2^16: t modulo 512)
     const uint16_t base = static_cast<uint16_t>(t * 128u);
     for (uint8_t m = 0; m < board::kMotors; ++m) {
       const int16_t s = sine(static_cast<uint16_t>(base + static_cast<uint16_t>(m) * 16384u));
       out[m] = (static_cast<int32_t>(s) * kSweepAmplitude) >> 15;
     }
   } else if (pattern == kPatternPingPong) {
-    const bool up = (t / kPingPongHalfPeriodMs) % 2u == 0;
+    const bool up = (half_index(t) & 1u) == 0;
     for (uint8_t m = 0; m < board::kMotors; ++m) out[m] = up ? kPingPongAmplitude : -kPingPongAmplitude;
   }
 }

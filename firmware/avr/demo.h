@@ -21,8 +21,13 @@ constexpr uint16_t kPingPongHalfPeriodMs = 400;
 constexpr uint8_t kLevels = 8;
 constexpr uint32_t level_speed(uint8_t level) { return 5000UL * (level + 1UL); }
 
-// Targets for tick t of the pattern (t counts from the pattern's start).
-void targets(uint8_t pattern, uint8_t level, uint32_t t, int32_t* out);
+// Both patterns repeat after kRepeatMs (the sweep's 512 ms and the ping-pong's 800 divide it):
+// the caller counts the pattern's ticks modulo kRepeatMs (16 bits, no 32-bit division a tick).
+constexpr uint16_t kRepeatMs = 12800;
+static_assert(kRepeatMs % 512u == 0 && kRepeatMs % (2u * kPingPongHalfPeriodMs) == 0, "a common period");
+// Targets for tick t (0 <= t < kRepeatMs) of the pattern (t counts from the pattern's start,
+// modulo kRepeatMs).
+void targets(uint8_t pattern, uint8_t level, uint16_t t, int32_t* out);
 // Limits of a pattern (from a flash table).
 wrist::StepperLimits limits(uint8_t pattern, uint8_t level);
 

@@ -41,7 +41,7 @@ wrist::StepPlanner g_planner[board::kMotors];
 
 uint8_t g_pattern;      // running step pattern (0: none, the device drives the motors)
 uint8_t g_level;
-uint32_t g_pattern_t;   // ticks since the pattern started
+uint16_t g_pattern_t;   // ticks since the pattern started, modulo demo::kRepeatMs
 int32_t g_target[board::kMotors];
 wrist::StepperLimits g_limits = kDeviceLimits;
 bool g_enabled;
@@ -89,7 +89,8 @@ bool control_tick(uint32_t tick, bool behind) {
     g_limits = pattern ? demo::limits(pattern, level) : kDeviceLimits;
   }
   if (g_pattern) {
-    demo::targets(g_pattern, g_level, g_pattern_t++, g_target);
+    demo::targets(g_pattern, g_level, g_pattern_t, g_target);
+    if (++g_pattern_t == demo::kRepeatMs) g_pattern_t = 0;
     set_drivers(true);
   } else {
     const int32_t* s = g_dev.steps();
