@@ -152,7 +152,11 @@ class StepPlanner {
     prev_target_ = static_cast<uint16_t>(target);
     disp_ = 0;
   }
+#if defined(__AVR__)
+  __attribute__((always_inline)) StepSegment plan_moving(int32_t target) { return plan_moving(this, target); }
+#else
   StepSegment plan_moving(int32_t target);
+#endif
 
   int32_t position() const { return pos_; }  // whole steps at the end of the planned window
   uint16_t frac() const { return frac_; }    // sub-step part, Q16
@@ -165,6 +169,14 @@ class StepPlanner {
   static constexpr int16_t kNoEdge = -32768;
 
  private:
+  // plan_moving: on the AVR an assembly path for a moving planner (1 <= k <= 255, still moving
+  // after the window, its period cached or from the reciprocal table) and plan_moving_c (through
+  // plan_slow, plan_moving's own registers) for the rest; elsewhere plan_moving_c alone.
+  StepSegment plan_moving_c(int32_t target);
+  static StepSegment plan_slow(StepPlanner* p, int32_t target);
+#if defined(__AVR__)
+  __attribute__((naked, noinline)) static StepSegment plan_moving(StepPlanner* p, int32_t target);  // the assembly
+#endif
   uint32_t next_speed(int32_t along, int32_t ahead);
   void brake();
   uint16_t period_for(uint32_t disp);
