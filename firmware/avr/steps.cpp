@@ -142,60 +142,37 @@ static_assert(kQueue == 4 && sizeof(Seg) == 8, "the assembly indexes the queue b
         "push r25\n\t"                                                                                \
         "push r26\n\t"                                                                                \
         "push r27\n\t"                                                                                \
-        /* 1. falling edge */                                                                         \
+        /* 1. falling edge at max(rise + 56, now + 16): rise stays in r25:r24 */                      \
         "lds  r24, %[rise]\n\t"                                                                       \
         "lds  r25, %[rise]+1\n\t"                                                                     \
-        "adiw r24, 56\n\t"                                                                      \
         "lds  r26, %[tcntl]\n\t"                                                                      \
         "lds  r27, %[tcnth]\n\t"                                                                      \
-        "adiw r26, 16\n\t"                                                                      \
+        "sbiw r26, 40\n\t"                                                                            \
         "cp   r24, r26\n\t"                                                                           \
         "cpc  r25, r27\n\t"                                                                           \
-        "brpl 1f\n\t"                                                                                 \
-        "movw r24, r26\n\t"                                                                           \
+        "brmi 1f\n\t"                                                                                 \
+        "movw r26, r24\n\t"                                                                           \
         "1:\n\t"                                                                                      \
-        "sts  %[ocrh], r25\n\t"                                                                       \
-        "sts  %[ocrl], r24\n\t"                                                                       \
-        /* 2. next rising edge */                                                                     \
-        "lds  r24, %[left]\n\t"                                                                       \
-        "tst  r24\n\t"                                                                                \
-        "brne 11f\n\t"                                                                                \
+        "adiw r26, 56\n\t"                                                                            \
+        "sts  %[ocrh], r27\n\t"                                                                       \
+        "sts  %[ocrl], r26\n\t"                                                                       \
+        /* 2. next rising edge: rise + period in the segment (falls through to 4.) */                 \
+        "lds  r26, %[left]\n\t"                                                                       \
+        "subi r26, 1\n\t"                                                                             \
+        "brcc 11f\n\t"                                                                                \
         "rjmp 2f\n\t"                                                                                 \
         "11:\n\t"                                                                                     \
-        "dec  r24\n\t"                                                                                \
-        "sts  %[left], r24\n\t"                                                                       \
-        "lds  r24, %[rise]\n\t"                                                                       \
-        "lds  r25, %[rise]+1\n\t"                                                                     \
+        "sts  %[left], r26\n\t"                                                                       \
         "lds  r26, %[period]\n\t"                                                                     \
         "lds  r27, %[period]+1\n\t"                                                                   \
         "add  r24, r26\n\t"                                                                           \
         "adc  r25, r27\n\t"                                                                           \
-        "clt\n\t"                                                                                     \
         /* 3. wait for the fall */                                                                    \
         "3:\n\t"                                                                                      \
         "sbis %[tifr], %[ocfbit]\n\t"                                                                 \
         "rjmp 3b\n\t"                                                                                 \
         "ldi  r26, %[ocfmask]\n\t"                                                                    \
         "out  %[tifr], r26\n\t"                                                                       \
-        "brtc 4f\n\t"                                                                                 \
-        "lds  r26, %[dir]\n\t"                                                                        \
-        "sbrc r26, 7\n\t"                                                                             \
-        "rjmp 5f\n\t"                                                                                 \
-        "sbi  %[dirport], %[dirbit]\n\t"                                                              \
-        "rjmp 6f\n\t"                                                                                 \
-        "5:\n\t"                                                                                      \
-        "cbi  %[dirport], %[dirbit]\n\t"                                                              \
-        "6:\n\t"                                                                                      \
-        "lds  r26, %[tcntl]\n\t"                                                                      \
-        "lds  r27, %[tcnth]\n\t"                                                                      \
-        "subi r26, lo8(-(96))\n\t"                                                                   \
-        "sbci r27, hi8(-(96))\n\t"                                                                   \
-        "sub  r26, r24\n\t"                                                                           \
-        "sbc  r27, r25\n\t"                                                                           \
-        "cpi  r27, 0x30\n\t"                                                                          \
-        "brsh 4f\n\t"                                                                                 \
-        "add  r24, r26\n\t"                                                                           \
-        "adc  r25, r27\n\t"                                                                           \
         "4:\n\t"                                                                                      \
         "tst  r25\n\t"                                                                                \
         "brne 12f\n\t"                                                                                \
@@ -275,7 +252,33 @@ static_assert(kQueue == 4 && sizeof(Seg) == 8, "the assembly indexes the queue b
         "sbiw r26, 5\n\t"                                                                             \
         "ld   r24, X+\n\t"                                                                            \
         "ld   r25, X\n\t"                                                                             \
-        "rjmp 3b\n\t"                                                                                 \
+        /* 3b. wait for the fall; DIR if it changes (then at least 96 ticks before the rise) */       \
+        "13:\n\t"                                                                                     \
+        "sbis %[tifr], %[ocfbit]\n\t"                                                                 \
+        "rjmp 13b\n\t"                                                                                \
+        "ldi  r26, %[ocfmask]\n\t"                                                                    \
+        "out  %[tifr], r26\n\t"                                                                       \
+        "brtc 15f\n\t"                                                                                \
+        "lds  r26, %[dir]\n\t"                                                                        \
+        "sbrc r26, 7\n\t"                                                                             \
+        "rjmp 5f\n\t"                                                                                 \
+        "sbi  %[dirport], %[dirbit]\n\t"                                                              \
+        "rjmp 6f\n\t"                                                                                 \
+        "5:\n\t"                                                                                      \
+        "cbi  %[dirport], %[dirbit]\n\t"                                                              \
+        "6:\n\t"                                                                                      \
+        "lds  r26, %[tcntl]\n\t"                                                                      \
+        "lds  r27, %[tcnth]\n\t"                                                                      \
+        "subi r26, lo8(-(96))\n\t"                                                                   \
+        "sbci r27, hi8(-(96))\n\t"                                                                   \
+        "sub  r26, r24\n\t"                                                                           \
+        "sbc  r27, r25\n\t"                                                                           \
+        "cpi  r27, 0x30\n\t"                                                                          \
+        "brsh 15f\n\t"                                                                                \
+        "add  r24, r26\n\t"                                                                           \
+        "adc  r25, r27\n\t"                                                                           \
+        "15:\n\t"                                                                                     \
+        "rjmp 4b\n\t"                                                                                 \
         /* 2c. queue empty: idle after the fall (the pin then reads PORT: low) */                     \
         "9:\n\t"                                                                                      \
         "sbis %[tifr], %[ocfbit]\n\t"                                                                 \
