@@ -44,6 +44,7 @@ uint8_t g_level;
 uint16_t g_pattern_t;   // ticks since the pattern started, modulo demo::kRepeatMs
 int32_t g_target[board::kMotors];
 wrist::StepperLimits g_limits = kDeviceLimits;
+bool g_limits_new = true;  // g_limits changed since the planners took them (they start with none)
 bool g_enabled;
 
 bool ee_read(void*, uint16_t addr, uint8_t* dst, uint16_t n) {
@@ -87,6 +88,7 @@ bool control_tick(uint32_t tick, bool behind) {
     g_level = level;
     g_pattern_t = 0;
     g_limits = pattern ? demo::limits(pattern, level) : kDeviceLimits;
+    g_limits_new = true;
   }
   if (g_pattern) {
     demo::targets(g_pattern, g_level, g_pattern_t, g_target);
@@ -100,7 +102,8 @@ bool control_tick(uint32_t tick, bool behind) {
 
   trace::mark(trace::kPlanBegin);
   // The planners take new limits once per change (all four share them), not once per call.
-  if (!g_planner[0].has_limits(g_limits, board::kStepTiming)) {
+  if (g_limits_new) {
+    g_limits_new = false;
     const uint32_t p1 = wrist::StepPlanner::period_at_k1(g_limits, board::kStepTiming);
     for (uint8_t m = 0; m < board::kMotors; ++m) g_planner[m].set_limits(g_limits, board::kStepTiming, p1);
   }
