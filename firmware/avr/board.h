@@ -87,11 +87,10 @@ struct StepQueue {
 extern StepQueue g_step_queue[kMotors];
 void steps_start(uint8_t m);  // arms an idle motor on its next queued segment
 
-// Queues one window's segment for motor m; `window_origin` is the window's start count.
-// Returns false if the motor's queue is full (the segment is dropped and counted).
-inline bool steps_push(uint8_t m, const wrist::StepSegment& s, uint16_t window_origin) {
-  if (s.count == 0) return true;  // nothing to queue
-  StepQueue& sq = g_step_queue[m];
+// Queues one window's segment for motor m (its queue sq = g_step_queue[m]), count > 0 edges from
+// the absolute count start. Returns false if the queue is full (the segment is dropped and counted).
+// The fields apart, not a StepSegment: the caller's segment then stays in registers.
+inline bool steps_push(StepQueue& sq, uint8_t m, uint16_t start, uint16_t period, uint8_t count, int8_t dir) {
   const uint8_t h = sq.head;
   const uint8_t next = static_cast<uint8_t>((h + 1u) & (kStepQueue - 1u));
   if (next == sq.tail) {
@@ -99,14 +98,19 @@ inline bool steps_push(uint8_t m, const wrist::StepSegment& s, uint16_t window_o
     return false;
   }
   StepSeg& q = sq.q[h];
-  q.start = static_cast<uint16_t>(window_origin + s.first);
-  q.period = s.period;
-  q.count = s.count;
-  q.dir = s.dir;
+  q.start = start;
+  q.period = period;
+  q.count = count;
+  q.dir = dir;
   __asm__ volatile("" ::: "memory");  // the segment is complete before the interrupt may take it
   sq.head = next;
   if (!sq.busy) steps_start(m);
   return true;
+}
+// Queues one window's segment for motor m; `window_origin` is the window's start count.
+inline bool steps_push(uint8_t m, const wrist::StepSegment& s, uint16_t window_origin) {
+  if (s.count == 0) return true;  // nothing to queue
+  return steps_push(g_step_queue[m], m, static_cast<uint16_t>(window_origin + s.first), s.period, s.count, s.dir);
 }
 bool steps_busy(uint8_t m);            // an edge is scheduled
 void steps_enable(uint8_t m, bool on); // DM542 ENABLE

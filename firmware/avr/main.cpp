@@ -108,15 +108,18 @@ bool control_tick(uint32_t tick, bool behind) {
     for (uint8_t m = 0; m < board::kMotors; ++m) g_planner[m].set_limits(g_limits, board::kStepTiming, p1);
   }
   const uint16_t origin = board::window_origin(static_cast<uint16_t>(tick));
-  for (uint8_t m = 0; m < board::kMotors; ++m) {
-    wrist::StepPlanner& p = g_planner[m];
-    const int32_t target = g_target[m];
-    if (p.at_rest_on(target)) {
-      p.rest(target);
+  // (pointers walking the arrays, the segment's fields to the queue: fewer registers and copies)
+  wrist::StepPlanner* p = g_planner;
+  board::StepQueue* sq = board::g_step_queue;
+  const int32_t* t = g_target;
+  for (uint8_t m = 0; m < board::kMotors; ++m, ++p, ++sq, ++t) {
+    const int32_t target = *t;
+    if (p->at_rest_on(target)) {
+      p->rest(target);
       continue;
     }
-    const wrist::StepSegment s = p.plan_moving(target);
-    board::steps_push(m, s, origin);
+    const wrist::StepSegment s = p->plan_moving(target);
+    if (s.count != 0) board::steps_push(*sq, m, static_cast<uint16_t>(origin + s.first), s.period, s.count, s.dir);
   }
   trace::mark(trace::kPlanEnd);
   return skipped;
