@@ -298,15 +298,13 @@ inline uint16_t StepPlanner::period_for(uint32_t disp) {
   return p;
 }
 
-StepSegment StepPlanner::plan_slow(StepPlanner* p, int32_t target) { return p->plan_moving_c(target); }
-
 #if !defined(__AVR__)
 StepSegment StepPlanner::plan_moving(int32_t target) { return plan_moving_c(target); }
 #else
 // plan_moving_c's steps for a planner moving at 1 <= k_ <= 255 that still moves after the window
 // (accelerates, cruises or brakes to k >= 1), with disp > window_ and the new k's period cached or
 // p1_ < 2^16 (floor(p1_ / k) from the reciprocal table); anything else (checked before any state
-// changes) goes to plan_moving_c whole. About 230 cycles cruising (plan_moving_c: about 510). The
+// changes) goes to plan_moving_c whole (a jump: this, the target and the result in the same registers). About 230 cycles cruising (plan_moving_c: about 510). The
 // same values bit for bit: tests/native_stepper/stepper_check.cpp on the AVR against the host.
 // In: this r25:r24, target r23..r20; out: the StepSegment in r18..r23 (first, period, count, dir).
 // Z = this throughout; r14..r17 saved; the target stays in r20..r23 until the last fallback.
@@ -722,7 +720,7 @@ StepSegment StepPlanner::plan_moving(StepPlanner*, int32_t) {
       "pop  r14\n"
       "90:\n\t"
       "movw r24, r30\n\t"
-      "jmp  %x[slow]\n\t"
+      "jmp  _ZN5wrist11StepPlanner13plan_moving_cEl\n\t"  // plan_moving_c(int32_t): the same registers
       :
       : [pos] "n"(offsetof(StepPlanner, pos_)), [frac] "n"(offsetof(StepPlanner, frac_)),
         [k] "n"(offsetof(StepPlanner, k_)), [dir] "n"(offsetof(StepPlanner, dir_)),
@@ -733,7 +731,7 @@ StepSegment StepPlanner::plan_moving(StepPlanner*, int32_t) {
         [gsame] "n"(offsetof(StepPlanner, gap_same_)), [grev] "n"(offsetof(StepPlanner, gap_rev_)),
         [per] "n"(offsetof(StepPlanner, period_)), [pk] "n"(offsetof(StepPlanner, period_k_)),
         [le] "n"(offsetof(StepPlanner, last_edge_)), [prev] "n"(offsetof(StepPlanner, prev_target_)),
-        [slow] "i"(&StepPlanner::plan_slow), [divs] "i"(&div_small_call));
+        [divs] "i"(&div_small_call));
 }  // (no return statement: the assembly returns; not __builtin_unreachable, which makes the callers noreturn)
 #pragma GCC diagnostic pop
 #endif

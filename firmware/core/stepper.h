@@ -170,10 +170,9 @@ class StepPlanner {
 
  private:
   // plan_moving: on the AVR an assembly path for a moving planner (1 <= k <= 255, still moving
-  // after the window, its period cached or from the reciprocal table) and plan_moving_c (through
-  // plan_slow, plan_moving's own registers) for the rest; elsewhere plan_moving_c alone.
+  // after the window, its period cached or from the reciprocal table) and plan_moving_c for the
+  // rest; elsewhere plan_moving_c alone.
   StepSegment plan_moving_c(int32_t target);
-  static StepSegment plan_slow(StepPlanner* p, int32_t target);
 #if defined(__AVR__)
   __attribute__((naked, noinline)) static StepSegment plan_moving(StepPlanner* p, int32_t target);  // the assembly
 #endif
