@@ -37,11 +37,11 @@ void wrist_wdt_off() {
 }
 }
 
-namespace {
+namespace board {
 volatile uint32_t g_ticks;
 }
 
-ISR(TIMER2_COMPA_vect) { g_ticks = g_ticks + 1u; }
+ISR(TIMER2_COMPA_vect) { board::g_ticks = board::g_ticks + 1u; }
 
 namespace board {
 
@@ -53,16 +53,7 @@ void tick_init() {
   static_assert(kCpuHz / 64 / kTickHz * 64 == kStepTiming.window, "tick == window");
 }
 
-uint32_t tick_count() {
-  const uint8_t s = SREG;
-  cli();
-  const uint32_t t = g_ticks;
-  SREG = s;
-  return t;
-}
-
 void watchdog_start() { wdt_enable(WDTO_120MS); }
-void watchdog_kick() { wdt_reset(); }
 uint8_t reset_cause() { return g_mcusr; }
 
 }  // namespace board

@@ -18,6 +18,10 @@
 
 #include <stdint.h>
 
+#include <avr/interrupt.h>
+#include <avr/io.h>
+#include <avr/wdt.h>
+
 #include "pins.h"
 #include "stepper.h"
 
@@ -62,7 +66,16 @@ uint16_t uart_take_rx_lost();              // bytes lost (ring full, USART overr
 
 // ---- control tick ----
 void tick_init();                      // configures Timer2 (started by timers_start())
-uint32_t tick_count();                 // ticks since the timers started (MCU time = ticks x 1 ms)
+extern volatile uint32_t g_ticks;      // (board.cpp: the tick interrupt's count)
+// Ticks since the timers started (MCU time = ticks x 1 ms). Inline: the main loop reads it a few
+// times a pass.
+inline uint32_t tick_count() {
+  const uint8_t s = SREG;
+  cli();
+  const uint32_t t = g_ticks;
+  SREG = s;
+  return t;
+}
 
 // ---- steps ----
 void steps_init();                     // pins, timers 1/3/4/5 (started by timers_start())
@@ -127,7 +140,7 @@ constexpr uint16_t kEepromSize = 4096;
 
 // ---- watchdog ----
 void watchdog_start();  // 120 ms
-void watchdog_kick();
+inline void watchdog_kick() { wdt_reset(); }
 uint8_t reset_cause();  // MCUSR at boot (bit 3 WDRF: the watchdog fired)
 
 }  // namespace board
