@@ -190,6 +190,9 @@ int main() {
       const uint32_t missed = now - last - 1u;
       last = now;
       trace::mark(trace::kTickBegin, static_cast<uint16_t>(now));
+      // What the TX interrupt sent while the loop slept is free again before the tick queues
+      // its telemetry (the wakes for sent bytes no longer pass through service_tx).
+      g_dev.tx_sent_to(board::uart_tx_tail());
       const bool skipped = control_tick(now, behind);
       trace::mark(trace::kTickEnd);
       // Overrun: ticks were missed before this one (their windows have no plan), or this tick's
@@ -216,9 +219,12 @@ int main() {
     service_uart(last * 1000UL, kRxBudget);
     service_tx();
     if (board::tick_count() != last) continue;
-    // Nothing to do: idle until the next interrupt (tick, byte, step edge).
-    cli();
-    if (board::tick_count() == last && !board::uart_rx_pending()) {
+    // Nothing to do: idle until a tick is due or a byte arrives. The other interrupts (a step
+    // edge, a byte sent) leave the loop nothing to do: back to sleep at once, not a whole pass
+    // (with a camera frame each tick and telemetry streaming, some twenty such wakes a ms).
+    for (;;) {
+      cli();
+      if (board::tick_count() != last || board::uart_rx_pending()) break;
       sleep_enable();
       sei();
       sleep_cpu();
