@@ -67,9 +67,9 @@ uint16_t uart_take_rx_lost();              // bytes lost (ring full, USART overr
 // ---- control tick ----
 void tick_init();                      // configures Timer2 (started by timers_start())
 extern volatile uint32_t g_ticks;      // (board.cpp: the tick interrupt's count)
-// Ticks since the timers started (MCU time = ticks x 1 ms). Inline: the main loop reads it a few
-// times a pass.
-inline uint32_t tick_count() {
+// Ticks since the timers started (MCU time = ticks x 1 ms). Inline (always: -Os would call it):
+// the main loop reads it a few times a pass.
+__attribute__((always_inline)) inline uint32_t tick_count() {
   const uint8_t s = SREG;
   cli();
   const uint32_t t = g_ticks;
