@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import functools
 import json
+import re
 import shutil
 import subprocess
 from pathlib import Path
@@ -118,3 +119,15 @@ def test_avr_asm_paths_match_the_host(tmp_path):
                   ("-std=gnu++14", "-Os", "-Wall", "-Wextra", "-Werror", "-DNSEQ=40"), timeout=120)
     assert "helpers differ" not in out
     assert DIGEST_40 in out, out[-500:]
+
+
+@needs_avr
+def test_avr_plan_moving_matches_plan_moving_c_call_by_call(tmp_path):
+    """plan_moving's assembly (the AVR's) against plan_moving_c on a copy of the planner, every call of
+    stepper_check's split sequences: the same segment and the same planner state, byte for byte."""
+    out = run_avr([CHECK], tmp_path / "stepper_check_c.elf",
+                  ("-std=gnu++14", "-Os", "-Wall", "-Wextra", "-Werror", "-DNSEQ=60", "-DCHECK_C"), timeout=300)
+    m = re.search(r"([0-9a-f]{8}) ([0-9a-f]{8})", out)
+    assert m, out[-500:]
+    calls, differ = int(m.group(1), 16), int(m.group(2), 16)
+    assert calls > 5000 and differ == 0, (calls, differ)

@@ -157,6 +157,10 @@ class StepPlanner {
 #else
   StepSegment plan_moving(int32_t target);
 #endif
+  // plan_moving in portable C++: on the AVR plan_moving is an assembly path for a moving planner
+  // (1 <= k <= 255, still moving after the window, its period cached or from the reciprocal
+  // table) and this for the rest; elsewhere this alone. (Public for tests/native_stepper.)
+  StepSegment plan_moving_c(int32_t target);
 
   int32_t position() const { return pos_; }  // whole steps at the end of the planned window
   uint16_t frac() const { return frac_; }    // sub-step part, Q16
@@ -169,10 +173,6 @@ class StepPlanner {
   static constexpr int16_t kNoEdge = -32768;
 
  private:
-  // plan_moving: on the AVR an assembly path for a moving planner (1 <= k <= 255, still moving
-  // after the window, its period cached or from the reciprocal table) and plan_moving_c for the
-  // rest; elsewhere plan_moving_c alone.
-  StepSegment plan_moving_c(int32_t target);
 #if defined(__AVR__)
   __attribute__((naked, noinline)) static StepSegment plan_moving(StepPlanner* p, int32_t target);  // the assembly
 #endif

@@ -4,7 +4,11 @@
 // digest must equal the one of the planner before its AVR speed-ups, bit for bit) and for the
 // ATmega2560, run in simavr (its asm paths must give the host's digest).
 // Usage (host): stepper_check NSEQ -> prints the digest in hex. AVR: NSEQ from -DNSEQ, on USART0.
+// -DCHECK_C: every plan_moving of the split API is also run by plan_moving_c on a copy of the
+// planner, and the calls whose segment or planner state differ are counted (a second line:
+// calls, differences): plan_moving's assembly on the AVR against the C++, call by call.
 #include <stdint.h>
+#include <string.h>
 
 // The planner's own translation unit, for its internal helpers (div_small, mulhi_16x32).
 #include "stepper.cpp"
@@ -20,6 +24,9 @@ CheckXorshift g_s{2463534242u};
 uint32_t rnd() { return g_s.next(); }
 uint32_t ru(uint32_t n) { return rnd() % n; }
 uint32_t g_acc = 0;
+#ifdef CHECK_C
+uint32_t g_calls = 0, g_differ = 0;
+#endif
 void mix(uint32_t v) { g_acc = ((g_acc << 5) | (g_acc >> 27)) ^ v ^ (g_acc >> 11); }
 
 // Limits and timing: the device's, make_limits() over wide ranges, or raw ones (small a: the
@@ -102,8 +109,19 @@ void one_sequence() {
       if (!p.has_limits(lim, tim)) p.set_limits(lim, tim, StepPlanner::period_at_k1(lim, tim));
       if (p.at_rest_on(tgt))
         p.rest(tgt);
-      else
+      else {
+#ifdef CHECK_C
+        StepPlanner q = p;
         s = p.plan_moving(tgt);
+        const StepSegment c = q.plan_moving_c(tgt);
+        ++g_calls;
+        if (memcmp(&p, &q, sizeof p) != 0 || s.first != c.first || s.period != c.period || s.count != c.count ||
+            s.dir != c.dir)
+          ++g_differ;
+#else
+        s = p.plan_moving(tgt);
+#endif
+      }
     } else {
       s = p.plan(tgt, lim, tim);
     }
@@ -210,6 +228,11 @@ int main(int argc, char** argv) {
   table_sweep(static_cast<uint8_t>(nseq < 16u ? nseq : 16u));
   for (uint32_t i = 0; i < nseq; ++i) one_sequence();
   check_hex32_line(g_acc);
+#ifdef CHECK_C
+  check_hex32(g_calls);
+  check_put(' ');
+  check_hex32_line(g_differ);
+#endif
   check_end();
   return 0;
 }
