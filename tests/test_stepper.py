@@ -124,10 +124,11 @@ def test_avr_asm_paths_match_the_host(tmp_path):
 @needs_avr
 def test_avr_plan_moving_matches_plan_moving_c_call_by_call(tmp_path):
     """plan_moving's assembly (the AVR's) against plan_moving_c on a copy of the planner, every call of
-    stepper_check's split sequences: the same segment and the same planner state, byte for byte."""
+    stepper_check's split sequences (300: about 51,000 calls; a wrong rounding of the target's lead
+    in the assembly changed one of them), the same segment and the same planner state, byte for byte."""
     out = run_avr([CHECK], tmp_path / "stepper_check_c.elf",
-                  ("-std=gnu++14", "-Os", "-Wall", "-Wextra", "-Werror", "-DNSEQ=60", "-DCHECK_C"), timeout=300)
+                  ("-std=gnu++14", "-Os", "-Wall", "-Wextra", "-Werror", "-DNSEQ=300", "-DCHECK_C"), timeout=600)
     m = re.search(r"([0-9a-f]{8}) ([0-9a-f]{8})", out)
     assert m, out[-500:]
     calls, differ = int(m.group(1), 16), int(m.group(2), 16)
-    assert calls > 5000 and differ == 0, (calls, differ)
+    assert calls > 40000 and differ == 0, (calls, differ)
