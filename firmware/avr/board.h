@@ -18,6 +18,10 @@
 
 #include <stdint.h>
 
+#include <avr/interrupt.h>
+#include <avr/io.h>
+#include <avr/wdt.h>
+
 #include "pins.h"
 #include "stepper.h"
 
@@ -62,7 +66,16 @@ uint16_t uart_take_rx_lost();              // bytes lost (ring full, USART overr
 
 // ---- control tick ----
 void tick_init();                      // configures Timer2 (started by timers_start())
-uint32_t tick_count();                 // ticks since the timers started (MCU time = ticks x 1 ms)
+extern volatile uint32_t g_ticks;      // (board.cpp: the tick interrupt's count)
+// Ticks since the timers started (MCU time = ticks x 1 ms). Inline (always: -Os would call it):
+// the main loop reads it a few times a pass.
+__attribute__((always_inline)) inline uint32_t tick_count() {
+  const uint8_t s = SREG;
+  cli();
+  const uint32_t t = g_ticks;
+  SREG = s;
+  return t;
+}
 
 // ---- steps ----
 void steps_init();                     // pins, timers 1/3/4/5 (started by timers_start())
@@ -87,11 +100,10 @@ struct StepQueue {
 extern StepQueue g_step_queue[kMotors];
 void steps_start(uint8_t m);  // arms an idle motor on its next queued segment
 
-// Queues one window's segment for motor m; `window_origin` is the window's start count.
-// Returns false if the motor's queue is full (the segment is dropped and counted).
-inline bool steps_push(uint8_t m, const wrist::StepSegment& s, uint16_t window_origin) {
-  if (s.count == 0) return true;  // nothing to queue
-  StepQueue& sq = g_step_queue[m];
+// Queues one window's segment for motor m (its queue sq = g_step_queue[m]), count > 0 edges from
+// the absolute count start. Returns false if the queue is full (the segment is dropped and counted).
+// The fields apart, not a StepSegment: the caller's segment then stays in registers.
+inline bool steps_push(StepQueue& sq, uint8_t m, uint16_t start, uint16_t period, uint8_t count, int8_t dir) {
   const uint8_t h = sq.head;
   const uint8_t next = static_cast<uint8_t>((h + 1u) & (kStepQueue - 1u));
   if (next == sq.tail) {
@@ -99,14 +111,19 @@ inline bool steps_push(uint8_t m, const wrist::StepSegment& s, uint16_t window_o
     return false;
   }
   StepSeg& q = sq.q[h];
-  q.start = static_cast<uint16_t>(window_origin + s.first);
-  q.period = s.period;
-  q.count = s.count;
-  q.dir = s.dir;
+  q.start = start;
+  q.period = period;
+  q.count = count;
+  q.dir = dir;
   __asm__ volatile("" ::: "memory");  // the segment is complete before the interrupt may take it
   sq.head = next;
   if (!sq.busy) steps_start(m);
   return true;
+}
+// Queues one window's segment for motor m; `window_origin` is the window's start count.
+inline bool steps_push(uint8_t m, const wrist::StepSegment& s, uint16_t window_origin) {
+  if (s.count == 0) return true;  // nothing to queue
+  return steps_push(g_step_queue[m], m, static_cast<uint16_t>(window_origin + s.first), s.period, s.count, s.dir);
 }
 bool steps_busy(uint8_t m);            // an edge is scheduled
 void steps_enable(uint8_t m, bool on); // DM542 ENABLE
@@ -123,7 +140,7 @@ constexpr uint16_t kEepromSize = 4096;
 
 // ---- watchdog ----
 void watchdog_start();  // 120 ms
-void watchdog_kick();
+inline void watchdog_kick() { wdt_reset(); }
 uint8_t reset_cause();  // MCUSR at boot (bit 3 WDRF: the watchdog fired)
 
 }  // namespace board

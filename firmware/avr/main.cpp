@@ -41,9 +41,10 @@ wrist::StepPlanner g_planner[board::kMotors];
 
 uint8_t g_pattern;      // running step pattern (0: none, the device drives the motors)
 uint8_t g_level;
-uint32_t g_pattern_t;   // ticks since the pattern started
+uint16_t g_pattern_t;   // ticks since the pattern started, modulo demo::kRepeatMs
 int32_t g_target[board::kMotors];
 wrist::StepperLimits g_limits = kDeviceLimits;
+bool g_limits_new = true;  // g_limits changed since the planners took them (they start with none)
 bool g_enabled;
 
 bool ee_read(void*, uint16_t addr, uint8_t* dst, uint16_t n) {
@@ -87,9 +88,11 @@ bool control_tick(uint32_t tick, bool behind) {
     g_level = level;
     g_pattern_t = 0;
     g_limits = pattern ? demo::limits(pattern, level) : kDeviceLimits;
+    g_limits_new = true;
   }
   if (g_pattern) {
-    demo::targets(g_pattern, g_level, g_pattern_t++, g_target);
+    demo::targets(g_pattern, g_level, g_pattern_t, g_target);
+    if (++g_pattern_t == demo::kRepeatMs) g_pattern_t = 0;
     set_drivers(true);
   } else {
     const int32_t* s = g_dev.steps();
@@ -99,20 +102,24 @@ bool control_tick(uint32_t tick, bool behind) {
 
   trace::mark(trace::kPlanBegin);
   // The planners take new limits once per change (all four share them), not once per call.
-  if (!g_planner[0].has_limits(g_limits, board::kStepTiming)) {
+  if (g_limits_new) {
+    g_limits_new = false;
     const uint32_t p1 = wrist::StepPlanner::period_at_k1(g_limits, board::kStepTiming);
     for (uint8_t m = 0; m < board::kMotors; ++m) g_planner[m].set_limits(g_limits, board::kStepTiming, p1);
   }
   const uint16_t origin = board::window_origin(static_cast<uint16_t>(tick));
-  for (uint8_t m = 0; m < board::kMotors; ++m) {
-    wrist::StepPlanner& p = g_planner[m];
-    const int32_t target = g_target[m];
-    if (p.at_rest_on(target)) {
-      p.rest(target);
+  // (pointers walking the arrays, the segment's fields to the queue: fewer registers and copies)
+  wrist::StepPlanner* p = g_planner;
+  board::StepQueue* sq = board::g_step_queue;
+  const int32_t* t = g_target;
+  for (uint8_t m = 0; m < board::kMotors; ++m, ++p, ++sq, ++t) {
+    const int32_t target = *t;
+    if (p->at_rest_on(target)) {
+      p->rest(target);
       continue;
     }
-    const wrist::StepSegment s = p.plan_moving(target);
-    board::steps_push(m, s, origin);
+    const wrist::StepSegment s = p->plan_moving(target);
+    if (s.count != 0) board::steps_push(*sq, m, static_cast<uint16_t>(origin + s.first), s.period, s.count, s.dir);
   }
   trace::mark(trace::kPlanEnd);
   return skipped;
@@ -183,6 +190,9 @@ int main() {
       const uint32_t missed = now - last - 1u;
       last = now;
       trace::mark(trace::kTickBegin, static_cast<uint16_t>(now));
+      // What the TX interrupt sent while the loop slept is free again before the tick queues
+      // its telemetry (the wakes for sent bytes no longer pass through service_tx).
+      g_dev.tx_sent_to(board::uart_tx_tail());
       const bool skipped = control_tick(now, behind);
       trace::mark(trace::kTickEnd);
       // Overrun: ticks were missed before this one (their windows have no plan), or this tick's
@@ -209,9 +219,12 @@ int main() {
     service_uart(last * 1000UL, kRxBudget);
     service_tx();
     if (board::tick_count() != last) continue;
-    // Nothing to do: idle until the next interrupt (tick, byte, step edge).
-    cli();
-    if (board::tick_count() == last && !board::uart_rx_pending()) {
+    // Nothing to do: idle until a tick is due or a byte arrives. The other interrupts (a step
+    // edge, a byte sent) leave the loop nothing to do: back to sleep at once, not a whole pass
+    // (with a camera frame each tick and telemetry streaming, some twenty such wakes a ms).
+    for (;;) {
+      cli();
+      if (board::tick_count() != last || board::uart_rx_pending()) break;
       sleep_enable();
       sei();
       sleep_cpu();

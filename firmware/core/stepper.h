@@ -152,7 +152,15 @@ class StepPlanner {
     prev_target_ = static_cast<uint16_t>(target);
     disp_ = 0;
   }
+#if defined(__AVR__)
+  __attribute__((always_inline)) StepSegment plan_moving(int32_t target) { return plan_moving(this, target); }
+#else
   StepSegment plan_moving(int32_t target);
+#endif
+  // plan_moving in portable C++: on the AVR plan_moving is an assembly path for a moving planner
+  // (1 <= k <= 255, still moving after the window, its period cached or from the reciprocal
+  // table) and this for the rest; elsewhere this alone. (Public for tests/native_stepper.)
+  StepSegment plan_moving_c(int32_t target);
 
   int32_t position() const { return pos_; }  // whole steps at the end of the planned window
   uint16_t frac() const { return frac_; }    // sub-step part, Q16
@@ -165,6 +173,9 @@ class StepPlanner {
   static constexpr int16_t kNoEdge = -32768;
 
  private:
+#if defined(__AVR__)
+  __attribute__((naked, noinline)) static StepSegment plan_moving(StepPlanner* p, int32_t target);  // the assembly
+#endif
   uint32_t next_speed(int32_t along, int32_t ahead);
   void brake();
   uint16_t period_for(uint32_t disp);
