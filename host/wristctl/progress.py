@@ -1,5 +1,5 @@
-"""Progress of long sweeps (compare, tune) on stderr: a bar on a terminal; elsewhere (a log, CI, a pipe) a line
-at each tenth, since a bar there prints its label once and nothing after it."""
+"""Progress of long sweeps (compare, tune) on stderr: a bar on a terminal; elsewhere (a log, CI,
+a pipe) lines, since a bar there prints its label once and nothing after it."""
 from __future__ import annotations
 
 import contextlib
