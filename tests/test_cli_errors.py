@@ -49,7 +49,14 @@ def test_hello_reports_a_config_mismatch_rather_than_refusing(tmp_path):
 
     with vdev.spawn() as v:  # (a device built from the default config; `--port sim` builds its own from --config)
         r = CliRunner().invoke(main, ["hello", "--port", v.port, "--config", str(other)])
-        assert r.exit_code == 1 and "DIFFERS from other-wrist" in r.output and "state idle" in r.output, r.output
+        assert r.exit_code == 1 and f"DIFFERS from other-wrist ({other})" in r.output and "state idle" in r.output, r.output
+        # a copy that keeps the built-in's name is told apart by its file
+        same_name = tmp_path / "copy.toml"
+        same_name.write_text(open(src).read().replace("stiffness", "stiffness", 1).replace("\n", "\n# a copy\n", 1))
+        r = CliRunner().invoke(main, ["hello", "--port", v.port, "--config", str(same_name)])
+        assert r.exit_code == 0 and f"matches prisma-wrist ({same_name})" in r.output, r.output
+        r = CliRunner().invoke(main, ["hello", "--port", v.port])
+        assert r.exit_code == 0 and "matches prisma-wrist)" in r.output, r.output
         r = CliRunner().invoke(main, ["hello", "--port", v.port, "--config", str(other), "--json"])
         info = json.loads(r.output.strip().splitlines()[-1])
         assert r.exit_code == 1 and info["config_matches"] is False and info["problems"]

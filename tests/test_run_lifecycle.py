@@ -176,3 +176,39 @@ def test_a_pose_socket_of_another_virtual_device_is_refused_before_arming(tmp_pa
 
             with C.open(a.port) as c:  # never armed: nothing latched
                 assert c.device_state() == ("idle", 0)
+
+
+@pytest.mark.parametrize("port", ["sim", "pil"])
+def test_estop_refuses_a_twin_port_that_would_stop_only_itself(port):
+    from wristctl.cmd_device import estop
+
+    for args in (["--port", port], ["--port", port, "--clear"]):
+        r = CliRunner().invoke(estop, args)
+        assert r.exit_code == 2 and "estop would stop that one, not the device you mean" in r.output, r.output
+        assert "/dev/ttyACM0" in r.output and "WRISTCTL_PORT" in r.output
+
+
+def test_run_refuses_before_arming_a_trajectory_beyond_the_devices_own_angle_limit(tmp_path):
+    with vdev.spawn() as v:
+        with Client.open(v.port) as c:
+            c.set_param("limit.angle_max", 0.3)  # 17.2 deg; the config's is 50
+        r = CliRunner().invoke(run, ["--port", v.port, "--pose-socket", v.pose_socket, "--yes", "--out", str(tmp_path)])
+        assert r.exit_code == 1, r.output
+        assert "reaches 30.0 deg, beyond this device's angle limit (limit.angle_max = 17.2 deg)" in r.output, r.output
+        assert "nothing armed" in r.output and "armed:" not in r.output and list(tmp_path.iterdir()) == []
+        with Client.open(v.port) as c:
+            assert c.device_state() == ("idle", 0)
+
+
+def test_a_twin_ports_note_says_what_was_started_and_what_stays(capsys):
+    from types import SimpleNamespace
+
+    from wristctl.cli import main
+    from wristctl.cmd_device import _throwaway_note
+
+    r = CliRunner().invoke(main, ["params", "set", "--port", "sim", "smc.lam=25"])
+    assert r.exit_code == 0 and "note: --port sim started a virtual device for this command only" in r.output, r.output
+    assert "start one with `wristctl vdev`" in r.output
+    _throwaway_note(SimpleNamespace(twin=object()), "pil")  # (the note alone: no simavr run needed)
+    err = capsys.readouterr().err
+    assert "--port pil started a simavr twin of the AVR image" in err and "or a flashed Mega" in err

@@ -224,6 +224,30 @@ def test_sigint_mid_run_reaches_the_safe_state_before_exit(twin, tmp_path):
     assert json.loads((tmp_path / "r" / "metrics.json").read_text())["rmse_rad"] == pytest.approx(res["rmse_rad"])
 
 
+@pytest.mark.parametrize("port", ["sim", "pil"])
+def test_ctrl_c_at_the_terminal_reaches_the_host_and_not_the_twin_it_started(port, tmp_path):
+    """A terminal's Ctrl-C goes to its whole process group: the twin that `run --port sim|pil`
+    starts must not get it, or the safe state the host then asks for is never confirmed."""
+    if port == "pil" and _pil_problem():
+        pytest.skip(_pil_problem())
+    host = subprocess.Popen([*HOST, "run", "--port", port, "--out", str(tmp_path), "--name", "r", "--json",
+                             "--no-progress"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            start_new_session=True)  # (its own group, as a terminal's foreground job)
+    ts = tmp_path / "r" / "timeseries.csv"
+    t_end = time.monotonic() + 40.0
+    while time.monotonic() < t_end and host.poll() is None:
+        if ts.exists() and ts.read_text().count("\n") > 300:
+            break
+        time.sleep(0.1)
+    assert host.poll() is None, host.communicate()[1]
+    os.killpg(host.pid, signal.SIGINT)  # the host and every process of its group
+    out, err = host.communicate(timeout=30)
+    assert host.returncode == 130, err
+    meta = json.loads((tmp_path / "r" / "meta.json").read_text())
+    assert meta["status"] == "interrupted: SIGINT"
+    assert meta["safe_state"]["confirmed"] and meta["safe_state"]["state"] == "idle", meta["safe_state"]
+
+
 # ---- the device disappears mid-run ------------------------------------------------------------
 def test_device_vanishing_mid_run_is_a_clear_error_and_keeps_the_samples(twin, tmp_path):
     t = twin

@@ -33,6 +33,8 @@ from .vdev import vdev  # noqa: F401  (exported for cli.py)
 CONTROLLERS = ("smc-paper", "smc-sgn", "smc", "pid")
 SIM_CAMERAS = ("ideal", "realistic", "sim")
 DEFAULT_PORT = os.environ.get("WRISTCTL_PORT", "sim")
+# the ports that start a device of their own for one command (and stop it after)
+TWIN_PORTS = {"sim": "virtual device", "pil": "simavr twin of the AVR image"}
 # timeseries.csv of a device run: the names of `wristctl sim`'s run folders where they mean the same
 # (t_s, ref_*, theta_*, u_*, sigma_*, tension*, motor*), so `wristctl report` and overlays read both.
 #   theta_*   the true angle: the plant's (twins' side channel) or, with a real camera, its last measurement
@@ -168,14 +170,14 @@ def _row(f: dict, t0: int, camera, truth) -> list:
             *f["control"], *f["tension"], *f["motor_steps"], f["faults"], STATE_IDS.get(f["state"], -1), f["targets_buffered"]]
 
 
-def not_idle(state: str, faults: int) -> DeviceError | None:
+def not_idle(state: str, faults: int, port: str = "PORT") -> DeviceError | None:
     """Why a run cannot start on a device in this state (None: idle)."""
     if state == "fault":
         return DeviceError(f"the device is in its fault state (latched: {', '.join(fault_names(faults)) or 'none'}): "
-                           "see docs/real-wrist.md, then clear it with wristctl estop --clear", "fault_latched")
+                           f"see docs/real-wrist.md, then clear it with wristctl estop --clear --port {port}", "fault_latched")
     if state != "idle":
         return DeviceError(f"the device is {state}, not idle: another host is driving it, or a run did not end "
-                           "(wristctl estop, then wristctl estop --clear)", "bad_state")
+                           f"(wristctl estop --port {port}, then wristctl estop --clear --port {port})", "bad_state")
     return None
 
 
@@ -186,7 +188,7 @@ def prepare(client: Client, camera, telemetry_divider: int = 1, home_tolerance_r
     the rest pose again. Returns what it saw (for meta.json). Leaves the device armed."""
     log = log or (lambda msg: None)
     client.set_param("telemetry.divider", telemetry_divider)
-    refusal = not_idle(*client.device_state())
+    refusal = not_idle(*client.device_state(), client.transport.url)
     if refusal:
         raise refusal
     out = out if out is not None else {}
@@ -273,7 +275,7 @@ def run_trajectory(client: Client, cfg, traj, controller: str, camera=None, reco
         client.set_param("telemetry.divider", telemetry_divider)
         hello = client.hello_info or {}
         if hello.get("state") == "fault" or (client.last_telemetry and client.last_telemetry["state"] == "fault"):
-            raise not_idle("fault", hello.get("faults", 0))
+            raise not_idle("fault", hello.get("faults", 0), client.transport.url)
     n = int(round((traj.duration_s + tail_s) / point_dt_s)) + 1
     tp = np.arange(n) * point_dt_s
     stop_s = min(0.25, tail_s)
@@ -581,7 +583,7 @@ def run(port, baud, force, trajectory, controller, camera, calibration_path, con
         twin = client.twin
         pose_socket = pose_socket or (twin.pose_socket if twin is not None else None)
         hello_info = {k: v for k, v in (client.hello_info or {}).items()}
-        refusal = not_idle(hello_info.get("state", "idle"), hello_info.get("faults", 0))
+        refusal = not_idle(hello_info.get("state", "idle"), hello_info.get("faults", 0), port)
         if refusal:  # (before the camera opens and a run folder is made; prepare() asks again before it arms)
             raise click.ClickException(str(refusal))
         cam = _open_camera(camera, client, pose_socket, calibration_path, cfg)
@@ -596,6 +598,14 @@ def run(port, baud, force, trajectory, controller, camera, calibration_path, con
         if hello_info.get("problems"):  # (--force: it runs, but on the firmware's config, not this one)
             log(f"warning: {'; '.join(hello_info['problems'])}: the device runs its own tables, not {cfg.name}'s")
         peak = traj.max_abs_angle()
+        dev_limit = dev_params.get("limit.angle_max")
+        # (one 2^-14 rad step of the link's angles above it: the device refuses such a point; a
+        # target within that step is left to its own check)
+        if dev_limit is not None and peak > dev_limit + 2.0 ** -14:
+            raise click.ClickException(
+                f"{trajectory} reaches {math.degrees(peak):.1f} deg, beyond this device's angle limit "
+                f"(limit.angle_max = {math.degrees(dev_limit):.1f} deg): refused, nothing armed; lower the "
+                f"amplitude or raise the limit (wristctl params set --port {port} limit.angle_max=RAD)")
         if peak > cfg.limits.angle_max_rad - math.radians(2.0):
             log(f"warning: {trajectory} reaches {math.degrees(peak):.1f} deg, within 2 deg of the "
                 f"+-{cfg.limits.angle_max_deg:g} deg limit: a tracking error past it faults the device (angle_limit)")
@@ -821,19 +831,18 @@ def hello(port, baud, force, config_path, as_json):
                f"(build {info.get('build_id', 0):08x}{' dirty' if info.get('build_flags', 0) & 1 else ''}) on {info.get('board')}, "
                f"protocol {info.get('protocol_version')}, clock {info.get('mcu_clock_hz')} Hz, state {info.get('state')}"
                + (f" (latched: {', '.join(fault_names(info['faults']))})" if info.get("faults") else ""))
-    click.echo(f"config hash {info.get('config_hash', 0):08x} ({'matches' if info['config_matches'] else 'DIFFERS from'} {cfg.name}), "
+    click.echo(f"config hash {info.get('config_hash', 0):08x} ({'matches' if info['config_matches'] else 'DIFFERS from'} {cfg.label}), "
                f"target buffer {info.get('target_capacity')} points, ping {info['rtt_us'] / 1000:.2f} ms")
     if info.get("problems") and not force:  # (what `wristctl run` refuses; exit 1 for scripts)
         raise click.ClickException("; ".join(info["problems"]))
 
 
-_THROWAWAY = ("note: --port sim started a virtual device for this command only, and it is gone with it; "
-              "to keep parameters across commands start one with `wristctl vdev` and use its port")
-
-
-def _throwaway_note(c: Client) -> None:
+def _throwaway_note(c: Client, port: str) -> None:
     if c.twin is not None:
-        click.echo(_THROWAWAY, err=True)
+        keep = ("start one with `wristctl vdev` and use its port" if port == "sim" else
+                "use a device that stays: `wristctl vdev` (the native build) or a flashed Mega")
+        click.echo(f"note: --port {port} started a {TWIN_PORTS.get(port, 'twin')} for this command only, and it is "
+                   f"gone with it; to keep parameters across commands {keep}", err=True)
 
 
 @click.group("params", epilog="""\b
@@ -898,7 +907,7 @@ def params_set(port, baud, force, assignments):
             c.set_param(k, x)
             done.append(k)
             click.echo(f"{k} = {c.get_param(k):g}")
-        _throwaway_note(c)
+        _throwaway_note(c, port)
     except (P.ParamError, DeviceError, ValueError) as exc:
         applied = f" ({', '.join(done)} set before it)" if done else " (none set)"
         raise click.ClickException(f"{exc}{applied}") from None
@@ -914,7 +923,7 @@ def params_save(port, baud, force):
     try:
         c.command("param_save")
         click.echo("saved")
-        _throwaway_note(c)
+        _throwaway_note(c, port)
     except DeviceError as exc:
         raise click.ClickException(str(exc)) from None
     finally:
@@ -953,6 +962,11 @@ def estop(port, baud, force, clear):
     from .link.transport import PortBusy, open_transport
     from .pil import PilError
 
+    if port in TWIN_PORTS:  # (it would start a device of its own, stop that one and report success)
+        raise click.UsageError(
+            f"--port {port} starts a new {TWIN_PORTS[port]} for this command only: estop would stop that one, "
+            "not the device you mean. Give the port of the device to stop (/dev/ttyACM0, or the pty a "
+            "`wristctl vdev` prints); WRISTCTL_PORT sets the default")
     try:
         c = Client.open(port, baud=baud, force=True if not clear else force)
     except PortBusy as exc:
@@ -969,14 +983,15 @@ def estop(port, baud, force, clear):
             click.echo("faults cleared" if was == "fault" else f"no fault was latched (state {was})")
         else:
             c.command("estop")
-            click.echo(_LATCHED)
+            click.echo(_latched(port))
     except (DeviceError, LinkError) as exc:
         raise click.ClickException(str(exc)) from None
     finally:
         c.close()
 
 
-_LATCHED = "estop: the device latched estop (clear with wristctl estop --clear)"
+def _latched(port: str) -> str:
+    return f"estop: the device latched estop (clear with wristctl estop --clear --port {port})"
 
 
 def _estop_shared(open_transport, port, baud):
@@ -988,12 +1003,13 @@ def _estop_shared(open_transport, port, baud):
         raise click.ClickException(str(exc)) from None
     try:
         c.command("estop")
-        click.echo(_LATCHED)
+        click.echo(_latched(port))
     except DeviceError as exc:
         raise click.ClickException(str(exc)) from None
     except LinkError:
         click.echo(f"estop sent {c.retries + 1} times on {port}, not confirmed here: another program holds the port "
-                   "and reads the device's replies; it reports the fault (check with wristctl hello once it is done)")
+                   f"and reads the device's replies; it reports the fault (check with wristctl hello --port {port} "
+                   "once it is done)")
     finally:
         c.close()
 

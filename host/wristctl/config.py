@@ -199,6 +199,16 @@ class WristConfig:
     def hash32(self) -> int:
         return int(self.hash[:8], 16)
 
+    @property
+    def label(self) -> str:
+        """The name, and the file when it is not the built-in one of that name (a copied config
+        keeps the name it was copied from)."""
+        try:
+            builtin = Path(self.source) == builtin_config_path(self.name)
+        except (TypeError, ValueError):
+            builtin = False
+        return self.name if builtin or self.source == "<memory>" else f"{self.name} ({self.source})"
+
     def gains_for(self, controller: str, overrides: Mapping[str, float] | None = None) -> dict[str, float]:
         """The controller's gains: schema defaults, then the config's, then `overrides` (which
         may only name gains the controller has)."""

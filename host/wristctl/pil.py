@@ -128,8 +128,11 @@ class PilProcess:
 
     def __init__(self, args: list[str], timeout: float = 20.0, tmpdir: str | None = None):
         self._tmpdir = tmpdir
+        # Its own session: a Ctrl-C at the terminal reaches only the host, which still needs the
+        # firmware to bring the wrist to its safe state. stdin is the lifeline: the harness stops
+        # when this process ends, however it ends.
         self.proc = subprocess.Popen(args, stdin=subprocess.PIPE, stdout=subprocess.PIPE,
-                                     stderr=subprocess.PIPE, cwd=REPO)
+                                     stderr=subprocess.PIPE, cwd=REPO, start_new_session=True)
         self._buf = b""
         self.final: dict[str, Any] | None = None
         ready = self._read_event(("ready",), timeout)

@@ -55,13 +55,13 @@ def _describe_nack(req: str, error: str, detail: int, fields: dict) -> str:
         if 0 <= detail < len(pts):
             u, f = pts[detail]
             return (f"target {detail} ({math.degrees(u):+.1f} deg ulnar, {math.degrees(f):+.1f} deg flexion) is beyond "
-                    f"the firmware's angle limit (limit.angle_max, +-50 deg by default): refused, nothing applied")
+                    f"the firmware's angle limit (its parameter limit.angle_max; +-50 deg by default): refused, nothing applied")
         return f"a target is beyond the firmware's angle limit (point {detail}): refused"
     if error in ("fault_latched", "bad_state") and detail:
         names = fault_names(detail)
         if names:
             return (f"{req} refused ({error}): latched faults {', '.join(names)}; clear them with clear_fault "
-                    "(wristctl estop --clear); what each fault means: docs/real-wrist.md, Faults")
+                    "(wristctl estop --clear --port PORT); what each fault means: docs/real-wrist.md, Faults")
     if error in ("unknown_param", "readonly_param", "out_of_range") and req in ("set_param", "get_param"):
         from . import params
 
@@ -302,7 +302,7 @@ class Client:
         if info["protocol_version"] != PROTOCOL_VERSION or info["protocol_hash"] != PROTOCOL_HASH:
             problems.append(f"protocol {info['protocol_version']}/{info['protocol_hash']:08x} != host {PROTOCOL_VERSION}/{PROTOCOL_HASH:08x}")
         if config is not None and info["config_hash"] != config.hash32:
-            problems.append(f"wrist config hash {info['config_hash']:08x} != host config {config.name} {config.hash32:08x} "
+            problems.append(f"wrist config hash {info['config_hash']:08x} != host config {getattr(config, 'label', config.name)} {config.hash32:08x} "
                             "(the firmware's tables were generated from another config: regenerate and flash, or pass the matching --config)")
         info["problems"] = problems
         if problems and not force:
