@@ -409,7 +409,7 @@ EPILOG = """\b
 Examples:
   wristctl run --port sim --json                    # ulnar-30 over the protocol on the virtual device
   wristctl run --port sim --camera sim              # closed through rendered markers and the real detector
-  wristctl run --port sim --speed 4 --camera realistic
+  wristctl run --port sim --speed 2 --camera realistic   # twice real time
   wristctl run --port /dev/ttyACM0 --camera 0 --calibration cam.json     # the real wrist (asks first)
 \b
 Ctrl-C stops a run: the wrist is brought to its safe state (stop, disarm: relax to
@@ -536,7 +536,8 @@ def confirm_arm(port: str, traj_name: str, traj, yes: bool, stream_in=None) -> N
 @click.option("--config", "config_path", default=None, help="wrist config TOML (default: the shipped prisma-wrist); --port sim builds its virtual device from it")
 @click.option("--speed", default=1.0, show_default=True, type=FiniteRange(0.01, 5.0),
               help="--port sim: simulated seconds per wall second (0.01 .. 5; faster, the host cannot keep the camera "
-                   "feedback inside the firmware's watchdog)")
+                   "feedback inside the firmware's watchdog; above 2 a busy machine may not either, and the run "
+                   "ends in feedback_watchdog)")
 @click.option("--pose-socket", default=None, help="pose side channel of a virtual device started elsewhere (wristctl vdev --json)")
 @click.option("--duration", default=None, type=float, help="override the trajectory's duration (s)")
 @click.option("--telemetry-divider", default=None, type=click.IntRange(1, 255),
