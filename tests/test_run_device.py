@@ -39,6 +39,8 @@ def test_run_matches_lockstep_sim(tmp_path):
     s = CliRunner().invoke(sim, ["--engine", "firmware", "--timing", "mega", "--trajectory", "ulnar-30", "--json", "--no-save"])
     ref = json.loads(s.output.strip().splitlines()[-1])
     assert dev["controller"] == ref["controller"] and dev["theta_source"].startswith("plant")
+    assert set(ref) <= set(dev), set(ref) - set(dev)  # (run --json: sim --json's keys and its own)
+    assert dev["timing"] == "device" and dev["duration_override_s"] is None
     for key in ("rmse_rad", "settling_time_s", "peak_force_n"):
         assert dev[key] == pytest.approx(ref[key], rel=0.10), key
     # the small ones (about 0.01 deg, wall-clock link latency moves them run to run): within 0.05 deg

@@ -552,7 +552,7 @@ def confirm_arm(port: str, traj_name: str, traj, yes: bool, stream_in=None) -> N
 @click.option("--out", "out_root", default="runs", show_default=True, type=click.Path(file_okay=False, path_type=Path))
 @click.option("--name", default=None, callback=check_run_name, help="run folder name (inside --out)")
 @click.option("--no-save", is_flag=True, help="do not write a run folder")
-@click.option("--json", "as_json", is_flag=True, help="print one JSON object (the keys of `wristctl sim --json`)")
+@click.option("--json", "as_json", is_flag=True, help="print one JSON object: the keys of `wristctl sim --json` (timing: device), and the link's, the port's and the safe state's")
 def run(port, baud, force, trajectory, controller, camera, calibration_path, config_path, speed, pose_socket, duration,
         telemetry_divider, home_tol_deg, yes, force_confirm, live, no_progress, out_root, name, no_save, as_json):
     """Run a trajectory on a device over the serial protocol, record it, print its metrics."""
@@ -766,6 +766,7 @@ def run(port, baud, force, trajectory, controller, camera, calibration_path, con
             client.close()  # (and with it a twin the run started)
     out = {**m, "status": status, "trajectory": trajectory, "controller": controller, "engine": "device", "camera": camera,
            "gains": gains, "stiffness_scale": 1.0, "payload_kg": 0.0, "config_hash": cfg.hash,
+           "timing": "device", "duration_override_s": duration,
            "run_folder": str(folder) if folder else None, "port": port, "link": link, "safe_state": safe, **info}
     if as_json:
         click.echo(json.dumps(jsonable(out), allow_nan=False))
