@@ -7,6 +7,7 @@ from . import __version__
 from .cmd_bench import bench
 from .cmd_compare import compare
 from .cmd_device import estop, hello, params, run, vdev
+from .cmd_ports import ports
 from .cmd_report import report
 from .cmd_sim import sim
 from .cmd_tune import tune
@@ -36,7 +37,7 @@ main.add_command(bench)
 main.add_command(report)
 main.add_command(firmware)
 main.add_command(flash)
-for _cmd in (run, hello, params, estop, vdev):
+for _cmd in (run, hello, params, estop, ports, vdev):
     main.add_command(_cmd)
 main.add_command(track)
 main.add_command(camera)
