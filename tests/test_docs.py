@@ -37,3 +37,14 @@ def test_every_wristctl_sim_command_in_the_readme_runs():
         args = shlex.split(line)[1:] + ["--no-save"]
         res = CliRunner().invoke(main, args)
         assert res.exit_code == 0, f"{line}: {res.output}"
+
+
+def test_readme_trajectory_table_matches_the_catalogue():
+    from wristctl.trajectories import CATALOGUE
+
+    readme = (REPO / "README.md").read_text()
+    for name, (defaults, _fn, what) in CATALOGUE.items():
+        params = ", ".join(f"{k}={v:g}" for k, v in defaults.items())
+        assert f"| `{name}` | {what} | {params} |" in readme, name
+    rows = re.findall(r"^\| `([a-z0-9-]+)` \| .* \| [a-z_]+=", readme, re.M)
+    assert sorted(rows) == sorted(CATALOGUE), rows
