@@ -27,6 +27,8 @@ from wristctl.cli import main
     (["run", "--port", "sim", "--speed", "nan"], "is not a finite number"),
     (["vdev", "--duration", "nan"], "is not a finite number"),
     (["sim", "--stiffness-scale", "1e6"], "the plant cannot be simulated with these settings"),
+    (["sim", "-t", "ulnar-30:amp_deg=-90"], "reaches -90.0 deg, beyond the wrist's"),
+    (["hello", "--port", "/dev/ttyNOPE"], "cannot open /dev/ttyNOPE: No such file or directory (wristctl ports lists"),
 ])
 def test_bad_input_is_one_line(tmp_path, args, message):
     r = CliRunner().invoke(main, [*args, *(["--no-save"] if args[0] == "sim" and "--name" not in args else [])])

@@ -194,7 +194,7 @@ def test_run_refuses_before_arming_a_trajectory_beyond_the_devices_own_angle_lim
             c.set_param("limit.angle_max", 0.3)  # 17.2 deg; the config's is 50
         r = CliRunner().invoke(run, ["--port", v.port, "--pose-socket", v.pose_socket, "--yes", "--out", str(tmp_path)])
         assert r.exit_code == 1, r.output
-        assert "reaches 30.0 deg, beyond this device's angle limit (limit.angle_max = 17.2 deg)" in r.output, r.output
+        assert "reaches +30.0 deg, beyond this device's angle limit (limit.angle_max = 17.2 deg)" in r.output, r.output
         assert "nothing armed" in r.output and "armed:" not in r.output and list(tmp_path.iterdir()) == []
         with Client.open(v.port) as c:
             assert c.device_state() == ("idle", 0)

@@ -598,17 +598,18 @@ def run(port, baud, force, trajectory, controller, camera, calibration_path, con
             log(f"gains: {note}; the run records the device's")
         if hello_info.get("problems"):  # (--force: it runs, but on the firmware's config, not this one)
             log(f"warning: {'; '.join(hello_info['problems'])}: the device runs its own tables, not {cfg.name}'s")
-        peak = traj.max_abs_angle()
+        signed_peak = traj.peak_angle()
+        peak = abs(signed_peak)
         dev_limit = dev_params.get("limit.angle_max")
         # (one 2^-14 rad step of the link's angles above it: the device refuses such a point; a
         # target within that step is left to its own check)
         if dev_limit is not None and peak > dev_limit + 2.0 ** -14:
             raise click.ClickException(
-                f"{trajectory} reaches {math.degrees(peak):.1f} deg, beyond this device's angle limit "
+                f"{trajectory} reaches {math.degrees(signed_peak):+.1f} deg, beyond this device's angle limit "
                 f"(limit.angle_max = {math.degrees(dev_limit):.1f} deg): refused, nothing armed; lower the "
                 f"amplitude or raise the limit (wristctl params set --port {port} limit.angle_max=RAD)")
         if peak > cfg.limits.angle_max_rad - math.radians(2.0):
-            log(f"warning: {trajectory} reaches {math.degrees(peak):.1f} deg, within 2 deg of the "
+            log(f"warning: {trajectory} reaches {math.degrees(signed_peak):+.1f} deg, within 2 deg of the "
                 f"+-{cfg.limits.angle_max_deg:g} deg limit: a tracking error past it faults the device (angle_limit)")
         if telemetry_divider is None:
             telemetry_divider = telemetry_divider_for(hello_info)

@@ -62,8 +62,15 @@ class Trajectory:
         return pos
 
     def max_abs_angle(self, n: int = 2001) -> float:
+        return abs(self.peak_angle(n))
+
+    def peak_angle(self, n: int = 2001) -> float:
+        """The angle of largest magnitude the trajectory reaches, with its sign (either axis)."""
         pos, _, _ = self.evaluate(np.linspace(0.0, self.duration_s, n))
-        return float(np.max(np.abs(pos)))
+        flat = np.asarray(pos).ravel()
+        if not np.all(np.isfinite(flat)):
+            return math.nan
+        return float(flat[np.argmax(np.abs(flat))])
 
 
 def _first_order(amp: float, tau: float, axis: int):
@@ -231,10 +238,10 @@ def get_trajectory(spec: str, cfg: WristConfig, duration_s: float | None = None)
     _check_params(name, p)
     fn, duration = build(p, cfg)
     traj = Trajectory(name=spec, duration_s=float(duration), _fn=fn, description=desc)
-    peak = traj.max_abs_angle()
-    if not peak <= cfg.limits.angle_max_rad + 1e-12:  # (NaN too)
+    peak = traj.peak_angle()
+    if not abs(peak) <= cfg.limits.angle_max_rad + 1e-12:  # (NaN too)
         raise TrajectoryError(
-            f"trajectory {spec!r} reaches {math.degrees(peak):.1f} deg, beyond the wrist's "
+            f"trajectory {spec!r} reaches {math.degrees(peak):+.1f} deg, beyond the wrist's "
             f"+-{cfg.limits.angle_max_deg:g} deg range"
         )
     return traj

@@ -9,6 +9,8 @@ The returned Transport owns the twin it started and stops it on close().
 """
 from __future__ import annotations
 
+import errno
+
 import importlib
 import time
 from dataclasses import dataclass, field
@@ -112,7 +114,7 @@ class Transport:
             if "exclusively lock" in str(exc):
                 raise PortBusy(f"{self.url} is in use by another program (another wristctl run?): one program at a "
                                "time talks to a device; `wristctl estop` still reaches it") from None
-            raise LinkError(f"cannot open {self.url}: {exc}") from None
+            raise LinkError(f"cannot open {self.url}: {_open_reason(exc)}") from None
         try:
             self._ser.reset_input_buffer()
         except Exception:
@@ -176,6 +178,16 @@ class Transport:
         if self.twin:
             self.twin.stop()
             self.twin = None
+
+
+def _open_reason(exc: Exception) -> str:
+    """pyserial's message repeats the port and the OS error: the OS error once, and what to do."""
+    os_err = exc if isinstance(exc, OSError) and not hasattr(exc, "args") else exc.__context__
+    if not isinstance(os_err, OSError) or not os_err.strerror:
+        return str(exc)
+    hint = {errno.ENOENT: " (wristctl ports lists the serial ports)",
+            errno.EACCES: " (on Linux: add yourself to the dialout group, then log in again)"}.get(os_err.errno, "")
+    return os_err.strerror + hint
 
 
 def open_transport(spec: str, baud: int = DEFAULT_BAUD, exclusive: bool = True, **twin_options: Any) -> Transport:
