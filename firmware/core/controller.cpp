@@ -56,11 +56,7 @@ namespace {
 // (Always inlined per axis: the tick's state stays in registers, no loop over the axes.)
 __attribute__((always_inline)) inline Force axis_control(ControllerKind kind, const gen::Params& p, const Tables& t,
                                                          AxisControl& c, const AxisRef& ref, const AxisEstimator& e,
-                                                         TickOutput& out, int a, Angle& next, uint8_t& flags,
-                                                         uint8_t delay) {
-    // (the estimate's outputs and the look-ahead first, before the law's call)
-    static_assert(Controller::kMaxDelay == 2, "est_outputs: a look-ahead of up to two ticks more");
-    next = detail::est_outputs(e, out, a, p.est_dt, delay);
+                                                         TickOutput& out, int a, uint8_t& flags) {
     Force u;
     if (kind == ControllerKind::Smc) {  // (its flag comes back in a register: no flag in memory)
 #if defined(__AVR__)
@@ -103,22 +99,30 @@ void Controller::tick(const TickInput& in, TickOutput& out) {
     }
     started_ = 1;
     // (2) control
-    Angle next0, next1;
-    const Force u0 = axis_control(kind_, p, *t_, ctl_[0], in.ref[0], est_[0], out, 0, next0, flags, delay_);
+    const Force u0 = axis_control(kind_, p, *t_, ctl_[0], in.ref[0], est_[0], out, 0, flags);
     u_[0].push(u0);
     Force u1{0};
     if (both) {
-        u1 = axis_control(kind_, p, *t_, ctl_[1], in.ref[1], est_[1], out, 1, next1, flags, delay_);
+        u1 = axis_control(kind_, p, *t_, ctl_[1], in.ref[1], est_[1], out, 1, flags);
         u_[1].push(u1);
-    } else {  // the flexion axis is held: no force, its estimate as it is
+    } else {  // the flexion axis is held: no force
         out.force[1] = Force{0};
         out.sigma[1] = Sigma{0};
+    }
+    // (3) actuate
+    const uint8_t ft = act_tensions(p, u0, u1, out.tension);
+    // The estimate's outputs and the look-ahead here, next to act_steps which takes it: computed
+    // before the laws' calls they lived in the frame across them. (The laws leave est_ as it is.)
+    static_assert(Controller::kMaxDelay == 2, "est_outputs: a look-ahead of up to two ticks more");
+    Angle next0, next1;
+    if (both) {
+        detail::est_outputs2(est_, out, p.est_dt, delay_, next0, next1);
+    } else {  // the flexion axis's estimate as it is
+        next0 = detail::est_outputs(est_[0], out, 0, p.est_dt, delay_);
         out.theta[1] = est_[1].theta;
         out.omega[1] = est_[1].omega;
         next1 = est_[1].theta;
     }
-    // (3) actuate
-    const uint8_t ft = act_tensions(p, u0, u1, out.tension);
     int32_t target[kMotors];
     const uint8_t fs = act_steps(p, *t_, out.tension, next0, next1, motors_, out.steps, target);
     // (4) the force the estimator predicts with: what the planned spool positions deliver. It is

@@ -75,6 +75,103 @@ __attribute__((always_inline)) inline Angle est_outputs_c(const AxisEstimator& e
     return Angle{sat_add32(e.theta.raw, ahead)};
 }
 #if defined(__AVR__)
+// est_outputs's steps for one axis: the estimate by X+ into N (theta) and w (omega), stored at
+// out.theta[a] = Z + OT and out.omega[a] = Z + OT + 8, the look-ahead left in N (labels 1, 4..7).
+#define WRIST_EST_OUTPUTS(N, OT) \
+        "ld   %A[" N "], X+\n\t"  /* n = theta, w = omega: into out */                                     \
+        "ld   %B[" N "], X+\n\t"                                                                           \
+        "ld   %C[" N "], X+\n\t"                                                                           \
+        "ld   %D[" N "], X+\n\t"                                                                           \
+        "ld   %A[w], X+\n\t"                                                                               \
+        "ld   %B[w], X+\n\t"                                                                               \
+        "ld   %C[w], X+\n\t"                                                                               \
+        "ld   %D[w], X+\n\t"                                                                               \
+        "std  Z+" OT ", %A[" N "]\n\t"                                                                     \
+        "std  Z+" OT "+1, %B[" N "]\n\t"                                                                   \
+        "std  Z+" OT "+2, %C[" N "]\n\t"                                                                   \
+        "std  Z+" OT "+3, %D[" N "]\n\t"                                                                   \
+        "std  Z+" OT "+8, %A[w]\n\t"                                                                       \
+        "std  Z+" OT "+9, %B[w]\n\t"                                                                       \
+        "std  Z+" OT "+10, %C[w]\n\t"                                                                      \
+        "std  Z+" OT "+11, %D[w]\n\t"                                                                      \
+        /* h = hi16_round(omega) in %D[w]:%C[w]: up by bit 15 unless 32767 (the overflow undone) */        \
+        "sbrs %B[w], 7\n\t"                                                                                \
+        "rjmp 1f\n\t"                                                                                      \
+        "sec\n\t"                                                                                          \
+        "adc  %C[w], __zero_reg__\n\t"                                                                     \
+        "adc  %D[w], __zero_reg__\n\t"                                                                     \
+        "brvc 1f\n\t"                                                                                      \
+        "sec\n\t"                                                                                          \
+        "sbc  %C[w], __zero_reg__\n\t"                                                                     \
+        "sbc  %D[w], __zero_reg__\n"                                                                       \
+        "1:\n\t"  /* q = h dt, signed 16 x 16 (the high x low products by mulsu, sign-extended by sbc) */  \
+        "clr  %[z]\n\t"                                                                                    \
+        "muls %D[w], %B[k]\n\t"                                                                            \
+        "movw %C[q], r0\n\t"                                                                               \
+        "mul  %C[w], %A[k]\n\t"                                                                            \
+        "movw %A[q], r0\n\t"                                                                               \
+        "mulsu %D[w], %A[k]\n\t"                                                                           \
+        "sbc  %D[q], %[z]\n\t"                                                                             \
+        "add  %B[q], r0\n\t"                                                                               \
+        "adc  %C[q], r1\n\t"                                                                               \
+        "adc  %D[q], %[z]\n\t"                                                                             \
+        "mulsu %B[k], %C[w]\n\t"                                                                           \
+        "sbc  %D[q], %[z]\n\t"                                                                             \
+        "add  %B[q], r0\n\t"                                                                               \
+        "adc  %C[q], r1\n\t"                                                                               \
+        "adc  %D[q], %[z]\n\t"                                                                             \
+        "clr  r1\n\t"  /* step = rshr32<4>(q): the last bit out rounds */                                  \
+        ".rept 4\n\t"                                                                                      \
+        "asr  %D[q]\n\t"                                                                                   \
+        "ror  %C[q]\n\t"                                                                                   \
+        "ror  %B[q]\n\t"                                                                                   \
+        "ror  %A[q]\n\t"                                                                                   \
+        ".endr\n\t"                                                                                        \
+        "adc  %A[q], __zero_reg__\n\t"                                                                     \
+        "adc  %B[q], __zero_reg__\n\t"                                                                     \
+        "adc  %C[q], __zero_reg__\n\t"                                                                     \
+        "adc  %D[q], __zero_reg__\n\t"                                                                     \
+        /* ahead = (1 + delay) step: 2 step, then 3 step for delay 2 (delay <= 2: bit 1 is delay 2) */     \
+        "tst  %[d]\n\t"                                                                                    \
+        "breq 5f\n\t"                                                                                      \
+        "movw %A[w], %A[q]\n\t"                                                                            \
+        "movw %C[w], %C[q]\n\t"                                                                            \
+        "lsl  %A[w]\n\t"                                                                                   \
+        "rol  %B[w]\n\t"                                                                                   \
+        "rol  %C[w]\n\t"                                                                                   \
+        "rol  %D[w]\n\t"                                                                                   \
+        "sbrs %[d], 1\n\t"                                                                                 \
+        "rjmp 4f\n\t"                                                                                      \
+        "add  %A[w], %A[q]\n\t"                                                                            \
+        "adc  %B[w], %B[q]\n\t"                                                                            \
+        "adc  %C[w], %C[q]\n\t"                                                                            \
+        "adc  %D[w], %D[q]\n"                                                                              \
+        "4:\n\t"                                                                                           \
+        "movw %A[q], %A[w]\n\t"                                                                            \
+        "movw %C[q], %C[w]\n"                                                                              \
+        "5:\n\t"  /* next = sat_add32(theta, ahead) */                                                     \
+        "add  %A[" N "], %A[q]\n\t"                                                                        \
+        "adc  %B[" N "], %B[q]\n\t"                                                                        \
+        "adc  %C[" N "], %C[q]\n\t"                                                                        \
+        "adc  %D[" N "], %D[q]\n\t"                                                                        \
+        "brvc 7f\n\t"                                                                                      \
+        "bst  %D[" N "], 7\n\t"                                                                            \
+        "clr  %A[" N "]\n\t"                                                                               \
+        "clr  %B[" N "]\n\t"                                                                               \
+        "clr  %C[" N "]\n\t"                                                                               \
+        "clr  %D[" N "]\n\t"                                                                               \
+        "brtc 6f\n\t"                                                                                      \
+        "com  %A[" N "]\n\t"                                                                               \
+        "com  %B[" N "]\n\t"                                                                               \
+        "com  %C[" N "]\n\t"                                                                               \
+        "com  %D[" N "]\n\t"                                                                               \
+        "lsr  %D[" N "]\n\t"                                                                               \
+        "rjmp 7f\n"                                                                                        \
+        "6:\n\t"                                                                                           \
+        "sec\n\t"                                                                                          \
+        "ror  %D[" N "]\n"                                                                                 \
+        "7:\n\t"
+
 // The same in one asm block: the estimate read once (X+), both outputs stored from those
 // registers, few registers held (avr-gcc's code reloads the estimate and its pointers).
 __attribute__((always_inline)) inline Angle est_outputs(const AxisEstimator& e, TickOutput& out, int a, K<24> dt,
@@ -87,108 +184,41 @@ __attribute__((always_inline)) inline Angle est_outputs(const AxisEstimator& e, 
     int32_t n, w, q;
     uint8_t z;
     __asm__ volatile(  // (volatile: its stores into out are a side effect, not only the angle)
-        "ld   %A[n], X+\n\t"  // n = theta, w = omega: into out
-        "ld   %B[n], X+\n\t"
-        "ld   %C[n], X+\n\t"
-        "ld   %D[n], X+\n\t"
-        "ld   %A[w], X+\n\t"
-        "ld   %B[w], X+\n\t"
-        "ld   %C[w], X+\n\t"
-        "ld   %D[w], X+\n\t"
-        "st   Z, %A[n]\n\t"
-        "std  Z+1, %B[n]\n\t"
-        "std  Z+2, %C[n]\n\t"
-        "std  Z+3, %D[n]\n\t"
-        "std  Z+8, %A[w]\n\t"
-        "std  Z+9, %B[w]\n\t"
-        "std  Z+10, %C[w]\n\t"
-        "std  Z+11, %D[w]\n\t"
-        // h = hi16_round(omega) in %D[w]:%C[w]: up by bit 15 unless 32767 (the overflow undone)
-        "sbrs %B[w], 7\n\t"
-        "rjmp 1f\n\t"
-        "sec\n\t"
-        "adc  %C[w], __zero_reg__\n\t"
-        "adc  %D[w], __zero_reg__\n\t"
-        "brvc 1f\n\t"
-        "sec\n\t"
-        "sbc  %C[w], __zero_reg__\n\t"
-        "sbc  %D[w], __zero_reg__\n"
-        "1:\n\t"  // q = h dt, signed 16 x 16 (the high x low products by mulsu, sign-extended by sbc)
-        "clr  %[z]\n\t"
-        "muls %D[w], %B[k]\n\t"
-        "movw %C[q], r0\n\t"
-        "mul  %C[w], %A[k]\n\t"
-        "movw %A[q], r0\n\t"
-        "mulsu %D[w], %A[k]\n\t"
-        "sbc  %D[q], %[z]\n\t"
-        "add  %B[q], r0\n\t"
-        "adc  %C[q], r1\n\t"
-        "adc  %D[q], %[z]\n\t"
-        "mulsu %B[k], %C[w]\n\t"
-        "sbc  %D[q], %[z]\n\t"
-        "add  %B[q], r0\n\t"
-        "adc  %C[q], r1\n\t"
-        "adc  %D[q], %[z]\n\t"
-        "clr  r1\n\t"  // step = rshr32<4>(q): the last bit out rounds
-        ".rept 4\n\t"
-        "asr  %D[q]\n\t"
-        "ror  %C[q]\n\t"
-        "ror  %B[q]\n\t"
-        "ror  %A[q]\n\t"
-        ".endr\n\t"
-        "adc  %A[q], __zero_reg__\n\t"
-        "adc  %B[q], __zero_reg__\n\t"
-        "adc  %C[q], __zero_reg__\n\t"
-        "adc  %D[q], __zero_reg__\n\t"
-        // ahead = (1 + delay) step: 2 step, then 3 step for delay 2 (delay <= 2: bit 1 is delay 2)
-        "tst  %[d]\n\t"
-        "breq 5f\n\t"
-        "movw %A[w], %A[q]\n\t"
-        "movw %C[w], %C[q]\n\t"
-        "lsl  %A[w]\n\t"
-        "rol  %B[w]\n\t"
-        "rol  %C[w]\n\t"
-        "rol  %D[w]\n\t"
-        "sbrs %[d], 1\n\t"
-        "rjmp 4f\n\t"
-        "add  %A[w], %A[q]\n\t"
-        "adc  %B[w], %B[q]\n\t"
-        "adc  %C[w], %C[q]\n\t"
-        "adc  %D[w], %D[q]\n"
-        "4:\n\t"
-        "movw %A[q], %A[w]\n\t"
-        "movw %C[q], %C[w]\n"
-        "5:\n\t"  // next = sat_add32(theta, ahead)
-        "add  %A[n], %A[q]\n\t"
-        "adc  %B[n], %B[q]\n\t"
-        "adc  %C[n], %C[q]\n\t"
-        "adc  %D[n], %D[q]\n\t"
-        "brvc 7f\n\t"
-        "bst  %D[n], 7\n\t"
-        "clr  %A[n]\n\t"
-        "clr  %B[n]\n\t"
-        "clr  %C[n]\n\t"
-        "clr  %D[n]\n\t"
-        "brtc 6f\n\t"
-        "com  %A[n]\n\t"
-        "com  %B[n]\n\t"
-        "com  %C[n]\n\t"
-        "com  %D[n]\n\t"
-        "lsr  %D[n]\n\t"
-        "rjmp 7f\n"
-        "6:\n\t"
-        "sec\n\t"
-        "ror  %D[n]\n"
-        "7:"
+        WRIST_EST_OUTPUTS("n", "0")
         : [n] "=&r"(n), [w] "=&a"(w), [q] "=&r"(q), [z] "=&r"(z), [x] "+x"(x)
         : "z"(&out.theta[a]), [k] "a"(dt.raw), [d] "r"(delay)
         : "r0", "memory");
     return Angle{n};
 }
+// Both axes' in one block (both running: e[0], e[1] in turn by X), the first look-ahead held in
+// its registers while the second is made (avr-gcc's code for two est_outputs spills it).
+__attribute__((always_inline)) inline void est_outputs2(const AxisEstimator* e, TickOutput& out, K<24> dt,
+                                                        uint8_t delay, Angle& next0, Angle& next1) {
+    const AxisEstimator* x = e;
+    int32_t n0, n1, w, q;
+    uint8_t z;
+    __asm__ volatile(
+        WRIST_EST_OUTPUTS("n0", "0")
+        "subi r26, lo8(-(%[s]))\n\t"  // X = e + 1 (from e's omega: the 8 bytes read)
+        "sbci r27, hi8(-(%[s]))\n\t"
+        WRIST_EST_OUTPUTS("n1", "4")
+        : [n0] "=&r"(n0), [n1] "=&r"(n1), [w] "=&a"(w), [q] "=&r"(q), [z] "=&r"(z), [x] "+x"(x)
+        : "z"(&out.theta[0]), [k] "a"(dt.raw), [d] "r"(delay), [s] "n"(sizeof(AxisEstimator) - 8)
+        : "r0", "memory");
+    next0 = Angle{n0};
+    next1 = Angle{n1};
+}
 #else
 __attribute__((always_inline)) inline Angle est_outputs(const AxisEstimator& e, TickOutput& out, int a, K<24> dt,
                                                         uint8_t delay) {
     return est_outputs_c(e, out, a, dt, delay);
+}
+#endif
+#if !defined(__AVR__)
+inline void est_outputs2(const AxisEstimator* e, TickOutput& out, K<24> dt, uint8_t delay, Angle& next0,
+                         Angle& next1) {
+    next0 = est_outputs_c(e[0], out, 0, dt, delay);
+    next1 = est_outputs_c(e[1], out, 1, dt, delay);
 }
 #endif
 

@@ -7,7 +7,7 @@
 // difference.
 //
 // est_outputs: estimates from tracking to raw extremes (omega's rounding at 32767, the look-ahead
-// saturating), any dt, every delay (0..2), both axes' slots.
+// saturating), any dt, every delay (0..2), both axes' slots; est_outputs2 the same for both axes.
 // est_predict_from: every slot of the force ring and delay, raw forces in it, the prediction
 // (est_predict's own assembly, tests/test_avr_estimator.py) from states in range.
 // ForceHistory::push, amend: raw forces (INT32_MIN's half included) into every slot, a half that
@@ -73,6 +73,37 @@ void check_outputs() {
     }
     same = same && memcmp(&oa, &oc, sizeof oa) == 0;
     if (!same) ++g_bad;
+}
+
+// est_outputs2: both axes' outputs and look-aheads in one block, against est_outputs_c for each
+void check_outputs2() {
+    AxisEstimator e[kAxes];
+    memset(e, 0, sizeof e);
+    for (AxisEstimator& x : e) {
+        x.theta = Angle{state_word(INT32_C(1) << 28)};
+        x.omega = Rate{state_word(INT32_C(5) << 24)};
+        x.bias = Force{static_cast<int32_t>(rnd())};  // (not read: any value)
+    }
+    const K<24> dt{(rnd() & 3u) == 0 ? static_cast<int16_t>(rnd()) : gen::kDefaultParams.est_dt.raw};
+    const uint8_t delay = static_cast<uint8_t>(rnd() % 3u);
+    TickOutput oa, oc;
+    memset(&oa, 0x5a, sizeof oa);
+    memset(&oc, 0x5a, sizeof oc);
+    Angle na0, na1;
+    detail::est_outputs2(e, oa, dt, delay, na0, na1);
+    const Angle nc0 = detail::est_outputs_c(e[0], oc, 0, dt, delay);
+    const Angle nc1 = detail::est_outputs_c(e[1], oc, 1, dt, delay);
+    mix(g_acc, na0.raw);
+    mix(g_acc, na1.raw);
+    mix(g_acc_c, nc0.raw);
+    mix(g_acc_c, nc1.raw);
+    for (int i = 0; i < kAxes; ++i) {
+        mix(g_acc, oa.theta[i].raw);
+        mix(g_acc, oa.omega[i].raw);
+        mix(g_acc_c, oc.theta[i].raw);
+        mix(g_acc_c, oc.omega[i].raw);
+    }
+    if (na0.raw != nc0.raw || na1.raw != nc1.raw || memcmp(&oa, &oc, sizeof oa) != 0) ++g_bad;
 }
 
 void check_predict_from() {
@@ -218,6 +249,7 @@ gen::Params tension_params(int set) {
 int main() {
     check_begin();
     for (int i = 0; i < 6000; ++i) check_outputs();
+    for (int i = 0; i < 4000; ++i) check_outputs2();
     for (int i = 0; i < 3000; ++i) check_predict_from();
     for (int i = 0; i < 3000; ++i) check_push();
     for (int i = 0; i < 4000; ++i) check_accel();
