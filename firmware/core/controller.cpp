@@ -79,11 +79,10 @@ __attribute__((always_inline)) inline Force axis_control(ControllerKind kind, co
 
 }  // namespace
 
-void Controller::tick(const TickInput& in, TickOutput& out) {
+uint8_t Controller::estimate_c(const TickInput& in) {
     const gen::Params& p = *p_;
     const bool both = axes_ == 2;
     uint8_t flags = 0;
-    // (1) estimate
     if (started_) {
         const uint8_t d = delay_;
         detail::est_predict_from(est_[0], p, u_[0], d);
@@ -95,9 +94,17 @@ void Controller::tick(const TickInput& in, TickOutput& out) {
         const HistoryAge age = est_age(static_cast<int32_t>(since) < 0 ? 0u : since);
         bool ok = est_correct(est_[0], p, in.camera.angle[0], age);
         if (both) ok = est_correct(est_[1], p, in.camera.angle[1], age) && ok;
-        flags = static_cast<uint8_t>(flags | (ok ? kTickSampleUsed : kTickSampleRejected));
+        flags = ok ? kTickSampleUsed : kTickSampleRejected;
     }
     started_ = 1;
+    return flags;
+}
+
+void Controller::tick(const TickInput& in, TickOutput& out) {
+    // (1) estimate
+    uint8_t flags = estimate(in);
+    const gen::Params& p = *p_;
+    const bool both = axes_ == 2;
     // (2) control
     const Force u0 = axis_control(kind_, p, *t_, ctl_[0], in.ref[0], est_[0], out, 0, flags);
     u_[0].push(u0);

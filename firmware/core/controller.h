@@ -241,6 +241,14 @@ public:
 
     const AxisEstimator& estimator(int axis) const { return est_[axis]; }
 
+    // The tick's step (1): both axes' predictions (after the first tick) with the force delivered
+    // during the last tick, then the camera sample's corrections if it brings one; returns the
+    // tick's sample flags (kTickSampleUsed, kTickSampleRejected or 0). estimate_c: the portable
+    // C++, the host's estimate and on the AVR the reference of est_tick's assembly
+    // (tests/native/glue_check.cpp).
+    uint8_t estimate(const TickInput& in);
+    uint8_t estimate_c(const TickInput& in);
+
     // Per axis, a ring of the mean force the motors deliver during a tick: the motors move to a
     // tick's targets during the tick after it, plus delay_ ticks, so the force delivered during the
     // last tick is the mean of the forces of delay_ + 1 and delay_ + 2 ticks ago. Each push stores
@@ -377,7 +385,29 @@ private:
     AxisEstimator est_[kAxes];
     AxisControl ctl_[kAxes];
     MotorState motors_[kMotors];
+#if defined(__AVR__)
+    // estimate() by hand (estimator_avr.cpp), called with its own register conventions.
+    WRIST_TIMED __attribute__((naked, used)) static void est_tick(EstAsm*);
+#endif
 };
+
+#if defined(__AVR__)
+// est_tick: this in r25:r24, &in in r23:r22 (both kept), the flags back in r18; it clobbers r0,
+// r4..r21, r26, r27, r30, r31 (r1 back at 0).
+inline uint8_t Controller::estimate(const TickInput& in) {
+    register Controller* c asm("r24") = this;
+    register const TickInput* i asm("r22") = &in;
+    register uint8_t f asm("r18");
+    __asm__ volatile("call %x[e]"
+                     : "=r"(f)
+                     : "r"(c), "r"(i), [e] "i"(&est_tick)
+                     : "r0", "r4", "r5", "r6", "r7", "r8", "r9", "r10", "r11", "r12", "r13", "r14", "r15", "r16",
+                       "r17", "r19", "r20", "r21", "r26", "r27", "r30", "r31", "memory");
+    return f;
+}
+#else
+inline uint8_t Controller::estimate(const TickInput& in) { return estimate_c(in); }
+#endif
 
 namespace detail {
 
