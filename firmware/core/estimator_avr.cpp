@@ -635,9 +635,10 @@ WRIST_TIMED __attribute__((naked, used)) void est_correct(EstAsm*) {
 // inputs set up from `this` at fixed offsets, the sample's age (est_age's steps) computed once
 // for both corrections. Called from Controller::estimate (controller.h) with r25:r24 = this,
 // r23:r22 = &in, both there again on return (the tick goes on with them: not spilled across the
-// call); returns the flags in r18; clobbers r0, r2..r21, r26, r27, r30, r31 (r1 back at 0).
-// In the body: r3:r2 this, r5:r4 &in, r6 delay, r9:r8 &p; for the corrections (est_correct keeps
-// r2..r5 and r25:r24, its &e): r3:r2 &angle[1], r4 ticks, r5:stack frac.
+// call); returns the flags in r18; clobbers r0, r4..r21, r26, r27, r30, r31 (r1 back at 0; r3:r2
+// saved: the tick keeps `this` there). In the body: r3:r2 this, r5:r4 &in, r6 delay, r9:r8 &p;
+// for the corrections (est_correct's steps keep r2..r5 and r25:r24, its &e): r3:r2 &angle[1],
+// r4 ticks, r5 and the stack frac.
 void Controller::est_tick(EstAsm*) {
     static_assert(offsetof(Controller, p_) == 0 && offsetof(Controller, started_) == 5 &&
                       offsetof(Controller, axes_) == 6 && offsetof(Controller, delay_) == 7 &&
