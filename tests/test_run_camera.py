@@ -92,3 +92,14 @@ def test_progress_line_and_live_view_reason(monkeypatch):
     monkeypatch.setenv("DISPLAY", ":99")
     why = live_view_unavailable()  # here: matplotlib has no GUI toolkit (or it has one: None)
     assert why is None or "headless" in why
+
+
+def test_a_missing_camera_index_is_one_line_without_opencvs_own_warnings():
+    import subprocess
+    import sys
+
+    # (OpenCV's warnings go to the process's stderr from C++: only a child process shows them)
+    r = subprocess.run([sys.executable, "-c", "from wristctl.cli import main; main()", "track", "--source", "7"],
+                       capture_output=True, text=True, timeout=60)
+    assert r.returncode == 1 and "cannot open camera 7" in r.stderr, r.stderr
+    assert "[ WARN" not in r.stderr and "VIDEOIO" not in r.stderr, r.stderr

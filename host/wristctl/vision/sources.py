@@ -59,12 +59,26 @@ def _gray(img: np.ndarray) -> np.ndarray:
     return img if img.ndim == 2 else cv2.cvtColor(img, cv2.COLOR_BGR2GRAY)
 
 
+def _open_quietly(device: int | str):
+    """cv2.VideoCapture(device) without OpenCV's own warnings for a camera that is not there
+    (each backend it tries prints one): the caller says so in one line."""
+    log = getattr(getattr(cv2, "utils", None), "logging", None)
+    if log is None:
+        return cv2.VideoCapture(device)
+    level = log.getLogLevel()
+    log.setLogLevel(log.LOG_LEVEL_ERROR)
+    try:
+        return cv2.VideoCapture(device)
+    finally:
+        log.setLogLevel(level)
+
+
 class CameraSource(FrameSource):
     """A live camera by index (0, 1, ...) or device path (/dev/video0) through cv2.VideoCapture."""
 
     def __init__(self, device: int | str, width: int = 640, height: int = 480, clock: Callable[[], float] = time.monotonic):
         self.name = f"camera {device}"
-        self.cap = cv2.VideoCapture(device)
+        self.cap = _open_quietly(device)
         if not self.cap.isOpened():
             raise SourceError(f"cannot open camera {device!r} (is it connected, and not used by another program?)")
         self.cap.set(cv2.CAP_PROP_FRAME_WIDTH, width)
