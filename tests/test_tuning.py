@@ -215,3 +215,17 @@ def test_resume_carries_on_with_the_files_config_and_refuses_what_cannot_carry_o
     assert r.exit_code != 0 and "Traceback" not in r.output
     r = CliRunner().invoke(main, ["tune", "--resume", str(copy), "--iterations", "5"])
     assert r.exit_code == 1 and "does not match its settings" in r.output, r.output
+
+
+def test_tune_refuses_to_replace_an_earlier_result_unless_told(tmp_path):
+    out = _small_result(tmp_path)
+    before = out.read_text()
+    args = ["tune", "--engine", "reference", "--particles", "2", "--iterations", "1", "--workers", "1",
+            "-t", "ulnar-30:duration_s=0.3", "--out", str(out)]
+    res = CliRunner().invoke(main, args)
+    assert res.exit_code == 2, res.output
+    assert str(out) in res.output and "--resume" in res.output and "--overwrite" in res.output
+    assert out.read_text() == before and "Traceback" not in res.output
+    res = CliRunner().invoke(main, [*args, "--overwrite", "--json"])
+    assert res.exit_code == 0, res.output
+    assert json.loads(out.read_text())["settings"]["particles"] == 2

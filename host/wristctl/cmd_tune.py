@@ -145,6 +145,14 @@ def _parse_start(text, names):
     return np.array(vals)
 
 
+def _check_out(out_path: Path, resume_path, overwrite: bool) -> None:
+    """An earlier result at --out is kept unless the run carries it on (--resume) or --overwrite says so."""
+    resumes_it = resume_path is not None and out_path.resolve() == resume_path.resolve()
+    if out_path.exists() and not (resumes_it or overwrite):
+        raise click.UsageError(f"{out_path} exists (an earlier result?): carry it on with --resume {shlex.quote(str(out_path))}, "
+                               "replace it with --overwrite, or choose another --out")
+
+
 @click.command("tune", epilog=EPILOG)
 @click.option("--controller", "-c", default="smc-paper", show_default=True,
               type=click.Choice(["smc-paper", "smc-sgn", "smc", "pid"]))
@@ -170,9 +178,10 @@ def _parse_start(text, names):
               help="result file (default: tune-CONTROLLER.json); written after every generation")
 @click.option("--resume", "resume_path", default=None, type=click.Path(exists=True, dir_okay=False, path_type=Path),
               help="continue from a result file written by an earlier run (pso only)")
+@click.option("--overwrite", is_flag=True, help="replace an existing --out file (without it, tune refuses one)")
 @click.option("--json", "as_json", is_flag=True, help="print the result as one JSON object")
 def tune(controller, method, particles, iterations, seed, start, bounds, trajectories, stiffness, payloads, camera,
-         chatter_weight, engine, config_path, workers, scheduler, out_path, resume_path, as_json):
+         chatter_weight, engine, config_path, workers, scheduler, out_path, resume_path, overwrite, as_json):
     """Tune a controller's gains on the SIL engine (the firmware's fixed-point code)."""
     try:
         cfg = load_config(config_path)
@@ -215,6 +224,7 @@ def tune(controller, method, particles, iterations, seed, start, bounds, traject
     scenarios = [Scenario(t, PlantOptions(stiffness_scale=k, payload_kg=p), camera)
                  for t in trajectories for k in stiffness for p in payloads]
     out_path = out_path or resume_path or Path(f"tune-{controller}.json")
+    _check_out(out_path, resume_path, overwrite)
     try:  # (before the first generation: its work is not lost to a folder that cannot be written)
         out_path.parent.mkdir(parents=True, exist_ok=True)
         with open(out_path.with_name(out_path.name + ".probe"), "w"):
