@@ -15,7 +15,7 @@ def test_compare_json_has_our_rows_beside_the_papers(tmp_path):
                                     "--condition", "springs 30% softer", "--workers", "1", "--json",
                                     "--chart", str(chart)])
     assert res.exit_code == 0, res.output
-    out = json.loads(res.output)
+    out = json.loads(res.stdout)
     assert {"GVSC (paper)", "PID (paper)", "SMC (paper, simulation)"} <= set(out["paper_table_2"])
     rows = {(r["condition"], r["controller"]): r for r in out["rows"]}
     assert set(rows) == {("nominal", "smc-paper"), ("nominal", "pid"), ("springs 30% softer", "smc-paper"),
@@ -31,7 +31,7 @@ def test_monte_carlo_reports_mean_and_p95():
     res = CliRunner().invoke(main, ["compare", "--engine", "reference", "-c", "smc-paper", "-b", "ulnar-30:duration_s=1",
                                     "--condition", "nominal", "--monte-carlo", "3", "--workers", "1", "--json"])
     assert res.exit_code == 0, res.output
-    row = json.loads(res.output)["rows"][0]
+    row = json.loads(res.stdout)["rows"][0]
     assert row["draws"] == 3 and row["p95"]["rmse_rad"] >= row["rmse_rad"] * 0.999
 
 
@@ -80,7 +80,7 @@ def test_json_is_strict_and_na_by_design_is_not_a_failure():
     res = CliRunner().invoke(main, ["compare", "-c", "mpc", "-b", "ulnar-30:duration_s=1", "--condition", "nominal",
                                     "--condition", "camera 30 Hz, 60 ms", "--workers", "1", "--json"])
     assert res.exit_code == 0, res.output
-    out = json.loads(res.output, parse_constant=lambda c: pytest.fail(f"{c} in the JSON"))
+    out = json.loads(res.stdout, parse_constant=lambda c: pytest.fail(f"{c} in the JSON"))
     rows = {r["condition"]: r for r in out["rows"]}
     assert rows["nominal"]["rmse_rad"] > 0 and "not_applicable" not in rows["nominal"]
     cam = rows["camera 30 Hz, 60 ms"]
@@ -112,5 +112,17 @@ def test_monte_carlo_prints_the_95th_percentile_too():
     assert r.exit_code == 0 and "(mean over draws)" in r.output and "(95th percentile over draws)" in r.output, r.output
     r = CliRunner().invoke(main, ["compare", "-b", "ulnar-30", "-c", "smc", "--condition", "nominal", "--monte-carlo", "2",
                                   "--json"])
-    row = json.loads(r.output.strip().splitlines()[-1])["rows"][0]
+    row = json.loads(r.stdout)["rows"][0]
     assert "failed_runs" in row and "failed_runs" not in row["p95"] and row["draws"] == 2
+
+
+def test_json_keeps_the_progress_on_stderr_and_quiet_turns_it_off():
+    # (CliRunner's stderr is not a terminal: progress comes as lines)
+    args = ["compare", "--engine", "reference", "-c", "pid", "-b", "ulnar-30:duration_s=0.5", "--condition", "nominal",
+            "--workers", "1", "--json"]
+    res = CliRunner().invoke(main, args)
+    assert res.exit_code == 0, res.output
+    assert json.loads(res.stdout)["rows"][0]["controller"] == "pid"
+    assert "= 1 runs" in res.stderr and "compare: 1/1 runs" in res.stderr, res.stderr
+    res = CliRunner().invoke(main, [*args, "--quiet"])
+    assert res.exit_code == 0 and json.loads(res.stdout)["rows"] and res.stderr == "", res.stderr

@@ -88,6 +88,17 @@ def test_tune_off_a_terminal_reports_each_generation_on_a_line(tmp_path):
                    for ln in lines), res.output
 
 
+def test_tune_json_keeps_the_progress_on_stderr_and_quiet_turns_it_off(tmp_path):
+    args = ["tune", "--engine", "reference", "--particles", "2", "--iterations", "1", "--workers", "1",
+            "-t", "ulnar-30:duration_s=0.3", "--json"]
+    res = CliRunner().invoke(main, [*args, "--out", str(tmp_path / "a.json")])
+    assert res.exit_code == 0, res.output
+    assert json.loads(res.stdout)["finished"]
+    assert "tuning smc-paper" in res.stderr and "pso generation 1/1: best cost" in res.stderr, res.stderr
+    res = CliRunner().invoke(main, [*args, "--out", str(tmp_path / "b.json"), "--quiet"])
+    assert res.exit_code == 0 and json.loads(res.stdout)["finished"] and res.stderr == "", res.stderr
+
+
 def test_pso_from_ones_beats_the_papers_gains_on_the_firmware_engine(cfg):
     """Issue 8's acceptance at a CI-sized swarm: from (1, 1, 1) the swarm finds gains whose cost on
     ulnar-30 (fixed-point firmware logic in SIL) is no worse than the paper's (50, 1, 40)."""
@@ -166,7 +177,7 @@ def test_resume_refuses_options_that_differ_from_its_file(tmp_path):
     res = CliRunner().invoke(main, ["tune", "--resume", str(out), "-c", "smc-paper", "--engine", "reference",
                                     "--iterations", "2", "--workers", "1", "--json"])
     assert res.exit_code == 0, res.output
-    again = json.loads(res.output.splitlines()[-1])
+    again = json.loads(res.stdout)
     assert again["settings"]["iterations"] == 2
     # the counts carry on: one more generation of 3 particles on top of the first session's
     assert again["evaluations"] == first["evaluations"] + 3 and again["elapsed_s"] > first["elapsed_s"]
@@ -198,7 +209,7 @@ def test_resume_carries_on_with_the_files_config_and_refuses_what_cannot_carry_o
     b = CliRunner().invoke(main, ["tune", "--resume", str(copy), "--iterations", "2", "--workers", "1", "--json",
                                   "--config", str(other)])
     assert a.exit_code == 0 and b.exit_code == 0, a.output + b.output
-    ra, rb = (json.loads(r.output.splitlines()[-1]) for r in (a, b))
+    ra, rb = (json.loads(r.stdout) for r in (a, b))
     assert ra["cost"] == rb["cost"] and ra["gains"] == rb["gains"]
     # another config, fewer generations than done, a damaged swarm: refused before anything runs
     r = CliRunner().invoke(main, ["tune", "--resume", str(out), "--iterations", "3", "--config", "prisma-wrist"])

@@ -115,7 +115,7 @@ def _bar_chart(path: Path, summary: dict, conditions: list[str], controllers: li
 EPILOG = """\b
 Examples:
   wristctl compare                          # Table 2 layout, every condition, on ulnar-30 and the set
-  wristctl compare --json > compare.json
+  wristctl compare --json > compare.json   # progress stays on stderr (--quiet: none)
   wristctl compare -c smc -c smc-paper --condition nominal --benchmark ulnar-30
   wristctl compare --monte-carlo 50 --seed 1 --chart compare.png
   wristctl compare --scheduler tcp://cluster:8786
@@ -139,9 +139,10 @@ Examples:
 @click.option("--scheduler", default=None, help="Dask scheduler address")
 @click.option("--chart", "chart_path", default=None, type=click.Path(dir_okay=False, path_type=Path),
               help="write a PNG bar chart (RMSE and steady-state error per condition)")
-@click.option("--json", "as_json", is_flag=True)
+@click.option("--json", "as_json", is_flag=True, help="print one JSON object (progress stays on stderr)")
+@click.option("--quiet", "-q", is_flag=True, help="no progress on stderr")
 def compare(controllers, benchmarks, conditions, engine, mc, seed, gain_files, config_path, workers, scheduler,
-            chart_path, as_json):
+            chart_path, as_json, quiet):
     """Compare controllers on a benchmark set under nominal and disturbed conditions."""
     try:
         cfg = load_config(config_path)
@@ -159,7 +160,7 @@ def compare(controllers, benchmarks, conditions, engine, mc, seed, gain_files, c
     if engine == "reference":
         dropped = [c.name for c in conds if c.camera != "ideal"]
         conds = [c for c in conds if c.camera == "ideal"]
-        if dropped and not as_json:
+        if dropped and not quiet:
             click.echo(f"note: the reference engine has no camera model; skipped: {', '.join(dropped)}", err=True)
     gains: dict[str, dict] = {}
     for f in gain_files:
@@ -183,7 +184,7 @@ def compare(controllers, benchmarks, conditions, engine, mc, seed, gain_files, c
             for cond in conds for c in controllers for b in benchmarks]
     if mc:
         jobs = monte_carlo_jobs(jobs, mc, seed)
-    if not as_json:
+    if not quiet:
         click.echo(f"compare: {len(controllers)} controllers x {len(benchmarks)} benchmarks x {len(conds)} conditions"
                    + (f" x {mc} Monte Carlo draws" if mc else "") + f" = {len(jobs)} runs", err=True)
     try:
@@ -192,7 +193,7 @@ def compare(controllers, benchmarks, conditions, engine, mc, seed, gain_files, c
         raise click.ClickException(str(exc)) from None
     t0 = time.monotonic()
     try:
-        with sw, runs_progress(len(jobs), "compare", quiet=as_json) as shown:
+        with sw, runs_progress(len(jobs), "compare", quiet=quiet) as shown:
             results = sw.run(jobs, shown)
     except RuntimeError as exc:  # a broken worker pool or cluster
         raise click.ClickException(str(exc)) from None

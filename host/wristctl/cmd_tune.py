@@ -149,8 +149,8 @@ def _check_out(out_path: Path, resume_path, overwrite: bool) -> None:
     """An earlier result at --out is kept unless the run carries it on (--resume) or --overwrite says so."""
     resumes_it = resume_path is not None and out_path.resolve() == resume_path.resolve()
     if out_path.exists() and not (resumes_it or overwrite):
-        raise click.UsageError(f"{out_path} exists (an earlier result?): carry it on with --resume {shlex.quote(str(out_path))}, "
-                               "replace it with --overwrite, or choose another --out")
+        raise click.UsageError(f"{out_path} exists (an earlier result?): carry it on with "
+                               f"--resume {shlex.quote(str(out_path))}, replace it with --overwrite, or choose another --out")
 
 
 @click.command("tune", epilog=EPILOG)
@@ -179,9 +179,10 @@ def _check_out(out_path: Path, resume_path, overwrite: bool) -> None:
 @click.option("--resume", "resume_path", default=None, type=click.Path(exists=True, dir_okay=False, path_type=Path),
               help="continue from a result file written by an earlier run (pso only)")
 @click.option("--overwrite", is_flag=True, help="replace an existing --out file (without it, tune refuses one)")
-@click.option("--json", "as_json", is_flag=True, help="print the result as one JSON object")
+@click.option("--json", "as_json", is_flag=True, help="print the result as one JSON object (progress stays on stderr)")
+@click.option("--quiet", "-q", is_flag=True, help="no progress on stderr")
 def tune(controller, method, particles, iterations, seed, start, bounds, trajectories, stiffness, payloads, camera,
-         chatter_weight, engine, config_path, workers, scheduler, out_path, resume_path, overwrite, as_json):
+         chatter_weight, engine, config_path, workers, scheduler, out_path, resume_path, overwrite, as_json, quiet):
     """Tune a controller's gains on the SIL engine (the firmware's fixed-point code)."""
     try:
         cfg = load_config(config_path)
@@ -252,7 +253,7 @@ def tune(controller, method, particles, iterations, seed, start, bounds, traject
     try:
         with sweeper:
             objective = Objective(cfg, controller, names, scenarios, chatter_weight, engine, sweeper)
-            if not as_json:
+            if not quiet:
                 click.echo(f"tuning {controller} ({', '.join(f'{n} in [{bnd[n][0]:g}, {bnd[n][1]:g}]' for n in names)}) "
                            f"by {method} on {len(scenarios)} scenario(s), {sweeper.workers} worker(s)", err=True)
 
@@ -270,7 +271,7 @@ def tune(controller, method, particles, iterations, seed, start, bounds, traject
             if method == "pso":
                 state = pso.SwarmState.from_json(resumed["state"]) if resumed else None
                 total = iterations
-                with generations_progress(total, state.iteration if state is not None else 0, as_json) as shown:
+                with generations_progress(total, state.iteration if state is not None else 0, quiet) as shown:
                     def progress(st):
                         save(st.gbest_x, st.gbest_f, st)
                         shown(st, before["evaluations"] + objective.evaluations)
@@ -287,7 +288,7 @@ def tune(controller, method, particles, iterations, seed, start, bounds, traject
 
                 def cb(*args, **kwargs):
                     gen["n"] += 1
-                    if not as_json:
+                    if not quiet:
                         click.echo(f"de generation {gen['n']}: {objective.evaluations} evaluations", err=True)
 
                 res = differential_evolution(lambda x: objective(x.T), list(zip(lo, hi)), maxiter=iterations,

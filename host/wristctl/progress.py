@@ -1,5 +1,6 @@
 """Progress of long sweeps (compare, tune) on stderr: a bar on a terminal; elsewhere (a log, CI,
-a pipe) lines, since a bar there prints its label once and nothing after it."""
+a pipe) lines, since a bar there prints its label once and nothing after it. Nothing when quiet
+(the commands' --quiet); --json leaves it on, the JSON going to stdout."""
 from __future__ import annotations
 
 import contextlib
@@ -11,7 +12,10 @@ import click
 
 @contextlib.contextmanager
 def runs_progress(total: int, label: str, quiet: bool = False):
-    """Yields update(done, total); quiet (e.g. --json) shows nothing off a terminal."""
+    """Yields update(done, total); quiet shows nothing."""
+    if quiet:
+        yield lambda _done, _total: None
+        return
     if sys.stderr.isatty():
         with click.progressbar(length=total, label=label, show_pos=True, show_eta=True, file=sys.stderr) as bar:
             def update(done, _total):
@@ -23,7 +27,7 @@ def runs_progress(total: int, label: str, quiet: bool = False):
 
     def line(done, total_):
         tenth = done * 10 // max(1, total_)
-        if quiet or tenth <= shown["tenth"]:
+        if tenth <= shown["tenth"]:
             return
         shown["tenth"] = tenth
         click.echo(f"{label}: {done}/{total_} runs, {time.monotonic() - t0:.0f} s", err=True)
@@ -34,6 +38,9 @@ def runs_progress(total: int, label: str, quiet: bool = False):
 def generations_progress(total: int, done: int, quiet: bool = False):
     """PSO's progress: a bar on a terminal, else a line a generation with its best cost (none
     when quiet). Yields shown(state, evaluations)."""
+    if quiet:
+        yield lambda _st, _evals: None
+        return
     if sys.stderr.isatty():
         with click.progressbar(length=total, label="pso", show_pos=True, file=sys.stderr,
                                item_show_func=lambda s: s) as bar:
@@ -42,6 +49,6 @@ def generations_progress(total: int, done: int, quiet: bool = False):
         return
 
     def line(st, evals):
-        if not quiet and st.iteration > 0:
+        if st.iteration > 0:
             click.echo(f"pso generation {st.iteration}/{total}: best cost {st.gbest_f:.6g}, {evals} evaluations", err=True)
     yield line
