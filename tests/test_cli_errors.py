@@ -132,3 +132,42 @@ def test_the_console_script_goes_through_the_guarded_entry_point():
 
     project = tomllib.loads((Path(__file__).resolve().parents[1] / "pyproject.toml").read_text())
     assert project["project"]["scripts"]["wristctl"] == "wristctl.entry:main"
+
+
+# ---- Ctrl-C in any command: exit 130, one line (click's own is "Aborted!", exit 1) ------------------
+@pytest.fixture
+def sigint_restored():
+    import signal
+
+    handler = signal.getsignal(signal.SIGINT)
+    yield
+    signal.signal(signal.SIGINT, handler)  # (the command ignores a second Ctrl-C from its first on)
+
+
+def test_ctrl_c_in_a_command_without_its_own_handling_exits_130(monkeypatch, sigint_restored):
+    from wristctl import cmd_bench
+
+    def interrupted(name):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(cmd_bench, "_run", interrupted)
+    r = CliRunner().invoke(main, ["bench", "sil"])
+    assert r.exit_code == 130 and "Aborted" not in r.output, r.output
+    assert r.stderr.splitlines()[-1] == "wristctl bench: interrupted"
+
+
+def test_ctrl_c_at_a_prompt_exits_130(sigint_restored):
+    import click
+
+    from wristctl.cli import WristctlGroup
+
+    @click.command("ask")
+    def ask():
+        try:  # what click.prompt and click.confirm do with a Ctrl-C (CliRunner replaces their input)
+            raise KeyboardInterrupt
+        except KeyboardInterrupt:
+            raise click.Abort() from None
+
+    r = CliRunner().invoke(WristctlGroup("wristctl", commands=[ask]), ["ask"])
+    assert r.exit_code == 130 and "Aborted" not in r.output, r.output
+    assert r.stderr.splitlines()[-1] == "wristctl ask: interrupted"

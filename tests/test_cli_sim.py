@@ -91,3 +91,38 @@ def test_the_figures_show_every_axis_the_reference_moves(tmp_path, monkeypatch, 
     named = {n for n in ("ulnar/radial", "flexion/extension") if any(n in label for label in labels)}
     assert named == axes, labels  # (one axis: the paper's own labels, no axis names)
     assert ("desired (theta_b), flexion/extension" in labels) == bool(axes)
+
+
+# ---- Ctrl-C: exit 130 and one line saying what was written -------------------------------------------
+@pytest.fixture
+def sigint_restored():
+    import signal
+
+    handler = signal.getsignal(signal.SIGINT)
+    yield
+    signal.signal(signal.SIGINT, handler)  # (the command ignores a second Ctrl-C from its first on)
+
+
+def _interrupt_in(monkeypatch, module, name):
+    def interrupted(*a, **kw):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(module, name, interrupted)
+
+
+def test_ctrl_c_during_the_simulation_says_nothing_was_written(tmp_path, monkeypatch, sigint_restored):
+    from wristctl import cmd_sim
+
+    _interrupt_in(monkeypatch, cmd_sim, "simulate")
+    r = CliRunner().invoke(main, ["sim", "--out", str(tmp_path)])
+    assert r.exit_code == 130 and "Aborted" not in r.output, r.output
+    assert r.stderr.strip() == "wristctl sim: interrupted: nothing was written" and list(tmp_path.iterdir()) == []
+
+
+def test_ctrl_c_while_the_run_folder_is_written_names_it(tmp_path, monkeypatch, sigint_restored):
+    from wristctl import plots
+
+    _interrupt_in(monkeypatch, plots, "paper_figures")  # (after the time series, before the figures)
+    r = CliRunner().invoke(main, ["sim", "-t", "ulnar-30:duration_s=0.5", "--out", str(tmp_path), "--name", "cut"])
+    assert r.exit_code == 130 and "Aborted" not in r.output, r.output
+    assert r.stderr.strip() == f"wristctl sim: interrupted: {tmp_path / 'cut'} is incomplete (it was being written)"

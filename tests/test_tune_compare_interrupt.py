@@ -21,9 +21,12 @@ def _start(args, cwd):
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, start_new_session=True)
 
 
-def _interrupt(proc):
+def _interrupt(proc, again_after_s=None):
     try:
         os.killpg(proc.pid, signal.SIGINT)
+        if again_after_s is not None:  # (an impatient second Ctrl-C, while the workers are stopped)
+            time.sleep(again_after_s)
+            os.killpg(proc.pid, signal.SIGINT)
         return proc.communicate(timeout=60)
     finally:
         if proc.poll() is None:
@@ -31,21 +34,35 @@ def _interrupt(proc):
             proc.communicate()
 
 
-def test_ctrl_c_on_tune_keeps_the_swarm_and_says_how_to_resume(tmp_path):
-    out = tmp_path / "t.json"
+def _tune_under_way(out, cwd):
     proc = _start(["tune", "--particles", "30", "--iterations", "100000", "-t", "circle", "-t", "sine",
-                   "--workers", "2", "--out", str(out)], tmp_path)
+                   "--workers", "2", "--out", str(out)], cwd)
     deadline = time.monotonic() + 120
     while not out.exists() and proc.poll() is None and time.monotonic() < deadline:
         time.sleep(0.1)  # the first generation is on disk
     assert out.exists(), proc.stderr.read() if proc.poll() is not None else "no result file"
     time.sleep(0.5)
+    return proc
+
+
+def test_ctrl_c_on_tune_keeps_the_swarm_and_says_how_to_resume(tmp_path):
+    out = tmp_path / "t.json"
+    proc = _tune_under_way(out, tmp_path)
     _, err = _interrupt(proc)
     assert proc.returncode == 130, err
     assert "Traceback" not in err and "KeyboardInterrupt" not in err
     generation = json.loads(out.read_text())["state"]["iteration"]
     assert f"{out} holds the swarm after generation {generation} of 100000" in err
     assert f"wristctl tune --resume {out} --iterations 100000" in err
+
+
+def test_a_second_ctrl_c_while_tune_stops_its_workers_changes_nothing(tmp_path):
+    out = tmp_path / "t.json"
+    proc = _tune_under_way(out, tmp_path)
+    _, err = _interrupt(proc, again_after_s=0.03)
+    assert proc.returncode == 130, err
+    assert "Traceback" not in err and "KeyboardInterrupt" not in err, err
+    assert f"{out} holds the swarm after generation" in err
 
 
 def test_ctrl_c_on_compare_stops_at_once_and_writes_nothing(tmp_path):

@@ -4,6 +4,7 @@ from __future__ import annotations
 import click
 
 from . import __version__
+from .cli_types import exit_interrupted
 from .cmd_bench import bench
 from .cmd_compare import compare
 from .cmd_device import estop, hello, params, run, vdev
@@ -16,7 +17,26 @@ from .flash import flash
 from .vision.commands import camera, markers, track
 
 
-@click.group(context_settings={"help_option_names": ["-h", "--help"]})
+class WristctlGroup(click.Group):
+    """The main group: Ctrl-C in any command exits 130 with one line, as the shell's convention
+    (128 + SIGINT) and as run, compare and tune say what they kept; click's own is "Aborted!", exit 1."""
+
+    def invoke(self, ctx):
+        try:
+            return super().invoke(ctx)
+        except KeyboardInterrupt:
+            _interrupted(ctx)
+        except click.Abort as exc:
+            if isinstance(exc.__context__, KeyboardInterrupt):  # (a prompt's Ctrl-C: click makes it an Abort)
+                _interrupted(ctx)
+            raise
+
+
+def _interrupted(ctx) -> None:
+    exit_interrupted(f"\nwristctl {ctx.invoked_subcommand}: interrupted")
+
+
+@click.group(cls=WristctlGroup, context_settings={"help_option_names": ["-h", "--help"]})
 @click.version_option(__version__, prog_name="wristctl")
 def main() -> None:
     """Control stack for a tendon-driven soft continuum wrist (SMC after Sulaiman et al.).

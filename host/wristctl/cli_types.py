@@ -2,6 +2,8 @@
 from __future__ import annotations
 
 import math
+import signal
+import sys
 
 import click
 
@@ -20,3 +22,12 @@ def warn_config(cfg) -> None:
     """Print what the wrist config's loader found doubtful (WristConfig.warnings), on stderr."""
     for w in cfg.warnings:
         click.echo(f"wristctl: warning: {w}", err=True)
+
+
+def exit_interrupted(message: str) -> None:
+    """After Ctrl-C: the message on stderr, exit 130 (128 + SIGINT, the shell's convention). A second
+    Ctrl-C is ignored from here on: it would interrupt the exit (threads joined, files closed) with a
+    traceback or leave by the signal instead of 130."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    click.echo(message, err=True)
+    sys.exit(130)

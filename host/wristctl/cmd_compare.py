@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import json
 import math
-import sys
 import time
 from dataclasses import dataclass, replace
 from pathlib import Path
@@ -12,7 +11,7 @@ from pathlib import Path
 import click
 import numpy as np
 
-from .cli_types import warn_config
+from .cli_types import exit_interrupted, warn_config
 from .config import HOST_ONLY_CONTROLLERS, ConfigError, load_config
 from .progress import runs_progress
 from .metrics import PAPER_TABLE_2
@@ -198,9 +197,8 @@ def compare(controllers, benchmarks, conditions, engine, mc, seed, gain_files, c
     except RuntimeError as exc:  # a broken worker pool or cluster
         raise click.ClickException(str(exc)) from None
     except KeyboardInterrupt:
-        click.echo(f"\ncompare interrupted after {time.monotonic() - t0:.1f} s: {sw.completed} of {len(jobs)} runs done; "
-                   "nothing written (no table, JSON or chart)", err=True)
-        sys.exit(130)
+        exit_interrupted(f"\ncompare interrupted after {time.monotonic() - t0:.1f} s: {sw.completed} of {len(jobs)} "
+                         "runs done; nothing written (no table, JSON or chart)")
     groups: dict[tuple, list[dict]] = {}
     for r in results:
         cond, c, b = r["tag"].split("|")[:3]

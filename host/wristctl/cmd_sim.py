@@ -10,7 +10,7 @@ import click
 import numpy as np
 
 from . import metrics as metrics_mod
-from .cli_types import FiniteRange, warn_config
+from .cli_types import FiniteRange, exit_interrupted, warn_config
 from .config import HOST_ONLY_CONTROLLERS, ConfigError, WristConfig, load_config
 from .runs import RunRecorder, check_run_name, default_run_name, jsonable, unique_folder
 from .sim.engine import RunResult, run_reference
@@ -111,11 +111,9 @@ def sim_status(result: RunResult, cfg: WristConfig) -> str:
     return "ok"
 
 
-def save_run(result: RunResult, cfg: WristConfig, out_root: Path, name: str, meta: dict, m: dict,
-             status: str = "ok") -> Path:
+def save_run(result: RunResult, cfg: WristConfig, folder: Path, meta: dict, m: dict, status: str = "ok") -> Path:
     from .plots import paper_figures
 
-    folder = unique_folder(out_root, name)
     cols = result.columns()
     rec = RunRecorder(folder, list(cols), {"config": cfg.raw, "config_hash": cfg.hash, "config_source": cfg.source, **meta})
     rec.append_columns(cols)
@@ -166,9 +164,30 @@ Examples:
               help="run folder name inside --out (default: time stamp + trajectory + controller)")
 @click.option("--no-save", is_flag=True, help="do not write a run folder")
 @click.option("--json", "as_json", is_flag=True, help="print one JSON object instead of the table")
-def sim(trajectory, controller, engine, camera, camera_rate, latency_ms, noise_deg, timing, config_path, gains,
-        stiffness_scale, payload_kg, duration, out_root, name, no_save, as_json):
+def sim(**options):
     """Simulate one run of the wrist and print its metrics beside the paper's SMC figures."""
+    written = {}  # "folder": the run folder once it is being written; "done": once it is complete
+    try:
+        _sim(written, **options)
+    except KeyboardInterrupt:
+        _interrupted(written)
+
+
+def _interrupted(written: dict) -> None:
+    """Ctrl-C: one line saying what was written, exit 130."""
+    folder = written.get("folder")
+    if written.get("done"):
+        what = f"the run folder {folder} is complete"
+    elif folder is not None and folder.exists():
+        what = f"{folder} is incomplete (it was being written)"
+    else:
+        what = "nothing was written"
+    exit_interrupted(f"\nwristctl sim: interrupted: {what}")
+
+
+def _sim(written, trajectory, controller, engine, camera, camera_rate, latency_ms, noise_deg, timing, config_path,
+         gains, stiffness_scale, payload_kg, duration, out_root, name, no_save, as_json) -> str:
+    """The command's work; its status ("ok" or the limit the run passed)."""
     changes = {"rate_hz": camera_rate, "latency_s": None if latency_ms is None else latency_ms / 1e3, "noise_deg": noise_deg}
     camera_arg = camera
     try:
@@ -203,16 +222,18 @@ def sim(trajectory, controller, engine, camera, camera_rate, latency_ms, noise_d
         click.echo(f"wristctl sim: warning: {status}", err=True)
     folder = None
     if not no_save:
+        folder = written["folder"] = unique_folder(
+            out_root, name or default_run_name(f"{trajectory.split(':')[0]}-{controller}"))
         try:
-            folder = save_run(result, cfg, out_root, name or default_run_name(f"{trajectory.split(':')[0]}-{controller}"),
-                              meta, m, status)
+            save_run(result, cfg, folder, meta, m, status)
         except OSError as exc:
             raise click.ClickException(f"--out {out_root}: cannot write the run folder ({exc.strerror or exc})") from None
+        written["done"] = True
     if as_json:
         out = {**m, "status": status, **{k: v for k, v in meta.items() if k != "info"}, "config_hash": cfg.hash,
                "run_folder": str(folder) if folder else None}
         click.echo(json.dumps(jsonable(out), allow_nan=False))
-        return
+        return status
     click.echo(f"wristctl sim: {trajectory}, controller {controller}, engine {engine}, camera {camera}, "
                f"config {cfg.name} ({cfg.hash[:8]})"
                + (f", stiffness x{stiffness_scale:g}" if stiffness_scale != 1 else "")
@@ -221,3 +242,4 @@ def sim(trajectory, controller, engine, camera, camera_rate, latency_ms, noise_d
     if folder:
         click.echo(f"run folder: {folder}  (timeseries.csv, meta.json, metrics.json, plots)")
     sys.stdout.flush()
+    return status

@@ -5,7 +5,6 @@ import json
 import math
 import os
 import shlex
-import sys
 import time
 from pathlib import Path
 
@@ -13,7 +12,7 @@ import click
 import numpy as np
 from click.core import ParameterSource
 
-from .cli_types import FiniteRange, warn_config
+from .cli_types import FiniteRange, exit_interrupted, warn_config
 from .config import GAIN_SCHEMA, ConfigError, load_config
 from .progress import generations_progress
 from .runs import write_json
@@ -302,13 +301,12 @@ def tune(controller, method, particles, iterations, seed, start, bounds, traject
             again = f"wristctl tune --resume {shlex.quote(str(path))} --iterations {iterations}"
             if path != out_path:
                 again += f" --out {shlex.quote(str(out_path))}"
-            click.echo(f"\ninterrupted: {path} holds the swarm after generation {checkpoint['generation']} "
-                       f"of {iterations}; carry on with:\n  {again}", err=True)
+            exit_interrupted(f"\ninterrupted: {path} holds the swarm after generation {checkpoint['generation']} "
+                             f"of {iterations}; carry on with:\n  {again}")
         elif method == "de":
-            click.echo("\ninterrupted: differential evolution keeps no state to resume from; nothing written", err=True)
+            exit_interrupted("\ninterrupted: differential evolution keeps no state to resume from; nothing written")
         else:
-            click.echo("\ninterrupted before the first generation was done: nothing written", err=True)
-        sys.exit(130)
+            exit_interrupted("\ninterrupted before the first generation was done: nothing written")
     if not math.isfinite(best_f):
         raise click.ClickException(f"every evaluation failed ({objective.evaluations} in this run); the first: "
                                    f"{objective.first_error or 'no finite cost'}. {out_path} holds no usable gains")

@@ -2,9 +2,11 @@
 Dask cluster (`scheduler="tcp://host:8786"`, needs the optional `dask[distributed]`)."""
 from __future__ import annotations
 
+import contextlib
 import math
 import os
 import signal
+import threading
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass, field
 from typing import Callable, Sequence
@@ -56,6 +58,31 @@ def run_job(cfg: WristConfig, job: Job) -> dict:
 
 def _ignore_sigint() -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C reaches the whole process group: the parent handles it
+
+
+@contextlib.contextmanager
+def _sigint_ignored():
+    if threading.current_thread() is not threading.main_thread():  # (only the main thread sets handlers)
+        yield
+        return
+    old = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, old)
+
+
+def _stop_pool(pool: ProcessPoolExecutor) -> None:
+    """Terminate the pool's busy workers and wait for its manager thread: left running, the interpreter's
+    exit joins it (concurrent.futures' atexit), where a Ctrl-C is a KeyboardInterrupt traceback."""
+    # no public way to stop a ProcessPoolExecutor's busy workers before Python 3.14
+    procs = list((getattr(pool, "_processes", None) or {}).values())
+    manager = getattr(pool, "_executor_manager_thread", None)
+    pool.shutdown(wait=False)
+    for proc in procs:
+        proc.terminate()
+    if manager is not None:
+        manager.join()
 
 
 def _run_chunk(args) -> list[dict]:
@@ -139,12 +166,10 @@ class Sweeper:
         """Shut the pool down; `abort` (an exception, Ctrl-C) stops the running jobs instead of waiting for them."""
         if self._pool is not None:
             if abort:
-                # no public way to stop a ProcessPoolExecutor's busy workers before Python 3.14
-                procs = list((getattr(self._pool, "_processes", None) or {}).values())
-                self._pool.shutdown(wait=False)
-                for proc in procs:
-                    proc.terminate()
-            self._pool.shutdown()
+                with _sigint_ignored():  # (a second Ctrl-C would interrupt the stopping, with a traceback)
+                    _stop_pool(self._pool)
+            else:
+                self._pool.shutdown()
             self._pool = None
         if self._client is not None and isinstance(self.scheduler, str):
             self._client.close()
