@@ -67,9 +67,12 @@ def test_a_run_beyond_the_angle_limit_says_so(tmp_path):
     """The SIL runs the controller without the device's safety: a run a device would fault on
     (2 kg at the tip: the wrist sags past 50 deg) is not reported "ok"."""
     r = CliRunner().invoke(main, ["sim", "--payload", "2", "--json", "--out", str(tmp_path), "--name", "heavy"])
-    out = json.loads(r.output.strip().splitlines()[-1])
-    assert r.exit_code == 0 and out["status"].startswith("beyond the angle limit"), r.output
+    out = json.loads(r.stdout)  # (everything written and printed, then exit 1: the run failed, as `run`'s fault)
+    assert r.exit_code == 1 and out["status"].startswith("beyond the angle limit"), r.output
+    assert "wristctl sim: warning: beyond the angle limit" in r.stderr
     assert json.loads((tmp_path / "heavy" / "meta.json").read_text())["status"] == out["status"]
+    r = CliRunner().invoke(main, ["sim", "--payload", "2", "--no-save"])
+    assert r.exit_code == 1 and "RMSE (rad)" in r.stdout and "Traceback" not in r.output, r.output
     ok = json.loads(CliRunner().invoke(main, ["sim", "--json", "--no-save"]).output.strip().splitlines()[-1])
     assert ok["status"] == "ok"
 

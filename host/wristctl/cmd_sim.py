@@ -132,6 +132,9 @@ Examples:
   wristctl sim --trajectory sine:freq_hz=1 --stiffness-scale 0.7
   wristctl sim -c smc-paper --gains p1=60,p3=45 --out /tmp/runs --name try1
   wristctl sim --timing mega                     # the motors 2 ms later, as on the Mega (--port pil, vdev)
+
+Exit status 1 for a run a device would have faulted on (its status, e.g. beyond the angle limit), after
+everything is printed and the run folder is written.
 """
 
 
@@ -168,9 +171,11 @@ def sim(**options):
     """Simulate one run of the wrist and print its metrics beside the paper's SMC figures."""
     written = {}  # "folder": the run folder once it is being written; "done": once it is complete
     try:
-        _sim(written, **options)
+        status = _sim(written, **options)
     except KeyboardInterrupt:
         _interrupted(written)
+    if status != "ok":  # (as `run` exits 1 on a fault: everything is written and printed first)
+        sys.exit(1)
 
 
 def _interrupted(written: dict) -> None:
