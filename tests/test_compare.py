@@ -126,3 +126,16 @@ def test_json_keeps_the_progress_on_stderr_and_quiet_turns_it_off():
     assert "= 1 runs" in res.stderr and "compare: 1/1 runs" in res.stderr, res.stderr
     res = CliRunner().invoke(main, [*args, "--quiet"])
     assert res.exit_code == 0 and json.loads(res.stdout)["rows"] and res.stderr == "", res.stderr
+
+
+def test_gains_for_a_controller_not_compared_are_warned_about(tmp_path):
+    f = tmp_path / "tune-pid.json"
+    f.write_text(json.dumps({"controller": "pid", "gains": {"kp": 20.0}}))
+    args = ["compare", "--engine", "reference", "-b", "ulnar-30:duration_s=0.5", "--condition", "nominal",
+            "--workers", "1", "--json", "--quiet", "--gains", str(f)]
+    res = CliRunner().invoke(main, [*args, "-c", "smc-paper"])
+    assert res.exit_code == 0, res.output
+    assert res.stderr == f"wristctl compare: warning: --gains {f} is for pid, which this comparison does not run " \
+                         "(add -c pid): not used\n"
+    res = CliRunner().invoke(main, [*args, "-c", "pid"])
+    assert res.exit_code == 0 and res.stderr == "", res.stderr

@@ -164,6 +164,9 @@ def compare(controllers, benchmarks, conditions, engine, mc, seed, gain_files, c
     gains: dict[str, dict] = {}
     for f in gain_files:
         c, g = _read_gains(f, cfg)
+        if c not in controllers:
+            click.echo(f"wristctl compare: warning: --gains {f} is for {c}, which this comparison does not run "
+                       f"(add -c {c}): not used", err=True)
         gains[c] = g
     if engine == "firmware":  # the firmware's numbers for this config: a config it cannot hold fails here, not per run
         from .firmware.tables import derive
