@@ -48,3 +48,25 @@ def test_readme_trajectory_table_matches_the_catalogue():
         assert f"| `{name}` | {what} | {params} |" in readme, name
     rows = re.findall(r"^\| `([a-z0-9-]+)` \| .* \| [a-z_]+=", readme, re.M)
     assert sorted(rows) == sorted(CATALOGUE), rows
+
+
+def _commands(cmd, path):
+    yield path, cmd
+    for name, sub in getattr(cmd, "commands", {}).items():
+        yield from _commands(sub, [*path, name])
+
+
+def test_every_command_has_help_with_an_example_of_itself():
+    """What the main help promises ("wristctl COMMAND --help: every option, with examples"), for every
+    command and subcommand there is and will be."""
+    import click
+
+    from wristctl.cli import main
+
+    missing = []
+    for path, cmd in _commands(main, ["wristctl"]):
+        text = cmd.get_help(click.Context(cmd, info_name=" ".join(path)))
+        name = " ".join(path)
+        if not any(line.strip() == name or line.strip().startswith(name + " ") for line in text.splitlines()):
+            missing.append(name)
+    assert missing == [], f"no example line in the --help of: {', '.join(missing)}"

@@ -41,8 +41,13 @@ def _show(n: str, result: dict, as_json: bool) -> None:
             click.echo(f"  {k:<32} {v}")
 
 
+def _examples(n: str) -> str:
+    return (f"\b\nExamples:\n  wristctl bench {n}                # the figures, one a line\n"
+            f"  wristctl bench {n} --json > bench-{n}.json")
+
+
 def _bench_command(n: str) -> click.Command:
-    @click.command(n, help=f"{BENCHES[n][2]}.")
+    @click.command(n, help=f"{BENCHES[n][2]}.", epilog=_examples(n))
     @click.option("--json", "as_json", is_flag=True, help="one JSON object on stdout")
     def cmd(as_json):
         click.echo(f"bench {n}: {BENCHES[n][2]} ...", err=True)
@@ -73,7 +78,8 @@ def _add_vision() -> None:
 _add_vision()
 
 
-@bench.command("all")
+@bench.command("all", epilog="\b\nExamples:\n  wristctl bench all\n"
+                             "  wristctl bench all --json > bench.jsonl   # one JSON object a line, a bench each")
 @click.option("--json", "as_json", is_flag=True, help="one JSON object per bench on stdout")
 def bench_all(as_json):
     """Every bench above, with its defaults (several minutes: avr and twins run the AVR image)."""

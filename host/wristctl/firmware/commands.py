@@ -15,7 +15,11 @@ from ..config import ConfigError, load_config
 from . import tables as fwtables
 
 
-@click.group(name="firmware")
+@click.group(name="firmware", epilog="""\b
+Examples:
+  wristctl firmware tables --check                  # is tables_gen.h the shipped config's?
+  wristctl firmware tables --config my-wrist.toml   # for my wrist (then make avr, wristctl flash)
+""")
 def firmware() -> None:
     """Firmware build helpers: tables and parameters generated from a wrist config."""
 

@@ -154,7 +154,11 @@ def track(source, calibration_path, record, frames, fps, every, model_fit, as_js
                    f"{summary['pipeline_fps']:.1f} fps" + (f"; recorded to {record}" if record else ""))
 
 
-@click.group("camera")
+@click.group("camera", epilog="""\b
+Examples:
+  wristctl camera calibrate -s shots/ -o camera.json      # from a folder of board photos
+  wristctl track -s 0 -c camera.json                      # then track with it
+""")
 def camera():
     """Camera setup: intrinsic calibration from a ChArUco board."""
 
