@@ -47,6 +47,11 @@ def main() -> None:
       wristctl run --port sim              the same over the serial protocol, on the virtual device
       wristctl compare                     every controller, nominal and disturbed (Table 2 layout)
       wristctl COMMAND --help              every option, with examples
+
+    \b
+    Environment:
+      WRISTCTL_PORT   the default --port of run, hello, params and estop (unset: sim,
+                      which estop refuses); e.g. export WRISTCTL_PORT=/dev/ttyACM0
     """
 
 
