@@ -82,7 +82,7 @@ def _stop_pool(pool: ProcessPoolExecutor) -> None:
     for proc in procs:
         proc.terminate()
     if manager is not None:
-        manager.join()
+        manager.join(timeout=30)  # (bounded: Ctrl-C is ignored meanwhile; it ends once it sees the workers gone)
 
 
 def _run_chunk(args) -> list[dict]:
