@@ -75,14 +75,12 @@ def test_every_command_has_help_with_an_example_of_itself():
 def test_the_main_help_names_the_commands_whose_port_wristctl_port_sets():
     import click
 
-    from wristctl import cmd_device
     from wristctl.cli import main
 
     text = main.get_help(click.Context(main, info_name="wristctl"))
     env = text[text.index("WRISTCTL_PORT"):text.index("Options:")]
-    # (`is`: flash's own default may spell the same port as a WRISTCTL_PORT the tests run with)
     follow = {path[1] for path, cmd in _commands(main, ["wristctl"])
-              if any(p.name == "port" and p.default is cmd_device.DEFAULT_PORT for p in cmd.params)}
+              if any(p.name == "port" and p.envvar == "WRISTCTL_PORT" for p in cmd.params)}
     assert follow == {"run", "hello", "params", "estop"}
     named = set(re.findall(r"\b[a-z]+\b", env.split("(unset")[0]))
     assert follow <= named and "flash" not in named, env

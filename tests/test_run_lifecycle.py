@@ -212,3 +212,12 @@ def test_a_twin_ports_note_says_what_was_started_and_what_stays(capsys):
     _throwaway_note(SimpleNamespace(twin=object()), "pil")  # (the note alone: no simavr run needed)
     err = capsys.readouterr().err
     assert "--port pil started a simavr twin of the AVR image" in err and "or a flashed Mega" in err
+
+
+def test_wristctl_port_sets_the_default_port(monkeypatch):
+    from wristctl.cmd_device import estop
+
+    monkeypatch.setenv("WRISTCTL_PORT", "pil")
+    r = CliRunner().invoke(estop, [])  # (pil is a twin port: refused, which shows the default was read)
+    assert r.exit_code == 2 and "--port pil starts a new simavr twin" in r.output, r.output
+    assert "WRISTCTL_PORT" in CliRunner().invoke(estop, ["--help"]).output

@@ -55,34 +55,6 @@ def main() -> None:
     """
 
 
-# the params subcommands' examples: their home is cmd_device.py's decorators, like the other commands';
-# they are set here while that module is being reworked
-_PARAMS_EXAMPLES = {
-    "get": """\b
-Examples:
-  wristctl params get --port /dev/ttyACM0                 # every parameter, with its unit
-  wristctl params get --port /dev/ttyACM0 smc.lam smc.ki --json
-""",
-    "set": """\b
-Examples:
-  wristctl params set --port /dev/ttyACM0 smc.lam=25 limit.angle_max=0.7   # checked first: all or none
-  wristctl params set --port /dev/pts/5 pid.kp=20       # a `wristctl vdev` (--port sim forgets them)
-  wristctl params save --port /dev/ttyACM0              # then keep them across power cycles
-""",
-    "save": """\b
-Examples:
-  wristctl params save --port /dev/ttyACM0                # the RAM parameters to EEPROM
-  wristctl params load --port /dev/ttyACM0                # what a reset does: back from EEPROM
-""",
-    "load": """\b
-Examples:
-  wristctl params load --port /dev/ttyACM0                # undo unsaved changes: the EEPROM block
-  wristctl params load --port /dev/ttyACM0 --defaults     # the built-in defaults (save to keep them)
-""",
-}
-for _name, _examples in _PARAMS_EXAMPLES.items():
-    params.commands[_name].epilog = _examples
-
 main.add_command(sim)
 main.add_command(tune)
 main.add_command(compare)

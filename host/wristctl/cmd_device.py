@@ -6,7 +6,6 @@ from __future__ import annotations
 import collections
 import json
 import math
-import os
 import shutil
 import signal
 import sys
@@ -32,7 +31,6 @@ from .vdev import vdev  # noqa: F401  (exported for cli.py)
 
 CONTROLLERS = ("smc-paper", "smc-sgn", "smc", "pid")
 SIM_CAMERAS = ("ideal", "realistic", "sim")
-DEFAULT_PORT = os.environ.get("WRISTCTL_PORT", "sim")
 # the ports that start a device of their own for one command (and stop it after)
 TWIN_PORTS = {"sim": "virtual device", "pil": "simavr twin of the AVR image"}
 # timeseries.csv of a device run: the names of `wristctl sim`'s run folders where they mean the same
@@ -53,7 +51,7 @@ STATE_IDS = messages.enum_values("state")
 def _port_option(f):
     f = click.option("--force", is_flag=True, help="talk to a firmware whose protocol or config hash differs")(f)
     f = click.option("--baud", default=1_000_000, show_default=True, type=int)(f)
-    f = click.option("--port", default=DEFAULT_PORT, show_default=True,
+    f = click.option("--port", default="sim", envvar="WRISTCTL_PORT", show_envvar=True, show_default=True,
                      help="device path or pyserial URL (loop://, socket://host:port), sim (virtual device) or pil (simavr)")(f)
     return f
 
@@ -860,7 +858,11 @@ def params_group():
     """Read, change and save the firmware's parameters (protocol/messages.toml [[param]])."""
 
 
-@params_group.command("get")
+@params_group.command("get", epilog="""\b
+Examples:
+  wristctl params get --port /dev/ttyACM0                 # every parameter, with its unit
+  wristctl params get --port /dev/ttyACM0 smc.lam smc.ki --json
+""")
 @_port_option
 @click.argument("names", nargs=-1)
 @click.option("--json", "as_json", is_flag=True)
@@ -883,7 +885,12 @@ def params_get(port, baud, force, names, as_json):
         click.echo(f"{p.name:<32} {out[p.name]:>14.6g} {p.unit}")
 
 
-@params_group.command("set")
+@params_group.command("set", epilog="""\b
+Examples:
+  wristctl params set --port /dev/ttyACM0 smc.lam=25 limit.angle_max=0.7   # checked first: all or none
+  wristctl params set --port /dev/pts/5 pid.kp=20       # a `wristctl vdev` (--port sim forgets them)
+  wristctl params save --port /dev/ttyACM0              # then keep them across power cycles
+""")
 @_port_option
 @click.argument("assignments", nargs=-1, required=True)
 def params_set(port, baud, force, assignments):
@@ -918,7 +925,11 @@ def params_set(port, baud, force, assignments):
         c.close()
 
 
-@params_group.command("save")
+@params_group.command("save", epilog="""\b
+Examples:
+  wristctl params save --port /dev/ttyACM0                # the RAM parameters to EEPROM
+  wristctl params load --port /dev/ttyACM0                # what a reset does: back from EEPROM
+""")
 @_port_option
 def params_save(port, baud, force):
     """Write the parameters to EEPROM (versioned, CRC-checked, verified by read-back)."""
@@ -933,7 +944,11 @@ def params_save(port, baud, force):
         c.close()
 
 
-@params_group.command("load")
+@params_group.command("load", epilog="""\b
+Examples:
+  wristctl params load --port /dev/ttyACM0                # undo unsaved changes: the EEPROM block
+  wristctl params load --port /dev/ttyACM0 --defaults     # the built-in defaults (save to keep them)
+""")
 @_port_option
 @click.option("--defaults", is_flag=True, help="the built-in defaults instead of the EEPROM block")
 def params_load(port, baud, force, defaults):
