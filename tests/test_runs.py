@@ -25,3 +25,12 @@ def test_finish_writes_status_and_metrics(tmp_path):
     meta = json.loads((tmp_path / "r" / "meta.json").read_text())
     assert meta["status"] == "interrupted" and meta["samples"] == 1
     assert json.loads((tmp_path / "r" / "metrics.json").read_text()) == {"rmse_rad": None}
+
+
+def test_a_run_folders_name_keeps_the_trajectorys_parameters():
+    from wristctl.runs import trajectory_slug
+
+    assert trajectory_slug("ulnar-30") == "ulnar-30"
+    assert trajectory_slug("sine:freq_hz=1,amp_deg=10") == "sine-freq_hz1-amp_deg10"
+    assert trajectory_slug("ulnar-30:amp_deg=-10") == "ulnar-30-amp_deg-10"
+    assert "/" not in trajectory_slug("ramp:final_rad=0.6/..") and len(trajectory_slug("x:" + "a=1," * 50)) <= 80

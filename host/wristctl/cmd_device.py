@@ -22,7 +22,7 @@ from .config import ConfigError, load_config
 from .link import messages
 from .link.client import Client, DeviceError, HelloMismatch, fault_names
 from .link.transport import LinkError
-from .runs import RunRecorder, check_run_name, default_run_name, jsonable, unique_folder
+from .runs import RunRecorder, check_run_name, default_run_name, jsonable, trajectory_slug, unique_folder
 from .trajectories import TrajectoryError, get_trajectory
 from .trajectories import help_text as trajectory_help
 from .device_camera import LiveCamera, PoseCamera, RenderedCamera
@@ -627,7 +627,7 @@ def run(port, baud, force, trajectory, controller, camera, calibration_path, con
             meta["camera_calibration_file"] = str(Path(calibration_path).resolve())
         if not no_save:
             try:
-                folder = unique_folder(out_root, name or default_run_name(f"{trajectory.split(':')[0]}-{controller}-device"))
+                folder = unique_folder(out_root, name or default_run_name(f"{trajectory_slug(trajectory)}-{controller}-device"))
                 rec = RunRecorder(folder, COLUMNS, {"config": cfg.raw, "config_hash": cfg.hash, **meta})
             except OSError as exc:
                 raise click.ClickException(f"cannot write the run folder under {out_root}: {exc.strerror or exc}; "

@@ -12,7 +12,7 @@ import numpy as np
 from . import metrics as metrics_mod
 from .cli_types import FiniteRange, exit_interrupted, warn_config
 from .config import HOST_ONLY_CONTROLLERS, ConfigError, WristConfig, load_config
-from .runs import RunRecorder, check_run_name, default_run_name, jsonable, unique_folder
+from .runs import RunRecorder, check_run_name, default_run_name, jsonable, trajectory_slug, unique_folder
 from .sim.engine import RunResult, run_reference
 from .sim.plant import PlantOptions
 from .trajectories import TrajectoryError, get_trajectory
@@ -228,7 +228,7 @@ def _sim(written, trajectory, controller, engine, camera, camera_rate, latency_m
     folder = None
     if not no_save:
         folder = written["folder"] = unique_folder(
-            out_root, name or default_run_name(f"{trajectory.split(':')[0]}-{controller}"))
+            out_root, name or default_run_name(f"{trajectory_slug(trajectory)}-{controller}"))
         try:
             save_run(result, cfg, folder, meta, m, status)
         except OSError as exc:

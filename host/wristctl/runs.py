@@ -24,6 +24,7 @@ import json
 import math
 import os
 import platform
+import re
 import subprocess
 import sys
 import threading
@@ -41,6 +42,15 @@ FLUSH_PERIOD_S = 0.05  # the background flusher's period (half the promise, for 
 
 def default_run_name(prefix: str) -> str:
     return f"{_dt.datetime.now().strftime('%Y%m%d-%H%M%S')}-{prefix}"
+
+
+def trajectory_slug(spec: str) -> str:
+    """A trajectory spec as a folder-name part: its parameters kept, so that runs of one
+    trajectory with different parameters are told apart (sine:freq_hz=1,amp_deg=10 ->
+    sine-freq_hz1-amp_deg10)."""
+    name, _, params = spec.partition(":")
+    parts = [name] + [p.replace("=", "").strip() for p in params.split(",") if p.strip()]
+    return re.sub(r"[^A-Za-z0-9_.+-]", "_", "-".join(parts))[:80]
 
 
 def check_run_name(_ctx, _param, name: str | None) -> str | None:
