@@ -85,7 +85,7 @@ def _read_gains(path: Path, cfg) -> tuple[str, dict]:
     return data["controller"], gains
 
 
-def _bar_chart(path: Path, summary: dict, conditions: list[str], controllers: list[str]) -> None:
+def _bar_chart(path: Path, summary: dict, conditions: list[str], controllers: list[str], benchmark: str) -> None:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -97,15 +97,23 @@ def _bar_chart(path: Path, summary: dict, conditions: list[str], controllers: li
     for i, c in enumerate(controllers):
         for ax, key, label in ((axes[0], "rmse_rad", "RMSE (rad)"), (axes[1], "steady_state_error_rad", "steady-state error (rad)")):
             vals = [summary[cond][c][key] for cond in conditions]
-            ax.bar(x + i * width, vals, width, label=c)
+            # (a log axis: the figures span four decades; each bar carries its value, so that a
+            # short one is read, not guessed)
+            bars = ax.bar(x + i * width, vals, width, label=c)
+            ax.bar_label(bars, fmt="%.1e", fontsize=6, rotation=90, padding=2)
             ax.set_ylabel(label)
             ax.set_yscale("log")
     for ax in axes:
+        # (a decade below the smallest bar: on a log axis the default puts the axis at it, and that
+        # bar looks like nothing)
+        pos = [b.get_height() for b in ax.patches if b.get_height() > 0 and np.isfinite(b.get_height())]
+        if pos:
+            ax.set_ylim(min(pos) / 10, max(pos) * 4)
         ax.set_xticks(x + width * (len(controllers) - 1) / 2)
         ax.set_xticklabels(conditions, rotation=25, ha="right", fontsize=8)
         ax.grid(True, axis="y", alpha=0.3)
     axes[0].legend(fontsize=8)
-    fig.suptitle("controllers on ulnar-30 (lower is better)")
+    fig.suptitle(f"controllers on {benchmark} (lower is better; log scale)")
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
@@ -232,7 +240,7 @@ def compare(controllers, benchmarks, conditions, engine, mc, seed, gain_files, c
     summary = {cond.name: {c: next(r for r in rows if r["condition"] == cond.name and r["controller"] == c and r["benchmark"] == main_bench)
                            for c in controllers} for cond in conds}
     if chart_path:
-        _bar_chart(chart_path, summary, [c.name for c in conds], controllers)
+        _bar_chart(chart_path, summary, [c.name for c in conds], controllers, main_bench)
     if as_json:
         click.echo(json.dumps(jsonable({"engine": engine, "config_hash": cfg.hash, "monte_carlo": mc, "rows": rows,
                                          "paper_table_2": PAPER_TABLE_2}), allow_nan=False))
