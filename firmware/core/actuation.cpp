@@ -61,7 +61,7 @@ __attribute__((always_inline)) inline int32_t target_of(LimArg L, Force tension,
     // per_n into R (the hardware's signed multiplies: their operands in r16..r23), dl times per_m
     // into x (unsigned byte products and mul_ss16's sign corrections), R / 2 - x / 4.
     int32_t x = tension.raw, R;
-    int16_t k, t;
+    int16_t k;
     uint8_t z;
     __asm__(
         "ldd  %A[k], %a[L]+%[pre]\n\t"
@@ -97,23 +97,21 @@ __attribute__((always_inline)) inline int32_t target_of(LimArg L, Force tension,
         "lsl  %B[x]\n\t"
         "rol  %C[x]\n\t"
         "rol  %D[x]\n"
-        "3:\n\t"  // R = t10 per_n (t10 = %D[x]:%C[x], copied to t; signed 16 x 16: the high x low
-        // products by mulsu, sign-extended by sbc)
+        "3:\n\t"  // R = t10 per_n (t10 = %D[x]:%C[x]; signed 16 x 16: the high x low products by
+        // mulsu, sign-extended by sbc)
         "ldd  %A[k], %a[L]+%[pern]\n\t"
         "ldd  %B[k], %a[L]+%[pern]+1\n\t"
-        "mov  %A[t], %C[x]\n\t"
-        "mov  %B[t], %D[x]\n\t"
         "clr  %[z]\n\t"
-        "muls %B[t], %B[k]\n\t"
+        "muls %D[x], %B[k]\n\t"
         "movw %C[R], r0\n\t"
-        "mul  %A[t], %A[k]\n\t"
+        "mul  %C[x], %A[k]\n\t"
         "movw %A[R], r0\n\t"
-        "mulsu %B[t], %A[k]\n\t"
+        "mulsu %D[x], %A[k]\n\t"
         "sbc  %D[R], %[z]\n\t"
         "add  %B[R], r0\n\t"
         "adc  %C[R], r1\n\t"
         "adc  %D[R], %[z]\n\t"
-        "mulsu %B[k], %A[t]\n\t"
+        "mulsu %B[k], %C[x]\n\t"
         "sbc  %D[R], %[z]\n\t"
         "add  %B[R], r0\n\t"
         "adc  %C[R], r1\n\t"
@@ -161,7 +159,7 @@ __attribute__((always_inline)) inline int32_t target_of(LimArg L, Force tension,
         "sbc  %B[R], %B[x]\n\t"
         "sbc  %C[R], %C[x]\n\t"
         "sbc  %D[R], %D[x]"
-        : [x] "+r"(x), [R] "=&r"(R), [k] "=&a"(k), [t] "=&a"(t), [z] "=&r"(z)
+        : [x] "+a"(x), [R] "=&r"(R), [k] "=&a"(k), [z] "=&r"(z)
         : [d] "r"(dl21), [L] "b"(L), [pre] "n"(kOffPre), [pern] "n"(kOffPerN), [perm] "n"(kOffPerM)
         : "r0");
     return R;
