@@ -294,10 +294,12 @@ __attribute__((always_inline)) inline int16_t short_steps(const int32_t& target,
     return d > 1023 ? int16_t{1023} : (d < -1024 ? int16_t{-1024} : d);
 }
 
-// u less the force of `steps` microsteps of shortfall, clipped to +-force_max
+// u less the force of `steps` microsteps of shortfall (|steps| <= 4094), clipped to +-force_max
 __attribute__((always_inline)) inline Force less_steps(Force u, int16_t steps, const gen::Params& p) {
     static_assert(0 + 21 + 3 == 24, "microsteps times K<21> N, three bits up to Q7_24");
-    const int32_t s = static_cast<int32_t>(static_cast<uint32_t>(mul_ss16(steps, p.act_cos_per_step.raw)) << 3);
+    // the three bits on steps (8 |steps| <= 32752: a 16-bit shift) instead of on the product
+    const int16_t steps8 = static_cast<int16_t>(static_cast<uint16_t>(steps) << 3);
+    const int32_t s = mul_ss16(steps8, p.act_cos_per_step.raw);
     return Force{clamp32(sat_sub32(u.raw, s), sat_neg32(p.force_max.raw), p.force_max.raw)};
 }
 
