@@ -11,6 +11,7 @@ void act_reset(MotorState m[kMotors]) {
         m[i].pos = Steps{0};
         m[i].vel = Steps{0};
     }
+    act_params_changed();
 }
 
 namespace {
@@ -32,7 +33,8 @@ struct Limits {
     int32_t amax, vmax;  // >= 0 (positive in the config)
 };
 static_assert(offsetof(Limits, amax) == 2 && offsetof(Limits, vmax) == 6, "the limiter's reads");
-Limits g_lim;  // act_steps's, every tick
+Limits g_lim;  // act_steps's, derived from the params when they changed (limits_kept)
+bool g_lim_stale = true;  // g_lim needs deriving before a limits_kept call
 // the spool target's offsets from &p.act_pre
 constexpr int kOffPre = 0, kOffPerN = 12, kOffPerM = 14;
 static_assert(offsetof(gen::Params, act_pre) + kOffPerN == offsetof(gen::Params, act_steps_per_n) &&
@@ -489,8 +491,15 @@ __attribute__((always_inline)) inline uint8_t motor_pair(LimArg L, const Force* 
 
 }  // namespace
 
+void act_params_changed() {
+#if defined(__AVR__)
+    g_lim_stale = true;
+#endif
+}
+
 uint8_t act_steps(const gen::Params& p, const Tables& t, const Force tension[kMotors], Angle theta_u,
-                  Angle theta_f, MotorState m[kMotors], int32_t steps[kMotors], int32_t target[kMotors]) {
+                  Angle theta_f, MotorState m[kMotors], int32_t steps[kMotors], int32_t target[kMotors],
+                  bool limits_kept) {
 #if defined(__AVR__)
     static int16_t dl[kMotors];  // (not on the stack: no frame, Y free for the params' base)
 #else
@@ -499,10 +508,16 @@ uint8_t act_steps(const gen::Params& p, const Tables& t, const Force tension[kMo
     tendon_dl21(theta_u, theta_f, t, dl);
     static_assert(kMotors == 4, "motors in pairs: tendons (1, 2), (4, 5)");
 #if defined(__AVR__)
-    // the limiter's constants into its static; the spool targets read the params in place
-    g_lim = Limits{detail::accel_q88(p.act_amax.raw), p.act_amax.raw, p.act_vmax.raw};
+    // the limiter's constants into its static when they may have changed (a call without
+    // limits_kept leaves them stale: its p need not be the next call's); the spool targets read
+    // the params in place
+    if (!limits_kept || g_lim_stale) {
+        g_lim = Limits{detail::accel_q88(p.act_amax.raw), p.act_amax.raw, p.act_vmax.raw};
+        g_lim_stale = !limits_kept;
+    }
     const LimArg L = &p.act_pre;
 #else
+    (void)limits_kept;
     const Limits L{detail::accel_q88(p.act_amax.raw), p.act_amax.raw, p.act_vmax.raw, p.act_pre.raw,
                    p.act_steps_per_n.raw, p.act_steps_per_m.raw};
 #endif

@@ -49,13 +49,21 @@ enum ActFlags : uint8_t {
     kActAccel = 8,       // a motor was acceleration limited
 };
 
+// (also act_params_changed())
 void act_reset(MotorState m[kMotors]);
 
+// The act_* params changed: the next act_steps re-derives its limiter's constants from them.
+void act_params_changed();
 
 // Spool targets for those tensions at the bend (theta_u, theta_f), then limit and step; target
 // gets each motor's spool target (Q15_16 microsteps) before the limits.
+// limits_kept: the limiter's constants (derived from p's act_amax, act_vmax) may be the previous
+// call's, i.e. that call had the same p and act_params_changed() was called on every change of
+// them since (the controller's ticks: the device calls it whenever it writes its params). By
+// default every call derives them (on the AVR: 50 cycles).
 uint8_t act_steps(const gen::Params& p, const Tables& t, const Force tension[kMotors], Angle theta_u,
-                  Angle theta_f, MotorState m[kMotors], int32_t steps[kMotors], int32_t target[kMotors]);
+                  Angle theta_f, MotorState m[kMotors], int32_t steps[kMotors], int32_t target[kMotors],
+                  bool limits_kept = false);
 
 // Tensions for the forces (u_ulnar, u_flexion). (Inline: the tick calls it once. act_tensions_c:
 // the portable C++, the host's act_tensions and on the AVR the reference of its assembly below,

@@ -235,6 +235,7 @@ void Device::apply_all() {
 int32_t Device::value(Param id) const { return get(values_, id); }
 
 void Device::refresh() {
+  act_params_changed();  // (after every write of p_: the controller's act_steps keeps its limits)
   host_us_ = static_cast<uint32_t>(ms_to_us(value(Param::kWatchdogHostMs)));
   feedback_us_ = static_cast<uint32_t>(ms_to_us(value(Param::kWatchdogFeedbackMs)));
   hold_us_ = static_cast<uint32_t>(ms_to_us(value(Param::kWatchdogHoldMs)));

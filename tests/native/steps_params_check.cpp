@@ -1,7 +1,8 @@
 // act_steps (on the AVR: its spool-target and limiter assembly) with parameters beyond the
 // defaults the other checks keep: spool coefficients (steps per N, per m) of any sign and size,
-// pretensions, limits. A checksum of every output: built for the host and for the ATmega2560 by
-// tests/test_avr_glue.py, which wants the same checksum from both.
+// pretensions, limits; and limits_kept calls (the controller's) between others' calls. A checksum
+// of every output: built for the host and for the ATmega2560 by tests/test_avr_glue.py, which
+// wants the same checksum from both.
 #include <stdint.h>
 #include "actuation.h"
 #include "check_io.h"
@@ -35,6 +36,31 @@ int main() {
         if ((rnd() & 15u) == 0) act_reset(m);
         int32_t st[kMotors], tg[kMotors];
         mix(act_steps(p, t, ten, tu, tf, m, st, tg));
+        for (int i = 0; i < kMotors; ++i) { mix(st[i]); mix(tg[i]); mix(m[i].pos.raw); mix(m[i].vel.raw); }
+    }
+    // limits_kept (the controller's calls): its params' limits changed now and then, each time with
+    // act_params_changed(), between calls of another caller with other limits and no limits_kept
+    gen::Params pk = gen::kDefaultParams, po = gen::kDefaultParams;
+    MotorState mo[kMotors];
+    act_reset(mo);
+    act_reset(m);
+    for (long it = 0; it < 1500; ++it) {
+        if ((rnd() & 15u) == 0) {
+            pk.act_amax.raw = static_cast<int32_t>(rnd() % (UINT32_C(1) << 18));
+            pk.act_vmax.raw = static_cast<int32_t>(rnd() % (UINT32_C(1) << 22));
+            act_params_changed();
+        }
+        Force ten[kMotors];
+        for (Force& f : ten) f = Force{sym(INT32_C(60) << 24)};
+        const Angle tu{sym(INT32_C(1) << 27)}, tf{(rnd() & 3u) == 0 ? 0 : sym(INT32_C(1) << 27)};
+        int32_t st[kMotors], tg[kMotors];
+        if ((rnd() & 7u) == 0) {
+            po.act_amax.raw = static_cast<int32_t>(rnd() % (UINT32_C(1) << 18));
+            po.act_vmax.raw = static_cast<int32_t>(rnd() % (UINT32_C(1) << 22));
+            mix(act_steps(po, t, ten, tu, tf, mo, st, tg));
+            for (int i = 0; i < kMotors; ++i) { mix(st[i]); mix(mo[i].pos.raw); mix(mo[i].vel.raw); }
+        }
+        mix(act_steps(pk, t, ten, tu, tf, m, st, tg, true));
         for (int i = 0; i < kMotors; ++i) { mix(st[i]); mix(tg[i]); mix(m[i].pos.raw); mix(m[i].vel.raw); }
     }
     check_hex32_line(g_acc);
