@@ -24,39 +24,26 @@ __attribute__((always_inline)) inline int16_t q88_sat(uint32_t u) {
     return static_cast<int16_t>(static_cast<uint16_t>(u >> 8));
 }
 
-// The per-tick constants of the four motors, from the params. On the AVR the limiter's three in a
-// static that its assembly reads by its address (lds: no pointer register held), and the spool
-// target's (pre, per_n, per_m) read in place from the params (ldd from &p.act_pre: no copy).
-#if defined(__AVR__)
+// The per-tick constants of the four motors, from the params. On the AVR a static that the
+// assembly below reads by its address (lds: no pointer register held), at these offsets.
 struct Limits {
     int16_t a8;          // the acceleration limit in Q8.8, clamped to [1, 32767]
     int32_t amax, vmax;  // >= 0 (positive in the config)
-};
-static_assert(offsetof(Limits, amax) == 2 && offsetof(Limits, vmax) == 6, "the limiter's reads");
-Limits g_lim;  // act_steps's, derived from the params when they changed (limits_kept)
-bool g_lim_stale = true;  // g_lim needs deriving before a limits_kept call
-// the spool target's offsets from &p.act_pre
-constexpr int kOffPre = 0, kOffPerN = 12, kOffPerM = 14;
-static_assert(offsetof(gen::Params, act_pre) + kOffPerN == offsetof(gen::Params, act_steps_per_n) &&
-                  offsetof(gen::Params, act_pre) + kOffPerM == offsetof(gen::Params, act_steps_per_m) &&
-                  sizeof(gen::Params::act_pre) == 4 && sizeof(gen::Params::act_steps_per_n) == 2 &&
-                  sizeof(gen::Params::act_steps_per_m) == 2,
-              "the spool target's reads");
-using LimArg = const Fx<24>*;  // &p.act_pre
-#else
-struct Limits {
-    int16_t a8;
-    int32_t amax, vmax;
-    int32_t pre;  // T_pre
+    int32_t pre;         // T_pre
     int16_t per_n, per_m;
 };
-using LimArg = const Limits&;
+#if defined(__AVR__)
+static_assert(offsetof(Limits, amax) == 2 && offsetof(Limits, vmax) == 6 && offsetof(Limits, pre) == 10 &&
+                  offsetof(Limits, per_n) == 14 && offsetof(Limits, per_m) == 16,
+              "the assembly's reads");
+Limits g_lim;  // act_steps's, derived from the params when they may have changed (limits_kept)
+bool g_lim_stale = true;  // g_lim needs deriving before a limits_kept call
 #endif
 
 // The spool target of a tendon in Q15_16 microsteps: s = (T - T_pre) / k_t - dl, from two 16 x 16
 // products: T - T_pre in Q10 (+-32 N, LSB 0.98 mN: 0.08 microsteps; the generator refuses a
 // config whose tension span does not fit) and dl in the table's m * 2^21.
-__attribute__((always_inline)) inline int32_t target_of(LimArg L, Force tension, int16_t dl21) {
+__attribute__((always_inline)) inline int32_t target_of(const Limits& L, Force tension, int16_t dl21) {
     static_assert(10 + 7 - 16 == 1 && gen::kDlFracBits - 3 - 16 == 2, "the product shifts below");
 #if defined(__AVR__)
     // The C below: x = T - T_pre; t10 (x's bytes 2, 3 after two bits left, or the saturated end) times
@@ -65,13 +52,14 @@ __attribute__((always_inline)) inline int32_t target_of(LimArg L, Force tension,
     int32_t x = tension.raw, R;
     int16_t k;
     uint8_t z;
+    (void)L;
     __asm__(
-        "ldd  %A[k], %a[L]+%[pre]\n\t"
-        "ldd  %B[k], %a[L]+%[pre]+1\n\t"
+        "lds  %A[k], %[lim]+10\n\t"
+        "lds  %B[k], %[lim]+11\n\t"
         "sub  %A[x], %A[k]\n\t"
         "sbc  %B[x], %B[k]\n\t"
-        "ldd  %A[k], %a[L]+%[pre]+2\n\t"
-        "ldd  %B[k], %a[L]+%[pre]+3\n\t"
+        "lds  %A[k], %[lim]+12\n\t"
+        "lds  %B[k], %[lim]+13\n\t"
         "sbc  %C[x], %A[k]\n\t"
         "sbc  %D[x], %B[k]\n\t"
         // x >> 14 fits 16 bits iff x's top three bits agree
@@ -101,8 +89,8 @@ __attribute__((always_inline)) inline int32_t target_of(LimArg L, Force tension,
         "rol  %D[x]\n"
         "3:\n\t"  // R = t10 per_n (t10 = %D[x]:%C[x]; signed 16 x 16: the high x low products by
         // mulsu, sign-extended by sbc)
-        "ldd  %A[k], %a[L]+%[pern]\n\t"
-        "ldd  %B[k], %a[L]+%[pern]+1\n\t"
+        "lds  %A[k], %[lim]+14\n\t"
+        "lds  %B[k], %[lim]+15\n\t"
         "clr  %[z]\n\t"
         "muls %D[x], %B[k]\n\t"
         "movw %C[R], r0\n\t"
@@ -120,8 +108,8 @@ __attribute__((always_inline)) inline int32_t target_of(LimArg L, Force tension,
         "adc  %D[R], %[z]\n\t"
         // x = dl per_m (unsigned byte products and the sign corrections of mul_ss16: dl's register
         // is the compiler's)
-        "ldd  %A[k], %a[L]+%[perm]\n\t"
-        "ldd  %B[k], %a[L]+%[perm]+1\n\t"
+        "lds  %A[k], %[lim]+16\n\t"
+        "lds  %B[k], %[lim]+17\n\t"
         "mul  %A[d], %A[k]\n\t"
         "movw %A[x], r0\n\t"
         "mul  %B[d], %B[k]\n\t"
@@ -162,7 +150,7 @@ __attribute__((always_inline)) inline int32_t target_of(LimArg L, Force tension,
         "sbc  %C[R], %C[x]\n\t"
         "sbc  %D[R], %D[x]"
         : [x] "+a"(x), [R] "=&r"(R), [k] "=&a"(k), [z] "=&r"(z)
-        : [d] "r"(dl21), [L] "b"(L), [pre] "n"(kOffPre), [pern] "n"(kOffPerN), [perm] "n"(kOffPerM)
+        : [d] "r"(dl21), [lim] "i"(&g_lim)
         : "r0");
     return R;
 #else
@@ -213,7 +201,7 @@ __attribute__((always_inline)) inline int32_t target_of(LimArg L, Force tension,
 // MaybeTwin): leave the next motor of the array (&s + 1) in the same state. The braking test (already too fast to stop within
 // the distance left, v^2 >= 2 a |d|) in Q8.8, so that both products are 16x16 -> 32 bits.
 template <bool MaybeTwin>
-__attribute__((always_inline)) inline uint8_t motor_step(LimArg L, Force tension, int16_t dl21, MotorState& s,
+__attribute__((always_inline)) inline uint8_t motor_step(const Limits& L, Force tension, int16_t dl21, MotorState& s,
                                                          int32_t& steps, int32_t& target_out, bool twin) {
     const int32_t target = target_of(L, tension, dl21);
     target_out = target;
@@ -476,7 +464,7 @@ __attribute__((always_inline)) inline uint8_t motor_step(LimArg L, Force tension
 
 // Tendons 1, 2 (and 4, 5) have the same tension and path change in one-axis runs (no flexion
 // force, angle 0): a motor in the same state as its pair's then makes the same move, bit for bit.
-__attribute__((always_inline)) inline uint8_t motor_pair(LimArg L, const Force* tension, const int16_t* dl,
+__attribute__((always_inline)) inline uint8_t motor_pair(const Limits& L, const Force* tension, const int16_t* dl,
                                                          MotorState* m, int32_t* steps, int32_t* target, bool one) {
     const bool same = one && m[1].pos == m[0].pos && m[1].vel == m[0].vel;
     uint8_t flags = motor_step<true>(L, tension[0], dl[0], m[0], steps[0], target[0], same);
@@ -500,22 +488,18 @@ void act_params_changed() {
 uint8_t act_steps(const gen::Params& p, const Tables& t, const Force tension[kMotors], Angle theta_u,
                   Angle theta_f, MotorState m[kMotors], int32_t steps[kMotors], int32_t target[kMotors],
                   bool limits_kept) {
-#if defined(__AVR__)
-    static int16_t dl[kMotors];  // (not on the stack: no frame, Y free for the params' base)
-#else
     int16_t dl[kMotors];
-#endif
     tendon_dl21(theta_u, theta_f, t, dl);
     static_assert(kMotors == 4, "motors in pairs: tendons (1, 2), (4, 5)");
 #if defined(__AVR__)
-    // the limiter's constants into its static when they may have changed (a call without
-    // limits_kept leaves them stale: its p need not be the next call's); the spool targets read
-    // the params in place
+    // the constants into their static when they may have changed (a call without limits_kept
+    // leaves them stale: its p need not be the next call's)
+    const Limits& L = g_lim;
     if (!limits_kept || g_lim_stale) {
-        g_lim = Limits{detail::accel_q88(p.act_amax.raw), p.act_amax.raw, p.act_vmax.raw};
+        g_lim = Limits{detail::accel_q88(p.act_amax.raw), p.act_amax.raw, p.act_vmax.raw, p.act_pre.raw,
+                       p.act_steps_per_n.raw, p.act_steps_per_m.raw};
         g_lim_stale = !limits_kept;
     }
-    const LimArg L = &p.act_pre;
 #else
     (void)limits_kept;
     const Limits L{detail::accel_q88(p.act_amax.raw), p.act_amax.raw, p.act_vmax.raw, p.act_pre.raw,
