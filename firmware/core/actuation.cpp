@@ -213,6 +213,7 @@ __attribute__((always_inline)) inline uint8_t motor_step(const Limits& L, Force 
     int32_t r = target, V, S, Q;
     uint8_t F;
     __asm__(
+        "clr  %[F]\n\t"
         "ld   %A[S], Z\n\t"
         "ldd  %B[S], Z+1\n\t"
         "ldd  %C[S], Z+2\n\t"
@@ -221,21 +222,17 @@ __attribute__((always_inline)) inline uint8_t motor_step(const Limits& L, Force 
         "sbc  %B[r], %B[S]\n\t"
         "sbc  %C[r], %C[S]\n\t"
         "sbc  %D[r], %D[S]\n\t" WRIST_SAT_TAIL "\n\t"
+        // Z: d = 0 (the sbc chain's; a saturated d, nonzero, leaves it clear)
         "ldd  %A[V], Z+4\n\t"
         "ldd  %B[V], Z+5\n\t"
         "ldd  %C[V], Z+6\n\t"
         "ldd  %D[V], Z+7\n\t"
-        "clr  %[F]\n\t"
+        "breq 16f\n\t"
         // moving towards the target: vel, d nonzero and of one sign
         "mov  %A[Q], %A[V]\n\t"
         "or   %A[Q], %B[V]\n\t"
         "or   %A[Q], %C[V]\n\t"
         "or   %A[Q], %D[V]\n\t"
-        "breq 3f\n\t"
-        "mov  %A[Q], %A[r]\n\t"
-        "or   %A[Q], %B[r]\n\t"
-        "or   %A[Q], %C[r]\n\t"
-        "or   %A[Q], %D[r]\n\t"
         "breq 3f\n\t"
         "mov  %A[Q], %D[V]\n\t"
         "eor  %A[Q], %D[r]\n\t"
@@ -246,6 +243,16 @@ __attribute__((always_inline)) inline uint8_t motor_step(const Limits& L, Force 
         "lds  %C[S], %[lim]+4\n\t"
         "lds  %D[S], %[lim]+5\n\t"
         "rjmp 7f\n"
+        "16:\n\t"  // d = 0: at rest (vel = 0) on the target stays so, the state as it is (the twin's too:
+        // it is this one's), r = pos (still in S); else as above
+        "mov  %A[Q], %A[V]\n\t"
+        "or   %A[Q], %B[V]\n\t"
+        "or   %A[Q], %C[V]\n\t"
+        "or   %A[Q], %D[V]\n\t"
+        "brne 3b\n\t"
+        "movw %A[r], %A[S]\n\t"
+        "movw %C[r], %C[S]\n\t"
+        "rjmp 17f\n"
         "13:\n\t"  // S = |vel|; v8 = min(S >> 8, 32767) in %B[S], %C[S]; Q = v8^2
         WRIST_MAG_Q88("V")
         "mul  %B[S], %B[S]\n\t"
@@ -398,7 +405,8 @@ __attribute__((always_inline)) inline uint8_t motor_step(const Limits& L, Force 
         "std  Z+10, %C[r]\n\t"
         "std  Z+11, %D[r]\n"
         "15:\n\t"
-        ".endif"
+        ".endif\n"
+        "17:"
         : [r] "+r"(r), [V] "=&r"(V), [S] "=&r"(S), [Q] "=&r"(Q), [F] "=&r"(F)
         : "z"(&s), [tw] "r"(static_cast<uint8_t>(twin)), [mt] "n"(MaybeTwin ? 1 : 0), [lim] "i"(&g_lim), [acc] "n"(3), [spd] "n"(2)
         : "r0", "memory");

@@ -1,6 +1,7 @@
 // act_steps (on the AVR: its spool-target and limiter assembly) with parameters beyond the
 // defaults the other checks keep: spool coefficients (steps per N, per m) of any sign and size,
-// pretensions, limits; and limits_kept calls (the controller's) between others' calls. A checksum
+// pretensions, limits; and limits_kept calls (the controller's) between others' calls, with runs
+// of the same inputs (motors at rest on their targets). A checksum
 // of every output: built for the host and for the ATmega2560 by tests/test_avr_glue.py, which
 // wants the same checksum from both.
 #include <stdint.h>
@@ -50,9 +51,14 @@ int main() {
             pk.act_vmax.raw = static_cast<int32_t>(rnd() % (UINT32_C(1) << 22));
             act_params_changed();
         }
-        Force ten[kMotors];
-        for (Force& f : ten) f = Force{sym(INT32_C(60) << 24)};
-        const Angle tu{sym(INT32_C(1) << 27)}, tf{(rnd() & 3u) == 0 ? 0 : sym(INT32_C(1) << 27)};
+        // the same inputs for runs of ticks: the motors come to rest on their targets (d = 0, vel = 0)
+        static Force ten[kMotors];
+        static Angle tu, tf;
+        if ((rnd() & 7u) < 3u) {
+            for (Force& f : ten) f = Force{sym(INT32_C(60) << 24)};
+            tu = Angle{sym(INT32_C(1) << 27)};
+            tf = Angle{(rnd() & 3u) == 0 ? 0 : sym(INT32_C(1) << 27)};
+        }
         int32_t st[kMotors], tg[kMotors];
         if ((rnd() & 7u) == 0) {
             po.act_amax.raw = static_cast<int32_t>(rnd() % (UINT32_C(1) << 18));
