@@ -11,6 +11,7 @@ void act_reset(MotorState m[kMotors]) {
         m[i].pos = Steps{0};
         m[i].vel = Steps{0};
     }
+    act_params_changed();
 }
 
 namespace {
@@ -35,7 +36,8 @@ struct Limits {
 static_assert(offsetof(Limits, amax) == 2 && offsetof(Limits, vmax) == 6 && offsetof(Limits, pre) == 10 &&
                   offsetof(Limits, per_n) == 14 && offsetof(Limits, per_m) == 16,
               "the assembly's reads");
-Limits g_lim;  // act_steps's, every tick: the limiter's assembly reads it by its address
+Limits g_lim;  // act_steps's, derived from the params when they may have changed (limits_kept)
+bool g_lim_stale = true;  // g_lim needs deriving before a limits_kept call
 #endif
 
 // The spool target of a tendon in Q15_16 microsteps: s = (T - T_pre) / k_t - dl, from two 16 x 16
@@ -48,8 +50,8 @@ __attribute__((always_inline)) inline int32_t target_of(const Limits& L, Force t
     // per_n into R (the hardware's signed multiplies: their operands in r16..r23), dl times per_m
     // into x (unsigned byte products and mul_ss16's sign corrections), R / 2 - x / 4.
     int32_t x = tension.raw, R;
-    int16_t k, t;
-    uint8_t z, w;
+    int16_t k;
+    uint8_t z;
     (void)L;
     __asm__(
         "lds  %A[k], %[lim]+10\n\t"
@@ -61,10 +63,10 @@ __attribute__((always_inline)) inline int32_t target_of(const Limits& L, Force t
         "sbc  %C[x], %A[k]\n\t"
         "sbc  %D[x], %B[k]\n\t"
         // x >> 14 fits 16 bits iff x's top three bits agree
-        "mov  %[w], %D[x]\n\t"
-        "lsl  %[w]\n\t"
-        "eor  %[w], %D[x]\n\t"
-        "andi %[w], 0xC0\n\t"
+        "mov  %A[k], %D[x]\n\t"
+        "lsl  %A[k]\n\t"
+        "eor  %A[k], %D[x]\n\t"
+        "andi %A[k], 0xC0\n\t"
         "breq 1f\n\t"
         "bst  %D[x], 7\n\t"
         "clr  %C[x]\n\t"
@@ -85,23 +87,21 @@ __attribute__((always_inline)) inline int32_t target_of(const Limits& L, Force t
         "lsl  %B[x]\n\t"
         "rol  %C[x]\n\t"
         "rol  %D[x]\n"
-        "3:\n\t"  // R = t10 per_n (t10 = %D[x]:%C[x], copied to t; signed 16 x 16: the high x low
-        // products by mulsu, sign-extended by sbc)
+        "3:\n\t"  // R = t10 per_n (t10 = %D[x]:%C[x]; signed 16 x 16: the high x low products by
+        // mulsu, sign-extended by sbc)
         "lds  %A[k], %[lim]+14\n\t"
         "lds  %B[k], %[lim]+15\n\t"
-        "mov  %A[t], %C[x]\n\t"
-        "mov  %B[t], %D[x]\n\t"
         "clr  %[z]\n\t"
-        "muls %B[t], %B[k]\n\t"
+        "muls %D[x], %B[k]\n\t"
         "movw %C[R], r0\n\t"
-        "mul  %A[t], %A[k]\n\t"
+        "mul  %C[x], %A[k]\n\t"
         "movw %A[R], r0\n\t"
-        "mulsu %B[t], %A[k]\n\t"
+        "mulsu %D[x], %A[k]\n\t"
         "sbc  %D[R], %[z]\n\t"
         "add  %B[R], r0\n\t"
         "adc  %C[R], r1\n\t"
         "adc  %D[R], %[z]\n\t"
-        "mulsu %B[k], %A[t]\n\t"
+        "mulsu %B[k], %C[x]\n\t"
         "sbc  %D[R], %[z]\n\t"
         "add  %B[R], r0\n\t"
         "adc  %C[R], r1\n\t"
@@ -149,7 +149,7 @@ __attribute__((always_inline)) inline int32_t target_of(const Limits& L, Force t
         "sbc  %B[R], %B[x]\n\t"
         "sbc  %C[R], %C[x]\n\t"
         "sbc  %D[R], %D[x]"
-        : [x] "+r"(x), [R] "=&r"(R), [k] "=&a"(k), [t] "=&a"(t), [z] "=&r"(z), [w] "=&d"(w)
+        : [x] "+a"(x), [R] "=&r"(R), [k] "=&a"(k), [z] "=&r"(z)
         : [d] "r"(dl21), [lim] "i"(&g_lim)
         : "r0");
     return R;
@@ -213,6 +213,7 @@ __attribute__((always_inline)) inline uint8_t motor_step(const Limits& L, Force 
     int32_t r = target, V, S, Q;
     uint8_t F;
     __asm__(
+        "clr  %[F]\n\t"
         "ld   %A[S], Z\n\t"
         "ldd  %B[S], Z+1\n\t"
         "ldd  %C[S], Z+2\n\t"
@@ -221,21 +222,17 @@ __attribute__((always_inline)) inline uint8_t motor_step(const Limits& L, Force 
         "sbc  %B[r], %B[S]\n\t"
         "sbc  %C[r], %C[S]\n\t"
         "sbc  %D[r], %D[S]\n\t" WRIST_SAT_TAIL "\n\t"
+        // Z: d = 0 (the sbc chain's; a saturated d, nonzero, leaves it clear)
         "ldd  %A[V], Z+4\n\t"
         "ldd  %B[V], Z+5\n\t"
         "ldd  %C[V], Z+6\n\t"
         "ldd  %D[V], Z+7\n\t"
-        "clr  %[F]\n\t"
+        "breq 16f\n\t"
         // moving towards the target: vel, d nonzero and of one sign
         "mov  %A[Q], %A[V]\n\t"
         "or   %A[Q], %B[V]\n\t"
         "or   %A[Q], %C[V]\n\t"
         "or   %A[Q], %D[V]\n\t"
-        "breq 3f\n\t"
-        "mov  %A[Q], %A[r]\n\t"
-        "or   %A[Q], %B[r]\n\t"
-        "or   %A[Q], %C[r]\n\t"
-        "or   %A[Q], %D[r]\n\t"
         "breq 3f\n\t"
         "mov  %A[Q], %D[V]\n\t"
         "eor  %A[Q], %D[r]\n\t"
@@ -246,6 +243,16 @@ __attribute__((always_inline)) inline uint8_t motor_step(const Limits& L, Force 
         "lds  %C[S], %[lim]+4\n\t"
         "lds  %D[S], %[lim]+5\n\t"
         "rjmp 7f\n"
+        "16:\n\t"  // d = 0: at rest (vel = 0) on the target stays so, the state as it is (the twin's too:
+        // it is this one's), r = pos (still in S); else as above
+        "mov  %A[Q], %A[V]\n\t"
+        "or   %A[Q], %B[V]\n\t"
+        "or   %A[Q], %C[V]\n\t"
+        "or   %A[Q], %D[V]\n\t"
+        "brne 3b\n\t"
+        "movw %A[r], %A[S]\n\t"
+        "movw %C[r], %C[S]\n\t"
+        "rjmp 17f\n"
         "13:\n\t"  // S = |vel|; v8 = min(S >> 8, 32767) in %B[S], %C[S]; Q = v8^2
         WRIST_MAG_Q88("V")
         "mul  %B[S], %B[S]\n\t"
@@ -261,39 +268,35 @@ __attribute__((always_inline)) inline uint8_t motor_step(const Limits& L, Force 
         "adc  %D[Q], %[F]\n\t"
         // S = |d|; d8 the same way
         WRIST_MAG_Q88("r")
-        // V = 2 a8 d8 (a8 in %A[S], %D[S]; all three factors >= 0, 2 a8 d8 < 2^31); then vel again
+        // Q -= a8 (2 d8) by its partial products (a8 in %A[S], %D[S]; 2 d8 < 2^16: all unsigned):
+        // v8^2 < 2^30 and 2 a8 d8 < 2^31, so Q's sign is the test's (v8^2 < 2 a8 d8); vel stays in V
+        "lsl  %B[S]\n\t"
+        "rol  %C[S]\n\t"
         "lds  %A[S], %[lim]\n\t"
         "lds  %D[S], %[lim]+1\n\t"
         "mul  %A[S], %B[S]\n\t"
-        "movw %A[V], r0\n\t"
-        "mul  %D[S], %C[S]\n\t"
-        "movw %C[V], r0\n\t"
+        "sub  %A[Q], r0\n\t"
+        "sbc  %B[Q], r1\n\t"
+        "sbc  %C[Q], %[F]\n\t"
+        "sbc  %D[Q], %[F]\n\t"
         "mul  %A[S], %C[S]\n\t"
-        "add  %B[V], r0\n\t"
-        "adc  %C[V], r1\n\t"
-        "adc  %D[V], %[F]\n\t"
+        "sub  %B[Q], r0\n\t"
+        "sbc  %C[Q], r1\n\t"
+        "sbc  %D[Q], %[F]\n\t"
         "mul  %D[S], %B[S]\n\t"
-        "add  %B[V], r0\n\t"
-        "adc  %C[V], r1\n\t"
-        "adc  %D[V], %[F]\n\t"
+        "sub  %B[Q], r0\n\t"
+        "sbc  %C[Q], r1\n\t"
+        "sbc  %D[Q], %[F]\n\t"
+        "mul  %D[S], %C[S]\n\t"
+        "sub  %C[Q], r0\n\t"
+        "sbc  %D[Q], r1\n\t"
         "clr  r1\n\t"
-        "lsl  %A[V]\n\t"
-        "rol  %B[V]\n\t"
-        "rol  %C[V]\n\t"
-        "rol  %D[V]\n\t"
-        "cp   %A[Q], %A[V]\n\t"
-        "cpc  %B[Q], %B[V]\n\t"
-        "cpc  %C[Q], %C[V]\n\t"
-        "cpc  %D[Q], %D[V]\n\t"
-        "ldd  %A[V], Z+4\n\t"
-        "ldd  %B[V], Z+5\n\t"
-        "ldd  %C[V], Z+6\n\t"
-        "ldd  %D[V], Z+7\n\t"
         "lds  %A[S], %[lim]+2\n\t"
         "lds  %B[S], %[lim]+3\n\t"
         "lds  %C[S], %[lim]+4\n\t"
         "lds  %D[S], %[lim]+5\n\t"
-        "brlo 7f\n\t"
+        "sbrc %D[Q], 7\n\t"
+        "rjmp 7f\n\t"
         // braking: v = vel -+ amax (one of the acceleration limits, so their test would pass)
         "movw %A[r], %A[V]\n\t"
         "movw %C[r], %C[V]\n\t"
@@ -341,36 +344,32 @@ __attribute__((always_inline)) inline uint8_t motor_step(const Limits& L, Force 
         "movw %A[r], %A[Q]\n\t"
         "movw %C[r], %C[Q]\n\t"
         "set\n\tbld  %[F], %[acc]\n"
-        "9:\n\t"  // v = clamp(v, -vmax, vmax)
+        "9:\n\t"  // v = clamp(v, -vmax, vmax) by v's sign (vmax >= 0): v > vmax, or v + vmax < 0 (no overflow)
         "lds  %A[S], %[lim]+6\n\t"
         "lds  %B[S], %[lim]+7\n\t"
         "lds  %C[S], %[lim]+8\n\t"
         "lds  %D[S], %[lim]+9\n\t"
+        "sbrc %D[r], 7\n\t"
+        "rjmp 11f\n\t"
         "cp   %A[S], %A[r]\n\t"
         "cpc  %B[S], %B[r]\n\t"
         "cpc  %C[S], %C[r]\n\t"
         "cpc  %D[S], %D[r]\n\t"
-        "brge 11f\n\t"
+        "brge 12f\n\t"
         "movw %A[r], %A[S]\n\t"
         "movw %C[r], %C[S]\n\t"
         "set\n\tbld  %[F], %[spd]\n\t"
         "rjmp 12f\n"
         "11:\n\t"
-        "clr  %A[Q]\n\t"
-        "clr  %B[Q]\n\t"
-        "clr  %C[Q]\n\t"
-        "clr  %D[Q]\n\t"
-        "sub  %A[Q], %A[S]\n\t"
-        "sbc  %B[Q], %B[S]\n\t"
-        "sbc  %C[Q], %C[S]\n\t"
-        "sbc  %D[Q], %D[S]\n\t"
-        "cp   %A[r], %A[Q]\n\t"
-        "cpc  %B[r], %B[Q]\n\t"
-        "cpc  %C[r], %C[Q]\n\t"
-        "cpc  %D[r], %D[Q]\n\t"
-        "brge 12f\n\t"
-        "movw %A[r], %A[Q]\n\t"
-        "movw %C[r], %C[Q]\n\t"
+        "add  %A[S], %A[r]\n\t"
+        "adc  %B[S], %B[r]\n\t"
+        "adc  %C[S], %C[r]\n\t"
+        "adc  %D[S], %D[r]\n\t"
+        "brpl 12f\n\t"
+        "sub  %A[r], %A[S]\n\t"  // v - (v + vmax) = -vmax
+        "sbc  %B[r], %B[S]\n\t"
+        "sbc  %C[r], %C[S]\n\t"
+        "sbc  %D[r], %D[S]\n\t"
         "set\n\tbld  %[F], %[spd]\n"
         "12:\n\t"  // vel = v; pos += v (saturating); the same into the twin (the next state)
         "std  Z+4, %A[r]\n\t"
@@ -406,7 +405,8 @@ __attribute__((always_inline)) inline uint8_t motor_step(const Limits& L, Force 
         "std  Z+10, %C[r]\n\t"
         "std  Z+11, %D[r]\n"
         "15:\n\t"
-        ".endif"
+        ".endif\n"
+        "17:"
         : [r] "+r"(r), [V] "=&r"(V), [S] "=&r"(S), [Q] "=&r"(Q), [F] "=&r"(F)
         : "z"(&s), [tw] "r"(static_cast<uint8_t>(twin)), [mt] "n"(MaybeTwin ? 1 : 0), [lim] "i"(&g_lim), [acc] "n"(3), [spd] "n"(2)
         : "r0", "memory");
@@ -487,18 +487,32 @@ __attribute__((always_inline)) inline uint8_t motor_pair(const Limits& L, const 
 
 }  // namespace
 
+void act_params_changed() {
+#if defined(__AVR__)
+    g_lim_stale = true;
+#endif
+}
+
 uint8_t act_steps(const gen::Params& p, const Tables& t, const Force tension[kMotors], Angle theta_u,
-                  Angle theta_f, MotorState m[kMotors], int32_t steps[kMotors], int32_t target[kMotors]) {
+                  Angle theta_f, MotorState m[kMotors], int32_t steps[kMotors], int32_t target[kMotors],
+                  bool limits_kept) {
     int16_t dl[kMotors];
     tendon_dl21(theta_u, theta_f, t, dl);
     static_assert(kMotors == 4, "motors in pairs: tendons (1, 2), (4, 5)");
 #if defined(__AVR__)
-    Limits& L = g_lim;
+    // the constants into their static when they may have changed (a call without limits_kept
+    // leaves them stale: its p need not be the next call's)
+    const Limits& L = g_lim;
+    if (!limits_kept || g_lim_stale) {
+        g_lim = Limits{detail::accel_q88(p.act_amax.raw), p.act_amax.raw, p.act_vmax.raw, p.act_pre.raw,
+                       p.act_steps_per_n.raw, p.act_steps_per_m.raw};
+        g_lim_stale = !limits_kept;
+    }
 #else
-    Limits L;
+    (void)limits_kept;
+    const Limits L{detail::accel_q88(p.act_amax.raw), p.act_amax.raw, p.act_vmax.raw, p.act_pre.raw,
+                   p.act_steps_per_n.raw, p.act_steps_per_m.raw};
 #endif
-    L = Limits{detail::accel_q88(p.act_amax.raw), p.act_amax.raw, p.act_vmax.raw, p.act_pre.raw, p.act_steps_per_n.raw,
-               p.act_steps_per_m.raw};
     // one axis: tendon_dl21 gives tendons 1, 2 (4, 5) the same path change when theta_f is 0
     const bool one = theta_f.raw == 0 && tension[1] == tension[0] && tension[3] == tension[2];
     const uint8_t flags = motor_pair(L, tension, dl, m, steps, target, one);

@@ -49,13 +49,21 @@ enum ActFlags : uint8_t {
     kActAccel = 8,       // a motor was acceleration limited
 };
 
+// (also act_params_changed())
 void act_reset(MotorState m[kMotors]);
 
+// The act_* params changed: the next act_steps re-derives its limiter's constants from them.
+void act_params_changed();
 
 // Spool targets for those tensions at the bend (theta_u, theta_f), then limit and step; target
 // gets each motor's spool target (Q15_16 microsteps) before the limits.
+// limits_kept: the limiter's constants (derived from p's act_amax, act_vmax) may be the previous
+// call's, i.e. that call had the same p and act_params_changed() was called on every change of
+// them since (the controller's ticks: the device calls it whenever it writes its params). By
+// default every call derives them (on the AVR: 50 cycles).
 uint8_t act_steps(const gen::Params& p, const Tables& t, const Force tension[kMotors], Angle theta_u,
-                  Angle theta_f, MotorState m[kMotors], int32_t steps[kMotors], int32_t target[kMotors]);
+                  Angle theta_f, MotorState m[kMotors], int32_t steps[kMotors], int32_t target[kMotors],
+                  bool limits_kept = false);
 
 // Tensions for the forces (u_ulnar, u_flexion). (Inline: the tick calls it once. act_tensions_c:
 // the portable C++, the host's act_tensions and on the AVR the reference of its assembly below,
@@ -294,10 +302,12 @@ __attribute__((always_inline)) inline int16_t short_steps(const int32_t& target,
     return d > 1023 ? int16_t{1023} : (d < -1024 ? int16_t{-1024} : d);
 }
 
-// u less the force of `steps` microsteps of shortfall, clipped to +-force_max
+// u less the force of `steps` microsteps of shortfall (|steps| <= 4094), clipped to +-force_max
 __attribute__((always_inline)) inline Force less_steps(Force u, int16_t steps, const gen::Params& p) {
     static_assert(0 + 21 + 3 == 24, "microsteps times K<21> N, three bits up to Q7_24");
-    const int32_t s = static_cast<int32_t>(static_cast<uint32_t>(mul_ss16(steps, p.act_cos_per_step.raw)) << 3);
+    // the three bits on steps (8 |steps| <= 32752: a 16-bit shift) instead of on the product
+    const int16_t steps8 = static_cast<int16_t>(static_cast<uint16_t>(steps) << 3);
+    const int32_t s = mul_ss16(steps8, p.act_cos_per_step.raw);
     return Force{clamp32(sat_sub32(u.raw, s), sat_neg32(p.force_max.raw), p.force_max.raw)};
 }
 
