@@ -58,6 +58,14 @@ inline int8_t clip19_side(int32_t u, const gen::Params& p, int32_t& out) {
     return sat ? (u > 0 ? 1 : -1) : 0;
 }
 
+// x in 16 bits at one of two scales: x / 2^8 rounded (fine = true) while |x| < 127 2^16, else
+// x / 2^16 rounded, saturating (hi16_round). The fine value is within +-32512: no overflow.
+inline int16_t two_scale16(int32_t x, bool& fine) {
+    const int16_t top = static_cast<int16_t>(x >> 16);
+    fine = static_cast<uint16_t>(top + 127) < 254u;
+    return fine ? static_cast<int16_t>(rshr32<8>(x)) : hi16_round(x);
+}
+
 }  // namespace
 
 // The paper's law in C++: the host's, and the AVR's for parameters off its assembly's path.
@@ -112,19 +120,38 @@ WRIST_TIMED LawOut smc_law(const gen::Params& p, const Tables& t, AxisControl& c
     const int32_t model = sat_add32(mul_ss16(hi16_round(theta.raw), p.s_k.raw),
                                     sat_shl32<4>(mul_ss16(hi16_round(omega.raw), p.s_c.raw)));
     int32_t u = rshr32<24 - kSumFrac>(model);
-    // the error terms as mulf_raw<16>, <18> of mulh24 (their inputs' low bytes dropped: 2^-20 rad,
-    // 2^-16 rad/s, errors below 2e-5 N and 3e-5 rad/s; ref_ff likewise, 2^-12 rad/s^2)
+    // The errors in 16 bits, so that their four products are 16 x 16 (two_scale16): e in units of
+    // 2^-20 rad while |e| < 127 2^-12 rad (0.031: tracking), else of 2^-12 rad (Q3_12, the whole
+    // range of Q28); e' in units of 2^-16 rad/s while below 0.49 rad/s, else of 2^-8 rad/s (Q7_8).
+    // Rounded, so unbiased. Fine, the rounding is at most 2^-21 rad (lam e: 1.4e-5 rad/s, under
+    // the 2.9e-5 of the 2^-20 floor of the mulh24 these replace) and 2^-17 rad/s (m lam e': 1e-5 N);
+    // coarse, 1.2e-4 rad (lam e: 3.7e-3 rad/s, m ki e: 1.2e-3 N, 0.4 % of lam e, ki e at
+    // |e| >= 0.031) and 2e-3 rad/s (m lam e': 2.6e-3 N, 0.4 % of it at |e'| >= 0.49).
+    // Against the float law (tests/test_fixed_controllers.py's run, |e| <= 0.013, |e'| <= 0.11:
+    // fine): sigma within 9.4e-5 (1.13e-4 with the mulh24's), u within 6.2e-4 N (6.5e-4); the
+    // same run with |e| to 0.2 and |e'| to 2 (coarse): 5.7e-3 and 1.0e-2 N (1.4e-3, 1.6e-3 N),
+    // the sigma error through m eta tanh. ref_ff's product keeps mulh24 (2^-12 rad/s^2).
     const int32_t e = sat_sub32(theta.raw, ref.pos.raw);
     const int32_t ed = sat_sub32(omega.raw, ref.vel.raw);
-    u -= mulh24(ed, p.s_mlam.raw);
-    // |ed| <= 128, |lam e| <= 127 x 8, |w| <= force_max / m: within Q11_20's +-2048
-    const Sigma sg{sar32<4>(ed) + mulh24(e, p.s_lam.raw) + c.w.raw};
+    bool efine, edfine;
+    const int16_t e16 = two_scale16(e, efine);
+    const int16_t ed16 = two_scale16(ed, edfine);
+    // m lam e' (m lam in K<11>): Q27 fine, Q19 coarse
+    const int32_t pd = mul_ss16(ed16, p.s_mlam.raw);
+    u -= edfine ? rshr32<8>(pd) : pd;
+    // lam e (K<8>): Q28 fine, Q20 coarse; |e'| <= 128, |lam e| <= 127 x 8, |w| <= force_max / m:
+    // within Q11_20's +-2048
+    const int32_t pl = mul_ss16(e16, p.s_lam.raw);
+    const Sigma sg{sar32<4>(ed) + (efine ? rshr32<8>(pl) : pl) + c.w.raw};
     sigma = sg;
     static_assert(kSumFrac == 19, "ref.ff's format");
     u += ref.ff.raw;
-    u -= rshr32<28 + 9 - 16 - kSumFrac>(mulh24(e, p.s_mki.raw));
-    // w's step ki dt e (used unless held below)
-    const int32_t dw = mulf_raw<28 + 14 - 20>(e, p.s_kidt.raw);
+    // m ki e (K<9>): Q29 fine, Q21 coarse
+    const int32_t pk = mul_ss16(e16, p.s_mki.raw);
+    u -= efine ? rshr32<10>(pk) : rshr32<2>(pk);
+    // w's step ki dt e (K<14>, used unless held below): Q34 fine, Q26 coarse, to Q20
+    const int32_t pw = mul_ss16(e16, p.s_kidt.raw);
+    const int32_t dw = efine ? rshr32<14>(pw) : rshr32<6>(pw);
     const bool eneg = e < 0, epos = e > 0;
     // phi = 1 (1/phi = 2048 in K<11>) is the default: its product is the identity
     const Sigma arg = p.s_inv_phi.raw == 2048 ? sg : mulf<20>(sg, p.s_inv_phi);

@@ -411,12 +411,14 @@ WRIST_TIMED __attribute__((naked)) LawOut smc_paper_law(bool, const gen::Params&
 // The same values by hand on the AVR, for 1/phi = 1, force_max >= 0, s_w_max >= 0 and |c| < 0.5
 // N s/rad (|s_c| < 2^11: c 2^4 is one 16-bit factor) (else it jumps to control.cpp's C++):
 // wrist_smc_law_c's steps in the order that keeps the fewest values live (the model's terms, then
-// omega's, e's, w's), the products as mul_ss16's, mulh24's and mulh16's byte products, each term
-// rounded as the C++ rounds it, the tanh as tanh_mag_q16's.
+// omega's, e's, w's), the errors' two_scale16 (T: fine), the products as mul_ss16's, each term
+// rounded as the C++ rounds it (the rounding bit added by the carry of adc/sbc), the tanh as
+// tanh_mag_q16's.
 // Arguments (avr-gcc's ABI): &p r25:r24, &t r23:r22, &c r21:r20, &ref r19:r18, theta r17..r14,
 // omega r13..r10, &sigma r9:r8; the LawOut back in r18..r22 (u, sat).
 // In the body: Y = &p, Z = &ref; r7:r6 &c; r5..r2 u (Q19); r13..r10 omega, then e', sigma, |sigma|; r17..r14
-// theta, then e, dw and the clamped w + dw; on the stack t.tanh and e's sign (0, 1 or 0x80).
+// theta, then e, dw and the clamped w + dw; r21:r20 e' and e in 16 bits; on the stack t.tanh and
+// e's sign (0, 1 or 0x80).
 static_assert(offsetof(gen::Params, s_lam) == 30 && offsetof(gen::Params, s_inv_phi) == 34 &&
                   offsetof(gen::Params, s_k) == 36 && offsetof(gen::Params, s_c) == 38 &&
                   offsetof(gen::Params, s_mlam) == 42 &&
@@ -445,20 +447,6 @@ static_assert(offsetof(gen::Params, s_lam) == 30 && offsetof(gen::Params, s_inv_
     "ldi  r18, 0x80\n\t"                  \
     "mov  " R3 ", r18\n"                  \
     "19:\n\t"
-// r27..r24 rounded right by one bit (rshr32<1>'s value); scratch r18
-#define WRIST_ASM_RSHR_BITS(N)          \
-    ".rept " #N "\n\t"                  \
-    "asr  r27\n\t"                      \
-    "ror  r26\n\t"                      \
-    "ror  r25\n\t"                      \
-    "ror  r24\n\t"                      \
-    ".endr\n\t"                         \
-    "clr  r18\n\t"                      \
-    "adc  r24, r18\n\t"                 \
-    "adc  r25, r18\n\t"                 \
-    "adc  r26, r18\n\t"                 \
-    "adc  r27, r18\n\t"
-
 // r = x k (mul_ss16) for x in r21:r20 and k in r23:r22 (signed: muls/mulsu), into R3..R0;
 // scratch r19 (the zero). (mulsu leaves the partial product's sign in C: sbc extends it.)
 #define WRIST_ASM_MULS16(R0, R1, R2, R3) \
@@ -488,44 +476,37 @@ static_assert(offsetof(gen::Params, s_lam) == 30 && offsetof(gen::Params, s_inv_
     "subi r20, 0x01\n\t"         \
     "sbci r21, 0x00\n"           \
     "17:\n\t"
-// r = floor(floor(x / 2^8) k / 2^8) (mulh24) for x's bytes X3..X1 and k in r23:r22, into
-// r27..r24: bytes 1..4 of the 40-bit product, then the signs as in mulh16 (x' k = X' K
-// - 2^16 [k < 0] X' - 2^24 [x < 0] K, mod 2^40); scratch r19 (the zero)
-#define WRIST_ASM_MULH24(X1, X2, X3) \
-    "clr  r19\n\t"                   \
-    "mul  " X1 ", r23\n\t"           \
-    "movw r24, r0\n\t"               \
-    "mul  " X3 ", r23\n\t"           \
-    "movw r26, r0\n\t"               \
-    "mul  " X1 ", r22\n\t"           \
-    "add  r24, r1\n\t"               \
-    "adc  r25, r19\n\t"              \
-    "adc  r26, r19\n\t"              \
-    "adc  r27, r19\n\t"              \
-    "mul  " X2 ", r22\n\t"           \
-    "add  r24, r0\n\t"               \
-    "adc  r25, r1\n\t"               \
-    "adc  r26, r19\n\t"              \
-    "adc  r27, r19\n\t"              \
-    "mul  " X2 ", r23\n\t"           \
-    "add  r25, r0\n\t"               \
-    "adc  r26, r1\n\t"               \
-    "adc  r27, r19\n\t"              \
-    "mul  " X3 ", r22\n\t"           \
-    "add  r25, r0\n\t"               \
-    "adc  r26, r1\n\t"               \
-    "adc  r27, r19\n\t"              \
-    "sbrs r23, 7\n\t"                \
-    "rjmp 1f\n\t"                    \
-    "sub  r25, " X1 "\n\t"           \
-    "sbc  r26, " X2 "\n\t"           \
-    "sbc  r27, " X3 "\n"             \
-    "1:\n\t"                         \
-    "sbrs " X3 ", 7\n\t"             \
-    "rjmp 2f\n\t"                    \
-    "sub  r26, r22\n\t"              \
-    "sbc  r27, r23\n"                \
-    "2:\n\t"
+// two_scale16 of X3..X0 into r21:r20, T set when fine: X / 2^8 rounded while |X3:X2 + 127| is
+// below 254 (unsigned), else hi16_round(X) (X2 even: movw); scratch r18, r19
+#define WRIST_ASM_TWO_SCALE(X0, X1, X2, X3) \
+    "mov  r18, " X2 "\n\t"                  \
+    "mov  r19, " X3 "\n\t"                  \
+    "subi r18, 0x81\n\t"                    \
+    "sbci r19, 0xFF\n\t"                    \
+    "tst  r19\n\t"                          \
+    "brne 15f\n\t"                          \
+    "cpi  r18, 0xFE\n\t"                    \
+    "brsh 15f\n\t"                          \
+    "mov  r18, " X0 "\n\t"                  \
+    "lsl  r18\n\t"                          \
+    "mov  r20, " X1 "\n\t"                  \
+    "mov  r21, " X2 "\n\t"                  \
+    "adc  r20, r19\n\t"                     \
+    "adc  r21, r19\n\t"                     \
+    "set\n\t"                               \
+    "rjmp 16f\n"                            \
+    "15:\n\t"                               \
+    "clt\n\t"                               \
+    "movw r20, " X2 "\n\t"                  \
+    WRIST_ASM_HI16_ROUND(X1)                \
+    "16:\n\t"
+// for x + rshr32<8>(r27..r24) or x - it: the carry = r24's top bit (the rounding), r24 = r27's
+// sign byte; then adc (sbc) x's bytes with r25, r26, r27, r24
+#define WRIST_ASM_RSHR8_CARRY \
+    "lsl  r24\n\t"            \
+    "ldi  r24, 0\n\t"         \
+    "sbrc r27, 7\n\t"         \
+    "ldi  r24, 0xFF\n\t"
 
 WRIST_TIMED __attribute__((naked)) LawOut smc_law(const gen::Params&, const Tables&, AxisControl&, const AxisRef&,
                                                   Angle, Rate, Sigma&) {
@@ -615,7 +596,7 @@ WRIST_TIMED __attribute__((naked)) LawOut smc_law(const gen::Params&, const Tabl
         "adc  r3, r18\n\t"
         "adc  r4, r18\n\t"
         "adc  r5, r18\n\t"
-        // e' = theta' - theta_r', saturated, in place; u -= m lam e'; sigma = e' / 2^4 (floor)
+        // e' = theta' - theta_r', saturated, in place; ed16 (r21:r20, T fine); u -= m lam e'
         "ldd  r24, Z+4\n\t"
         "ldd  r25, Z+5\n\t"
         "ldd  r26, Z+6\n\t"
@@ -625,20 +606,31 @@ WRIST_TIMED __attribute__((naked)) LawOut smc_law(const gen::Params&, const Tabl
         "sbc  r12, r26\n\t"
         "sbc  r13, r27\n\t"
         WRIST_ASM_SAT_LOW("r10", "r11", "r12", "r13")
+        WRIST_ASM_TWO_SCALE("r10", "r11", "r12", "r13")
         "ldd  r22, Y+42\n\t"
         "ldd  r23, Y+43\n\t"
-        WRIST_ASM_MULH24("r11", "r12", "r13")
+        WRIST_ASM_MULS16("r24", "r25", "r26", "r27")
+        "brts 3f\n\t"
         "sub  r2, r24\n\t"
         "sbc  r3, r25\n\t"
         "sbc  r4, r26\n\t"
         "sbc  r5, r27\n\t"
+        "rjmp 4f\n"
+        "3:\n\t"
+        WRIST_ASM_RSHR8_CARRY
+        "sbc  r2, r25\n\t"
+        "sbc  r3, r26\n\t"
+        "sbc  r4, r27\n\t"
+        "sbc  r5, r24\n"
+        "4:\n\t"
+        // sigma = e' / 2^4 (floor)
         ".rept 4\n\t"
         "asr  r13\n\t"
         "ror  r12\n\t"
         "ror  r11\n\t"
         "ror  r10\n\t"
         ".endr\n\t"
-        // e = theta - theta_r, saturated, in place; its sign pushed
+        // e = theta - theta_r, saturated, in place; its sign pushed; e16 (r21:r20, T fine)
         "ld   r24, Z\n\t"
         "ldd  r25, Z+1\n\t"
         "ldd  r26, Z+2\n\t"
@@ -658,48 +650,82 @@ WRIST_TIMED __attribute__((naked)) LawOut smc_law(const gen::Params&, const Tabl
         "ldi  r18, 0x80\n"
         "20:\n\t"
         "push r18\n\t"
-        // sigma += lam e (mulh24 as it is)
+        WRIST_ASM_TWO_SCALE("r14", "r15", "r16", "r17")
+        // sigma += lam e
         "ldd  r22, Y+30\n\t"
         "ldd  r23, Y+31\n\t"
-        WRIST_ASM_MULH24("r15", "r16", "r17")
+        WRIST_ASM_MULS16("r24", "r25", "r26", "r27")
+        "brts 3f\n\t"
         "add  r10, r24\n\t"
         "adc  r11, r25\n\t"
         "adc  r12, r26\n\t"
         "adc  r13, r27\n\t"
-        // u -= m ki e (mulh24 rounded right by 2)
+        "rjmp 4f\n"
+        "3:\n\t"
+        WRIST_ASM_RSHR8_CARRY
+        "adc  r10, r25\n\t"
+        "adc  r11, r26\n\t"
+        "adc  r12, r27\n\t"
+        "adc  r13, r24\n"
+        "4:\n\t"
+        // u -= m ki e: the product right by 2 (the carry: its rounding bit), by a byte more when fine
         "ldd  r22, Y+44\n\t"
         "ldd  r23, Y+45\n\t"
-        WRIST_ASM_MULH24("r15", "r16", "r17")
-        WRIST_ASM_RSHR_BITS(2)
-        "sub  r2, r24\n\t"
+        WRIST_ASM_MULS16("r24", "r25", "r26", "r27")
+        ".rept 2\n\t"
+        "asr  r27\n\t"
+        "ror  r26\n\t"
+        "ror  r25\n\t"
+        "ror  r24\n\t"
+        ".endr\n\t"
+        "brts 3f\n\t"
+        "sbc  r2, r24\n\t"
         "sbc  r3, r25\n\t"
         "sbc  r4, r26\n\t"
         "sbc  r5, r27\n\t"
-        // dw = ki dt e (Q20: mulh16 rounded right by 6 bits: a byte right, 2 bits back left, the
-        // next bit rounding), into r17..r14
+        "rjmp 4f\n"
+        "3:\n\t"
+        WRIST_ASM_RSHR8_CARRY
+        "sbc  r2, r25\n\t"
+        "sbc  r3, r26\n\t"
+        "sbc  r4, r27\n\t"
+        "sbc  r5, r24\n"
+        "4:\n\t"
+        // dw = ki dt e (Q20) into r17..r14: the product 2 bits left (40 bits, r18 the top byte),
+        // then bytes 1..4 (coarse) or 2..4 (fine), the byte below's top bit rounding
         "ldd  r22, Y+52\n\t"
         "ldd  r23, Y+53\n\t"
-        WRIST_ASM_MULH16("r14", "r15", "r16", "r17", "r24", "r25", "r26", "r27")
+        WRIST_ASM_MULS16("r14", "r15", "r16", "r17")
         "clr  r18\n\t"
-        "clr  r19\n\t"
-        "sbrc r27, 7\n\t"
-        "com  r19\n\t"
-        "mov  r14, r25\n\t"
-        "mov  r15, r26\n\t"
-        "mov  r16, r27\n\t"
-        "mov  r17, r19\n\t"
+        "sbrc r17, 7\n\t"
+        "com  r18\n\t"
         ".rept 2\n\t"
-        "lsl  r24\n\t"
-        "rol  r14\n\t"
+        "lsl  r14\n\t"
         "rol  r15\n\t"
         "rol  r16\n\t"
         "rol  r17\n\t"
+        "rol  r18\n\t"
         ".endr\n\t"
-        "lsl  r24\n\t"
-        "adc  r14, r18\n\t"
-        "adc  r15, r18\n\t"
-        "adc  r16, r18\n\t"
-        "adc  r17, r18\n\t"
+        "brts 3f\n\t"
+        "lsl  r14\n\t"
+        "mov  r14, r15\n\t"
+        "mov  r15, r16\n\t"
+        "mov  r16, r17\n\t"
+        "mov  r17, r18\n\t"
+        "rjmp 4f\n"
+        "3:\n\t"
+        "lsl  r15\n\t"
+        "mov  r14, r16\n\t"
+        "mov  r15, r17\n\t"
+        "mov  r16, r18\n\t"
+        "ldi  r17, 0\n\t"
+        "sbrc r16, 7\n\t"
+        "ldi  r17, 0xFF\n"
+        "4:\n\t"
+        "adc  r14, r19\n\t"
+        "adc  r15, r19\n\t"
+        "adc  r16, r19\n\t"
+        "adc  r17, r19\n\t"
         // w (r21..r18) from &c (r7:r6); sigma += w, stored
         "movw r26, r6\n\t"
         "ld   r18, X+\n\t"
@@ -964,9 +990,9 @@ WRIST_TIMED __attribute__((naked)) LawOut smc_law(const gen::Params&, const Tabl
 #undef WRIST_ASM_MULH16
 #undef WRIST_ASM_MULS16
 #undef WRIST_ASM_HI16_ROUND
-#undef WRIST_ASM_MULH24
 #undef WRIST_ASM_SAT_LOW
-#undef WRIST_ASM_RSHR_BITS
+#undef WRIST_ASM_TWO_SCALE
+#undef WRIST_ASM_RSHR8_CARRY
 
 }  // namespace wrist
 #endif  // __AVR__

@@ -19,6 +19,8 @@ int32_t sym(int32_t range) {
     return static_cast<int32_t>(rnd() % (2u * static_cast<uint32_t>(range) + 1u)) - range;
 }
 int32_t raw32() { return static_cast<int32_t>(rnd()); }
+// +-127 2^16, within 2^9: where the smc law's 16-bit errors change scale
+int32_t edge() { return ((rnd() & 1u) ? 1 : -1) * (int32_t{127} << 16) + sym(int32_t{1} << 9); }
 uint32_t g_acc = 0;
 void mix(int32_t v) { g_acc = ((g_acc << 5) | (g_acc >> 27)) ^ static_cast<uint32_t>(v); }
 
@@ -43,6 +45,8 @@ In inputs(int kind) {
             in.theta = Angle{in.ref.pos.raw + sym(kRad / 200)};
             in.omega = Rate{in.ref.vel.raw + sym(kRate / 10)};
             in.w = Sigma{sym(kS / 2)};
+            if ((rnd() & 3u) == 0u) in.theta = Angle{in.ref.pos.raw + edge()};
+            if ((rnd() & 3u) == 0u) in.omega = Rate{in.ref.vel.raw + edge()};
             break;
         case 1:  // large errors
             in.theta = Angle{in.ref.pos.raw + sym(kRad / 3)};
