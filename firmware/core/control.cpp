@@ -152,7 +152,6 @@ WRIST_TIMED LawOut smc_law(const gen::Params& p, const Tables& t, AxisControl& c
     // w's step ki dt e (K<14>, used unless held below): Q34 fine, Q26 coarse, to Q20
     const int32_t pw = mul_ss16(e16, p.s_kidt.raw);
     const int32_t dw = efine ? rshr32<14>(pw) : rshr32<6>(pw);
-    const bool eneg = e < 0, epos = e > 0;
     // phi = 1 (1/phi = 2048 in K<11>) is the default: its product is the identity
     const Sigma arg = p.s_inv_phi.raw == 2048 ? sg : mulf<20>(sg, p.s_inv_phi);
     // u -= m eta tanh(arg): the magnitude from |arg| (tanh is odd), added or subtracted by arg's
@@ -164,13 +163,15 @@ WRIST_TIMED LawOut smc_law(const gen::Params& p, const Tables& t, AxisControl& c
     } else {
         u -= sw;
     }
-    // clip19's values; the no-windup hold when clipped: the integral is held while saturated in
-    // the direction the error drives it
+    // clip19's values; the no-windup hold when clipped: w is held while its step would move it the
+    // way the output is saturated (for ki >= 0 and |w| <= w_max, as w always is, its new value
+    // moves from w by e's sign or not at all: the same as holding while the error drives it that way)
     int32_t out;
     const int8_t side = clip19_side(u, p, out);
-    const bool hold = side > 0 ? eneg : (side < 0 ? epos : false);
+    const Sigma wn = clamp(Sigma{c.w.raw + dw}, -p.s_w_max, p.s_w_max);
+    const bool hold = side > 0 ? wn.raw < c.w.raw : (side < 0 ? wn.raw > c.w.raw : false);
     if (!hold) {
-        c.w = clamp(Sigma{c.w.raw + dw}, -p.s_w_max, p.s_w_max);
+        c.w = wn;
     }
     return LawOut{Force{out}, static_cast<uint8_t>(side != 0)};
 }

@@ -417,8 +417,7 @@ WRIST_TIMED __attribute__((naked)) LawOut smc_paper_law(bool, const gen::Params&
 // Arguments (avr-gcc's ABI): &p r25:r24, &t r23:r22, &c r21:r20, &ref r19:r18, theta r17..r14,
 // omega r13..r10, &sigma r9:r8; the LawOut back in r18..r22 (u, sat).
 // In the body: Y = &p, Z = &ref; r7:r6 &c; r5..r2 u (Q19); r13..r10 omega, then e', sigma, |sigma|; r17..r14
-// theta, then e, dw and the clamped w + dw; r21:r20 e' and e in 16 bits; on the stack t.tanh and
-// e's sign (0, 1 or 0x80).
+// theta, then e, dw and the clamped w + dw; r21:r20 e' and e in 16 bits; on the stack t.tanh.
 static_assert(offsetof(gen::Params, s_lam) == 30 && offsetof(gen::Params, s_inv_phi) == 34 &&
                   offsetof(gen::Params, s_k) == 36 && offsetof(gen::Params, s_c) == 38 &&
                   offsetof(gen::Params, s_mlam) == 42 &&
@@ -629,7 +628,7 @@ WRIST_TIMED __attribute__((naked)) LawOut smc_law(const gen::Params&, const Tabl
         "ror  r11\n\t"
         "ror  r10\n\t"
         ".endr\n\t"
-        // e = theta - theta_r, saturated, in place; its sign pushed; e16 (r21:r20, T fine)
+        // e = theta - theta_r, saturated, in place; e16 (r21:r20, T fine)
         "ld   r24, Z\n\t"
         "ldd  r25, Z+1\n\t"
         "ldd  r26, Z+2\n\t"
@@ -639,16 +638,6 @@ WRIST_TIMED __attribute__((naked)) LawOut smc_law(const gen::Params&, const Tabl
         "sbc  r16, r26\n\t"
         "sbc  r17, r27\n\t"
         WRIST_ASM_SAT_LOW("r14", "r15", "r16", "r17")
-        "mov  r18, r14\n\t"
-        "or   r18, r15\n\t"
-        "or   r18, r16\n\t"
-        "or   r18, r17\n\t"
-        "breq 20f\n\t"
-        "ldi  r18, 1\n\t"
-        "sbrc r17, 7\n\t"
-        "ldi  r18, 0x80\n"
-        "20:\n\t"
-        "push r18\n\t"
         WRIST_ASM_TWO_SCALE("r14", "r15", "r16", "r17")
         // sigma += lam e
         "ldd  r22, Y+30\n\t"
@@ -793,11 +782,8 @@ WRIST_TIMED __attribute__((naked)) LawOut smc_law(const gen::Params&, const Tabl
         "adc  r12, r18\n\t"
         "adc  r13, r18\n"
         "26:\n\t"
-        "in   r26, 0x3d\n\t"
-        "in   r27, 0x3e\n\t"
-        "adiw r26, 2\n\t"
-        "ld   r31, X+\n\t"
-        "ld   r30, X\n\t"
+        "pop  r31\n\t"
+        "pop  r30\n\t"
         "tst  r13\n\t"
         "brne 28f\n\t"
         "sbrc r12, 7\n\t"
@@ -936,21 +922,28 @@ WRIST_TIMED __attribute__((naked)) LawOut smc_law(const gen::Params&, const Tabl
         "movw r4, r24\n\t"
         "ldi  r19, 0xFF\n"
         "38:\n\t"
-        // the stack: e's sign, t.tanh; w stored at &c (r7:r6) unless held (clipped the way e drives it)
-        "pop  r18\n\t"
-        "pop  r0\n\t"
-        "pop  r0\n\t"
+        // w stored at &c (r7:r6) unless held: clipped (r19 != 0) and the candidate (r17..r14)
+        // moving w the way it was clipped (below w at &c for +1, above it for -1)
         "movw r26, r6\n\t"
         "tst  r19\n\t"
         "breq 40f\n\t"
+        "ld   r18, X+\n\t"  // (ld keeps the flags: the compare with w byte by byte)
+        "cp   r14, r18\n\t"
+        "ld   r18, X+\n\t"
+        "cpc  r15, r18\n\t"
+        "ld   r18, X+\n\t"
+        "cpc  r16, r18\n\t"
+        "ld   r18, X\n\t"
+        "cpc  r17, r18\n\t"
         "sbrc r19, 7\n\t"
         "rjmp 39f\n\t"
-        "sbrc r18, 7\n\t"
-        "rjmp 41f\n\t"
-        "rjmp 40f\n"
+        "brlt 41f\n\t"
+        "rjmp 42f\n"
         "39:\n\t"
-        "cpi  r18, 1\n\t"
-        "breq 41f\n"
+        "breq 41f\n\t"
+        "brge 41f\n"
+        "42:\n\t"
+        "movw r26, r6\n"
         "40:\n\t"
         "st   X+, r14\n\t"
         "st   X+, r15\n\t"
