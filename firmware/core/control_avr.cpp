@@ -727,11 +727,19 @@ WRIST_TIMED __attribute__((naked)) LawOut smc_law(const gen::Params&, const Tabl
         "st   X+, r11\n\t"
         "st   X+, r12\n\t"
         "st   X, r13\n\t"
-        // w's candidate: clamp(w + dw, -w_max, w_max) into r17..r14
+        // w's candidate: clamp(w + dw, -w_max, w_max) into r17..r14; none when its top byte lies
+        // strictly within +-w_max's (r25, >= 0), the usual case
+        "ldd  r25, Y+51\n\t"
+        "cp   r17, r25\n\t"
+        "brge 23f\n\t"
+        "mov  r24, r25\n\t"
+        "neg  r24\n\t"
+        "cp   r24, r17\n\t"
+        "brlt 25f\n"
+        "23:\n\t"
         "ldd  r22, Y+48\n\t"
         "ldd  r23, Y+49\n\t"
         "ldd  r24, Y+50\n\t"
-        "ldd  r25, Y+51\n\t"
         "clr  r18\n\t"
         "clr  r19\n\t"
         "movw r20, r18\n\t"
