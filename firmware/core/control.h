@@ -10,7 +10,7 @@
 //     (U_eq with the known stiffness and damping and the reference feedforward, U_sw with a
 //     boundary layer phi; the integral in the surface removes the steady-state offset that
 //     model error leaves; w only integrates when the output is not saturated in the direction
-//     the error pushes it, and is clamped so that m |w| <= force_max).
+//     its step (ki dt e) pushes it, and is clamped so that m |w| <= force_max).
 // pid: e = theta_r - theta, u = kp e + ki I + kd d, d = first-order filtered -theta',
 //     differentiated from the angle (no kick), clamping anti-windup (as wristctl.control.Pid).
 #pragma once
