@@ -163,9 +163,10 @@ WRIST_TIMED LawOut smc_law(const gen::Params& p, const Tables& t, AxisControl& c
     } else {
         u -= sw;
     }
-    // clip19's values; the no-windup hold when clipped: w is held while its step would move it the
-    // way the output is saturated (for ki >= 0 and |w| <= w_max, as w always is, its new value
-    // moves from w by e's sign or not at all: the same as holding while the error drives it that way)
+    // clip19's values; the no-windup hold when clipped: w is held while its step would drive the
+    // output further into the clip (clipped high: w going down, so sigma down and u up). For
+    // ki >= 0 and |w| <= w_max, as w always is, the new w moves from w by e's sign or not at all:
+    // the same as holding while the error drives the output into the clip.
     int32_t out;
     const int8_t side = clip19_side(u, p, out);
     const Sigma wn = clamp(Sigma{c.w.raw + dw}, -p.s_w_max, p.s_w_max);
