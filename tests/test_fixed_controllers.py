@@ -72,6 +72,31 @@ def test_default_smc_matches_its_oracle_over_a_run():
     assert worst_u <= 2e-3 and worst_s <= 2e-4, (worst_u, worst_s)
 
 
+def test_default_smc_with_large_errors_stays_within_its_coarse_scale():
+    """Beyond 0.031 rad and 0.49 rad/s of error the law takes e, e' at its coarse scale (2^-12 rad,
+    2^-8 rad/s; control.cpp, two_scale16): the sigma error is then of the order of the half-LSBs,
+    lam 1.2e-4 + 2e-3 = 5.7e-3 (7.3e-3 measured here, with the other terms' rounding), the force's
+    that times m eta plus the error terms' share (7.1e-3 N measured) on the ticks it is not clipped:
+    0.1 % of force_max."""
+    fx, fl = Law("smc"), Smc.from_config(CFG)
+    rng = np.random.default_rng(3)
+    t = np.arange(3000) * 1e-3
+    ref, vel, acc = 0.5 * (1 - np.exp(-t / 0.5)), 0.5 / 0.5 * np.exp(-t / 0.5), -0.5 / 0.25 * np.exp(-t / 0.5)
+    th = ref + 0.2 * np.sin(3 * t) + rng.normal(0, 1e-3, len(t))
+    om = vel + 2.0 * np.cos(3 * t) + rng.normal(0, 1e-2, len(t))
+    worst_u = worst_s = 0.0
+    coarse = 0
+    for i in range(len(t)):
+        u, s, clipped = fx.step(ref[i], vel[i], acc[i], th[i], om[i])
+        uf = fl.update(ref[i], vel[i], acc[i], th[i], om[i], 1e-3)
+        worst_s = max(worst_s, abs(s - fl.sigma))
+        if not clipped:
+            worst_u = max(worst_u, abs(u - uf))
+        coarse += abs(th[i] - ref[i]) > 0.031 or abs(om[i] - vel[i]) > 0.49
+    assert coarse > len(t) // 2  # (the run is mostly on the coarse scale)
+    assert worst_u <= 1.5e-2 and worst_s <= 1e-2, (worst_u, worst_s)
+
+
 def test_pid_matches_its_oracle_over_a_run():
     fx, fl = Law("pid"), make_controller("pid", CFG)
     t = np.arange(3000) * 1e-3
