@@ -504,8 +504,8 @@ __attribute__((always_inline)) inline int32_t mulh16(int32_t x, int16_t k) {
 #endif
 }
 
-// floor(floor(x / 2^8) k / 2^8): mulh16 without x's low byte (on the AVR, control_avr.cpp's
-// assembly: six byte products instead of eight). Off by at most |k| 2^-8 + 1 LSB from mulh16:
+// floor(floor(x / 2^8) k / 2^8): mulh16 without x's low byte (an assembly of it needs six byte
+// products instead of eight; ref_ff's once a segment uses it). Off by at most |k| 2^-8 + 1 LSB from mulh16:
 // for the terms whose input keeps far more fraction bits than it needs.
 inline int32_t mulh24(int32_t x, int16_t k) {
     return mulh16(static_cast<int32_t>(static_cast<uint32_t>(x) & ~uint32_t{0xFF}), k);
