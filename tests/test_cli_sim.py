@@ -91,3 +91,19 @@ def test_the_figures_show_every_axis_the_reference_moves(tmp_path, monkeypatch, 
     named = {n for n in ("ulnar/radial", "flexion/extension") if any(n in label for label in labels)}
     assert named == axes, labels  # (one axis: the paper's own labels, no axis names)
     assert ("desired (theta_b), flexion/extension" in labels) == bool(axes)
+
+
+def test_a_settling_time_that_is_a_tracking_figure_says_so():
+    """`--duration 3` cuts ulnar-30 while its reference still rises: its settling time is the
+    tracking band's (0.05 s here, against 1.96 s for the whole step), and the output says so."""
+    cut = json.loads(_sim("--engine", "reference", "--duration", "3", "--json", "--no-save"))
+    whole = json.loads(_sim("--engine", "reference", "--json", "--no-save"))
+    assert (cut["settling_kind"], cut["steady_state_kind"]) == ("tracking", "tracking")
+    assert (whole["settling_kind"], whole["steady_state_kind"]) == ("rest", "rest")
+    assert list(cut).index("settling_kind") == list(cut).index("settling_time_s") + 1
+    assert cut["chattering_sample_ms"] == whole["chattering_sample_ms"] == 1.0
+    table = _sim("--engine", "reference", "--duration", "3", "--no-save")
+    assert "settling time (tracking band) (s)" in table and "steady-state error (tracking, last 0.5 s) (rad)" in table
+    assert "chattering at 1 ms (N/s)" in table
+    table = _sim("--engine", "reference", "--no-save")
+    assert "settling time (s)" in table and "tracking" not in table

@@ -114,3 +114,31 @@ def test_monte_carlo_prints_the_95th_percentile_too():
                                   "--json"])
     row = json.loads(r.output.strip().splitlines()[-1])["rows"][0]
     assert "failed_runs" in row and "failed_runs" not in row["p95"] and row["draws"] == 2
+
+
+def test_rows_say_what_their_figures_are_and_mixed_chattering_intervals_are_warned(monkeypatch):
+    from wristctl import sweep
+
+    args = ["compare", "--engine", "reference", "-c", "pid", "-c", "smc", "-b", "ulnar-30:duration_s=3",
+            "-b", "ulnar-30", "--condition", "nominal", "--workers", "1"]
+    res = CliRunner().invoke(main, [*args, "--json"])
+    assert res.exit_code == 0, res.output
+    rows = {(r["controller"], r["benchmark"]): r for r in json.loads(res.stdout)["rows"]}
+    for c in ("pid", "smc"):
+        assert rows[(c, "ulnar-30:duration_s=3")]["settling_kind"] == "tracking"
+        assert rows[(c, "ulnar-30")]["settling_kind"] == "rest"
+        assert rows[(c, "ulnar-30")]["chattering_sample_ms"] == 1.0
+    table = CliRunner().invoke(main, args)
+    assert table.exit_code == 0 and "* tracking: the reference still moves at the end" in table.output
+    assert "chattering taken at 1 ms samples" in table.output and "warning" not in table.output
+
+    real = sweep.run_job
+
+    def coarse_smc(cfg, job):  # as if smc's runs had been recorded every 2nd tick
+        r = real(cfg, job)
+        return {**r, "chattering_sample_ms": 2.0} if job.controller == "smc" else r
+
+    monkeypatch.setattr(sweep, "run_job", coarse_smc)
+    res = CliRunner().invoke(main, args)
+    assert res.exit_code == 0, res.output
+    assert "compare: warning: the runs' chattering was taken at different sample intervals (1, 2 ms)" in res.output

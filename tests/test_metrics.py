@@ -128,3 +128,83 @@ def test_a_held_axis_does_not_count_for_settling():
     two = metrics.compute(t, theta, ref, np.zeros_like(theta))
     assert two["settling_time_s"] == one["settling_time_s"]
     assert two["overshoot_rad"] == one["overshoot_rad"]
+
+
+# ---- what the figures are: settling_kind, steady_state_kind, chattering_sample_ms -------------
+def _first_order_step(duration_s, tau=0.5, dt=1e-3):
+    """The benchmark's reference, 1 - exp(-t/tau), followed exactly (the output is the reference)."""
+    t = np.arange(0.0, duration_s + dt / 2, dt)
+    ref = 1.0 - np.exp(-t / tau)
+    return t, ref
+
+
+def test_a_reference_at_rest_settles_as_the_textbook_first_order_step_and_says_rest():
+    # a first-order step enters the 2 % band at t = -tau ln(0.02) = 3.91 tau (textbook)
+    t, ref = _first_order_step(6.0)
+    m = metrics.compute(t, ref, ref, np.zeros_like(t))
+    assert m["settling_time_s"] == pytest.approx(-0.5 * math.log(0.02), abs=2e-3)
+    assert m["settling_kind"] == "rest" and m["steady_state_kind"] == "rest"
+    # and a python-control step response says rest too
+    t, y = _second_order(0.5)
+    m = metrics.compute(t, y, np.ones_like(t), np.zeros_like(t))
+    assert m["settling_kind"] == "rest" and m["steady_state_kind"] == "rest"
+
+
+def test_a_reference_still_moving_at_the_end_gives_a_tracking_figure_and_says_so():
+    # the same step cut at 3 s (`wristctl sim --duration 3`): the reference still rises 0.5 %
+    # in the last 0.3 s, so the figure is the tracking band's (0 here: the output is the reference)
+    t, ref = _first_order_step(3.0)
+    m = metrics.compute(t, ref, ref, np.zeros_like(t))
+    assert m["settling_kind"] == "tracking" and m["settling_time_s"] < 1.0
+    assert m["steady_state_kind"] == "tracking"
+    t = np.linspace(0, 4, 4001)  # a sine never rests
+    sine = 0.3 * np.sin(2 * np.pi * t)
+    m = metrics.compute(t, sine, sine, np.zeros_like(t))
+    assert m["settling_kind"] == "tracking" and m["steady_state_kind"] == "tracking"
+    # a circle on two axes; and one moving axis beside a step is enough to make it a tracking figure
+    both = np.column_stack([sine, 0.3 * np.cos(2 * np.pi * t)])
+    assert metrics.compute(t, both, both, np.zeros_like(both))["settling_kind"] == "tracking"
+    mixed = np.column_stack([np.ones_like(t), sine])
+    assert metrics.settling(t, mixed, mixed)[1] == "tracking"
+
+
+def test_a_step_that_rests_only_in_the_last_half_second_is_a_tracking_settling_but_a_resting_sse():
+    t = np.arange(0.0, 10.0005, 1e-3)
+    ref = np.clip((t - 8.0) / 1.4, 0.0, 1.0)  # a ramp that ends at 9.4 s: inside the last 10 %, not the last 0.5 s
+    m = metrics.compute(t, ref, ref, np.zeros_like(t))
+    assert m["settling_kind"] == "tracking" and m["steady_state_kind"] == "rest"
+
+
+def test_the_labels_say_what_the_figures_are():
+    from wristctl.cmd_sim import format_table
+
+    t, ref = _first_order_step(3.0)
+    tracking = metrics.compute(t, ref, ref, np.zeros_like(t))
+    table = format_table(tracking, {})
+    assert "settling time (tracking band) (s)" in table and "steady-state error (tracking, last 0.5 s) (rad)" in table
+    t, ref = _first_order_step(6.0)
+    rest = metrics.compute(t, ref, ref, np.zeros_like(t))
+    table = format_table(rest, metrics.PAPER_SMC_SIMULATION)
+    assert "settling time (s)" in table and "tracking" not in table and "steady-state error (rad)" in table
+    assert "chattering at 1 ms (N/s)" in table
+
+
+def test_chattering_says_its_sample_interval_and_keeps_its_value():
+    # sum |du| / T of a force that toggles every ms (textbook total variation): 1000 N/s at 1 ms;
+    # the same signal kept every 2nd sample has no toggles left (a coarser record skips reversals)
+    t = np.arange(0.0, 1.0005, 1e-3)
+    u = np.where(np.arange(len(t)) % 2 == 0, 0.0, 0.5)
+    zero = np.zeros_like(t)
+    m = metrics.compute(t, zero, zero, u)
+    assert m["chattering"] == pytest.approx(0.5 * 1000 / 1.0) and m["chattering_sample_ms"] == 1.0
+    m2 = metrics.compute(t[::2], zero[::2], zero[::2], u[::2])
+    assert m2["chattering"] == 0.0 and m2["chattering_sample_ms"] == 2.0
+    m5 = metrics.compute(t[::5], zero[::5], zero[::5], u[::5])
+    assert m5["chattering_sample_ms"] == 5.0  # (the median: no float dust, 5.000000000000001)
+
+
+def test_mixed_sample_intervals_are_a_warning():
+    assert metrics.mixed_sample_intervals({"a": 1.0, "b": 1.0, "old": None}) is None
+    w = metrics.mixed_sample_intervals({"a": 1.0, "b": 2.0, "c": float("nan")})
+    assert w and "different sample intervals (1, 2 ms)" in w and "not comparable" in w
+

@@ -121,8 +121,8 @@ def test_a_complete_run_recomputed_reproduces_its_metrics_and_is_not_called_part
     assert res.exit_code == 0, res.output
     out = _json_lines(res)[0]
     assert out["recomputed"] is True and "computed_from_partial_run" not in out
-    for key, v in written.items():
-        assert out[key] == pytest.approx(v, rel=1e-12, nan_ok=True), key
+    for key, v in written.items():  # (settling_kind, steady_state_kind: words)
+        assert out[key] == (v if isinstance(v, str) else pytest.approx(v, rel=1e-12, nan_ok=True)), key
 
 
 def test_a_truncated_series_with_its_metrics_is_flagged(tmp_path):
@@ -259,3 +259,65 @@ def test_a_cut_run_is_not_the_papers_benchmark(tmp_path):
     assert res.exit_code == 0, res.output
     assert "different trajectories (ulnar-30, ulnar-30 (1 s))" in res.stderr
     assert "GVSC (paper)" not in (cut / "report.html").read_text() and "GVSC (paper)" in (full / "report.html").read_text()
+
+
+# ---- what the figures are (settling_kind, chattering_sample_ms) and old metrics.json files ----
+def test_a_cut_runs_settling_time_is_labelled_a_tracking_figure(tmp_path):
+    cut, full = _sim(tmp_path, "cut", duration="3"), _sim(tmp_path, "full", duration=None)
+    res = CliRunner().invoke(main, ["report", str(cut), str(full), "--json", "--out", str(tmp_path / "cmp")])
+    assert res.exit_code == 0, res.output
+    a, b = _json_lines(res)
+    assert (a["settling_kind"], a["steady_state_kind"]) == ("tracking", "tracking")
+    assert (b["settling_kind"], b["steady_state_kind"]) == ("rest", "rest")
+    assert a["chattering_sample_ms"] == b["chattering_sample_ms"] == 1.0
+    text = CliRunner().invoke(main, ["report", str(cut)]).stdout
+    assert "settling (tracking band) " in text and "sse (tracking, last 0.5 s) " in text and " N/s at 1 ms" in text
+    assert "settling (tracking band)" not in CliRunner().invoke(main, ["report", str(full)]).stdout
+    page = (cut / "report.html").read_text()
+    assert "(tracking band)</td>" in page and " at 1 ms</td>" in page
+
+
+def test_an_old_metrics_json_without_the_new_keys_still_loads_and_gets_them_from_its_series(tmp_path):
+    old_keys = ("rmse_rad", "settling_time_s", "steady_state_error_rad", "overshoot_rad", "chattering",
+                "chattering_hf", "peak_force_n")
+    runs = []
+    for name, d in (("old-cut", "3"), ("old-full", None)):
+        a = _sim(tmp_path, name, duration=d)
+        m = json.loads((a / "metrics.json").read_text())
+        (a / "metrics.json").write_text(json.dumps({k: m[k] for k in old_keys}))
+        runs.append((a, m))
+    res = CliRunner().invoke(main, ["report", *(str(a) for a, _ in runs), "--json", "--out", str(tmp_path / "cmp")])
+    assert res.exit_code == 0, res.output
+    assert "not a number" not in res.stderr and "Traceback" not in res.output
+    for out, (_, written) in zip(_json_lines(res), runs):
+        assert "recomputed" not in out  # (its own figures, and what they are from its series)
+        for k in ("settling_kind", "steady_state_kind", "chattering_sample_ms"):
+            assert out[k] == written[k], k
+    # a word that is not a kind is ignored with a note, as a metric that is not a number is
+    a = runs[0][0]
+    (a / "metrics.json").write_text(json.dumps({**runs[0][1], "settling_kind": "soon"}))
+    res = CliRunner().invoke(main, ["report", str(a), "--json"])
+    assert "settling_kind is neither 'rest' nor 'tracking' ('soon'): ignored" in res.stderr
+
+
+def _decimated(folder, k):
+    """A run folder as a recorder taking every k-th tick leaves it (its metrics recomputed)."""
+    lines = (folder / "timeseries.csv").read_text().splitlines()
+    (folder / "timeseries.csv").write_text("\n".join(lines[:1] + lines[1::k]) + "\n")
+    meta = json.loads((folder / "meta.json").read_text())
+    meta["samples"] = len(lines[1::k])
+    (folder / "meta.json").write_text(json.dumps(meta))
+    (folder / "metrics.json").unlink()
+    return folder
+
+
+def test_runs_whose_chattering_was_taken_at_different_intervals_are_warned_about(tmp_path):
+    a, b = _sim(tmp_path, "a"), _decimated(_sim(tmp_path, "b"), 2)
+    res = CliRunner().invoke(main, ["report", str(a), str(b), "--out", str(tmp_path / "cmp")])
+    assert res.exit_code == 0, res.output
+    assert " N/s at 1 ms" in res.stdout and " N/s at 2 ms" in res.stdout
+    assert "different sample intervals (1, 2 ms): their chattering figures are not comparable" in res.stderr
+    assert "different sample intervals (1, 2 ms)" in (tmp_path / "cmp" / "comparison.html").read_text()
+    res = CliRunner().invoke(main, ["report", str(a), str(_decimated(_sim(tmp_path, "c"), 1)), "--out", str(tmp_path / "cmp2")])
+    assert res.exit_code == 0 and "sample intervals" not in res.stderr, res.output
+

@@ -46,8 +46,8 @@ def test_recomputing_a_device_run_reproduces_its_metrics(device_run, tmp_path):
     (a / "metrics.json").unlink()
     out = _report_json(a)
     assert out["recomputed"] is True and "computed_from_partial_run" not in out
-    for key, v in written.items():
-        assert out[key] == pytest.approx(v, rel=1e-12, nan_ok=True), key
+    for key, v in written.items():  # (settling_kind, steady_state_kind: words)
+        assert out[key] == (v if isinstance(v, str) else pytest.approx(v, rel=1e-12, nan_ok=True)), key
 
 
 def test_series_metrics_are_run_metrics(device_run):
@@ -80,3 +80,19 @@ def test_write_run_plots_gives_a_run_folder_the_sim_plots(device_run, tmp_path):
     assert sorted(p.name for p in paths) == sorted(FIGURES)
     assert all((a / f).stat().st_size > 1000 for f in FIGURES)
     assert not (a / "report.html").exists()  # the plots only: the page is wristctl report's
+
+
+def test_a_device_runs_metrics_say_what_they_are(device_run):
+    """A 2 s cut of ulnar-30 ends with its reference still rising: a tracking figure; the
+    chattering at the 1 kHz the virtual device's telemetry runs at by default."""
+    m = json.loads((device_run / "metrics.json").read_text())
+    assert m["settling_kind"] == "tracking" and m["steady_state_kind"] == "tracking"
+    assert m["chattering_sample_ms"] == 1.0
+
+
+def test_a_run_with_a_telemetry_divider_says_its_chattering_interval(tmp_path):
+    r = CliRunner().invoke(main, ["run", "--port", "sim", "--duration", "1", "--telemetry-divider", "2", "--yes",
+                                  "--no-progress", "--out", str(tmp_path), "--name", "div2"])
+    assert r.exit_code == 0, r.output
+    assert "chattering at 2 ms (N/s)" in r.output and "settling time (tracking band) (s)" in r.output
+    assert json.loads((tmp_path / "div2" / "metrics.json").read_text())["chattering_sample_ms"] == 2.0

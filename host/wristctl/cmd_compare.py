@@ -15,7 +15,7 @@ import numpy as np
 from .cli_types import warn_config
 from .config import HOST_ONLY_CONTROLLERS, ConfigError, load_config
 from .progress import runs_progress
-from .metrics import PAPER_TABLE_2
+from .metrics import KIND_KEYS, PAPER_TABLE_2, SS_WINDOW_S, mixed_sample_intervals
 from .runs import jsonable
 from .sim.plant import PlantOptions
 from .cmd_sim import HOST_ONLY
@@ -50,12 +50,35 @@ def _fmt(v) -> str:
     return f"{v:.4g}"
 
 
+TRACKING_NOTE = (f"* tracking: the reference still moves at the end (settling within the tracking band; sse over "
+                 f"the last {SS_WINDOW_S:g} s of tracking)")
+
+
+def _cell(m: dict, c: str) -> str:
+    """A figure, marked * where it is a tracking one (a reference still moving at the end)."""
+    kind = {"settling_time_s": m.get("settling_kind"), "steady_state_error_rad": m.get("steady_state_kind")}.get(c)
+    text = _fmt(m.get(c))
+    return text + "*" if kind in ("tracking", "mixed") and text != "n/a" else text
+
+
 def _table(rows: list[tuple[str, dict]]) -> str:
     head = f"{'controller':<26}" + "".join(f"{c:>16}" for c in ("RMSE (rad)", "settling (s)", "sse (rad)", "chatter (N/s)", "chat>50Hz", "peak F (N)"))
     lines = [head, "-" * len(head)]
     for label, m in rows:
-        lines.append(f"{label:<26}" + "".join(f"{_fmt(m.get(c)):>16}" for c in COLUMNS))
+        lines.append(f"{label:<26}" + "".join(f"{_cell(m, c):>16}" for c in COLUMNS))
+    ms = {m.get("chattering_sample_ms") for _, m in rows} - {None}  # (the paper's rows have none)
+    ms = {v for v in ms if math.isfinite(v)}
+    if len(ms) == 1:
+        lines.append(f"chattering taken at {next(iter(ms)):.3g} ms samples")
+    if any(m.get(k) in ("tracking", "mixed") for _, m in rows for k in KIND_KEYS):
+        lines.append(TRACKING_NOTE)
     return "\n".join(lines)
+
+
+def _shared(values, mixed: str = "mixed"):
+    """The one value all runs of a row share (None when none has one), else `mixed`."""
+    distinct = {v for v in values if v is not None and not (isinstance(v, float) and math.isnan(v))}
+    return next(iter(distinct)) if len(distinct) == 1 else (mixed if distinct else None)
 
 
 def monte_carlo_jobs(base: list[Job], n: int, seed: int) -> list[Job]:
@@ -213,6 +236,10 @@ def compare(controllers, benchmarks, conditions, engine, mc, seed, gain_files, c
             out[k] = (float(np.mean(v)) if q == "mean" else float(np.percentile(v, 95))) if len(v) else float("nan")
         if q != "mean":  # (the counts belong to the row, not to a percentile)
             return out
+        for k in KIND_KEYS:  # (they follow from the reference: one benchmark's runs share them)
+            out[k] = _shared(r.get(k) for r in rs)
+        ms = _shared((r.get("chattering_sample_ms") for r in rs), mixed=float("nan"))
+        out["chattering_sample_ms"] = ms if ms is not None else float("nan")
         out["failed_runs"] = sum(1 for r in rs if r.get("failed"))
         na = {r["not_applicable"] for r in rs if r.get("not_applicable")}
         if na:
@@ -226,6 +253,9 @@ def compare(controllers, benchmarks, conditions, engine, mc, seed, gain_files, c
             row["p95"] = agg(rs, "p95")
             row["draws"] = len(rs)
         rows.append(row)
+    mixed_ms = mixed_sample_intervals({r["tag"]: r.get("chattering_sample_ms") for r in results})
+    if mixed_ms:
+        click.echo(f"compare: warning: {mixed_ms}", err=True)
     main_bench = benchmarks[0]
     summary = {cond.name: {c: next(r for r in rows if r["condition"] == cond.name and r["controller"] == c and r["benchmark"] == main_bench)
                            for c in controllers} for cond in conds}
@@ -248,7 +278,12 @@ def compare(controllers, benchmarks, conditions, engine, mc, seed, gain_files, c
     if len(benchmarks) > 1:
         nominal = conds[0].name
         click.echo(f"\nmean over the benchmark set ({', '.join(benchmarks)}), {nominal}:")
-        click.echo(_table([(c, {k: float(np.mean([r[k] for r in rows if r["controller"] == c and r["condition"] == nominal]))
-                                for k in COLUMNS}) for c in controllers]))
+        def mean_row(c: str) -> dict:
+            rs = [r for r in rows if r["controller"] == c and r["condition"] == nominal]
+            return {**{k: float(np.mean([r[k] for r in rs])) for k in COLUMNS},
+                    **{k: _shared(r.get(k) for r in rs) for k in KIND_KEYS},
+                    "chattering_sample_ms": _shared((r.get("chattering_sample_ms") for r in rs), mixed=None)}
+
+        click.echo(_table([(c, mean_row(c)) for c in controllers]))
     if chart_path:
         click.echo(f"\nchart: {chart_path}")

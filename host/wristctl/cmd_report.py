@@ -8,7 +8,9 @@ from pathlib import Path
 
 import click
 
-from .report import NotARun, ReportError, comparison_page, load_run, mixed_trajectories, run_page, status_note
+from . import metrics as metrics_mod
+from .report import (NotARun, ReportError, comparison_page, load_run, mixed_sample_intervals, mixed_trajectories,
+                     run_page, status_note)
 from .runs import jsonable
 
 DEFAULT_COMPARISONS = Path("comparisons")  # beside runs/, not in it: `wristctl report runs/*` never meets one
@@ -73,12 +75,18 @@ def report(runs, out_dir, as_json):
                 v = _num(run.metrics, key)
                 return f"{v:{spec}} {unit}" if math.isfinite(v) else "n/a"
 
-            click.echo(f"{run.folder}: RMSE {fig('rmse_rad', '.4g', 'rad')}, settling {fig('settling_time_s', '.3g', 's')}, "
-                       f"sse {fig('steady_state_error_rad', '.3g', 'rad')}{f'  [{note}]' if note else ''}\n  {page}")
+            m = run.metrics
+            settling = metrics_mod.settling_label(m).replace("settling time", "settling")
+            sse = metrics_mod.steady_state_label(m).replace("steady-state error", "sse")
+            chattering = fig("chattering", ".3g", "N/s")
+            chattering += metrics_mod.sample_ms_text(m.get("chattering_sample_ms")) if chattering != "n/a" else ""
+            click.echo(f"{run.folder}: RMSE {fig('rmse_rad', '.4g', 'rad')}, {settling} {fig('settling_time_s', '.3g', 's')}, "
+                       f"{sse} {fig('steady_state_error_rad', '.3g', 'rad')}, chattering {chattering}"
+                       f"{f'  [{note}]' if note else ''}\n  {page}")
     if len(loaded) > 1:
-        mixed = mixed_trajectories(loaded)
-        if mixed:
-            warn(mixed)
+        for mixed in (mixed_trajectories(loaded), mixed_sample_intervals(loaded)):
+            if mixed:
+                warn(mixed)
         out = out_dir or DEFAULT_COMPARISONS / f"comparison-{loaded[0].folder.name}"
         try:
             page = comparison_page(loaded, out, notes)

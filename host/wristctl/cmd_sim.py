@@ -29,6 +29,7 @@ METRIC_ROWS = (
     ("chattering_hf", "chattering, >50 Hz (N/s)"),
     ("peak_force_n", "peak force (N)"),
 )
+METRIC_LABELS = dict(METRIC_ROWS)
 
 
 def parse_gains(items: tuple[str, ...]) -> tuple[dict[str, float], str | None]:
@@ -69,18 +70,31 @@ def paper_reference(trajectory: str, duration: float | None) -> dict[str, float]
     return metrics_mod.PAPER_SMC_SIMULATION if trajectory.strip() == "ulnar-30" and duration is None else {}
 
 
+def metric_rows(m: dict) -> list[tuple[str, str]]:
+    """METRIC_ROWS with the labels that say what these figures are: a settling time and a
+    steady-state error of a reference still moving at the end are tracking figures; chattering
+    goes with the sample interval it was taken at."""
+    special = {"settling_time_s": f"{metrics_mod.settling_label(m)} (s)",
+               "steady_state_error_rad": f"{metrics_mod.steady_state_label(m)} (rad)",
+               "chattering": f"chattering{metrics_mod.sample_ms_text(m.get('chattering_sample_ms'))} (N/s)"}
+    return [(key, special.get(key, label)) for key, label in METRIC_ROWS]
+
+
 def format_table(m: dict[str, float], reference: dict[str, float], ref_label: str = "paper SMC (sim)") -> str:
     """The metrics, beside `reference` (the paper's) when it has figures."""
+    rows = metric_rows(m)
+    w = max(26, max(len(label) for _, label in rows) + 2)
     if not reference:
-        return "\n".join([f"{'metric':<26}{'ours':>12}"] +
-                         [f"{label:<26}{_fmt(m.get(key)):>12}" for key, label in METRIC_ROWS])
-    lines = [f"{'metric':<26}{'ours':>12}{ref_label:>20}{'ours/paper':>12}"]
-    for key, label in METRIC_ROWS:
+        return "\n".join([f"{'metric':<{w}}{'ours':>12}"] +
+                         [f"{label:<{w}}{_fmt(m.get(key)):>12}" for key, label in rows])
+    lines = [f"{'metric':<{w}}{'ours':>12}{ref_label:>20}{'ours/paper':>12}"]
+    for key, label in rows:
         v = m.get(key)
         ours = _fmt(v)
-        r = reference.get(key)
+        # (the paper's figures are for a step at rest: none beside a tracking one)
+        r = None if key in ("settling_time_s", "steady_state_error_rad") and label != METRIC_LABELS[key] else reference.get(key)
         ratio = f"{v / r:.2f}" if r and v is not None and not math.isnan(v) else ""
-        lines.append(f"{label:<26}{ours:>12}{'' if r is None else f'{r:.4g}':>20}{ratio:>12}")
+        lines.append(f"{label:<{w}}{ours:>12}{'' if r is None else f'{r:.4g}':>20}{ratio:>12}")
     return "\n".join(lines)
 
 

@@ -10,12 +10,16 @@ Conventions (the README states them too):
 * settling time: the first time after which the output stays within 2 % of the final
   reference (band = 0.02 |final reference|), on every axis the reference moves (the latest
   of them). For a reference that is still moving at the end (sine, circle) the band is 2 % of
-  the peak reference and is applied to the tracking error instead.
-* steady-state error: mean |e| over the last 0.5 s.
+  the peak reference and is applied to the tracking error instead. `settling_kind` says which:
+  "rest" or "tracking" (any moving axis still moving: the run's figure is a tracking one).
+* steady-state error: mean |e| over the last 0.5 s; `steady_state_kind` "tracking" when the
+  reference still moves in that window (the figure is then a tracking error), else "rest".
 * overshoot: the largest excursion of the output past the final reference, in rad (>= 0),
   over the axes the reference moves.
 * chattering: total variation of the control signal per second, sum |du| / T, in N/s. It
-  counts every change of force, the deliberate catch-up at the start included.
+  counts every change of force, the deliberate catch-up at the start included. It grows with
+  the sampling rate (a coarser record skips reversals), so `chattering_sample_ms`, the median
+  sample interval it was taken at, goes with it: two figures compare only at the same interval.
 * chattering_hf: the same over u minus its 20 ms centred moving average: only the
   oscillation faster than the loop's own motion (what "chattering" means for an SMC).
 * peak force: max |u|.
@@ -29,6 +33,8 @@ import numpy as np
 KEYS = ("rmse_rad", "settling_time_s", "steady_state_error_rad", "overshoot_rad", "chattering", "chattering_hf",
         "peak_force_n")
 HF_WINDOW_S = 0.02
+SS_WINDOW_S = 0.5  # the steady-state error's window: the last 0.5 s
+KIND_KEYS = ("settling_kind", "steady_state_kind")  # their values: "rest" or "tracking"
 
 # The paper's SMC simulation figures (Table 2), the reference `wristctl sim` prints beside ours.
 PAPER_SMC_SIMULATION = {"rmse_rad": 0.0167, "settling_time_s": 1.9, "steady_state_error_rad": 0.00373}
@@ -50,43 +56,66 @@ def _moving_axes(y_ref: np.ndarray) -> list[int]:
     return [a for a in range(y_ref.shape[1]) if float(np.max(np.abs(y_ref[:, a]))) > 0.0]
 
 
-def _settling_time_axis(t, ya, yr, band_frac: float, fallback_band: float) -> float:
-    tail = yr[t >= t[-1] - 0.1 * (t[-1] - t[0])]
+def _rests(t, yr, t_from: float, band_frac: float) -> bool:
+    """Whether one axis' reference is at rest from t_from on: it spans no more than a tenth of
+    the band there (the band: band_frac of the axis' peak reference)."""
+    return bool(np.ptp(yr[t >= t_from]) <= 0.1 * band_frac * float(np.max(np.abs(yr))))
+
+
+def _settling_time_axis(t, ya, yr, band_frac: float, fallback_band: float) -> tuple[float, str]:
     # 'still moving' = the last 10 % of the reference spans more than a tenth of the band
-    step_like = np.ptp(tail) <= 0.1 * band_frac * float(np.max(np.abs(yr)))
-    if step_like:
-        band = band_frac * abs(yr[-1])
-        dev = np.abs(ya - yr[-1])
+    if _rests(t, yr, t[-1] - 0.1 * (t[-1] - t[0]), band_frac):
+        kind, band, dev = "rest", band_frac * abs(yr[-1]), np.abs(ya - yr[-1])
     else:
-        band = band_frac * float(np.max(np.abs(yr)))
-        dev = np.abs(ya - yr)
+        kind, band, dev = "tracking", band_frac * float(np.max(np.abs(yr))), np.abs(ya - yr)
     if band == 0.0:  # this axis comes back to zero: the band of the largest reference
         band = fallback_band
     if band == 0.0:
-        return float("nan")
+        return float("nan"), kind
     outside = np.nonzero(dev > band)[0]
     if len(outside) == 0:
-        return float(t[0])
+        return float(t[0]), kind
     last = outside[-1]
     if last == len(t) - 1:
-        return float("nan")
-    return float(t[last + 1])
+        return float("nan"), kind
+    return float(t[last + 1]), kind
 
 
-def settling_time(t, y, y_ref, band_frac: float = 0.02) -> float:
-    """First time after which every moving axis stays inside its band (NaN if one never settles).
+def settling(t, y, y_ref, band_frac: float = 0.02) -> tuple[float, str]:
+    """The settling time (NaN if an axis never settles) and its kind: "rest" when every moving
+    axis' reference has come to rest (2 % of its final reference), "tracking" when one still
+    moves at the end (that axis: 2 % of its peak, about the reference itself).
 
-    Each axis that the reference moves gets its own band (2 % of its final reference, or of its
-    peak while it still moves at the end); the run has settled when the last of them has.
-    """
+    Each axis that the reference moves gets its own band; the run has settled when the last of
+    them has."""
     t = np.asarray(t, dtype=float)
     y, y_ref = _as2(y), _as2(y_ref)
     axes = _moving_axes(y_ref)
     if not axes:
-        return float("nan")
+        return float("nan"), "rest"
     fallback = band_frac * float(np.max(np.abs(y_ref)))
-    times = [_settling_time_axis(t, y[:, a], y_ref[:, a], band_frac, fallback) for a in axes]
-    return float("nan") if any(math.isnan(x) for x in times) else max(times)
+    per_axis = [_settling_time_axis(t, y[:, a], y_ref[:, a], band_frac, fallback) for a in axes]
+    times = [x for x, _ in per_axis]
+    kind = "tracking" if any(k == "tracking" for _, k in per_axis) else "rest"
+    return (float("nan") if any(math.isnan(x) for x in times) else max(times)), kind
+
+
+def settling_time(t, y, y_ref, band_frac: float = 0.02) -> float:
+    """First time after which every moving axis stays inside its band (NaN if one never settles)."""
+    return settling(t, y, y_ref, band_frac)[0]
+
+
+def steady_state_kind(t, y_ref, window_s: float, band_frac: float = 0.02) -> str:
+    """"tracking" when a moving axis' reference still moves in the last window_s, else "rest"."""
+    t, y_ref = np.asarray(t, dtype=float), _as2(y_ref)
+    moving = [a for a in _moving_axes(y_ref) if not _rests(t, y_ref[:, a], t[-1] - window_s, band_frac)]
+    return "tracking" if moving else "rest"
+
+
+def sample_interval_ms(t) -> float:
+    """The record's median sample interval, ms (NaN for fewer than 2 samples)."""
+    dt = np.diff(np.asarray(t, dtype=float))
+    return round(float(np.median(dt)) * 1e3, 6) if len(dt) else float("nan")  # (to the ns: no float dust)
 
 
 def overshoot(y, y_ref) -> float:
@@ -130,7 +159,7 @@ def time_weights(t) -> np.ndarray:
     return w if np.sum(w) > 0.0 else np.ones_like(w)  # one instant: every sample the same
 
 
-def compute(t, theta, theta_ref, u, ss_window_s: float = 0.5) -> dict[str, float]:
+def compute(t, theta, theta_ref, u, ss_window_s: float = SS_WINDOW_S) -> dict:
     t = np.asarray(t, dtype=float)
     theta, theta_ref, u = _as2(theta), _as2(theta_ref), _as2(u)
     if not (len(t) == len(theta) == len(theta_ref) == len(u)) or len(t) < 2:
@@ -139,12 +168,43 @@ def compute(t, theta, theta_ref, u, ss_window_s: float = 0.5) -> dict[str, float
     duration = float(t[-1] - t[0])
     tail = t >= t[-1] - ss_window_s
     w = time_weights(t)
+    settle, settle_kind = settling(t, theta, theta_ref)
     return {
         "rmse_rad": float(np.sqrt(np.average(err**2, weights=w))),
-        "settling_time_s": settling_time(t, theta, theta_ref),
+        "settling_time_s": settle,
+        "settling_kind": settle_kind,
         "steady_state_error_rad": float(np.average(err[tail], weights=w[tail])),
+        "steady_state_kind": steady_state_kind(t, theta_ref, ss_window_s),
         "overshoot_rad": overshoot(theta, theta_ref),
         "chattering": float(np.sum(np.abs(np.diff(u, axis=0))) / duration) if duration > 0 else 0.0,
+        "chattering_sample_ms": sample_interval_ms(t),
         "chattering_hf": chattering_hf(t, u),
         "peak_force_n": float(np.max(np.abs(u))),
     }
+
+
+# ---- how the figures are labelled (sim's and run's table, report, compare) ---------------------
+def settling_label(m: dict) -> str:
+    return "settling time (tracking band)" if m.get("settling_kind") == "tracking" else "settling time"
+
+
+def steady_state_label(m: dict) -> str:
+    if m.get("steady_state_kind") == "tracking":
+        return f"steady-state error (tracking, last {SS_WINDOW_S:g} s)"
+    return "steady-state error"
+
+
+def sample_ms_text(ms) -> str:
+    """' at 2 ms' for a chattering figure, '' when the interval is not known (an old record)."""
+    return f" at {ms:.3g} ms" if isinstance(ms, (int, float)) and math.isfinite(ms) else ""
+
+
+def mixed_sample_intervals(intervals: dict[str, float]) -> str | None:
+    """A warning when the runs' chattering figures were taken at different sample intervals
+    (label -> ms; unknown ones left out), None when they share one."""
+    known = {k: v for k, v in intervals.items() if isinstance(v, (int, float)) and math.isfinite(v)}
+    distinct = sorted({round(v, 6) for v in known.values()})
+    if len(distinct) < 2:
+        return None
+    return (f"the runs' chattering was taken at different sample intervals ({', '.join(f'{v:.3g}' for v in distinct)} ms): "
+            "their chattering figures are not comparable")

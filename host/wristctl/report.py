@@ -146,6 +146,25 @@ def _truncation(meta: dict, t: np.ndarray) -> str | None:
     return None
 
 
+# what the figures are (metrics.KIND_KEYS) and the interval chattering was taken at: an older
+# metrics.json has none of them, but they follow from the series
+DESCRIPTIVE_KEYS = (*metrics_mod.KIND_KEYS, "chattering_sample_ms")
+
+
+def _with_descriptive_keys(m: dict, series, duration_s: float) -> dict:
+    """m with DESCRIPTIVE_KEYS it lacks taken from its series, each beside its figure (as in
+    metrics.compute's order); m as it is if the series gives no metrics."""
+    try:
+        fresh, _ = series_metrics(series, duration_s)
+    except ReportError:
+        return m
+    if not fresh:
+        return m
+    order = [k for k in fresh if k in m or k in DESCRIPTIVE_KEYS]
+    merged = {k: m[k] if k in m else fresh[k] for k in order}
+    return {**merged, **{k: v for k, v in m.items() if k not in merged}}
+
+
 def load_run(folder: Path) -> Run:
     folder = Path(folder)
     if not folder.is_dir():
@@ -174,7 +193,12 @@ def load_run(folder: Path) -> Run:
         cfg = load_config()
     m = {}
     for k, v in (_read_json(folder / "metrics.json", notes) or {}).items():
-        if v is None or (isinstance(v, (int, float)) and not isinstance(v, bool)):
+        if k in metrics_mod.KIND_KEYS:
+            if v in ("rest", "tracking"):
+                m[k] = v
+            else:
+                notes.append(f"metrics.json: {k} is neither 'rest' nor 'tracking' ({v!r}): ignored")
+        elif v is None or (isinstance(v, (int, float)) and not isinstance(v, bool)):
             m[k] = v
         else:
             notes.append(f"metrics.json: {k} is not a number ({v!r}): ignored")
@@ -187,6 +211,8 @@ def load_run(folder: Path) -> Run:
         m["recomputed"] = True
         if meta.get("status") != "ok":
             m["computed_from_partial_run"] = True
+    elif any(k not in m for k in DESCRIPTIVE_KEYS):  # a metrics.json from before these keys
+        m = _with_descriptive_keys(m, series, _duration(meta))
     truncated = _truncation(meta, np.asarray(series["t_s"], dtype=float))
     if truncated:
         notes.append(f"data truncated: {truncated}; the metrics may not describe the run")
@@ -233,10 +259,25 @@ document.querySelectorAll('img.plot').forEach(function(i){if(i.complete&&i.natur
 document.body.setAttribute('data-plots-rendered',String(n));});</script>"""
 
 
+def _cell(m: dict, key: str) -> str:
+    """A figure of the metrics table, with what it is where that is not the column's plain sense:
+    a tracking settling time or steady-state error, the interval chattering was taken at."""
+    text = _fmt(m.get(key))
+    if text == "n/a":
+        return text
+    if key == "settling_time_s" and m.get("settling_kind") == "tracking":
+        return f"{text} (tracking band)"
+    if key == "steady_state_error_rad" and m.get("steady_state_kind") == "tracking":
+        return f"{text} (tracking, last {metrics_mod.SS_WINDOW_S:g} s)"
+    if key == "chattering":
+        return text + html.escape(metrics_mod.sample_ms_text(m.get("chattering_sample_ms")))
+    return text
+
+
 def _metrics_table(rows: list[tuple[str, dict]]) -> str:
     head = "".join(f"<th>{html.escape(label)}</th>" for _, label in _METRIC_LABELS)
     body = "".join(
-        f"<tr><td class='k'>{html.escape(name)}</td>" + "".join(f"<td>{_fmt(m.get(k))}</td>" for k, _ in _METRIC_LABELS) + "</tr>"
+        f"<tr><td class='k'>{html.escape(name)}</td>" + "".join(f"<td>{_cell(m, k)}</td>" for k, _ in _METRIC_LABELS) + "</tr>"
         for name, m in rows
     )
     return f"<table><tr><th>run</th>{head}</tr>{body}</table>"
@@ -295,6 +336,11 @@ def mixed_trajectories(runs: list[Run]) -> str | None:
     return f"the runs follow different trajectories ({', '.join(names)}): their errors and metrics are not comparable"
 
 
+def mixed_sample_intervals(runs: list[Run]) -> str | None:
+    """A warning when the runs' chattering was taken at different sample intervals (None when not)."""
+    return metrics_mod.mixed_sample_intervals({r.label: r.metrics.get("chattering_sample_ms") for r in runs})
+
+
 def _link(target: Path, page_dir: Path) -> str:
     """A relative URL from a page in page_dir to target: the pages still link after the runs and
     comparisons folders are moved or copied together (a file:// path would not)."""
@@ -317,7 +363,8 @@ def comparison_page(runs: list[Run], out_dir: Path, notes: list[str] = ()) -> Pa
 
     out_dir.mkdir(parents=True, exist_ok=True)
     mixed = mixed_trajectories(runs)
-    warnings = ([mixed] if mixed else []) + [f"{r.folder.name}: {w}" for r in runs for w in r.warnings] + list(notes)
+    warnings = [w for w in (mixed, mixed_sample_intervals(runs)) if w]
+    warnings += [f"{r.folder.name}: {w}" for r in runs for w in r.warnings] + list(notes)
     figs = []
     for name, base, ylabel in (("overlay_angle.png", "theta", "output angle (rad)"),
                                ("overlay_error.png", "error", "error theta_o - theta_ref (rad)"),
