@@ -208,3 +208,14 @@ def test_mixed_sample_intervals_are_a_warning():
     w = metrics.mixed_sample_intervals({"a": 1.0, "b": 2.0, "c": float("nan")})
     assert w and "different sample intervals (1, 2 ms)" in w and "not comparable" in w
 
+
+def test_non_finite_series_give_nan_not_numpy_warnings():
+    import warnings
+
+    t = np.linspace(0, 1, 101)
+    u = np.zeros_like(t)
+    u[50] = np.inf
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        m = metrics.compute(t, np.zeros_like(t), np.ones_like(t), u)
+    assert not math.isfinite(m["chattering"])  # (null in JSON; the report skips such rows, with a warning)

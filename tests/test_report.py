@@ -321,3 +321,65 @@ def test_runs_whose_chattering_was_taken_at_different_intervals_are_warned_about
     res = CliRunner().invoke(main, ["report", str(a), str(_decimated(_sim(tmp_path, "c"), 1)), "--out", str(tmp_path / "cmp2")])
     assert res.exit_code == 0 and "sample intervals" not in res.stderr, res.output
 
+
+# ---- unreadable lines and non-finite values in timeseries.csv ---------------------------------
+def _edit_rows(folder, edits):
+    """Set {file line number (the header is line 1): {column: text}} in timeseries.csv."""
+    lines = (folder / "timeseries.csv").read_text().splitlines()
+    header = lines[0].split(",")
+    for number, cells in edits.items():
+        row = lines[number - 1].split(",")
+        for col, text in cells.items():
+            row[header.index(col)] = text
+        lines[number - 1] = ",".join(row)
+    (folder / "timeseries.csv").write_text("\n".join(lines) + "\n")
+
+
+def test_an_unreadable_line_is_skipped_with_one_warning_and_the_rest_is_read(tmp_path):
+    a = _sim(tmp_path, "bad", duration=None)
+    written = json.loads((a / "metrics.json").read_text())
+    _edit_rows(a, {601: {"u_u_n": "1.2.3"}})
+    (a / "metrics.json").unlink()
+    res = CliRunner().invoke(main, ["report", str(a), "--json"])
+    assert res.exit_code == 0, res.output
+    out = _json_lines(res)[0]
+    assert out["data_truncated"] is False
+    assert out["warnings"] == ["timeseries.csv line 601 unreadable (column u_u_n: '1.2.3'): skipped"]
+    # the 6000 other samples: the figures of the whole run, not of its first 0.6 s
+    assert out["rmse_rad"] == pytest.approx(written["rmse_rad"], rel=1e-3)
+    assert out["settling_time_s"] == pytest.approx(written["settling_time_s"], abs=2e-3)
+    # several: counted, the first named
+    _edit_rows(a, {900: {"t_s": ""}, 1200: {"theta_f_rad": "x"}})
+    out = _json_lines(CliRunner().invoke(main, ["report", str(a), "--json"]))[0]
+    assert out["warnings"] == ["timeseries.csv line 601 unreadable (column u_u_n: '1.2.3'): skipped "
+                               "(and 2 more unreadable lines, skipped too)"]
+    assert out["data_truncated"] is False
+
+
+def test_a_line_cut_at_the_end_is_still_data_truncated(tmp_path):
+    a = _sim(tmp_path, "cutend")
+    text = (a / "timeseries.csv").read_text()
+    (a / "timeseries.csv").write_text(text[:-40])  # a crash in the middle of the last row
+    out = _json_lines(CliRunner().invoke(main, ["report", str(a), "--json"]))[0]
+    assert out["data_truncated"] is True and len(out["warnings"]) == 1
+    assert out["warnings"][0].startswith("data truncated: timeseries.csv has 2000 of the 2001 samples")
+
+
+def test_non_finite_values_are_skipped_in_the_metrics_with_a_warning(tmp_path):
+    import warnings
+
+    a = _sim(tmp_path, "inf", duration=None)
+    written = json.loads((a / "metrics.json").read_text())
+    _edit_rows(a, {1001: {"u_u_n": "inf"}, 1002: {"u_u_n": "-inf"}, 3001: {"u_f_n": "nan"}})
+    (a / "metrics.json").unlink()
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # (a raw numpy RuntimeWarning fails the test)
+        res = CliRunner().invoke(main, ["report", str(a), "--json"])
+    assert res.exit_code == 0, res.output
+    out = _json_lines(res)[0]
+    assert out["warnings"] == [
+        "timeseries.csv: 2 non-finite values in column u_u_n (the first inf): those rows skipped in the metrics",
+        "timeseries.csv: 1 non-finite value in column u_f_n (nan): that row skipped in the metrics"]
+    assert "RuntimeWarning" not in res.output
+    for k in ("chattering", "peak_force_n", "rmse_rad"):
+        assert out[k] == pytest.approx(written[k], rel=0.05), k

@@ -25,3 +25,20 @@ def test_finish_writes_status_and_metrics(tmp_path):
     meta = json.loads((tmp_path / "r" / "meta.json").read_text())
     assert meta["status"] == "interrupted" and meta["samples"] == 1
     assert json.loads((tmp_path / "r" / "metrics.json").read_text()) == {"rmse_rad": None}
+
+
+def test_an_unreadable_line_inside_the_file_is_skipped_and_counted(tmp_path):
+    from wristctl.runs import read_timeseries_checked
+
+    rec = RunRecorder(tmp_path / "r", ["t_s", "x"], {})
+    rec.append([[0.0, 1.0], [0.001, 2.0]])
+    rec.flush()
+    with open(tmp_path / "r" / "timeseries.csv", "a") as fh:
+        fh.write("0.002,abc\n0.003,4\n0.004\n\n0.005,6\n0.006,7")  # (the last line: complete, no newline)
+    data, unreadable, warnings = read_timeseries_checked(tmp_path / "r")
+    assert np.allclose(data["x"], [1.0, 2.0, 4.0, 6.0, 7.0]) and unreadable == 2
+    assert warnings == ["timeseries.csv line 4 unreadable (column x: 'abc'): skipped (and 1 more unreadable line, skipped too)"]
+    with open(tmp_path / "r" / "timeseries.csv", "a") as fh:
+        fh.write("\n0.00")  # a row cut by a crash: dropped, no warning
+    data, unreadable, warnings = read_timeseries_checked(tmp_path / "r")
+    assert len(data["x"]) == 5 and unreadable == 2 and len(warnings) == 1

@@ -164,23 +164,25 @@ def compute(t, theta, theta_ref, u, ss_window_s: float = SS_WINDOW_S) -> dict:
     theta, theta_ref, u = _as2(theta), _as2(theta_ref), _as2(u)
     if not (len(t) == len(theta) == len(theta_ref) == len(u)) or len(t) < 2:
         raise ValueError("metrics need equally long series of at least 2 samples")
-    err = np.linalg.norm(theta - theta_ref, axis=1)
-    duration = float(t[-1] - t[0])
-    tail = t >= t[-1] - ss_window_s
-    w = time_weights(t)
-    settle, settle_kind = settling(t, theta, theta_ref)
-    return {
-        "rmse_rad": float(np.sqrt(np.average(err**2, weights=w))),
-        "settling_time_s": settle,
-        "settling_kind": settle_kind,
-        "steady_state_error_rad": float(np.average(err[tail], weights=w[tail])),
-        "steady_state_kind": steady_state_kind(t, theta_ref, ss_window_s),
-        "overshoot_rad": overshoot(theta, theta_ref),
-        "chattering": float(np.sum(np.abs(np.diff(u, axis=0))) / duration) if duration > 0 else 0.0,
-        "chattering_sample_ms": sample_interval_ms(t),
-        "chattering_hf": chattering_hf(t, u),
-        "peak_force_n": float(np.max(np.abs(u))),
-    }
+    # (a series the caller did not clean of NaN or inf gives NaN metrics, not numpy's warnings)
+    with np.errstate(all="ignore"):
+        err = np.linalg.norm(theta - theta_ref, axis=1)
+        duration = float(t[-1] - t[0])
+        tail = t >= t[-1] - ss_window_s
+        w = time_weights(t)
+        settle, settle_kind = settling(t, theta, theta_ref)
+        return {
+            "rmse_rad": float(np.sqrt(np.average(err**2, weights=w))),
+            "settling_time_s": settle,
+            "settling_kind": settle_kind,
+            "steady_state_error_rad": float(np.average(err[tail], weights=w[tail])),
+            "steady_state_kind": steady_state_kind(t, theta_ref, ss_window_s),
+            "overshoot_rad": overshoot(theta, theta_ref),
+            "chattering": float(np.sum(np.abs(np.diff(u, axis=0))) / duration) if duration > 0 else 0.0,
+            "chattering_sample_ms": sample_interval_ms(t),
+            "chattering_hf": chattering_hf(t, u),
+            "peak_force_n": float(np.max(np.abs(u))),
+        }
 
 
 # ---- how the figures are labelled (sim's and run's table, report, compare) ---------------------

@@ -19,7 +19,7 @@ import numpy as np
 
 from . import metrics as metrics_mod
 from .config import ConfigError, WristConfig, load_config, parse_config
-from .runs import read_timeseries
+from .runs import read_timeseries, read_timeseries_checked
 
 
 class ReportError(ValueError):
@@ -57,19 +57,48 @@ def measured_angle(series, keep=slice(None)) -> tuple[np.ndarray, str]:
     return theta, "plant (side channel)"
 
 
+# the columns whose every value the metrics need (a NaN angle is a row without the true one:
+# measured_angle fills it in; an infinite one is not a reading either)
+FINITE_COLUMNS = ("t_s", "ref_u_rad", "ref_f_rad", "u_u_n", "u_f_n")
+ANGLE_COLUMNS = ("theta_u_rad", "theta_f_rad", "estimate_u_rad", "estimate_f_rad")
+
+
+def _metric_rows(series, duration_s: float) -> tuple[np.ndarray, list[str]]:
+    """The rows the metrics use, those in [0, duration_s] with finite values, and a warning per
+    column that had values that are not (they are skipped)."""
+    t = np.asarray(series["t_s"], dtype=float)
+    with np.errstate(invalid="ignore"):
+        window = (t >= 0.0) & (t <= duration_s + 1e-9) | ~np.isfinite(t)
+    keep, notes = window.copy(), []
+    for c in FINITE_COLUMNS + ANGLE_COLUMNS:
+        if c not in series:
+            continue
+        v = np.asarray(series[c], dtype=float)
+        bad = window & (~np.isfinite(v) if c in FINITE_COLUMNS else np.isinf(v))
+        if bad.any():
+            n, first = int(np.count_nonzero(bad)), float(v[bad][0])
+            what = f"{n} non-finite values in column {c} (the first {first}): those rows" if n > 1 else \
+                f"1 non-finite value in column {c} ({first}): that row"
+            notes.append(f"timeseries.csv: {what} skipped in the metrics")
+            keep &= ~bad
+    return keep, notes
+
+
 def series_metrics(series, duration_s: float = math.inf) -> tuple[dict, dict]:
     """The metrics of a recorded series over [0, duration_s] (a device run also records its
     pretension before 0 and its stop after the duration), and what they were computed from.
+    Rows with a non-finite value the metrics need are left out; info["warnings"] says which.
 
     `wristctl run` writes these to metrics.json, and a report that recomputes them from
     timeseries.csv calls this too, so both give the same numbers (the CSV keeps every float exactly)."""
     t = np.asarray(series["t_s"], dtype=float)
-    keep = (t >= 0.0) & (t <= duration_s + 1e-9)
+    keep, notes = _metric_rows(series, duration_s)
+    extra = {"warnings": notes} if notes else {}
     if np.count_nonzero(keep) < 2:
-        return {}, {"theta_source": None, "samples": int(np.count_nonzero(keep)), "recorded_s": 0.0}
+        return {}, {"theta_source": None, "samples": int(np.count_nonzero(keep)), "recorded_s": 0.0, **extra}
     theta, source = measured_angle(series, keep)
     m = metrics_mod.compute(t[keep], theta, _pair(series, "ref")[keep], _pair(series, "u", "n")[keep])
-    return m, {"theta_source": source, "samples": int(np.count_nonzero(keep)), "recorded_s": float(t[keep][-1])}
+    return m, {"theta_source": source, "samples": int(np.count_nonzero(keep)), "recorded_s": float(t[keep][-1]), **extra}
 
 
 def status_note(status: str) -> str:
@@ -134,10 +163,11 @@ def _duration(meta: dict) -> float:
         return math.inf
 
 
-def _truncation(meta: dict, t: np.ndarray) -> str | None:
-    """Why the recorded series looks shorter than the run that wrote it (None if it does not)."""
+def _truncation(meta: dict, t: np.ndarray, unreadable: int = 0) -> str | None:
+    """Why the recorded series looks shorter than the run that wrote it (None if it does not);
+    `unreadable`: the lines of the file that were there but could not be read (not missing)."""
     samples = meta.get("samples")  # the rows the recorder wrote (set when the run closed)
-    if isinstance(samples, int) and not isinstance(samples, bool) and len(t) < samples:
+    if isinstance(samples, int) and not isinstance(samples, bool) and len(t) + unreadable < samples:
         return f"timeseries.csv has {len(t)} of the {samples} samples the run recorded (it ends at {t[-1]:.3g} s)"
     duration = _duration(meta)
     slack = max(0.05, 10 * float(np.median(np.diff(t))))
@@ -178,9 +208,10 @@ def load_run(folder: Path) -> Run:
     if meta is None:
         meta = {"status": "unknown (no readable meta.json)"}
     try:
-        series = read_timeseries(folder)
+        series, unreadable, read_notes = read_timeseries_checked(folder)
     except (OSError, UnicodeDecodeError, ValueError) as exc:
         raise ReportError(f"{folder}: timeseries.csv unreadable ({exc})") from None
+    notes += read_notes
     missing = [c for c in REQUIRED_COLUMNS if c not in series]
     if missing:
         raise ReportError(f"{folder}: timeseries.csv has no column {', '.join(missing)} (a file from another tool?)")
@@ -206,6 +237,7 @@ def load_run(folder: Path) -> Run:
         theta, _ = measured_angle(series)
     except ReportError as exc:
         raise ReportError(f"{folder}: {exc}") from None
+    notes += _metric_rows(series, _duration(meta))[1]  # (the metrics skip them: recomputed now or by the run)
     if not m:  # a run that ended before its metrics were written: compute them from what it has
         m, _ = series_metrics(series, _duration(meta))
         m["recomputed"] = True
@@ -213,7 +245,7 @@ def load_run(folder: Path) -> Run:
             m["computed_from_partial_run"] = True
     elif any(k not in m for k in DESCRIPTIVE_KEYS):  # a metrics.json from before these keys
         m = _with_descriptive_keys(m, series, _duration(meta))
-    truncated = _truncation(meta, np.asarray(series["t_s"], dtype=float))
+    truncated = _truncation(meta, np.asarray(series["t_s"], dtype=float), unreadable)
     if truncated:
         notes.append(f"data truncated: {truncated}; the metrics may not describe the run")
     return Run(folder, meta, series, m, cfg, theta, notes, truncated is not None)

@@ -228,21 +228,54 @@ class RunRecorder:
 
 
 def read_timeseries(folder: Path) -> dict[str, np.ndarray]:
-    """Read a run's CSV back; a last line cut by a crash is dropped, never guessed."""
+    """Read a run's CSV back; a last line cut by a crash is dropped, never guessed (see
+    read_timeseries_checked, which also says which lines it could not read)."""
+    return read_timeseries_checked(folder)[0]
+
+
+def _row_values(row: list[str], header: list[str]) -> list[float]:
+    """A CSV row's numbers; ValueError naming what is wrong with it."""
+    if len(row) != len(header):
+        raise ValueError(f"{len(row)} of {len(header)} columns")
+    out = []
+    for name, v in zip(header, row):
+        try:
+            out.append(float(v))
+        except ValueError:
+            raise ValueError(f"column {name}: {v!r}") from None
+    return out
+
+
+def read_timeseries_checked(folder: Path) -> tuple[dict[str, np.ndarray], int, list[str]]:
+    """A run's CSV: its columns, how many lines were unreadable, and one warning about them.
+
+    An unreadable line in the file (a value that is not a number, a row of the wrong length)
+    is skipped and the rest read; only the last line, when the file ends inside it (a crash
+    cut the write), is dropped without a warning: the run's meta then says how many rows
+    were written (wristctl report's "data truncated")."""
     path = Path(folder) / "timeseries.csv"
     with open(path, newline="") as fh:
-        reader = csv.reader(fh)
+        text = fh.read()
+    lines = text.splitlines()
+    if not lines:
+        raise ValueError(f"{path} is empty")
+    header = next(csv.reader([lines[0]]))
+    ends_cut = not text.endswith(("\n", "\r"))
+    rows, bad = [], []
+    for number, line in enumerate(lines[1:], start=2):
+        if not line.strip():  # (a blank line, e.g. an editor's at the end: no row)
+            continue
         try:
-            header = next(reader)
-        except StopIteration:
-            raise ValueError(f"{path} is empty") from None
-        rows = []
-        for row in reader:
-            if len(row) != len(header):
-                break
-            try:
-                rows.append([float(v) for v in row])
-            except ValueError:
-                break
+            rows.append(_row_values(next(csv.reader([line]), []), header))
+        except ValueError as exc:
+            if number == len(lines) and ends_cut:
+                break  # the line a crash cut: dropped, never guessed
+            bad.append((number, str(exc)))
+    warnings = []
+    if bad:
+        first, why = bad[0]
+        k = len(bad) - 1
+        more = f" (and {k} more unreadable line{'s' if k > 1 else ''}, skipped too)" if k else ""
+        warnings.append(f"{path.name} line {first} unreadable ({why}): skipped{more}")
     data = np.array(rows, dtype=float).reshape(-1, len(header))
-    return {name: data[:, i] for i, name in enumerate(header)}
+    return {name: data[:, i] for i, name in enumerate(header)}, len(bad), warnings
