@@ -432,6 +432,15 @@ def _running_step_rate(elf: Path, camera: str) -> tuple[int, list[dict[str, Any]
     return best, levels
 
 
+SERIAL_ISRS = ("uart_rx_isr", "uart_udre_isr")  # the harness' figures <name>_cycles_max and _total
+
+
+def _isr_max(summary: dict[str, Any], name: str) -> int | None:
+    """The longest run of interrupt `name` in a phase's summary; None when the phase took none
+    (a step sweep has no serial traffic: not measured, which a 0 would hide)."""
+    return summary[f"{name}_cycles_max"] if summary.get(f"{name}_cycles_total") else None
+
+
 def bench_avr(*, sweep_ms: float = 2000.0, level_ms: float = 600.0, controller: bool = True) -> dict[str, Any]:
     """Cycle-exact figures of the AVR image in the PIL twin (`wristctl bench avr --json`).
 
@@ -444,7 +453,10 @@ def bench_avr(*, sweep_ms: float = 2000.0, level_ms: float = 600.0, controller: 
     (running, both axes, the ideal camera), functions timed by program counter.
     control_tick_cycles_*: Controller::tick (the issue's control tick: both axes' estimator and
     law, the tables, the actuation) over a whole ulnar-30 run (bench_controller_run);
-    board_tick_cycles_*: the whole 1 ms tick of the main loop (device, controller, step plans)."""
+    board_tick_cycles_*: the whole 1 ms tick of the main loop (device, controller, step plans).
+    uart_rx_isr_cycles_max, uart_udre_isr_cycles_max: the serial interrupts over that run (the
+    link streaming telemetry and feedback); None without the controller (controller=False: the
+    step phases have no serial traffic, nothing to measure)."""
     elf = build_avr()
     build_pil()
     size = avr_size(elf)
@@ -465,8 +477,7 @@ def bench_avr(*, sweep_ms: float = 2000.0, level_ms: float = 600.0, controller: 
             break
     keys = ("stepper_plan_cycles_min", "stepper_plan_cycles_median", "stepper_plan_cycles_max",
             "step_isr_cycles_min", "step_isr_cycles_mean", "step_isr_cycles_max",
-            "tick_isr_cycles_max", "uart_rx_isr_cycles_max", "uart_udre_isr_cycles_max",
-            "step_error_cycles_max", "step_edges_measured", "step_edges_late",
+            "tick_isr_cycles_max", "step_error_cycles_max", "step_edges_measured", "step_edges_late",
             "step_high_min_cycles", "step_low_min_cycles", "dir_setup_min_cycles",
             "dm542_violations", "dm542", "ram_static_bytes", "stack_max_bytes",
             "ram_bytes_max", "ram_free_min_bytes")
@@ -475,6 +486,9 @@ def bench_avr(*, sweep_ms: float = 2000.0, level_ms: float = 600.0, controller: 
     # the longest step interrupt of every run that kept up (the sweep and the rate levels that passed)
     out["step_isr_cycles_max"] = max([sweep["step_isr_cycles_max"]] +
                                      [lv["step_isr_cycles_max"] for lv in levels if lv["ok"]])
+    for name in SERIAL_ISRS:  # (the sweep's, None: it has no serial traffic; the controller run's below)
+        out[f"{name}_cycles_max"] = _isr_max(sweep, name)
+    out["uart_isr_phase"] = "not measured (no serial traffic in the step phases)"
     out["step_pattern_tick_cycles_max"] = sweep["control_tick_cycles_max"]
     out["step_pattern_cpu_load"] = sweep["cpu_load"]
     out["step_pattern_tick_overruns"] = sweep["tick_overruns"]
@@ -503,6 +517,9 @@ def bench_avr(*, sweep_ms: float = 2000.0, level_ms: float = 600.0, controller: 
             ctl = bench_controller(elf)["armed"]
             out["controller_mode"] = ("holding 0 (both axes, the ideal camera, telemetry every 2nd tick): the ulnar-30 "
                                       f"run failed: {exc}")
+        for name in SERIAL_ISRS:
+            out[f"{name}_cycles_max"] = _isr_max(ctl, name)
+        out["uart_isr_phase"] = "the controller run (the link streaming telemetry and feedback)"
         f = _fn(ctl, "controller_tick")
         for k in ("min", "median", "max"):
             out[f"control_tick_cycles_{k}"] = f[k] if f else None
