@@ -50,6 +50,7 @@ def _fmt(v) -> str:
     return f"{v:.4g}"
 
 
+KIND_MIXED = "mixed"  # a mean over benchmarks of which some rest and some track at the end
 TRACKING_NOTE = (f"* tracking: the reference still moves at the end (settling within the tracking band; sse over "
                  f"the last {SS_WINDOW_S:g} s of tracking)")
 
@@ -58,7 +59,7 @@ def _cell(m: dict, c: str) -> str:
     """A figure, marked * where it is a tracking one (a reference still moving at the end)."""
     kind = {"settling_time_s": m.get("settling_kind"), "steady_state_error_rad": m.get("steady_state_kind")}.get(c)
     text = _fmt(m.get(c))
-    return text + "*" if kind in ("tracking", "mixed") and text != "n/a" else text
+    return text + "*" if kind in ("tracking", KIND_MIXED) and text != "n/a" else text
 
 
 def _table(rows: list[tuple[str, dict]]) -> str:
@@ -70,12 +71,12 @@ def _table(rows: list[tuple[str, dict]]) -> str:
     ms = {v for v in ms if math.isfinite(v)}
     if len(ms) == 1:
         lines.append(f"chattering taken at {next(iter(ms)):.3g} ms samples")
-    if any(m.get(k) in ("tracking", "mixed") for _, m in rows for k in KIND_KEYS):
+    if any(m.get(k) in ("tracking", KIND_MIXED) for _, m in rows for k in KIND_KEYS):
         lines.append(TRACKING_NOTE)
     return "\n".join(lines)
 
 
-def _shared(values, mixed: str = "mixed"):
+def _shared(values, mixed=KIND_MIXED):
     """The one value all runs of a row share (None when none has one), else `mixed`."""
     distinct = {v for v in values if v is not None and not (isinstance(v, float) and math.isnan(v))}
     return next(iter(distinct)) if len(distinct) == 1 else (mixed if distinct else None)
@@ -238,8 +239,7 @@ def compare(controllers, benchmarks, conditions, engine, mc, seed, gain_files, c
             return out
         for k in KIND_KEYS:  # (they follow from the reference: one benchmark's runs share them)
             out[k] = _shared(r.get(k) for r in rs)
-        ms = _shared((r.get("chattering_sample_ms") for r in rs), mixed=float("nan"))
-        out["chattering_sample_ms"] = ms if ms is not None else float("nan")
+        out["chattering_sample_ms"] = _shared((r.get("chattering_sample_ms") for r in rs), mixed=None)
         out["failed_runs"] = sum(1 for r in rs if r.get("failed"))
         na = {r["not_applicable"] for r in rs if r.get("not_applicable")}
         if na:
@@ -278,6 +278,7 @@ def compare(controllers, benchmarks, conditions, engine, mc, seed, gain_files, c
     if len(benchmarks) > 1:
         nominal = conds[0].name
         click.echo(f"\nmean over the benchmark set ({', '.join(benchmarks)}), {nominal}:")
+
         def mean_row(c: str) -> dict:
             rs = [r for r in rows if r["controller"] == c and r["condition"] == nominal]
             return {**{k: float(np.mean([r[k] for r in rs])) for k in COLUMNS},

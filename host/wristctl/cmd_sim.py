@@ -29,7 +29,6 @@ METRIC_ROWS = (
     ("chattering_hf", "chattering, >50 Hz (N/s)"),
     ("peak_force_n", "peak force (N)"),
 )
-METRIC_LABELS = dict(METRIC_ROWS)
 
 
 def parse_gains(items: tuple[str, ...]) -> tuple[dict[str, float], str | None]:
@@ -92,7 +91,8 @@ def format_table(m: dict[str, float], reference: dict[str, float], ref_label: st
         v = m.get(key)
         ours = _fmt(v)
         # (the paper's figures are for a step at rest: none beside a tracking one)
-        r = None if key in ("settling_time_s", "steady_state_error_rad") and label != METRIC_LABELS[key] else reference.get(key)
+        tracking = {"settling_time_s": m.get("settling_kind"), "steady_state_error_rad": m.get("steady_state_kind")}.get(key)
+        r = None if tracking == "tracking" else reference.get(key)
         ratio = f"{v / r:.2f}" if r and v is not None and not math.isnan(v) else ""
         lines.append(f"{label:<{w}}{ours:>12}{'' if r is None else f'{r:.4g}':>20}{ratio:>12}")
     return "\n".join(lines)
