@@ -19,7 +19,7 @@ import numpy as np
 
 from . import metrics as metrics_mod
 from .config import ConfigError, WristConfig, load_config, parse_config
-from .runs import read_timeseries
+from .runs import read_timeseries, read_timeseries_checked
 
 
 class ReportError(ValueError):
@@ -57,19 +57,48 @@ def measured_angle(series, keep=slice(None)) -> tuple[np.ndarray, str]:
     return theta, "plant (side channel)"
 
 
+# the columns whose every value the metrics need (a NaN angle is a row without the true one:
+# measured_angle fills it in; an infinite one is not a reading either)
+FINITE_COLUMNS = ("t_s", "ref_u_rad", "ref_f_rad", "u_u_n", "u_f_n")
+ANGLE_COLUMNS = ("theta_u_rad", "theta_f_rad", "estimate_u_rad", "estimate_f_rad")
+
+
+def _metric_rows(series, duration_s: float) -> tuple[np.ndarray, list[str]]:
+    """The rows the metrics use, those in [0, duration_s] with finite values, and a warning per
+    column that had values that are not (they are skipped)."""
+    t = np.asarray(series["t_s"], dtype=float)
+    with np.errstate(invalid="ignore"):
+        window = (t >= 0.0) & (t <= duration_s + 1e-9) | ~np.isfinite(t)
+    keep, notes = window.copy(), []
+    for c in FINITE_COLUMNS + ANGLE_COLUMNS:
+        if c not in series:
+            continue
+        v = np.asarray(series[c], dtype=float)
+        bad = window & (~np.isfinite(v) if c in FINITE_COLUMNS else np.isinf(v))
+        if bad.any():
+            n, first = int(np.count_nonzero(bad)), float(v[bad][0])
+            what = f"{n} non-finite values in column {c} (the first {first}): those rows" if n > 1 else \
+                f"1 non-finite value in column {c} ({first}): that row"
+            notes.append(f"timeseries.csv: {what} skipped in the metrics")
+            keep &= ~bad
+    return keep, notes
+
+
 def series_metrics(series, duration_s: float = math.inf) -> tuple[dict, dict]:
     """The metrics of a recorded series over [0, duration_s] (a device run also records its
     pretension before 0 and its stop after the duration), and what they were computed from.
+    Rows with a non-finite value the metrics need are left out; info["warnings"] says which.
 
     `wristctl run` writes these to metrics.json, and a report that recomputes them from
     timeseries.csv calls this too, so both give the same numbers (the CSV keeps every float exactly)."""
     t = np.asarray(series["t_s"], dtype=float)
-    keep = (t >= 0.0) & (t <= duration_s + 1e-9)
+    keep, notes = _metric_rows(series, duration_s)
+    extra = {"warnings": notes} if notes else {}
     if np.count_nonzero(keep) < 2:
-        return {}, {"theta_source": None, "samples": int(np.count_nonzero(keep)), "recorded_s": 0.0}
+        return {}, {"theta_source": None, "samples": int(np.count_nonzero(keep)), "recorded_s": 0.0, **extra}
     theta, source = measured_angle(series, keep)
     m = metrics_mod.compute(t[keep], theta, _pair(series, "ref")[keep], _pair(series, "u", "n")[keep])
-    return m, {"theta_source": source, "samples": int(np.count_nonzero(keep)), "recorded_s": float(t[keep][-1])}
+    return m, {"theta_source": source, "samples": int(np.count_nonzero(keep)), "recorded_s": float(t[keep][-1]), **extra}
 
 
 def status_note(status: str) -> str:
@@ -134,16 +163,36 @@ def _duration(meta: dict) -> float:
         return math.inf
 
 
-def _truncation(meta: dict, t: np.ndarray) -> str | None:
-    """Why the recorded series looks shorter than the run that wrote it (None if it does not)."""
+def _truncation(meta: dict, t: np.ndarray, unreadable: int = 0) -> str | None:
+    """Why the recorded series looks shorter than the run that wrote it (None if it does not);
+    `unreadable`: the lines of the file that were there but could not be read (not missing)."""
     samples = meta.get("samples")  # the rows the recorder wrote (set when the run closed)
-    if isinstance(samples, int) and not isinstance(samples, bool) and len(t) < samples:
+    if isinstance(samples, int) and not isinstance(samples, bool) and len(t) + unreadable < samples:
         return f"timeseries.csv has {len(t)} of the {samples} samples the run recorded (it ends at {t[-1]:.3g} s)"
     duration = _duration(meta)
     slack = max(0.05, 10 * float(np.median(np.diff(t))))
     if meta.get("status") == "ok" and math.isfinite(duration) and t[-1] < duration - slack:
         return f"timeseries.csv ends at {t[-1]:.3g} s, before the run's duration {duration:g} s"
     return None
+
+
+# what the figures are (metrics.KIND_KEYS) and the interval chattering was taken at: an older
+# metrics.json has none of them, but they follow from the series
+DESCRIPTIVE_KEYS = (*metrics_mod.KIND_KEYS, "chattering_sample_ms")
+
+
+def _with_descriptive_keys(m: dict, series, duration_s: float) -> dict:
+    """m with DESCRIPTIVE_KEYS it lacks taken from its series, each beside its figure (as in
+    metrics.compute's order); m as it is if the series gives no metrics."""
+    try:
+        fresh, _ = series_metrics(series, duration_s)
+    except ReportError:
+        return m
+    if not fresh:
+        return m
+    order = [k for k in fresh if k in m or k in DESCRIPTIVE_KEYS]
+    merged = {k: m[k] if k in m else fresh[k] for k in order}
+    return {**merged, **{k: v for k, v in m.items() if k not in merged}}
 
 
 def load_run(folder: Path) -> Run:
@@ -159,9 +208,10 @@ def load_run(folder: Path) -> Run:
     if meta is None:
         meta = {"status": "unknown (no readable meta.json)"}
     try:
-        series = read_timeseries(folder)
+        series, unreadable, read_notes = read_timeseries_checked(folder)
     except (OSError, UnicodeDecodeError, ValueError) as exc:
         raise ReportError(f"{folder}: timeseries.csv unreadable ({exc})") from None
+    notes += read_notes
     missing = [c for c in REQUIRED_COLUMNS if c not in series]
     if missing:
         raise ReportError(f"{folder}: timeseries.csv has no column {', '.join(missing)} (a file from another tool?)")
@@ -174,7 +224,12 @@ def load_run(folder: Path) -> Run:
         cfg = load_config()
     m = {}
     for k, v in (_read_json(folder / "metrics.json", notes) or {}).items():
-        if v is None or (isinstance(v, (int, float)) and not isinstance(v, bool)):
+        if k in metrics_mod.KIND_KEYS:
+            if v in ("rest", "tracking"):
+                m[k] = v
+            else:
+                notes.append(f"metrics.json: {k} is neither 'rest' nor 'tracking' ({v!r}): ignored")
+        elif v is None or (isinstance(v, (int, float)) and not isinstance(v, bool)):
             m[k] = v
         else:
             notes.append(f"metrics.json: {k} is not a number ({v!r}): ignored")
@@ -182,12 +237,15 @@ def load_run(folder: Path) -> Run:
         theta, _ = measured_angle(series)
     except ReportError as exc:
         raise ReportError(f"{folder}: {exc}") from None
+    notes += _metric_rows(series, _duration(meta))[1]  # (the metrics skip them: recomputed now or by the run)
     if not m:  # a run that ended before its metrics were written: compute them from what it has
         m, _ = series_metrics(series, _duration(meta))
         m["recomputed"] = True
         if meta.get("status") != "ok":
             m["computed_from_partial_run"] = True
-    truncated = _truncation(meta, np.asarray(series["t_s"], dtype=float))
+    elif any(k not in m for k in DESCRIPTIVE_KEYS):  # a metrics.json from before these keys
+        m = _with_descriptive_keys(m, series, _duration(meta))
+    truncated = _truncation(meta, np.asarray(series["t_s"], dtype=float), unreadable)
     if truncated:
         notes.append(f"data truncated: {truncated}; the metrics may not describe the run")
     return Run(folder, meta, series, m, cfg, theta, notes, truncated is not None)
@@ -233,10 +291,25 @@ document.querySelectorAll('img.plot').forEach(function(i){if(i.complete&&i.natur
 document.body.setAttribute('data-plots-rendered',String(n));});</script>"""
 
 
+def _cell(m: dict, key: str) -> str:
+    """A figure of the metrics table, with what it is where that is not the column's plain sense:
+    a tracking settling time or steady-state error, the interval chattering was taken at."""
+    text = _fmt(m.get(key))
+    if text == "n/a":
+        return text
+    if key == "settling_time_s" and m.get("settling_kind") == "tracking":
+        return f"{text} (tracking band)"
+    if key == "steady_state_error_rad" and m.get("steady_state_kind") == "tracking":
+        return f"{text} (tracking, last {metrics_mod.SS_WINDOW_S:g} s)"
+    if key == "chattering":
+        return text + html.escape(metrics_mod.sample_ms_text(m.get("chattering_sample_ms")))
+    return text
+
+
 def _metrics_table(rows: list[tuple[str, dict]]) -> str:
     head = "".join(f"<th>{html.escape(label)}</th>" for _, label in _METRIC_LABELS)
     body = "".join(
-        f"<tr><td class='k'>{html.escape(name)}</td>" + "".join(f"<td>{_fmt(m.get(k))}</td>" for k, _ in _METRIC_LABELS) + "</tr>"
+        f"<tr><td class='k'>{html.escape(name)}</td>" + "".join(f"<td>{_cell(m, k)}</td>" for k, _ in _METRIC_LABELS) + "</tr>"
         for name, m in rows
     )
     return f"<table><tr><th>run</th>{head}</tr>{body}</table>"
@@ -295,6 +368,11 @@ def mixed_trajectories(runs: list[Run]) -> str | None:
     return f"the runs follow different trajectories ({', '.join(names)}): their errors and metrics are not comparable"
 
 
+def mixed_sample_intervals(runs: list[Run]) -> str | None:
+    """A warning when the runs' chattering was taken at different sample intervals (None when not)."""
+    return metrics_mod.mixed_sample_intervals({r.label: r.metrics.get("chattering_sample_ms") for r in runs})
+
+
 def _link(target: Path, page_dir: Path) -> str:
     """A relative URL from a page in page_dir to target: the pages still link after the runs and
     comparisons folders are moved or copied together (a file:// path would not)."""
@@ -317,7 +395,8 @@ def comparison_page(runs: list[Run], out_dir: Path, notes: list[str] = ()) -> Pa
 
     out_dir.mkdir(parents=True, exist_ok=True)
     mixed = mixed_trajectories(runs)
-    warnings = ([mixed] if mixed else []) + [f"{r.folder.name}: {w}" for r in runs for w in r.warnings] + list(notes)
+    warnings = [w for w in (mixed, mixed_sample_intervals(runs)) if w]
+    warnings += [f"{r.folder.name}: {w}" for r in runs for w in r.warnings] + list(notes)
     figs = []
     for name, base, ylabel in (("overlay_angle.png", "theta", "output angle (rad)"),
                                ("overlay_error.png", "error", "error theta_o - theta_ref (rad)"),
