@@ -20,8 +20,11 @@ def test_compare_json_has_our_rows_beside_the_papers(tmp_path):
     rows = {(r["condition"], r["controller"]): r for r in out["rows"]}
     assert set(rows) == {("nominal", "smc-paper"), ("nominal", "pid"), ("springs 30% softer", "smc-paper"),
                          ("springs 30% softer", "pid")}
+    from wristctl.metrics import KEYS
+
     for r in rows.values():
         assert 0 < r["rmse_rad"] < 0.1 and r["failed_runs"] == 0
+        assert set(KEYS) <= set(r), set(KEYS) - set(r)  # (every metric of sim --json, overshoot too)
     # the paper's SMC law leaves an offset proportional to the spring force: softer springs, less offset
     assert rows[("springs 30% softer", "smc-paper")]["steady_state_error_rad"] < rows[("nominal", "smc-paper")]["steady_state_error_rad"]
     assert chart.stat().st_size > 1000

@@ -14,7 +14,7 @@ import numpy as np
 from .cli_types import exit_interrupted, warn_config
 from .config import HOST_ONLY_CONTROLLERS, ConfigError, load_config
 from .progress import runs_progress
-from .metrics import KIND_KEYS, PAPER_TABLE_2, SS_WINDOW_S, mixed_sample_intervals
+from .metrics import KEYS as METRIC_KEYS, KIND_KEYS, PAPER_TABLE_2, SS_WINDOW_S, mixed_sample_intervals
 from .runs import jsonable
 from .sim.plant import PlantOptions
 from .cmd_sim import HOST_ONLY
@@ -241,8 +241,8 @@ def compare(controllers, benchmarks, conditions, engine, mc, seed, gain_files, c
 
     def agg(rs: list[dict], q: str) -> dict:
         out = {}
-        for k in COLUMNS:
-            v = np.array([r[k] for r in rs], dtype=float)
+        for k in METRIC_KEYS:  # (every metric of sim --json; the table prints COLUMNS of them)
+            v = np.array([r.get(k, math.nan) for r in rs], dtype=float)
             v = v[np.isfinite(v)]
             out[k] = (float(np.mean(v)) if q == "mean" else float(np.percentile(v, 95))) if len(v) else float("nan")
         if q != "mean":  # (the counts belong to the row, not to a percentile)
