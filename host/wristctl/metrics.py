@@ -78,7 +78,8 @@ def _settling_time_axis(t, ya, yr, band_frac: float, fallback_band: float) -> tu
     last = outside[-1]
     if last == len(t) - 1:
         return float("nan"), kind
-    return float(t[last + 1]), kind
+    # (a sample time: to the nanosecond, so that i * 1e-3's float noise stays out of the JSON)
+    return round(float(t[last + 1]), 9), kind
 
 
 def settling(t, y, y_ref, band_frac: float = 0.02) -> tuple[float, str]:
