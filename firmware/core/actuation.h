@@ -316,10 +316,12 @@ __attribute__((always_inline)) inline Force less_steps(Force u, int16_t steps, c
 // The forces (u_ulnar, u_flexion) that the motors' planned positions deliver where the law
 // asked for u: less the shortfall of each motor its speed or acceleration limit held back (a
 // spool d microsteps short of its target carries d k_t / steps_per_m less tension), clipped to
-// +-force_max. For one act_steps call (its target, m after it).
+// +-force_max. For one act_steps call (its target, m after it). Returns which forces changed (bit
+// a for u[a]): the tick amends only those in its force ring (an axis whose shortfalls cancel, as
+// the flexion axis's in an ulnar move, where paired tendons lag alike, keeps its force).
 // (Inline: the tick calls it on the ticks a motor was limited, with its registers saved already.)
-__attribute__((always_inline)) inline void act_delivered(const gen::Params& p, const int32_t target[kMotors],
-                                                        const MotorState m[kMotors], Force u[2]) {
+__attribute__((always_inline)) inline uint8_t act_delivered(const gen::Params& p, const int32_t target[kMotors],
+                                                           const MotorState m[kMotors], Force u[2]) {
     // the tendons' cosines (1, 2, 4, 5 at 225, 135, 315, 45 deg) have the signs -, -, +, +; sines -, +, -, +
 #if defined(__AVR__)
     // short_steps of each motor in a (X: the targets' high words in turn, Z: the positions'),
@@ -381,8 +383,11 @@ __attribute__((always_inline)) inline void act_delivered(const gen::Params& p, c
     const int16_t su = static_cast<int16_t>((r2 + r3) - (r0 + r1));
     const int16_t sf = static_cast<int16_t>((r1 + r3) - (r0 + r2));
 #endif
-    u[0] = detail::less_steps(u[0], su, p);
-    u[1] = detail::less_steps(u[1], sf, p);
+    const Force d0 = detail::less_steps(u[0], su, p), d1 = detail::less_steps(u[1], sf, p);
+    const uint8_t changed = static_cast<uint8_t>((d0.raw != u[0].raw ? 1u : 0u) | (d1.raw != u[1].raw ? 2u : 0u));
+    u[0] = d0;
+    u[1] = d1;
+    return changed;
 }
 
 }  // namespace wrist

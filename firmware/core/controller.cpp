@@ -138,9 +138,10 @@ void Controller::tick(const TickInput& in, TickOutput& out) {
     // the plant gets less; without this the estimate runs ahead until the camera corrects it.
     if (fs & (kActSpeed | kActAccel)) {
         Force u[2] = {out.force[0], out.force[1]};
-        act_delivered(p, target, motors_, u);
-        u_[0].amend(u[0]);
-        if (both) u_[1].amend(u[1]);
+        // (an unchanged force's amend would leave its ring as it is)
+        const uint8_t changed = act_delivered(p, target, motors_, u);
+        if (changed & 1u) u_[0].amend(u[0]);
+        if (both && (changed & 2u)) u_[1].amend(u[1]);
     }
     // the actuation's four flags are the tick's, three bits up
     static_assert(kActLifted << 3 == kTickLifted && kActTensionMax << 3 == kTickTensionMax &&
