@@ -182,7 +182,9 @@ class Transport:
 
 def _open_reason(exc: Exception) -> str:
     """pyserial's message repeats the port and the OS error: the OS error once, and what to do."""
-    os_err = exc if isinstance(exc, OSError) and not hasattr(exc, "args") else exc.__context__
+    # (pyserial's SerialException is itself an OSError, its strerror the long message: the OS's
+    # own error is the one it was raised from)
+    os_err = exc.__context__ if isinstance(exc.__context__, OSError) else exc
     if not isinstance(os_err, OSError) or not os_err.strerror:
         return str(exc)
     hint = {errno.ENOENT: " (wristctl ports lists the serial ports)",
