@@ -1,6 +1,7 @@
 // The per-tick path: speed over size (avr-gcc -Os keeps the fixed-point helpers out of line).
 #pragma GCC optimize("O2", "no-tree-pre")  // (no-tree-pre: fewer values kept live across the products)
 #include "control.h"
+#include "estimator.h"
 
 namespace wrist {
 
@@ -175,6 +176,28 @@ WRIST_TIMED LawOut smc_law(const gen::Params& p, const Tables& t, AxisControl& c
         c.w = wn;
     }
     return LawOut{Force{out}, static_cast<uint8_t>(side != 0)};
+}
+
+// Both axes' default law: two calls of the C++ law of one axis (the host's smc_law2, and the AVR's for
+// parameters off its assembly's path).
+#if defined(__AVR__)
+extern "C" __attribute__((noinline, used)) uint8_t wrist_smc_law2_c(const gen::Params& p, const Tables& t,
+                                                                   AxisControl* c, const AxisRef* ref,
+                                                                   const AxisEstimator* e, Force* force, Sigma* sigma);
+extern "C" uint8_t wrist_smc_law2_c(const gen::Params& p, const Tables& t, AxisControl* c, const AxisRef* ref,
+                                    const AxisEstimator* e, Force* force, Sigma* sigma) {
+#define WRIST_SMC_LAW_C wrist_smc_law_c
+#else
+uint8_t smc_law2(const gen::Params& p, const Tables& t, AxisControl* c, const AxisRef* ref, const AxisEstimator* e,
+                 Force* force, Sigma* sigma) {
+#define WRIST_SMC_LAW_C smc_law
+#endif
+    const LawOut r0 = WRIST_SMC_LAW_C(p, t, c[0], ref[0], e[0].theta, e[0].omega, sigma[0]);
+    force[0] = r0.u;
+    const LawOut r1 = WRIST_SMC_LAW_C(p, t, c[1], ref[1], e[1].theta, e[1].omega, sigma[1]);
+    force[1] = r1.u;
+    return static_cast<uint8_t>(r0.sat | r1.sat);
+#undef WRIST_SMC_LAW_C
 }
 
 WRIST_TIMED Force pid_law(const gen::Params& p, AxisControl& c, const AxisRef& ref, Angle theta, Sigma& sigma, bool& sat) {

@@ -21,6 +21,8 @@
 
 namespace wrist {
 
+struct AxisEstimator;  // estimator.h
+
 enum class ControllerKind : uint8_t { SmcPaper = 0, SmcSgn = 1, Smc = 2, Pid = 3 };
 
 struct AxisControl {
@@ -58,6 +60,11 @@ LawOut smc_paper_law(bool sgn, const gen::Params& p, const Tables& t, const Axis
                      Sigma& sigma);
 LawOut smc_law(const gen::Params& p, const Tables& t, AxisControl& c, const AxisRef& ref, Angle theta, Rate omega,
                Sigma& sigma);
+// smc_law for two axes at once (the controller's tick with both running): for a = 0, 1
+// force[a] = smc_law(p, t, c[a], ref[a], e[a].theta, e[a].omega, sigma[a]).u; returns 1 when either
+// force was clipped, else 0. (On the AVR one routine: the entry check and the register saves once.)
+uint8_t smc_law2(const gen::Params& p, const Tables& t, AxisControl* c, const AxisRef* ref, const AxisEstimator* e,
+                 Force* force, Sigma* sigma);
 
 Force pid_law(const gen::Params& p, AxisControl& c, const AxisRef& ref, Angle theta, Sigma& sigma, bool& sat);
 

@@ -9,6 +9,7 @@
 #include <stddef.h>
 
 #include "control.h"
+#include "estimator.h"
 
 namespace wrist {
 
@@ -16,6 +17,8 @@ extern "C" LawOut wrist_smc_paper_law_c(bool sgn, const gen::Params& p, const Ta
                                         Angle theta, Rate omega, Sigma& sigma);
 extern "C" LawOut wrist_smc_law_c(const gen::Params& p, const Tables& t, AxisControl& c, const AxisRef& ref,
                                   Angle theta, Rate omega, Sigma& sigma);
+extern "C" uint8_t wrist_smc_law2_c(const gen::Params& p, const Tables& t, AxisControl* c, const AxisRef* ref,
+                                    const AxisEstimator* e, Force* force, Sigma* sigma);
 
 // The same values by hand on the AVR (avr-gcc spends more cycles moving and saving registers
 // than computing here), for P2 = 1 and force_max >= 0 (else it jumps to control.cpp's C++): the same
@@ -507,51 +510,47 @@ static_assert(offsetof(gen::Params, s_lam) == 30 && offsetof(gen::Params, s_inv_
     "sbrc r27, 7\n\t"         \
     "ldi  r24, 0xFF\n\t"
 
-WRIST_TIMED __attribute__((naked)) LawOut smc_law(const gen::Params&, const Tables&, AxisControl&, const AxisRef&,
-                                                  Angle, Rate, Sigma&) {
+// The law's entry check: off its path (1/phi != 1, force_max < 0, |c| >= 2^11 or s_w_max < 0; &p in
+// r25:r24) to FALLBACK, the C++, with the arguments untouched.
+#define WRIST_ASM_SMC_CHECK(FALLBACK) \
+    "movw r30, r24\n\t"      \
+    "ldd  r26, Z+34\n\t"     \
+    "ldd  r27, Z+35\n\t"     \
+    "subi r27, 0x08\n\t"     \
+    "or   r26, r27\n\t"      \
+    "brne 90f\n\t"           \
+    "ldd  r26, Z+17\n\t"     \
+    "ldd  r27, Z+51\n\t"     \
+    "or   r26, r27\n\t"      \
+    "brmi 90f\n\t"           \
+    "ldd  r26, Z+39\n\t"     \
+    "subi r26, 0xF8\n\t"     \
+    "andi r26, 0xF0\n\t"     \
+    "breq 91f\n"             \
+    "90:\n\t"                \
+    "jmp  " FALLBACK "\n"    \
+    "91:\n\t"
+// an estimate's theta and omega (X = &e, X+) into r17..r14, r13..r10: smc_law_axis's
+#define WRIST_ASM_SMC_LOAD_EST                                                                        \
+    "ld   r14, X+\n\t" "ld   r15, X+\n\t" "ld   r16, X+\n\t" "ld   r17, X+\n\t" "ld   r10, X+\n\t" \
+    "ld   r11, X+\n\t" "ld   r12, X+\n\t" "ld   r13, X\n\t"
+// smc_law's and smc_law2's registers saved (the ABI's call-saved ones they use) and restored
+#define WRIST_ASM_SMC_SAVE "push r2\n\t" "push r3\n\t" "push r4\n\t" "push r5\n\t" "push r6\n\t" "push r7\n\t" \
+    "push r8\n\t" "push r9\n\t" "push r10\n\t" "push r11\n\t" "push r12\n\t" "push r13\n\t" "push r14\n\t" \
+    "push r15\n\t" "push r16\n\t" "push r17\n\t" "push r28\n\t" "push r29\n\t"
+#define WRIST_ASM_SMC_RESTORE "pop  r29\n\t" "pop  r28\n\t" "pop  r17\n\t" "pop  r16\n\t" "pop  r15\n\t" \
+    "pop  r14\n\t" "pop  r13\n\t" "pop  r12\n\t" "pop  r11\n\t" "pop  r10\n\t" "pop  r9\n\t" "pop  r8\n\t" \
+    "pop  r7\n\t" "pop  r6\n\t" "pop  r5\n\t" "pop  r4\n\t" "pop  r3\n\t" "pop  r2\n\t"
+
+// The law's steps for one axis, called by smc_law and smc_law2 with their own conventions: Y = &p,
+// Z = &ref, r7:r6 = &c, r9:r8 = &sigma, theta in r17..r14, omega in r13..r10, t.tanh in r25:r24.
+// Back with u in r5..r2 and the clip's side in r19 (0, 1, -1), sigma and w stored, Y and r9..r6
+// kept, r1 = 0; every other register clobbered. (A function of its own: the bench times it, the
+// law of one axis without the entry check and the register saves its callers do.)
+WRIST_TIMED __attribute__((naked, used)) void smc_law_axis() {
     __asm__ volatile(
-        // off the path: 1/phi != 1, force_max < 0, |c| >= 2^11 or s_w_max < 0 (the arguments untouched)
-        "movw r30, r24\n\t"
-        "ldd  r26, Z+34\n\t"
-        "ldd  r27, Z+35\n\t"
-        "subi r27, 0x08\n\t"
-        "or   r26, r27\n\t"
-        "brne 90f\n\t"
-        "ldd  r26, Z+17\n\t"
-        "ldd  r27, Z+51\n\t"
-        "or   r26, r27\n\t"
-        "brmi 90f\n\t"
-        "ldd  r26, Z+39\n\t"
-        "subi r26, 0xF8\n\t"
-        "andi r26, 0xF0\n\t"
-        "breq 91f\n"
-        "90:\n\t"
-        "jmp  wrist_smc_law_c\n"
-        "91:\n\t"
-        "push r2\n\t"
-        "push r3\n\t"
-        "push r4\n\t"
-        "push r5\n\t"
-        "push r6\n\t"
-        "push r7\n\t"
-        "push r10\n\t"
-        "push r11\n\t"
-        "push r12\n\t"
-        "push r13\n\t"
-        "push r14\n\t"
-        "push r15\n\t"
-        "push r16\n\t"
-        "push r17\n\t"
-        "push r28\n\t"
-        "push r29\n\t"
-        "movw r28, r24\n\t"
-        "movw r6, r20\n\t"
-        "movw r30, r22\n\t"
-        "ld   r24, Z\n\t"
-        "ldd  r25, Z+1\n\t"
-        "push r24\n\t"
+        "push r24\n\t"  // t.tanh: on the stack until the tanh
         "push r25\n\t"
-        "movw r30, r18\n\t"
         // u = rshr5(th16 k + om16 c 2^4) (Q24 to Q19: 2^3 of it, the top 4 of its 5 bytes, the
         // next bit rounding); th16, om16: theta's and omega's rounded high words
         "movw r20, r16\n\t"
@@ -961,28 +960,104 @@ WRIST_TIMED __attribute__((naked)) LawOut smc_law(const gen::Params&, const Tabl
         "st   X+, r16\n\t"
         "st   X, r17\n"
         "41:\n\t"
+        "clr  r1\n\t"
+        "ret\n\t");
+}
+
+WRIST_TIMED __attribute__((naked)) LawOut smc_law(const gen::Params&, const Tables&, AxisControl&, const AxisRef&,
+                                                  Angle, Rate, Sigma&) {
+    __asm__ volatile(
+        WRIST_ASM_SMC_CHECK("wrist_smc_law_c")
+        WRIST_ASM_SMC_SAVE
+        "movw r28, r24\n\t"
+        "movw r6, r20\n\t"
+        "movw r30, r22\n\t"
+        "ld   r24, Z\n\t"
+        "ldd  r25, Z+1\n\t"
+        "movw r30, r18\n\t"
+        "call %x[law]\n\t"
         "mov  r22, r19\n\t"
         "andi r22, 1\n\t"
         "movw r18, r2\n\t"
         "movw r20, r4\n\t"
-        "clr  r1\n\t"
-        "pop  r29\n\t"
-        "pop  r28\n\t"
-        "pop  r17\n\t"
-        "pop  r16\n\t"
-        "pop  r15\n\t"
-        "pop  r14\n\t"
-        "pop  r13\n\t"
-        "pop  r12\n\t"
-        "pop  r11\n\t"
-        "pop  r10\n\t"
-        "pop  r7\n\t"
-        "pop  r6\n\t"
-        "pop  r5\n\t"
-        "pop  r4\n\t"
-        "pop  r3\n\t"
-        "pop  r2\n\t"
-        "ret\n\t");
+        WRIST_ASM_SMC_RESTORE
+        "ret\n\t"
+        :
+        : [law] "i"(&smc_law_axis));
+}
+
+// Both axes: &p r25:r24, &t r23:r22, c r21:r20, ref r19:r18, e r17:r16, force r15:r14, sigma
+// r13:r12; the flag back in r24. The check and the saves once; for axis 1 the stack holds t.tanh,
+// &ref[1], &force[0] and &e[1] (pushed in that order) across axis 0's steps.
+static_assert(offsetof(AxisEstimator, theta) == 0 && offsetof(AxisEstimator, omega) == 4 &&
+                  sizeof(AxisRef) == 12 && sizeof(Force) == 4 && sizeof(Sigma) == 4,
+              "the pair's offsets and strides");
+WRIST_TIMED __attribute__((naked)) uint8_t smc_law2(const gen::Params&, const Tables&, AxisControl*, const AxisRef*,
+                                                    const AxisEstimator*, Force*, Sigma*) {
+    __asm__ volatile(
+        WRIST_ASM_SMC_CHECK("wrist_smc_law2_c")
+        WRIST_ASM_SMC_SAVE
+        "movw r28, r24\n\t"
+        "movw r6, r20\n\t"
+        "movw r8, r12\n\t"
+        "movw r30, r22\n\t"
+        "ld   r24, Z\n\t"
+        "ldd  r25, Z+1\n\t"
+        "push r24\n\t"
+        "push r25\n\t"
+        "movw r26, r18\n\t"
+        "adiw r26, 12\n\t"
+        "push r26\n\t"
+        "push r27\n\t"
+        "push r14\n\t"
+        "push r15\n\t"
+        "movw r26, r16\n\t"
+        "subi r16, lo8(-(%[se]))\n\t"
+        "sbci r17, hi8(-(%[se]))\n\t"
+        "push r16\n\t"
+        "push r17\n\t"
+        WRIST_ASM_SMC_LOAD_EST
+        "movw r30, r18\n\t"
+        "call %x[law]\n\t"
+        "pop  r27\n\t"  // axis 1: its estimate
+        "pop  r26\n\t"
+        WRIST_ASM_SMC_LOAD_EST
+        "pop  r27\n\t"  // force[0]
+        "pop  r26\n\t"
+        "st   X+, r2\n\t"
+        "st   X+, r3\n\t"
+        "st   X+, r4\n\t"
+        "st   X+, r5\n\t"
+        "movw r20, r8\n\t"  // &sigma[1], &c[1]
+        "subi r20, lo8(-4)\n\t"
+        "sbci r21, hi8(-4)\n\t"
+        "movw r8, r20\n\t"
+        "movw r20, r6\n\t"
+        "subi r20, lo8(-(%[sc]))\n\t"
+        "sbci r21, hi8(-(%[sc]))\n\t"
+        "movw r6, r20\n\t"
+        "pop  r31\n\t"  // &ref[1]
+        "pop  r30\n\t"
+        "pop  r25\n\t"  // t.tanh
+        "pop  r24\n\t"
+        "push r26\n\t"  // &force[1], axis 0's side across axis 1's steps
+        "push r27\n\t"
+        "push r19\n\t"
+        "call %x[law]\n\t"
+        "pop  r18\n\t"
+        "pop  r27\n\t"
+        "pop  r26\n\t"
+        "st   X+, r2\n\t"
+        "st   X+, r3\n\t"
+        "st   X+, r4\n\t"
+        "st   X, r5\n\t"
+        "or   r19, r18\n\t"  // clipped: either side nonzero (1 or -1: bit 0)
+        "mov  r24, r19\n\t"
+        "andi r24, 1\n\t"
+        WRIST_ASM_SMC_RESTORE
+        "ret\n\t"
+        :
+        : [law] "i"(&smc_law_axis), [se] "n"(sizeof(AxisEstimator)), [sc] "n"(sizeof(AxisControl)));
 }
 #undef WRIST_ASM_MULH16
 #undef WRIST_ASM_MULS16
@@ -990,6 +1065,10 @@ WRIST_TIMED __attribute__((naked)) LawOut smc_law(const gen::Params&, const Tabl
 #undef WRIST_ASM_SAT_LOW
 #undef WRIST_ASM_TWO_SCALE
 #undef WRIST_ASM_RSHR8_CARRY
+#undef WRIST_ASM_SMC_CHECK
+#undef WRIST_ASM_SMC_SAVE
+#undef WRIST_ASM_SMC_RESTORE
+#undef WRIST_ASM_SMC_LOAD_EST
 
 }  // namespace wrist
 #endif  // __AVR__

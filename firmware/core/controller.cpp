@@ -106,15 +106,24 @@ void Controller::tick(const TickInput& in, TickOutput& out) {
     const gen::Params& p = *p_;
     const bool both = axes_ == 2;
     // (2) control
-    const Force u0 = axis_control(kind_, p, *t_, ctl_[0], in.ref[0], est_[0], out, 0, flags);
-    u_[0].push(u0);
-    Force u1{0};
-    if (both) {
-        u1 = axis_control(kind_, p, *t_, ctl_[1], in.ref[1], est_[1], out, 1, flags);
+    Force u0, u1{0};
+    if (kind_ == ControllerKind::Smc && both) {  // the default: both axes' law in one call
+        static_assert(kTickForceClipped == 1, "smc_law2's flag");
+        flags |= smc_law2(p, *t_, ctl_, in.ref, est_, out.force, out.sigma);
+        u0 = out.force[0];
+        u1 = out.force[1];
+        u_[0].push(u0);
         u_[1].push(u1);
-    } else {  // the flexion axis is held: no force
-        out.force[1] = Force{0};
-        out.sigma[1] = Sigma{0};
+    } else {
+        u0 = axis_control(kind_, p, *t_, ctl_[0], in.ref[0], est_[0], out, 0, flags);
+        u_[0].push(u0);
+        if (both) {
+            u1 = axis_control(kind_, p, *t_, ctl_[1], in.ref[1], est_[1], out, 1, flags);
+            u_[1].push(u1);
+        } else {  // the flexion axis is held: no force
+            out.force[1] = Force{0};
+            out.sigma[1] = Sigma{0};
+        }
     }
     // (3) actuate
     const uint8_t ft = act_tensions(p, u0, u1, out.tension);

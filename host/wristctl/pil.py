@@ -88,7 +88,7 @@ def plant_args(cfg=None, plant_options=None) -> list[str]:
 # Functions the harness times by program counter (demangled-name prefix -> JSON key), in order
 # of priority: the harness times at most MEASURE_MAX (16) of them, and functions inlined in this
 # build have no symbol (they are then part of their caller's figure).
-MEASURED = {"wrist::Controller::tick(": "controller_tick", "wrist::smc_law(": "smc_law",
+MEASURED = {"wrist::Controller::tick(": "controller_tick", "wrist::smc_law_axis(": "smc_law",
             "wrist::Device::tick(": "device_tick", "wrist::StepPlanner::plan_moving(": "plan_moving",
             "wrist::Device::encode_telemetry(": "telemetry", "wrist::act_steps(": "act_steps",
             "wrist::tendon_dl21(": "tendon_dl", "wrist::smc_paper_law(": "smc_paper",

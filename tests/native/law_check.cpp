@@ -3,11 +3,13 @@
 // tests/test_avr_laws.py, which wants the same checksums from both. The AVR's smc and paper laws
 // are assembly for the default parameters and jump to the C++ otherwise: the sets cover both
 // (P2 != 1, 1/phi != 1, a negative force_max or s_w_max), and the inputs small tracking errors,
-// large ones, holding at 0 and raw extremes, so that every branch of the assembly runs.
+// large ones, holding at 0 and raw extremes, so that every branch of the assembly runs; the same
+// for smc_law2, both axes' default law in one call.
 #include <stdint.h>
 
 #include "check_io.h"
 #include "control.h"
+#include "estimator.h"
 
 using namespace wrist;
 
@@ -112,6 +114,29 @@ int main() {
                     mix(r.sat);
                     mix(sg.raw);
                     mix(c.w.raw);
+                }
+                // both axes at once (smc_law2, on the AVR its own routine): these inputs on axis 0, the
+                // next ones on axis 1
+                In in1 = inputs(kind);
+                in1.ref.ff = ref_ff(p, in1.acc);
+                AxisControl c2[2];
+                control_reset(c2[0]);
+                control_reset(c2[1]);
+                c2[0].w = in.w;
+                c2[1].w = in1.w;
+                const AxisRef ref2[2] = {in.ref, in1.ref};
+                AxisEstimator e2[2] = {};  // (the law reads only theta and omega)
+                e2[0].theta = in.theta;
+                e2[1].theta = in1.theta;
+                e2[0].omega = in.omega;
+                e2[1].omega = in1.omega;
+                Force f2[2] = {Force{0}, Force{0}};
+                Sigma s2[2] = {Sigma{0}, Sigma{0}};
+                mix(smc_law2(p, t, c2, ref2, e2, f2, s2));
+                for (int a = 0; a < 2; ++a) {
+                    mix(f2[a].raw);
+                    mix(s2[a].raw);
+                    mix(c2[a].w.raw);
                 }
             }
         }
