@@ -62,9 +62,32 @@ LawOut smc_law(const gen::Params& p, const Tables& t, AxisControl& c, const Axis
                Sigma& sigma);
 // smc_law for two axes at once (the controller's tick with both running): for a = 0, 1
 // force[a] = smc_law(p, t, c[a], ref[a], e[a].theta, e[a].omega, sigma[a]).u; returns 1 when either
-// force was clipped, else 0. (On the AVR one routine: the entry check and the register saves once.)
+// force was clipped, else 0. (On the AVR one routine: the entry check once, no register saves.)
+#if defined(__AVR__)
+// smc_law2 by hand (control_avr.cpp), called with its own conventions: the ABI's argument
+// registers, the flag back in r24; it keeps r2, r3, r28, r29 (and r1 = 0) and clobbers every
+// other register, which its caller saves once for all it calls (the tick does).
+void smc_law2_asm();
+__attribute__((always_inline)) inline uint8_t smc_law2(const gen::Params& p, const Tables& t, AxisControl* c,
+                                                       const AxisRef* ref, const AxisEstimator* e, Force* force,
+                                                       Sigma* sigma) {
+    register const gen::Params* a0 asm("r24") = &p;
+    register const Tables* a1 asm("r22") = &t;
+    register AxisControl* a2 asm("r20") = c;
+    register const AxisRef* a3 asm("r18") = ref;
+    register const AxisEstimator* a4 asm("r16") = e;
+    register Force* a5 asm("r14") = force;
+    register Sigma* a6 asm("r12") = sigma;
+    __asm__ volatile("call %x[f]"
+                     : "+r"(a0), "+r"(a1), "+r"(a2), "+r"(a3), "+r"(a4), "+r"(a5), "+r"(a6)
+                     : [f] "i"(&smc_law2_asm)
+                     : "r0", "r4", "r5", "r6", "r7", "r8", "r9", "r10", "r11", "r26", "r27", "r30", "r31", "memory");
+    return static_cast<uint8_t>(reinterpret_cast<uintptr_t>(a0));
+}
+#else
 uint8_t smc_law2(const gen::Params& p, const Tables& t, AxisControl* c, const AxisRef* ref, const AxisEstimator* e,
                  Force* force, Sigma* sigma);
+#endif
 
 Force pid_law(const gen::Params& p, AxisControl& c, const AxisRef& ref, Angle theta, Sigma& sigma, bool& sat);
 

@@ -534,7 +534,7 @@ static_assert(offsetof(gen::Params, s_lam) == 30 && offsetof(gen::Params, s_inv_
 #define WRIST_ASM_SMC_LOAD_EST                                                                        \
     "ld   r14, X+\n\t" "ld   r15, X+\n\t" "ld   r16, X+\n\t" "ld   r17, X+\n\t" "ld   r10, X+\n\t" \
     "ld   r11, X+\n\t" "ld   r12, X+\n\t" "ld   r13, X\n\t"
-// smc_law's and smc_law2's registers saved (the ABI's call-saved ones they use) and restored
+// smc_law's registers saved (the ABI's call-saved ones it uses) and restored
 #define WRIST_ASM_SMC_SAVE "push r2\n\t" "push r3\n\t" "push r4\n\t" "push r5\n\t" "push r6\n\t" "push r7\n\t" \
     "push r8\n\t" "push r9\n\t" "push r10\n\t" "push r11\n\t" "push r12\n\t" "push r13\n\t" "push r14\n\t" \
     "push r15\n\t" "push r16\n\t" "push r17\n\t" "push r28\n\t" "push r29\n\t"
@@ -986,17 +986,21 @@ WRIST_TIMED __attribute__((naked)) LawOut smc_law(const gen::Params&, const Tabl
         : [law] "i"(&smc_law_axis));
 }
 
-// Both axes: &p r25:r24, &t r23:r22, c r21:r20, ref r19:r18, e r17:r16, force r15:r14, sigma
-// r13:r12; the flag back in r24. The check and the saves once; for axis 1 the stack holds t.tanh,
-// &ref[1], &force[0] and &e[1] (pushed in that order) across axis 0's steps.
+// Both axes (smc_law2 in control.h: its conventions): &p r25:r24, &t r23:r22, c r21:r20, ref
+// r19:r18, e r17:r16, force r15:r14, sigma r13:r12; the flag back in r24. The check once, then only
+// the registers its caller keeps saved; for axis 1 the stack holds t.tanh, &ref[1], &force[0] and
+// &e[1] (pushed in that order) across axis 0's steps. Off the path to the C++ (the ABI's: it keeps
+// more than the caller asks).
 static_assert(offsetof(AxisEstimator, theta) == 0 && offsetof(AxisEstimator, omega) == 4 &&
                   sizeof(AxisRef) == 12 && sizeof(Force) == 4 && sizeof(Sigma) == 4,
               "the pair's offsets and strides");
-WRIST_TIMED __attribute__((naked)) uint8_t smc_law2(const gen::Params&, const Tables&, AxisControl*, const AxisRef*,
-                                                    const AxisEstimator*, Force*, Sigma*) {
+WRIST_TIMED __attribute__((naked, used)) void smc_law2_asm() {
     __asm__ volatile(
         WRIST_ASM_SMC_CHECK("wrist_smc_law2_c")
-        WRIST_ASM_SMC_SAVE
+        "push r2\n\t"
+        "push r3\n\t"
+        "push r28\n\t"
+        "push r29\n\t"
         "movw r28, r24\n\t"
         "movw r6, r20\n\t"
         "movw r8, r12\n\t"
@@ -1054,7 +1058,10 @@ WRIST_TIMED __attribute__((naked)) uint8_t smc_law2(const gen::Params&, const Ta
         "or   r19, r18\n\t"  // clipped: either side nonzero (1 or -1: bit 0)
         "mov  r24, r19\n\t"
         "andi r24, 1\n\t"
-        WRIST_ASM_SMC_RESTORE
+        "pop  r29\n\t"
+        "pop  r28\n\t"
+        "pop  r3\n\t"
+        "pop  r2\n\t"
         "ret\n\t"
         :
         : [law] "i"(&smc_law_axis), [se] "n"(sizeof(AxisEstimator)), [sc] "n"(sizeof(AxisControl)));
