@@ -2,7 +2,7 @@
 // checks it bit for bit), in about 3/4 of the cycles of the compiler's code for the default law
 // and half for the paper's: avr-gcc spends more cycles moving and saving registers than
 // computing there. Each checks first that the parameters are on its path and otherwise jumps,
-// the arguments untouched, to the C++ (wrist_smc_paper_law_c, wrist_smc_law_c). The assembly
+// the arguments untouched, to the C++ (wrist_smc_paper_law_c, wrist_smc_law_c, wrist_smc_law2_c). The assembly
 // reads parameters and states at fixed offsets: static_asserts stop the build when they move.
 // The host build has only the C++ (control.cpp).
 #if defined(__AVR__)
@@ -417,9 +417,10 @@ WRIST_TIMED __attribute__((naked)) LawOut smc_paper_law(bool, const gen::Params&
 // omega's, e's, w's), the errors' two_scale16 (T: fine), the products as mul_ss16's, each term
 // rounded as the C++ rounds it (the rounding bit added by the carry of adc/sbc), the tanh as
 // tanh_mag_q16's.
-// Arguments (avr-gcc's ABI): &p r25:r24, &t r23:r22, &c r21:r20, &ref r19:r18, theta r17..r14,
-// omega r13..r10, &sigma r9:r8; the LawOut back in r18..r22 (u, sat).
-// In the body: Y = &p, Z = &ref; r7:r6 &c; r5..r2 u (Q19); r13..r10 omega, then e', sigma, |sigma|; r17..r14
+// smc_law's arguments (avr-gcc's ABI): &p r25:r24, &t r23:r22, &c r21:r20, &ref r19:r18, theta
+// r17..r14, omega r13..r10, &sigma r9:r8; the LawOut back in r18..r22 (u, sat). Its steps are
+// smc_law_axis's, shared with smc_law2 (both axes).
+// In smc_law_axis: Y = &p, Z = &ref; r7:r6 &c; r5..r2 u (Q19); r13..r10 omega, then e', sigma, |sigma|; r17..r14
 // theta, then e, dw and the clamped w + dw; r21:r20 e' and e in 16 bits; on the stack t.tanh.
 static_assert(offsetof(gen::Params, s_lam) == 30 && offsetof(gen::Params, s_inv_phi) == 34 &&
                   offsetof(gen::Params, s_k) == 36 && offsetof(gen::Params, s_c) == 38 &&

@@ -88,8 +88,11 @@ def plant_args(cfg=None, plant_options=None) -> list[str]:
 # Functions the harness times by program counter (demangled-name prefix -> JSON key), in order
 # of priority: the harness times at most MEASURE_MAX (16) of them, and functions inlined in this
 # build have no symbol (they are then part of their caller's figure).
+# (smc_law: the default law's steps for one axis, smc_law_axis, called by smc_law2 for each axis of
+# the tick (the entry check and the register saves once a tick, in smc_law2's figure) and by smc_law.)
 MEASURED = {"wrist::Controller::tick(": "controller_tick", "wrist::smc_law_axis(": "smc_law",
-            "wrist::Device::tick(": "device_tick", "wrist::StepPlanner::plan_moving(": "plan_moving",
+            "wrist::smc_law2_asm(": "smc_law2", "wrist::Device::tick(": "device_tick",
+            "wrist::StepPlanner::plan_moving(": "plan_moving",
             "wrist::Device::encode_telemetry(": "telemetry", "wrist::act_steps(": "act_steps",
             "wrist::tendon_dl21(": "tendon_dl", "wrist::smc_paper_law(": "smc_paper",
             "wrist::Device::reference_at(": "reference_at", "wrist::Device::on_feedback(": "on_feedback",
@@ -513,14 +516,15 @@ def bench_avr(*, sweep_ms: float = 2000.0, level_ms: float = 600.0, controller: 
         out["board_tick_overruns"] = ctl["tick_overruns"]
         out["board_ticks_late"] = ctl.get("ticks_late")  # ended in the next period: in time (board::kPlanAhead)
         out["cpu_load_1khz"] = ctl["cpu_load"]
-        for key, name in (("smc_law", "smc_law_cycles_all"), ("device_tick", "device_tick_cycles"),
+        for key, name in (("smc_law", "smc_law_cycles_all"), ("smc_law2", "smc_law2_cycles"),
+                          ("device_tick", "device_tick_cycles"),
                           ("reference_at", "reference_cycles"), ("telemetry", "telemetry_cycles"),
                           ("act_steps", "actuation_steps_cycles"), ("tendon_dl", "tendon_dl_cycles"),
                           ("on_feedback", "feedback_cycles"), ("rx_bytes", "rx_cycles"),
                           ("plan_moving", "planner_moving_cycles")):
             f = _fn(ctl, key)
             out[name] = {k: f[k] for k in ("min", "median", "max")} if f else None
-        f = _fn(ctl, "smc_law")
+        f = _fn(ctl, "smc_law")  # per axis (MEASURED: smc_law_axis)
         out["smc_law_cycles"] = f["max"] if f else None
         f = _fn(bench_controller(elf, controller="smc-paper")["armed"], "smc_paper")
         out["smc_paper_law_cycles"] = f["max"] if f else None
