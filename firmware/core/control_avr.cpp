@@ -535,12 +535,12 @@ static_assert(offsetof(gen::Params, s_lam) == 30 && offsetof(gen::Params, s_inv_
 #define WRIST_ASM_SMC_LOAD_EST                                                                        \
     "ld   r14, X+\n\t" "ld   r15, X+\n\t" "ld   r16, X+\n\t" "ld   r17, X+\n\t" "ld   r10, X+\n\t" \
     "ld   r11, X+\n\t" "ld   r12, X+\n\t" "ld   r13, X\n\t"
-// smc_law's registers saved (the ABI's call-saved ones it uses) and restored
+// smc_law's registers saved (the ABI's call-saved ones it changes: not r9:r8, &sigma) and restored
 #define WRIST_ASM_SMC_SAVE "push r2\n\t" "push r3\n\t" "push r4\n\t" "push r5\n\t" "push r6\n\t" "push r7\n\t" \
-    "push r8\n\t" "push r9\n\t" "push r10\n\t" "push r11\n\t" "push r12\n\t" "push r13\n\t" "push r14\n\t" \
+    "push r10\n\t" "push r11\n\t" "push r12\n\t" "push r13\n\t" "push r14\n\t" \
     "push r15\n\t" "push r16\n\t" "push r17\n\t" "push r28\n\t" "push r29\n\t"
 #define WRIST_ASM_SMC_RESTORE "pop  r29\n\t" "pop  r28\n\t" "pop  r17\n\t" "pop  r16\n\t" "pop  r15\n\t" \
-    "pop  r14\n\t" "pop  r13\n\t" "pop  r12\n\t" "pop  r11\n\t" "pop  r10\n\t" "pop  r9\n\t" "pop  r8\n\t" \
+    "pop  r14\n\t" "pop  r13\n\t" "pop  r12\n\t" "pop  r11\n\t" "pop  r10\n\t" \
     "pop  r7\n\t" "pop  r6\n\t" "pop  r5\n\t" "pop  r4\n\t" "pop  r3\n\t" "pop  r2\n\t"
 
 // The law's steps for one axis, called by smc_law and smc_law2 with their own conventions: Y = &p,

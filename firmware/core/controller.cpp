@@ -109,7 +109,7 @@ void Controller::tick(const TickInput& in, TickOutput& out) {
     Force u0, u1{0};
     if (kind_ == ControllerKind::Smc && both) {  // the default: both axes' law in one call
         static_assert(kTickForceClipped == 1, "smc_law2's flag");
-        flags |= smc_law2(p, *t_, ctl_, in.ref, est_, out.force, out.sigma);
+        flags = static_cast<uint8_t>(flags | smc_law2(p, *t_, ctl_, in.ref, est_, out.force, out.sigma));
         u0 = out.force[0];
         u1 = out.force[1];
         u_[0].push(u0);
