@@ -541,8 +541,12 @@ def bench_avr(*, sweep_ms: float = 2000.0, level_ms: float = 600.0, controller: 
                           ("plan_moving", "planner_moving_cycles")):
             f = _fn(ctl, key)
             out[name] = {k: f[k] for k in ("min", "median", "max")} if f else None
-        f = _fn(ctl, "smc_law")  # per axis (MEASURED: smc_law_axis)
-        out["smc_law_cycles"] = f["max"] if f else None
+        # The law for one axis: half the pair's routine (smc_law2: both axes' steps, the entry check
+        # and the register saves once), so that the figure keeps its share of what the calls cost;
+        # the steps alone (smc_law_axis) beside it. Without the pair (one axis): the one-axis law.
+        f2, fa = _fn(ctl, "smc_law2"), _fn(ctl, "smc_law")
+        out["smc_law_axis_cycles"] = fa["max"] if fa else None
+        out["smc_law_cycles"] = -(-f2["max"] // 2) if f2 else out["smc_law_axis_cycles"]
         f = _fn(bench_controller(elf, controller="smc-paper")["armed"], "smc_paper")
         out["smc_paper_law_cycles"] = f["max"] if f else None
         out["ram_bytes_max"] = max(out["ram_bytes_max"], ctl["ram_bytes_max"])
