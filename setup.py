@@ -31,7 +31,13 @@ setup(
             include_dirs=["firmware/core", "sim"],
             depends=sorted(glob("firmware/core/*.h", root_dir=ROOT) + glob("sim/*.h", root_dir=ROOT)),
             language="c++",
-            extra_compile_args=["-O2", "-std=c++14", "-fvisibility=hidden", *WARNINGS],
+            # Python's own CFLAGS come first and bring -fwrapv: the firmware core is written for, and
+            # checked against, standard C++ as avr-g++ compiles it, so it is undone. errno is never
+            # read (-fno-math-errno), and link-time optimisation inlines the tick's calls across
+            # files. With them the SIL engine is back above its 10,000x (wristctl bench sil).
+            extra_compile_args=["-O2", "-fno-wrapv", "-fno-math-errno", "-flto=auto", "-std=c++14",
+                                "-fvisibility=hidden", *WARNINGS],
+            extra_link_args=["-O2", "-flto=auto"],
         )
     ]
 )

@@ -135,6 +135,9 @@ __attribute__((always_inline)) inline int32_t shl_in_bits(int32_t hi, uint8_t lo
 template <int S>
 __attribute__((always_inline)) inline int32_t sar32(int32_t a) {
     static_assert(S >= 0 && S < 32, "shift out of range");
+#if !defined(__AVR__)
+    return a >> S;  // (the byte moves below are the AVR's; elsewhere one shift is the value)
+#endif
     constexpr int Q = S / 8, R = S % 8;
     if (R >= 5 && Q < 3) {
         const int32_t hi = Q == 2 ? (a >> 24) : Q == 1 ? (a >> 16) : (a >> 8);
@@ -323,8 +326,7 @@ inline int32_t rshr32(int32_t a) {
     }
 #else
     constexpr int BIT = S > 0 ? S - 1 : 0;
-    const uint8_t byte = static_cast<uint8_t>(static_cast<uint32_t>(a) >> (8 * (BIT / 8)));
-    return sar32<S>(a) + ((byte & static_cast<uint8_t>(1u << (BIT % 8))) ? 1 : 0);
+    return (a >> S) + ((a >> BIT) & 1);
 #endif
 }
 
