@@ -221,3 +221,21 @@ def test_wristctl_port_sets_the_default_port(monkeypatch):
     r = CliRunner().invoke(estop, [])  # (pil is a twin port: refused, which shows the default was read)
     assert r.exit_code == 2 and "--port pil starts a new simavr twin" in r.output, r.output
     assert "WRISTCTL_PORT" in CliRunner().invoke(estop, ["--help"]).output
+
+
+def test_device_commands_speak_json_for_scripts():
+    from wristctl.cli import main
+
+    with vdev.spawn() as v:
+        def call(*args):
+            r = CliRunner().invoke(main, [*args, "--port", v.port, "--json"])
+            assert r.exit_code == 0, r.output
+            return json.loads(r.stdout.strip().splitlines()[-1])
+
+        out = call("params", "set", "smc.lam=25", "limit.angle_max=0.7")
+        assert out["set"] == pytest.approx({"smc.lam": 25.0, "limit.angle_max": 0.7}, rel=1e-3) and not out["throwaway"]
+        assert call("params", "save") == {"port": v.port, "saved": True, "throwaway": False}
+        assert call("params", "load", "--defaults") == {"port": v.port, "loaded": "defaults"}
+        assert call("estop") == {"port": v.port, "estop": "sent", "confirmed": True}
+        assert call("estop", "--clear") == {"port": v.port, "cleared": True, "state_before": "fault"}
+        assert call("estop", "--clear")["cleared"] is False  # (nothing latched the second time)

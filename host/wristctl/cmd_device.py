@@ -893,7 +893,8 @@ Examples:
 """)
 @_port_option
 @click.argument("assignments", nargs=-1, required=True)
-def params_set(port, baud, force, assignments):
+@click.option("--json", "as_json", is_flag=True, help="one JSON object on stdout (for scripts)")
+def params_set(port, baud, force, assignments, as_json):
     """Set parameters in RAM: NAME=VALUE ... (wristctl params save writes them to EEPROM)."""
     from .link import params as P
 
@@ -913,10 +914,15 @@ def params_set(port, baud, force, assignments):
     c = _open(port, baud, force)
     done = []
     try:
+        held = {}
         for k, x in todo:
             c.set_param(k, x)
             done.append(k)
-            click.echo(f"{k} = {c.get_param(k):g}")
+            held[k] = c.get_param(k)  # (as the device holds it: its resolution)
+            if not as_json:
+                click.echo(f"{k} = {held[k]:g}")
+        if as_json:
+            click.echo(json.dumps({"port": port, "set": held, "throwaway": c.twin is not None}))
         _throwaway_note(c, port)
     except (P.ParamError, DeviceError, ValueError) as exc:
         applied = f" ({', '.join(done)} set before it)" if done else " (none set)"
@@ -931,12 +937,13 @@ Examples:
   wristctl params load --port /dev/ttyACM0                # what a reset does: back from EEPROM
 """)
 @_port_option
-def params_save(port, baud, force):
+@click.option("--json", "as_json", is_flag=True, help="one JSON object on stdout (for scripts)")
+def params_save(port, baud, force, as_json):
     """Write the parameters to EEPROM (versioned, CRC-checked, verified by read-back)."""
     c = _open(port, baud, force)
     try:
         c.command("param_save")
-        click.echo("saved")
+        click.echo(json.dumps({"port": port, "saved": True, "throwaway": c.twin is not None}) if as_json else "saved")
         _throwaway_note(c, port)
     except DeviceError as exc:
         raise click.ClickException(str(exc)) from None
@@ -951,12 +958,15 @@ Examples:
 """)
 @_port_option
 @click.option("--defaults", is_flag=True, help="the built-in defaults instead of the EEPROM block")
-def params_load(port, baud, force, defaults):
+@click.option("--json", "as_json", is_flag=True, help="one JSON object on stdout (for scripts)")
+def params_load(port, baud, force, defaults, as_json):
     """Replace the RAM parameters from EEPROM (or the built-in defaults)."""
     c = _open(port, baud, force)
     try:
-        c.command("param_load", source="defaults" if defaults else "eeprom")
-        click.echo("loaded " + ("defaults" if defaults else "from EEPROM"))
+        source = "defaults" if defaults else "eeprom"
+        c.command("param_load", source=source)
+        click.echo(json.dumps({"port": port, "loaded": source}) if as_json else
+                   "loaded " + ("defaults" if defaults else "from EEPROM"))
     except DeviceError as exc:
         raise click.ClickException(str(exc)) from None
     finally:
@@ -975,7 +985,9 @@ on a port another program holds.
 """)
 @_port_option
 @click.option("--clear", is_flag=True, help="instead: clear the latched faults (fault -> idle)")
-def estop(port, baud, force, clear):
+@click.option("--json", "as_json", is_flag=True,
+              help="one JSON object on stdout: confirmed (estop), or cleared and state_before (--clear)")
+def estop(port, baud, force, clear, as_json):
     """Emergency stop: the device relaxes the tendons to pretension and disables the drivers."""
     from .link.transport import PortBusy, open_transport
     from .pil import PilError
@@ -990,7 +1002,7 @@ def estop(port, baud, force, clear):
     except PortBusy as exc:
         if clear:  # (not an emergency: clearing under a running program would break its exchanges)
             raise click.ClickException(f"{exc}; clear the faults once it is done") from None
-        _estop_shared(open_transport, port, baud)
+        _estop_shared(open_transport, port, baud, as_json)
         return
     except (LinkError, HelloMismatch, PilError) as exc:
         raise click.ClickException(str(exc)) from None
@@ -998,10 +1010,11 @@ def estop(port, baud, force, clear):
         if clear:
             was = (c.hello_info or {}).get("state")
             c.command("clear_fault", mask=0xFFFF)
-            click.echo("faults cleared" if was == "fault" else f"no fault was latched (state {was})")
+            click.echo(json.dumps({"port": port, "cleared": was == "fault", "state_before": was}) if as_json else
+                       "faults cleared" if was == "fault" else f"no fault was latched (state {was})")
         else:
             c.command("estop")
-            click.echo(_latched(port))
+            click.echo(json.dumps({"port": port, "estop": "sent", "confirmed": True}) if as_json else _latched(port))
     except (DeviceError, LinkError) as exc:
         raise click.ClickException(str(exc)) from None
     finally:
@@ -1012,7 +1025,7 @@ def _latched(port: str) -> str:
     return f"estop: the device latched estop (clear with wristctl estop --clear --port {port})"
 
 
-def _estop_shared(open_transport, port, baud):
+def _estop_shared(open_transport, port, baud, as_json=False):
     """estop on a port another program holds: no hello (its reply may be read by the other
     program), the command sent with every retry; confirmed only if one of its acks reaches us."""
     try:
@@ -1021,10 +1034,13 @@ def _estop_shared(open_transport, port, baud):
         raise click.ClickException(str(exc)) from None
     try:
         c.command("estop")
-        click.echo(_latched(port))
+        click.echo(json.dumps({"port": port, "estop": "sent", "confirmed": True}) if as_json else _latched(port))
     except DeviceError as exc:
         raise click.ClickException(str(exc)) from None
     except LinkError:
+        if as_json:  # (sent with every retry; the program holding the port reads the ack and reports the fault)
+            click.echo(json.dumps({"port": port, "estop": "sent", "confirmed": False, "sent": c.retries + 1}))
+            return
         click.echo(f"estop sent {c.retries + 1} times on {port}, not confirmed here: another program holds the port "
                    f"and reads the device's replies; it reports the fault (check with wristctl hello --port {port} "
                    "once it is done)")
