@@ -135,9 +135,7 @@ __attribute__((always_inline)) inline int32_t shl_in_bits(int32_t hi, uint8_t lo
 template <int S>
 __attribute__((always_inline)) inline int32_t sar32(int32_t a) {
     static_assert(S >= 0 && S < 32, "shift out of range");
-#if !defined(__AVR__)
-    return a >> S;  // (the byte moves below are the AVR's; elsewhere one shift is the value)
-#endif
+#if defined(__AVR__)
     constexpr int Q = S / 8, R = S % 8;
     if (R >= 5 && Q < 3) {
         const int32_t hi = Q == 2 ? (a >> 24) : Q == 1 ? (a >> 16) : (a >> 8);
@@ -145,6 +143,9 @@ __attribute__((always_inline)) inline int32_t sar32(int32_t a) {
         return shl_in_bits<(R >= 5 ? 8 - R : 1)>(hi, lo);
     }
     return sar_bits<R>(S >= 24 ? (a >> 24) : S >= 16 ? (a >> 16) : S >= 8 ? (a >> 8) : a);
+#else
+    return a >> S;  // (the byte moves above are the AVR's; elsewhere one shift is the value)
+#endif
 }
 // a << S as unsigned (no saturation), 0 <= S < 32.
 template <int S>
