@@ -511,6 +511,24 @@ static_assert(offsetof(gen::Params, s_lam) == 30 && offsetof(gen::Params, s_inv_
     "sbrc r27, 7\n\t"         \
     "ldi  r24, 0xFF\n\t"
 
+// u (r5..r2) -= the product in r27..r24, as it is (T clear: coarse) or a byte right when fine (T
+// set), rounded by the top bit of the byte dropped. FIRST is the coarse path's first subtraction:
+// "sub", or "sbc" when the carry already holds the rounding bit of a shift before it.
+#define WRIST_ASM_U_SUB_TWO_SCALE(FIRST) \
+    "brts 3f\n\t"                    \
+    FIRST "  r2, r24\n\t"            \
+    "sbc  r3, r25\n\t"               \
+    "sbc  r4, r26\n\t"               \
+    "sbc  r5, r27\n\t"               \
+    "rjmp 4f\n"                       \
+    "3:\n\t"                         \
+    WRIST_ASM_RSHR8_CARRY              \
+    "sbc  r2, r25\n\t"               \
+    "sbc  r3, r26\n\t"               \
+    "sbc  r4, r27\n\t"               \
+    "sbc  r5, r24\n"                  \
+    "4:\n\t"
+
 // The law's entry check: off its path (1/phi != 1, force_max < 0, |c| >= 2^11 or s_w_max < 0; &p in
 // r25:r24) to FALLBACK, the C++, with the arguments untouched.
 #define WRIST_ASM_SMC_CHECK(FALLBACK) \
@@ -608,19 +626,7 @@ WRIST_TIMED __attribute__((naked, used)) void smc_law_axis() {
         "ldd  r22, Y+42\n\t"
         "ldd  r23, Y+43\n\t"
         WRIST_ASM_MULS16("r24", "r25", "r26", "r27")
-        "brts 3f\n\t"
-        "sub  r2, r24\n\t"
-        "sbc  r3, r25\n\t"
-        "sbc  r4, r26\n\t"
-        "sbc  r5, r27\n\t"
-        "rjmp 4f\n"
-        "3:\n\t"
-        WRIST_ASM_RSHR8_CARRY
-        "sbc  r2, r25\n\t"
-        "sbc  r3, r26\n\t"
-        "sbc  r4, r27\n\t"
-        "sbc  r5, r24\n"
-        "4:\n\t"
+        WRIST_ASM_U_SUB_TWO_SCALE("sub")
         // sigma = e' / 2^4 (floor)
         ".rept 4\n\t"
         "asr  r13\n\t"
@@ -666,19 +672,7 @@ WRIST_TIMED __attribute__((naked, used)) void smc_law_axis() {
         "ror  r25\n\t"
         "ror  r24\n\t"
         ".endr\n\t"
-        "brts 3f\n\t"
-        "sbc  r2, r24\n\t"
-        "sbc  r3, r25\n\t"
-        "sbc  r4, r26\n\t"
-        "sbc  r5, r27\n\t"
-        "rjmp 4f\n"
-        "3:\n\t"
-        WRIST_ASM_RSHR8_CARRY
-        "sbc  r2, r25\n\t"
-        "sbc  r3, r26\n\t"
-        "sbc  r4, r27\n\t"
-        "sbc  r5, r24\n"
-        "4:\n\t"
+        WRIST_ASM_U_SUB_TWO_SCALE("sbc")
         // dw = ki dt e (Q20) into r17..r14: the product 2 bits left (40 bits, r18 the top byte),
         // then bytes 1..4 (coarse) or 2..4 (fine), the top bit of the byte below (the rounding) in the carry
         "ldd  r22, Y+52\n\t"
