@@ -57,19 +57,27 @@ def test_paper_laws_match_the_oracle(name):
     assert worst <= 1e-3, worst
 
 
-def test_default_smc_matches_its_oracle_over_a_run():
+def _smc_against_its_oracle(n: int, seed: int, amp: float, freq: float, rate_amp: float) -> dict:
+    """The default law and its float oracle over a run of ulnar-30's reference with an error of
+    amp sin(freq t) (rate_amp cos(freq t)) plus noise: per tick |du|, |dsigma|, the clip flag and
+    the errors e, e'."""
     fx, fl = Law("smc"), Smc.from_config(CFG)
-    rng = np.random.default_rng(2)
-    t = np.arange(4000) * 1e-3
+    rng = np.random.default_rng(seed)
+    t = np.arange(n) * 1e-3
     ref, vel, acc = 0.5 * (1 - np.exp(-t / 0.5)), 0.5 / 0.5 * np.exp(-t / 0.5), -0.5 / 0.25 * np.exp(-t / 0.5)
-    th = ref + 0.01 * np.sin(7 * t) + rng.normal(0, 1e-3, len(t))
-    om = vel + 0.07 * np.cos(7 * t) + rng.normal(0, 1e-2, len(t))
-    worst_u = worst_s = 0.0
-    for i in range(len(t)):
-        u, s, _ = fx.step(ref[i], vel[i], acc[i], th[i], om[i])
+    th = ref + amp * np.sin(freq * t) + rng.normal(0, 1e-3, n)
+    om = vel + rate_amp * np.cos(freq * t) + rng.normal(0, 1e-2, n)
+    du, ds, clipped = np.zeros(n), np.zeros(n), np.zeros(n, dtype=bool)
+    for i in range(n):
+        u, s, clipped[i] = fx.step(ref[i], vel[i], acc[i], th[i], om[i])
         uf = fl.update(ref[i], vel[i], acc[i], th[i], om[i], 1e-3)
-        worst_u, worst_s = max(worst_u, abs(u - uf)), max(worst_s, abs(s - fl.sigma))
-    assert worst_u <= 2e-3 and worst_s <= 2e-4, (worst_u, worst_s)
+        du[i], ds[i] = abs(u - uf), abs(s - fl.sigma)
+    return {"du": du, "ds": ds, "clipped": clipped, "e": th - ref, "ed": om - vel}
+
+
+def test_default_smc_matches_its_oracle_over_a_run():
+    r = _smc_against_its_oracle(4000, 2, 0.01, 7.0, 0.07)
+    assert r["du"].max() <= 2e-3 and r["ds"].max() <= 2e-4, (r["du"].max(), r["ds"].max())
 
 
 def test_default_smc_with_large_errors_stays_within_its_coarse_scale():
@@ -78,23 +86,11 @@ def test_default_smc_with_large_errors_stays_within_its_coarse_scale():
     lam 1.2e-4 + 2e-3 = 5.7e-3 (7.3e-3 measured here, with the other terms' rounding), the force's
     that times m eta plus the error terms' share (7.1e-3 N measured) on the ticks it is not clipped:
     0.1 % of force_max."""
-    fx, fl = Law("smc"), Smc.from_config(CFG)
-    rng = np.random.default_rng(3)
-    t = np.arange(3000) * 1e-3
-    ref, vel, acc = 0.5 * (1 - np.exp(-t / 0.5)), 0.5 / 0.5 * np.exp(-t / 0.5), -0.5 / 0.25 * np.exp(-t / 0.5)
-    th = ref + 0.2 * np.sin(3 * t) + rng.normal(0, 1e-3, len(t))
-    om = vel + 2.0 * np.cos(3 * t) + rng.normal(0, 1e-2, len(t))
-    worst_u = worst_s = 0.0
-    coarse = 0
-    for i in range(len(t)):
-        u, s, clipped = fx.step(ref[i], vel[i], acc[i], th[i], om[i])
-        uf = fl.update(ref[i], vel[i], acc[i], th[i], om[i], 1e-3)
-        worst_s = max(worst_s, abs(s - fl.sigma))
-        if not clipped:
-            worst_u = max(worst_u, abs(u - uf))
-        coarse += abs(th[i] - ref[i]) > 0.031 or abs(om[i] - vel[i]) > 0.49
-    assert coarse > len(t) // 2  # (the run is mostly on the coarse scale)
-    assert worst_u <= 1.5e-2 and worst_s <= 1e-2, (worst_u, worst_s)
+    r = _smc_against_its_oracle(3000, 3, 0.2, 3.0, 2.0)
+    coarse = (np.abs(r["e"]) > 0.031) | (np.abs(r["ed"]) > 0.49)
+    assert coarse.mean() > 0.5  # (the run is mostly on the coarse scale)
+    du = r["du"][~r["clipped"]].max()
+    assert du <= 1.5e-2 and r["ds"].max() <= 1e-2, (du, r["ds"].max())
 
 
 def test_pid_matches_its_oracle_over_a_run():
