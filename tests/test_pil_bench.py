@@ -20,8 +20,8 @@ pytestmark = [
 def test_every_measured_function_has_a_symbol_in_the_image():
     """A renamed or inlined function would silently drop out of the bench's breakdown."""
     found = pil.function_addresses(pil.build_avr())
-    for key in ("controller_tick", "smc_law", "smc_paper", "pid_law", "device_tick", "act_steps", "tendon_dl",
-                "reference_at", "telemetry", "on_feedback", "rx_bytes", "plan_moving"):
+    for key in ("controller_tick", "smc_law", "smc_law2", "est_tick", "smc_paper", "pid_law", "device_tick",
+                "act_steps", "tendon_dl", "reference_at", "telemetry", "on_feedback", "rx_bytes", "plan_moving"):
         assert key in found, (key, sorted(found))
 
 

@@ -94,6 +94,7 @@ MEASURED = {"wrist::Controller::tick(": "controller_tick", "wrist::smc_law_axis(
             "wrist::smc_law2_asm(": "smc_law2", "wrist::Device::tick(": "device_tick",
             "wrist::StepPlanner::plan_moving(": "plan_moving",
             "wrist::Device::encode_telemetry(": "telemetry", "wrist::act_steps(": "act_steps",
+            "wrist::Controller::est_tick(": "est_tick",
             "wrist::tendon_dl21(": "tendon_dl", "wrist::smc_paper_law(": "smc_paper",
             "wrist::Device::reference_at(": "reference_at", "wrist::Device::on_feedback(": "on_feedback",
             "wrist::encode_frame(": "encode_frame", "wrist::Device::on_frame(": "on_frame",
@@ -537,6 +538,7 @@ def bench_avr(*, sweep_ms: float = 2000.0, level_ms: float = 600.0, controller: 
                           ("device_tick", "device_tick_cycles"),
                           ("reference_at", "reference_cycles"), ("telemetry", "telemetry_cycles"),
                           ("act_steps", "actuation_steps_cycles"), ("tendon_dl", "tendon_dl_cycles"),
+                          ("est_tick", "estimate_cycles"),
                           ("on_feedback", "feedback_cycles"), ("rx_bytes", "rx_cycles"),
                           ("plan_moving", "planner_moving_cycles")):
             f = _fn(ctl, key)
