@@ -37,7 +37,6 @@ static_assert(offsetof(Limits, amax) == 2 && offsetof(Limits, vmax) == 6 && offs
                   offsetof(Limits, per_n) == 14 && offsetof(Limits, per_m) == 16,
               "the assembly's reads");
 Limits g_lim;  // act_steps's, derived from the params when they may have changed (limits_kept)
-bool g_lim_stale = true;  // g_lim needs deriving before a limits_kept call
 #endif
 
 // The spool target of a tendon in Q15_16 microsteps: s = (T - T_pre) / k_t - dl, from two 16 x 16
@@ -489,34 +488,60 @@ __attribute__((always_inline)) inline uint8_t motor_pair(const Limits& L, const 
 
 void act_params_changed() {
 #if defined(__AVR__)
-    g_lim_stale = true;
+    detail::g_act_limits_stale = true;
 #endif
 }
 
-uint8_t act_steps(const gen::Params& p, const Tables& t, const Force tension[kMotors], Angle theta_u,
-                  Angle theta_f, MotorState m[kMotors], int32_t steps[kMotors], int32_t target[kMotors],
-                  bool limits_kept) {
+namespace {
+
+// Both pairs of motors for the limiter's constants L.
+__attribute__((always_inline)) inline uint8_t steps_of(const Limits& L, const Tables& t, const Force tension[kMotors],
+                                                       Angle theta_u, Angle theta_f, MotorState m[kMotors],
+                                                       int32_t steps[kMotors], int32_t target[kMotors]) {
     int16_t dl[kMotors];
     tendon_dl21(theta_u, theta_f, t, dl);
     static_assert(kMotors == 4, "motors in pairs: tendons (1, 2), (4, 5)");
-#if defined(__AVR__)
-    // the constants into their static when they may have changed (a call without limits_kept
-    // leaves them stale: its p need not be the next call's)
-    const Limits& L = g_lim;
-    if (!limits_kept || g_lim_stale) {
-        g_lim = Limits{detail::accel_q88(p.act_amax.raw), p.act_amax.raw, p.act_vmax.raw, p.act_pre.raw,
-                       p.act_steps_per_n.raw, p.act_steps_per_m.raw};
-        g_lim_stale = !limits_kept;
-    }
-#else
-    (void)limits_kept;
-    const Limits L{detail::accel_q88(p.act_amax.raw), p.act_amax.raw, p.act_vmax.raw, p.act_pre.raw,
-                   p.act_steps_per_n.raw, p.act_steps_per_m.raw};
-#endif
     // one axis: tendon_dl21 gives tendons 1, 2 (4, 5) the same path change when theta_f is 0
     const bool one = theta_f.raw == 0 && tension[1] == tension[0] && tension[3] == tension[2];
     const uint8_t flags = motor_pair(L, tension, dl, m, steps, target, one);
     return static_cast<uint8_t>(flags | motor_pair(L, tension + 2, dl + 2, m + 2, steps + 2, target + 2, one));
+}
+
+}  // namespace
+
+#if defined(__AVR__)
+namespace detail {
+
+bool g_act_limits_stale = true;
+
+void act_derive_limits(const gen::Params& p, bool kept) {
+    g_lim = Limits{detail::accel_q88(p.act_amax.raw), p.act_amax.raw, p.act_vmax.raw, p.act_pre.raw,
+                   p.act_steps_per_n.raw, p.act_steps_per_m.raw};
+    g_act_limits_stale = !kept;
+}
+
+}  // namespace detail
+
+uint8_t act_steps(const Tables& t, const Force tension[kMotors], Angle theta_u, Angle theta_f, MotorState m[kMotors],
+                  int32_t steps[kMotors], int32_t target[kMotors]) {
+    return steps_of(g_lim, t, tension, theta_u, theta_f, m, steps, target);
+}
+#endif
+
+uint8_t act_steps(const gen::Params& p, const Tables& t, const Force tension[kMotors], Angle theta_u,
+                  Angle theta_f, MotorState m[kMotors], int32_t steps[kMotors], int32_t target[kMotors],
+                  bool limits_kept) {
+#if defined(__AVR__)
+    // the constants into their static when they may have changed (a call without limits_kept
+    // leaves them stale: its p need not be the next call's)
+    if (!limits_kept || detail::g_act_limits_stale) detail::act_derive_limits(p, limits_kept);
+    return detail::act_steps_call(t, tension, theta_u, theta_f, m, steps, target);
+#else
+    (void)limits_kept;
+    const Limits L{detail::accel_q88(p.act_amax.raw), p.act_amax.raw, p.act_vmax.raw, p.act_pre.raw,
+                   p.act_steps_per_n.raw, p.act_steps_per_m.raw};
+    return steps_of(L, t, tension, theta_u, theta_f, m, steps, target);
+#endif
 }
 
 }  // namespace wrist

@@ -65,6 +65,66 @@ uint8_t act_steps(const gen::Params& p, const Tables& t, const Force tension[kMo
                   Angle theta_f, MotorState m[kMotors], int32_t steps[kMotors], int32_t target[kMotors],
                   bool limits_kept = false);
 
+#if defined(__AVR__)
+namespace detail {
+
+extern bool g_act_limits_stale;  // the limiter's constants need deriving before a limits_kept call
+// The limiter's constants from p; kept: they may serve the next limits_kept calls (act_steps's).
+void act_derive_limits(const gen::Params& p, bool kept);
+
+}  // namespace detail
+
+// act_steps's work once the limiter's constants are derived (detail::act_derive_limits): the tick's
+// call. OS_task: it saves no register, Y (r28:r29) included, so that the control tick, which has
+// saved them all for its own calls, does not pay for their saving twice; call it only through
+// detail::act_steps_call, whose asm tells the compiler so. (Its arguments fill r8..r25: t r25:r24,
+// tension r23:r22, theta_u r21..r18, theta_f r17..r14, m r13:r12, steps r11:r10, target r9:r8;
+// the flags come back in r24.)
+__attribute__((OS_task, noinline)) uint8_t act_steps(const Tables& t, const Force tension[kMotors], Angle theta_u,
+                                                    Angle theta_f, MotorState m[kMotors], int32_t steps[kMotors],
+                                                    int32_t target[kMotors]);
+
+namespace detail {
+
+__attribute__((always_inline)) inline uint8_t act_steps_call(const Tables& t, const Force tension[kMotors],
+                                                             Angle theta_u, Angle theta_f, MotorState m[kMotors],
+                                                             int32_t steps[kMotors], int32_t target[kMotors]) {
+    register uint16_t a24 asm("r24") = reinterpret_cast<uint16_t>(&t);
+    register const Force* a22 asm("r22") = tension;
+    register int32_t a18 asm("r18") = theta_u.raw;
+    register int32_t a14 asm("r14") = theta_f.raw;
+    register MotorState* a12 asm("r12") = m;
+    register int32_t* a10 asm("r10") = steps;
+    register int32_t* a8 asm("r8") = target;
+    uint8_t (*const f)(const Tables&, const Force*, Angle, Angle, MotorState*, int32_t*, int32_t*) = &act_steps;
+    __asm__ volatile("push r28\n\t"
+                     "push r29\n\t"
+                     "call %x[f]\n\t"
+                     "pop  r29\n\t"
+                     "pop  r28"
+                     : "+r"(a24), "+r"(a22), "+r"(a18), "+r"(a14), "+r"(a12), "+r"(a10), "+r"(a8)
+                     : [f] "i"(f)
+                     : "r0", "r2", "r3", "r4", "r5", "r6", "r7", "r26", "r27", "r30", "r31", "memory");
+    return static_cast<uint8_t>(a24);
+}
+
+}  // namespace detail
+#endif
+
+// act_steps(p, t, ..., true): the control tick's call (the device calls act_params_changed()
+// whenever it writes p).
+__attribute__((always_inline)) inline uint8_t act_steps_kept(const gen::Params& p, const Tables& t,
+                                                             const Force tension[kMotors], Angle theta_u,
+                                                             Angle theta_f, MotorState m[kMotors],
+                                                             int32_t steps[kMotors], int32_t target[kMotors]) {
+#if defined(__AVR__)
+    if (detail::g_act_limits_stale) detail::act_derive_limits(p, true);
+    return detail::act_steps_call(t, tension, theta_u, theta_f, m, steps, target);
+#else
+    return act_steps(p, t, tension, theta_u, theta_f, m, steps, target, true);
+#endif
+}
+
 // Tensions for the forces (u_ulnar, u_flexion). (Inline: the tick calls it once. act_tensions_c:
 // the portable C++, the host's act_tensions and on the AVR the reference of its assembly below,
 // tests/test_avr_glue.py.)

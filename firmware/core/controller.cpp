@@ -140,8 +140,7 @@ void Controller::tick(const TickInput& in, TickOutput& out) {
         next1 = est_[1].theta;
     }
     int32_t target[kMotors];
-    // (limits kept: the device calls act_params_changed() whenever it writes p)
-    const uint8_t fs = act_steps(p, *t_, out.tension, next0, next1, motors_, out.steps, target, true);
+    const uint8_t fs = act_steps_kept(p, *t_, out.tension, next0, next1, motors_, out.steps, target);
     // (4) the force the estimator predicts with: what the planned spool positions deliver. It is
     // the commanded one unless a motor was held back by its limits (a fast move's start), when
     // the plant gets less; without this the estimate runs ahead until the camera corrects it.
