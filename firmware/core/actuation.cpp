@@ -197,13 +197,15 @@ __attribute__((always_inline)) inline int32_t target_of(const Limits& L, Force t
 #endif
 
 // One motor: move towards its target within the speed and acceleration limits; twin (only if
-// MaybeTwin): leave the next motor of the array (&s + 1) in the same state. The braking test (already too fast to stop within
+// MaybeTwin): leave the next motor of the array (&s + 1) in the same state, and its step count and
+// target (&steps + 1, &target_out + 1) the same (stored from the registers they are made in). The braking test (already too fast to stop within
 // the distance left, v^2 >= 2 a |d|) in Q8.8, so that both products are 16x16 -> 32 bits.
 template <bool MaybeTwin>
 __attribute__((always_inline)) inline uint8_t motor_step(const Limits& L, Force tension, int16_t dl21, MotorState& s,
                                                          int32_t& steps, int32_t& target_out, bool twin) {
     const int32_t target = target_of(L, tension, dl21);
     target_out = target;
+    if (MaybeTwin && twin) (&target_out)[1] = target;
 #if defined(__AVR__)
     // The C below, in registers: d = target - pos (saturating); V = vel; S, Q scratch; F the flags
     // (set by bit; still 0 in the braking test, which uses it as the zero of its carries). The
@@ -411,6 +413,7 @@ __attribute__((always_inline)) inline uint8_t motor_step(const Limits& L, Force 
         : "r0", "memory");
     static_assert(sizeof(MotorState) == 8, "the twin at Z+8");
     steps = rshr32<16>(r);
+    if (MaybeTwin && twin) (&steps)[1] = steps;
     return F;
 #else
     uint8_t flags = 0;
@@ -461,7 +464,10 @@ __attribute__((always_inline)) inline uint8_t motor_step(const Limits& L, Force 
     const int32_t pos = sat_add32(pos0, v);
     s.pos = Steps{pos};
     steps = rshr32<16>(pos);
-    if (MaybeTwin && twin) (&s)[1] = s;
+    if (MaybeTwin && twin) {
+        (&s)[1] = s;
+        (&steps)[1] = steps;
+    }
     return flags;
 #endif
 }
@@ -475,10 +481,7 @@ __attribute__((always_inline)) inline uint8_t motor_pair(const Limits& L, const 
                                                          MotorState* m, int32_t* steps, int32_t* target, bool one) {
     const bool same = one && m[1].pos == m[0].pos && m[1].vel == m[0].vel;
     uint8_t flags = motor_step<true>(L, tension[0], dl[0], m[0], steps[0], target[0], same);
-    if (same) {
-        steps[1] = steps[0];  // and the same flags
-        target[1] = target[0];
-    } else {
+    if (!same) {  // (else the twin's step count, target and flags are these)
         flags = static_cast<uint8_t>(flags | motor_step<false>(L, tension[1], dl[1], m[1], steps[1], target[1], false));
     }
     return flags;
