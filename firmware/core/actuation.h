@@ -217,7 +217,8 @@ __attribute__((always_inline)) inline uint8_t act_tensions_c(const gen::Params& 
 // The same values as act_tensions_c, each tension stored as it is made, with few registers held
 // (avr-gcc's code keeps all four and the bounds live, and spills the tick's state around them).
 // The lowest and the highest tension come from the two bases (pre -+ a0) and |a1| (saturation
-// is monotonic); the lift and the clip, when needed, work on the stored tensions. The two
+// is monotonic); the lift and the clip, when needed, work on the stored tensions. For a1 = 0
+// there are two tensions, each for two tendons: lifted and clipped before they are stored. The two
 // products stay mulh16 (fixed.h); the flexion one is skipped for u1 = 0 (a1 = 0: x - 0 and x + 0
 // are x, as act_tensions_c's branch).
 __attribute__((always_inline)) inline uint8_t act_tensions(const gen::Params& p, Force u0, Force u1, Force tension[kMotors]) {
@@ -241,13 +242,41 @@ __attribute__((always_inline)) inline uint8_t act_tensions(const gen::Params& p,
         "cpc  %B[b], __zero_reg__\n\t"
         "cpc  %C[b], __zero_reg__\n\t"
         "cpc  %D[b], __zero_reg__\n\t"
-        "brne 20f\n\t"
-        WRIST_ACT_STD4("0", "a")  // a1 = 0: tendons 1, 2 radial, 4, 5 ulnar; lowest, highest
+        "breq 19f\n\t"
+        "rjmp 20f\n"
+        "19:\n\t"
+        // a1 = 0: tendons 1, 2 radial (a), 4, 5 ulnar (u), lifted and clipped in registers, then stored
+        WRIST_ACT_MOV4("b", "a")  // b = the lowest
+        WRIST_ACT_OP4("cp ", "cpc", "u", "b")
+        "brge 30f\n\t"
+        WRIST_ACT_MOV4("b", "u")
+        "30:\n\t"
+        WRIST_ACT_LD4("t")  // below tmin: both up by tmin - lowest (wrapping as the C's)
+        WRIST_ACT_OP4("cp ", "cpc", "b", "t")
+        "brge 31f\n\t"
+        WRIST_ACT_OP4("sub", "sbc", "t", "b")
+        WRIST_ACT_OP4("add", "adc", "a", "t") WRIST_ACT_SAT("a")
+        WRIST_ACT_OP4("add", "adc", "u", "t") WRIST_ACT_SAT("u")
+        "inc  %[f]\n"
+        "31:\n\t"
+        WRIST_ACT_LD4("b")  // above tmax: clipped
+        WRIST_ACT_OP4("cp ", "cpc", "b", "a")
+        "brge 32f\n\t"
+        WRIST_ACT_MOV4("a", "b")
+        "set\n\t"
+        "bld  %[f], 1\n"
+        "32:\n\t"
+        WRIST_ACT_OP4("cp ", "cpc", "b", "u")
+        "brge 33f\n\t"
+        WRIST_ACT_MOV4("u", "b")
+        "set\n\t"
+        "bld  %[f], 1\n"
+        "33:\n\t"
+        WRIST_ACT_STD4("0", "a")
         WRIST_ACT_STD4("4", "a")
         WRIST_ACT_STD4("8", "u")
         WRIST_ACT_STD4("12", "u")
-        WRIST_ACT_SORT
-        "rjmp 24f\n"
+        "rjmp 28f\n"
         "20:\n\t"
         WRIST_ACT_TENSION("0", "a", "sub", "sbc")   // tendon 1: radial + extension
         WRIST_ACT_TENSION("4", "a", "add", "adc")   // tendon 2: radial + flexion
