@@ -245,37 +245,46 @@ __attribute__((always_inline)) inline uint8_t act_tensions(const gen::Params& p,
         "breq 19f\n\t"
         "rjmp 20f\n"
         "19:\n\t"
-        // a1 = 0: tendons 1, 2 radial (a), 4, 5 ulnar (u), lifted and clipped in registers, then stored
-        WRIST_ACT_MOV4("b", "a")  // b = the lowest
-        WRIST_ACT_OP4("cp ", "cpc", "u", "b")
+        // a1 = 0: tendons 1, 2 radial (a), 4, 5 ulnar (u), lifted and clipped in registers, then
+        // stored: a, u the lowest and the highest (T: swapped, a ulnar)
+        "clt\n\t"
+        WRIST_ACT_OP4("cp ", "cpc", "u", "a")
         "brge 30f\n\t"
-        WRIST_ACT_MOV4("b", "u")
+        WRIST_ACT_MOV4("t", "a")
+        WRIST_ACT_MOV4("a", "u")
+        WRIST_ACT_MOV4("u", "t")
+        "set\n"
         "30:\n\t"
         WRIST_ACT_LD4("t")  // below tmin: both up by tmin - lowest (wrapping as the C's)
-        WRIST_ACT_OP4("cp ", "cpc", "b", "t")
+        WRIST_ACT_OP4("cp ", "cpc", "a", "t")
         "brge 31f\n\t"
-        WRIST_ACT_OP4("sub", "sbc", "t", "b")
+        WRIST_ACT_OP4("sub", "sbc", "t", "a")
+        "bld  %[f], 7\n\t"  // (T kept in f's bit 7 across the saturations, which use T)
         WRIST_ACT_OP4("add", "adc", "a", "t") WRIST_ACT_SAT("a")
         WRIST_ACT_OP4("add", "adc", "u", "t") WRIST_ACT_SAT("u")
-        "inc  %[f]\n"
+        "bst  %[f], 7\n\t"
+        "ldi  %[f], 1\n"
         "31:\n\t"
-        WRIST_ACT_LD4("b")  // above tmax: clipped
+        WRIST_ACT_LD4("b")  // above tmax: clipped (the highest first: the lowest can be only if it is)
+        WRIST_ACT_OP4("cp ", "cpc", "b", "u")
+        "brge 32f\n\t"
+        WRIST_ACT_MOV4("u", "b")
+        "ori  %[f], 2\n\t"
         WRIST_ACT_OP4("cp ", "cpc", "b", "a")
         "brge 32f\n\t"
         WRIST_ACT_MOV4("a", "b")
-        "set\n\t"
-        "bld  %[f], 1\n"
         "32:\n\t"
-        WRIST_ACT_OP4("cp ", "cpc", "b", "u")
-        "brge 33f\n\t"
-        WRIST_ACT_MOV4("u", "b")
-        "set\n\t"
-        "bld  %[f], 1\n"
-        "33:\n\t"
+        "brts 33f\n\t"
         WRIST_ACT_STD4("0", "a")
         WRIST_ACT_STD4("4", "a")
         WRIST_ACT_STD4("8", "u")
         WRIST_ACT_STD4("12", "u")
+        "rjmp 28f\n"
+        "33:\n\t"
+        WRIST_ACT_STD4("0", "u")
+        WRIST_ACT_STD4("4", "u")
+        WRIST_ACT_STD4("8", "a")
+        WRIST_ACT_STD4("12", "a")
         "rjmp 28f\n"
         "20:\n\t"
         WRIST_ACT_TENSION("0", "a", "sub", "sbc")   // tendon 1: radial + extension
@@ -317,7 +326,7 @@ __attribute__((always_inline)) inline uint8_t act_tensions(const gen::Params& p,
         "set\n\t"
         "bld  %[f], 1\n"
         "28:"
-        : [a] "+r"(a), [b] "+r"(b), [u] "=&r"(u), [t] "=&r"(t), [f] "=&r"(f), "+x"(x)
+        : [a] "+r"(a), [b] "+r"(b), [u] "=&r"(u), [t] "=&r"(t), [f] "=&d"(f), "+x"(x)
         : "z"(tension)
         : "memory");
     return f;
