@@ -158,7 +158,7 @@ def test_rows_say_what_their_figures_are_and_mixed_chattering_intervals_are_warn
         assert rows[(c, "ulnar-30")]["chattering_sample_ms"] == 1.0
     table = CliRunner().invoke(main, args)
     assert table.exit_code == 0 and "* tracking: the reference still moves at the end" in table.output
-    assert "chattering taken at 1 ms samples" in table.output and "warning" not in table.output
+    assert "chatter and chat>50Hz taken at 1 ms samples" in table.output and "warning" not in table.output
 
     real = sweep.run_job
 

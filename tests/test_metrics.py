@@ -187,6 +187,7 @@ def test_the_labels_say_what_the_figures_are():
     table = format_table(rest, metrics.PAPER_SMC_SIMULATION)
     assert "settling time (s)" in table and "tracking" not in table and "steady-state error (rad)" in table
     assert "chattering at 1 ms (N/s)" in table
+    assert "chattering, >50 Hz at 1 ms (N/s)" in table  # (a total variation too: it depends on the interval)
 
 
 def test_chattering_says_its_sample_interval_and_keeps_its_value():

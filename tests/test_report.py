@@ -275,6 +275,7 @@ def test_a_cut_runs_settling_time_is_labelled_a_tracking_figure(tmp_path):
     assert "settling (tracking band)" not in CliRunner().invoke(main, ["report", str(full)]).stdout
     page = (cut / "report.html").read_text()
     assert "(tracking band)</td>" in page and " at 1 ms</td>" in page
+    assert "<th>chattering, &gt;50 Hz (N/s)</th>" in page and page.count(" at 1 ms</td>") == 2  # (both chattering figures)
 
 
 def test_an_old_metrics_json_without_the_new_keys_still_loads_and_gets_them_from_its_series(tmp_path):

@@ -69,7 +69,7 @@ def _table(rows: list[tuple[str, dict]]) -> str:
     ms = {m.get("chattering_sample_ms") for _, m in rows} - {None}  # (the paper's rows have none)
     ms = {v for v in ms if math.isfinite(v)}
     if len(ms) == 1:
-        lines.append(f"chattering taken at {next(iter(ms)):.3g} ms samples")
+        lines.append(f"chatter and chat>50Hz taken at {next(iter(ms)):.3g} ms samples")
     if any(m.get(k) in ("tracking", KIND_MIXED) for _, m in rows for k in KIND_KEYS):
         lines.append(TRACKING_NOTE)
     return "\n".join(lines)

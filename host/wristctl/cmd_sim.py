@@ -72,10 +72,12 @@ def paper_reference(trajectory: str, duration: float | None) -> dict[str, float]
 def metric_rows(m: dict) -> list[tuple[str, str]]:
     """METRIC_ROWS with the labels that say what these figures are: a settling time and a
     steady-state error of a reference still moving at the end are tracking figures; chattering
-    goes with the sample interval it was taken at."""
+    (either) goes with the sample interval it was taken at."""
+    at_interval = metrics_mod.sample_ms_text(m.get("chattering_sample_ms"))
     special = {"settling_time_s": f"{metrics_mod.settling_label(m)} (s)",
                "steady_state_error_rad": f"{metrics_mod.steady_state_label(m)} (rad)",
-               "chattering": f"chattering{metrics_mod.sample_ms_text(m.get('chattering_sample_ms'))} (N/s)"}
+               "chattering": f"chattering{at_interval} (N/s)",
+               "chattering_hf": f"chattering, >50 Hz{at_interval} (N/s)"}
     return [(key, special.get(key, label)) for key, label in METRIC_ROWS]
 
 

@@ -21,7 +21,9 @@ Conventions (the README states them too):
   the sampling rate (a coarser record skips reversals), so `chattering_sample_ms`, the median
   sample interval it was taken at, goes with it: two figures compare only at the same interval.
 * chattering_hf: the same over u minus its 20 ms centred moving average: only the
-  oscillation faster than the loop's own motion (what "chattering" means for an SMC).
+  oscillation faster than the loop's own motion (what "chattering" means for an SMC). A total
+  variation too, it grows with the sampling rate in the same way: it goes with
+  `chattering_sample_ms` as well.
 * peak force: max |u|.
 """
 from __future__ import annotations
@@ -198,8 +200,11 @@ def steady_state_label(m: dict) -> str:
 
 
 def sample_ms_text(ms) -> str:
-    """' at 2 ms' for a chattering figure, '' when the interval is not known (an old record)."""
+    """' at 2 ms' for a chattering or chattering_hf figure, '' when the interval is not known (an old record)."""
     return f" at {ms:.3g} ms" if isinstance(ms, (int, float)) and math.isfinite(ms) else ""
+
+
+SAMPLED_KEYS = ("chattering", "chattering_hf")  # the figures that go with chattering_sample_ms
 
 
 def mixed_sample_intervals(intervals: dict[str, float]) -> str | None:

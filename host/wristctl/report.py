@@ -293,7 +293,7 @@ document.body.setAttribute('data-plots-rendered',String(n));});</script>"""
 
 def _cell(m: dict, key: str) -> str:
     """A figure of the metrics table, with what it is where that is not the column's plain sense:
-    a tracking settling time or steady-state error, the interval chattering was taken at."""
+    a tracking settling time or steady-state error, the interval chattering (either) was taken at."""
     text = _fmt(m.get(key))
     if text == "n/a":
         return text
@@ -301,7 +301,7 @@ def _cell(m: dict, key: str) -> str:
         return f"{text} (tracking band)"
     if key == "steady_state_error_rad" and m.get("steady_state_kind") == "tracking":
         return f"{text} (tracking, last {metrics_mod.SS_WINDOW_S:g} s)"
-    if key == "chattering":
+    if key in metrics_mod.SAMPLED_KEYS:
         return text + html.escape(metrics_mod.sample_ms_text(m.get("chattering_sample_ms")))
     return text
 
@@ -321,6 +321,7 @@ _METRIC_LABELS = (
     ("steady_state_error_rad", "steady-state error (rad)"),
     ("overshoot_rad", "overshoot (rad)"),
     ("chattering", "chattering (N/s)"),
+    ("chattering_hf", "chattering, >50 Hz (N/s)"),
     ("peak_force_n", "peak force (N)"),
 )
 
