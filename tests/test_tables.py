@@ -1,4 +1,5 @@
 """The generated firmware tables: header == config (hash), table errors against the double model."""
+import json
 import math
 
 import numpy as np
@@ -102,6 +103,22 @@ def test_commands_tables(tmp_path):
     out.write_text("x")
     r = CliRunner().invoke(firmware, ["tables", "--check", "--out", str(out)])
     assert r.exit_code != 0 and "regenerate" in r.output
+
+
+def test_commands_tables_json(tmp_path):
+    from click.testing import CliRunner
+    from wristctl.firmware.commands import firmware
+
+    out = tmp_path / "t.h"
+    r = CliRunner().invoke(firmware, ["tables", "--out", str(out), "--json"])
+    assert r.exit_code == 0, r.output
+    assert json.loads(r.stdout) == {"out": str(out), "config": CFG.name, "config_hash": CFG.hash, "written": True}
+    r = CliRunner().invoke(firmware, ["tables", "--check", "--out", str(out), "--json"])
+    assert r.exit_code == 0 and json.loads(r.stdout)["up_to_date"] is True, r.output
+    out.write_text("x")
+    r = CliRunner().invoke(firmware, ["tables", "--check", "--out", str(out), "--json"])
+    assert r.exit_code == 1 and json.loads(r.stdout)["up_to_date"] is False  # (stdout: the object alone)
+    assert "does not match config" in r.stderr
 
 
 @pytest.mark.parametrize("microsteps, fits", [(8, False), (10, True), (40, True), (64, False)])

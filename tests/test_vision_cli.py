@@ -112,6 +112,35 @@ def test_camera_calibrate_from_a_folder(tmp_path):
     assert cal.fx == pytest.approx(700.0, rel=0.01)
 
 
+def test_camera_calibrate_json_is_one_object_on_stdout(tmp_path):
+    from wristctl.sim.camera import charuco_views
+    from wristctl.vision.calibration import default_calibration
+
+    shots = tmp_path / "shots"
+    shots.mkdir()
+    for i, img in enumerate(charuco_views(default_calibration(), 9, seed=3)):
+        cv2.imwrite(str(shots / f"view_{i:02d}.png"), img)
+    (shots / "broken.png").write_bytes(b"not a png")
+    out = tmp_path / "camera.json"
+    r = CliRunner().invoke(camera, ["calibrate", "-s", str(shots), "-o", str(out), "--json"])
+    assert r.exit_code == 0, r.output
+    d = json.loads(r.stdout)
+    assert d["out"] == str(out) and d["saved"] and d["n_views"] == 9 and d["images"] == 9
+    assert d["unreadable"] == [str(shots / "broken.png")] and "broken.png could not be read" in r.stderr
+    assert d["fx_px"] == pytest.approx(700.0, rel=0.01) and d["image_size_px"] == [640, 480]
+    assert d["rms_reprojection_error_px"] < 0.5 and len(d["dist_coeffs"]) == 5
+    # a video: each view found is progress, on stderr
+    from wristctl.vision.sources import write_video
+
+    video = tmp_path / "board.avi"
+    write_video(video, charuco_views(default_calibration(), 9, seed=3), fps=2.0)
+    r = CliRunner().invoke(camera, ["calibrate", "-s", str(video), "--views", "9", "--interval", "0", "-o", str(out), "--json"])
+    assert r.exit_code == 0, r.output
+    assert json.loads(r.stdout)["n_views"] == 9 and "view 9/9: board found" in r.stderr
+    r = CliRunner().invoke(camera, ["calibrate", "-s", str(shots / "none"), "-o", str(tmp_path / "x.json"), "--json"])
+    assert r.exit_code == 1 and r.stdout == "" and "none': no such file or folder" in r.stderr, r.output
+
+
 def test_outputs_go_into_new_folders_or_fail_in_one_line(tmp_path):
     r = CliRunner().invoke(markers, ["-o", str(tmp_path / "new" / "sheet")])
     assert r.exit_code == 0 and (tmp_path / "new" / "sheet.png").is_file(), r.output

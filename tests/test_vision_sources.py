@@ -67,7 +67,7 @@ def test_image_folder(sim_frames, tmp_path):
 
 def test_open_source_errors(tmp_path):
     assert isinstance(open_source("sim", n_frames=1), SimSource)
-    with pytest.raises(SourceError, match="not 'sim'"):
+    with pytest.raises(SourceError, match="nope.avi.: no such file or folder"):
         open_source(str(tmp_path / "nope.avi"))
     with pytest.raises(SourceError, match="no images"):
         ImageFolderSource(tmp_path)

@@ -167,6 +167,7 @@ def camera():
 Examples:
   wristctl camera calibrate -s shots/ -o camera.json      from a folder of board photos
   wristctl camera calibrate -s 0 --views 20 -o camera.json   live: a view every second
+  wristctl camera calibrate -s shots/ --json              one JSON object on stdout (progress on stderr)
 The board is on the sheet from 'wristctl markers'.
 """)
 @click.option("--source", "-s", required=True, help="An image folder, a video file, or a camera index / device path (live).")
@@ -179,12 +180,14 @@ The board is on the sheet from 'wristctl markers'.
               help="Refuse above this RMS reprojection error (px).")
 @click.option("--timeout", "timeout_s", type=FiniteRange(min=1.0), default=300.0, show_default=True,
               help="Live/video: give up after this many seconds without enough board views.")
-def calibrate_cmd(source, out, views, interval, min_views, max_rms, timeout_s):
+@click.option("--json", "as_json", is_flag=True,
+              help="one JSON object on stdout (the file written and its intrinsics); progress goes to stderr")
+def calibrate_cmd(source, out, views, interval, min_views, max_rms, timeout_s, as_json):
     """Compute intrinsics and distortion from ChArUco board views and save them with their
     RMS reprojection error; a bad calibration is refused and nothing is written."""
-    from .calibration import CalibrationError, calibrate, detect_board
+    from .calibration import CalibrationError, calibrate
     from .layout import CharucoSpec
-    from .sources import ImageFolderSource, SourceError, open_source
+    from .sources import SourceError, open_source
 
     spec = CharucoSpec()
     if views < min_views:
@@ -196,8 +199,35 @@ def calibrate_cmd(source, out, views, interval, min_views, max_rms, timeout_s):
         src = open_source(source)
     except SourceError as exc:
         raise click.ClickException(str(exc)) from None
+    images = _collect_board_views(src, spec, views, interval, timeout_s, progress_to_stderr=as_json)
+    unreadable = list(getattr(src, "unreadable", []))
+    try:
+        cal = calibrate(images, spec, min_views=min_views, max_rms_px=max_rms, source=str(source))
+    except CalibrationError as exc:
+        raise click.ClickException(f"calibration refused: {exc}") from None
+    try:
+        os.makedirs(os.path.dirname(os.path.abspath(out)), exist_ok=True)
+        cal.save(out)
+    except OSError as exc:
+        raise click.ClickException(f"--out {out}: {exc.strerror or exc}") from None
+    if as_json:
+        click.echo(json.dumps({"out": str(out), "saved": True, "images": len(images), "unreadable": unreadable,
+                               "fx_px": cal.fx, "fy_px": cal.fy, "cx_px": cal.cx, "cy_px": cal.cy,
+                               "image_size_px": list(cal.image_size), "rms_reprojection_error_px": cal.rms_px,
+                               "n_views": cal.n_views, "dist_coeffs": [float(v) for v in cal.dist_coeffs]}))
+        return
+    click.echo(f"saved {out}: fx {cal.fx:.1f} px, fy {cal.fy:.1f} px, principal point ({cal.cx:.1f}, {cal.cy:.1f}) px, "
+               f"RMS reprojection error {cal.rms_px:.3f} px over {cal.n_views} views")
+
+
+def _collect_board_views(src, spec, views: int, interval: float, timeout_s: float, progress_to_stderr: bool) -> list:
+    """The images to calibrate from: every image of a folder; from a live camera or a video,
+    one view showing the board per `interval`, until `views` of them."""
+    from .calibration import detect_board
+    from .sources import ImageFolderSource
+
     images = []
-    timed = not isinstance(src, ImageFolderSource)  # live or video: one view per --interval, board visible
+    timed = not isinstance(src, ImageFolderSource)
     last = -math.inf
     t0 = time.monotonic()
     said = t0
@@ -214,7 +244,8 @@ def calibrate_cmd(source, out, views, interval, min_views, max_rms, timeout_s):
                 if frame.capture_time - last < interval or detect_board(frame.image, spec) is None:
                     continue
                 last = frame.capture_time
-                click.echo(f"view {len(images) + 1}/{views}: board found at t {frame.capture_time:.2f} s")
+                click.echo(f"view {len(images) + 1}/{views}: board found at t {frame.capture_time:.2f} s",
+                           err=progress_to_stderr)
             images.append(frame.image)
             if timed and len(images) >= views:
                 break
@@ -222,17 +253,7 @@ def calibrate_cmd(source, out, views, interval, min_views, max_rms, timeout_s):
         click.echo(f"warning: {name} could not be read as an image: skipped", err=True)
     if timed and len(images) < views:
         click.echo(f"the source ended after {len(images)} of {views} board views", err=True)
-    try:
-        cal = calibrate(images, spec, min_views=min_views, max_rms_px=max_rms, source=str(source))
-    except CalibrationError as exc:
-        raise click.ClickException(f"calibration refused: {exc}") from None
-    try:
-        os.makedirs(os.path.dirname(os.path.abspath(out)), exist_ok=True)
-        cal.save(out)
-    except OSError as exc:
-        raise click.ClickException(f"--out {out}: {exc.strerror or exc}") from None
-    click.echo(f"saved {out}: fx {cal.fx:.1f} px, fy {cal.fy:.1f} px, principal point ({cal.cx:.1f}, {cal.cy:.1f}) px, "
-               f"RMS reprojection error {cal.rms_px:.3f} px over {cal.n_views} views")
+    return images
 
 
 def _open_output(path: str, option: str):

@@ -194,7 +194,8 @@ def open_source(spec: str, fps: float = 30.0, n_frames: int | None = None, seed:
         return ImageFolderSource(p, fps=fps)
     if p.is_file():
         return VideoFileSource(p)
-    raise SourceError(f"source {spec!r}: not 'sim', a camera index, a /dev/video* path, an image folder or a video file")
+    raise SourceError(f"source {spec!r}: no such file or folder (a source is 'sim', a camera index, a /dev/video* path, "
+                      "an image folder or a video file)")
 
 
 def write_video(path: str | Path, frames, fps: float = 30.0, codec: str = "FFV1") -> int:
