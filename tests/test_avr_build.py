@@ -126,3 +126,30 @@ def test_flash_checks_its_image_and_port_before_avrdude(tmp_path):
     (tmp_path / "w.hex").write_text(":00000001FF\n")
     r = CliRunner().invoke(flash, ["--hex", str(tmp_path / "w.hex"), "--port", str(tmp_path / "ttyUSB9")])
     assert r.exit_code == 1 and "does not exist: is the Mega plugged in?" in r.output, r.output
+
+
+def test_flash_says_a_missing_avrdude_before_building(tmp_path, monkeypatch):
+    from wristctl import flash as flash_mod
+
+    def no_build():
+        raise AssertionError("built before the port and avrdude were checked")
+
+    monkeypatch.setattr(flash_mod, "build_avr", no_build)
+    monkeypatch.setenv("PATH", str(tmp_path))  # (no avrdude on it)
+    (tmp_path / "ttyACM0").write_text("")
+    r = CliRunner().invoke(flash_mod.flash, ["--port", str(tmp_path / "ttyACM0")])
+    assert r.exit_code == 1 and "avrdude not found (Debian: apt-get install avrdude)" in r.output, r.output
+
+
+def test_flash_says_what_to_do_when_avrdude_fails(tmp_path, monkeypatch):
+    from wristctl.flash import flash
+
+    fake = tmp_path / "avrdude"  # (as avrdude on a port with no bootloader behind it)
+    fake.write_text("#!/bin/sh\necho 'avrdude error: timeout communicating with programmer' >&2\nexit 1\n")
+    fake.chmod(0o755)
+    monkeypatch.setenv("PATH", f"{tmp_path}:/usr/bin:/bin")
+    (tmp_path / "w.hex").write_text(":00000001FF\n")
+    (tmp_path / "ttyUSB9").write_text("")
+    r = CliRunner().invoke(flash, ["--hex", str(tmp_path / "w.hex"), "--port", str(tmp_path / "ttyUSB9")])
+    assert r.exit_code == 1, r.output
+    assert f"avrdude failed (exit 1) on {tmp_path / 'ttyUSB9'}" in r.output and "wristctl ports" in r.output

@@ -64,30 +64,40 @@ def flash(port: str, hex_path: Path | None, baud: int, dry_run: bool, use_pio: b
         if shutil.which("pio") is None:
             raise click.ClickException("pio not found: install PlatformIO, or flash without --pio")
         raise SystemExit(subprocess.call(cmd, cwd=REPO))
-    if hex_path is None:
-        hex_path = AVR_HEX
-        if not dry_run:
-            try:
-                build_avr()
-            except PilError as e:
-                raise click.ClickException(str(e)) from e
-    else:
+    if hex_path is not None:
         check_hex(hex_path)
-    cmd = avrdude_command(port, hex_path, baud)
+    cmd = avrdude_command(port, hex_path or AVR_HEX, baud)
     if dry_run:
         click.echo(shlex.join(cmd))
         return
-    check_hex(hex_path)
+    check_port_and_avrdude(port)  # (before the build: both are known in a moment, the build takes a while)
+    if hex_path is None:
+        try:
+            build_avr()
+        except PilError as e:
+            raise click.ClickException(str(e)) from e
+        check_hex(AVR_HEX)
+    run_avrdude(cmd, port)
+
+
+def check_port_and_avrdude(port: str) -> None:
     if not Path(port).exists():
         raise click.ClickException(f"port {port} does not exist: is the Mega plugged in? (ls /dev/ttyACM* /dev/ttyUSB*)")
     if shutil.which("avrdude") is None:
         raise click.ClickException("avrdude not found (Debian: apt-get install avrdude)")
+
+
+def run_avrdude(cmd: list[str], port: str) -> None:
     try:
         rc = subprocess.run(cmd, timeout=AVRDUDE_TIMEOUT_S).returncode
     except subprocess.TimeoutExpired:
         raise click.ClickException(f"avrdude did not finish within {AVRDUDE_TIMEOUT_S:g} s on {port}: no bootloader "
                                    "answering there? (press the Mega's reset button, check the port)") from None
-    raise SystemExit(rc)
+    if rc != 0:
+        raise click.ClickException(f"avrdude failed (exit {rc}) on {port}, its messages above: is it the Mega's port "
+                                   "(wristctl ports)? Close any program holding it (a wristctl run, a serial monitor), "
+                                   "press the Mega's reset button and try again (the bootloader stays: a write that failed part way is "
+                                   "redone by flashing again)")
 
 
 @click.command("avr")
