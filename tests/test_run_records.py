@@ -270,6 +270,74 @@ def test_device_vanishing_mid_run_is_a_clear_error_and_keeps_the_samples(twin, t
     assert m["rmse_rad"] is not None
 
 
+class _PortRelay:
+    """A pty in front of a device's port, relaying both ways until cut(): then the port the host
+    holds is gone (a USB serial adapter unplugged) while the device behind it lives on."""
+
+    def __init__(self, device_port: str):
+        import pty
+        import threading
+        import tty
+
+        self._master, slave = pty.openpty()
+        tty.setraw(slave)
+        self.port = os.ttyname(slave)
+        os.close(slave)  # (the host opens it by name)
+        self._device = os.open(device_port, os.O_RDWR | os.O_NOCTTY)
+        tty.setraw(self._device)
+        self._stop = False
+        self._thread = threading.Thread(target=self._relay, daemon=True)
+        self._thread.start()
+
+    def _relay(self):
+        import select
+
+        ends = {self._master: self._device, self._device: self._master}
+        while not self._stop:
+            ready, _, _ = select.select(list(ends), [], [], 0.01)
+            for fd in ready:
+                try:
+                    os.write(ends[fd], os.read(fd, 4096))
+                except OSError:
+                    pass  # (the host has not opened its end yet)
+
+    def cut(self):
+        self._stop = True
+        self._thread.join(2.0)
+        os.close(self._master)
+        os.close(self._device)
+
+
+def test_a_port_that_vanishes_while_the_device_lives_leaves_it_safe_and_says_how_to_check(tmp_path):
+    from wristctl.link.client import fault_names
+
+    t = Twin("sim")
+    try:
+        relay = _PortRelay(t.port)
+        watch = vdev.pose_client(t.pose_socket)
+        host = subprocess.Popen([*HOST, "run", "--port", relay.port, "--pose-socket", t.pose_socket, "--out", str(tmp_path),
+                                 "--name", "r", "--yes", "--no-progress"], stdin=subprocess.DEVNULL,
+                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        _wait_moving(watch, host)
+        relay.cut()
+        _, err = host.communicate(timeout=30)
+        assert host.returncode == 1 and "went silent mid-run" in err, err
+        assert "the feedback watchdog within 200 ms (watchdog.feedback_ms) while it runs" in err, err
+        assert f"wristctl hello --port {relay.port} shows the fault it latched" in err, err
+        with Client.open(t.port, force=True) as c:  # the device stopped on its own, and relaxed
+            assert c.hello_info["state"] == "fault" and "feedback_watchdog" in fault_names(c.hello_info["faults"])
+            deadline = time.monotonic() + 3.0
+            steps = None
+            while time.monotonic() < deadline and steps != [0, 0, 0, 0]:
+                tel = c.telemetry(timeout=0.1)
+                steps = list(tel[-1]["motor_steps"]) if tel else steps
+            assert steps == [0, 0, 0, 0]
+        meta = json.loads((tmp_path / "r" / "meta.json").read_text())
+        assert meta["status"].startswith("link lost:") and meta["samples"] == len(read_timeseries(tmp_path / "r")["t_s"])
+    finally:
+        t.stop()
+
+
 # ---- confirmation ---------------------------------------------------------------------------------
 def test_no_tty_and_no_yes_refuses_to_arm(tmp_path):
     t = Twin("sim")

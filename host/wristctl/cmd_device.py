@@ -503,6 +503,17 @@ def check_calibration(spec: str, calibration_path: str | None):
     return calib
 
 
+def watchdogs_note(port: str, dev_params: dict) -> str:
+    """What the device does on its own when the host cannot bring it to its safe state, and how
+    to see and clear what it latched (docs/real-wrist.md, section 5 step 8)."""
+    feedback_ms = dev_params.get("watchdog.feedback_ms", 200)
+    host_ms = dev_params.get("watchdog.host_ms", 500)
+    return (f"the device's own watchdogs stop the wrist: the feedback watchdog within {feedback_ms:g} ms "
+            f"(watchdog.feedback_ms) while it runs, the host watchdog within {host_ms:g} ms (watchdog.host_ms) while "
+            f"armed. Once the port is back, wristctl hello --port {port} shows the fault it latched and "
+            f"wristctl estop --clear --port {port} clears it")
+
+
 def confirm_arm(port: str, traj_name: str, traj, yes: bool, stream_in=None) -> None:
     """The user says yes before anything moves: --yes, or an interactive y on a terminal."""
     if yes:
@@ -719,8 +730,8 @@ def run(port, baud, force, trajectory, controller, camera, calibration_path, con
                 log(f"the {client.twin.kind} twin's process ended during the run ({client.twin.port}); nothing is left "
                     "running")
             else:
-                log(f"safe state NOT confirmed: {safe.get('error') or 'the device did not report idle'}; the device's "
-                    "host watchdog stops the wrist on its own within watchdog.host_ms (500 ms) of the last frame")
+                log(f"safe state NOT confirmed: {safe.get('error') or 'the device did not report idle'}; "
+                    + watchdogs_note(port, dev_params))
         m, info = run_metrics(res, traj.duration_s)
         res.stats = dict(client.stats)
         link = {"telemetry": res.stats.get("telemetry", 0), "mcu_frames_lost": res.stats.get("mcu_frames_lost", 0),
