@@ -89,6 +89,13 @@ def test_params_set_checks_every_value_before_it_sends_one():
     assert r.exit_code == 2 and "smc.lam = 25" not in r.output, r.output
 
 
+def test_params_get_with_a_typo_is_a_usage_error_before_the_port_opens():
+    # (a port that cannot open: the name is refused before it is tried)
+    r = CliRunner().invoke(main, ["params", "get", "--port", "/dev/ttyNOPE", "smc.lam", "smc.lamm"])
+    assert r.exit_code == 2 and "unknown parameter 'smc.lamm'; did you mean smc.lam" in r.output, r.output
+    assert "/dev/ttyNOPE" not in r.output
+
+
 def test_compare_refuses_a_config_the_firmware_cannot_hold_before_running(tmp_path):
     from wristctl.config import load_config
 

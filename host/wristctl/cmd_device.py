@@ -881,11 +881,14 @@ def params_get(port, baud, force, names, as_json):
     """Print parameters (all when no NAME is given)."""
     from .link import params as P
 
+    try:  # (names checked before the port opens: a typo is a usage error, as it is for params set)
+        sel = [P.param(n) for n in names] if names else list(P.PARAMS.values())
+    except P.ParamError as exc:
+        raise click.BadParameter(str(exc), param_hint="NAME") from None
     c = _open(port, baud, force)
     try:
-        sel = [P.param(n) for n in names] if names else list(P.PARAMS.values())
         out = {p.name: c.get_param(p.name) for p in sel}
-    except (P.ParamError, DeviceError) as exc:
+    except DeviceError as exc:
         raise click.ClickException(str(exc)) from None
     finally:
         c.close()
