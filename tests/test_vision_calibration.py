@@ -1,6 +1,7 @@
 """Calibration round trip on rendered ChArUco views; bad calibrations are refused."""
 import json
 import math
+import re
 
 import cv2
 import numpy as np
@@ -93,6 +94,33 @@ def test_bad_files_give_clear_errors(tmp_path):
         Calibration.load(p)
     with pytest.raises(CalibrationError, match="cannot read"):
         Calibration.load(tmp_path / "missing.json")
+
+
+def _good_file_text() -> str:
+    return json.dumps(default_calibration().to_json(), indent=2)
+
+
+@pytest.mark.parametrize("content, message", [
+    (lambda: _good_file_text()[:200].encode(), "not valid JSON"),  # (truncated: a copy or a write cut short)
+    (lambda: b"\x00\xff\xfe\x89PNG", "not valid JSON"),  # (binary: an image given as the file)
+    (lambda: b"[1, 2]", "not a wristctl camera calibration (format 'list'"),
+    (lambda: _good_file_text().replace('"rms_reprojection_error_px": 0.0', '"rms_reprojection_error_px": "low"').encode(),
+     "malformed calibration file"),
+])
+def test_a_corrupt_calibration_file_is_one_line_in_track_and_run(tmp_path, content, message):
+    from click.testing import CliRunner
+
+    from wristctl.cli import main
+
+    p = tmp_path / "camera.json"
+    p.write_bytes(content())
+    with pytest.raises(CalibrationError, match=re.escape(message)):
+        Calibration.load(p)
+    for args in (["track", "-s", "sim", "-n", "1", "-c", str(p)],
+                 ["run", "--port", "loop://", "--camera", "0", "--calibration", str(p), "--no-save"]):
+        r = CliRunner().invoke(main, args)
+        assert r.exit_code == 1 and message in r.output and "Traceback" not in r.output, (args, r.output)
+        assert not isinstance(r.exception, (UnicodeDecodeError, AttributeError)) and r.output.startswith("Error: ")
 
 
 def test_tracker_with_a_distorted_camera():

@@ -74,15 +74,16 @@ class Calibration:
 
     @classmethod
     def from_json(cls, data: dict, source: str = "<memory>") -> "Calibration":
+        if not isinstance(data, dict) or data.get("format") != FORMAT:
+            found = data.get("format") if isinstance(data, dict) else type(data).__name__
+            raise CalibrationError(f"{source}: not a wristctl camera calibration (format {found!r}, expected {FORMAT!r})")
         try:
-            if data.get("format") != FORMAT:
-                raise CalibrationError(f"{source}: not a wristctl camera calibration (format {data.get('format')!r}, expected {FORMAT!r})")
             k = np.array(data["camera_matrix"], dtype=float)
             d = np.array(data["dist_coeffs"], dtype=float)
             size = tuple(int(v) for v in data["image_size_px"])
+            rms_px = float(data.get("rms_reprojection_error_px", math.nan))
+            n_views = int(data.get("n_views", 0))
         except (KeyError, TypeError, ValueError) as exc:
-            if isinstance(exc, CalibrationError):
-                raise
             raise CalibrationError(f"{source}: malformed calibration file: {exc}") from None
         if k.shape != (3, 3) or not np.all(np.isfinite(k)) or k[0, 0] <= 0 or k[1, 1] <= 0:
             raise CalibrationError(f"{source}: camera_matrix must be a finite 3x3 matrix with positive focal lengths")
@@ -90,8 +91,7 @@ class Calibration:
             raise CalibrationError(f"{source}: dist_coeffs must be 4, 5, 8, 12 or 14 finite numbers")
         if len(size) != 2 or min(size) <= 0:
             raise CalibrationError(f"{source}: image_size_px must be [width, height]")
-        return cls(k, d, size, float(data.get("rms_reprojection_error_px", math.nan)),
-                   int(data.get("n_views", 0)), str(data.get("source", source)), str(data.get("created", "")))
+        return cls(k, d, size, rms_px, n_views, str(data.get("source", source)), str(data.get("created", "")))
 
     @classmethod
     def load(cls, path: str | Path) -> "Calibration":
@@ -100,8 +100,8 @@ class Calibration:
             data = json.loads(p.read_text(encoding="utf-8"))
         except OSError as exc:
             raise CalibrationError(f"{p}: cannot read: {exc}") from None
-        except json.JSONDecodeError as exc:
-            raise CalibrationError(f"{p}: not valid JSON: {exc}") from None
+        except (json.JSONDecodeError, UnicodeDecodeError) as exc:  # (a truncated, corrupt or binary file)
+            raise CalibrationError(f"{p}: not valid JSON ({exc}): make it again with wristctl camera calibrate") from None
         return cls.from_json(data, source=str(p))
 
 
