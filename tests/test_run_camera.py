@@ -103,3 +103,40 @@ def test_a_missing_camera_index_is_one_line_without_opencvs_own_warnings():
                        capture_output=True, text=True, timeout=60)
     assert r.returncode == 1 and "cannot open camera 7" in r.stderr, r.stderr
     assert "[ WARN" not in r.stderr and "VIDEOIO" not in r.stderr, r.stderr
+
+
+class StopsAfter(FrameSource):
+    """A camera at 60 Hz that shows the wrist at rest, then is unplugged: its grab fails."""
+
+    def __init__(self, device, width=640, height=480, frames=90):
+        from wristctl.sim.camera import CameraRenderer
+
+        self.image = CameraRenderer().render(0.0, 0.0)
+        self.left = frames
+
+    def read(self):
+        time.sleep(1 / 60)
+        if self.left <= 0:
+            return None
+        self.left -= 1
+        return Frame(self.image, time.monotonic(), 0)
+
+
+def test_a_camera_unplugged_mid_run_is_named_beside_the_fault_it_causes(tmp_path, monkeypatch):
+    import json
+
+    from wristctl.cli import main
+    from wristctl.vision import sources
+    from wristctl.vision.calibration import default_calibration
+
+    cal = tmp_path / "cal.json"
+    c = default_calibration()
+    type(c)(c.camera_matrix, c.dist_coeffs, c.image_size, 0.3, 12, "test").save(cal)
+    monkeypatch.setattr(sources, "CameraSource", StopsAfter)  # (1.5 s: the home checks, then part of the run)
+    r = CliRunner().invoke(main, ["run", "--port", "sim", "--camera", "0", "--calibration", str(cal), "--yes", "--out",
+                                  str(tmp_path), "--name", "r", "-t", "ulnar-30:amp_deg=1", "--duration", "3"])
+    assert r.exit_code == 1, r.output
+    assert "feedback_watchdog (camera 0 stopped delivering frames after" in r.output, r.output
+    meta = json.loads((tmp_path / "r" / "meta.json").read_text())
+    assert meta["status"].startswith("fault: ") and "camera 0 stopped delivering frames" in meta["status"]
+    assert "unplugged" in meta["camera_feed"]["error"]

@@ -723,6 +723,8 @@ def run(port, baud, force, trajectory, controller, camera, calibration_path, con
                         client.set_param("telemetry.divider", dev_params["telemetry.divider"])
                     except (LinkError, DeviceError):
                         pass
+        if failure and cam.error:  # (the device's fault says that the feedback stopped, not why)
+            status, failure = f"{status} ({cam.error})", f"{failure} ({cam.error})"
         if failure or not safe.get("confirmed"):
             if safe.get("confirmed"):
                 log(f"safe state: the device reports {safe['state']} ({safe['how']})")

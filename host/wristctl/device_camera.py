@@ -284,7 +284,8 @@ class LiveCamera(Feed):
         while not self._halt.is_set():
             f = self.source.read()
             if f is None:
-                self.error = f"camera {self.device!r} stopped delivering frames"
+                self.error = (f"camera {self.device!r} stopped delivering frames after {self.frames}: unplugged, "
+                              "or taken by another program?")
                 return
             self.frames += 1
             m = self.tracker.process(f.image, f.capture_time)
@@ -296,4 +297,4 @@ class LiveCamera(Feed):
     def describe(self) -> dict:
         return {"kind": "camera", "device": self.device, "calibration_file": self.calibration_path,
                 "calibration": self.calibration.to_json(), "frames": self.frames, "frames_sent": self.sent,
-                "frames_lost": self.lost}
+                "frames_lost": self.lost, "error": self.error}
