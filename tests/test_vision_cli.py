@@ -167,3 +167,29 @@ def test_the_sheets_rectangles_are_exactly_the_black_pixels():
             assert not back[r:r + h, c:c + w].any()  # no overlaps
             back[r:r + h, c:c + w] = True
         assert np.array_equal(back, img < 128)
+
+
+def test_track_says_a_live_camera_that_stops_and_keeps_what_it_recorded(tmp_path, monkeypatch):
+    from wristctl.sim.camera import CameraRenderer
+    from wristctl.vision import sources
+
+    class Unplugged(sources.CameraSource):  # (5 frames, then its grab fails)
+        def __init__(self, device, width=640, height=480):
+            self.name, self.image, self.left = f"camera {device}", CameraRenderer().render(0.0, 0.0), 5
+
+        def read(self):
+            self.left -= 1
+            return sources.Frame(self.image, 0.1 * (5 - self.left), 5 - self.left) if self.left >= 0 else None
+
+        def close(self):
+            pass
+
+    monkeypatch.setattr(sources, "CameraSource", Unplugged)
+    out = tmp_path / "a.csv"
+    r = CliRunner().invoke(track, ["-s", "0", "--record", str(out)])
+    assert r.exit_code == 1, r.output
+    assert f"camera 0 stopped delivering frames after 5: unplugged, or taken by another program? (the 5 frames are in {out})" \
+        in r.output
+    assert len(list(csv.DictReader(out.open()))) == 5
+    r = CliRunner().invoke(track, ["-s", "0", "-n", "5", "--json"])  # (as many as asked for: done)
+    assert r.exit_code == 0 and json.loads(r.stdout)["camera_stopped"] is False, r.output

@@ -79,7 +79,7 @@ def track(source, calibration_path, record, frames, fps, every, model_fit, as_js
     the quality: each marker's reprojection error and size in pixels, or LOST with the
     reason (a missing or cut-off marker never gives an angle).
     """
-    from .sources import SourceError, open_source
+    from .sources import CameraSource, SourceError, open_source
     from .tracker import Tracker, TrackerSettings
 
     cal = _load_calibration(calibration_path, source)
@@ -97,6 +97,7 @@ def track(source, calibration_path, record, frames, fps, every, model_fit, as_js
         writer = csv.writer(out)
         writer.writerow(CSV_COLUMNS)
     n = lost = 0
+    interrupted = False
     t_start = time.perf_counter()
     t_win, n_win, rate = t_start, 0, math.nan
     busy = 0.0
@@ -134,7 +135,7 @@ def track(source, calibration_path, record, frames, fps, every, model_fit, as_js
                 if frames is not None and n >= frames:
                     break
     except KeyboardInterrupt:
-        pass
+        interrupted = True
     finally:
         if out:
             out.close()
@@ -143,8 +144,10 @@ def track(source, calibration_path, record, frames, fps, every, model_fit, as_js
     if n == 0:
         raise click.ClickException(f"no frame could be read from {source}")
     elapsed = time.perf_counter() - t_start
+    # (a live camera runs until Ctrl-C or --frames: its end is a failure, an unplugged camera)
+    camera_stopped = isinstance(src, CameraSource) and not interrupted and (frames is None or n < frames)
     summary = {"source": source, "frames": n, "lost": lost, "fps": n / elapsed if elapsed > 0 else math.nan,
-               "pipeline_fps": n / busy if busy > 0 else math.nan, "record": record}
+               "pipeline_fps": n / busy if busy > 0 else math.nan, "record": record, "camera_stopped": camera_stopped}
     if as_json:
         from ..runs import jsonable
 
@@ -152,6 +155,9 @@ def track(source, calibration_path, record, frames, fps, every, model_fit, as_js
     else:
         click.echo(f"{n} frames, {lost} lost, {summary['fps']:.1f} fps overall, tracker alone "
                    f"{summary['pipeline_fps']:.1f} fps" + (f"; recorded to {record}" if record else ""))
+    if camera_stopped:
+        raise click.ClickException(f"{src.name} stopped delivering frames after {n}: unplugged, or taken by another "
+                                   "program?" + (f" (the {n} frames are in {record})" if record else ""))
 
 
 @click.group("camera", epilog="""\b
