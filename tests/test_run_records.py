@@ -338,6 +338,28 @@ def test_a_port_that_vanishes_while_the_device_lives_leaves_it_safe_and_says_how
         t.stop()
 
 
+def test_an_estop_mid_run_ends_it_in_the_devices_safe_state_and_says_how_to_clear(tmp_path):
+    from wristctl.cmd_device import estop
+
+    t = Twin("sim")
+    try:
+        watch = vdev.pose_client(t.pose_socket)
+        host = _start_host(t, tmp_path, "--yes", "--no-progress")
+        _wait_moving(watch, host)
+        r = CliRunner().invoke(estop, ["--port", t.port])  # (from another terminal: the run holds the port)
+        assert r.exit_code == 0, r.output
+        _, err = host.communicate(timeout=30)
+        assert host.returncode == 1, err
+        assert "safe state: the device reports fault (estop: relaxed to pretension, then drivers disabled)" in err, err
+        assert err.rstrip().endswith(f"the device holds the fault: see docs/real-wrist.md (Faults), then wristctl estop "
+                                     f"--clear --port {t.port}"), err
+        meta = json.loads((tmp_path / "r" / "meta.json").read_text())
+        assert meta["status"] == "fault: the device faulted during the run: estop"
+        assert meta["samples"] == len(read_timeseries(tmp_path / "r")["t_s"]) > 0
+    finally:
+        t.stop()
+
+
 # ---- confirmation ---------------------------------------------------------------------------------
 def test_no_tty_and_no_yes_refuses_to_arm(tmp_path):
     t = Twin("sim")

@@ -802,7 +802,9 @@ def run(port, baud, force, trajectory, controller, camera, calibration_path, con
             how = "the wrist is in its safe state" if safe.get("confirmed") else "the safe state was NOT confirmed"
             log(f"stopped ({failure}); {how}{where}")
             sys.exit(exit_code)
-        raise click.ClickException(f"{failure}{where}")
+        latched = (f"; the device holds the fault: see docs/real-wrist.md (Faults), then wristctl estop --clear "
+                   f"--port {port}" if safe.get("state") == "fault" else "")
+        raise click.ClickException(f"{failure}{where}{latched}")
 
 
 # ---- small commands ----------------------------------------------------------------------------------
