@@ -234,8 +234,23 @@ def test_device_commands_speak_json_for_scripts():
 
         out = call("params", "set", "smc.lam=25", "limit.angle_max=0.7")
         assert out["set"] == pytest.approx({"smc.lam": 25.0, "limit.angle_max": 0.7}, rel=1e-3) and not out["throwaway"]
+        assert out["saved"] is False
         assert call("params", "save") == {"port": v.port, "saved": True, "throwaway": False}
         assert call("params", "load", "--defaults") == {"port": v.port, "loaded": "defaults"}
         assert call("estop") == {"port": v.port, "estop": "sent", "confirmed": True}
         assert call("estop", "--clear") == {"port": v.port, "cleared": True, "state_before": "fault"}
         assert call("estop", "--clear")["cleared"] is False  # (nothing latched the second time)
+
+
+def test_params_set_save_keeps_them_over_a_reset_in_one_connection():
+    """A Mega resets when a command opens its port: set and save in one command keep the values
+    (here the reset is a load from EEPROM, which is what the firmware does at boot)."""
+    from wristctl.cli import main
+
+    with vdev.spawn() as v:
+        r = CliRunner().invoke(main, ["params", "set", "--port", v.port, "smc.lam=21", "--save", "--json"])
+        assert r.exit_code == 0, r.output
+        assert json.loads(r.stdout) == {"port": v.port, "set": {"smc.lam": 21.0}, "saved": True, "throwaway": False}
+        with Client.open(v.port) as c:
+            c.command("param_load", source="eeprom")
+            assert c.get_param("smc.lam") == 21.0

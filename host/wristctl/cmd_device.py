@@ -906,13 +906,16 @@ def params_get(port, baud, force, names, as_json):
 @params_group.command("set", epilog="""\b
 Examples:
   wristctl params set --port /dev/ttyACM0 smc.lam=25 limit.angle_max=0.7   # checked first: all or none
+  wristctl params set --port /dev/ttyACM0 limit.angle_max=0.7 --save       # and into EEPROM at once
   wristctl params set --port /dev/pts/5 pid.kp=20       # a `wristctl vdev` (--port sim forgets them)
   wristctl params save --port /dev/ttyACM0              # then keep them across power cycles
 """)
 @_port_option
 @click.argument("assignments", nargs=-1, required=True)
+@click.option("--save", is_flag=True, help="then write them to EEPROM on the same connection (a Mega that resets "
+                                           "when the next command opens its port keeps them; docs/real-wrist.md)")
 @click.option("--json", "as_json", is_flag=True, help="one JSON object on stdout (for scripts)")
-def params_set(port, baud, force, assignments, as_json):
+def params_set(port, baud, force, assignments, save, as_json):
     """Set parameters in RAM: NAME=VALUE ... (wristctl params save writes them to EEPROM)."""
     from .link import params as P
 
@@ -939,8 +942,12 @@ def params_set(port, baud, force, assignments, as_json):
             held[k] = c.get_param(k)  # (as the device holds it: its resolution)
             if not as_json:
                 click.echo(f"{k} = {held[k]:g}")
+        if save:
+            c.command("param_save")
         if as_json:
-            click.echo(json.dumps({"port": port, "set": held, "throwaway": c.twin is not None}))
+            click.echo(json.dumps({"port": port, "set": held, "saved": save, "throwaway": c.twin is not None}))
+        elif save:
+            click.echo("saved")
         _throwaway_note(c, port)
     except (P.ParamError, DeviceError, ValueError) as exc:
         applied = f" ({', '.join(done)} set before it)" if done else " (none set)"
