@@ -68,6 +68,10 @@ def test_live_camera_sends_tracked_angles_in_mcu_time_and_nothing_when_lost():
     assert f2["flexion_extension"] == pytest.approx(math.radians(-20), abs=math.radians(0.3))
     assert f1["capture_us"] == round((100.0 + 0.02) * 1e6 + 5_000_000)  # host capture time -> MCU time
     assert cam.describe()["calibration_file"] == "cal.json"
+    assert cam.describe()["lost_reasons"] == {"no marker detected (base id 0, disc-5 id 1)": 1}  # (the frame lost: why)
+    from wristctl.cmd_device import _most_lost
+
+    assert _most_lost(cam) == " (most often: no marker detected (base id 0, disc-5 id 1))"  # (the run's link line)
 
 
 def test_unopenable_camera_is_a_clear_error(tmp_path):

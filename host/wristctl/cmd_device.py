@@ -790,7 +790,7 @@ def run(port, baud, force, trajectory, controller, camera, calibration_path, con
                                                 f"{info['recorded_s']:.2f} s]"))
         click.echo(format_table(m, paper_reference(trajectory, duration) if status == "ok" else {}))
         click.echo(f"link: {link['telemetry']} telemetry frames, {link['mcu_frames_lost']} lost, {link['retransmits']} retransmits"
-                   + (f"; camera: {cam.sent} frames sent, {cam.lost} lost" if cam.kind in ("sim", "camera") else ""))
+                   + (f"; camera: {cam.sent} frames sent, {cam.lost} lost{_most_lost(cam)}" if cam.kind in ("sim", "camera") else ""))
         if folder:
             click.echo(f"run folder: {folder}")
     sys.stdout.flush()
@@ -805,6 +805,11 @@ def run(port, baud, force, trajectory, controller, camera, calibration_path, con
         latched = (f"; the device holds the fault: see docs/real-wrist.md (Faults), then wristctl estop --clear "
                    f"--port {port}" if safe.get("state") == "fault" else "")
         raise click.ClickException(f"{failure}{where}{latched}")
+
+
+def _most_lost(cam) -> str:
+    """' (most often: REASON)' for a camera that lost frames (every reason: meta.json camera_feed)."""
+    return f" (most often: {cam.reasons.most_common(1)[0][0]})" if cam.reasons else ""
 
 
 # ---- small commands ----------------------------------------------------------------------------------

@@ -55,6 +55,7 @@ class Feed(threading.Thread):
         self._halt = threading.Event()
         self.sent = 0
         self.lost = 0
+        self.reasons: collections.Counter = collections.Counter()  # why the lost ones were lost
         self.last: CameraSample | None = None
         self.last_ok: CameraSample | None = None
         self.history: collections.deque[CameraSample] = collections.deque(maxlen=256)  # recent ok samples
@@ -71,6 +72,7 @@ class Feed(threading.Thread):
         self.last = s
         if not s.ok:
             self.lost += 1
+            self.reasons[s.reason or "unknown"] += 1
             return
         self.last_ok = s
         self.history.append(s)
@@ -212,7 +214,6 @@ class RenderedCamera(_PoseReader):
         self.feedback = RenderedFeedback(effects=self.effects, seed=seed)
         self._next_capture: int | None = None
         self.processing_s: list[float] = []
-        self.reasons: collections.Counter = collections.Counter()
 
     def on_poses(self, recs) -> None:
         period = int(round(1e6 / self.rate_hz))
@@ -228,8 +229,6 @@ class RenderedCamera(_PoseReader):
         t0 = time.perf_counter()
         m = self.feedback.measure(pick[1], pick[2], pick[0] / 1e6)
         self.processing_s.append(time.perf_counter() - t0)
-        if not m.ok:
-            self.reasons[m.reason] += 1
         self._send(CameraSample(pick[0], m.ok, m.theta_u, m.theta_f, m.reason))
 
     def describe(self) -> dict:
@@ -297,4 +296,4 @@ class LiveCamera(Feed):
     def describe(self) -> dict:
         return {"kind": "camera", "device": self.device, "calibration_file": self.calibration_path,
                 "calibration": self.calibration.to_json(), "frames": self.frames, "frames_sent": self.sent,
-                "frames_lost": self.lost, "error": self.error}
+                "frames_lost": self.lost, "lost_reasons": dict(self.reasons), "error": self.error}
