@@ -254,3 +254,33 @@ def test_params_set_save_keeps_them_over_a_reset_in_one_connection():
         with Client.open(v.port) as c:
             c.command("param_load", source="eeprom")
             assert c.get_param("smc.lam") == 21.0
+
+
+def test_estop_to_a_device_that_does_not_answer_the_hello_still_sends_it_and_says_to_cut_the_power():
+    """In an emergency the hello is no precondition: a device that does not answer it (busy
+    booting, a garbled link) may still act on the estop, and a user who gets no ack must be
+    told to switch the motor supply off, with a failure exit code."""
+    import pty
+    import tty
+
+    from wristctl.cmd_device import estop
+    from wristctl.link import frame, messages
+
+    master, slave = pty.openpty()
+    tty.setraw(slave)
+    port = os.ttyname(slave)
+    try:
+        r = CliRunner().invoke(estop, ["--port", port, "--json"])
+        assert r.exit_code == 1, r.output
+        assert json.loads(r.stdout) == {"port": port, "estop": "sent", "confirmed": False, "sent": 10}
+        assert f"estop NOT confirmed on {port}: no hello from {port} after 2 s" in r.stderr
+        assert "Switch the motor supply off" in r.stderr
+        os.set_blocking(master, False)
+        heard = frame.FrameDecoder().feed(os.read(master, 1 << 16))
+        names = [messages.decode_frame(f).name for f in heard]
+        assert names.count("estop") == 10, names
+    finally:
+        os.close(master)
+        os.close(slave)
+    r = CliRunner().invoke(estop, ["--port", "/dev/ttyNOPE"])
+    assert r.exit_code == 1 and "estop NOT confirmed on /dev/ttyNOPE: cannot open /dev/ttyNOPE" in r.output, r.output

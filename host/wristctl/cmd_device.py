@@ -1032,9 +1032,15 @@ def estop(port, baud, force, clear, as_json):
     except PortBusy as exc:
         if clear:  # (not an emergency: clearing under a running program would break its exchanges)
             raise click.ClickException(f"{exc}; clear the faults once it is done") from None
-        _estop_shared(open_transport, port, baud, as_json)
+        _estop_without_hello(open_transport, port, baud, as_json, holder_reads_replies=True)
         return
-    except (LinkError, HelloMismatch, PilError) as exc:
+    except LinkError as exc:
+        if clear:
+            raise click.ClickException(str(exc)) from None
+        # (no hello: a device that does not answer may still hear; a port that cannot open says so again)
+        _estop_without_hello(open_transport, port, baud, as_json, holder_reads_replies=False, why=str(exc))
+        return
+    except (HelloMismatch, PilError) as exc:
         raise click.ClickException(str(exc)) from None
     try:
         if clear:
@@ -1046,7 +1052,7 @@ def estop(port, baud, force, clear, as_json):
             c.command("estop")
             click.echo(json.dumps({"port": port, "estop": "sent", "confirmed": True}) if as_json else _latched(port))
     except (DeviceError, LinkError) as exc:
-        raise click.ClickException(str(exc)) from None
+        raise click.ClickException(str(exc) if clear else _estop_not_confirmed(port, str(exc))) from None
     finally:
         c.close()
 
@@ -1055,25 +1061,34 @@ def _latched(port: str) -> str:
     return f"estop: the device latched estop (clear with wristctl estop --clear --port {port})"
 
 
-def _estop_shared(open_transport, port, baud, as_json=False):
-    """estop on a port another program holds: no hello (its reply may be read by the other
-    program), the command sent with every retry; confirmed only if one of its acks reaches us."""
+def _estop_not_confirmed(port: str, why: str) -> str:
+    return (f"estop NOT confirmed on {port}: {why}. Switch the motor supply off; then check the cable and "
+            f"wristctl hello --port {port}")
+
+
+def _estop_without_hello(open_transport, port, baud, as_json=False, holder_reads_replies=True, why=""):
+    """estop with no hello: on a port another program holds (its reply may be read by that
+    program), or to a device that did not answer the hello. The command is sent with every
+    retry; it is confirmed only if one of its acks reaches us."""
     try:
-        c = Client(open_transport(port, baud, exclusive=False), retries=9)
+        c = Client(open_transport(port, baud, exclusive=not holder_reads_replies), retries=9)
     except LinkError as exc:
-        raise click.ClickException(str(exc)) from None
+        raise click.ClickException(_estop_not_confirmed(port, str(exc))) from None
     try:
         c.command("estop")
         click.echo(json.dumps({"port": port, "estop": "sent", "confirmed": True}) if as_json else _latched(port))
     except DeviceError as exc:
-        raise click.ClickException(str(exc)) from None
+        raise click.ClickException(_estop_not_confirmed(port, str(exc))) from None
     except LinkError:
-        if as_json:  # (sent with every retry; the program holding the port reads the ack and reports the fault)
-            click.echo(json.dumps({"port": port, "estop": "sent", "confirmed": False, "sent": c.retries + 1}))
-            return
-        click.echo(f"estop sent {c.retries + 1} times on {port}, not confirmed here: another program holds the port "
-                   f"and reads the device's replies; it reports the fault (check with wristctl hello --port {port} "
-                   "once it is done)")
+        tries = c.retries + 1
+        if as_json:  # (one object on stdout, the exit code says whether that is a failure)
+            click.echo(json.dumps({"port": port, "estop": "sent", "confirmed": False, "sent": tries}))
+        if not holder_reads_replies:
+            raise click.ClickException(_estop_not_confirmed(port, f"{why}; estop sent {tries} times, no ack")) from None
+        if not as_json:  # (the program holding the port reads the ack and reports the fault)
+            click.echo(f"estop sent {tries} times on {port}, not confirmed here: another program holds the port "
+                       f"and reads the device's replies; it reports the fault (check with wristctl hello --port {port} "
+                       "once it is done)")
     finally:
         c.close()
 
