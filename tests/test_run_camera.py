@@ -19,10 +19,15 @@ pytestmark = pytest.mark.flaky(reruns=1, reruns_delay=1)
 
 
 class FakeClient:
-    def __init__(self):
+    def __init__(self, link_down=False):
         self.sent = []
+        self.link_down = link_down
 
     def stream(self, name, **fields):
+        if self.link_down:
+            from wristctl.link.transport import LinkError
+
+            raise LinkError("gone")
         self.sent.append((name, fields))
 
 
@@ -144,3 +149,15 @@ def test_a_camera_unplugged_mid_run_is_named_beside_the_fault_it_causes(tmp_path
     meta = json.loads((tmp_path / "r" / "meta.json").read_text())
     assert meta["status"].startswith("fault: ") and "camera 0 stopped delivering frames" in meta["status"]
     assert "unplugged" in meta["camera_feed"]["error"]
+
+
+def test_feedback_the_link_could_not_take_is_counted():
+    from wristctl.vision.calibration import default_calibration
+
+    cl = FakeClient(link_down=True)
+    cam = LiveCamera(cl, 0, default_calibration(), default_layout(), "cal.json", source=Poses([(0.0, 0.0)] * 3))
+    cam.set_clock_offset(0.0)
+    cam.enabled.set()
+    cam.start()
+    cam.join(5.0)
+    assert cam.frames == 3 and cam.sent == 0 and cam.send_errors == 3

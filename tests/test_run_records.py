@@ -334,6 +334,7 @@ def test_a_port_that_vanishes_while_the_device_lives_leaves_it_safe_and_says_how
             assert steps == [0, 0, 0, 0]
         meta = json.loads((tmp_path / "r" / "meta.json").read_text())
         assert meta["status"].startswith("link lost:") and meta["samples"] == len(read_timeseries(tmp_path / "r")["t_s"])
+        assert meta["link"]["feedback_send_errors"] >= 0  # (camera samples the vanished port could not take: counted)
     finally:
         t.stop()
 

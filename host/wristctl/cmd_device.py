@@ -738,7 +738,7 @@ def run(port, baud, force, trajectory, controller, camera, calibration_path, con
         res.stats = dict(client.stats)
         link = {"telemetry": res.stats.get("telemetry", 0), "mcu_frames_lost": res.stats.get("mcu_frames_lost", 0),
                 "retransmits": res.stats.get("retransmits", 0), "reconnects": res.stats.get("reconnects", 0),
-                "feedback_sent": cam.sent, "camera_frames_lost": cam.lost}
+                "feedback_sent": cam.sent, "feedback_send_errors": cam.send_errors, "camera_frames_lost": cam.lost}
         # the device's own counters (bad frames, bytes lost, telemetry frames it dropped: tx_dropped);
         # a device that is gone has none to give
         if status.startswith("link lost"):

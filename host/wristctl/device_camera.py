@@ -56,6 +56,7 @@ class Feed(threading.Thread):
         self.sent = 0
         self.lost = 0
         self.reasons: collections.Counter = collections.Counter()  # why the lost ones were lost
+        self.send_errors = 0  # samples the link could not take (the run itself then ends in a lost link)
         self.last: CameraSample | None = None
         self.last_ok: CameraSample | None = None
         self.history: collections.deque[CameraSample] = collections.deque(maxlen=256)  # recent ok samples
@@ -84,7 +85,7 @@ class Feed(threading.Thread):
                                flexion_extension=max(-ANGLE_LIMIT, min(ANGLE_LIMIT, s.theta_f)), quality=1.0)
             self.sent += 1
         except LinkError:
-            pass
+            self.send_errors += 1
 
     def sample_at(self, t_us: int) -> CameraSample | None:
         """The newest ok sample captured at or before MCU time t_us (what the firmware could have had)."""
