@@ -70,6 +70,21 @@ def test_camera_calibrate_refuses_and_writes_nothing(tmp_path):
     assert not out.exists()
 
 
+def test_camera_calibrate_names_the_photos_without_the_board(tmp_path):
+    from wristctl.sim.camera import charuco_views
+    from wristctl.vision.calibration import default_calibration
+
+    shots = tmp_path / "shots"
+    shots.mkdir()
+    for i, img in enumerate(charuco_views(default_calibration(), 8, seed=3)):
+        # (two retakes to ask for: one out of focus, one of the wall)
+        img = cv2.GaussianBlur(img, (0, 0), 8) if i == 2 else np.full_like(img, 128) if i == 5 else img
+        cv2.imwrite(str(shots / f"view_{i:02d}.png"), img)
+    r = CliRunner().invoke(camera, ["calibrate", "-s", str(shots), "-o", str(tmp_path / "c.json")])
+    assert r.exit_code == 1 and "only 6 of 8 images show the ChArUco board" in r.output, r.output
+    assert "; no board found in view_02.png, view_05.png" in r.output and not (tmp_path / "c.json").exists()
+
+
 def test_bench_vision_json():
     from wristctl.cli import main
 

@@ -22,7 +22,12 @@ FORMAT = "wristctl-camera-calibration/1"
 
 
 class CalibrationError(ValueError):
-    """A calibration cannot be computed, is not good enough, or a file is unreadable."""
+    """A calibration cannot be computed, is not good enough, or a file is unreadable.
+    `without_board`: the indices of the images in which the board was not found (too few views)."""
+
+    def __init__(self, message: str, without_board: list[int] | None = None):
+        super().__init__(message)
+        self.without_board = without_board or []
 
 
 @dataclass(frozen=True)
@@ -148,6 +153,7 @@ def calibrate(
     exceeds `max_rms_px`.
     """
     views: list[BoardView] = []
+    without_board: list[int] = []
     size = None
     n_images = 0
     for img in images:
@@ -160,10 +166,13 @@ def calibrate(
         v = detect_board(img, spec, min_corners)
         if v is not None:
             views.append(v)
+        else:
+            without_board.append(n_images - 1)
     if len(views) < min_views:
         raise CalibrationError(
             f"only {len(views)} of {n_images} images show the ChArUco board with >= {min_corners} corners; "
-            f"need at least {min_views} views (tilt the board in different directions and fill the image)"
+            f"need at least {min_views} views (tilt the board in different directions and fill the image)",
+            without_board,
         )
     k0 = np.array([[max(size), 0, size[0] / 2], [0, max(size), size[1] / 2], [0, 0, 1]], dtype=float)
     rms, k, d, rvecs, _ = cv2.calibrateCamera(

@@ -205,12 +205,14 @@ def calibrate_cmd(source, out, views, interval, min_views, max_rms, timeout_s, a
         src = open_source(source)
     except SourceError as exc:
         raise click.ClickException(str(exc)) from None
-    images = _collect_board_views(src, spec, views, interval, timeout_s, progress_to_stderr=as_json)
+    images, names = _collect_board_views(src, spec, views, interval, timeout_s, progress_to_stderr=as_json)
     unreadable = list(getattr(src, "unreadable", []))
     try:
         cal = calibrate(images, spec, min_views=min_views, max_rms_px=max_rms, source=str(source))
     except CalibrationError as exc:
-        raise click.ClickException(f"calibration refused: {exc}") from None
+        missing = [names[i] for i in exc.without_board if names[i]]
+        where = f"; no board found in {', '.join(missing)}" if missing else ""
+        raise click.ClickException(f"calibration refused: {exc}{where}") from None
     try:
         os.makedirs(os.path.dirname(os.path.abspath(out)), exist_ok=True)
         cal.save(out)
@@ -226,13 +228,15 @@ def calibrate_cmd(source, out, views, interval, min_views, max_rms, timeout_s, a
                f"RMS reprojection error {cal.rms_px:.3f} px over {cal.n_views} views")
 
 
-def _collect_board_views(src, spec, views: int, interval: float, timeout_s: float, progress_to_stderr: bool) -> list:
+def _collect_board_views(src, spec, views: int, interval: float, timeout_s: float,
+                         progress_to_stderr: bool) -> tuple[list, list[str]]:
     """The images to calibrate from: every image of a folder; from a live camera or a video,
-    one view showing the board per `interval`, until `views` of them."""
+    one view showing the board per `interval`, until `views` of them. And each one's file
+    name (a folder's; "" for a frame of a camera or video)."""
     from .calibration import detect_board
     from .sources import ImageFolderSource
 
-    images = []
+    images, names = [], []
     timed = not isinstance(src, ImageFolderSource)
     last = -math.inf
     t0 = time.monotonic()
@@ -253,13 +257,14 @@ def _collect_board_views(src, spec, views: int, interval: float, timeout_s: floa
                 click.echo(f"view {len(images) + 1}/{views}: board found at t {frame.capture_time:.2f} s",
                            err=progress_to_stderr)
             images.append(frame.image)
+            names.append("" if timed else src.files[frame.index].name)
             if timed and len(images) >= views:
                 break
     for name in getattr(src, "unreadable", []):
         click.echo(f"warning: {name} could not be read as an image: skipped", err=True)
     if timed and len(images) < views:
         click.echo(f"the source ended after {len(images)} of {views} board views", err=True)
-    return images
+    return images, names
 
 
 def _open_output(path: str, option: str):
