@@ -83,6 +83,7 @@ def test_camera_calibrate_names_the_photos_without_the_board(tmp_path):
     r = CliRunner().invoke(camera, ["calibrate", "-s", str(shots), "-o", str(tmp_path / "c.json")])
     assert r.exit_code == 1 and "only 6 of 8 images show the ChArUco board" in r.output, r.output
     assert "; no board found in view_02.png, view_05.png" in r.output and not (tmp_path / "c.json").exists()
+    assert "(the board still, in focus and lit, tilted" in r.output  # (a blurred photo finds no board)
 
 
 def test_bench_vision_json():

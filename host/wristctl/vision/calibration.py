@@ -171,7 +171,8 @@ def calibrate(
     if len(views) < min_views:
         raise CalibrationError(
             f"only {len(views)} of {n_images} images show the ChArUco board with >= {min_corners} corners; "
-            f"need at least {min_views} views (tilt the board in different directions and fill the image)",
+            f"need at least {min_views} views (the board still, in focus and lit, tilted in different directions, filling "
+            "the image)",
             without_board,
         )
     k0 = np.array([[max(size), 0, size[0] / 2], [0, max(size), size[1] / 2], [0, 0, 1]], dtype=float)
