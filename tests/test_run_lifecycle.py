@@ -236,7 +236,7 @@ def test_device_commands_speak_json_for_scripts():
         assert out["set"] == pytest.approx({"smc.lam": 25.0, "limit.angle_max": 0.7}, rel=1e-3) and not out["throwaway"]
         assert out["saved"] is False
         assert call("params", "save") == {"port": v.port, "saved": True, "throwaway": False}
-        assert call("params", "load", "--defaults") == {"port": v.port, "loaded": "defaults"}
+        assert call("params", "load", "--defaults") == {"port": v.port, "loaded": "defaults", "saved": False}
         assert call("estop") == {"port": v.port, "estop": "sent", "confirmed": True}
         assert call("estop", "--clear") == {"port": v.port, "cleared": True, "state_before": "fault"}
         assert call("estop", "--clear")["cleared"] is False  # (nothing latched the second time)
@@ -254,6 +254,11 @@ def test_params_set_save_keeps_them_over_a_reset_in_one_connection():
         with Client.open(v.port) as c:
             c.command("param_load", source="eeprom")
             assert c.get_param("smc.lam") == 21.0
+        r = CliRunner().invoke(main, ["params", "load", "--port", v.port, "--defaults", "--save"])
+        assert r.exit_code == 0 and r.output.startswith("loaded defaults, saved"), r.output
+        with Client.open(v.port) as c:
+            c.command("param_load", source="eeprom")
+            assert c.get_param("smc.lam") == 30.0  # (the built-in default, kept)
 
 
 def test_estop_to_a_device_that_does_not_answer_the_hello_still_sends_it_and_says_to_cut_the_power():

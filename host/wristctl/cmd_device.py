@@ -984,19 +984,23 @@ def params_save(port, baud, force, as_json):
 @params_group.command("load", epilog="""\b
 Examples:
   wristctl params load --port /dev/ttyACM0                # undo unsaved changes: the EEPROM block
-  wristctl params load --port /dev/ttyACM0 --defaults     # the built-in defaults (save to keep them)
+  wristctl params load --port /dev/ttyACM0 --defaults     # the built-in defaults, until the next reset
+  wristctl params load --port /dev/ttyACM0 --defaults --save   # and into EEPROM: kept
 """)
 @_port_option
 @click.option("--defaults", is_flag=True, help="the built-in defaults instead of the EEPROM block")
+@click.option("--save", is_flag=True, help="then write them to EEPROM on the same connection (see params set --save)")
 @click.option("--json", "as_json", is_flag=True, help="one JSON object on stdout (for scripts)")
-def params_load(port, baud, force, defaults, as_json):
+def params_load(port, baud, force, defaults, save, as_json):
     """Replace the RAM parameters from EEPROM (or the built-in defaults)."""
     c = _open(port, baud, force)
     try:
         source = "defaults" if defaults else "eeprom"
         c.command("param_load", source=source)
-        click.echo(json.dumps({"port": port, "loaded": source}) if as_json else
-                   "loaded " + ("defaults" if defaults else "from EEPROM"))
+        if save:
+            c.command("param_save")
+        click.echo(json.dumps({"port": port, "loaded": source, "saved": save}) if as_json else
+                   "loaded " + ("defaults" if defaults else "from EEPROM") + (", saved" if save else ""))
     except DeviceError as exc:
         raise click.ClickException(str(exc)) from None
     finally:
