@@ -289,3 +289,20 @@ def test_estop_to_a_device_that_does_not_answer_the_hello_still_sends_it_and_say
         os.close(slave)
     r = CliRunner().invoke(estop, ["--port", "/dev/ttyNOPE"])
     assert r.exit_code == 1 and "estop NOT confirmed on /dev/ttyNOPE: cannot open /dev/ttyNOPE" in r.output, r.output
+
+
+def test_a_stop_signal_during_the_home_check_arms_nothing():
+    from wristctl.cmd_device import RunInterrupted, StopSignals, prepare
+    from wristctl.device_camera import CameraSample
+
+    class AtRest:  # (a camera that sees both markers at the rest pose)
+        has_truth, error = False, None
+        last = last_ok = CameraSample(0, True, 0.0, 0.0)
+
+    stop = StopSignals()
+    stop.signame = "SIGINT"
+    stop.event.set()  # (Ctrl-C while the camera was being checked)
+    with vdev.spawn() as v, Client.open(v.port) as c:
+        with pytest.raises(RunInterrupted, match="SIGINT"):
+            prepare(c, AtRest(), wait_s=0.1, stop=stop)
+        assert c.device_state() == ("idle", 0) and c.telemetry(timeout=0.3) == []  # never armed

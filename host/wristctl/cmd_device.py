@@ -180,10 +180,11 @@ def not_idle(state: str, faults: int, port: str = "PORT") -> DeviceError | None:
 
 
 def prepare(client: Client, camera, telemetry_divider: int = 1, home_tolerance_rad: float = math.radians(5.0),
-            wait_s: float = 3.0, log=None, out: dict | None = None) -> dict:
+            wait_s: float = 3.0, log=None, out: dict | None = None, stop: StopSignals | None = None) -> dict:
     """Pretension and home: check the device is idle, the camera sees both markers at the rest
     pose, arm (drivers on, tendons to pretension), wait for the device to report `armed`, check
-    the rest pose again. Returns what it saw (for meta.json). Leaves the device armed."""
+    the rest pose again. Returns what it saw (for meta.json). Leaves the device armed; a stop
+    signal before the arm (RunInterrupted) leaves it unarmed."""
     log = log or (lambda msg: None)
     client.set_param("telemetry.divider", telemetry_divider)
     refusal = not_idle(*client.device_state(), client.transport.url)
@@ -216,6 +217,8 @@ def prepare(client: Client, camera, telemetry_divider: int = 1, home_tolerance_r
     if camera is not None and camera.has_truth:
         pose_channel_check(client, camera)
     home_check("home before arming")
+    if stop:  # (a Ctrl-C during the home check: nothing is armed)
+        stop.check()
     client.drain_telemetry()
     client.command("arm")
     log("armed: drivers enabled, tendons going to pretension")
@@ -688,7 +691,7 @@ def run(port, baud, force, trajectory, controller, camera, calibration_path, con
             try:
                 if isinstance(cam, LiveCamera):
                     cam.set_clock_offset(client.clock_offset().offset_us)
-                prepare(client, cam, telemetry_divider, math.radians(home_tol_deg), log=log, out=prep)
+                prepare(client, cam, telemetry_divider, math.radians(home_tol_deg), log=log, out=prep, stop=stop)
                 if rec:
                     rec.update_meta(prepare=prep)
                 stop.check()
