@@ -145,3 +145,22 @@ def test_a_settling_time_that_is_a_tracking_figure_says_so():
     assert "chattering at 1 ms (N/s)" in table
     table = _sim("--engine", "reference", "--no-save")
     assert "settling time (s)" in table and "tracking" not in table
+
+
+def test_a_full_disk_is_one_line_not_an_ok_run(tmp_path, monkeypatch):
+    import csv
+
+    from wristctl import cmd_sim
+    from wristctl.runs import RunRecorder
+
+    class Full(RunRecorder):  # (the header fits, then the disk is full: said when the rows are flushed, at the end)
+        def __init__(self, *args, **kwargs):
+            super().__init__(*args, **kwargs)
+            self._fh.close()
+            self._fh = open("/dev/full", "w", newline="", buffering=1 << 22)
+            self._csv = csv.writer(self._fh)
+
+    monkeypatch.setattr(cmd_sim, "RunRecorder", Full)
+    r = CliRunner().invoke(main, ["sim", "-t", "ulnar-30:duration_s=0.5", "--out", str(tmp_path), "--name", "s"])
+    assert r.exit_code == 1 and "Traceback" not in r.output, r.output
+    assert f"--out {tmp_path}: cannot write the run folder {tmp_path / 's'}: No space left on device" in r.output

@@ -361,6 +361,31 @@ def test_an_estop_mid_run_ends_it_in_the_devices_safe_state_and_says_how_to_clea
         t.stop()
 
 
+def test_a_disk_that_fills_up_mid_run_stops_it_in_the_safe_state_with_one_line(tmp_path, monkeypatch):
+    import csv
+
+    from wristctl import cmd_device
+    from wristctl.runs import RunRecorder
+
+    class FillsUp(RunRecorder):  # (the disk is full once 300 rows are on it)
+        def append(self, rows):
+            super().append(rows)
+            if self.rows >= 300 and self._fh.name != "/dev/full":
+                self.flush()
+                self._fh.close()
+                self._fh = open("/dev/full", "w", newline="")
+                self._csv = csv.writer(self._fh)
+
+    monkeypatch.setattr(cmd_device, "RunRecorder", FillsUp)
+    r = CliRunner().invoke(run, ["--port", "sim", "--out", str(tmp_path), "--name", "r", "--no-progress"])
+    assert r.exit_code == 1 and isinstance(r.exception, SystemExit) and "Traceback" not in r.output, r.output
+    assert f"cannot write the run folder {tmp_path / 'r'}: No space left on device: the run was stopped" in r.output
+    assert "safe state: the device reports idle" in r.output
+    meta = json.loads((tmp_path / "r" / "meta.json").read_text())
+    assert meta["status"].startswith("error: cannot write the run folder") and "No space" in meta["record_error"]
+    assert len(read_timeseries(tmp_path / "r")["t_s"]) >= 300  # (what reached the disk is kept)
+
+
 # ---- confirmation ---------------------------------------------------------------------------------
 def test_no_tty_and_no_yes_refuses_to_arm(tmp_path):
     t = Twin("sim")

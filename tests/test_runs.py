@@ -51,3 +51,31 @@ def test_an_unreadable_line_inside_the_file_is_skipped_and_counted(tmp_path):
         fh.write("\n0.00")  # a row cut by a crash: dropped, no warning
     data, unreadable, warnings = read_timeseries_checked(tmp_path / "r")
     assert len(data["x"]) == 5 and unreadable == 2 and len(warnings) == 1
+
+
+def _disk_full_after(rec, rows_ok):
+    """From now on the CSV's writes fail as on a full disk (ENOSPC), after rows_ok rows fit."""
+    import csv
+
+    rec.append([[0.0, 1.0]] * rows_ok)
+    rec.flush()
+    rec._fh = open("/dev/full", "w", newline="")
+    rec._csv = csv.writer(rec._fh)
+
+
+def test_a_full_disk_is_one_error_and_finish_still_writes_what_it_can(tmp_path):
+    import pytest
+
+    from wristctl.runs import RecordError
+
+    rec = RunRecorder(tmp_path / "r", ["t_s", "x"], {"trajectory": "t"}, background_flush=False)
+    _disk_full_after(rec, 3)
+    rec.append([[1.0, 2.0]])  # (buffered: the OS is asked only at the flush)
+    rec.flush()
+    assert rec.error and "No space left on device" in rec.error and str(tmp_path / "r") in rec.error
+    with pytest.raises(RecordError, match="No space left on device"):
+        rec.append([[2.0, 3.0]])
+    rec.finish("error: disk full", {"rmse_rad": 0.1})  # (no exception: meta and metrics are on another disk here)
+    meta = json.loads((tmp_path / "r" / "meta.json").read_text())
+    assert meta["status"] == "error: disk full" and "No space left" in meta["record_error"]
+    assert len(read_timeseries(tmp_path / "r")["t_s"]) == 3  # what reached the disk is kept

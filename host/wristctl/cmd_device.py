@@ -22,7 +22,7 @@ from .config import ConfigError, load_config
 from .link import messages
 from .link.client import Client, DeviceError, HelloMismatch, fault_names
 from .link.transport import LinkError
-from .runs import RunRecorder, check_run_name, default_run_name, jsonable, trajectory_slug, unique_folder
+from .runs import RecordError, RunRecorder, check_run_name, default_run_name, jsonable, trajectory_slug, unique_folder
 from .trajectories import TrajectoryError, get_trajectory
 from .trajectories import help_text as trajectory_help
 from .device_camera import LiveCamera, PoseCamera, RenderedCamera
@@ -712,6 +712,8 @@ def run(port, baud, force, trajectory, controller, camera, calibration_path, con
                 status, failure, exit_code = (f"fault: {exc}" if res.started or exc.error == "fault" else f"refused: {exc}"), str(exc), 1
             except LinkError as exc:
                 status, failure, exit_code = f"link lost: {exc}", str(exc), 1
+            except RecordError as exc:  # (a full disk: the run stops rather than go on unrecorded)
+                status, failure, exit_code = f"error: {exc}", f"{exc}: the run was stopped", 1
             except Exception as exc:  # a bug: still stop the wrist and close the record, then show it
                 status, failure, exit_code = f"error: {type(exc).__name__}: {exc}", str(exc), 1
                 unexpected = exc
@@ -759,6 +761,8 @@ def run(port, baud, force, trajectory, controller, camera, calibration_path, con
         if rec:
             rec.finish(status, m if m else None, link=link, safe_state=safe, camera_feed=cam.describe(), prepare=prep,
                        faults_reported=[dict(f.fields) for f in client.faults_seen], **info)
+            if rec.error:
+                log(f"{rec.error}: the folder keeps what reached it; its meta.json may still say 'running'")
             from .report import write_run_plots
 
             try:  # (the record is complete already: a plot that fails loses nothing)

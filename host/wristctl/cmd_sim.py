@@ -12,7 +12,7 @@ import numpy as np
 from . import metrics as metrics_mod
 from .cli_types import FiniteRange, exit_interrupted, warn_config
 from .config import HOST_ONLY_CONTROLLERS, ConfigError, WristConfig, load_config
-from .runs import RunRecorder, check_run_name, default_run_name, jsonable, trajectory_slug, unique_folder
+from .runs import RecordError, RunRecorder, check_run_name, default_run_name, jsonable, trajectory_slug, unique_folder
 from .sim.engine import RunResult, run_reference
 from .sim.plant import PlantOptions
 from .trajectories import TrajectoryError, get_trajectory
@@ -134,6 +134,8 @@ def save_run(result: RunResult, cfg: WristConfig, folder: Path, meta: dict, m: d
     rec = RunRecorder(folder, list(cols), {"config": cfg.raw, "config_hash": cfg.hash, "config_source": cfg.source, **meta})
     rec.append_columns(cols)
     rec.finish(status, m)
+    if rec.error:  # (finish writes what it can and says what it could not)
+        raise RecordError(rec.error)
     paper_figures(folder, result.t, result.ref, result.theta, result.u, cfg, title=f"{meta.get('trajectory')} / {meta.get('controller')}")
     return folder
 
@@ -248,7 +250,8 @@ def _sim(written, trajectory, controller, engine, camera, camera_rate, latency_m
         try:
             save_run(result, cfg, folder, meta, m, status)
         except OSError as exc:
-            raise click.ClickException(f"--out {out_root}: cannot write the run folder ({exc.strerror or exc})") from None
+            why = str(exc) if isinstance(exc, RecordError) else f"cannot write the run folder ({exc.strerror or exc})"
+            raise click.ClickException(f"--out {out_root}: {why}") from None
         written["done"] = True
     if as_json:
         out = {**m, "status": status, **{k: v for k, v in meta.items() if k != "info"}, "config_hash": cfg.hash,

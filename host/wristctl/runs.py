@@ -141,13 +141,20 @@ def _cell(v) -> str:
     return s[:-2] if s.endswith(".0") else s
 
 
+class RecordError(OSError):
+    """The run folder cannot be written (a full disk, a drive gone): what reached it stays."""
+
+
 class RunRecorder:
     """Appends rows to timeseries.csv and keeps meta.json current.
 
     Rows written by append() reach the operating system (and are fsync'ed) within
     FLUSH_INTERVAL_S: append() flushes when the last flush is that old, and a daemon thread
     flushes pending rows every FLUSH_PERIOD_S, so rows appended just before the writer stops
-    appending (a blocked loop, a kill) are not left in the buffer."""
+    appending (a blocked loop, a kill) are not left in the buffer.
+
+    A write that fails sets `error` (the first one's reason); append() then raises RecordError,
+    and finish() writes what it still can without raising."""
 
     def __init__(self, folder: Path, columns: Sequence[str], meta: Mapping[str, Any], background_flush: bool = True):
         self.folder = Path(folder)
@@ -171,6 +178,7 @@ class RunRecorder:
         self._dirty = False
         self.rows = 0
         self._halt = threading.Event()
+        self.error: str | None = None
         self._flusher = None
         if background_flush:
             self._flusher = threading.Thread(target=self._flush_loop, name="wristctl-run-flush", daemon=True)
@@ -181,17 +189,29 @@ class RunRecorder:
             if self._dirty:
                 self.flush()
 
+    def _failed(self, exc: OSError) -> RecordError:
+        if self.error is None:
+            self.error = f"cannot write the run folder {self.folder}: {exc.strerror or exc}"
+        return RecordError(self.error)
+
     def append(self, rows: Iterable[Sequence[float]]) -> None:
         with self._lock:
             if self._fh.closed:
                 raise ValueError("the run is finished: no more rows")
-            for row in rows:
-                self._csv.writerow([_cell(v) for v in row])
-                self.rows += 1
-                self._dirty = True
+            if self.error:
+                raise RecordError(self.error)
+            try:
+                for row in rows:
+                    self._csv.writerow([_cell(v) for v in row])
+                    self.rows += 1
+                    self._dirty = True
+            except OSError as exc:
+                raise self._failed(exc) from None
             due = time.monotonic() - self._last_flush >= FLUSH_INTERVAL_S
         if due:
             self.flush()
+        if self.error:
+            raise RecordError(self.error)
 
     def append_columns(self, cols: Mapping[str, np.ndarray]) -> None:
         data = np.column_stack([np.asarray(cols[c], dtype=float) for c in self.columns])
@@ -199,9 +219,13 @@ class RunRecorder:
 
     def flush(self) -> None:
         with self._lock:
-            if self._fh.closed:
+            if self._fh.closed or self.error:
                 return
-            self._fh.flush()
+            try:
+                self._fh.flush()
+            except OSError as exc:
+                self._failed(exc)
+                return
             self._dirty = False
             self._last_flush = time.monotonic()
             fd = self._fh.fileno()
@@ -222,19 +246,32 @@ class RunRecorder:
             self._flusher.join(1.0)
         with self._lock:
             if not self._fh.closed:
-                self._fh.flush()
                 try:
-                    os.fsync(self._fh.fileno())
-                except OSError:
+                    self._fh.flush()
+                except OSError as exc:
+                    self._failed(exc)
+                else:
+                    try:
+                        os.fsync(self._fh.fileno())
+                    except OSError:
+                        pass
+                try:
+                    self._fh.close()
+                except OSError:  # (the rows a failed write left in the buffer: gone with it)
                     pass
-                self._fh.close()
         self.meta.update(extra)
         self.meta["status"] = status
         self.meta["samples"] = self.rows
         self.meta["ended"] = _dt.datetime.now().isoformat(timespec="seconds")
-        write_json(self.folder / "meta.json", self.meta)
-        if metrics is not None:
-            write_json(self.folder / "metrics.json", metrics)
+        if self.error:
+            self.meta["record_error"] = self.error
+        for name, data in (("meta.json", self.meta), ("metrics.json", metrics)):
+            if data is None:
+                continue
+            try:
+                write_json(self.folder / name, data)
+            except OSError as exc:
+                self._failed(exc)
 
 
 def read_timeseries(folder: Path) -> dict[str, np.ndarray]:
