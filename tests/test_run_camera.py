@@ -93,7 +93,7 @@ def test_unopenable_camera_is_a_clear_error(tmp_path):
 def test_progress_line_and_live_view_reason(monkeypatch):
     s = Progress.format(1.5, 6.0, math.radians(20), math.radians(19.5), [], 2, 1, (90, 3))
     assert s == ("t  1.50/6.00 s  ref +20.00 deg  angle +19.50 deg  err -0.50 deg  faults none  "
-                 "link lost 2 retx 1  camera 90 sent 3 lost")
+                 "frames lost 2 retx 1  camera 90 sent 3 lost")
     assert "faults feedback_watchdog" in Progress.format(1, 6, 0, 0, ["feedback_watchdog"], 0, 0)
     monkeypatch.delenv("DISPLAY", raising=False)
     monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)

@@ -34,7 +34,7 @@ class Progress:
         err = angle - ref if math.isfinite(angle) else math.nan
         s = (f"t {t:5.2f}/{duration:.2f} s  ref {math.degrees(ref):+6.2f} deg  angle {math.degrees(angle):+6.2f} deg  "
              f"err {math.degrees(err):+5.2f} deg  faults {','.join(faults) if faults else 'none'}  "
-             f"link lost {lost} retx {retx}")
+             f"frames lost {lost} retx {retx}")  # (not "link lost": that is a run's status when the port is gone)
         if cam is not None:
             s += f"  camera {cam[0]} sent {cam[1]} lost"
         return s
