@@ -153,3 +153,7 @@ def test_flash_says_what_to_do_when_avrdude_fails(tmp_path, monkeypatch):
     r = CliRunner().invoke(flash, ["--hex", str(tmp_path / "w.hex"), "--port", str(tmp_path / "ttyUSB9")])
     assert r.exit_code == 1, r.output
     assert f"avrdude failed (exit 1) on {tmp_path / 'ttyUSB9'}" in r.output and "wristctl ports" in r.output
+    (tmp_path / "pio").write_text("#!/bin/sh\nexit 3\n")
+    (tmp_path / "pio").chmod(0o755)
+    r = CliRunner().invoke(flash, ["--pio", "--port", str(tmp_path / "ttyUSB9")])
+    assert r.exit_code == 1 and f"pio run -t upload failed (exit 3) on {tmp_path / 'ttyUSB9'}" in r.output, r.output

@@ -63,7 +63,11 @@ def flash(port: str, hex_path: Path | None, baud: int, dry_run: bool, use_pio: b
             return
         if shutil.which("pio") is None:
             raise click.ClickException("pio not found: install PlatformIO, or flash without --pio")
-        raise SystemExit(subprocess.call(cmd, cwd=REPO))
+        rc = subprocess.call(cmd, cwd=REPO)
+        if rc != 0:
+            raise click.ClickException(f"pio run -t upload failed (exit {rc}) on {port}, its messages above: is it the "
+                                       "Mega's port (wristctl ports)? Close any program holding it, then try again")
+        return
     if hex_path is not None:
         check_hex(hex_path)
     cmd = avrdude_command(port, hex_path or AVR_HEX, baud)
