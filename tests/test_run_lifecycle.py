@@ -295,9 +295,12 @@ def test_a_stop_signal_during_the_home_check_arms_nothing():
     from wristctl.cmd_device import RunInterrupted, StopSignals, prepare
     from wristctl.device_camera import CameraSample
 
-    class AtRest:  # (a camera that sees both markers at the rest pose)
-        has_truth, error = False, None
-        last = last_ok = CameraSample(0, True, 0.0, 0.0)
+    class AtRest:  # (a live camera that sees both markers at the rest pose: a new frame each look)
+        has_truth, error, last_ok = False, None, None
+
+        @property
+        def last(self):
+            return CameraSample(0, True, 0.0, 0.0)
 
     stop = StopSignals()
     stop.signame = "SIGINT"
@@ -306,3 +309,18 @@ def test_a_stop_signal_during_the_home_check_arms_nothing():
         with pytest.raises(RunInterrupted, match="SIGINT"):
             prepare(c, AtRest(), wait_s=0.1, stop=stop)
         assert c.device_state() == ("idle", 0) and c.telemetry(timeout=0.3) == []  # never armed
+
+
+def test_the_home_check_wants_a_new_frame_not_the_last_one_of_a_stalled_camera():
+    from wristctl.cmd_device import prepare
+    from wristctl.device_camera import CameraSample
+    from wristctl.link.client import DeviceError
+
+    class Stalled:  # (its last frame showed the wrist at rest; nothing since)
+        has_truth, error = False, "camera 0 stopped delivering frames after 40: unplugged, or taken by another program?"
+        last = last_ok = CameraSample(0, True, 0.0, 0.0)
+
+    with vdev.spawn() as v, Client.open(v.port) as c:
+        with pytest.raises(DeviceError, match=r"home before arming: no new camera frame in 0.2 s \(camera 0 stopped"):
+            prepare(c, Stalled(), wait_s=0.2)
+        assert c.device_state() == ("idle", 0)  # (not armed)

@@ -203,6 +203,9 @@ def prepare(client: Client, camera, telemetry_divider: int = 1, home_tolerance_r
                 break
             time.sleep(0.02)
         s = camera.last
+        if s is not None and s.ok and s is seen:  # (nothing new since: the pose it shows may be long gone)
+            raise DeviceError(f"{when}: no new camera frame in {wait_s:g} s ({camera.error or 'the camera stalled'}): "
+                              "check its cable, and that no other program uses it", "camera")
         if s is None or not s.ok:
             why = s.reason if s is not None else (camera.error or "no frame")
             raise DeviceError(f"{when}: the camera does not see both markers ({why}): check the camera placement and "
