@@ -153,3 +153,43 @@ def test_a_request_while_the_reader_reopens_the_port_is_a_lost_try(dev):
         assert c.link_down
         assert c.get_param("pid.kp") > 0
         assert c.stats["writes_while_down"] >= 1 and c.stats["reconnects"] == 1
+
+
+@pytest.mark.parametrize("url, resets", [
+    ("/dev/ttyACM0", True), ("/dev/ttyUSB1", True), ("/dev/cu.usbmodem1411", True), ("/dev/tty.usbserial-A1", True),
+    ("/dev/pts/3", False), ("/dev/ttyS0", False), ("loop://", False), ("socket://localhost:7000", False),
+])
+def test_which_ports_reset_their_board_when_opened(url, resets):
+    from wristctl.link.transport import resets_on_open
+
+    assert resets_on_open(url) is resets
+
+
+def test_nothing_is_sent_to_a_mega_port_until_its_board_has_booted(tmp_path, monkeypatch):
+    """Opening a Mega's port resets it, and its bootloader stays while bytes arrive: the
+    transport waits BOOT_WAIT_S before anything can be written; a pty and a shared open do not."""
+    import os
+    import pty
+    import time
+    import tty
+    from types import SimpleNamespace
+
+    from wristctl.link import transport
+
+    waits = []
+    monkeypatch.setattr(transport, "time", SimpleNamespace(sleep=waits.append, monotonic=time.monotonic))
+    master, slave = pty.openpty()
+    tty.setraw(slave)
+    mega = tmp_path / "ttyACM0"  # (a pty behind a Mega's name)
+    mega.symlink_to(os.ttyname(slave))
+    try:
+        for url, exclusive, expected in ((str(mega), True, [transport.BOOT_WAIT_S]), (str(mega), False, []),
+                                         (os.ttyname(slave), True, [])):
+            waits.clear()
+            t = open_transport(url, exclusive=exclusive)
+            assert waits == expected, url
+            t.write(b"\x00")
+            t.close()
+    finally:
+        os.close(master)
+        os.close(slave)

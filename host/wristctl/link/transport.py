@@ -18,6 +18,18 @@ from typing import Any
 
 DEFAULT_BAUD = 1_000_000
 
+# An Arduino Mega resets when a program opens its USB port (DTR pulses RESET through a
+# capacitor), and its stk500v2 bootloader, which gives up after about 1 s of silence, stays in
+# charge while bytes keep arriving: the firmware would never start. So on a port of a USB serial
+# chip nothing is sent until the board has booted (a pty, a twin or a URL does not reset).
+BOOT_WAIT_S = 2.0
+RESETTING_PORT_NAMES = ("ttyACM", "ttyUSB", "cu.usbmodem", "cu.usbserial", "tty.usbmodem", "tty.usbserial")
+
+
+def resets_on_open(url: str) -> bool:
+    """Whether opening this port resets the board behind it (the name of a USB serial port)."""
+    return "://" not in url and url.rsplit("/", 1)[-1].startswith(RESETTING_PORT_NAMES)
+
 
 class LinkError(RuntimeError):
     """The port cannot be opened, disappeared, or the device does not answer."""
@@ -98,6 +110,8 @@ class Transport:
         # fault that never happened): a port is locked (flock) unless a caller, estop, must
         # reach the device while another holds it.
         self.exclusive = exclusive
+        # (a shared open, estop's beside a run, finds DTR held already: no reset, no wait)
+        self.boot_wait_s = BOOT_WAIT_S if exclusive and resets_on_open(url) else 0.0
         self._ser = None
         self._empty_reads = 0
 
@@ -115,8 +129,10 @@ class Transport:
                 raise PortBusy(f"{self.url} is in use by another program (another wristctl run?): one program at a "
                                "time talks to a device; `wristctl estop` still reaches it") from None
             raise LinkError(f"cannot open {self.url}: {_open_reason(exc)}") from None
+        if self.boot_wait_s:
+            time.sleep(self.boot_wait_s)
         try:
-            self._ser.reset_input_buffer()
+            self._ser.reset_input_buffer()  # (and what the bootloader said meanwhile)
         except Exception:
             pass
 
