@@ -234,8 +234,93 @@ def test_device_commands_speak_json_for_scripts():
 
         out = call("params", "set", "smc.lam=25", "limit.angle_max=0.7")
         assert out["set"] == pytest.approx({"smc.lam": 25.0, "limit.angle_max": 0.7}, rel=1e-3) and not out["throwaway"]
+        assert out["saved"] is False
         assert call("params", "save") == {"port": v.port, "saved": True, "throwaway": False}
-        assert call("params", "load", "--defaults") == {"port": v.port, "loaded": "defaults"}
+        assert call("params", "load", "--defaults") == {"port": v.port, "loaded": "defaults", "saved": False}
         assert call("estop") == {"port": v.port, "estop": "sent", "confirmed": True}
         assert call("estop", "--clear") == {"port": v.port, "cleared": True, "state_before": "fault"}
         assert call("estop", "--clear")["cleared"] is False  # (nothing latched the second time)
+
+
+def test_params_set_save_keeps_them_over_a_reset_in_one_connection():
+    """A Mega resets when a command opens its port: set and save in one command keep the values
+    (here the reset is a load from EEPROM, which is what the firmware does at boot)."""
+    from wristctl.cli import main
+
+    with vdev.spawn() as v:
+        r = CliRunner().invoke(main, ["params", "set", "--port", v.port, "smc.lam=21", "--save", "--json"])
+        assert r.exit_code == 0, r.output
+        assert json.loads(r.stdout) == {"port": v.port, "set": {"smc.lam": 21.0}, "saved": True, "throwaway": False}
+        with Client.open(v.port) as c:
+            c.command("param_load", source="eeprom")
+            assert c.get_param("smc.lam") == 21.0
+        r = CliRunner().invoke(main, ["params", "load", "--port", v.port, "--defaults", "--save"])
+        assert r.exit_code == 0 and r.output.startswith("loaded defaults, saved"), r.output
+        with Client.open(v.port) as c:
+            c.command("param_load", source="eeprom")
+            assert c.get_param("smc.lam") == 30.0  # (the built-in default, kept)
+
+
+def test_estop_to_a_device_that_does_not_answer_the_hello_still_sends_it_and_says_to_cut_the_power():
+    """In an emergency the hello is no precondition: a device that does not answer it (busy
+    booting, a garbled link) may still act on the estop, and a user who gets no ack must be
+    told to switch the motor supply off, with a failure exit code."""
+    import pty
+    import tty
+
+    from wristctl.cmd_device import estop
+    from wristctl.link import frame, messages
+
+    master, slave = pty.openpty()
+    tty.setraw(slave)
+    port = os.ttyname(slave)
+    try:
+        r = CliRunner().invoke(estop, ["--port", port, "--json"])
+        assert r.exit_code == 1, r.output
+        assert json.loads(r.stdout) == {"port": port, "estop": "sent", "confirmed": False, "sent": 10}
+        assert f"estop NOT confirmed on {port}: no hello from {port} after 2 s" in r.stderr
+        assert "Switch the motor supply off" in r.stderr
+        os.set_blocking(master, False)
+        heard = frame.FrameDecoder().feed(os.read(master, 1 << 16))
+        names = [messages.decode_frame(f).name for f in heard]
+        assert names.count("estop") == 10, names
+    finally:
+        os.close(master)
+        os.close(slave)
+    r = CliRunner().invoke(estop, ["--port", "/dev/ttyNOPE"])
+    assert r.exit_code == 1 and "estop NOT confirmed on /dev/ttyNOPE: cannot open /dev/ttyNOPE" in r.output, r.output
+
+
+def test_a_stop_signal_during_the_home_check_arms_nothing():
+    from wristctl.cmd_device import RunInterrupted, StopSignals, prepare
+    from wristctl.device_camera import CameraSample
+
+    class AtRest:  # (a live camera that sees both markers at the rest pose: a new frame each look)
+        has_truth, error, last_ok = False, None, None
+
+        @property
+        def last(self):
+            return CameraSample(0, True, 0.0, 0.0)
+
+    stop = StopSignals()
+    stop.signame = "SIGINT"
+    stop.event.set()  # (Ctrl-C while the camera was being checked)
+    with vdev.spawn() as v, Client.open(v.port) as c:
+        with pytest.raises(RunInterrupted, match="SIGINT"):
+            prepare(c, AtRest(), wait_s=0.1, stop=stop)
+        assert c.device_state() == ("idle", 0) and c.telemetry(timeout=0.3) == []  # never armed
+
+
+def test_the_home_check_wants_a_new_frame_not_the_last_one_of_a_stalled_camera():
+    from wristctl.cmd_device import prepare
+    from wristctl.device_camera import CameraSample
+    from wristctl.link.client import DeviceError
+
+    class Stalled:  # (its last frame showed the wrist at rest; nothing since)
+        has_truth, error = False, "camera 0 stopped delivering frames after 40: unplugged, or taken by another program?"
+        last = last_ok = CameraSample(0, True, 0.0, 0.0)
+
+    with vdev.spawn() as v, Client.open(v.port) as c:
+        with pytest.raises(DeviceError, match=r"home before arming: no new camera frame in 0.2 s \(camera 0 stopped"):
+            prepare(c, Stalled(), wait_s=0.2)
+        assert c.device_state() == ("idle", 0)  # (not armed)

@@ -70,6 +70,22 @@ def test_camera_calibrate_refuses_and_writes_nothing(tmp_path):
     assert not out.exists()
 
 
+def test_camera_calibrate_names_the_photos_without_the_board(tmp_path):
+    from wristctl.sim.camera import charuco_views
+    from wristctl.vision.calibration import default_calibration
+
+    shots = tmp_path / "shots"
+    shots.mkdir()
+    for i, img in enumerate(charuco_views(default_calibration(), 8, seed=3)):
+        # (two retakes to ask for: one out of focus, one of the wall)
+        img = cv2.GaussianBlur(img, (0, 0), 8) if i == 2 else np.full_like(img, 128) if i == 5 else img
+        cv2.imwrite(str(shots / f"view_{i:02d}.png"), img)
+    r = CliRunner().invoke(camera, ["calibrate", "-s", str(shots), "-o", str(tmp_path / "c.json")])
+    assert r.exit_code == 1 and "only 6 of 8 images show the ChArUco board" in r.output, r.output
+    assert "; no board found in view_02.png, view_05.png" in r.output and not (tmp_path / "c.json").exists()
+    assert "(the board still, in focus and lit, tilted" in r.output  # (a blurred photo finds no board)
+
+
 def test_bench_vision_json():
     from wristctl.cli import main
 
@@ -112,6 +128,35 @@ def test_camera_calibrate_from_a_folder(tmp_path):
     assert cal.fx == pytest.approx(700.0, rel=0.01)
 
 
+def test_camera_calibrate_json_is_one_object_on_stdout(tmp_path):
+    from wristctl.sim.camera import charuco_views
+    from wristctl.vision.calibration import default_calibration
+
+    shots = tmp_path / "shots"
+    shots.mkdir()
+    for i, img in enumerate(charuco_views(default_calibration(), 9, seed=3)):
+        cv2.imwrite(str(shots / f"view_{i:02d}.png"), img)
+    (shots / "broken.png").write_bytes(b"not a png")
+    out = tmp_path / "camera.json"
+    r = CliRunner().invoke(camera, ["calibrate", "-s", str(shots), "-o", str(out), "--json"])
+    assert r.exit_code == 0, r.output
+    d = json.loads(r.stdout)
+    assert d["out"] == str(out) and d["saved"] and d["n_views"] == 9 and d["images"] == 9
+    assert d["unreadable"] == [str(shots / "broken.png")] and "broken.png could not be read" in r.stderr
+    assert d["fx_px"] == pytest.approx(700.0, rel=0.01) and d["image_size_px"] == [640, 480]
+    assert d["rms_reprojection_error_px"] < 0.5 and len(d["dist_coeffs"]) == 5
+    # a video: each view found is progress, on stderr
+    from wristctl.vision.sources import write_video
+
+    video = tmp_path / "board.avi"
+    write_video(video, charuco_views(default_calibration(), 9, seed=3), fps=2.0)
+    r = CliRunner().invoke(camera, ["calibrate", "-s", str(video), "--views", "9", "--interval", "0", "-o", str(out), "--json"])
+    assert r.exit_code == 0, r.output
+    assert json.loads(r.stdout)["n_views"] == 9 and "view 9/9: board found" in r.stderr
+    r = CliRunner().invoke(camera, ["calibrate", "-s", str(shots / "none"), "-o", str(tmp_path / "x.json"), "--json"])
+    assert r.exit_code == 1 and r.stdout == "" and "none': no such file or folder" in r.stderr, r.output
+
+
 def test_outputs_go_into_new_folders_or_fail_in_one_line(tmp_path):
     r = CliRunner().invoke(markers, ["-o", str(tmp_path / "new" / "sheet")])
     assert r.exit_code == 0 and (tmp_path / "new" / "sheet.png").is_file(), r.output
@@ -138,3 +183,29 @@ def test_the_sheets_rectangles_are_exactly_the_black_pixels():
             assert not back[r:r + h, c:c + w].any()  # no overlaps
             back[r:r + h, c:c + w] = True
         assert np.array_equal(back, img < 128)
+
+
+def test_track_says_a_live_camera_that_stops_and_keeps_what_it_recorded(tmp_path, monkeypatch):
+    from wristctl.sim.camera import CameraRenderer
+    from wristctl.vision import sources
+
+    class Unplugged(sources.CameraSource):  # (5 frames, then its grab fails)
+        def __init__(self, device, width=640, height=480):
+            self.name, self.image, self.left = f"camera {device}", CameraRenderer().render(0.0, 0.0), 5
+
+        def read(self):
+            self.left -= 1
+            return sources.Frame(self.image, 0.1 * (5 - self.left), 5 - self.left) if self.left >= 0 else None
+
+        def close(self):
+            pass
+
+    monkeypatch.setattr(sources, "CameraSource", Unplugged)
+    out = tmp_path / "a.csv"
+    r = CliRunner().invoke(track, ["-s", "0", "--record", str(out)])
+    assert r.exit_code == 1, r.output
+    assert f"camera 0 stopped delivering frames after 5: unplugged, or taken by another program? (the 5 frames are in {out})" \
+        in r.output
+    assert len(list(csv.DictReader(out.open()))) == 5
+    r = CliRunner().invoke(track, ["-s", "0", "-n", "5", "--json"])  # (as many as asked for: done)
+    assert r.exit_code == 0 and json.loads(r.stdout)["camera_stopped"] is False, r.output

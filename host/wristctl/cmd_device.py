@@ -22,7 +22,7 @@ from .config import ConfigError, load_config
 from .link import messages
 from .link.client import Client, DeviceError, HelloMismatch, fault_names
 from .link.transport import LinkError
-from .runs import RunRecorder, check_run_name, default_run_name, jsonable, trajectory_slug, unique_folder
+from .runs import RecordError, RunRecorder, check_run_name, default_run_name, jsonable, trajectory_slug, unique_folder
 from .trajectories import TrajectoryError, get_trajectory
 from .trajectories import help_text as trajectory_help
 from .device_camera import LiveCamera, PoseCamera, RenderedCamera
@@ -180,10 +180,11 @@ def not_idle(state: str, faults: int, port: str = "PORT") -> DeviceError | None:
 
 
 def prepare(client: Client, camera, telemetry_divider: int = 1, home_tolerance_rad: float = math.radians(5.0),
-            wait_s: float = 3.0, log=None, out: dict | None = None) -> dict:
+            wait_s: float = 3.0, log=None, out: dict | None = None, stop: StopSignals | None = None) -> dict:
     """Pretension and home: check the device is idle, the camera sees both markers at the rest
     pose, arm (drivers on, tendons to pretension), wait for the device to report `armed`, check
-    the rest pose again. Returns what it saw (for meta.json). Leaves the device armed."""
+    the rest pose again. Returns what it saw (for meta.json). Leaves the device armed; a stop
+    signal before the arm (RunInterrupted) leaves it unarmed."""
     log = log or (lambda msg: None)
     client.set_param("telemetry.divider", telemetry_divider)
     refusal = not_idle(*client.device_state(), client.transport.url)
@@ -202,6 +203,9 @@ def prepare(client: Client, camera, telemetry_divider: int = 1, home_tolerance_r
                 break
             time.sleep(0.02)
         s = camera.last
+        if s is not None and s.ok and s is seen:  # (nothing new since: the pose it shows may be long gone)
+            raise DeviceError(f"{when}: no new camera frame in {wait_s:g} s ({camera.error or 'the camera stalled'}): "
+                              "check its cable, and that no other program uses it", "camera")
         if s is None or not s.ok:
             why = s.reason if s is not None else (camera.error or "no frame")
             raise DeviceError(f"{when}: the camera does not see both markers ({why}): check the camera placement and "
@@ -216,6 +220,8 @@ def prepare(client: Client, camera, telemetry_divider: int = 1, home_tolerance_r
     if camera is not None and camera.has_truth:
         pose_channel_check(client, camera)
     home_check("home before arming")
+    if stop:  # (a Ctrl-C during the home check: nothing is armed)
+        stop.check()
     client.drain_telemetry()
     client.command("arm")
     log("armed: drivers enabled, tendons going to pretension")
@@ -503,6 +509,17 @@ def check_calibration(spec: str, calibration_path: str | None):
     return calib
 
 
+def watchdogs_note(port: str, dev_params: dict) -> str:
+    """What the device does on its own when the host cannot bring it to its safe state, and how
+    to see and clear what it latched (docs/real-wrist.md, section 5 step 8)."""
+    feedback_ms = dev_params.get("watchdog.feedback_ms", 200)
+    host_ms = dev_params.get("watchdog.host_ms", 500)
+    return (f"the device's own watchdogs stop the wrist: the feedback watchdog within {feedback_ms:g} ms "
+            f"(watchdog.feedback_ms) while it runs, the host watchdog within {host_ms:g} ms (watchdog.host_ms) while "
+            f"armed. Once the port is back, wristctl hello --port {port} shows the fault it latched and "
+            f"wristctl estop --clear --port {port} clears it")
+
+
 def confirm_arm(port: str, traj_name: str, traj, yes: bool, stream_in=None) -> None:
     """The user says yes before anything moves: --yes, or an interactive y on a terminal."""
     if yes:
@@ -677,7 +694,7 @@ def run(port, baud, force, trajectory, controller, camera, calibration_path, con
             try:
                 if isinstance(cam, LiveCamera):
                     cam.set_clock_offset(client.clock_offset().offset_us)
-                prepare(client, cam, telemetry_divider, math.radians(home_tol_deg), log=log, out=prep)
+                prepare(client, cam, telemetry_divider, math.radians(home_tol_deg), log=log, out=prep, stop=stop)
                 if rec:
                     rec.update_meta(prepare=prep)
                 stop.check()
@@ -698,6 +715,8 @@ def run(port, baud, force, trajectory, controller, camera, calibration_path, con
                 status, failure, exit_code = (f"fault: {exc}" if res.started or exc.error == "fault" else f"refused: {exc}"), str(exc), 1
             except LinkError as exc:
                 status, failure, exit_code = f"link lost: {exc}", str(exc), 1
+            except RecordError as exc:  # (a full disk: the run stops rather than go on unrecorded)
+                status, failure, exit_code = f"error: {exc}", f"{exc}: the run was stopped", 1
             except Exception as exc:  # a bug: still stop the wrist and close the record, then show it
                 status, failure, exit_code = f"error: {type(exc).__name__}: {exc}", str(exc), 1
                 unexpected = exc
@@ -712,6 +731,8 @@ def run(port, baud, force, trajectory, controller, camera, calibration_path, con
                         client.set_param("telemetry.divider", dev_params["telemetry.divider"])
                     except (LinkError, DeviceError):
                         pass
+        if failure and cam.error:  # (the device's fault says that the feedback stopped, not why)
+            status, failure = f"{status} ({cam.error})", f"{failure} ({cam.error})"
         if failure or not safe.get("confirmed"):
             if safe.get("confirmed"):
                 log(f"safe state: the device reports {safe['state']} ({safe['how']})")
@@ -719,13 +740,13 @@ def run(port, baud, force, trajectory, controller, camera, calibration_path, con
                 log(f"the {client.twin.kind} twin's process ended during the run ({client.twin.port}); nothing is left "
                     "running")
             else:
-                log(f"safe state NOT confirmed: {safe.get('error') or 'the device did not report idle'}; the device's "
-                    "host watchdog stops the wrist on its own within watchdog.host_ms (500 ms) of the last frame")
+                log(f"safe state NOT confirmed: {safe.get('error') or 'the device did not report idle'}; "
+                    + watchdogs_note(port, dev_params))
         m, info = run_metrics(res, traj.duration_s)
         res.stats = dict(client.stats)
         link = {"telemetry": res.stats.get("telemetry", 0), "mcu_frames_lost": res.stats.get("mcu_frames_lost", 0),
                 "retransmits": res.stats.get("retransmits", 0), "reconnects": res.stats.get("reconnects", 0),
-                "feedback_sent": cam.sent, "camera_frames_lost": cam.lost}
+                "feedback_sent": cam.sent, "feedback_send_errors": cam.send_errors, "camera_frames_lost": cam.lost}
         # the device's own counters (bad frames, bytes lost, telemetry frames it dropped: tx_dropped);
         # a device that is gone has none to give
         if status.startswith("link lost"):
@@ -743,6 +764,8 @@ def run(port, baud, force, trajectory, controller, camera, calibration_path, con
         if rec:
             rec.finish(status, m if m else None, link=link, safe_state=safe, camera_feed=cam.describe(), prepare=prep,
                        faults_reported=[dict(f.fields) for f in client.faults_seen], **info)
+            if rec.error:
+                log(f"{rec.error}: the folder keeps what reached it; its meta.json may still say 'running'")
             from .report import write_run_plots
 
             try:  # (the record is complete already: a plot that fails loses nothing)
@@ -777,7 +800,7 @@ def run(port, baud, force, trajectory, controller, camera, calibration_path, con
                                                 f"{info['recorded_s']:.2f} s]"))
         click.echo(format_table(m, paper_reference(trajectory, duration) if status == "ok" else {}))
         click.echo(f"link: {link['telemetry']} telemetry frames, {link['mcu_frames_lost']} lost, {link['retransmits']} retransmits"
-                   + (f"; camera: {cam.sent} frames sent, {cam.lost} lost" if cam.kind in ("sim", "camera") else ""))
+                   + (f"; camera: {cam.sent} frames sent, {cam.lost} lost{_most_lost(cam)}" if cam.kind in ("sim", "camera") else ""))
         if folder:
             click.echo(f"run folder: {folder}")
     sys.stdout.flush()
@@ -789,7 +812,14 @@ def run(port, baud, force, trajectory, controller, camera, calibration_path, con
             how = "the wrist is in its safe state" if safe.get("confirmed") else "the safe state was NOT confirmed"
             log(f"stopped ({failure}); {how}{where}")
             sys.exit(exit_code)
-        raise click.ClickException(f"{failure}{where}")
+        latched = (f"; the device holds the fault: see docs/real-wrist.md (Faults), then wristctl estop --clear "
+                   f"--port {port}" if safe.get("state") == "fault" else "")
+        raise click.ClickException(f"{failure}{where}{latched}")
+
+
+def _most_lost(cam) -> str:
+    """' (most often: REASON)' for a camera that lost frames (every reason: meta.json camera_feed)."""
+    return f" (most often: {cam.reasons.most_common(1)[0][0]})" if cam.reasons else ""
 
 
 # ---- small commands ----------------------------------------------------------------------------------
@@ -870,11 +900,14 @@ def params_get(port, baud, force, names, as_json):
     """Print parameters (all when no NAME is given)."""
     from .link import params as P
 
+    try:  # (names checked before the port opens: a typo is a usage error, as it is for params set)
+        sel = [P.param(n) for n in names] if names else list(P.PARAMS.values())
+    except P.ParamError as exc:
+        raise click.BadParameter(str(exc), param_hint="NAME") from None
     c = _open(port, baud, force)
     try:
-        sel = [P.param(n) for n in names] if names else list(P.PARAMS.values())
         out = {p.name: c.get_param(p.name) for p in sel}
-    except (P.ParamError, DeviceError) as exc:
+    except DeviceError as exc:
         raise click.ClickException(str(exc)) from None
     finally:
         c.close()
@@ -888,13 +921,16 @@ def params_get(port, baud, force, names, as_json):
 @params_group.command("set", epilog="""\b
 Examples:
   wristctl params set --port /dev/ttyACM0 smc.lam=25 limit.angle_max=0.7   # checked first: all or none
+  wristctl params set --port /dev/ttyACM0 limit.angle_max=0.7 --save       # and into EEPROM at once
   wristctl params set --port /dev/pts/5 pid.kp=20       # a `wristctl vdev` (--port sim forgets them)
   wristctl params save --port /dev/ttyACM0              # then keep them across power cycles
 """)
 @_port_option
 @click.argument("assignments", nargs=-1, required=True)
+@click.option("--save", is_flag=True, help="then write them to EEPROM on the same connection (a Mega that resets "
+                                           "when the next command opens its port keeps them; docs/real-wrist.md)")
 @click.option("--json", "as_json", is_flag=True, help="one JSON object on stdout (for scripts)")
-def params_set(port, baud, force, assignments, as_json):
+def params_set(port, baud, force, assignments, save, as_json):
     """Set parameters in RAM: NAME=VALUE ... (wristctl params save writes them to EEPROM)."""
     from .link import params as P
 
@@ -921,8 +957,12 @@ def params_set(port, baud, force, assignments, as_json):
             held[k] = c.get_param(k)  # (as the device holds it: its resolution)
             if not as_json:
                 click.echo(f"{k} = {held[k]:g}")
+        if save:
+            c.command("param_save")
         if as_json:
-            click.echo(json.dumps({"port": port, "set": held, "throwaway": c.twin is not None}))
+            click.echo(json.dumps({"port": port, "set": held, "saved": save, "throwaway": c.twin is not None}))
+        elif save:
+            click.echo("saved")
         _throwaway_note(c, port)
     except (P.ParamError, DeviceError, ValueError) as exc:
         applied = f" ({', '.join(done)} set before it)" if done else " (none set)"
@@ -954,19 +994,23 @@ def params_save(port, baud, force, as_json):
 @params_group.command("load", epilog="""\b
 Examples:
   wristctl params load --port /dev/ttyACM0                # undo unsaved changes: the EEPROM block
-  wristctl params load --port /dev/ttyACM0 --defaults     # the built-in defaults (save to keep them)
+  wristctl params load --port /dev/ttyACM0 --defaults     # the built-in defaults, until the next reset
+  wristctl params load --port /dev/ttyACM0 --defaults --save   # and into EEPROM: kept
 """)
 @_port_option
 @click.option("--defaults", is_flag=True, help="the built-in defaults instead of the EEPROM block")
+@click.option("--save", is_flag=True, help="then write them to EEPROM on the same connection (see params set --save)")
 @click.option("--json", "as_json", is_flag=True, help="one JSON object on stdout (for scripts)")
-def params_load(port, baud, force, defaults, as_json):
+def params_load(port, baud, force, defaults, save, as_json):
     """Replace the RAM parameters from EEPROM (or the built-in defaults)."""
     c = _open(port, baud, force)
     try:
         source = "defaults" if defaults else "eeprom"
         c.command("param_load", source=source)
-        click.echo(json.dumps({"port": port, "loaded": source}) if as_json else
-                   "loaded " + ("defaults" if defaults else "from EEPROM"))
+        if save:
+            c.command("param_save")
+        click.echo(json.dumps({"port": port, "loaded": source, "saved": save}) if as_json else
+                   "loaded " + ("defaults" if defaults else "from EEPROM") + (", saved" if save else ""))
     except DeviceError as exc:
         raise click.ClickException(str(exc)) from None
     finally:
@@ -1002,9 +1046,15 @@ def estop(port, baud, force, clear, as_json):
     except PortBusy as exc:
         if clear:  # (not an emergency: clearing under a running program would break its exchanges)
             raise click.ClickException(f"{exc}; clear the faults once it is done") from None
-        _estop_shared(open_transport, port, baud, as_json)
+        _estop_without_hello(open_transport, port, baud, as_json, holder_reads_replies=True)
         return
-    except (LinkError, HelloMismatch, PilError) as exc:
+    except LinkError as exc:
+        if clear:
+            raise click.ClickException(str(exc)) from None
+        # (no hello: a device that does not answer may still hear; a port that cannot open says so again)
+        _estop_without_hello(open_transport, port, baud, as_json, holder_reads_replies=False, why=str(exc))
+        return
+    except (HelloMismatch, PilError) as exc:
         raise click.ClickException(str(exc)) from None
     try:
         if clear:
@@ -1016,7 +1066,7 @@ def estop(port, baud, force, clear, as_json):
             c.command("estop")
             click.echo(json.dumps({"port": port, "estop": "sent", "confirmed": True}) if as_json else _latched(port))
     except (DeviceError, LinkError) as exc:
-        raise click.ClickException(str(exc)) from None
+        raise click.ClickException(str(exc) if clear else _estop_not_confirmed(port, str(exc))) from None
     finally:
         c.close()
 
@@ -1025,25 +1075,34 @@ def _latched(port: str) -> str:
     return f"estop: the device latched estop (clear with wristctl estop --clear --port {port})"
 
 
-def _estop_shared(open_transport, port, baud, as_json=False):
-    """estop on a port another program holds: no hello (its reply may be read by the other
-    program), the command sent with every retry; confirmed only if one of its acks reaches us."""
+def _estop_not_confirmed(port: str, why: str) -> str:
+    return (f"estop NOT confirmed on {port}: {why}. Switch the motor supply off; then check the cable and "
+            f"wristctl hello --port {port}")
+
+
+def _estop_without_hello(open_transport, port, baud, as_json=False, holder_reads_replies=True, why=""):
+    """estop with no hello: on a port another program holds (its reply may be read by that
+    program), or to a device that did not answer the hello. The command is sent with every
+    retry; it is confirmed only if one of its acks reaches us."""
     try:
-        c = Client(open_transport(port, baud, exclusive=False), retries=9)
+        c = Client(open_transport(port, baud, exclusive=not holder_reads_replies), retries=9)
     except LinkError as exc:
-        raise click.ClickException(str(exc)) from None
+        raise click.ClickException(_estop_not_confirmed(port, str(exc))) from None
     try:
         c.command("estop")
         click.echo(json.dumps({"port": port, "estop": "sent", "confirmed": True}) if as_json else _latched(port))
     except DeviceError as exc:
-        raise click.ClickException(str(exc)) from None
+        raise click.ClickException(_estop_not_confirmed(port, str(exc))) from None
     except LinkError:
-        if as_json:  # (sent with every retry; the program holding the port reads the ack and reports the fault)
-            click.echo(json.dumps({"port": port, "estop": "sent", "confirmed": False, "sent": c.retries + 1}))
-            return
-        click.echo(f"estop sent {c.retries + 1} times on {port}, not confirmed here: another program holds the port "
-                   f"and reads the device's replies; it reports the fault (check with wristctl hello --port {port} "
-                   "once it is done)")
+        tries = c.retries + 1
+        if as_json:  # (one object on stdout, the exit code says whether that is a failure)
+            click.echo(json.dumps({"port": port, "estop": "sent", "confirmed": False, "sent": tries}))
+        if not holder_reads_replies:
+            raise click.ClickException(_estop_not_confirmed(port, f"{why}; estop sent {tries} times, no ack")) from None
+        if not as_json:  # (the program holding the port reads the ack and reports the fault)
+            click.echo(f"estop sent {tries} times on {port}, not confirmed here: another program holds the port "
+                       f"and reads the device's replies; it reports the fault (check with wristctl hello --port {port} "
+                       "once it is done)")
     finally:
         c.close()
 

@@ -55,6 +55,8 @@ class Feed(threading.Thread):
         self._halt = threading.Event()
         self.sent = 0
         self.lost = 0
+        self.reasons: collections.Counter = collections.Counter()  # why the lost ones were lost
+        self.send_errors = 0  # samples the link could not take (the run itself then ends in a lost link)
         self.last: CameraSample | None = None
         self.last_ok: CameraSample | None = None
         self.history: collections.deque[CameraSample] = collections.deque(maxlen=256)  # recent ok samples
@@ -71,6 +73,7 @@ class Feed(threading.Thread):
         self.last = s
         if not s.ok:
             self.lost += 1
+            self.reasons[s.reason or "unknown"] += 1
             return
         self.last_ok = s
         self.history.append(s)
@@ -82,7 +85,7 @@ class Feed(threading.Thread):
                                flexion_extension=max(-ANGLE_LIMIT, min(ANGLE_LIMIT, s.theta_f)), quality=1.0)
             self.sent += 1
         except LinkError:
-            pass
+            self.send_errors += 1
 
     def sample_at(self, t_us: int) -> CameraSample | None:
         """The newest ok sample captured at or before MCU time t_us (what the firmware could have had)."""
@@ -212,7 +215,6 @@ class RenderedCamera(_PoseReader):
         self.feedback = RenderedFeedback(effects=self.effects, seed=seed)
         self._next_capture: int | None = None
         self.processing_s: list[float] = []
-        self.reasons: collections.Counter = collections.Counter()
 
     def on_poses(self, recs) -> None:
         period = int(round(1e6 / self.rate_hz))
@@ -228,8 +230,6 @@ class RenderedCamera(_PoseReader):
         t0 = time.perf_counter()
         m = self.feedback.measure(pick[1], pick[2], pick[0] / 1e6)
         self.processing_s.append(time.perf_counter() - t0)
-        if not m.ok:
-            self.reasons[m.reason] += 1
         self._send(CameraSample(pick[0], m.ok, m.theta_u, m.theta_f, m.reason))
 
     def describe(self) -> dict:
@@ -284,7 +284,8 @@ class LiveCamera(Feed):
         while not self._halt.is_set():
             f = self.source.read()
             if f is None:
-                self.error = f"camera {self.device!r} stopped delivering frames"
+                self.error = (f"camera {self.device!r} stopped delivering frames after {self.frames}: unplugged, "
+                              "or taken by another program?")
                 return
             self.frames += 1
             m = self.tracker.process(f.image, f.capture_time)
@@ -296,4 +297,4 @@ class LiveCamera(Feed):
     def describe(self) -> dict:
         return {"kind": "camera", "device": self.device, "calibration_file": self.calibration_path,
                 "calibration": self.calibration.to_json(), "frames": self.frames, "frames_sent": self.sent,
-                "frames_lost": self.lost}
+                "frames_lost": self.lost, "lost_reasons": dict(self.reasons), "error": self.error}

@@ -22,7 +22,12 @@ FORMAT = "wristctl-camera-calibration/1"
 
 
 class CalibrationError(ValueError):
-    """A calibration cannot be computed, is not good enough, or a file is unreadable."""
+    """A calibration cannot be computed, is not good enough, or a file is unreadable.
+    `without_board`: the indices of the images in which the board was not found (too few views)."""
+
+    def __init__(self, message: str, without_board: list[int] | None = None):
+        super().__init__(message)
+        self.without_board = without_board or []
 
 
 @dataclass(frozen=True)
@@ -74,15 +79,16 @@ class Calibration:
 
     @classmethod
     def from_json(cls, data: dict, source: str = "<memory>") -> "Calibration":
+        if not isinstance(data, dict) or data.get("format") != FORMAT:
+            found = data.get("format") if isinstance(data, dict) else type(data).__name__
+            raise CalibrationError(f"{source}: not a wristctl camera calibration (format {found!r}, expected {FORMAT!r})")
         try:
-            if data.get("format") != FORMAT:
-                raise CalibrationError(f"{source}: not a wristctl camera calibration (format {data.get('format')!r}, expected {FORMAT!r})")
             k = np.array(data["camera_matrix"], dtype=float)
             d = np.array(data["dist_coeffs"], dtype=float)
             size = tuple(int(v) for v in data["image_size_px"])
+            rms_px = float(data.get("rms_reprojection_error_px", math.nan))
+            n_views = int(data.get("n_views", 0))
         except (KeyError, TypeError, ValueError) as exc:
-            if isinstance(exc, CalibrationError):
-                raise
             raise CalibrationError(f"{source}: malformed calibration file: {exc}") from None
         if k.shape != (3, 3) or not np.all(np.isfinite(k)) or k[0, 0] <= 0 or k[1, 1] <= 0:
             raise CalibrationError(f"{source}: camera_matrix must be a finite 3x3 matrix with positive focal lengths")
@@ -90,8 +96,7 @@ class Calibration:
             raise CalibrationError(f"{source}: dist_coeffs must be 4, 5, 8, 12 or 14 finite numbers")
         if len(size) != 2 or min(size) <= 0:
             raise CalibrationError(f"{source}: image_size_px must be [width, height]")
-        return cls(k, d, size, float(data.get("rms_reprojection_error_px", math.nan)),
-                   int(data.get("n_views", 0)), str(data.get("source", source)), str(data.get("created", "")))
+        return cls(k, d, size, rms_px, n_views, str(data.get("source", source)), str(data.get("created", "")))
 
     @classmethod
     def load(cls, path: str | Path) -> "Calibration":
@@ -100,8 +105,8 @@ class Calibration:
             data = json.loads(p.read_text(encoding="utf-8"))
         except OSError as exc:
             raise CalibrationError(f"{p}: cannot read: {exc}") from None
-        except json.JSONDecodeError as exc:
-            raise CalibrationError(f"{p}: not valid JSON: {exc}") from None
+        except (json.JSONDecodeError, UnicodeDecodeError) as exc:  # (a truncated, corrupt or binary file)
+            raise CalibrationError(f"{p}: not valid JSON ({exc}): make it again with wristctl camera calibrate") from None
         return cls.from_json(data, source=str(p))
 
 
@@ -148,6 +153,7 @@ def calibrate(
     exceeds `max_rms_px`.
     """
     views: list[BoardView] = []
+    without_board: list[int] = []
     size = None
     n_images = 0
     for img in images:
@@ -160,10 +166,14 @@ def calibrate(
         v = detect_board(img, spec, min_corners)
         if v is not None:
             views.append(v)
+        else:
+            without_board.append(n_images - 1)
     if len(views) < min_views:
         raise CalibrationError(
             f"only {len(views)} of {n_images} images show the ChArUco board with >= {min_corners} corners; "
-            f"need at least {min_views} views (tilt the board in different directions and fill the image)"
+            f"need at least {min_views} views (the board still, in focus and lit, tilted in different directions, filling "
+            "the image)",
+            without_board,
         )
     k0 = np.array([[max(size), 0, size[0] / 2], [0, max(size), size[1] / 2], [0, 0, 1]], dtype=float)
     rms, k, d, rvecs, _ = cv2.calibrateCamera(
