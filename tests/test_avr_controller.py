@@ -16,7 +16,7 @@ SRC = ROOT / "tests" / "native" / "controller_check.cpp"
 CORE_SOURCES = ["lookup.cpp", "estimator.cpp", "estimator_avr.cpp", "control.cpp", "control_avr.cpp", "actuation.cpp", "controller.cpp"]
 
 # Move only when the controller's values change on purpose (and say why in the commit).
-PINNED = "838edfb0"  # (4c7dcc27 before the smc law's two-scale 16-bit errors; c6aee170 before the smc law's state w = ki z; 22e6f0b3 before the smc law's narrower products; fbfc14a0 before the estimator predicted with the delivered force)
+PINNED = "64779173"  # (838edfb0 before the prediction took the law's model force k theta + c theta'; 4c7dcc27 before the smc law's two-scale 16-bit errors; c6aee170 before the smc law's state w = ki z; 22e6f0b3 before the smc law's narrower products; fbfc14a0 before the estimator predicted with the delivered force)
 
 pytestmark = needs_avr
 

@@ -5,7 +5,7 @@
 
 namespace wrist {
 
-void control_reset(AxisControl& c) {
+void control_reset(AxisControl& c) {  // (c.model as it is: see AxisControl)
     c.w = Sigma{0};
     c.pid_i = Angle{0};
     c.pid_prev = Angle{0};
@@ -115,12 +115,11 @@ extern "C" LawOut wrist_smc_law_c(const gen::Params& p, const Tables& t, AxisCon
 WRIST_TIMED LawOut smc_law(const gen::Params& p, const Tables& t, AxisControl& c, const AxisRef& ref,
                                          Angle theta, Rate omega, Sigma& sigma) {
 #endif
-    // k theta + c theta' from the estimate's rounded high words (theta in Q12, theta' in Q8):
-    // these model terms need no finer inputs (at the default k, c the rounding is at most 8e-5 N
-    // and 2e-4 N); both products in Q24 (c 2^4: for |c| < 0.5 N s/rad it is one 16-bit factor)
-    const int32_t model = sat_add32(mul_ss16(hi16_round(theta.raw), p.s_k.raw),
-                                    sat_shl32<4>(mul_ss16(hi16_round(omega.raw), p.s_c.raw)));
-    int32_t u = rshr32<24 - kSumFrac>(model);
+    // k theta + c theta' (est_model: from the estimate's rounded high words, at the default k, c
+    // within 8e-5 N and 2e-4 N), kept for the next prediction, which starts from this estimate
+    const Force model = est_model(p, theta, omega);
+    c.model = model;
+    int32_t u = rshr32<24 - kSumFrac>(model.raw);
     // The errors in 16 bits, so that their four products are 16 x 16 (two_scale16): e in units of
     // 2^-20 rad while |e| < 127 2^-12 rad (0.031: tracking), else of 2^-12 rad (Q3_12, the whole
     // range of Q28); e' in units of 2^-16 rad/s while below 0.49 rad/s, else of 2^-8 rad/s (Q7_8).

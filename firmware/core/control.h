@@ -27,6 +27,11 @@ enum class ControllerKind : uint8_t { SmcPaper = 0, SmcSgn = 1, Smc = 2, Pid = 3
 
 struct AxisControl {
     Sigma w;  // smc: ki times the integral of the error (rad/s, Q20), |w| <= s_w_max
+    // est_model of the estimate this tick's law saw, which the next prediction starts from: the
+    // smc law's model term, set by every law step of the controller (Controller::tick), read by
+    // the next tick's est_predict. Not the law's memory: control_reset leaves it (a change of law
+    // between two ticks keeps the estimate, and so its model force).
+    Force model;
     Angle pid_i;  // pid: integral of the error (rad s)
     Angle pid_prev;
     Rate pid_d;

@@ -427,7 +427,7 @@ static_assert(offsetof(gen::Params, s_lam) == 30 && offsetof(gen::Params, s_inv_
                   offsetof(gen::Params, s_mlam) == 42 &&
                   offsetof(gen::Params, s_mki) == 44 && offsetof(gen::Params, s_meta) == 46 &&
                   offsetof(gen::Params, s_w_max) == 48 && offsetof(gen::Params, s_kidt) == 52 &&
-                  offsetof(AxisControl, w) == 0 &&
+                  offsetof(AxisControl, w) == 0 && offsetof(AxisControl, model) == 4 &&
                   offsetof(AxisRef, vel) == 4 && offsetof(AxisRef, ff) == 8,
               "the offsets in the assembly");
 // A wrapped difference R3..R0 (of a sub/sbc: V set) saturated: its sign is the opposite of the
@@ -563,7 +563,7 @@ static_assert(offsetof(gen::Params, s_lam) == 30 && offsetof(gen::Params, s_inv_
 
 // The law's steps for one axis, called by smc_law and smc_law2 with their own conventions: Y = &p,
 // Z = &ref, r7:r6 = &c, r9:r8 = &sigma, theta in r17..r14, omega in r13..r10, t.tanh in r25:r24.
-// Back with u in r5..r2 and the clip's side in r19 (0, 1, -1), sigma and w stored, Y and r9..r6
+// Back with u in r5..r2 and the clip's side in r19 (0, 1, -1), sigma, w and the model stored, Y and r9..r6
 // kept, r1 = 0; every other register clobbered. (A function of its own: the bench times it, the
 // law of one axis without the entry check and the register saves its callers do.)
 WRIST_TIMED __attribute__((naked, used)) void smc_law_axis() {
@@ -592,6 +592,13 @@ WRIST_TIMED __attribute__((naked, used)) void smc_law_axis() {
         "adc  r25, r3\n\t"
         "adc  r26, r4\n\t"
         "adc  r27, r5\n\t"
+        "movw r20, r30\n\t"  // c.model = the sum (est_model): by Z = &c, &ref kept in r21:r20
+        "movw r30, r6\n\t"
+        "std  Z+4, r24\n\t"
+        "std  Z+5, r25\n\t"
+        "std  Z+6, r26\n\t"
+        "std  Z+7, r27\n\t"
+        "movw r30, r20\n\t"
         "clr  r19\n\t"
         "sbrc r27, 7\n\t"
         "com  r19\n\t"

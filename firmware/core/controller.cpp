@@ -19,6 +19,7 @@ void Controller::reset() {
     for (int a = 0; a < kAxes; ++a) {
         est_reset(est_[a], Angle{0});
         control_reset(ctl_[a]);
+        ctl_[a].model = Force{0};  // (unused: the first tick predicts nothing, its law sets it)
         for (Force& f : u_[a].mean) f = Force{0};
         u_[a].half = 0;
         u_[a].newest = 0;
@@ -72,6 +73,7 @@ __attribute__((always_inline)) inline Force axis_control(ControllerKind kind, co
         bool sat = false;
         u = control_step(kind, p, t, c, ref, e.theta, e.omega, out.sigma[a], sat);
         if (sat) flags |= kTickForceClipped;
+        c.model = est_model(p, e.theta, e.omega);  // (the smc law's by-product: the next prediction's)
     }
     out.force[a] = u;
     return u;
@@ -85,8 +87,8 @@ uint8_t Controller::estimate_c(const TickInput& in) {
     uint8_t flags = 0;
     if (started_) {
         const uint8_t d = delay_;
-        detail::est_predict_from(est_[0], p, u_[0], d);
-        if (both) detail::est_predict_from(est_[1], p, u_[1], d);
+        detail::est_predict_from(est_[0], p, u_[0], d, ctl_[0].model);
+        if (both) detail::est_predict_from(est_[1], p, u_[1], d, ctl_[1].model);
     }
     if (in.camera.valid) {
         // (a sample newer than this tick's time, see Device::on_feedback: as of the tick)

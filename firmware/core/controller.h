@@ -411,17 +411,20 @@ inline uint8_t Controller::estimate(const TickInput& in) { return estimate_c(in)
 
 namespace detail {
 
-// est_predict with the force delivered during the last tick, h.at(d) (d <= Controller::kMaxDelay).
-// On the AVR the history's slot is read in the call's assembly, into the registers est_predict
-// takes it in (avr-gcc's code for at() reloads the ring's pointer and multiplies its index).
+// est_predict with the force delivered during the last tick, h.at(d) (d <= Controller::kMaxDelay),
+// and the model force `model`. On the AVR the history's slot is read in the call's assembly, into
+// the registers est_predict takes it in (avr-gcc's code for at() reloads the ring's pointer and
+// multiplies its index).
 __attribute__((always_inline)) inline void est_predict_from(AxisEstimator& e, const gen::Params& p,
-                                                            const Controller::ForceHistory& h, uint8_t d) {
+                                                            const Controller::ForceHistory& h, uint8_t d,
+                                                            Force model) {
 #if defined(__AVR__)
     static_assert(offsetof(Controller::ForceHistory, mean) == 0 && offsetof(Controller::ForceHistory, newest) == 20 &&
                       Controller::ForceHistory::kSize == 4 && sizeof(Force) == 4,
                   "the ring's offsets below");
     const Controller::ForceHistory* z = &h;
     const gen::Params* x = &p;
+    register int32_t m asm("r10") = model.raw;
     __asm__ volatile(
         "ldd  r24, Z+20\n\t"  // Z += 4 ((newest + d) & 3): the slot's mean into r21..r18
         "add  r24, %[d]\n\t"
@@ -437,11 +440,10 @@ __attribute__((always_inline)) inline void est_predict_from(AxisEstimator& e, co
         "movw r30, %[e]\n\t"
         "call %x[f]"
         : "+z"(z), "+x"(x)
-        : [e] "r"(&e), [d] "r"(d), [f] "i"(static_cast<void (*)(EstAsm*)>(&est_predict))
-        : "r0", "r12", "r13", "r14", "r15", "r16", "r17", "r18", "r19", "r20", "r21", "r22", "r23", "r24", "r25",
-          "memory");
+        : [e] "r"(&e), [d] "r"(d), [f] "i"(static_cast<void (*)(EstAsm*)>(&est_predict)), "r"(m)
+        : "r0", "r14", "r15", "r16", "r17", "r18", "r19", "r20", "r21", "r22", "r23", "r24", "r25", "memory");
 #else
-    est_predict(e, p, h.at(d));
+    est_predict(e, p, h.at(d), model);
 #endif
 }
 

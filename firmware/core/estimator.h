@@ -3,9 +3,11 @@
 //
 // Prediction (every tick, the model m theta'' = u - c theta' - k theta, semi-implicit Euler
 // with a trapezoidal angle step):
-//     omega' = omega + (dt/m) (u + b) - (c dt/m) omega - (k dt/m) theta
+//     omega' = omega + (dt/m) (u + b - M),  M = k theta + c omega (est_model)
 //     theta' = theta + dt (omega + omega') / 2
 // u is the mean force over the last tick (the actuation ramps from one tick's force to the next).
+// M is the smc law's model term of the same estimate: the tick's law computes it from the state
+// the next prediction starts from, and the prediction takes it from there (AxisControl::model).
 // Correction (on each camera sample, angle y captured at time t_c <= now): the innovation
 // nu = y - theta_hat(t_c), theta_hat(t_c) interpolated in a 64-tick history of predictions;
 // theta += L1 nu, omega += L2 nu, b += L3 nu: b is a force the model misses (stiffness error,
@@ -166,22 +168,28 @@ inline Angle est_history_at(const AxisEstimator& e, const HistoryAge& age) {
 }  // namespace detail
 
 
-// Products truncate (mulf, fixed.h) or round (the 16 x 16 ones). The three model terms are
-// small (|u + b| <= 2 force_max times dt/m, the others by their tiny coefficients), so they sum
-// without saturation; the two state updates saturate.
-// Advance one tick with the mean force over it, and record the prediction for the new tick.
+// The model's spring and damper force at an estimate, k theta + c theta' (N, Q24; s_k, s_c:
+// [dynamics] stiffness and damping, as est_dt_m's m), from the estimate's rounded high words
+// (theta in Q12, theta' in Q8): half an LSB (1.2e-4 rad, 2e-3 rad/s) times k or c is below 2e-4 N,
+// unbiased, and what the bias state absorbs. Both products in Q24 (c 2^4: for |c| < 0.5 N s/rad
+// one 16-bit factor). The smc law's model term, and the prediction's.
+__attribute__((always_inline)) inline Force est_model(const gen::Params& p, Angle theta, Rate omega) {
+    return Force{sat_add32(mul_ss16(hi16_round(theta.raw), p.s_k.raw),
+                           sat_shl32<4>(mul_ss16(hi16_round(omega.raw), p.s_c.raw)))};
+}
+
+// Advance one tick with the mean force over it and the model force `model` = est_model(p,
+// e.theta, e.omega) of the estimate as it is, and record the prediction for the new tick. The
+// product truncates (mulf, fixed.h); u + b is within +-2 force_max (clipped, clamped): it does not
+// overflow, its difference with the model saturates; the two state updates saturate.
 // (est_predict_c and est_correct_c are the portable C++: the host's est_predict and est_correct,
 // on the AVR the reference of estimator_avr.cpp's assembly, tests/test_avr_estimator.py.)
-__attribute__((always_inline)) inline void est_predict_c(AxisEstimator& e, const gen::Params& p, Force u_mean) {
+__attribute__((always_inline)) inline void est_predict_c(AxisEstimator& e, const gen::Params& p, Force u_mean,
+                                                         Force model) {
     const int32_t w0 = e.omega.raw;
     const int32_t th = e.theta.raw;
-    const int32_t f = u_mean.raw + e.bias.raw;  // both within +-force_max (clipped, clamped)
-    int32_t dw = mulf_raw<19 + 24 - 24>(f, p.est_dt_m.raw);
-    // damping and stiffness from the rounded high words of omega (Q7_8) and theta (Q3_12): a
-    // 16 x 16 product each. Half an LSB (2e-3 rad/s, 1.2e-4 rad) times c or k is a model force
-    // error below 2e-4 N: unbiased, and what the bias state absorbs.
-    dw -= rshr32<8 + 22 - 24>(mul_ss16(hi16_round(w0), p.est_cdt_m.raw));
-    dw -= rshr32<12 + 20 - 24>(mul_ss16(hi16_round(th), p.est_kdt_m.raw));
+    const int32_t f = sat_sub32(u_mean.raw + e.bias.raw, model.raw);
+    const int32_t dw = mulf_raw<19 + 24 - 24>(f, p.est_dt_m.raw);
     const int32_t w1 = sat_add32(w0, dw);
     const int32_t wm = sar32<1>(w0) + sar32<1>(w1);
     e.theta = Angle{sat_add32(th, mulf_raw<24 + 24 - 28>(wm, p.est_dt.raw))};
@@ -225,14 +233,16 @@ __attribute__((always_inline)) inline bool est_correct_c(AxisEstimator& e, const
 struct EstAsm;
 void est_predict(EstAsm*);
 void est_correct(EstAsm*);
-__attribute__((always_inline)) inline void est_predict(AxisEstimator& e, const gen::Params& p, Force u_mean) {
+__attribute__((always_inline)) inline void est_predict(AxisEstimator& e, const gen::Params& p, Force u_mean,
+                                                       Force model) {
     AxisEstimator* z = &e;
     const gen::Params* x = &p;
     register int32_t u asm("r18") = u_mean.raw;
+    register int32_t m asm("r10") = model.raw;
     __asm__ volatile("call %x[f]"
                      : "+z"(z), "+x"(x), "+r"(u)
-                     : [f] "i"(static_cast<void (*)(EstAsm*)>(&est_predict))
-                     : "r0", "r12", "r13", "r14", "r15", "r16", "r17", "r22", "r23", "r24", "r25", "memory");
+                     : [f] "i"(static_cast<void (*)(EstAsm*)>(&est_predict)), "r"(m)
+                     : "r0", "r14", "r15", "r16", "r17", "r22", "r23", "r24", "r25", "memory");
 }
 __attribute__((always_inline)) inline bool est_correct(AxisEstimator& e, const gen::Params& p, const Angle& y,
                                                        const HistoryAge& age) {
@@ -251,13 +261,18 @@ __attribute__((always_inline)) inline bool est_correct(AxisEstimator& e, const g
 }
 #else
 // (Inline: the tick calls them per axis.)
-__attribute__((always_inline)) inline void est_predict(AxisEstimator& e, const gen::Params& p, Force u_mean) {
-    est_predict_c(e, p, u_mean);
+__attribute__((always_inline)) inline void est_predict(AxisEstimator& e, const gen::Params& p, Force u_mean,
+                                                       Force model) {
+    est_predict_c(e, p, u_mean, model);
 }
 __attribute__((always_inline)) inline bool est_correct(AxisEstimator& e, const gen::Params& p, Angle y,
                                                        const HistoryAge& age) {
     return est_correct_c(e, p, y, age);
 }
 #endif
+// The estimator on its own (tests, the C API): the model force from the estimate itself.
+inline void est_predict(AxisEstimator& e, const gen::Params& p, Force u_mean) {
+    est_predict(e, p, u_mean, est_model(p, e.theta, e.omega));
+}
 
 }  // namespace wrist

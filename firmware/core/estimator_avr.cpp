@@ -140,9 +140,10 @@ static_assert(offsetof(gen::Params, est_dt_m) == 0 && offsetof(gen::Params, est_
     "3:\n\t"
 
 // est_predict's steps (below; also in Controller::est_tick), up to its return: r1 left nonzero.
+// The model force in r13..r10 (kept).
 #define WRIST_EST_PREDICT_BODY                                                                      \
     "clr  r25\n\t"                                                                                  \
-    /* f = u + bias (r21..r18; both within +-force_max) */                                          \
+    /* f = sat(u + bias - model) (r21..r18; u + bias within +-2 force_max) */                       \
     "ldd  r22, Z+8\n\t"                                                                             \
     "ldd  r23, Z+9\n\t"                                                                             \
     "add  r18, r22\n\t"                                                                             \
@@ -151,53 +152,16 @@ static_assert(offsetof(gen::Params, est_dt_m) == 0 && offsetof(gen::Params, est_
     "ldd  r23, Z+11\n\t"                                                                            \
     "adc  r20, r22\n\t"                                                                             \
     "adc  r21, r23\n\t"                                                                             \
-    /* dw = mulf_raw<19>(f, dt/m) = rshr32<3>(mulh16(f, dt/m)) */                                   \
+    "sub  r18, r10\n\t"                                                                             \
+    "sbc  r19, r11\n\t"                                                                             \
+    "sbc  r20, r12\n\t"                                                                             \
+    "sbc  r21, r13\n\t"                                                                             \
+    WRIST_EST_SAT("r18", "r19", "r20", "r21")                                                       \
+    /* dw = mulf_raw<19>(f, dt/m) = rshr32<3>(mulh16(f, dt/m)); X past c dt/m and k dt/m */         \
     "ld   r22, X+\n\t"                                                                              \
     "ld   r23, X+\n\t"                                                                              \
     WRIST_EST_MULF_RSHR("3")                                                                        \
-    /* dw -= rshr32<6>(hi16_round(omega) c dt/m): P (r13, r12, r19, r18) shifted left by 2 */       \
-    /* with its sign byte r20, the next bit the carry of the subtraction */                         \
-    "ldd  r24, Z+5\n\t"                                                                             \
-    "ldd  r20, Z+6\n\t"                                                                             \
-    "ldd  r21, Z+7\n\t"                                                                             \
-    WRIST_EST_HI16_ROUND("r24", "r20", "r21")                                                       \
-    "ld   r22, X+\n\t"                                                                              \
-    "ld   r23, X+\n\t"                                                                              \
-    WRIST_EST_MULS16("r20", "r21", "r22", "r23", "r18", "r19", "r12", "r13", "r25")                 \
-    "mov  r20, r13\n\t"                                                                             \
-    "lsl  r20\n\t"                                                                                  \
-    "sbc  r20, r20\n\t"                                                                             \
-    "lsl  r18\n\t"                                                                                  \
-    "rol  r19\n\t"                                                                                  \
-    "rol  r12\n\t"                                                                                  \
-    "rol  r13\n\t"                                                                                  \
-    "rol  r20\n\t"                                                                                  \
-    "lsl  r18\n\t"                                                                                  \
-    "rol  r19\n\t"                                                                                  \
-    "rol  r12\n\t"                                                                                  \
-    "rol  r13\n\t"                                                                                  \
-    "rol  r20\n\t"                                                                                  \
-    "lsl  r18\n\t"                                                                                  \
-    "sbc  r14, r19\n\t"                                                                             \
-    "sbc  r15, r12\n\t"                                                                             \
-    "sbc  r16, r13\n\t"                                                                             \
-    "sbc  r17, r20\n\t"                                                                             \
-    /* dw -= rshr32<8>(hi16_round(theta) k dt/m): bytes 3..1 of P, bit 7 of byte 0 the carry */     \
-    "ldd  r24, Z+1\n\t"                                                                             \
-    "ldd  r20, Z+2\n\t"                                                                             \
-    "ldd  r21, Z+3\n\t"                                                                             \
-    WRIST_EST_HI16_ROUND("r24", "r20", "r21")                                                       \
-    "ld   r22, X+\n\t"                                                                              \
-    "ld   r23, X+\n\t"                                                                              \
-    WRIST_EST_MULS16("r20", "r21", "r22", "r23", "r18", "r19", "r12", "r13", "r25")                 \
-    "mov  r20, r13\n\t"                                                                             \
-    "lsl  r20\n\t"                                                                                  \
-    "sbc  r20, r20\n\t"                                                                             \
-    "lsl  r18\n\t"                                                                                  \
-    "sbc  r14, r19\n\t"                                                                             \
-    "sbc  r15, r12\n\t"                                                                             \
-    "sbc  r16, r13\n\t"                                                                             \
-    "sbc  r17, r20\n\t"                                                                             \
+    "adiw r26, 4\n\t"                                                                               \
     /* omega' = sat(omega + dw), stored; wm = omega / 2 + omega' / 2 (r21..r18) */                  \
     "ldd  r18, Z+4\n\t"                                                                             \
     "ldd  r19, Z+5\n\t"                                                                             \
@@ -263,9 +227,9 @@ static_assert(offsetof(gen::Params, est_dt_m) == 0 && offsetof(gen::Params, est_
     "std  Z+19, r16\n\t"                                                                            \
     "std  Z+20, r17\n\t"
 
-// Called from est_predict (estimator.h) with Z = &e, X = &p, u_mean in r21..r18; clobbers r0,
-// r12..r27, r30, r31 (r1 back at 0). In the body: X walks the four coefficients in order, r25
-// zero, r17..r14 dw, then omega', then the angle step.
+// Called from est_predict (estimator.h) with Z = &e, X = &p, u_mean in r21..r18, the model force
+// in r13..r10; clobbers r0, r14..r27, r30, r31 (r1 back at 0). In the body: X walks dt/m and dt,
+// r25 zero, r17..r14 dw, then omega', then the angle step.
 WRIST_TIMED __attribute__((naked, used)) void est_predict(EstAsm*) {
     __asm__ volatile(WRIST_EST_PREDICT_BODY
                      "clr  r1\n\t"
@@ -638,7 +602,7 @@ WRIST_TIMED __attribute__((naked, used)) void est_correct(EstAsm*) {
 // call); returns the flags in r18; clobbers r0, r4..r21, r26, r27, r30, r31 (r1 back at 0; r3:r2
 // saved: the tick keeps `this` there). In the body: r3:r2 this, r5:r4 &in, r6 delay, r9:r8 &p;
 // for the corrections (est_correct's steps keep r2..r5 and r25:r24, its &e): r3:r2 &angle[1],
-// r4 ticks, r5 and the stack frac.
+// r4 ticks, r5 and the stack frac. Each prediction's model force: the axis's ctl_[a].model.
 void Controller::est_tick(EstAsm*) {
     static_assert(offsetof(Controller, p_) == 0 && offsetof(Controller, started_) == 5 &&
                       offsetof(Controller, axes_) == 6 && offsetof(Controller, delay_) == 7 &&
@@ -677,6 +641,13 @@ void Controller::est_tick(EstAsm*) {
         "ldd  r19, Z+9\n\t"
         "ldd  r20, Z+10\n\t"
         "ldd  r21, Z+11\n\t"
+        "movw r30, r2\n\t"  // ctl_[0].model into r13..r10
+        "subi r30, lo8(-(%[m0]))\n\t"
+        "sbci r31, hi8(-(%[m0]))\n\t"
+        "ld   r10, Z\n\t"
+        "ldd  r11, Z+1\n\t"
+        "ldd  r12, Z+2\n\t"
+        "ldd  r13, Z+3\n\t"
         "movw r30, r2\n\t"
         "adiw r30, 50\n\t"
         "movw r26, r8\n\t"
@@ -699,6 +670,13 @@ void Controller::est_tick(EstAsm*) {
         "ldd  r19, Z+30\n\t"
         "ldd  r20, Z+31\n\t"
         "ldd  r21, Z+32\n\t"
+        "movw r30, r2\n\t"  // ctl_[1].model
+        "subi r30, lo8(-(%[m1]))\n\t"
+        "sbci r31, hi8(-(%[m1]))\n\t"
+        "ld   r10, Z\n\t"
+        "ldd  r11, Z+1\n\t"
+        "ldd  r12, Z+2\n\t"
+        "ldd  r13, Z+3\n\t"
         "movw r30, r2\n\t"
         "subi r30, lo8(-323)\n\t"
         "sbci r31, hi8(-323)\n\t"
@@ -842,7 +820,10 @@ void Controller::est_tick(EstAsm*) {
         "ldi  r18, 2\n\t"
         "pop  r3\n\t"
         "pop  r2\n\t"
-        "ret\n\t");
+        "ret\n\t"
+        :
+        : [m0] "n"(offsetof(Controller, ctl_) + offsetof(AxisControl, model)),
+          [m1] "n"(offsetof(Controller, ctl_) + sizeof(AxisControl) + offsetof(AxisControl, model)));
 }
 
 }  // namespace wrist

@@ -181,15 +181,25 @@ int32_t random_y(const AxisEstimator& e, const HistoryAge& age) {
 
 uint16_t g_cyc_predict = 0xFFFF, g_cyc_correct = 0xFFFF;
 
-void check_predict(const AxisEstimator& e0, const gen::Params& p, Force u) {
+// The model force: the state's own (est_model, as the tick's law gives it) or any, to the
+// extremes (u + bias - model saturating)
+Force random_model(const AxisEstimator& e, const gen::Params& p) {
+    switch (rnd() & 3u) {
+        case 0: return Force{ext()};
+        case 1: return Force{raw32()};
+        default: return est_model(p, e.theta, e.omega);
+    }
+}
+
+void check_predict(const AxisEstimator& e0, const gen::Params& p, Force u, Force model) {
     AxisEstimator a, c;
     memcpy(&a, &e0, sizeof a);
     memcpy(&c, &e0, sizeof c);
     const uint16_t t0 = check_now();
-    est_predict(a, p, u);
+    est_predict(a, p, u, model);
     const uint16_t t1 = check_now();
     if (static_cast<uint16_t>(t1 - t0) < g_cyc_predict) g_cyc_predict = static_cast<uint16_t>(t1 - t0);
-    est_predict_c(c, p, u);
+    est_predict_c(c, p, u, model);
     mix_state(g_acc, a);
     mix_state(g_acc_c, c);
     if (!same(a, c)) ++g_bad;
@@ -253,7 +263,7 @@ int main() {
                 random_state(e, kind, p);
                 const int32_t u = kind == 2 ? ((rnd() & 1u) ? ((rnd() & 1u) ? -kB30 : kB30 - 1) : (raw32() >> 2))
                                             : (fmax ? sym(fmax) : 0);
-                check_predict(e, p, Force{u});
+                check_predict(e, p, Force{u}, random_model(e, p));
                 const HistoryAge age = est_age(random_age_us());
                 check_correct(e, p, Angle{random_y(e, age)}, age);
             }
@@ -267,8 +277,9 @@ int main() {
             const int32_t u = fmax ? sym(fmax) : 0;
             AxisEstimator c;
             memcpy(&c, &e, sizeof c);
-            est_predict(e, p, Force{u});
-            est_predict_c(c, p, Force{u});
+            const Force model = est_model(p, e.theta, e.omega);
+            est_predict(e, p, Force{u}, model);
+            est_predict_c(c, p, Force{u}, model);
             if (!same(e, c)) ++g_bad;
             truth += sym(kRad / 1000);
             if (n & 1) {

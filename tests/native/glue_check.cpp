@@ -125,8 +125,9 @@ void check_predict_from() {
     const gen::Params& p = gen::kDefaultParams;
     // the force in range for the prediction (|u + bias| within its bound): only the slot matters here
     for (Force& f : h.mean) f = Force{f.raw >> 3};
-    detail::est_predict_from(ea, p, h, d);
-    est_predict_c(ec, p, h.at(d));
+    const Force model{(rnd() & 3u) == 0 ? static_cast<int32_t>(rnd()) : sym(INT32_C(10) << 24)};
+    detail::est_predict_from(ea, p, h, d, model);
+    est_predict_c(ec, p, h.at(d), model);
     mix(g_acc, ea.theta.raw);
     mix(g_acc, ea.omega.raw);
     mix(g_acc, ea.hist[ea.head]);

@@ -114,6 +114,7 @@ int main() {
                     mix(r.sat);
                     mix(sg.raw);
                     mix(c.w.raw);
+                    if (law == 0) mix(c.model.raw);
                 }
                 // both axes at once (smc_law2, on the AVR its own routine): these inputs on axis 0, the
                 // next ones on axis 1
@@ -137,6 +138,7 @@ int main() {
                     mix(f2[a].raw);
                     mix(s2[a].raw);
                     mix(c2[a].w.raw);
+                    mix(c2[a].model.raw);
                 }
             }
         }
