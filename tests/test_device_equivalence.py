@@ -18,7 +18,7 @@ ROOT = Path(__file__).resolve().parents[1]
 HARNESS = ROOT / "tests" / "native" / "device_scenarios.cpp"
 # The device before its per-tick rework (reference carried tick to tick, background segments);
 # its values are the reference. Move it only when values change on purpose.
-BASELINE = "d2a8fcb"  # (d2a8fcb: the smc law's two-scale 16-bit errors; 5e125dd: the reference's third word is m acc (ff), the device_scenarios hash with it; 0723d18: the smc law's state w = ki z; 8e41ed3: its narrower products; before: 46853e1, then 49e1dc6: the estimator's 16 x 16 products; dee03ed: the protocol
+BASELINE = "f48ec90"  # (f48ec90: the prediction with the law's model force; d2a8fcb: the smc law's two-scale 16-bit errors; 5e125dd: the reference's third word is m acc (ff), the device_scenarios hash with it; 0723d18: the smc law's state w = ki z; 8e41ed3: its narrower products; before: 46853e1, then 49e1dc6: the estimator's 16 x 16 products; dee03ed: the protocol
 # hash, from tx_dropped's new doc, in the hello bytes; 911e521: the estimator's delivered force;
 # 08a2883: protocol 2's hello_reply, its only change: with the hello's reply left out of the hash,
 # 911e521 and 08a2883 agree on all 3 x 120 scenarios)
