@@ -53,6 +53,8 @@ def observer_gains(rate_hz: float) -> dict[str, float]:
 # ---- parameters: (name, kind, frac bits, doc). kind: "k" int16 coefficient, "q" int32 Fx, "i" int32
 PARAMS: list[tuple[str, str, int, str]] = [
     # estimator: omega += dt/m u - c dt/m omega - k dt/m theta; theta += dt (omega_old + omega_new)/2
+    # (the firmware predicts with dt/m (u - M), M = s_k theta + s_c omega, the smc law's model term of
+    # the same estimate, firmware/core/estimator.h: est_cdt_m and est_kdt_m stay in the block, unused)
     ("est_dt_m", "k", 19, "dt / m (rad/s per N)"),
     ("est_cdt_m", "k", 22, "c dt / m"),
     ("est_kdt_m", "k", 20, "k dt / m (rad/s per rad)"),
