@@ -53,6 +53,12 @@ __complex__ long smc_law_regs(const gen::Params& p, const Tables& t, AxisControl
 
 namespace {
 
+// The next prediction's model force for the laws that compute none (out of line: off the default
+// path, which has it from the smc law).
+__attribute__((noinline)) void model_for_prediction(AxisControl& c, const gen::Params& p, const AxisEstimator& e) {
+    c.model = est_model(p, e.theta, e.omega);
+}
+
 // One axis's control step and what the tick reports of it; returns the force.
 // (Always inlined per axis: the tick's state stays in registers, no loop over the axes.)
 __attribute__((always_inline)) inline Force axis_control(ControllerKind kind, const gen::Params& p, const Tables& t,
@@ -73,7 +79,7 @@ __attribute__((always_inline)) inline Force axis_control(ControllerKind kind, co
         bool sat = false;
         u = control_step(kind, p, t, c, ref, e.theta, e.omega, out.sigma[a], sat);
         if (sat) flags |= kTickForceClipped;
-        c.model = est_model(p, e.theta, e.omega);  // (the smc law's by-product: the next prediction's)
+        model_for_prediction(c, p, e);
     }
     out.force[a] = u;
     return u;
