@@ -240,6 +240,7 @@ public:
     void tick(const TickInput& in, TickOutput& out);
 
     const AxisEstimator& estimator(int axis) const { return est_[axis]; }
+    const AxisControl& control(int axis) const { return ctl_[axis]; }
 
     // The tick's step (1): both axes' predictions (after the first tick) with the force delivered
     // during the last tick, then the camera sample's corrections if it brings one; returns the

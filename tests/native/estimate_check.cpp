@@ -7,6 +7,8 @@
 // goes on with the tick. The inputs: every delay (0..2), one and two axes, the first tick after a
 // reset (no prediction), no sample, samples newer than the tick (since < 0), ages at the
 // history's bound (61,999 and 62,000 us) and beyond, whole ticks (frac 0), raw extreme angles.
+// After each tick, the model force every prediction takes (AxisControl::model) is est_model of the
+// estimate it starts from, with the law changed between ticks now and then (set_kind).
 // Output: the checksum of estimate's results, that of estimate_c's, the number of cases that
 // differ (8 hex digits each).
 #include <stdint.h>
@@ -88,6 +90,11 @@ int main() {
             mix_estimates(g_acc_c, g_c);
             if (fa != fc || memcmp(&g_a, &g_c, sizeof g_a) != 0) ++g_bad;
             g_ctl.tick(in, out);
+            if ((r >> 12) % 23u == 0u) g_ctl.set_kind(static_cast<ControllerKind>((r >> 17) & 3u));
+            for (int a = 0; a < kAxes; ++a) {  // (what the next tick's predictions take)
+                const AxisEstimator& e = g_ctl.estimator(a);
+                if (g_ctl.control(a).model.raw != est_model(g_params, e.theta, e.omega).raw) ++g_bad;
+            }
             now += 1000u;
         }
     }
