@@ -100,10 +100,10 @@ def test_compare_refuses_a_config_the_firmware_cannot_hold_before_running(tmp_pa
     from wristctl.config import load_config
 
     stiff = tmp_path / "stiff.toml"
-    stiff.write_text(open(load_config().source).read().replace("stiffness_n_per_rad = 0.615", "stiffness_n_per_rad = 6.15", 1))
-    assert "6.15" in stiff.read_text()
+    stiff.write_text(open(load_config().source).read().replace("stiffness_n_per_rad = 0.615", "stiffness_n_per_rad = 9.5", 1))
+    assert "9.5" in stiff.read_text()
     r = CliRunner().invoke(main, ["compare", "-b", "ulnar-30", "-c", "smc", "--condition", "nominal", "--config", str(stiff)])
-    assert r.exit_code == 1 and "est_kdt_m" in r.output and "stiffness_n_per_rad" in r.output, r.output
+    assert r.exit_code == 1 and "s_k" in r.output and "stiffness_n_per_rad" in r.output, r.output
 
 
 def test_tune_start_outside_the_bounds_and_zero_workers_are_refused():

@@ -120,3 +120,14 @@ def test_estimator_from_a_wrong_start_converges():
 def test_bench_sil_reports_a_realtime_factor():
     b = sil.bench_sil(simulated_s=2.0, repeats=1)
     assert b["realtime_factor"] > 0 and b["axes"] == 1 and b["ticks"] == 2001
+
+
+def test_a_wrist_with_ten_times_stiffer_springs_fits_the_firmware_and_tracks_as_the_default_one():
+    # (k dt/m in K<20> once refused k above 1.37 N/rad; the prediction now takes the law's model
+    # term, s_k in K<12>: up to 8 N/rad). The law cancels k theta: the same tracking as at 0.615.
+    stiff = CFG.with_overrides(dynamics={"stiffness_n_per_rad": 6.0})
+    mf = M(sil.run_firmware(stiff, get_trajectory("ulnar-30", stiff), "smc", camera="ideal"))
+    m0 = M(sil.run_firmware(CFG, TRAJ, "smc", camera="ideal"))
+    assert mf["rmse_rad"] == pytest.approx(m0["rmse_rad"], rel=0.05)
+    assert mf["settling_time_s"] == pytest.approx(m0["settling_time_s"], rel=0.05)
+    assert mf["steady_state_error_rad"] < np.radians(0.01)

@@ -133,6 +133,13 @@ def test_microsteps_the_formats_cannot_hold_name_the_settings_they_can(microstep
 
 
 def test_a_config_value_the_formats_cannot_hold_names_its_config_keys():
-    cfg = load_config().with_overrides(dynamics={"stiffness_n_per_rad": 2.0})  # 3.3 x the default springs
-    with pytest.raises(ConfigError, match=r"est_kdt_m .* comes from \[dynamics\] stiffness_n_per_rad / \[dynamics\] effective_inertia_kg"):
+    # springs 13 x the default: beyond s_k's K<12> (8 N/rad), the one format the stiffness goes into
+    cfg = load_config().with_overrides(dynamics={"stiffness_n_per_rad": 8.5})
+    with pytest.raises(ConfigError, match=r"s_k = 8.5 .* comes from \[dynamics\] stiffness_n_per_rad"):
         fwt.derive(cfg)
+
+
+def test_stiffer_springs_fit_since_the_prediction_takes_the_laws_model_term():
+    # k dt/m (K<20>) held k below 1.37 N/rad; the unused slots it left are 0 and check nothing
+    data = fwt.derive(load_config().with_overrides(dynamics={"stiffness_n_per_rad": 6.0}))
+    assert data.raw["s_k"] == 6 * 4096 and data.raw["spare_2"] == data.raw["spare_4"] == 0

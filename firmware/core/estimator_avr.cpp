@@ -19,8 +19,8 @@ static_assert(offsetof(AxisEstimator, theta) == 0 && offsetof(AxisEstimator, ome
                   offsetof(AxisEstimator, bias) == 8 && offsetof(AxisEstimator, corr) == 12 &&
                   offsetof(AxisEstimator, head) == 16 && offsetof(AxisEstimator, hist) == 17 && kHistory == 64,
               "the estimator's offsets in the assembly");
-static_assert(offsetof(gen::Params, est_dt_m) == 0 && offsetof(gen::Params, est_cdt_m) == 2 &&
-                  offsetof(gen::Params, est_kdt_m) == 4 && offsetof(gen::Params, est_dt) == 6 &&
+static_assert(offsetof(gen::Params, est_dt_m) == 0 && offsetof(gen::Params, spare_2) == 2 &&
+                  offsetof(gen::Params, spare_4) == 4 && offsetof(gen::Params, est_dt) == 6 &&
                   offsetof(gen::Params, est_l1) == 8 && offsetof(gen::Params, est_l2) == 10 &&
                   offsetof(gen::Params, est_l3) == 12 && offsetof(gen::Params, force_max) == 14,
               "the parameters' offsets in the assembly");
@@ -157,7 +157,7 @@ static_assert(offsetof(gen::Params, est_dt_m) == 0 && offsetof(gen::Params, est_
     "sbc  r20, r12\n\t"                                                                             \
     "sbc  r21, r13\n\t"                                                                             \
     WRIST_EST_SAT("r18", "r19", "r20", "r21")                                                       \
-    /* dw = mulf_raw<19>(f, dt/m) = rshr32<3>(mulh16(f, dt/m)); X past c dt/m and k dt/m */         \
+    /* dw = mulf_raw<19>(f, dt/m) = rshr32<3>(mulh16(f, dt/m)); X past the two spare slots */        \
     "ld   r22, X+\n\t"                                                                              \
     "ld   r23, X+\n\t"                                                                              \
     WRIST_EST_MULF_RSHR("3")                                                                        \

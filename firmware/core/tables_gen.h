@@ -26,8 +26,8 @@ constexpr int kParamCount = 40;
 // The parameter block, in the order of wristctl.firmware.tables.PARAMS.
 struct Params {
     K<19> est_dt_m;  // dt / m (rad/s per N)
-    K<22> est_cdt_m;  // c dt / m
-    K<20> est_kdt_m;  // k dt / m (rad/s per rad)
+    K<0> spare_2;  // unused (0)
+    K<0> spare_4;  // unused (0)
     K<24> est_dt;  // dt (s)
     K<14> est_l1;  // observer angle gain per sample
     K<8> est_l2;  // observer rate gain per sample (1/s)
@@ -69,8 +69,8 @@ struct Params {
 
 constexpr Params kDefaultParams = {
     {static_cast<int16_t>(11916)},  // est_dt_m = 0.0227272727
-    {static_cast<int16_t>(10009)},  // est_cdt_m = 0.00238636364
-    {static_cast<int16_t>(14656)},  // est_kdt_m = 0.0139772727
+    {static_cast<int16_t>(0)},  // spare_2 = 0
+    {static_cast<int16_t>(0)},  // spare_4 = 0
     {static_cast<int16_t>(16777)},  // est_dt = 0.001
     {static_cast<int16_t>(5734)},  // est_l1 = 0.35
     {static_cast<int16_t>(768)},  // est_l2 = 3
@@ -113,8 +113,8 @@ constexpr Params kDefaultParams = {
 // Fill a Params from raw values in PARAMS order (the native library's entry).
 inline void params_from_array(Params& p, const int32_t* v) {
     p.est_dt_m.raw = static_cast<int16_t>(v[0]);
-    p.est_cdt_m.raw = static_cast<int16_t>(v[1]);
-    p.est_kdt_m.raw = static_cast<int16_t>(v[2]);
+    p.spare_2.raw = static_cast<int16_t>(v[1]);
+    p.spare_4.raw = static_cast<int16_t>(v[2]);
     p.est_dt.raw = static_cast<int16_t>(v[3]);
     p.est_l1.raw = static_cast<int16_t>(v[4]);
     p.est_l2.raw = static_cast<int16_t>(v[5]);
@@ -156,8 +156,8 @@ inline void params_from_array(Params& p, const int32_t* v) {
 
 inline void params_to_array(const Params& p, int32_t* v) {
     v[0] = p.est_dt_m.raw;
-    v[1] = p.est_cdt_m.raw;
-    v[2] = p.est_kdt_m.raw;
+    v[1] = p.spare_2.raw;
+    v[2] = p.spare_4.raw;
     v[3] = p.est_dt.raw;
     v[4] = p.est_l1.raw;
     v[5] = p.est_l2.raw;

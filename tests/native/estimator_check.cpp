@@ -65,8 +65,8 @@ gen::Params params(int set) {
     switch (set) {
         case 1:  // negative coefficients
             p.est_dt_m.raw = static_cast<int16_t>(-p.est_dt_m.raw);
-            p.est_cdt_m.raw = static_cast<int16_t>(-p.est_cdt_m.raw);
-            p.est_kdt_m.raw = static_cast<int16_t>(-p.est_kdt_m.raw);
+            p.s_c.raw = static_cast<int16_t>(-p.s_c.raw);
+            p.s_k.raw = static_cast<int16_t>(-p.s_k.raw);
             p.est_dt.raw = static_cast<int16_t>(-p.est_dt.raw);
             p.est_l1.raw = static_cast<int16_t>(-p.est_l1.raw);
             p.est_l2.raw = static_cast<int16_t>(-p.est_l2.raw);
@@ -74,17 +74,17 @@ gen::Params params(int set) {
             break;
         case 2:  // extremes
             p.est_dt_m.raw = 32767;
-            p.est_cdt_m.raw = -32768;
-            p.est_kdt_m.raw = 32767;
+            p.s_c.raw = -32768;
+            p.s_k.raw = 32767;
             p.est_dt.raw = -32768;
             p.est_l1.raw = -32768;
             p.est_l2.raw = 32767;
             p.est_l3.raw = -32768;
             p.force_max.raw = kI32Max;
             break;
-        case 3:  // zero gains and model, no bias allowed
-            p.est_cdt_m.raw = 0;
-            p.est_kdt_m.raw = 0;
+        case 3:  // zero gains and model (s_k, s_c), no bias allowed
+            p.s_c.raw = 0;
+            p.s_k.raw = 0;
             p.est_l2.raw = 0;
             p.est_l3.raw = 0;
             p.force_max.raw = 0;
@@ -97,8 +97,8 @@ gen::Params params(int set) {
             break;
         case 5:  // random coefficients
             p.est_dt_m.raw = static_cast<int16_t>(rnd());
-            p.est_cdt_m.raw = static_cast<int16_t>(rnd());
-            p.est_kdt_m.raw = static_cast<int16_t>(rnd());
+            p.s_c.raw = static_cast<int16_t>(rnd());
+            p.s_k.raw = static_cast<int16_t>(rnd());
             p.est_dt.raw = static_cast<int16_t>(rnd());
             p.est_l1.raw = static_cast<int16_t>(rnd());
             p.est_l2.raw = static_cast<int16_t>(rnd());

@@ -52,12 +52,13 @@ def observer_gains(rate_hz: float) -> dict[str, float]:
 
 # ---- parameters: (name, kind, frac bits, doc). kind: "k" int16 coefficient, "q" int32 Fx, "i" int32
 PARAMS: list[tuple[str, str, int, str]] = [
-    # estimator: omega += dt/m u - c dt/m omega - k dt/m theta; theta += dt (omega_old + omega_new)/2
-    # (the firmware predicts with dt/m (u - M), M = s_k theta + s_c omega, the smc law's model term of
-    # the same estimate, firmware/core/estimator.h: est_cdt_m and est_kdt_m stay in the block, unused)
+    # estimator: omega += dt/m (u + b - M), M = s_k theta + s_c omega (the smc law's model term of the
+    # same estimate, firmware/core/estimator.h); theta += dt (omega_old + omega_new)/2
     ("est_dt_m", "k", 19, "dt / m (rad/s per N)"),
-    ("est_cdt_m", "k", 22, "c dt / m"),
-    ("est_kdt_m", "k", 20, "k dt / m (rad/s per rad)"),
+    # (two unused slots, 0, where c dt/m and k dt/m were: the offsets after them, which the
+    # firmware's assembly reads, stay as they are)
+    ("spare_2", "k", 0, "unused (0)"),
+    ("spare_4", "k", 0, "unused (0)"),
     ("est_dt", "k", 24, "dt (s)"),
     ("est_l1", "k", 14, "observer angle gain per sample"),
     ("est_l2", "k", 8, "observer rate gain per sample (1/s)"),
@@ -110,8 +111,7 @@ PARAM_NAMES = [p[0] for p in PARAMS]
 _M = "[dynamics] effective_inertia_kg"
 _ACT = "[actuation] microsteps, spool_radius_m, steps_per_rev"
 _SOURCES = {
-    "est_dt_m": _M, "est_cdt_m": f"[dynamics] damping_n_s_per_rad / {_M}",
-    "est_kdt_m": f"[dynamics] stiffness_n_per_rad / {_M}",
+    "est_dt_m": _M,
     "est_l1": "the camera rate (the observer's gains)", "est_l2": "the camera rate (the observer's gains)",
     "est_l3": "the camera rate (the observer's gains)",
     "force_max": "[limits] force_max_n", "angle_max": "[limits] angle_max_deg",
@@ -270,8 +270,8 @@ def derive(
     spm = a.steps_per_m
     v: dict[str, float] = {
         "est_dt_m": DT_S / m,
-        "est_cdt_m": c * DT_S / m,
-        "est_kdt_m": k * DT_S / m,
+        "spare_2": 0.0,
+        "spare_4": 0.0,
         "est_dt": DT_S,
         "est_l1": obs["l1"],
         "est_l2": obs["l2"],
