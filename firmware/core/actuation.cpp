@@ -196,25 +196,27 @@ __attribute__((always_inline)) inline int32_t target_of(const Limits& L, Force t
     "6:\n\t"
 #endif
 
-// One motor: move towards its target within the speed and acceleration limits; twin (only if
-// MaybeTwin): leave the next motor of the array (&s + 1) in the same state, and its step count and
-// target (&steps + 1, &target_out + 1) the same (stored from the registers they are made in). The braking test (already too fast to stop within
-// the distance left, v^2 >= 2 a |d|) in Q8.8, so that both products are 16x16 -> 32 bits.
+// One motor: move towards its target within the speed and acceleration limits; short_out: the
+// target's high word less the new position's (its whole microsteps short, act_delivered's input);
+// twin (only if MaybeTwin): leave the next motor of the array (&s + 1) in the same state, and its
+// step count and shortfall (&steps + 1, &short_out + 1) the same (stored from the registers they
+// are made in). The braking test (already too fast to stop within the distance left,
+// v^2 >= 2 a |d|) in Q8.8, so that both products are 16x16 -> 32 bits.
 template <bool MaybeTwin>
 __attribute__((always_inline)) inline uint8_t motor_step(const Limits& L, Force tension, int16_t dl21, MotorState& s,
-                                                         int32_t& steps, int32_t& target_out, bool twin) {
+                                                         int32_t& steps, int16_t& short_out, bool twin) {
     const int32_t target = target_of(L, tension, dl21);
-    target_out = target;
-    if (MaybeTwin && twin) (&target_out)[1] = target;
 #if defined(__AVR__)
     // The C below, in registers: d = target - pos (saturating); V = vel; S, Q scratch; F the flags
     // (set by bit; still 0 in the braking test, which uses it as the zero of its carries). The
     // magnitudes of vel and d are negated by vel's sign (d's: the test needs them of one sign).
     static_assert(kActAccel == 1 << 3 && kActSpeed == 1 << 2, "the flags' bits below");
     int32_t r = target, V, S, Q;
+    int16_t h;
     uint8_t F;
     __asm__(
         "clr  %[F]\n\t"
+        "movw %A[h], %C[r]\n\t"  // h = the target's high word
         "ld   %A[S], Z\n\t"
         "ldd  %B[S], Z+1\n\t"
         "ldd  %C[S], Z+2\n\t"
@@ -407,13 +409,19 @@ __attribute__((always_inline)) inline uint8_t motor_step(const Limits& L, Force 
         "std  Z+11, %D[r]\n"
         "15:\n\t"
         ".endif\n"
-        "17:"
-        : [r] "+r"(r), [V] "=&r"(V), [S] "=&r"(S), [Q] "=&r"(Q), [F] "=&r"(F)
+        "17:\n\t"  // the shortfall: h less the position's high word
+        "sub  %A[h], %C[r]\n\t"
+        "sbc  %B[h], %D[r]"
+        : [r] "+r"(r), [V] "=&r"(V), [S] "=&r"(S), [Q] "=&r"(Q), [F] "=&r"(F), [h] "=&r"(h)
         : "z"(&s), [tw] "r"(static_cast<uint8_t>(twin)), [mt] "n"(MaybeTwin ? 1 : 0), [lim] "i"(&g_lim), [acc] "n"(3), [spd] "n"(2)
         : "r0", "memory");
     static_assert(sizeof(MotorState) == 8, "the twin at Z+8");
     steps = rshr32<16>(r);
-    if (MaybeTwin && twin) (&steps)[1] = steps;
+    short_out = h;
+    if (MaybeTwin && twin) {
+        (&steps)[1] = steps;
+        (&short_out)[1] = h;
+    }
     return F;
 #else
     uint8_t flags = 0;
@@ -464,9 +472,11 @@ __attribute__((always_inline)) inline uint8_t motor_step(const Limits& L, Force 
     const int32_t pos = sat_add32(pos0, v);
     s.pos = Steps{pos};
     steps = rshr32<16>(pos);
+    short_out = static_cast<int16_t>(static_cast<uint16_t>(detail::high_word(target) - detail::high_word(pos)));
     if (MaybeTwin && twin) {
         (&s)[1] = s;
         (&steps)[1] = steps;
+        (&short_out)[1] = short_out;
     }
     return flags;
 #endif
@@ -478,11 +488,11 @@ __attribute__((always_inline)) inline uint8_t motor_step(const Limits& L, Force 
 // Tendons 1, 2 (and 4, 5) have the same tension and path change in one-axis runs (no flexion
 // force, angle 0): a motor in the same state as its pair's then makes the same move, bit for bit.
 __attribute__((always_inline)) inline uint8_t motor_pair(const Limits& L, const Force* tension, const int16_t* dl,
-                                                         MotorState* m, int32_t* steps, int32_t* target, bool one) {
+                                                         MotorState* m, int32_t* steps, int16_t* shortfall, bool one) {
     const bool same = one && m[1].pos == m[0].pos && m[1].vel == m[0].vel;
-    uint8_t flags = motor_step<true>(L, tension[0], dl[0], m[0], steps[0], target[0], same);
-    if (!same) {  // (else the twin's step count, target and flags are these)
-        flags = static_cast<uint8_t>(flags | motor_step<false>(L, tension[1], dl[1], m[1], steps[1], target[1], false));
+    uint8_t flags = motor_step<true>(L, tension[0], dl[0], m[0], steps[0], shortfall[0], same);
+    if (!same) {  // (else the twin's step count, shortfall and flags are these)
+        flags = static_cast<uint8_t>(flags | motor_step<false>(L, tension[1], dl[1], m[1], steps[1], shortfall[1], false));
     }
     return flags;
 }
@@ -500,14 +510,14 @@ namespace {
 // Both pairs of motors for the limiter's constants L.
 __attribute__((always_inline)) inline uint8_t steps_of(const Limits& L, const Tables& t, const Force tension[kMotors],
                                                        Angle theta_u, Angle theta_f, MotorState m[kMotors],
-                                                       int32_t steps[kMotors], int32_t target[kMotors]) {
+                                                       int32_t steps[kMotors], int16_t shortfall[kMotors]) {
     int16_t dl[kMotors];
     tendon_dl21(theta_u, theta_f, t, dl);
     static_assert(kMotors == 4, "motors in pairs: tendons (1, 2), (4, 5)");
     // one axis: tendon_dl21 gives tendons 1, 2 (4, 5) the same path change when theta_f is 0
     const bool one = theta_f.raw == 0 && tension[1] == tension[0] && tension[3] == tension[2];
-    const uint8_t flags = motor_pair(L, tension, dl, m, steps, target, one);
-    return static_cast<uint8_t>(flags | motor_pair(L, tension + 2, dl + 2, m + 2, steps + 2, target + 2, one));
+    const uint8_t flags = motor_pair(L, tension, dl, m, steps, shortfall, one);
+    return static_cast<uint8_t>(flags | motor_pair(L, tension + 2, dl + 2, m + 2, steps + 2, shortfall + 2, one));
 }
 
 }  // namespace
@@ -526,24 +536,24 @@ void act_derive_limits(const gen::Params& p, bool kept) {
 }  // namespace detail
 
 uint8_t act_steps(const Tables& t, const Force tension[kMotors], Angle theta_u, Angle theta_f, MotorState m[kMotors],
-                  int32_t steps[kMotors], int32_t target[kMotors]) {
-    return steps_of(g_lim, t, tension, theta_u, theta_f, m, steps, target);
+                  int32_t steps[kMotors], int16_t shortfall[kMotors]) {
+    return steps_of(g_lim, t, tension, theta_u, theta_f, m, steps, shortfall);
 }
 #endif
 
 uint8_t act_steps(const gen::Params& p, const Tables& t, const Force tension[kMotors], Angle theta_u,
-                  Angle theta_f, MotorState m[kMotors], int32_t steps[kMotors], int32_t target[kMotors],
+                  Angle theta_f, MotorState m[kMotors], int32_t steps[kMotors], int16_t shortfall[kMotors],
                   bool limits_kept) {
 #if defined(__AVR__)
     // the constants into their static when they may have changed (a call without limits_kept
     // leaves them stale: its p need not be the next call's)
     if (!limits_kept || detail::g_act_limits_stale) detail::act_derive_limits(p, limits_kept);
-    return detail::act_steps_call(t, tension, theta_u, theta_f, m, steps, target);
+    return detail::act_steps_call(t, tension, theta_u, theta_f, m, steps, shortfall);
 #else
     (void)limits_kept;
     const Limits L{detail::accel_q88(p.act_amax.raw), p.act_amax.raw, p.act_vmax.raw, p.act_pre.raw,
                    p.act_steps_per_n.raw, p.act_steps_per_m.raw};
-    return steps_of(L, t, tension, theta_u, theta_f, m, steps, target);
+    return steps_of(L, t, tension, theta_u, theta_f, m, steps, shortfall);
 #endif
 }
 

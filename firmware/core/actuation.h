@@ -55,14 +55,17 @@ void act_reset(MotorState m[kMotors]);
 // The act_* params changed: the next act_steps re-derives its limiter's constants from them.
 void act_params_changed();
 
-// Spool targets for those tensions at the bend (theta_u, theta_f), then limit and step; target
-// gets each motor's spool target (Q15_16 microsteps) before the limits.
+// Spool targets for those tensions at the bend (theta_u, theta_f), then limit and step; shortfall
+// gets each motor's whole microsteps short of its spool target after the limits: the high word of
+// the target (Q15_16 microsteps) less the planned position's, wrapping (0 for a motor the limits
+// did not hold back; act_delivered's input). (Made where both are in registers: act_delivered
+// reloading the targets and positions cost a limited tick 8 cycles a motor more.)
 // limits_kept: the limiter's constants (derived from p's act_amax, act_vmax) may be the previous
 // call's, i.e. that call had the same p and act_params_changed() was called on every change of
 // them since (the controller's ticks: the device calls it whenever it writes its params). By
 // default every call derives them (on the AVR: 50 cycles).
 uint8_t act_steps(const gen::Params& p, const Tables& t, const Force tension[kMotors], Angle theta_u,
-                  Angle theta_f, MotorState m[kMotors], int32_t steps[kMotors], int32_t target[kMotors],
+                  Angle theta_f, MotorState m[kMotors], int32_t steps[kMotors], int16_t shortfall[kMotors],
                   bool limits_kept = false);
 
 #if defined(__AVR__)
@@ -78,25 +81,25 @@ void act_derive_limits(const gen::Params& p, bool kept);
 // call. OS_task: it saves no register, Y (r28:r29) included, so that the control tick, which has
 // saved them all for its own calls, does not pay for their saving twice; call it only through
 // detail::act_steps_call, whose asm tells the compiler so. (Its arguments fill r8..r25: t r25:r24,
-// tension r23:r22, theta_u r21..r18, theta_f r17..r14, m r13:r12, steps r11:r10, target r9:r8;
+// tension r23:r22, theta_u r21..r18, theta_f r17..r14, m r13:r12, steps r11:r10, shortfall r9:r8;
 // the flags come back in r24.)
 __attribute__((OS_task, noinline)) uint8_t act_steps(const Tables& t, const Force tension[kMotors], Angle theta_u,
                                                     Angle theta_f, MotorState m[kMotors], int32_t steps[kMotors],
-                                                    int32_t target[kMotors]);
+                                                    int16_t shortfall[kMotors]);
 
 namespace detail {
 
 __attribute__((always_inline)) inline uint8_t act_steps_call(const Tables& t, const Force tension[kMotors],
                                                              Angle theta_u, Angle theta_f, MotorState m[kMotors],
-                                                             int32_t steps[kMotors], int32_t target[kMotors]) {
+                                                             int32_t steps[kMotors], int16_t shortfall[kMotors]) {
     register uint16_t a24 asm("r24") = reinterpret_cast<uint16_t>(&t);
     register const Force* a22 asm("r22") = tension;
     register int32_t a18 asm("r18") = theta_u.raw;
     register int32_t a14 asm("r14") = theta_f.raw;
     register MotorState* a12 asm("r12") = m;
     register int32_t* a10 asm("r10") = steps;
-    register int32_t* a8 asm("r8") = target;
-    uint8_t (*const f)(const Tables&, const Force*, Angle, Angle, MotorState*, int32_t*, int32_t*) = &act_steps;
+    register int16_t* a8 asm("r8") = shortfall;
+    uint8_t (*const f)(const Tables&, const Force*, Angle, Angle, MotorState*, int32_t*, int16_t*) = &act_steps;
     __asm__ volatile("push r28\n\t"
                      "push r29\n\t"
                      "call %x[f]\n\t"
@@ -116,12 +119,12 @@ __attribute__((always_inline)) inline uint8_t act_steps_call(const Tables& t, co
 __attribute__((always_inline)) inline uint8_t act_steps_kept(const gen::Params& p, const Tables& t,
                                                              const Force tension[kMotors], Angle theta_u,
                                                              Angle theta_f, MotorState m[kMotors],
-                                                             int32_t steps[kMotors], int32_t target[kMotors]) {
+                                                             int32_t steps[kMotors], int16_t shortfall[kMotors]) {
 #if defined(__AVR__)
     if (detail::g_act_limits_stale) detail::act_derive_limits(p, true);
-    return detail::act_steps_call(t, tension, theta_u, theta_f, m, steps, target);
+    return detail::act_steps_call(t, tension, theta_u, theta_f, m, steps, shortfall);
 #else
-    return act_steps(p, t, tension, theta_u, theta_f, m, steps, target, true);
+    return act_steps(p, t, tension, theta_u, theta_f, m, steps, shortfall, true);
 #endif
 }
 
@@ -387,16 +390,15 @@ __attribute__((always_inline)) inline int16_t accel_q88(int32_t amax) {
 #endif
 }
 
-// A motor's shortfall in whole microsteps: the difference of the target's and the position's
-// high words (within a step of the exact one, no bias on average; a step is 0.008 N of force at
-// the default config), clipped to [-1024, 1023] (8.5 N of tension at the default config; the
-// high byte's range) so that the sums below stay within +-4094 and their forces (a K<21>
+// A motor's shortfall in whole microsteps: act_steps's, the difference of the target's and the
+// position's high words (within a step of the exact one, no bias on average; a step is 0.008 N of
+// force at the default config), clipped to [-1024, 1023] (8.5 N of tension at the default config;
+// the high byte's range) so that the sums below stay within +-4094 and their forces (a K<21>
 // coefficient) in 32 bits.
 // Every spool target lies within +-5,422 microsteps at the default config (T - T_pre within
 // +-32 N, the path change within the grid's) and positions follow targets, so the difference
 // is far from wrapping; in a state beyond, it wraps, and the force stays clipped.
-__attribute__((always_inline)) inline int16_t short_steps(const int32_t& target, const MotorState& m) {
-    const int16_t d = static_cast<int16_t>(static_cast<uint16_t>(high_word(target) - high_word(m.pos.raw)));
+__attribute__((always_inline)) inline int16_t short_steps(int16_t d) {
     return d > 1023 ? int16_t{1023} : (d < -1024 ? int16_t{-1024} : d);
 }
 
@@ -508,29 +510,22 @@ __attribute__((always_inline)) inline uint8_t less_steps(Force& u, int16_t steps
 // The forces (u_ulnar, u_flexion) that the motors' planned positions deliver where the law
 // asked for u: less the shortfall of each motor its speed or acceleration limit held back (a
 // spool d microsteps short of its target carries d k_t / steps_per_m less tension), clipped to
-// +-force_max. For one act_steps call (its target, m after it). Returns which forces may have
+// +-force_max. For one act_steps call (its shortfall). Returns which forces may have
 // changed (bit a for u[a]; a clear bit: u[a] is as it was): the tick amends only those in its force
 // ring (an axis whose shortfalls cancel, as the flexion axis's in an ulnar move, where paired
 // tendons lag alike, keeps its force).
 // (Inline: the tick calls it on the ticks a motor was limited, with its registers saved already.)
-__attribute__((always_inline)) inline uint8_t act_delivered(const gen::Params& p, const int32_t target[kMotors],
-                                                           const MotorState m[kMotors], Force u[2]) {
+__attribute__((always_inline)) inline uint8_t act_delivered(const gen::Params& p, const int16_t shortfall[kMotors],
+                                                           Force u[2]) {
     // the tendons' cosines (1, 2, 4, 5 at 225, 135, 315, 45 deg) have the signs -, -, +, +; sines -, +, -, +
 #if defined(__AVR__)
-    // short_steps of each motor in a (X: the targets' high words in turn, Z: the positions'),
-    // summed into su, sf with those signs
-    static_assert(sizeof(MotorState) == 8 && offsetof(MotorState, pos) == 0, "the positions' offsets below");
-    int16_t su, sf, a, b;
+    // short_steps of each motor in a (X: the shortfalls in turn), summed into su, sf with those signs
+    int16_t su, sf, a;
     uint8_t t;
-    const int32_t* x = target;
-#define WRIST_SHORT(I)                   \
-    "adiw %A[x], 2\n\t"                  \
+    const int16_t* x = shortfall;
+#define WRIST_SHORT                      \
     "ld   %A[a], %a[x]+\n\t"             \
     "ld   %B[a], %a[x]+\n\t"             \
-    "ldd  %A[b], Z+" #I "*8+2\n\t"       \
-    "ldd  %B[b], Z+" #I "*8+3\n\t"       \
-    "sub  %A[a], %A[b]\n\t"              \
-    "sbc  %B[a], %B[b]\n\t"              \
     "mov  %[t], %B[a]\n\t"               \
     "subi %[t], 0xFC\n\t"                \
     "cpi  %[t], 8\n\t"                   \
@@ -545,34 +540,33 @@ __attribute__((always_inline)) inline uint8_t act_delivered(const gen::Params& p
     "ldi  %B[a], 0xFC\n"                  \
     "1:\n\t"
     __asm__(
-        WRIST_SHORT(0)
+        WRIST_SHORT
         "clr  %A[su]\n\t"
         "clr  %B[su]\n\t"
         "sub  %A[su], %A[a]\n\t"
         "sbc  %B[su], %B[a]\n\t"
         "movw %A[sf], %A[su]\n\t"
-        WRIST_SHORT(1)
+        WRIST_SHORT
         "sub  %A[su], %A[a]\n\t"
         "sbc  %B[su], %B[a]\n\t"
         "add  %A[sf], %A[a]\n\t"
         "adc  %B[sf], %B[a]\n\t"
-        WRIST_SHORT(2)
+        WRIST_SHORT
         "add  %A[su], %A[a]\n\t"
         "adc  %B[su], %B[a]\n\t"
         "sub  %A[sf], %A[a]\n\t"
         "sbc  %B[sf], %B[a]\n\t"
-        WRIST_SHORT(3)
+        WRIST_SHORT
         "add  %A[su], %A[a]\n\t"
         "adc  %B[su], %B[a]\n\t"
         "add  %A[sf], %A[a]\n\t"
         "adc  %B[sf], %B[a]"
-        : [su] "=&r"(su), [sf] "=&r"(sf), [a] "=&d"(a), [b] "=&r"(b), [t] "=&d"(t), [x] "+x"(x)
-        : "z"(m)
-        : "memory");
+        : [su] "=&r"(su), [sf] "=&r"(sf), [a] "=&d"(a), [t] "=&d"(t), [x] "+x"(x)
+        : "m"(*(const int16_t(*)[kMotors])shortfall));
 #undef WRIST_SHORT
 #else
-    const int16_t r0 = detail::short_steps(target[0], m[0]), r1 = detail::short_steps(target[1], m[1]);
-    const int16_t r2 = detail::short_steps(target[2], m[2]), r3 = detail::short_steps(target[3], m[3]);
+    const int16_t r0 = detail::short_steps(shortfall[0]), r1 = detail::short_steps(shortfall[1]);
+    const int16_t r2 = detail::short_steps(shortfall[2]), r3 = detail::short_steps(shortfall[3]);
     const int16_t su = static_cast<int16_t>((r2 + r3) - (r0 + r1));
     const int16_t sf = static_cast<int16_t>((r1 + r3) - (r0 + r2));
 #endif

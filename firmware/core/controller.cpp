@@ -139,15 +139,15 @@ void Controller::tick(const TickInput& in, TickOutput& out) {
         out.omega[1] = est_[1].omega;
         next1 = est_[1].theta;
     }
-    int32_t target[kMotors];
-    const uint8_t fs = act_steps_kept(p, *t_, out.tension, next0, next1, motors_, out.steps, target);
+    int16_t shortfall[kMotors];
+    const uint8_t fs = act_steps_kept(p, *t_, out.tension, next0, next1, motors_, out.steps, shortfall);
     // (4) the force the estimator predicts with: what the planned spool positions deliver. It is
     // the commanded one unless a motor was held back by its limits (a fast move's start), when
     // the plant gets less; without this the estimate runs ahead until the camera corrects it.
     if (fs & (kActSpeed | kActAccel)) {
         Force u[2] = {out.force[0], out.force[1]};
         // (an unchanged force's amend would leave its ring as it is)
-        const uint8_t changed = act_delivered(p, target, motors_, u);
+        const uint8_t changed = act_delivered(p, shortfall, u);
         if (changed & 1u) u_[0].amend(u[0]);
         if (both && (changed & 2u)) u_[1].amend(u[1]);
     }

@@ -38,12 +38,12 @@ int main() {
         if ((rnd() & 127u) == 0) { p.act_amax.raw = pick(INT32_C(1) << 18) & 0x7fffffff; p.act_vmax.raw = pick(INT32_C(1) << 22) & 0x7fffffff; }
         if ((rnd() & 255u) == 0) { p.act_amax.raw = gen::kDefaultParams.act_amax.raw; p.act_vmax.raw = gen::kDefaultParams.act_vmax.raw; }
         int32_t st[kMotors];
-        int32_t tg[kMotors];
-        f = static_cast<uint8_t>(f | (act_steps(p, t, ten, tu, tf, m, st, tg) << 4));
+        int16_t sh[kMotors];  // the shortfalls
+        f = static_cast<uint8_t>(f | (act_steps(p, t, ten, tu, tf, m, st, sh) << 4));
         mix(f);
         for (int i = 0; i < 4; ++i) { mix(ten[i].raw); mix(st[i]); mix(m[i].pos.raw); mix(m[i].vel.raw); }
         Force ud[2] = {u0, u1};
-        act_delivered(p, tg, m, ud);
+        act_delivered(p, sh, ud);
         mix(ud[0].raw);
         mix(ud[1].raw);
     }

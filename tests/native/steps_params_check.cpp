@@ -35,9 +35,10 @@ int main() {
         for (Force& f : ten) f = Force{(rnd() & 7u) == 0 ? static_cast<int32_t>(rnd()) : sym(INT32_C(60) << 24)};
         const Angle tu{sym(INT32_C(1) << 28)}, tf{(rnd() & 3u) == 0 ? 0 : sym(INT32_C(1) << 28)};
         if ((rnd() & 15u) == 0) act_reset(m);
-        int32_t st[kMotors], tg[kMotors];
-        mix(act_steps(p, t, ten, tu, tf, m, st, tg));
-        for (int i = 0; i < kMotors; ++i) { mix(st[i]); mix(tg[i]); mix(m[i].pos.raw); mix(m[i].vel.raw); }
+        int32_t st[kMotors];
+        int16_t sh[kMotors];  // the shortfalls
+        mix(act_steps(p, t, ten, tu, tf, m, st, sh));
+        for (int i = 0; i < kMotors; ++i) { mix(st[i]); mix(sh[i]); mix(m[i].pos.raw); mix(m[i].vel.raw); }
     }
     // limits_kept (the controller's calls): its params' limits changed now and then, each time with
     // act_params_changed(), between calls of another caller with other limits and no limits_kept
@@ -59,15 +60,16 @@ int main() {
             tu = Angle{sym(INT32_C(1) << 27)};
             tf = Angle{(rnd() & 3u) == 0 ? 0 : sym(INT32_C(1) << 27)};
         }
-        int32_t st[kMotors], tg[kMotors];
+        int32_t st[kMotors];
+        int16_t sh[kMotors];  // the shortfalls
         if ((rnd() & 7u) == 0) {
             po.act_amax.raw = static_cast<int32_t>(rnd() % (UINT32_C(1) << 18));
             po.act_vmax.raw = static_cast<int32_t>(rnd() % (UINT32_C(1) << 22));
-            mix(act_steps(po, t, ten, tu, tf, mo, st, tg));
+            mix(act_steps(po, t, ten, tu, tf, mo, st, sh));
             for (int i = 0; i < kMotors; ++i) { mix(st[i]); mix(mo[i].pos.raw); mix(mo[i].vel.raw); }
         }
-        mix(act_steps(pk, t, ten, tu, tf, m, st, tg, true));
-        for (int i = 0; i < kMotors; ++i) { mix(st[i]); mix(tg[i]); mix(m[i].pos.raw); mix(m[i].vel.raw); }
+        mix(act_steps(pk, t, ten, tu, tf, m, st, sh, true));
+        for (int i = 0; i < kMotors; ++i) { mix(st[i]); mix(sh[i]); mix(m[i].pos.raw); mix(m[i].vel.raw); }
     }
     check_hex32_line(g_acc);
     check_end();
