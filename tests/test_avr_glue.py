@@ -13,7 +13,8 @@ import re
 from avr_check import CORE, ROOT, image_flags, needs_avr, run_avr, run_host  # tests/avr_check.py
 
 SRC = ROOT / "tests" / "native" / "glue_check.cpp"
-CORE_SOURCES = ["estimator.cpp", "estimator_avr.cpp"]  # est_predict_from calls the estimator
+# est_predict_from calls the estimator; deliver2's constants are actuation.cpp's (act_derive_limits)
+CORE_SOURCES = ["estimator.cpp", "estimator_avr.cpp", "actuation.cpp", "lookup.cpp"]
 
 pytestmark = needs_avr
 

@@ -526,10 +526,12 @@ __attribute__((always_inline)) inline uint8_t steps_of(const Limits& L, const Ta
 namespace detail {
 
 bool g_act_limits_stale = true;
+DeliverConsts g_act_deliver;
 
 void act_derive_limits(const gen::Params& p, bool kept) {
     g_lim = Limits{detail::accel_q88(p.act_amax.raw), p.act_amax.raw, p.act_vmax.raw, p.act_pre.raw,
                    p.act_steps_per_n.raw, p.act_steps_per_m.raw};
+    g_act_deliver = DeliverConsts{p.act_cos_per_step.raw, p.force_max.raw};
     g_act_limits_stale = !kept;
 }
 

@@ -74,6 +74,13 @@ namespace detail {
 extern bool g_act_limits_stale;  // the limiter's constants need deriving before a limits_kept call
 // The limiter's constants from p; kept: they may serve the next limits_kept calls (act_steps's).
 void act_derive_limits(const gen::Params& p, bool kept);
+// act_delivered's two constants from p (act_cos_per_step, force_max), derived with the limiter's:
+// the tick's delivered force (Controller's detail::deliver2) reads them by address, no pointer held.
+struct DeliverConsts {
+    int16_t cos_step;
+    int32_t fmax;
+};
+extern DeliverConsts g_act_deliver;
 
 }  // namespace detail
 
@@ -507,16 +514,10 @@ __attribute__((always_inline)) inline uint8_t less_steps(Force& u, int16_t steps
 
 }  // namespace detail
 
-// The forces (u_ulnar, u_flexion) that the motors' planned positions deliver where the law
-// asked for u: less the shortfall of each motor its speed or acceleration limit held back (a
-// spool d microsteps short of its target carries d k_t / steps_per_m less tension), clipped to
-// +-force_max. For one act_steps call (its shortfall). Returns which forces may have
-// changed (bit a for u[a]; a clear bit: u[a] is as it was): the tick amends only those in its force
-// ring (an axis whose shortfalls cancel, as the flexion axis's in an ulnar move, where paired
-// tendons lag alike, keeps its force).
-// (Inline: the tick calls it on the ticks a motor was limited, with its registers saved already.)
-__attribute__((always_inline)) inline uint8_t act_delivered(const gen::Params& p, const int16_t shortfall[kMotors],
-                                                           Force u[2]) {
+// The shortfalls' sums for the forces (su: the ulnar axis's, sf: the flexion axis's), each
+// motor's clipped (short_steps). (Inline: the tick calls it on the ticks a motor was limited.)
+__attribute__((always_inline)) inline void act_shortfalls(const int16_t shortfall[kMotors], int16_t& su_out,
+                                                          int16_t& sf_out) {
     // the tendons' cosines (1, 2, 4, 5 at 225, 135, 315, 45 deg) have the signs -, -, +, +; sines -, +, -, +
 #if defined(__AVR__)
     // short_steps of each motor in a (X: the shortfalls in turn), summed into su, sf with those signs
@@ -570,6 +571,22 @@ __attribute__((always_inline)) inline uint8_t act_delivered(const gen::Params& p
     const int16_t su = static_cast<int16_t>((r2 + r3) - (r0 + r1));
     const int16_t sf = static_cast<int16_t>((r1 + r3) - (r0 + r2));
 #endif
+    su_out = su;
+    sf_out = sf;
+}
+
+// The forces (u_ulnar, u_flexion) that the motors' planned positions deliver where the law
+// asked for u: less the shortfall of each motor its speed or acceleration limit held back (a
+// spool d microsteps short of its target carries d k_t / steps_per_m less tension), clipped to
+// +-force_max. For one act_steps call (its shortfall). Returns which forces may have
+// changed (bit a for u[a]; a clear bit: u[a] is as it was): the tick amends only those in its force
+// ring (an axis whose shortfalls cancel, as the flexion axis's in an ulnar move, where paired
+// tendons lag alike, keeps its force).
+// (Inline: the tick calls it on the ticks a motor was limited, with its registers saved already.)
+__attribute__((always_inline)) inline uint8_t act_delivered(const gen::Params& p, const int16_t shortfall[kMotors],
+                                                           Force u[2]) {
+    int16_t su, sf;
+    act_shortfalls(shortfall, su, sf);
     const int16_t cos_step = p.act_cos_per_step.raw;
     const int32_t fmax = p.force_max.raw;
     const uint8_t changed = detail::less_steps(u[0], su, cos_step, fmax);

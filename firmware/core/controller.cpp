@@ -145,11 +145,9 @@ void Controller::tick(const TickInput& in, TickOutput& out) {
     // the commanded one unless a motor was held back by its limits (a fast move's start), when
     // the plant gets less; without this the estimate runs ahead until the camera corrects it.
     if (fs & (kActSpeed | kActAccel)) {
-        Force u[2] = {out.force[0], out.force[1]};
-        // (an unchanged force's amend would leave its ring as it is)
-        const uint8_t changed = act_delivered(p, shortfall, u);
-        if (changed & 1u) u_[0].amend(u[0]);
-        if (both && (changed & 2u)) u_[1].amend(u[1]);
+        int16_t su, sf;
+        act_shortfalls(shortfall, su, sf);
+        detail::deliver2(p, su, sf, out.force, u_, both);
     }
     // the actuation's four flags are the tick's, three bits up
     static_assert(kActLifted << 3 == kTickLifted && kActTensionMax << 3 == kTickTensionMax &&

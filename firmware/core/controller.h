@@ -445,6 +445,227 @@ __attribute__((always_inline)) inline void est_predict_from(AxisEstimator& e, co
 #endif
 }
 
+
+// The tick's step (4) on a tick with a limited motor: each axis's commanded force force[a] less
+// its shortfalls' (su, sf: act_shortfalls; act_delivered's values), amended into its ring h[a] when
+// it may have changed (axis 1 only if both). h[a]'s last push must be force[a]: an amend by an
+// unchanged force then leaves the ring as it is. (deliver2_c: the portable C++, the host's deliver2
+// and on the AVR the reference of its assembly, tests/test_avr_glue.py.)
+__attribute__((always_inline)) inline void deliver2_c(const gen::Params& p, int16_t su, int16_t sf,
+                                                      const Force force[2], Controller::ForceHistory h[2],
+                                                      bool both) {
+    Force u0 = force[0];
+    if (less_steps_c(u0, su, p.act_cos_per_step.raw, p.force_max.raw)) h[0].amend_c(u0);
+    if (both) {
+        Force u1 = force[1];
+        if (less_steps_c(u1, sf, p.act_cos_per_step.raw, p.force_max.raw)) h[1].amend_c(u1);
+    }
+}
+#if defined(__AVR__)
+// One axis of deliver2: u = the force by X+, less s's force (less_steps: s << 3 times cos_step,
+// subtracted saturating), clipped to [sat_neg32(fmax), fmax] (for fmax >= 0 by u's sign, as the
+// limiter's speed clip); the T flag set where u may have changed, then its amend into the ring at
+// Z + O (as amend: half = u >> 1, mean[newest] += that less the former half). R: Z restored after
+// (for the next axis). Labels 1..9.
+#define WRIST_DELIVER_AXIS(S, O, R)                                                            \
+    "ld   %A[u], X+\n\t"                                                                       \
+    "ld   %B[u], X+\n\t"                                                                       \
+    "ld   %C[u], X+\n\t"                                                                       \
+    "ld   %D[u], X+\n\t"                                                                       \
+    "clt\n\t"                                                                                  \
+    "cp   %A[" S "], __zero_reg__\n\t"                                                         \
+    "cpc  %B[" S "], __zero_reg__\n\t"                                                         \
+    "breq 3f\n\t"  /* no shortfall: u - 0 is u, the clip only */                               \
+    "lsl  %A[" S "]\n\t"  /* s <<= 3 (16 bits: |s| <= 4094) */                                 \
+    "rol  %B[" S "]\n\t"                                                                       \
+    "lsl  %A[" S "]\n\t"                                                                       \
+    "rol  %B[" S "]\n\t"                                                                       \
+    "lsl  %A[" S "]\n\t"                                                                       \
+    "rol  %B[" S "]\n\t"                                                                       \
+    "lds  %A[k], %[g]\n\t"  /* t = s cos_step (signed 16 x 16, n the carries' zero) */         \
+    "lds  %B[k], %[g]+1\n\t"                                                                   \
+    "clr  %[n]\n\t"                                                                            \
+    "mul  %A[" S "], %A[k]\n\t"                                                                \
+    "movw %A[t], r0\n\t"                                                                       \
+    "mul  %B[" S "], %B[k]\n\t"                                                                \
+    "movw %C[t], r0\n\t"                                                                       \
+    "mul  %B[" S "], %A[k]\n\t"                                                                \
+    "add  %B[t], r0\n\t"                                                                       \
+    "adc  %C[t], r1\n\t"                                                                       \
+    "adc  %D[t], %[n]\n\t"                                                                     \
+    "mul  %A[" S "], %B[k]\n\t"                                                                \
+    "add  %B[t], r0\n\t"                                                                       \
+    "adc  %C[t], r1\n\t"                                                                       \
+    "adc  %D[t], %[n]\n\t"                                                                     \
+    "clr  r1\n\t"                                                                              \
+    "sbrs %B[" S "], 7\n\t"                                                                    \
+    "rjmp 1f\n\t"                                                                              \
+    "sub  %C[t], %A[k]\n\t"                                                                    \
+    "sbc  %D[t], %B[k]\n"                                                                      \
+    "1:\n\t"                                                                                   \
+    "sbrs %B[k], 7\n\t"                                                                        \
+    "rjmp 2f\n\t"                                                                              \
+    "sub  %C[t], %A[" S "]\n\t"                                                                \
+    "sbc  %D[t], %B[" S "]\n"                                                                  \
+    "2:\n\t"                                                                                   \
+    "sub  %A[u], %A[t]\n\t"  /* u = sat(u - t) */                                              \
+    "sbc  %B[u], %B[t]\n\t"                                                                    \
+    "sbc  %C[u], %C[t]\n\t"                                                                    \
+    "sbc  %D[u], %D[t]\n\t"                                                                    \
+    "brvc 4f\n\t"                                                                              \
+    "bst  %D[u], 7\n\t"                                                                        \
+    "clr  %A[u]\n\t"                                                                           \
+    "clr  %B[u]\n\t"                                                                           \
+    "clr  %C[u]\n\t"                                                                           \
+    "clr  %D[u]\n\t"                                                                           \
+    "brtc 1f\n\t"                                                                              \
+    "com  %A[u]\n\t"                                                                           \
+    "com  %B[u]\n\t"                                                                           \
+    "com  %C[u]\n\t"                                                                           \
+    "com  %D[u]\n\t"                                                                           \
+    "lsr  %D[u]\n\t"                                                                           \
+    "rjmp 4f\n"                                                                                \
+    "1:\n\t"                                                                                   \
+    "sec\n\t"                                                                                  \
+    "ror  %D[u]\n"                                                                             \
+    "4:\n\t"                                                                                   \
+    "set\n"                                                                                    \
+    "3:\n\t"  /* the clip: t = fmax */                                                         \
+    "lds  %A[t], %[g]+2\n\t"                                                                   \
+    "lds  %B[t], %[g]+3\n\t"                                                                   \
+    "lds  %C[t], %[g]+4\n\t"                                                                   \
+    "lds  %D[t], %[g]+5\n\t"                                                                   \
+    "sbrc %D[t], 7\n\t"                                                                        \
+    "rjmp 6f\n\t"                                                                              \
+    "sbrc %D[u], 7\n\t"                                                                        \
+    "rjmp 5f\n\t"                                                                              \
+    "cp   %A[t], %A[u]\n\t"  /* u >= 0 (>= -fmax): u > fmax -> fmax */                         \
+    "cpc  %B[t], %B[u]\n\t"                                                                    \
+    "cpc  %C[t], %C[u]\n\t"                                                                    \
+    "cpc  %D[t], %D[u]\n\t"                                                                    \
+    "brge 8f\n\t"                                                                              \
+    "movw %A[u], %A[t]\n\t"                                                                    \
+    "movw %C[u], %C[t]\n\t"                                                                    \
+    "rjmp 7f\n"                                                                                \
+    "5:\n\t"  /* u < 0 (<= fmax): u + fmax < 0 -> u - (u + fmax) = -fmax (no overflow) */     \
+    "add  %A[t], %A[u]\n\t"                                                                    \
+    "adc  %B[t], %B[u]\n\t"                                                                    \
+    "adc  %C[t], %C[u]\n\t"                                                                    \
+    "adc  %D[t], %D[u]\n\t"                                                                    \
+    "brpl 8f\n\t"                                                                              \
+    "sub  %A[u], %A[t]\n\t"                                                                    \
+    "sbc  %B[u], %B[t]\n\t"                                                                    \
+    "sbc  %C[u], %C[t]\n\t"                                                                    \
+    "sbc  %D[u], %D[t]\n\t"                                                                    \
+    "rjmp 7f\n"                                                                                \
+    "6:\n\t"  /* fmax < 0: lo = sat_neg32(fmax) > fmax, so u < lo ? lo : fmax */               \
+    "com  %D[t]\n\t"                                                                           \
+    "com  %C[t]\n\t"                                                                           \
+    "com  %B[t]\n\t"                                                                           \
+    "neg  %A[t]\n\t"                                                                           \
+    "sbci %B[t], 0xFF\n\t"                                                                     \
+    "sbci %C[t], 0xFF\n\t"                                                                     \
+    "sbci %D[t], 0xFF\n\t"                                                                     \
+    "brvc 1f\n\t"  /* (-INT32_MIN: INT32_MAX) */                                               \
+    "com  %A[t]\n\t"                                                                           \
+    "com  %B[t]\n\t"                                                                           \
+    "com  %C[t]\n\t"                                                                           \
+    "com  %D[t]\n"                                                                             \
+    "1:\n\t"                                                                                   \
+    "cp   %A[u], %A[t]\n\t"                                                                    \
+    "cpc  %B[u], %B[t]\n\t"                                                                    \
+    "cpc  %C[u], %C[t]\n\t"                                                                    \
+    "cpc  %D[u], %D[t]\n\t"                                                                    \
+    "brge 2f\n\t"                                                                              \
+    "movw %A[u], %A[t]\n\t"                                                                    \
+    "movw %C[u], %C[t]\n\t"                                                                    \
+    "rjmp 7f\n"                                                                                \
+    "2:\n\t"                                                                                   \
+    "lds  %A[u], %[g]+2\n\t"                                                                   \
+    "lds  %B[u], %[g]+3\n\t"                                                                   \
+    "lds  %C[u], %[g]+4\n\t"                                                                   \
+    "lds  %D[u], %[g]+5\n"                                                                     \
+    "7:\n\t"                                                                                   \
+    "set\n"                                                                                    \
+    "8:\n\t"                                                                                   \
+    "brtc 9f\n\t"                                                                              \
+    "asr  %D[u]\n\t"  /* the amend: u = h = u >> 1; t = half; half = h */                      \
+    "ror  %C[u]\n\t"                                                                           \
+    "ror  %B[u]\n\t"                                                                           \
+    "ror  %A[u]\n\t"                                                                           \
+    "ldd  %A[t], Z+" O "+16\n\t"                                                               \
+    "ldd  %B[t], Z+" O "+17\n\t"                                                               \
+    "ldd  %C[t], Z+" O "+18\n\t"                                                               \
+    "ldd  %D[t], Z+" O "+19\n\t"                                                               \
+    "std  Z+" O "+16, %A[u]\n\t"                                                               \
+    "std  Z+" O "+17, %B[u]\n\t"                                                               \
+    "std  Z+" O "+18, %C[u]\n\t"                                                               \
+    "std  Z+" O "+19, %D[u]\n\t"                                                               \
+    "sub  %A[u], %A[t]\n\t"  /* u = h - half; mean[newest] += u (wrapping as the C's) */        \
+    "sbc  %B[u], %B[t]\n\t"                                                                    \
+    "sbc  %C[u], %C[t]\n\t"                                                                    \
+    "sbc  %D[u], %D[t]\n\t"                                                                    \
+    "ldd  %[n], Z+" O "+20\n\t"                                                                \
+    "lsl  %[n]\n\t"                                                                            \
+    "lsl  %[n]\n\t"                                                                            \
+    "add  r30, %[n]\n\t"                                                                       \
+    "adc  r31, __zero_reg__\n\t"                                                               \
+    "ldd  %A[t], Z+" O "\n\t"                                                                  \
+    "ldd  %B[t], Z+" O "+1\n\t"                                                                \
+    "ldd  %C[t], Z+" O "+2\n\t"                                                                \
+    "ldd  %D[t], Z+" O "+3\n\t"                                                                \
+    "add  %A[t], %A[u]\n\t"                                                                    \
+    "adc  %B[t], %B[u]\n\t"                                                                    \
+    "adc  %C[t], %C[u]\n\t"                                                                    \
+    "adc  %D[t], %D[u]\n\t"                                                                    \
+    "std  Z+" O ", %A[t]\n\t"                                                                  \
+    "std  Z+" O "+1, %B[t]\n\t"                                                                \
+    "std  Z+" O "+2, %C[t]\n\t"                                                                \
+    "std  Z+" O "+3, %D[t]\n\t"                                                                \
+    ".if " R "\n\t"                                                                            \
+    "sub  r30, %[n]\n\t"                                                                       \
+    "sbc  r31, __zero_reg__\n\t"                                                               \
+    ".endif\n"                                                                                 \
+    "9:\n\t"
+
+// Both axes in one block: the forces read by X+ (axis 1's after axis 0's), the rings by Z with
+// displacements; its constants (cos_step, fmax) by address from detail::g_act_deliver, derived
+// with the limiter's from the same params by the act_steps call before (act_steps_kept), so p is
+// not read. (avr-gcc's code for act_delivered's two calls and amends reloaded the forces, the
+// params' pointer and the rings' from the frame and negated fmax twice.)
+__attribute__((always_inline)) inline void deliver2(const gen::Params& p, int16_t su, int16_t sf, const Force force[2],
+                                                    Controller::ForceHistory h[2], bool both) {
+    static_assert(sizeof(Controller::ForceHistory) == 21 && offsetof(Controller::ForceHistory, half) == 16 &&
+                      offsetof(Controller::ForceHistory, newest) == 20 && Controller::ForceHistory::kSize == 4,
+                  "the rings' offsets below (h[1] at Z + 21)");
+    static_assert(offsetof(DeliverConsts, cos_step) == 0 && offsetof(DeliverConsts, fmax) == 2,
+                  "the constants' offsets below");
+    (void)p;
+    const Force* x = force;
+    Controller::ForceHistory* z = h;
+    int32_t u, t;
+    int16_t k;
+    uint8_t n;
+    __asm__ volatile(
+        WRIST_DELIVER_AXIS("su", "0", "1")
+        "tst  %[both]\n\t"
+        "brne 0f\n\t"
+        "rjmp 10f\n"
+        "0:\n\t"
+        WRIST_DELIVER_AXIS("sf", "21", "0")
+        "10:"
+        : [u] "=&r"(u), [t] "=&d"(t), [k] "=&r"(k), [n] "=&r"(n), [su] "+r"(su), [sf] "+r"(sf), "+x"(x), "+z"(z)
+        : [both] "r"(static_cast<uint8_t>(both)), [g] "i"(&g_act_deliver)
+        : "r0", "memory");
+}
+#undef WRIST_DELIVER_AXIS
+#else
+inline void deliver2(const gen::Params& p, int16_t su, int16_t sf, const Force force[2], Controller::ForceHistory h[2],
+                     bool both) {
+    deliver2_c(p, su, sf, force, h, both);
+}
+#endif
+
 }  // namespace detail
 
 }  // namespace wrist

@@ -14,6 +14,7 @@
 // is another force's (|half| <= 2^30), slots that are sums of two such (the sums are in range).
 // detail::accel_q88: amax of every magnitude, both signs, the clamp's edges.
 // detail::less_steps: see check_less_steps.
+// detail::deliver2 (the tick's delivered forces into both rings): see check_deliver2.
 // act_tensions: forces in range, beyond it and raw extremes (INT32_MIN, INT32_MAX, 0, +-1), the
 // flexion force 0 (one-axis runs) or not, the default parameters and random ones (any half_cos,
 // pretension and bounds: lifted, clipped and saturated tensions, tmin > tmax). A case whose C++
@@ -264,6 +265,51 @@ void check_less_steps() {
     if (a.raw != c.raw || (fa == 0 && a.raw != u0) || fc != (c.raw != u0 ? 1u : 0u)) ++g_bad;
 }
 
+// detail::deliver2: forces in range, beyond it and raw extremes, each the last push of its ring
+// (deliver2's contract: the tick pushes them first), rings of any slots and newest; shortfall sums
+// of every size within +-4094, 0 among them; any coefficient; force_max the default, any positive,
+// negative or an extreme; one axis or both. (On the AVR its constants come from the act_steps
+// call before it: act_derive_limits here.)
+void check_deliver2() {
+    gen::Params p = gen::kDefaultParams;
+    const uint32_t r = rnd();
+    if ((r & 7u) == 0) p.act_cos_per_step.raw = static_cast<int16_t>(rnd());
+    const uint32_t k = (r >> 3) & 7u;
+    if (k == 0) p.force_max.raw = ext();
+    if (k == 1) p.force_max.raw = static_cast<int32_t>(rnd());
+#if defined(__AVR__)
+    detail::act_derive_limits(p, false);
+#endif
+    Force force[2];
+    Controller::ForceHistory a[2];
+    for (int i = 0; i < 2; ++i) {
+        const uint32_t q = rnd();
+        force[i] = Force{(q & 3u) == 0 ? ext() : ((q & 3u) == 1 ? static_cast<int32_t>(rnd()) : sym(INT32_C(20) << 24))};
+        for (Force& f : a[i].mean) f = Force{static_cast<int32_t>(rnd())};
+        a[i].half = static_cast<int32_t>(rnd()) >> 1;
+        a[i].newest = static_cast<uint8_t>(rnd() & (Controller::ForceHistory::kSize - 1));
+        a[i].push_c(force[i]);
+    }
+    Controller::ForceHistory c[2] = {a[0], a[1]};
+    const int16_t su = (r & 0x300u) == 0 ? int16_t{0} : static_cast<int16_t>(sym(4094));
+    const int16_t sf = (r & 0xc00u) == 0 ? int16_t{0} : static_cast<int16_t>(sym(4094));
+    const bool both = (r & 0x3000u) != 0;
+    detail::deliver2(p, su, sf, force, a, both);
+    detail::deliver2_c(p, su, sf, force, c, both);
+    bool same = true;
+    for (int i = 0; i < 2; ++i) {
+        mix(g_acc, a[i].half);
+        mix(g_acc_c, c[i].half);
+        same = same && a[i].half == c[i].half && a[i].newest == c[i].newest;
+        for (int j = 0; j < Controller::ForceHistory::kSize; ++j) {
+            mix(g_acc, a[i].mean[j].raw);
+            mix(g_acc_c, c[i].mean[j].raw);
+            same = same && a[i].mean[j].raw == c[i].mean[j].raw;
+        }
+    }
+    if (!same) ++g_bad;
+}
+
 }  // namespace
 
 int main() {
@@ -274,6 +320,7 @@ int main() {
     for (int i = 0; i < 3000; ++i) check_push();
     for (int i = 0; i < 4000; ++i) check_accel();
     for (int i = 0; i < 6000; ++i) check_less_steps();
+    for (int i = 0; i < 6000; ++i) check_deliver2();
     for (int set = 0; set < 4; ++set) {
         for (int i = 0; i < 1500; ++i) {
             const gen::Params p = tension_params(set);
