@@ -520,50 +520,43 @@ __attribute__((always_inline)) inline void act_shortfalls(const int16_t shortfal
                                                           int16_t& sf_out) {
     // the tendons' cosines (1, 2, 4, 5 at 225, 135, 315, 45 deg) have the signs -, -, +, +; sines -, +, -, +
 #if defined(__AVR__)
-    // short_steps of each motor in a (X: the shortfalls in turn), summed into su, sf with those signs
-    int16_t su, sf, a;
+    // short_steps of motors 0, 3 into a, b (Z: the shortfalls, by displacement), p = r3 - r0; of
+    // motors 1, 2 the same, q = r2 - r1; then su = p + q, sf = p - q (the same sums as the C's)
+    int16_t su, sf, a, b;
     uint8_t t;
-    const int16_t* x = shortfall;
-#define WRIST_SHORT                      \
-    "ld   %A[a], %a[x]+\n\t"             \
-    "ld   %B[a], %a[x]+\n\t"             \
-    "mov  %[t], %B[a]\n\t"               \
+#define WRIST_SHORT(R, I)                \
+    "ldd  %A[" R "], Z+2*" #I "\n\t"      \
+    "ldd  %B[" R "], Z+2*" #I "+1\n\t"    \
+    "mov  %[t], %B[" R "]\n\t"            \
     "subi %[t], 0xFC\n\t"                \
     "cpi  %[t], 8\n\t"                   \
     "brlo 1f\n\t"                        \
-    "ldi  %A[a], 0xFF\n\t"               \
-    "sbrc %B[a], 7\n\t"                  \
+    "ldi  %A[" R "], 0xFF\n\t"            \
+    "sbrc %B[" R "], 7\n\t"               \
     "rjmp 2f\n\t"                        \
-    "ldi  %B[a], 0x03\n\t"               \
+    "ldi  %B[" R "], 0x03\n\t"            \
     "rjmp 1f\n"                           \
     "2:\n\t"                             \
-    "ldi  %A[a], 0x00\n\t"               \
-    "ldi  %B[a], 0xFC\n"                  \
+    "ldi  %A[" R "], 0x00\n\t"            \
+    "ldi  %B[" R "], 0xFC\n"               \
     "1:\n\t"
     __asm__(
-        WRIST_SHORT
-        "clr  %A[su]\n\t"
-        "clr  %B[su]\n\t"
+        WRIST_SHORT("a", 0)
+        WRIST_SHORT("b", 3)
+        "movw %A[su], %A[b]\n\t"  // su = p = r3 - r0
         "sub  %A[su], %A[a]\n\t"
         "sbc  %B[su], %B[a]\n\t"
+        WRIST_SHORT("a", 1)
+        WRIST_SHORT("b", 2)
+        "sub  %A[b], %A[a]\n\t"  // b = q = r2 - r1
+        "sbc  %B[b], %B[a]\n\t"
         "movw %A[sf], %A[su]\n\t"
-        WRIST_SHORT
-        "sub  %A[su], %A[a]\n\t"
-        "sbc  %B[su], %B[a]\n\t"
-        "add  %A[sf], %A[a]\n\t"
-        "adc  %B[sf], %B[a]\n\t"
-        WRIST_SHORT
-        "add  %A[su], %A[a]\n\t"
-        "adc  %B[su], %B[a]\n\t"
-        "sub  %A[sf], %A[a]\n\t"
-        "sbc  %B[sf], %B[a]\n\t"
-        WRIST_SHORT
-        "add  %A[su], %A[a]\n\t"
-        "adc  %B[su], %B[a]\n\t"
-        "add  %A[sf], %A[a]\n\t"
-        "adc  %B[sf], %B[a]"
-        : [su] "=&r"(su), [sf] "=&r"(sf), [a] "=&d"(a), [t] "=&d"(t), [x] "+x"(x)
-        : "m"(*(const int16_t(*)[kMotors])shortfall));
+        "add  %A[su], %A[b]\n\t"
+        "adc  %B[su], %B[b]\n\t"
+        "sub  %A[sf], %A[b]\n\t"
+        "sbc  %B[sf], %B[b]"
+        : [su] "=&r"(su), [sf] "=&r"(sf), [a] "=&d"(a), [b] "=&d"(b), [t] "=&d"(t)
+        : "z"(shortfall), "m"(*(const int16_t(*)[kMotors])shortfall));
 #undef WRIST_SHORT
 #else
     const int16_t r0 = detail::short_steps(shortfall[0]), r1 = detail::short_steps(shortfall[1]);

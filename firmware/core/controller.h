@@ -463,10 +463,10 @@ __attribute__((always_inline)) inline void deliver2_c(const gen::Params& p, int1
 }
 #if defined(__AVR__)
 // One axis of deliver2: u = the force by X+, less s's force (less_steps: s << 3 times cos_step,
-// subtracted saturating), clipped to [sat_neg32(fmax), fmax] (for fmax >= 0 by u's sign, as the
-// limiter's speed clip); the T flag set where u may have changed, then its amend into the ring at
-// Z + O (as amend: half = u >> 1, mean[newest] += that less the former half). R: Z restored after
-// (for the next axis). Labels 1..9.
+// subtracted saturating), clipped to [sat_neg32(f), f] (f = fmax; for fmax >= 0 by u's sign, as
+// the limiter's speed clip); the T flag set where u may have changed, then its amend into the ring
+// at Z + O (as amend: half = u >> 1, mean[newest] += that less the former half). R: Z restored
+// after (for the next axis). Labels 1..9.
 #define WRIST_DELIVER_AXIS(S, O, R)                                                            \
     "ld   %A[u], X+\n\t"                                                                       \
     "ld   %B[u], X+\n\t"                                                                       \
@@ -530,24 +530,22 @@ __attribute__((always_inline)) inline void deliver2_c(const gen::Params& p, int1
     "ror  %D[u]\n"                                                                             \
     "4:\n\t"                                                                                   \
     "set\n"                                                                                    \
-    "3:\n\t"  /* the clip: t = fmax */                                                         \
-    "lds  %A[t], %[g]+2\n\t"                                                                   \
-    "lds  %B[t], %[g]+3\n\t"                                                                   \
-    "lds  %C[t], %[g]+4\n\t"                                                                   \
-    "lds  %D[t], %[g]+5\n\t"                                                                   \
-    "sbrc %D[t], 7\n\t"                                                                        \
+    "3:\n\t"  /* the clip (f = fmax) */                                                         \
+    "sbrc %D[f], 7\n\t"                                                                        \
     "rjmp 6f\n\t"                                                                              \
     "sbrc %D[u], 7\n\t"                                                                        \
     "rjmp 5f\n\t"                                                                              \
-    "cp   %A[t], %A[u]\n\t"  /* u >= 0 (>= -fmax): u > fmax -> fmax */                         \
-    "cpc  %B[t], %B[u]\n\t"                                                                    \
-    "cpc  %C[t], %C[u]\n\t"                                                                    \
-    "cpc  %D[t], %D[u]\n\t"                                                                    \
+    "cp   %A[f], %A[u]\n\t"  /* u >= 0 (>= -fmax): u > fmax -> fmax */                         \
+    "cpc  %B[f], %B[u]\n\t"                                                                    \
+    "cpc  %C[f], %C[u]\n\t"                                                                    \
+    "cpc  %D[f], %D[u]\n\t"                                                                    \
     "brge 8f\n\t"                                                                              \
-    "movw %A[u], %A[t]\n\t"                                                                    \
-    "movw %C[u], %C[t]\n\t"                                                                    \
+    "movw %A[u], %A[f]\n\t"                                                                    \
+    "movw %C[u], %C[f]\n\t"                                                                    \
     "rjmp 7f\n"                                                                                \
     "5:\n\t"  /* u < 0 (<= fmax): u + fmax < 0 -> u - (u + fmax) = -fmax (no overflow) */     \
+    "movw %A[t], %A[f]\n\t"                                                                    \
+    "movw %C[t], %C[f]\n\t"                                                                    \
     "add  %A[t], %A[u]\n\t"                                                                    \
     "adc  %B[t], %B[u]\n\t"                                                                    \
     "adc  %C[t], %C[u]\n\t"                                                                    \
@@ -559,6 +557,8 @@ __attribute__((always_inline)) inline void deliver2_c(const gen::Params& p, int1
     "sbc  %D[u], %D[t]\n\t"                                                                    \
     "rjmp 7f\n"                                                                                \
     "6:\n\t"  /* fmax < 0: lo = sat_neg32(fmax) > fmax, so u < lo ? lo : fmax */               \
+    "movw %A[t], %A[f]\n\t"                                                                    \
+    "movw %C[t], %C[f]\n\t"                                                                    \
     "com  %D[t]\n\t"                                                                           \
     "com  %C[t]\n\t"                                                                           \
     "com  %B[t]\n\t"                                                                           \
@@ -576,15 +576,11 @@ __attribute__((always_inline)) inline void deliver2_c(const gen::Params& p, int1
     "cpc  %B[u], %B[t]\n\t"                                                                    \
     "cpc  %C[u], %C[t]\n\t"                                                                    \
     "cpc  %D[u], %D[t]\n\t"                                                                    \
-    "brge 2f\n\t"                                                                              \
+    "movw %A[u], %A[f]\n\t"  /* (movw leaves the flags) */                                     \
+    "movw %C[u], %C[f]\n\t"                                                                    \
+    "brge 7f\n\t"                                                                              \
     "movw %A[u], %A[t]\n\t"                                                                    \
-    "movw %C[u], %C[t]\n\t"                                                                    \
-    "rjmp 7f\n"                                                                                \
-    "2:\n\t"                                                                                   \
-    "lds  %A[u], %[g]+2\n\t"                                                                   \
-    "lds  %B[u], %[g]+3\n\t"                                                                   \
-    "lds  %C[u], %[g]+4\n\t"                                                                   \
-    "lds  %D[u], %[g]+5\n"                                                                     \
+    "movw %C[u], %C[t]\n"                                                                      \
     "7:\n\t"                                                                                   \
     "set\n"                                                                                    \
     "8:\n\t"                                                                                   \
@@ -643,10 +639,14 @@ __attribute__((always_inline)) inline void deliver2(const gen::Params& p, int16_
     (void)p;
     const Force* x = force;
     Controller::ForceHistory* z = h;
-    int32_t u, t;
+    int32_t u, t, f;
     int16_t k;
     uint8_t n;
     __asm__ volatile(
+        "lds  %A[f], %[g]+2\n\t"  // f = fmax, for both axes
+        "lds  %B[f], %[g]+3\n\t"
+        "lds  %C[f], %[g]+4\n\t"
+        "lds  %D[f], %[g]+5\n\t"
         WRIST_DELIVER_AXIS("su", "0", "1")
         "tst  %[both]\n\t"
         "brne 0f\n\t"
@@ -654,7 +654,8 @@ __attribute__((always_inline)) inline void deliver2(const gen::Params& p, int16_
         "0:\n\t"
         WRIST_DELIVER_AXIS("sf", "21", "0")
         "10:"
-        : [u] "=&r"(u), [t] "=&d"(t), [k] "=&r"(k), [n] "=&r"(n), [su] "+r"(su), [sf] "+r"(sf), "+x"(x), "+z"(z)
+        : [u] "=&r"(u), [t] "=&d"(t), [f] "=&r"(f), [k] "=&r"(k), [n] "=&r"(n), [su] "+r"(su), [sf] "+r"(sf),
+          "+x"(x), "+z"(z)
         : [both] "r"(static_cast<uint8_t>(both)), [g] "i"(&g_act_deliver)
         : "r0", "memory");
 }
