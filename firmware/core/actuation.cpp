@@ -485,11 +485,34 @@ __attribute__((always_inline)) inline uint8_t motor_step(const Limits& L, Force 
 #undef WRIST_MAG_Q88
 #endif
 
+// m[1] in m[0]'s state (position and velocity)
+__attribute__((always_inline)) inline bool same_state(const MotorState* m) {
+#if defined(__AVR__)
+    // their eight bytes compared in one cp/cpc chain by Z with displacements (avr-gcc's code
+    // walks the states by X with adiw/sbiw: 56 cycles a pair, 43 here)
+    static_assert(sizeof(MotorState) == 8, "m[1] at Z + 8");
+    uint8_t a, b, r;
+#define WRIST_SAME(OP, I) "ldd  %[a], Z+" #I "\n\t" "ldd  %[b], Z+8+" #I "\n\t" OP "  %[a], %[b]\n\t"
+    __asm__(WRIST_SAME("cp ", 0) WRIST_SAME("cpc", 1) WRIST_SAME("cpc", 2) WRIST_SAME("cpc", 3)
+            WRIST_SAME("cpc", 4) WRIST_SAME("cpc", 5) WRIST_SAME("cpc", 6) WRIST_SAME("cpc", 7)
+            "ldi  %[r], 0\n\t"
+            "brne 1f\n\t"
+            "ldi  %[r], 1\n"
+            "1:"
+            : [a] "=&r"(a), [b] "=&r"(b), [r] "=&d"(r)
+            : "z"(m), "m"(*reinterpret_cast<const MotorState(*)[2]>(m)));
+#undef WRIST_SAME
+    return r != 0;
+#else
+    return m[1].pos == m[0].pos && m[1].vel == m[0].vel;
+#endif
+}
+
 // Tendons 1, 2 (and 4, 5) have the same tension and path change in one-axis runs (no flexion
 // force, angle 0): a motor in the same state as its pair's then makes the same move, bit for bit.
 __attribute__((always_inline)) inline uint8_t motor_pair(const Limits& L, const Force* tension, const int16_t* dl,
                                                          MotorState* m, int32_t* steps, int16_t* shortfall, bool one) {
-    const bool same = one && m[1].pos == m[0].pos && m[1].vel == m[0].vel;
+    const bool same = one && same_state(m);
     uint8_t flags = motor_step<true>(L, tension[0], dl[0], m[0], steps[0], shortfall[0], same);
     if (!same) {  // (else the twin's step count, shortfall and flags are these)
         flags = static_cast<uint8_t>(flags | motor_step<false>(L, tension[1], dl[1], m[1], steps[1], shortfall[1], false));
