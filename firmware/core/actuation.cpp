@@ -416,12 +416,10 @@ __attribute__((always_inline)) inline uint8_t motor_step(const Limits& L, Force 
         : "z"(&s), [tw] "r"(static_cast<uint8_t>(twin)), [mt] "n"(MaybeTwin ? 1 : 0), [lim] "i"(&g_lim), [acc] "n"(3), [spd] "n"(2)
         : "r0", "memory");
     static_assert(sizeof(MotorState) == 8, "the twin at Z+8");
-    steps = rshr32<16>(r);
     short_out = h;
-    if (MaybeTwin && twin) {
-        (&steps)[1] = steps;
-        (&short_out)[1] = h;
-    }
+    if (MaybeTwin && twin) (&short_out)[1] = h;
+    steps = rshr32<16>(r);
+    if (MaybeTwin && twin) (&steps)[1] = steps;
     return F;
 #else
     uint8_t flags = 0;
