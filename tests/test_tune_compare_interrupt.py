@@ -1,5 +1,6 @@
 """Ctrl-C on `wristctl tune` and `wristctl compare`: SIGINT to the whole process group (as a terminal
 sends it) stops the workers too, without their tracebacks, and says what was kept."""
+import contextlib
 import json
 import os
 import signal
@@ -75,3 +76,16 @@ def test_ctrl_c_on_compare_stops_at_once_and_writes_nothing(tmp_path):
     assert "compare interrupted" in err and "of 180 runs done; nothing written" in err
     assert "Traceback" not in err and "KeyboardInterrupt" not in err
     assert out == "" and not chart.exists()
+
+
+def test_tune_killed_outright_leaves_no_worker_holding_its_pipes(tmp_path):
+    out = tmp_path / "t.json"
+    proc = _tune_under_way(out, tmp_path)
+    try:
+        proc.kill()  # SIGKILL to the parent alone: it cannot stop its workers itself
+        _, err = proc.communicate(timeout=60)  # (returns once every writer of its pipes is gone)
+        assert proc.returncode == -signal.SIGKILL, err
+    finally:
+        with contextlib.suppress(ProcessLookupError):
+            os.killpg(proc.pid, signal.SIGKILL)  # the workers, should any have survived
+        proc.communicate()

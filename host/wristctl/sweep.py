@@ -3,6 +3,7 @@ Dask cluster (`scheduler="tcp://host:8786"`, needs the optional `dask[distribute
 from __future__ import annotations
 
 import contextlib
+import ctypes
 import math
 import os
 import signal
@@ -14,6 +15,8 @@ from typing import Callable, Sequence
 from . import metrics
 from .config import WristConfig
 from .sim.plant import PlantOptions
+
+PR_SET_PDEATHSIG = 1  # <linux/prctl.h>
 
 
 @dataclass(frozen=True)
@@ -56,8 +59,21 @@ def run_job(cfg: WristConfig, job: Job) -> dict:
     return {**m, "tag": job.tag}
 
 
-def _ignore_sigint() -> None:
+def _init_worker(parent_pid: int) -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C reaches the whole process group: the parent handles it
+    _die_with_parent(parent_pid)
+
+
+def _die_with_parent(parent_pid: int) -> None:
+    """A parent killed outright (SIGKILL, the OOM killer) cannot stop its workers: left alone they live on
+    idle and hold its stdout and stderr open, so a pipe from `wristctl tune` never ends."""
+    try:
+        libc = ctypes.CDLL(None, use_errno=True)
+        libc.prctl(PR_SET_PDEATHSIG, signal.SIGTERM)  # (Linux; elsewhere the call is missing or refused)
+    except (OSError, AttributeError):
+        return
+    if os.getppid() != parent_pid:  # it died before the call
+        os._exit(1)
 
 
 @contextlib.contextmanager
@@ -145,7 +161,8 @@ class Sweeper:
                 tell(len(out), len(jobs))
             return out
         if self._pool is None:
-            self._pool = ProcessPoolExecutor(max_workers=self.workers, initializer=_ignore_sigint)
+            self._pool = ProcessPoolExecutor(max_workers=self.workers, initializer=_init_worker,
+                                             initargs=(os.getpid(),))
         n = max(1, math.ceil(len(jobs) / (self.workers * 4)))
         chunks = [(self.cfg, jobs[i:i + n]) for i in range(0, len(jobs), n)]
         # not pool.map: on Ctrl-C it cancels its futures, which Python 3.11's pool, once its workers are
