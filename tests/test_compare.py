@@ -1,5 +1,6 @@
 """`wristctl compare`: the Table 2 layout with the paper's rows, JSON, Monte Carlo, chart."""
 import json
+import math
 
 import pytest
 from click.testing import CliRunner
@@ -170,3 +171,15 @@ def test_rows_say_what_their_figures_are_and_mixed_chattering_intervals_are_warn
     res = CliRunner().invoke(main, args)
     assert res.exit_code == 0, res.output
     assert "compare: warning: the runs' chattering was taken at different sample intervals (1, 2 ms)" in res.output
+
+
+def test_the_table_tells_a_run_that_never_settled_from_a_row_not_run_and_gives_every_unit():
+    from wristctl.cmd_compare import COLUMNS, _table
+
+    ran = {"rmse_rad": 0.0124, "settling_time_s": math.nan, "steady_state_error_rad": 0.0077, "chattering": 201.0,
+           "chattering_hf": 190.0, "peak_force_n": 3.5}
+    not_run = {c: math.nan for c in COLUMNS}
+    head, _, never, na = _table([("smc-sgn", ran), ("mpc (host-only)", not_run)]).splitlines()[:4]
+    assert "chat>50Hz (N/s)" in head
+    assert never.split()[1:3] == ["0.0124", "not"] and "not settled" in never
+    assert na.split()[2:] == ["n/a"] * len(COLUMNS)

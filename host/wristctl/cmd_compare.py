@@ -24,6 +24,7 @@ from .trajectories import TrajectoryError, get_trajectory
 CONTROLLERS = ("smc-paper", "smc-sgn", "smc", "pid", "mpc")  # mpc: host-only, reference engine
 BENCHMARKS = ("ulnar-30", "radial-30", "ramp", "sine:freq_hz=0.5", "sine:freq_hz=1", "circle")
 COLUMNS = ("rmse_rad", "settling_time_s", "steady_state_error_rad", "chattering", "chattering_hf", "peak_force_n")
+HEADINGS = ("RMSE (rad)", "settling (s)", "sse (rad)", "chatter (N/s)", "chat>50Hz (N/s)", "peak F (N)")
 
 
 @dataclass(frozen=True)
@@ -44,7 +45,7 @@ CONDITIONS = (
 
 
 def _fmt(v) -> str:
-    if v is None or (isinstance(v, float) and (math.isnan(v) or math.isinf(v))):
+    if _missing(v):
         return "n/a"
     return f"{v:.4g}"
 
@@ -54,15 +55,26 @@ TRACKING_NOTE = (f"* tracking: the reference still moves at the end (settling wi
                  f"the last {SS_WINDOW_S:g} s of tracking)")
 
 
+def _missing(v) -> bool:
+    return v is None or (isinstance(v, float) and not math.isfinite(v))
+
+
+def _never_settled(m: dict, c: str) -> bool:
+    """A run that ran (it has an RMSE) but never stayed within the band: not the n/a of a row not run."""
+    return c == "settling_time_s" and _missing(m.get(c)) and not _missing(m.get("rmse_rad"))
+
+
 def _cell(m: dict, c: str) -> str:
     """A figure, marked * where it is a tracking one (a reference still moving at the end)."""
+    if _never_settled(m, c):
+        return "not settled"
     kind = {"settling_time_s": m.get("settling_kind"), "steady_state_error_rad": m.get("steady_state_kind")}.get(c)
     text = _fmt(m.get(c))
     return text + "*" if kind in ("tracking", KIND_MIXED) and text != "n/a" else text
 
 
 def _table(rows: list[tuple[str, dict]]) -> str:
-    head = f"{'controller':<26}" + "".join(f"{c:>16}" for c in ("RMSE (rad)", "settling (s)", "sse (rad)", "chatter (N/s)", "chat>50Hz", "peak F (N)"))
+    head = f"{'controller':<26}" + "".join(f"{c:>16}" for c in HEADINGS)
     lines = [head, "-" * len(head)]
     for label, m in rows:
         lines.append(f"{label:<26}" + "".join(f"{_cell(m, c):>16}" for c in COLUMNS))
