@@ -127,6 +127,7 @@ def test_a_complete_run_recomputed_reproduces_its_metrics_and_is_not_called_part
 
 def test_a_truncated_series_with_its_metrics_is_flagged(tmp_path):
     a = _sim(tmp_path, "trunc")
+    written = json.loads((a / "metrics.json").read_text())
     lines = (a / "timeseries.csv").read_text().splitlines()
     (a / "timeseries.csv").write_text("\n".join(lines[:942]) + "\n")  # cut at 0.94 s, metrics.json kept
     res = CliRunner().invoke(main, ["report", str(a), "--json"])
@@ -135,6 +136,12 @@ def test_a_truncated_series_with_its_metrics_is_flagged(tmp_path):
     assert out["status"] == "ok" and out["data_truncated"] is True and "truncated" in out["warnings"][0]
     assert "truncated" in res.stderr
     assert "data truncated" in (a / "report.html").read_text()
+    assert out["warnings"][0].endswith("the plots show only that part (the metrics are the run's own, from its "
+                                       "metrics.json)") and out["rmse_rad"] == written["rmse_rad"]
+    (a / "metrics.json").unlink()
+    out = _json_lines(CliRunner().invoke(main, ["report", str(a), "--json"]))[0]
+    assert out["recomputed"] is True and out["warnings"][0].endswith("the metrics and plots are over that part only")
+    (a / "metrics.json").write_text(json.dumps(written))
     # a device run's meta also gives its duration: the series must reach it
     meta = json.loads((a / "meta.json").read_text())
     del meta["samples"]

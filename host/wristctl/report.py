@@ -176,6 +176,12 @@ def _truncation(meta: dict, t: np.ndarray, unreadable: int = 0) -> str | None:
     return None
 
 
+def _truncation_consequence(m: dict) -> str:
+    if m.get("recomputed"):
+        return "the metrics and plots are over that part only"
+    return "the plots show only that part (the metrics are the run's own, from its metrics.json)"
+
+
 # what the figures are (metrics.KIND_KEYS) and the interval chattering was taken at: an older
 # metrics.json has none of them, but they follow from the series
 DESCRIPTIVE_KEYS = (*metrics_mod.KIND_KEYS, "chattering_sample_ms")
@@ -247,7 +253,7 @@ def load_run(folder: Path) -> Run:
         m = _with_descriptive_keys(m, series, _duration(meta))
     truncated = _truncation(meta, np.asarray(series["t_s"], dtype=float), unreadable)
     if truncated:
-        notes.append(f"data truncated: {truncated}; the metrics may not describe the run")
+        notes.append(f"data truncated: {truncated}; {_truncation_consequence(m)}")
     return Run(folder, meta, series, m, cfg, theta, notes, truncated is not None)
 
 
