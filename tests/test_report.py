@@ -391,3 +391,17 @@ def test_non_finite_values_are_skipped_in_the_metrics_with_a_warning(tmp_path):
     assert "RuntimeWarning" not in res.output
     for k in ("chattering", "peak_force_n", "rmse_rad"):
         assert out[k] == pytest.approx(written[k], rel=0.05), k
+
+
+@pytest.mark.parametrize("meta_text", [None, "{}"], ids=["no meta.json", "meta.json without a status"])
+def test_a_run_without_a_status_is_not_said_to_have_ended_badly(tmp_path, meta_text):
+    a = _sim(tmp_path, "nostatus")
+    if meta_text is None:
+        (a / "meta.json").unlink()
+    else:
+        (a / "meta.json").write_text(meta_text)
+    res = CliRunner().invoke(main, ["report", str(a)])
+    assert res.exit_code == 0, res.output
+    page = (a / "report.html").read_text()
+    for text in (res.stdout, page):
+        assert "whether it ended normally is not known" in text and "did not end normally" not in text

@@ -101,13 +101,19 @@ def series_metrics(series, duration_s: float = math.inf) -> tuple[dict, dict]:
     return m, {"theta_source": source, "samples": int(np.count_nonzero(keep)), "recorded_s": float(t[keep][-1]), **extra}
 
 
+NO_META_STATUS = "unknown (no readable meta.json)"
+STATUS_NOTES = {
+    "ok": "",
+    "running": "did not finish (status running: the process was killed or crashed)",  # nobody closed it (runs.py)
+    # nothing says how these ended: not a claim that they ended badly
+    NO_META_STATUS: "has no readable meta.json: whether it ended normally is not known",
+    "unknown": "has no status in its meta.json: whether it ended normally is not known",
+}
+
+
 def status_note(status: str) -> str:
     """'' for a run that ended normally, else what its status means."""
-    if status == "ok":
-        return ""
-    if status == "running":  # nobody closed the run (runs.py)
-        return "did not finish (status running: the process was killed or crashed)"
-    return f"did not end normally: {status}"
+    return STATUS_NOTES.get(status, f"did not end normally: {status}")
 
 
 @dataclass
@@ -212,7 +218,7 @@ def load_run(folder: Path) -> Run:
     notes: list[str] = []
     meta = _read_json(folder / "meta.json", notes)
     if meta is None:
-        meta = {"status": "unknown (no readable meta.json)"}
+        meta = {"status": NO_META_STATUS}
     try:
         series, unreadable, read_notes = read_timeseries_checked(folder)
     except (OSError, UnicodeDecodeError, ValueError) as exc:
