@@ -405,3 +405,14 @@ def test_a_run_without_a_status_is_not_said_to_have_ended_badly(tmp_path, meta_t
     page = (a / "report.html").read_text()
     for text in (res.stdout, page):
         assert "whether it ended normally is not known" in text and "did not end normally" not in text
+
+
+def test_the_plots_of_a_run_without_meta_json_are_titled_by_its_folder(tmp_path, monkeypatch):
+    from wristctl import plots, report
+
+    a = _sim(tmp_path, "nometa-plots")
+    (a / "meta.json").unlink()
+    titles = []
+    monkeypatch.setattr(plots, "paper_figures", lambda *args, title="", **kw: titles.append(title) or [])
+    report.run_plots(report.load_run(a))
+    assert titles == ["nometa-plots"]

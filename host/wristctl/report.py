@@ -268,7 +268,13 @@ def run_plots(run: Run) -> list[Path]:
     from .plots import paper_figures
 
     return paper_figures(run.folder, run.series["t_s"], run.axis("ref"), run.theta, run.axis("u", "n"), run.cfg,
-                         title=f"{run.meta.get('trajectory')} / {run.meta.get('controller')}")
+                         title=_plot_title(run))
+
+
+def _plot_title(run: Run) -> str:
+    """'trajectory / controller' as its meta.json gives them; the folder's name when it gives neither."""
+    known = [str(run.meta[k]) for k in ("trajectory", "controller") if run.meta.get(k)]
+    return " / ".join(known) or run.folder.name
 
 
 def write_run_plots(folder: Path) -> list[Path]:
