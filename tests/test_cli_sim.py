@@ -164,3 +164,14 @@ def test_a_full_disk_is_one_line_not_an_ok_run(tmp_path, monkeypatch):
     r = CliRunner().invoke(main, ["sim", "-t", "ulnar-30:duration_s=0.5", "--out", str(tmp_path), "--name", "s"])
     assert r.exit_code == 1 and "Traceback" not in r.output, r.output
     assert f"--out {tmp_path}: cannot write the run folder {tmp_path / 's'}: No space left on device" in r.output
+
+
+def test_the_first_line_names_a_copied_config_by_its_file(tmp_path):
+    from wristctl.config import builtin_config_path
+
+    mine = tmp_path / "my-wrist.toml"
+    mine.write_text(builtin_config_path("prisma-wrist").read_text().replace("damping_n_s_per_rad = 0.105",
+                                                                              "damping_n_s_per_rad = 0.2"))
+    first = _sim("--engine", "reference", "--duration", "0.5", "--no-save", "--config", str(mine)).splitlines()[0]
+    assert f"config prisma-wrist ({mine}), hash " in first
+    assert "config prisma-wrist, hash " in _sim("--engine", "reference", "--duration", "0.5", "--no-save")

@@ -795,7 +795,7 @@ def run(port, baud, force, trajectory, controller, camera, calibration_path, con
     elif m:
         from .cmd_sim import format_table, paper_reference
 
-        click.echo(f"wristctl run: {trajectory}, controller {controller}, port {port}, camera {camera}, config {cfg.name} ({cfg.hash[:8]})"
+        click.echo(f"wristctl run: {trajectory}, controller {controller}, port {port}, camera {camera}, {cfg.heading}"
                    + ("" if status == "ok" else f"  [{status}; metrics from the {info['samples']} samples recorded, "
                                                 f"{info['recorded_s']:.2f} s]"))
         click.echo(format_table(m, paper_reference(trajectory, duration) if status == "ok" else {}))

@@ -259,7 +259,7 @@ def _sim(written, trajectory, controller, engine, camera, camera_rate, latency_m
         click.echo(json.dumps(jsonable(out), allow_nan=False))
         return status
     click.echo(f"wristctl sim: {trajectory}, controller {controller}, engine {engine}, camera {camera}, "
-               f"config {cfg.name} ({cfg.hash[:8]})"
+               f"{cfg.heading}"
                + (f", stiffness x{stiffness_scale:g}" if stiffness_scale != 1 else "")
                + (f", payload {payload_kg:g} kg" if payload_kg else ""))
     click.echo(format_table(m, paper_reference(trajectory, duration)))

@@ -209,6 +209,11 @@ class WristConfig:
             builtin = False
         return self.name if builtin or self.source == "<memory>" else f"{self.name} ({self.source})"
 
+    @property
+    def heading(self) -> str:
+        """What a command's first line says of the config: its label and the start of its hash."""
+        return f"config {self.label}, hash {self.hash[:8]}"
+
     def gains_for(self, controller: str, overrides: Mapping[str, float] | None = None) -> dict[str, float]:
         """The controller's gains: schema defaults, then the config's, then `overrides` (which
         may only name gains the controller has)."""
