@@ -175,3 +175,10 @@ def test_the_first_line_names_a_copied_config_by_its_file(tmp_path):
     first = _sim("--engine", "reference", "--duration", "0.5", "--no-save", "--config", str(mine)).splitlines()[0]
     assert f"config prisma-wrist ({mine}), hash " in first
     assert "config prisma-wrist, hash " in _sim("--engine", "reference", "--duration", "0.5", "--no-save")
+
+
+def test_the_first_line_gives_the_gains_that_override_the_configs():
+    first = _sim("-c", "smc-paper", "--gains", "p1=60,p3=45", "--engine", "reference", "--duration", "0.5",
+                 "--no-save").splitlines()[0]
+    assert "controller smc-paper" in first and first.endswith(", gains p1 = 60, p3 = 45")
+    assert "gains" not in _sim("--engine", "reference", "--duration", "0.5", "--no-save").splitlines()[0]

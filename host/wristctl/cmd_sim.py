@@ -100,6 +100,10 @@ def format_table(m: dict[str, float], reference: dict[str, float], ref_label: st
     return "\n".join(lines)
 
 
+def _gains_text(gains: dict[str, float]) -> str:
+    return ", ".join(f"{k} = {v:.6g}" for k, v in gains.items())
+
+
 def simulate(cfg: WristConfig, trajectory: str, controller: str, engine: str, gains: dict[str, float],
              plant_options: PlantOptions, duration: float | None, camera: str = "ideal", timing: str = "ideal") -> RunResult:
     traj = get_trajectory(trajectory, cfg, duration)
@@ -260,6 +264,7 @@ def _sim(written, trajectory, controller, engine, camera, camera_rate, latency_m
         return status
     click.echo(f"wristctl sim: {trajectory}, controller {controller}, engine {engine}, camera {camera}, "
                f"{cfg.heading}"
+               + (f", gains {_gains_text(g)}" if g else "")
                + (f", stiffness x{stiffness_scale:g}" if stiffness_scale != 1 else "")
                + (f", payload {payload_kg:g} kg" if payload_kg else ""))
     click.echo(format_table(m, paper_reference(trajectory, duration)))
