@@ -178,3 +178,19 @@ def test_ctrl_c_at_a_prompt_exits_130(sigint_restored):
     r = CliRunner().invoke(WristctlGroup("wristctl", commands=[ask]), ["ask"])
     assert r.exit_code == 130 and "Aborted" not in r.output, r.output
     assert r.stderr.splitlines()[-1] == "wristctl ask: interrupted"
+
+
+def test_bench_text_rounds_its_floats_and_aligns_every_key(monkeypatch):
+    from wristctl import cmd_bench
+
+    figures = {"bench": "sil", "realtime_factor": 5720.475162568387, "simulated_s": 60.001000000000005, "ticks": 60001,
+               "link_load_at_1mbaud_1khz_telemetry_x": 0.59}
+    monkeypatch.setattr(cmd_bench, "_run", lambda name: figures)
+    r = CliRunner().invoke(main, ["bench", "sil"])
+    assert r.exit_code == 0, r.output
+    lines = r.stdout.splitlines()[1:]
+    assert [line.split() for line in lines] == [["realtime_factor", "5720.48"], ["simulated_s", "60.001"],
+                                                ["ticks", "60001"], ["link_load_at_1mbaud_1khz_telemetry_x", "0.59"]]
+    assert len({line.rindex(" ") for line in lines}) == 1  # (the figures start in one column)
+    r = CliRunner().invoke(main, ["bench", "sil", "--json"])
+    assert json.loads(r.stdout)["realtime_factor"] == 5720.475162568387

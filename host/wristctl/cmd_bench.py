@@ -36,9 +36,15 @@ def _show(n: str, result: dict, as_json: bool) -> None:
         click.echo(json.dumps(jsonable(result), allow_nan=False))
         return
     click.echo(f"{n}:")
-    for k, v in result.items():
-        if k != "bench":
-            click.echo(f"  {k:<32} {v}")
+    figures = {k: v for k, v in result.items() if k != "bench"}
+    width = max(map(len, figures), default=0)
+    for k, v in figures.items():
+        click.echo(f"  {k:<{width}}  {_figure_text(v)}")
+
+
+def _figure_text(v) -> str:
+    """A float to 6 significant digits (the run-to-run spread is far wider; --json keeps every digit)."""
+    return f"{v:.6g}" if isinstance(v, float) else str(v)
 
 
 def _examples(n: str) -> str:
