@@ -183,3 +183,17 @@ def test_the_table_tells_a_run_that_never_settled_from_a_row_not_run_and_gives_e
     assert "chat>50Hz (N/s)" in head
     assert never.split()[1:3] == ["0.0124", "not"] and "not settled" in never
     assert na.split()[2:] == ["n/a"] * len(COLUMNS)
+
+
+def test_a_monte_carlo_chart_says_its_bars_are_means_over_the_draws(tmp_path, monkeypatch):
+    from matplotlib.figure import Figure
+
+    titles = []
+    monkeypatch.setattr(Figure, "savefig", lambda fig, *a, **kw: titles.append(fig._suptitle.get_text()))
+    for draws in ("3", "0"):
+        res = CliRunner().invoke(main, ["compare", "--engine", "reference", "-c", "smc-paper", "-b",
+                                        "ulnar-30:duration_s=1", "--condition", "nominal", "--monte-carlo", draws,
+                                        "--workers", "1", "-q", "--chart", str(tmp_path / "c.png")])
+        assert res.exit_code == 0, res.output
+    assert "ulnar-30:duration_s=1, mean over 3 plant draws (lower" in titles[0]
+    assert "mean" not in titles[1]

@@ -121,7 +121,9 @@ def _read_gains(path: Path, cfg) -> tuple[str, dict]:
     return data["controller"], gains
 
 
-def _bar_chart(path: Path, summary: dict, conditions: list[str], controllers: list[str], benchmark: str) -> None:
+def _bar_chart(path: Path, summary: dict, conditions: list[str], controllers: list[str], benchmark: str,
+               draws: int = 0) -> None:
+    """RMSE and steady-state error bars; with `draws` (Monte Carlo) each bar is the mean over them."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -149,7 +151,8 @@ def _bar_chart(path: Path, summary: dict, conditions: list[str], controllers: li
         ax.set_xticklabels(conditions, rotation=25, ha="right", fontsize=8)
         ax.grid(True, axis="y", alpha=0.3)
     axes[0].legend(fontsize=8)
-    fig.suptitle(f"controllers on {benchmark} (lower is better; log scale)")
+    of_draws = f", mean over {draws} plant draws" if draws else ""
+    fig.suptitle(f"controllers on {benchmark}{of_draws} (lower is better; log scale)")
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
@@ -282,7 +285,7 @@ def compare(controllers, benchmarks, conditions, engine, mc, seed, gain_files, c
     summary = {cond.name: {c: next(r for r in rows if r["condition"] == cond.name and r["controller"] == c and r["benchmark"] == main_bench)
                            for c in controllers} for cond in conds}
     if chart_path:
-        _bar_chart(chart_path, summary, [c.name for c in conds], controllers, main_bench)
+        _bar_chart(chart_path, summary, [c.name for c in conds], controllers, main_bench, mc)
     if as_json:
         click.echo(json.dumps(jsonable({"engine": engine, "config_hash": cfg.hash, "monte_carlo": mc, "rows": rows,
                                          "paper_table_2": PAPER_TABLE_2}), allow_nan=False))
