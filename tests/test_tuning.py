@@ -192,6 +192,19 @@ def test_resume_of_a_file_that_is_not_a_result_is_a_clear_error(tmp_path, text):
     assert str(f) in res.output and "Traceback" not in res.output
 
 
+@pytest.mark.parametrize("result, why", [
+    ({"method": "de", "controller": "smc-paper", "gains": {"p1": 1}, "settings": {}},
+     "(a --method de result: differential evolution does not resume; tune again, with --overwrite to replace it)"),
+    ({"method": "pso", "controller": "smc-paper", "gains": {"p1": 1}, "settings": {}},
+     "(it has gains but no swarm: tune --json's output, not its --out file?)"),
+])
+def test_resume_of_a_result_it_cannot_carry_on_says_why(tmp_path, result, why):
+    f = tmp_path / "result.json"
+    f.write_text(json.dumps(result))
+    res = CliRunner().invoke(main, ["tune", "--resume", str(f)])
+    assert res.exit_code == 1 and res.output == f"Error: {f}: not a resumable PSO result {why}\n", res.output
+
+
 
 def test_resume_carries_on_with_the_files_config_and_refuses_what_cannot_carry_on(tmp_path):
     from wristctl.config import load_config

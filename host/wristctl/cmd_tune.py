@@ -61,6 +61,15 @@ _RESUMED = {"trajectories": "trajectories", "stiffness": "stiffness_scales", "pa
             "seed": "seed"}
 
 
+def _why_not_resumable(data) -> str:
+    """What a user can do about a result file that --resume cannot carry on ('' when nothing says)."""
+    if isinstance(data, dict) and data.get("method") == "de":
+        return " (a --method de result: differential evolution does not resume; tune again, with --overwrite to replace it)"
+    if isinstance(data, dict) and "state" not in data and "gains" in data:
+        return " (it has gains but no swarm: tune --json's output, not its --out file?)"
+    return ""
+
+
 def _load_resume(path: Path, given: dict) -> dict:
     """The result file to resume; options given on the command line must not differ from its settings
     (--bounds and --start, the swarm's own, not at all); --iterations may grow."""
@@ -72,7 +81,7 @@ def _load_resume(path: Path, given: dict) -> dict:
         raise click.ClickException(f"--resume {path}: not a tune result file ({exc})") from None
     if not (isinstance(data, dict) and data.get("method") == "pso" and isinstance(data.get("state"), dict)
             and isinstance(data.get("settings"), dict) and data.get("controller") in GAIN_SCHEMA):
-        raise click.ClickException(f"{path}: not a resumable PSO result")
+        raise click.ClickException(f"{path}: not a resumable PSO result{_why_not_resumable(data)}")
     s = data["settings"]
     theirs = {"controller": data["controller"], "method": "pso", **{k: s.get(v) for k, v in _RESUMED.items()}}
     ctx = click.get_current_context()
