@@ -182,3 +182,11 @@ def test_the_first_line_gives_the_gains_that_override_the_configs():
                  "--no-save").splitlines()[0]
     assert "controller smc-paper" in first and first.endswith(", gains p1 = 60, p3 = 45")
     assert "gains" not in _sim("--engine", "reference", "--duration", "0.5", "--no-save").splitlines()[0]
+
+
+def test_a_run_that_never_settles_says_so_in_sim_and_report(tmp_path):
+    text = _sim("--engine", "reference", "--payload", "0.5", "--duration", "2", "--out", str(tmp_path), "--name", "heavy")
+    assert [line.split()[-1] for line in text.splitlines() if line.startswith("settling time")] == ["settled"]
+    assert "not settled" in text
+    res = CliRunner().invoke(main, ["report", str(tmp_path / "heavy")])
+    assert res.exit_code == 0 and ", not settled, sse " in res.stdout, res.output

@@ -14,7 +14,8 @@ import numpy as np
 from .cli_types import exit_interrupted, warn_config
 from .config import HOST_ONLY_CONTROLLERS, ConfigError, load_config
 from .progress import runs_progress
-from .metrics import KEYS as METRIC_KEYS, KIND_KEYS, PAPER_TABLE_2, SS_WINDOW_S, mixed_sample_intervals
+from .metrics import (KEYS as METRIC_KEYS, KIND_KEYS, NOT_SETTLED, PAPER_TABLE_2, SS_WINDOW_S, mixed_sample_intervals,
+                      never_settled)
 from .runs import jsonable
 from .sim.plant import PlantOptions
 from .cmd_sim import HOST_ONLY
@@ -45,7 +46,7 @@ CONDITIONS = (
 
 
 def _fmt(v) -> str:
-    if _missing(v):
+    if v is None or (isinstance(v, float) and (math.isnan(v) or math.isinf(v))):
         return "n/a"
     return f"{v:.4g}"
 
@@ -55,19 +56,10 @@ TRACKING_NOTE = (f"* tracking: the reference still moves at the end (settling wi
                  f"the last {SS_WINDOW_S:g} s of tracking)")
 
 
-def _missing(v) -> bool:
-    return v is None or (isinstance(v, float) and not math.isfinite(v))
-
-
-def _never_settled(m: dict, c: str) -> bool:
-    """A run that ran (it has an RMSE) but never stayed within the band: not the n/a of a row not run."""
-    return c == "settling_time_s" and _missing(m.get(c)) and not _missing(m.get("rmse_rad"))
-
-
 def _cell(m: dict, c: str) -> str:
     """A figure, marked * where it is a tracking one (a reference still moving at the end)."""
-    if _never_settled(m, c):
-        return "not settled"
+    if c == "settling_time_s" and never_settled(m):
+        return NOT_SETTLED
     kind = {"settling_time_s": m.get("settling_kind"), "steady_state_error_rad": m.get("steady_state_kind")}.get(c)
     text = _fmt(m.get(c))
     return text + "*" if kind in ("tracking", KIND_MIXED) and text != "n/a" else text

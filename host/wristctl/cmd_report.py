@@ -76,11 +76,12 @@ def report(runs, out_dir, as_json):
                 return f"{v:{spec}} {unit}" if math.isfinite(v) else "n/a"
 
             m = run.metrics
-            settling = metrics_mod.settling_label(m).replace("settling time", "settling")
+            settling = (metrics_mod.NOT_SETTLED if metrics_mod.never_settled(m) else
+                        f"{metrics_mod.settling_label(m).replace('settling time', 'settling')} {fig('settling_time_s', '.3g', 's')}")
             sse = metrics_mod.steady_state_label(m).replace("steady-state error", "sse")
             chattering = fig("chattering", ".3g", "N/s")
             chattering += metrics_mod.sample_ms_text(m.get("chattering_sample_ms")) if chattering != "n/a" else ""
-            click.echo(f"{run.folder}: RMSE {fig('rmse_rad', '.4g', 'rad')}, {settling} {fig('settling_time_s', '.3g', 's')}, "
+            click.echo(f"{run.folder}: RMSE {fig('rmse_rad', '.4g', 'rad')}, {settling}, "
                        f"{sse} {fig('steady_state_error_rad', '.3g', 'rad')}, chattering {chattering}"
                        f"{f'  [{note}]' if note else ''}\n  {page}")
     if len(loaded) > 1:

@@ -81,17 +81,22 @@ def metric_rows(m: dict) -> list[tuple[str, str]]:
     return [(key, special.get(key, label)) for key, label in METRIC_ROWS]
 
 
+def _ours(m: dict, key: str) -> str:
+    if key == "settling_time_s" and metrics_mod.never_settled(m):
+        return metrics_mod.NOT_SETTLED
+    return _fmt(m.get(key))
+
+
 def format_table(m: dict[str, float], reference: dict[str, float], ref_label: str = "paper SMC (sim)") -> str:
     """The metrics, beside `reference` (the paper's) when it has figures."""
     rows = metric_rows(m)
     w = max(26, max(len(label) for _, label in rows) + 2)
     if not reference:
-        return "\n".join([f"{'metric':<{w}}{'ours':>12}"] +
-                         [f"{label:<{w}}{_fmt(m.get(key)):>12}" for key, label in rows])
+        return "\n".join([f"{'metric':<{w}}{'ours':>12}"] + [f"{label:<{w}}{_ours(m, key):>12}" for key, label in rows])
     lines = [f"{'metric':<{w}}{'ours':>12}{ref_label:>20}{'ours/paper':>12}"]
     for key, label in rows:
         v = m.get(key)
-        ours = _fmt(v)
+        ours = _ours(m, key)
         # (the paper's figures are for a step at rest: none beside a tracking one)
         tracking = {"settling_time_s": m.get("settling_kind"), "steady_state_error_rad": m.get("steady_state_kind")}.get(key)
         r = None if tracking == "tracking" else reference.get(key)

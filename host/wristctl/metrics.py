@@ -189,6 +189,19 @@ def compute(t, theta, theta_ref, u, ss_window_s: float = SS_WINDOW_S) -> dict:
 
 
 # ---- how the figures are labelled (sim's and run's table, report, compare) ---------------------
+NOT_SETTLED = "not settled"
+
+
+def _missing(v) -> bool:
+    return v is None or (isinstance(v, float) and not math.isfinite(v))
+
+
+def never_settled(m: dict) -> bool:
+    """The run has an RMSE but its output never stayed within the settling band: a figure that does not
+    exist, where n/a would read as a run that did not run (compare's rows n/a by design)."""
+    return _missing(m.get("settling_time_s")) and not _missing(m.get("rmse_rad"))
+
+
 def settling_label(m: dict) -> str:
     return "settling time (tracking band)" if m.get("settling_kind") == "tracking" else "settling time"
 
