@@ -190,3 +190,4 @@ def test_a_run_that_never_settles_says_so_in_sim_and_report(tmp_path):
     assert "not settled" in text
     res = CliRunner().invoke(main, ["report", str(tmp_path / "heavy")])
     assert res.exit_code == 0 and ", not settled, sse " in res.stdout, res.output
+    assert "<td>not settled</td>" in (tmp_path / "heavy" / "report.html").read_text()

@@ -312,6 +312,8 @@ document.body.setAttribute('data-plots-rendered',String(n));});</script>"""
 def _cell(m: dict, key: str) -> str:
     """A figure of the metrics table, with what it is where that is not the column's plain sense:
     a tracking settling time or steady-state error, the interval chattering (either) was taken at."""
+    if key == "settling_time_s" and metrics_mod.never_settled(m):
+        return metrics_mod.NOT_SETTLED
     text = _fmt(m.get(key))
     if text == "n/a":
         return text
