@@ -164,3 +164,30 @@ def test_a_full_disk_is_one_line_not_an_ok_run(tmp_path, monkeypatch):
     r = CliRunner().invoke(main, ["sim", "-t", "ulnar-30:duration_s=0.5", "--out", str(tmp_path), "--name", "s"])
     assert r.exit_code == 1 and "Traceback" not in r.output, r.output
     assert f"--out {tmp_path}: cannot write the run folder {tmp_path / 's'}: No space left on device" in r.output
+
+
+def test_the_first_line_names_a_copied_config_by_its_file(tmp_path):
+    from wristctl.config import builtin_config_path
+
+    mine = tmp_path / "my-wrist.toml"
+    mine.write_text(builtin_config_path("prisma-wrist").read_text().replace("damping_n_s_per_rad = 0.105",
+                                                                              "damping_n_s_per_rad = 0.2"))
+    first = _sim("--engine", "reference", "--duration", "0.5", "--no-save", "--config", str(mine)).splitlines()[0]
+    assert f"config prisma-wrist ({mine}), hash " in first
+    assert "config prisma-wrist, hash " in _sim("--engine", "reference", "--duration", "0.5", "--no-save")
+
+
+def test_the_first_line_gives_the_gains_that_override_the_configs():
+    first = _sim("-c", "smc-paper", "--gains", "p1=60,p3=45", "--engine", "reference", "--duration", "0.5",
+                 "--no-save").splitlines()[0]
+    assert "controller smc-paper" in first and first.endswith(", gains p1 = 60, p3 = 45")
+    assert "gains" not in _sim("--engine", "reference", "--duration", "0.5", "--no-save").splitlines()[0]
+
+
+def test_a_run_that_never_settles_says_so_in_sim_and_report(tmp_path):
+    text = _sim("--engine", "reference", "--payload", "0.5", "--duration", "2", "--out", str(tmp_path), "--name", "heavy")
+    assert [line.split()[-1] for line in text.splitlines() if line.startswith("settling time")] == ["settled"]
+    assert "not settled" in text
+    res = CliRunner().invoke(main, ["report", str(tmp_path / "heavy")])
+    assert res.exit_code == 0 and ", not settled, sse " in res.stdout, res.output
+    assert "<td>not settled</td>" in (tmp_path / "heavy" / "report.html").read_text()

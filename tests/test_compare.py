@@ -1,5 +1,6 @@
 """`wristctl compare`: the Table 2 layout with the paper's rows, JSON, Monte Carlo, chart."""
 import json
+import math
 
 import pytest
 from click.testing import CliRunner
@@ -170,3 +171,29 @@ def test_rows_say_what_their_figures_are_and_mixed_chattering_intervals_are_warn
     res = CliRunner().invoke(main, args)
     assert res.exit_code == 0, res.output
     assert "compare: warning: the runs' chattering was taken at different sample intervals (1, 2 ms)" in res.output
+
+
+def test_the_table_tells_a_run_that_never_settled_from_a_row_not_run_and_gives_every_unit():
+    from wristctl.cmd_compare import COLUMNS, _table
+
+    ran = {"rmse_rad": 0.0124, "settling_time_s": math.nan, "steady_state_error_rad": 0.0077, "chattering": 201.0,
+           "chattering_hf": 190.0, "peak_force_n": 3.5}
+    not_run = {c: math.nan for c in COLUMNS}
+    head, _, never, na = _table([("smc-sgn", ran), ("mpc (host-only)", not_run)]).splitlines()[:4]
+    assert "chat>50Hz (N/s)" in head
+    assert never.split()[1:3] == ["0.0124", "not"] and "not settled" in never
+    assert na.split()[2:] == ["n/a"] * len(COLUMNS)
+
+
+def test_a_monte_carlo_chart_says_its_bars_are_means_over_the_draws(tmp_path, monkeypatch):
+    from matplotlib.figure import Figure
+
+    titles = []
+    monkeypatch.setattr(Figure, "savefig", lambda fig, *a, **kw: titles.append(fig._suptitle.get_text()))
+    for draws in ("3", "0"):
+        res = CliRunner().invoke(main, ["compare", "--engine", "reference", "-c", "smc-paper", "-b",
+                                        "ulnar-30:duration_s=1", "--condition", "nominal", "--monte-carlo", draws,
+                                        "--workers", "1", "-q", "--chart", str(tmp_path / "c.png")])
+        assert res.exit_code == 0, res.output
+    assert "ulnar-30:duration_s=1, mean over 3 plant draws (lower" in titles[0]
+    assert "mean" not in titles[1]

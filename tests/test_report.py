@@ -127,6 +127,7 @@ def test_a_complete_run_recomputed_reproduces_its_metrics_and_is_not_called_part
 
 def test_a_truncated_series_with_its_metrics_is_flagged(tmp_path):
     a = _sim(tmp_path, "trunc")
+    written = json.loads((a / "metrics.json").read_text())
     lines = (a / "timeseries.csv").read_text().splitlines()
     (a / "timeseries.csv").write_text("\n".join(lines[:942]) + "\n")  # cut at 0.94 s, metrics.json kept
     res = CliRunner().invoke(main, ["report", str(a), "--json"])
@@ -135,6 +136,12 @@ def test_a_truncated_series_with_its_metrics_is_flagged(tmp_path):
     assert out["status"] == "ok" and out["data_truncated"] is True and "truncated" in out["warnings"][0]
     assert "truncated" in res.stderr
     assert "data truncated" in (a / "report.html").read_text()
+    assert out["warnings"][0].endswith("the plots show only that part (the metrics are the run's own, from its "
+                                       "metrics.json)") and out["rmse_rad"] == written["rmse_rad"]
+    (a / "metrics.json").unlink()
+    out = _json_lines(CliRunner().invoke(main, ["report", str(a), "--json"]))[0]
+    assert out["recomputed"] is True and out["warnings"][0].endswith("the metrics and plots are over that part only")
+    (a / "metrics.json").write_text(json.dumps(written))
     # a device run's meta also gives its duration: the series must reach it
     meta = json.loads((a / "meta.json").read_text())
     del meta["samples"]
@@ -384,3 +391,28 @@ def test_non_finite_values_are_skipped_in_the_metrics_with_a_warning(tmp_path):
     assert "RuntimeWarning" not in res.output
     for k in ("chattering", "peak_force_n", "rmse_rad"):
         assert out[k] == pytest.approx(written[k], rel=0.05), k
+
+
+@pytest.mark.parametrize("meta_text", [None, "{}"], ids=["no meta.json", "meta.json without a status"])
+def test_a_run_without_a_status_is_not_said_to_have_ended_badly(tmp_path, meta_text):
+    a = _sim(tmp_path, "nostatus")
+    if meta_text is None:
+        (a / "meta.json").unlink()
+    else:
+        (a / "meta.json").write_text(meta_text)
+    res = CliRunner().invoke(main, ["report", str(a)])
+    assert res.exit_code == 0, res.output
+    page = (a / "report.html").read_text()
+    for text in (res.stdout, page):
+        assert "whether it ended normally is not known" in text and "did not end normally" not in text
+
+
+def test_the_plots_of_a_run_without_meta_json_are_titled_by_its_folder(tmp_path, monkeypatch):
+    from wristctl import plots, report
+
+    a = _sim(tmp_path, "nometa-plots")
+    (a / "meta.json").unlink()
+    titles = []
+    monkeypatch.setattr(plots, "paper_figures", lambda *args, title="", **kw: titles.append(title) or [])
+    report.run_plots(report.load_run(a))
+    assert titles == ["nometa-plots"]

@@ -14,7 +14,8 @@ import numpy as np
 from .cli_types import exit_interrupted, warn_config
 from .config import HOST_ONLY_CONTROLLERS, ConfigError, load_config
 from .progress import runs_progress
-from .metrics import KEYS as METRIC_KEYS, KIND_KEYS, PAPER_TABLE_2, SS_WINDOW_S, mixed_sample_intervals
+from .metrics import (KEYS as METRIC_KEYS, KIND_KEYS, NOT_SETTLED, PAPER_TABLE_2, SS_WINDOW_S, mixed_sample_intervals,
+                      never_settled)
 from .runs import jsonable
 from .sim.plant import PlantOptions
 from .cmd_sim import HOST_ONLY
@@ -24,6 +25,7 @@ from .trajectories import TrajectoryError, get_trajectory
 CONTROLLERS = ("smc-paper", "smc-sgn", "smc", "pid", "mpc")  # mpc: host-only, reference engine
 BENCHMARKS = ("ulnar-30", "radial-30", "ramp", "sine:freq_hz=0.5", "sine:freq_hz=1", "circle")
 COLUMNS = ("rmse_rad", "settling_time_s", "steady_state_error_rad", "chattering", "chattering_hf", "peak_force_n")
+HEADINGS = ("RMSE (rad)", "settling (s)", "sse (rad)", "chatter (N/s)", "chat>50Hz (N/s)", "peak F (N)")
 
 
 @dataclass(frozen=True)
@@ -56,13 +58,15 @@ TRACKING_NOTE = (f"* tracking: the reference still moves at the end (settling wi
 
 def _cell(m: dict, c: str) -> str:
     """A figure, marked * where it is a tracking one (a reference still moving at the end)."""
+    if c == "settling_time_s" and never_settled(m):
+        return NOT_SETTLED
     kind = {"settling_time_s": m.get("settling_kind"), "steady_state_error_rad": m.get("steady_state_kind")}.get(c)
     text = _fmt(m.get(c))
     return text + "*" if kind in ("tracking", KIND_MIXED) and text != "n/a" else text
 
 
 def _table(rows: list[tuple[str, dict]]) -> str:
-    head = f"{'controller':<26}" + "".join(f"{c:>16}" for c in ("RMSE (rad)", "settling (s)", "sse (rad)", "chatter (N/s)", "chat>50Hz", "peak F (N)"))
+    head = f"{'controller':<26}" + "".join(f"{c:>16}" for c in HEADINGS)
     lines = [head, "-" * len(head)]
     for label, m in rows:
         lines.append(f"{label:<26}" + "".join(f"{_cell(m, c):>16}" for c in COLUMNS))
@@ -109,7 +113,9 @@ def _read_gains(path: Path, cfg) -> tuple[str, dict]:
     return data["controller"], gains
 
 
-def _bar_chart(path: Path, summary: dict, conditions: list[str], controllers: list[str], benchmark: str) -> None:
+def _bar_chart(path: Path, summary: dict, conditions: list[str], controllers: list[str], benchmark: str,
+               draws: int = 0) -> None:
+    """RMSE and steady-state error bars; with `draws` (Monte Carlo) each bar is the mean over them."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -137,7 +143,8 @@ def _bar_chart(path: Path, summary: dict, conditions: list[str], controllers: li
         ax.set_xticklabels(conditions, rotation=25, ha="right", fontsize=8)
         ax.grid(True, axis="y", alpha=0.3)
     axes[0].legend(fontsize=8)
-    fig.suptitle(f"controllers on {benchmark} (lower is better; log scale)")
+    of_draws = f", mean over {draws} plant draws" if draws else ""
+    fig.suptitle(f"controllers on {benchmark}{of_draws} (lower is better; log scale)")
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
@@ -270,7 +277,7 @@ def compare(controllers, benchmarks, conditions, engine, mc, seed, gain_files, c
     summary = {cond.name: {c: next(r for r in rows if r["condition"] == cond.name and r["controller"] == c and r["benchmark"] == main_bench)
                            for c in controllers} for cond in conds}
     if chart_path:
-        _bar_chart(chart_path, summary, [c.name for c in conds], controllers, main_bench)
+        _bar_chart(chart_path, summary, [c.name for c in conds], controllers, main_bench, mc)
     if as_json:
         click.echo(json.dumps(jsonable({"engine": engine, "config_hash": cfg.hash, "monte_carlo": mc, "rows": rows,
                                          "paper_table_2": PAPER_TABLE_2}), allow_nan=False))

@@ -81,23 +81,32 @@ def metric_rows(m: dict) -> list[tuple[str, str]]:
     return [(key, special.get(key, label)) for key, label in METRIC_ROWS]
 
 
+def _ours(m: dict, key: str) -> str:
+    if key == "settling_time_s" and metrics_mod.never_settled(m):
+        return metrics_mod.NOT_SETTLED
+    return _fmt(m.get(key))
+
+
 def format_table(m: dict[str, float], reference: dict[str, float], ref_label: str = "paper SMC (sim)") -> str:
     """The metrics, beside `reference` (the paper's) when it has figures."""
     rows = metric_rows(m)
     w = max(26, max(len(label) for _, label in rows) + 2)
     if not reference:
-        return "\n".join([f"{'metric':<{w}}{'ours':>12}"] +
-                         [f"{label:<{w}}{_fmt(m.get(key)):>12}" for key, label in rows])
+        return "\n".join([f"{'metric':<{w}}{'ours':>12}"] + [f"{label:<{w}}{_ours(m, key):>12}" for key, label in rows])
     lines = [f"{'metric':<{w}}{'ours':>12}{ref_label:>20}{'ours/paper':>12}"]
     for key, label in rows:
         v = m.get(key)
-        ours = _fmt(v)
+        ours = _ours(m, key)
         # (the paper's figures are for a step at rest: none beside a tracking one)
         tracking = {"settling_time_s": m.get("settling_kind"), "steady_state_error_rad": m.get("steady_state_kind")}.get(key)
         r = None if tracking == "tracking" else reference.get(key)
         ratio = f"{v / r:.2f}" if r and v is not None and not math.isnan(v) else ""
         lines.append(f"{label:<{w}}{ours:>12}{'' if r is None else f'{r:.4g}':>20}{ratio:>12}")
     return "\n".join(lines)
+
+
+def _gains_text(gains: dict[str, float]) -> str:
+    return ", ".join(f"{k} = {v:.6g}" for k, v in gains.items())
 
 
 def simulate(cfg: WristConfig, trajectory: str, controller: str, engine: str, gains: dict[str, float],
@@ -259,7 +268,8 @@ def _sim(written, trajectory, controller, engine, camera, camera_rate, latency_m
         click.echo(json.dumps(jsonable(out), allow_nan=False))
         return status
     click.echo(f"wristctl sim: {trajectory}, controller {controller}, engine {engine}, camera {camera}, "
-               f"config {cfg.name} ({cfg.hash[:8]})"
+               f"{cfg.heading}"
+               + (f", gains {_gains_text(g)}" if g else "")
                + (f", stiffness x{stiffness_scale:g}" if stiffness_scale != 1 else "")
                + (f", payload {payload_kg:g} kg" if payload_kg else ""))
     click.echo(format_table(m, paper_reference(trajectory, duration)))

@@ -101,13 +101,19 @@ def series_metrics(series, duration_s: float = math.inf) -> tuple[dict, dict]:
     return m, {"theta_source": source, "samples": int(np.count_nonzero(keep)), "recorded_s": float(t[keep][-1]), **extra}
 
 
+NO_META_STATUS = "unknown (no readable meta.json)"
+STATUS_NOTES = {
+    "ok": "",
+    "running": "did not finish (status running: the process was killed or crashed)",  # nobody closed it (runs.py)
+    # nothing says how these ended: not a claim that they ended badly
+    NO_META_STATUS: "has no readable meta.json: whether it ended normally is not known",
+    "unknown": "has no status in its meta.json: whether it ended normally is not known",
+}
+
+
 def status_note(status: str) -> str:
     """'' for a run that ended normally, else what its status means."""
-    if status == "ok":
-        return ""
-    if status == "running":  # nobody closed the run (runs.py)
-        return "did not finish (status running: the process was killed or crashed)"
-    return f"did not end normally: {status}"
+    return STATUS_NOTES.get(status, f"did not end normally: {status}")
 
 
 @dataclass
@@ -176,6 +182,12 @@ def _truncation(meta: dict, t: np.ndarray, unreadable: int = 0) -> str | None:
     return None
 
 
+def _truncation_consequence(m: dict) -> str:
+    if m.get("recomputed"):
+        return "the metrics and plots are over that part only"
+    return "the plots show only that part (the metrics are the run's own, from its metrics.json)"
+
+
 # what the figures are (metrics.KIND_KEYS) and the interval chattering was taken at: an older
 # metrics.json has none of them, but they follow from the series
 DESCRIPTIVE_KEYS = (*metrics_mod.KIND_KEYS, "chattering_sample_ms")
@@ -206,7 +218,7 @@ def load_run(folder: Path) -> Run:
     notes: list[str] = []
     meta = _read_json(folder / "meta.json", notes)
     if meta is None:
-        meta = {"status": "unknown (no readable meta.json)"}
+        meta = {"status": NO_META_STATUS}
     try:
         series, unreadable, read_notes = read_timeseries_checked(folder)
     except (OSError, UnicodeDecodeError, ValueError) as exc:
@@ -247,7 +259,7 @@ def load_run(folder: Path) -> Run:
         m = _with_descriptive_keys(m, series, _duration(meta))
     truncated = _truncation(meta, np.asarray(series["t_s"], dtype=float), unreadable)
     if truncated:
-        notes.append(f"data truncated: {truncated}; the metrics may not describe the run")
+        notes.append(f"data truncated: {truncated}; {_truncation_consequence(m)}")
     return Run(folder, meta, series, m, cfg, theta, notes, truncated is not None)
 
 
@@ -256,7 +268,13 @@ def run_plots(run: Run) -> list[Path]:
     from .plots import paper_figures
 
     return paper_figures(run.folder, run.series["t_s"], run.axis("ref"), run.theta, run.axis("u", "n"), run.cfg,
-                         title=f"{run.meta.get('trajectory')} / {run.meta.get('controller')}")
+                         title=_plot_title(run))
+
+
+def _plot_title(run: Run) -> str:
+    """'trajectory / controller' as its meta.json gives them; the folder's name when it gives neither."""
+    known = [str(run.meta[k]) for k in ("trajectory", "controller") if run.meta.get(k)]
+    return " / ".join(known) or run.folder.name
 
 
 def write_run_plots(folder: Path) -> list[Path]:
@@ -294,6 +312,8 @@ document.body.setAttribute('data-plots-rendered',String(n));});</script>"""
 def _cell(m: dict, key: str) -> str:
     """A figure of the metrics table, with what it is where that is not the column's plain sense:
     a tracking settling time or steady-state error, the interval chattering (either) was taken at."""
+    if key == "settling_time_s" and metrics_mod.never_settled(m):
+        return metrics_mod.NOT_SETTLED
     text = _fmt(m.get(key))
     if text == "n/a":
         return text
