@@ -920,10 +920,10 @@ def params_get(port, baud, force, names, as_json):
 
 @params_group.command("set", epilog="""\b
 Examples:
-  wristctl params set --port /dev/ttyACM0 smc.lam=25 limit.angle_max=0.7   # checked first: all or none
-  wristctl params set --port /dev/ttyACM0 limit.angle_max=0.7 --save       # and into EEPROM at once
+  wristctl params set --port /dev/ttyACM0 smc.lam=25 limit.angle_max=0.7 --save   # checked first: all or none
+  wristctl params set --port /dev/pts/5 smc.lam=25      # RAM only: a Mega forgets it when the next command's open resets it
   wristctl params set --port /dev/pts/5 pid.kp=20       # a `wristctl vdev` (--port sim forgets them)
-  wristctl params save --port /dev/ttyACM0              # then keep them across power cycles
+  wristctl params save --port /dev/pts/5                # a vdev's set values kept (a Mega resets on open: set --save)
 """)
 @_port_option
 @click.argument("assignments", nargs=-1, required=True)
