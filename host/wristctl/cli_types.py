@@ -31,3 +31,8 @@ def exit_interrupted(message: str) -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     click.echo(message, err=True)
     sys.exit(130)
+
+
+def gains_text(gains: dict[str, float]) -> str:
+    """'lam = 30, ki = 225, ...': a gain set as sim's first line and tune's result show it."""
+    return ", ".join(f"{k} = {v:.6g}" for k, v in gains.items())

@@ -10,7 +10,7 @@ import click
 import numpy as np
 
 from . import metrics as metrics_mod
-from .cli_types import FiniteRange, exit_interrupted, warn_config
+from .cli_types import FiniteRange, exit_interrupted, gains_text, warn_config
 from .config import HOST_ONLY_CONTROLLERS, ConfigError, WristConfig, load_config
 from .runs import RecordError, RunRecorder, check_run_name, default_run_name, jsonable, trajectory_slug, unique_folder
 from .sim.engine import RunResult, run_reference
@@ -103,10 +103,6 @@ def format_table(m: dict[str, float], reference: dict[str, float], ref_label: st
         ratio = f"{v / r:.2f}" if r and v is not None and not math.isnan(v) else ""
         lines.append(f"{label:<{w}}{ours:>12}{'' if r is None else f'{r:.4g}':>20}{ratio:>12}")
     return "\n".join(lines)
-
-
-def _gains_text(gains: dict[str, float]) -> str:
-    return ", ".join(f"{k} = {v:.6g}" for k, v in gains.items())
 
 
 def simulate(cfg: WristConfig, trajectory: str, controller: str, engine: str, gains: dict[str, float],
@@ -269,7 +265,7 @@ def _sim(written, trajectory, controller, engine, camera, camera_rate, latency_m
         return status
     click.echo(f"wristctl sim: {trajectory}, controller {controller}, engine {engine}, camera {camera}, "
                f"{cfg.heading}"
-               + (f", gains {_gains_text(g)}" if g else "")
+               + (f", gains {gains_text(g)}" if g else "")
                + (f", stiffness x{stiffness_scale:g}" if stiffness_scale != 1 else "")
                + (f", payload {payload_kg:g} kg" if payload_kg else ""))
     click.echo(format_table(m, paper_reference(trajectory, duration)))

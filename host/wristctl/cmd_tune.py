@@ -12,7 +12,7 @@ import click
 import numpy as np
 from click.core import ParameterSource
 
-from .cli_types import FiniteRange, exit_interrupted, warn_config
+from .cli_types import FiniteRange, exit_interrupted, gains_text, warn_config
 from .config import GAIN_SCHEMA, ConfigError, load_config
 from .progress import generations_progress
 from .runs import write_json
@@ -325,5 +325,5 @@ def tune(controller, method, particles, iterations, seed, start, bounds, traject
         return
     click.echo(f"best cost {best_f:.6g} after {result['evaluations']} evaluations in {result['elapsed_s']:.1f} s"
                + (f" ({objective.evaluations} in this session)" if resumed else ""))
-    click.echo("gains: " + ", ".join(f"{n} = {v:.6g}" for n, v in result["gains"].items()))
+    click.echo("gains: " + gains_text(result["gains"]))
     click.echo(f"result: {out_path}  (use: wristctl sim --controller {controller} --gains {out_path})")
