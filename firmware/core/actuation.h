@@ -411,9 +411,8 @@ __attribute__((always_inline)) inline int16_t short_steps(int16_t d) {
 
 // u less the force of `steps` microsteps of shortfall (|steps| <= 4094), clipped to
 // [sat_neg32(fmax), fmax] (fmax: force_max, cos_step: act_cos_per_step), into u. Returns 1 when u may
-// have changed, 0 when it has not (less_steps_c: exactly whether it changed; the assembly: 1
-// unless there was no shortfall and no clip). (less_steps_c: the portable C++, on the AVR the
-// reference of less_steps's assembly, tests/test_avr_glue.py.)
+// changed, 0 when it has not. (The tick's delivered forces, detail::deliver2 in controller.h, are
+// these steps in assembly: tests/test_avr_glue.py checks them against deliver2_c, which calls this.)
 __attribute__((always_inline)) inline uint8_t less_steps_c(Force& u, int16_t steps, int16_t cos_step, int32_t fmax) {
     static_assert(0 + 21 + 3 == 24, "microsteps times K<21> N, three bits up to Q7_24");
     // the three bits on steps (8 |steps| <= 32752: a 16-bit shift) instead of on the product
@@ -423,93 +422,6 @@ __attribute__((always_inline)) inline uint8_t less_steps_c(Force& u, int16_t ste
     const uint8_t changed = d != u.raw ? 1u : 0u;
     u = Force{d};
     return changed;
-}
-__attribute__((always_inline)) inline uint8_t less_steps(Force& u, int16_t steps, int16_t cos_step, int32_t fmax) {
-#if defined(__AVR__)
-    // no shortfall: no product (u - 0 is u); then the clip, lo = sat_neg32(fmax) first as clamp32's
-    uint8_t f;
-    int32_t t;
-    __asm__(
-        "clr  %[f]\n\t"
-        "cp   %A[s], __zero_reg__\n\t"
-        "cpc  %B[s], __zero_reg__\n\t"
-        "breq 3f\n\t"
-        "lsl  %A[s]\n\t"  // s = steps << 3 (16 bits)
-        "rol  %B[s]\n\t"
-        "lsl  %A[s]\n\t"
-        "rol  %B[s]\n\t"
-        "lsl  %A[s]\n\t"
-        "rol  %B[s]\n\t"
-        "mul  %A[s], %A[c]\n\t"  // t = s c (signed 16 x 16; f is 0 here, the carries' zero)
-        "movw %A[t], r0\n\t"
-        "mul  %B[s], %B[c]\n\t"
-        "movw %C[t], r0\n\t"
-        "mul  %B[s], %A[c]\n\t"
-        "add  %B[t], r0\n\t"
-        "adc  %C[t], r1\n\t"
-        "adc  %D[t], %[f]\n\t"
-        "mul  %A[s], %B[c]\n\t"
-        "add  %B[t], r0\n\t"
-        "adc  %C[t], r1\n\t"
-        "adc  %D[t], %[f]\n\t"
-        "clr  r1\n\t"
-        "sbrs %B[s], 7\n\t"
-        "rjmp 4f\n\t"
-        "sub  %C[t], %A[c]\n\t"
-        "sbc  %D[t], %B[c]\n"
-        "4:\n\t"
-        "sbrs %B[c], 7\n\t"
-        "rjmp 5f\n\t"
-        "sub  %C[t], %A[s]\n\t"
-        "sbc  %D[t], %B[s]\n"
-        "5:\n\t"
-        "inc  %[f]\n\t"
-        "sub  %A[r], %A[t]\n\t"  // u = sat(u - t)
-        "sbc  %B[r], %B[t]\n\t"
-        "sbc  %C[r], %C[t]\n\t"
-        "sbc  %D[r], %D[t]\n\t" WRIST_SAT_TAIL "\n"
-        "3:\n\t"
-        "movw %A[t], %A[m]\n\t"  // t = lo = -fmax (fmax = INT32_MIN: INT32_MAX)
-        "movw %C[t], %C[m]\n\t"
-        "com  %D[t]\n\t"
-        "com  %C[t]\n\t"
-        "com  %B[t]\n\t"
-        "neg  %A[t]\n\t"
-        "sbci %B[t], 0xFF\n\t"
-        "sbci %C[t], 0xFF\n\t"
-        "sbci %D[t], 0xFF\n\t"
-        "brvc 6f\n\t"  // (the one overflow: -INT32_MIN)
-        "com  %A[t]\n\t"
-        "com  %B[t]\n\t"
-        "com  %C[t]\n\t"
-        "com  %D[t]\n"
-        "6:\n\t"
-        "cp   %A[r], %A[t]\n\t"  // u < lo: lo
-        "cpc  %B[r], %B[t]\n\t"
-        "cpc  %C[r], %C[t]\n\t"
-        "cpc  %D[r], %D[t]\n\t"
-        "brge 7f\n\t"
-        "movw %A[r], %A[t]\n\t"
-        "movw %C[r], %C[t]\n\t"
-        "ldi  %[f], 1\n\t"
-        "rjmp 8f\n"
-        "7:\n\t"
-        "cp   %A[m], %A[r]\n\t"  // u > fmax: fmax
-        "cpc  %B[m], %B[r]\n\t"
-        "cpc  %C[m], %C[r]\n\t"
-        "cpc  %D[m], %D[r]\n\t"
-        "brge 8f\n\t"
-        "movw %A[r], %A[m]\n\t"
-        "movw %C[r], %C[m]\n\t"
-        "ldi  %[f], 1\n"
-        "8:"
-        : [r] "+r"(u.raw), [s] "+r"(steps), [f] "=&d"(f), [t] "=&d"(t)
-        : [c] "r"(cos_step), [m] "r"(fmax)
-        : "r0");
-    return f;
-#else
-    return less_steps_c(u, steps, cos_step, fmax);
-#endif
 }
 
 }  // namespace detail
@@ -572,18 +484,18 @@ __attribute__((always_inline)) inline void act_shortfalls(const int16_t shortfal
 // asked for u: less the shortfall of each motor its speed or acceleration limit held back (a
 // spool d microsteps short of its target carries d k_t / steps_per_m less tension), clipped to
 // +-force_max. For one act_steps call (its shortfall). Returns which forces may have
-// changed (bit a for u[a]; a clear bit: u[a] is as it was): the tick amends only those in its force
-// ring (an axis whose shortfalls cancel, as the flexion axis's in an ulnar move, where paired
-// tendons lag alike, keeps its force).
-// (Inline: the tick calls it on the ticks a motor was limited, with its registers saved already.)
+// changed (bit a for u[a]; a clear bit: u[a] is as it was; an axis whose shortfalls cancel, as the
+// flexion axis's in an ulnar move, where paired tendons lag alike, keeps its force). The tick's
+// path is detail::deliver2 (controller.h: the same values, with the force ring's amends); this one
+// is the actuation's own, which tests/native/actuation_check.cpp's checksum pins.
 __attribute__((always_inline)) inline uint8_t act_delivered(const gen::Params& p, const int16_t shortfall[kMotors],
                                                            Force u[2]) {
     int16_t su, sf;
     act_shortfalls(shortfall, su, sf);
     const int16_t cos_step = p.act_cos_per_step.raw;
     const int32_t fmax = p.force_max.raw;
-    const uint8_t changed = detail::less_steps(u[0], su, cos_step, fmax);
-    return static_cast<uint8_t>(changed | (detail::less_steps(u[1], sf, cos_step, fmax) << 1));
+    const uint8_t changed = detail::less_steps_c(u[0], su, cos_step, fmax);
+    return static_cast<uint8_t>(changed | (detail::less_steps_c(u[1], sf, cos_step, fmax) << 1));
 }
 
 }  // namespace wrist

@@ -465,7 +465,7 @@ __attribute__((always_inline)) inline void deliver2_c(const gen::Params& p, int1
     }
 }
 #if defined(__AVR__)
-// One axis of deliver2: u = the force by X+, less s's force (less_steps: s << 3 times cos_step,
+// One axis of deliver2: u = the force by X+, less s's force (less_steps_c: s << 3 times cos_step,
 // subtracted saturating), clipped to [sat_neg32(f), f] (f = fmax; for fmax >= 0 by u's sign, as
 // the limiter's speed clip); the T flag set where u may have changed, then its amend into the ring
 // at Z + O (as amend: half = u >> 1, mean[newest] += that less the former half). R: Z restored

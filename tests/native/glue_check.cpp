@@ -13,7 +13,6 @@
 // ForceHistory::push, amend: raw forces (INT32_MIN's half included) into every slot, a half that
 // is another force's (|half| <= 2^30), slots that are sums of two such (the sums are in range).
 // detail::accel_q88: amax of every magnitude, both signs, the clamp's edges.
-// detail::less_steps: see check_less_steps.
 // detail::deliver2 (the tick's delivered forces into both rings): see check_deliver2.
 // act_tensions: forces in range, beyond it and raw extremes (INT32_MIN, INT32_MAX, 0, +-1), the
 // flexion force 0 (one-axis runs) or not, the default parameters and random ones (any half_cos,
@@ -247,25 +246,6 @@ gen::Params tension_params(int set) {
     return p;
 }
 
-// detail::less_steps (act_delivered's force less a shortfall): forces in range, beyond it and raw
-// extremes; shortfalls of every size within +-4094, 0 among them; any coefficient; force_max the
-// default, any positive, negative or an extreme (INT32_MIN: its bounds cross). Its flag may be 1
-// where the force is as it was, never 0 where it changed.
-void check_less_steps() {
-    const uint32_t r = rnd();
-    const int32_t u0 = (r & 3u) == 0 ? ext() : ((r & 3u) == 1 ? static_cast<int32_t>(rnd()) : sym(INT32_C(20) << 24));
-    const int16_t steps = (r & 12u) == 0 ? int16_t{0} : static_cast<int16_t>(sym(4094));
-    const int16_t cos_step = (r & 48u) == 0 ? static_cast<int16_t>(rnd()) : gen::kDefaultParams.act_cos_per_step.raw;
-    const uint32_t k = (r >> 6) & 7u;
-    const int32_t fmax = k == 0 ? ext() : (k == 1 ? static_cast<int32_t>(rnd()) : gen::kDefaultParams.force_max.raw);
-    Force a{u0}, c{u0};
-    const uint8_t fa = detail::less_steps(a, steps, cos_step, fmax);
-    const uint8_t fc = detail::less_steps_c(c, steps, cos_step, fmax);
-    mix(g_acc, a.raw);
-    mix(g_acc_c, c.raw);
-    if (a.raw != c.raw || (fa == 0 && a.raw != u0) || fc != (c.raw != u0 ? 1u : 0u)) ++g_bad;
-}
-
 // detail::deliver2: forces in range, beyond it and raw extremes, each the last push of its ring
 // (deliver2's contract: the tick pushes them first), rings of any slots and newest; shortfall sums
 // of every size within +-4094, 0 among them; any coefficient; force_max the default, any positive,
@@ -320,7 +300,6 @@ int main() {
     for (int i = 0; i < 3000; ++i) check_predict_from();
     for (int i = 0; i < 3000; ++i) check_push();
     for (int i = 0; i < 4000; ++i) check_accel();
-    for (int i = 0; i < 6000; ++i) check_less_steps();
     for (int i = 0; i < 6000; ++i) check_deliver2();
     for (int set = 0; set < 4; ++set) {
         for (int i = 0; i < 1500; ++i) {
