@@ -35,6 +35,17 @@ def test_bad_input_is_one_line(tmp_path, args, message):
     assert r.exit_code in (1, 2) and message in r.output and "Traceback" not in r.output, r.output
 
 
+@pytest.mark.parametrize("args, message", [
+    (["-t", "ulnar30"], "Invalid value for '--trajectory': unknown trajectory 'ulnar30'"),
+    (["-t", "sine:amp=3"], "Invalid value for '--trajectory': trajectory 'sine' has no parameter(s) amp"),
+    (["--duration", "0"], "Invalid value for '--duration'"),
+])
+def test_run_refuses_a_bad_value_as_a_usage_error_before_it_opens_the_port(args, message):
+    # (the port does not exist: a check after the open would fail on it, with exit 1)
+    r = CliRunner().invoke(main, ["run", "--port", "/dev/ttyNOPE", *args, "--no-save"])
+    assert r.exit_code == 2 and message in r.output and "ttyNOPE" not in r.output, r.output
+
+
 def test_run_with_a_pose_socket_that_is_gone(tmp_path):
     r = CliRunner().invoke(main, ["run", "--port", "sim", "--pose-socket", str(tmp_path / "gone"), "--yes", "--no-save",
                                   "--no-progress"])

@@ -39,14 +39,19 @@ def test_table_output_and_pid(tmp_path):
 
 def test_bad_input_is_a_clear_error(tmp_path):
     runner = CliRunner()
+    # a refusal (the wrist's range, a missing config): 1; a bad value of an option: 2, as click's own checks
     res = runner.invoke(main, ["sim", "--engine", "reference", "--trajectory", "ulnar-30:amp_deg=70", "--no-save"])
-    assert res.exit_code != 0 and "beyond the wrist's +-50 deg range" in res.output
+    assert res.exit_code == 1 and "beyond the wrist's +-50 deg range" in res.output
     res = runner.invoke(main, ["sim", "--engine", "reference", "--config", str(tmp_path / "x.toml"), "--no-save"])
-    assert res.exit_code != 0 and "not found" in res.output
-    res = runner.invoke(main, ["sim", "--engine", "reference", "--gains", "p1", "--no-save"])
-    assert res.exit_code != 0 and "NAME=NUMBER" in res.output
-    res = runner.invoke(main, ["sim", "--engine", "reference", "--gains", "kp=3", "--no-save"])
-    assert res.exit_code != 0 and "has no gain" in res.output
+    assert res.exit_code == 1 and "not found" in res.output
+    for args, message in ((["--gains", "p1"], "NAME=NUMBER"), (["--gains", "kp=3"], "has no gain"),
+                          (["--gains", "lam=1e9"], "out of range"),
+                          (["--trajectory", "ulnar30"], "'--trajectory': unknown trajectory 'ulnar30'"),
+                          (["--trajectory", "sine:freq_hz=50"], "'--trajectory': trajectory 'sine': freq_hz"),
+                          (["--trajectory", "ulnar-30:duration_s=-1"], "'--trajectory': duration -1.0 s"),
+                          (["--duration", "-1"], "'--duration'")):
+        res = runner.invoke(main, ["sim", "--engine", "reference", *args, "--no-save"])
+        assert res.exit_code == 2 and message in res.output, (args, res.output)
 
 
 def test_help_has_examples():

@@ -67,15 +67,15 @@ def test_sweeper_reports_progress_up_to_every_run(cfg, workers):
     assert len(out) == 5 and seen[-1] == (5, 5) and seen == sorted(seen) and all(t == 5 for _, t in seen)
 
 
-@pytest.mark.parametrize("spec, message", [
-    ("ulnar30", "unknown trajectory 'ulnar30'; known: ulnar-30"),
-    ("sine:freq_hz=x", "is not a number"),
-    ("ulnar-30:amp_deg=80", "beyond the wrist's"),
+@pytest.mark.parametrize("spec, code, message", [  # (a bad spec is a usage error; the wrist's refusal a failure)
+    ("ulnar30", 2, "unknown trajectory 'ulnar30'; known: ulnar-30"),
+    ("sine:freq_hz=x", 2, "is not a number"),
+    ("ulnar-30:amp_deg=80", 1, "beyond the wrist's"),
 ])
-def test_a_bad_benchmark_is_refused_before_anything_runs(spec, message):
+def test_a_bad_benchmark_is_refused_before_anything_runs(spec, code, message):
     res = CliRunner().invoke(main, ["compare", "--engine", "reference", "-c", "pid", "-b", "ulnar-30:duration_s=1",
                                     "-b", spec, "--condition", "nominal", "--workers", "1"])
-    assert res.exit_code == 1, res.output
+    assert res.exit_code == code, res.output
     assert message in res.output and "runs" not in res.output and "RMSE" not in res.output
 
 

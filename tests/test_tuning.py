@@ -124,7 +124,7 @@ def test_differential_evolution_method(tmp_path):
 
 # ---- settings checked before anything runs; a tune that never succeeds is an error ---------------
 @pytest.mark.parametrize("args, code, message", [
-    (["-t", "ulnar30"], 1, "unknown trajectory 'ulnar30'; known: ulnar-30"),
+    (["-t", "ulnar30"], 2, "unknown trajectory 'ulnar30'; known: ulnar-30"),
     (["-t", "ulnar-30:amp_deg=80"], 1, "beyond the wrist's"),
     (["--stiffness-scale", "0"], 2, "--stiffness-scale"),
     (["--stiffness-scale", "nan"], 2, "not a finite number"),

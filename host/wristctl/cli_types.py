@@ -7,6 +7,9 @@ import sys
 
 import click
 
+from .config import GainsError
+from .trajectories import TrajectorySpecError
+
 
 class FiniteRange(click.FloatRange):
     """A float range that also refuses nan and inf (click's lets nan through: it compares false)."""
@@ -36,3 +39,17 @@ def exit_interrupted(message: str) -> None:
 def gains_text(gains: dict[str, float]) -> str:
     """'lam = 30, ki = 225, ...': a gain set as sim's first line and tune's result show it."""
     return ", ".join(f"{k} = {v:.6g}" for k, v in gains.items())
+
+
+def as_click_error(exc: Exception, trajectory_hint: str = "--trajectory", prefix: str = "") -> click.ClickException:
+    """A command's error as click's: a bad trajectory spec or gain override is a usage error (exit 2,
+    naming the option, as click's own checks of a value), anything else a failure (exit 1)."""
+    if isinstance(exc, TrajectorySpecError):
+        return click.BadParameter(str(exc), param_hint=f"'{trajectory_hint}'")
+    if isinstance(exc, GainsError):
+        return click.BadParameter(str(exc), param_hint="'--gains'")
+    return click.ClickException(f"{prefix}{exc}")
+
+
+# --duration's range (trajectories.get_trajectory refuses the same in a spec's duration_s)
+DURATION = FiniteRange(min=0, min_open=True, max=3600)

@@ -11,7 +11,7 @@ from pathlib import Path
 import click
 import numpy as np
 
-from .cli_types import exit_interrupted, warn_config
+from .cli_types import as_click_error, exit_interrupted, warn_config
 from .config import HOST_ONLY_CONTROLLERS, ConfigError, load_config
 from .progress import runs_progress
 from .metrics import (KEYS as METRIC_KEYS, KIND_KEYS, NOT_SETTLED, PAPER_TABLE_2, SS_WINDOW_S, mixed_sample_intervals,
@@ -193,7 +193,7 @@ def compare(controllers, benchmarks, conditions, engine, mc, seed, gain_files, c
         try:
             get_trajectory(b, cfg)
         except TrajectoryError as exc:
-            raise click.ClickException(f"--benchmark {b}: {exc}") from None
+            raise as_click_error(exc, "--benchmark", prefix=f"--benchmark {b}: ") from None
     conds = [c for c in CONDITIONS if not conditions or c.name in conditions]
     if engine == "reference":
         dropped = [c.name for c in conds if c.camera != "ideal"]

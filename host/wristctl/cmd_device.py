@@ -17,7 +17,7 @@ from pathlib import Path
 import click
 import numpy as np
 
-from .cli_types import FiniteRange, warn_config
+from .cli_types import DURATION, FiniteRange, as_click_error, warn_config
 from .config import ConfigError, load_config
 from .link import messages
 from .link.client import Client, DeviceError, HelloMismatch, fault_names
@@ -554,7 +554,7 @@ def confirm_arm(port: str, traj_name: str, traj, yes: bool, stream_in=None) -> N
                    "feedback inside the firmware's watchdog; above 2 a busy machine may not either, and the run "
                    "ends in feedback_watchdog)")
 @click.option("--pose-socket", default=None, help="pose side channel of a virtual device started elsewhere (wristctl vdev --json)")
-@click.option("--duration", default=None, type=float, help="override the trajectory's duration (s)")
+@click.option("--duration", default=None, type=DURATION, help="override the trajectory's duration (s, up to 3600)")
 @click.option("--telemetry-divider", default=None, type=click.IntRange(1, 255),
               help="telemetry (and the recorded time series) every N ticks; default 1 (1 kHz) on the virtual device, "
                    "2 (500 Hz) on the ATmega2560 or its PIL twin")
@@ -581,7 +581,7 @@ def run(port, baud, force, trajectory, controller, camera, calibration_path, con
         cfg = load_config(config_path)
         traj = get_trajectory(trajectory, cfg, duration)
     except (ConfigError, TrajectoryError, ValueError) as exc:
-        raise click.ClickException(str(exc)) from None
+        raise as_click_error(exc) from None
     warn_config(cfg)
     if _is_real_camera(camera):
         check_calibration(camera, calibration_path)

@@ -10,7 +10,7 @@ import click
 import numpy as np
 
 from . import metrics as metrics_mod
-from .cli_types import FiniteRange, exit_interrupted, gains_text, warn_config
+from .cli_types import DURATION, FiniteRange, as_click_error, exit_interrupted, gains_text, warn_config
 from .config import HOST_ONLY_CONTROLLERS, ConfigError, WristConfig, load_config
 from .runs import RecordError, RunRecorder, check_run_name, default_run_name, jsonable, trajectory_slug, unique_folder
 from .sim.engine import RunResult, run_reference
@@ -183,7 +183,7 @@ everything is printed and the run folder is written.
 @click.option("--stiffness-scale", default=1.0, show_default=True, type=FiniteRange(min=0, min_open=True),
               help="multiply the springs' stiffness in the plant only (the controller is not told)")
 @click.option("--payload", "payload_kg", default=0.0, show_default=True, type=FiniteRange(min=0), help="tip payload (kg)")
-@click.option("--duration", default=None, type=float, help="override the trajectory's duration (s)")
+@click.option("--duration", default=None, type=DURATION, help="override the trajectory's duration (s, up to 3600)")
 @click.option("--out", "out_root", default="runs", show_default=True, type=click.Path(file_okay=False, path_type=Path),
               help="folder that receives the run folder")
 @click.option("--name", default=None, callback=check_run_name,
@@ -236,7 +236,7 @@ def _sim(written, trajectory, controller, engine, camera, camera_rate, latency_m
         opts = PlantOptions(stiffness_scale=stiffness_scale, payload_kg=payload_kg)
         result = simulate(cfg, trajectory, controller, engine, g, opts, duration, camera_arg, timing)
     except (ConfigError, TrajectoryError, ValueError, RuntimeError) as exc:
-        raise click.ClickException(str(exc)) from None
+        raise as_click_error(exc) from None
     except FloatingPointError as exc:  # (e.g. springs a million times stiffer: the integrator's step is too long)
         raise click.ClickException(f"{exc}: the plant cannot be simulated with these settings") from None
     m = metrics_mod.compute(result.t, result.theta, result.ref, result.u)

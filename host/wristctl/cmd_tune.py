@@ -12,7 +12,7 @@ import click
 import numpy as np
 from click.core import ParameterSource
 
-from .cli_types import FiniteRange, exit_interrupted, gains_text, warn_config
+from .cli_types import FiniteRange, as_click_error, exit_interrupted, gains_text, warn_config
 from .config import GAIN_SCHEMA, ConfigError, load_config
 from .progress import generations_progress
 from .runs import write_json
@@ -227,7 +227,7 @@ def tune(controller, method, particles, iterations, seed, start, bounds, traject
         try:
             get_trajectory(t, cfg)
         except TrajectoryError as exc:
-            raise click.ClickException(f"--trajectory {t}: {exc}") from None
+            raise as_click_error(exc, prefix=f"--trajectory {t}: ") from None
     stiffness = list(stiffness) or [1.0]
     payloads = list(payloads) or [0.0]
     scenarios = [Scenario(t, PlantOptions(stiffness_scale=k, payload_kg=p), camera)

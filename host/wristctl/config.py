@@ -17,6 +17,11 @@ from typing import Any, Mapping
 DEFAULT_CONFIG_NAME = "prisma-wrist"
 
 
+class GainsError(ValueError):
+    """Gain overrides (--gains) that the controller does not have or whose values are out of range:
+    a usage error of the command that was given them."""
+
+
 class ConfigError(ValueError):
     """A config file is missing, unreadable or has a value out of its allowed range."""
 
@@ -227,11 +232,11 @@ class WristConfig:
         if overrides:
             unknown = sorted(set(overrides) - set(out))
             if unknown:
-                raise ValueError(f"controller {controller} has no gain(s) {', '.join(unknown)}; it takes {', '.join(out)}")
+                raise GainsError(f"controller {controller} has no gain(s) {', '.join(unknown)}; it takes {', '.join(out)}")
             for k, v in overrides.items():  # (the same ranges as the config file's)
                 spec = GAIN_SCHEMA[controller][k]
                 if not (isinstance(v, (int, float)) and math.isfinite(v) and spec.lo <= v <= spec.hi):
-                    raise ValueError(f"gain {k} = {v!r} of controller {controller} is out of range {spec.lo:g} .. {spec.hi:g}")
+                    raise GainsError(f"gain {k} = {v!r} of controller {controller} is out of range {spec.lo:g} .. {spec.hi:g}")
             out.update(overrides)
         return out
 

@@ -21,6 +21,11 @@ class TrajectoryError(ValueError):
     pass
 
 
+class TrajectorySpecError(TrajectoryError):
+    """The spec itself is wrong (an unknown name or parameter, a value out of its range): a usage
+    error, whatever the wrist. A trajectory the wrist's range refuses is a plain TrajectoryError."""
+
+
 @dataclass(frozen=True)
 class Trajectory:
     name: str
@@ -196,13 +201,13 @@ def parse_spec(spec: str) -> tuple[str, dict[str, float]]:
     for item in filter(None, (s.strip() for s in rest.split(","))):
         key, eq, value = item.partition("=")
         if not eq:
-            raise TrajectoryError(f"trajectory parameter {item!r} in {spec!r} is not key=value")
+            raise TrajectorySpecError(f"trajectory parameter {item!r} in {spec!r} is not key=value")
         try:
             x = float(value)
         except ValueError:
-            raise TrajectoryError(f"trajectory parameter {key}={value!r} in {spec!r} is not a number") from None
+            raise TrajectorySpecError(f"trajectory parameter {key}={value!r} in {spec!r} is not a number") from None
         if not math.isfinite(x):
-            raise TrajectoryError(f"trajectory parameter {key}={value!r} in {spec!r} is not a finite number")
+            raise TrajectorySpecError(f"trajectory parameter {key}={value!r} in {spec!r} is not a finite number")
         params[key.strip()] = x
     return name.strip(), params
 
@@ -215,9 +220,9 @@ FREQ_MAX_HZ = 10.0
 def _check_params(name: str, p: dict[str, float]) -> None:
     for key, x in p.items():
         if key.endswith("_s") and key != "duration_s" and x <= 0:
-            raise TrajectoryError(f"trajectory {name!r}: {key} = {x:g} must be > 0 (a time constant in s)")
+            raise TrajectorySpecError(f"trajectory {name!r}: {key} = {x:g} must be > 0 (a time constant in s)")
         if key == "freq_hz" and not 0 < x <= FREQ_MAX_HZ:
-            raise TrajectoryError(f"trajectory {name!r}: freq_hz = {x:g} must be in (0, {FREQ_MAX_HZ:g}] Hz "
+            raise TrajectorySpecError(f"trajectory {name!r}: freq_hz = {x:g} must be in (0, {FREQ_MAX_HZ:g}] Hz "
                                   "(the targets are streamed every 10 ms)")
 
 
@@ -225,16 +230,16 @@ def get_trajectory(spec: str, cfg: WristConfig, duration_s: float | None = None)
     """Build a trajectory from its spec, refusing one that leaves the wrist's angle range."""
     name, params = parse_spec(spec)
     if name not in CATALOGUE:
-        raise TrajectoryError(f"unknown trajectory {name!r}; known: {', '.join(CATALOGUE)}")
+        raise TrajectorySpecError(f"unknown trajectory {name!r}; known: {', '.join(CATALOGUE)}")
     defaults, build, desc = CATALOGUE[name]
     unknown = sorted(set(params) - set(defaults))
     if unknown:
-        raise TrajectoryError(f"trajectory {name!r} has no parameter(s) {', '.join(unknown)}; it takes {', '.join(defaults)}")
+        raise TrajectorySpecError(f"trajectory {name!r} has no parameter(s) {', '.join(unknown)}; it takes {', '.join(defaults)}")
     p = {**defaults, **params}
     if duration_s is not None:
         p["duration_s"] = duration_s
     if not (0.0 < p["duration_s"] <= 3600.0):
-        raise TrajectoryError(f"duration {p['duration_s']} s is out of range (0, 3600]")
+        raise TrajectorySpecError(f"duration {p['duration_s']} s is out of range (0, 3600]")
     _check_params(name, p)
     fn, duration = build(p, cfg)
     traj = Trajectory(name=spec, duration_s=float(duration), _fn=fn, description=desc)
