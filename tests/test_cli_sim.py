@@ -1,5 +1,6 @@
 """`wristctl sim` end to end: the acceptance figures, the JSON keys, the run folder."""
 import json
+from pathlib import Path
 
 import pytest
 from click.testing import CliRunner
@@ -196,3 +197,20 @@ def test_a_run_that_never_settles_says_so_in_sim_and_report(tmp_path):
     res = CliRunner().invoke(main, ["report", str(tmp_path / "heavy")])
     assert res.exit_code == 0 and ", not settled, sse " in res.stdout, res.output
     assert "<td>not settled</td>" in (tmp_path / "heavy" / "report.html").read_text()
+
+
+def test_json_names_the_camera_and_gives_its_model_in_one_shape(tmp_path):
+    # "camera" is --camera's name whatever was changed; "camera_model" the camera the firmware engine ran
+    runner = CliRunner()
+    shapes = {}
+    for args in ([], ["--camera", "realistic"], ["--camera", "realistic", "--camera-rate", "30"]):
+        res = runner.invoke(main, ["sim", "-t", "ulnar-30:duration_s=0.3", *args, "--json", "--out", str(tmp_path)])
+        assert res.exit_code == 0, res.output
+        out = json.loads(res.stdout)
+        meta = json.loads((Path(out["run_folder"]) / "meta.json").read_text())
+        assert meta["camera"] == out["camera"] and meta["camera_model"] == out["camera_model"]
+        shapes[tuple(args)] = (out["camera"], out["camera_model"])
+    assert shapes[()][0] == "ideal" and shapes[()][1]["ideal"] is True
+    assert shapes[("--camera", "realistic")][0] == "realistic" and shapes[("--camera", "realistic")][1]["rate_hz"] == 60
+    assert shapes[("--camera", "realistic", "--camera-rate", "30")] == ("realistic", {**shapes[("--camera", "realistic")][1],
+                                                                                       "rate_hz": 30.0})

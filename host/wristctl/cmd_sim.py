@@ -240,9 +240,10 @@ def _sim(written, trajectory, controller, engine, camera, camera_rate, latency_m
     except FloatingPointError as exc:  # (e.g. springs a million times stiffer: the integrator's step is too long)
         raise click.ClickException(f"{exc}: the plant cannot be simulated with these settings") from None
     m = metrics_mod.compute(result.t, result.theta, result.ref, result.u)
-    camera_meta = camera if isinstance(camera_arg, str) else {"name": camera, **{k: v for k, v in vars(camera_arg).items()}}
+    # "camera": the name, as --camera gives it; "camera_model": the firmware engine's effective camera
+    # (rate, latency, noise, seed: the defaults or what --camera-rate, --latency-ms, --noise-deg changed)
     meta = {"trajectory": trajectory, "duration_override_s": duration, "controller": controller, "engine": engine,
-            "camera": camera_meta, "timing": timing,
+            "camera": camera, "camera_model": result.info.get("camera"), "timing": timing,
             "gains": {**cfg.gains_for(controller), **g}, "stiffness_scale": stiffness_scale, "payload_kg": payload_kg,
             "info": {k: v for k, v in result.info.items() if not hasattr(v, "shape")}}  # series go to the CSV
     status = sim_status(result, cfg)
