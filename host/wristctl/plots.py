@@ -46,21 +46,36 @@ def paper_figures(folder: Path, t, ref, theta, u, cfg: WristConfig, title: str =
     def save(fig, name):
         fig.tight_layout()
         path = folder / name
-        fig.savefig(path, dpi=110)
+        fig.savefig(path, dpi=110, bbox_inches="tight")
         plt.close(fig)
         out.append(path)
 
-    fig, ax = plt.subplots(figsize=(6, 4))
+    def legend(ax):  # (both axes: six entries, beside the data, not over it)
+        if both:
+            ax.legend(fontsize="small", loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0)
+        else:
+            ax.legend()
+
+    # a reference wide and pale beneath its output: an output that follows it stays visible on it
+    # (black for one axis, as the paper's; both: each in its output's colour)
+    REF = {"alpha": 0.45, "linewidth": 2.5, "zorder": 2}
+
+    def ref_colour(line):
+        return line.get_color() if both else "k"
+
+    size = (9, 4) if both else (6, 4)
+
+    fig, ax = plt.subplots(figsize=size)
     for a in axes:
-        ax.plot(t, ref[:, a], "--", label=tag("desired (theta_b)", a))
-        ax.plot(t, theta[:, a], label=tag("output (theta_o)", a))
+        line, = ax.plot(t, theta[:, a], label=tag("output (theta_o)", a), zorder=3)
+        ax.plot(t, ref[:, a], "--", color=ref_colour(line), label=tag("desired (theta_b)", a), **REF)
     ylabel = "bending angle (rad)" if both else f"{AXIS_NAMES[axes[0]]} bending angle (rad)"
     ax.set(xlabel="time (s)", ylabel=ylabel, title=title or "desired vs output angle")
     ax.grid(True, alpha=0.3)
-    ax.legend()
+    legend(ax)
     save(fig, FIGURES[0])
 
-    fig, ax = plt.subplots(figsize=(6, 4))
+    fig, ax = plt.subplots(figsize=size)
     for a in axes:
         ax.plot(t, theta[:, a] - ref[:, a], label=AXIS_NAMES[a] if both else None)
     ax.set(xlabel="time (s)", ylabel="error theta_o - theta_b (rad)", title="error vs time")
@@ -69,7 +84,7 @@ def paper_figures(folder: Path, t, ref, theta, u, cfg: WristConfig, title: str =
         ax.legend()
     save(fig, FIGURES[1])
 
-    fig, ax = plt.subplots(figsize=(6, 4))
+    fig, ax = plt.subplots(figsize=size)
     for a in axes:
         ax.plot(theta[:, a], theta[:, a] - ref[:, a], label=AXIS_NAMES[a] if both else None)
     ax.set(xlabel="output angle (rad)", ylabel="error (rad)", title="error vs angle")
@@ -78,13 +93,14 @@ def paper_figures(folder: Path, t, ref, theta, u, cfg: WristConfig, title: str =
         ax.legend()
     save(fig, FIGURES[2])
 
-    fig, ax = plt.subplots(figsize=(6, 4))
+    fig, ax = plt.subplots(figsize=size)
     for a in axes:
-        ax.plot(t, beam.tmb_force(ref[:, a]), "--", label=tag("reference force (TMB of theta_b)", a))
-        ax.plot(t, beam.tmb_force(theta[:, a]), label=tag("output force (TMB of theta_o)", a))
+        line, = ax.plot(t, beam.tmb_force(theta[:, a]), label=tag("output force (TMB of theta_o)", a), zorder=3)
+        ax.plot(t, beam.tmb_force(ref[:, a]), "--", color=ref_colour(line),
+                label=tag("reference force (TMB of theta_b)", a), **REF)
         ax.plot(t, u[:, a], alpha=0.6, label=tag("control force U", a))
     ax.set(xlabel="time (s)", ylabel="tendon force (N)", title="reference vs output tendon force")
     ax.grid(True, alpha=0.3)
-    ax.legend(fontsize="small" if both else None)
+    legend(ax)
     save(fig, FIGURES[3])
     return out

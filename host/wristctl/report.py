@@ -422,22 +422,23 @@ def comparison_page(runs: list[Run], out_dir: Path, notes: list[str] = ()) -> Pa
     for name, base, ylabel in (("overlay_angle.png", "theta", "output angle (rad)"),
                                ("overlay_error.png", "error", "error theta_o - theta_ref (rad)"),
                                ("overlay_force.png", "u", "control force (N)")):
-        fig, ax = plt.subplots(figsize=(7, 4))
+        fig, ax = plt.subplots(figsize=(9, 4))
         for i, r in enumerate(runs):
             ref, t = r.axis("ref"), r.series["t_s"]
             axes = moving_axes(ref)  # (a circle: both axes, the second dotted)
             for k, a in enumerate(axes):
                 tag = f", {AXIS_NAMES[a]}" if len(axes) > 1 else ""
                 y = {"theta": r.theta[:, a], "error": r.theta[:, a] - ref[:, a], "u": r.axis("u", "n")[:, a]}[base]
-                line, = ax.plot(t, y, ":" if k else "-", label=r.label + tag)
+                line, = ax.plot(t, y, ":" if k else "-", label=r.label + tag, zorder=3)
                 if base == "theta" and (mixed or i == 0):  # one reference if they share it, else each run's own
-                    ax.plot(t, ref[:, a], "--", color=line.get_color() if mixed else "k",
-                            label=(f"reference ({r.trajectory})" if mixed else "reference") + tag)
+                    # (wide and pale beneath the outputs: an output that follows it stays visible on it)
+                    ax.plot(t, ref[:, a], "--", color=line.get_color() if mixed else "k", alpha=0.35, linewidth=2.5,
+                            zorder=2, label=(f"reference ({r.trajectory})" if mixed else "reference") + tag)
         ax.set(xlabel="time (s)", ylabel=ylabel)
         ax.grid(True, alpha=0.3)
-        ax.legend(fontsize=7)
+        ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0)  # (beside the data)
         fig.tight_layout()
-        fig.savefig(out_dir / name, dpi=110)
+        fig.savefig(out_dir / name, dpi=110, bbox_inches="tight")
         plt.close(fig)
         figs.append(out_dir / name)
     imgs = "".join(f"<img class='plot' alt='{p.name}' src='{_png_data_url(p)}'>" for p in figs)
