@@ -65,8 +65,7 @@ def flash(port: str, hex_path: Path | None, baud: int, dry_run: bool, use_pio: b
             raise click.ClickException("pio not found: install PlatformIO, or flash without --pio")
         rc = subprocess.call(cmd, cwd=REPO)
         if rc != 0:
-            raise click.ClickException(f"pio run -t upload failed (exit {rc}) on {port}, its messages above: is it the "
-                                       "Mega's port (wristctl ports)? Close any program holding it, then try again")
+            raise click.ClickException(write_failed("pio run -t upload", rc, port))
         return
     if hex_path is not None:
         check_hex(hex_path)
@@ -98,10 +97,14 @@ def run_avrdude(cmd: list[str], port: str) -> None:
         raise click.ClickException(f"avrdude did not finish within {AVRDUDE_TIMEOUT_S:g} s on {port}: no bootloader "
                                    "answering there? (press the Mega's reset button, check the port)") from None
     if rc != 0:
-        raise click.ClickException(f"avrdude failed (exit {rc}) on {port}, its messages above: is it the Mega's port "
-                                   "(wristctl ports)? Close any program holding it (a wristctl run, a serial monitor), "
-                                   "press the Mega's reset button and try again (the bootloader stays: a write that failed part way is "
-                                   "redone by flashing again)")
+        raise click.ClickException(write_failed("avrdude", rc, port))
+
+
+def write_failed(tool: str, rc: int, port: str) -> str:
+    """What to check when avrdude or pio's upload (avrdude too) exits with an error."""
+    return (f"{tool} failed (exit {rc}) on {port}, its messages above: is it the Mega's port (wristctl ports)? "
+            "Close any program holding it (a wristctl run, a serial monitor), press the Mega's reset button and try "
+            "again (the bootloader stays: a write that failed part way is redone by flashing again)")
 
 
 @click.command("avr")
