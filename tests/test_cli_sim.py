@@ -210,7 +210,8 @@ def test_json_names_the_camera_and_gives_its_model_in_one_shape(tmp_path):
         meta = json.loads((Path(out["run_folder"]) / "meta.json").read_text())
         assert meta["camera"] == out["camera"] and meta["camera_model"] == out["camera_model"]
         shapes[tuple(args)] = (out["camera"], out["camera_model"])
-    assert shapes[()][0] == "ideal" and shapes[()][1]["ideal"] is True
+    assert shapes[()][0] == "ideal" and shapes[()][1]["kind"] == "ideal" and shapes[()][1]["latency_s"] == 0
     assert shapes[("--camera", "realistic")][0] == "realistic" and shapes[("--camera", "realistic")][1]["rate_hz"] == 60
+    assert shapes[("--camera", "realistic")][1]["kind"] == "realistic"
     assert shapes[("--camera", "realistic", "--camera-rate", "30")] == ("realistic", {**shapes[("--camera", "realistic")][1],
                                                                                        "rate_hz": 30.0})

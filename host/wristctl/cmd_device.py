@@ -787,7 +787,7 @@ def run(port, baud, force, trajectory, controller, camera, calibration_path, con
         finally:
             client.close()  # (and with it a twin the run started)
     out = {**m, "status": status, "trajectory": trajectory, "controller": controller, "engine": "device", "camera": camera,
-           "gains": gains, "stiffness_scale": 1.0, "payload_kg": 0.0, "config_hash": cfg.hash,
+           "camera_model": cam.describe() if cam else None, "gains": gains, "stiffness_scale": 1.0, "payload_kg": 0.0, "config_hash": cfg.hash,
            "timing": "device", "duration_override_s": duration,
            "run_folder": str(folder) if folder else None, "port": port, "link": link, "safe_state": safe, **info}
     if as_json:

@@ -240,10 +240,14 @@ def _sim(written, trajectory, controller, engine, camera, camera_rate, latency_m
     except FloatingPointError as exc:  # (e.g. springs a million times stiffer: the integrator's step is too long)
         raise click.ClickException(f"{exc}: the plant cannot be simulated with these settings") from None
     m = metrics_mod.compute(result.t, result.theta, result.ref, result.u)
-    # "camera": the name, as --camera gives it; "camera_model": the firmware engine's effective camera
-    # (rate, latency, noise, seed: the defaults or what --camera-rate, --latency-ms, --noise-deg changed)
+    # "camera": the name, as --camera gives it; "camera_model": the camera the run had, its "kind" that
+    # name (as run's): the firmware engine's rate, latency, noise and seed (the defaults or what
+    # --camera-rate, --latency-ms, --noise-deg changed), the reference engine's true state
+    fw_camera = result.info.get("camera")
+    camera_model = ({"kind": camera, **{k: v for k, v in fw_camera.items() if k != "ideal"}} if fw_camera
+                    else {"kind": camera, "source": "true state (reference engine)"})
     meta = {"trajectory": trajectory, "duration_override_s": duration, "controller": controller, "engine": engine,
-            "camera": camera, "camera_model": result.info.get("camera"), "timing": timing,
+            "camera": camera, "camera_model": camera_model, "timing": timing,
             "gains": {**cfg.gains_for(controller), **g}, "stiffness_scale": stiffness_scale, "payload_kg": payload_kg,
             "info": {k: v for k, v in result.info.items() if not hasattr(v, "shape")}}  # series go to the CSV
     status = sim_status(result, cfg)
