@@ -143,3 +143,20 @@ def test_stiffer_springs_fit_since_the_prediction_takes_the_laws_model_term():
     # k dt/m (K<20>) held k below 1.37 N/rad; the unused slots it left are 0 and check nothing
     data = fwt.derive(load_config().with_overrides(dynamics={"stiffness_n_per_rad": 6.0}))
     assert data.raw["s_k"] == 6 * 4096 and data.raw["spare_2"] == data.raw["spare_4"] == 0
+
+
+@pytest.mark.parametrize("section, values, needle", [
+    ("limits", {"force_max_n": 50.0}, "[limits] force_max_n = 50 is beyond the firmware's parameter limit.force_max, "
+                                      "which holds 0.001 .. 30 N"),
+    ("controller", {"pid": {"kp": 22.6, "ki": 38.16, "kd": 0.25, "derivative_filter_s": 5e-5}},
+     "[controller.pid] derivative_filter_s = 5e-05 is beyond the firmware's parameter pid.derivative_filter_s, "
+     "which holds 0.0001 .. 1 s"),
+])
+def test_a_config_value_the_device_would_clamp_is_refused(section, values, needle):
+    # the fixed-point block holds force_max up to 128 N, but the device's parameter limit.force_max
+    # (protocol/messages.toml) only 30 N: the firmware clamped the config's 50 N to 30 N at boot,
+    # so the device ran with another limit than the config and the SIL said
+    cfg = load_config().with_overrides(**{section: values})
+    with pytest.raises(ConfigError) as exc:
+        fwt.derive(cfg)
+    assert needle in str(exc.value) and "clamp it to" in str(exc.value)

@@ -188,6 +188,35 @@ def _gains(cfg: WristConfig, name: str, gains: dict[str, float] | None) -> dict[
     return cfg.gains_for(name, gains)
 
 
+def _check_device_ranges(cfg: WristConfig, gains: dict[str, dict[str, float]]) -> None:
+    """Every config value the device also holds as a protocol parameter must be within that
+    parameter's range (protocol/messages.toml [[param]]): the firmware clamps a default beyond it
+    at boot, so the device would run with another value than the config (and the SIL) says."""
+    from ..link import params as P
+
+    for p in P.PARAMS.values():
+        if p.config is None:
+            continue
+        section, _, key = p.config.rpartition(".")
+        if section.startswith("controller."):
+            ctrl = section.split(".", 1)[1]
+            value = cfg.gains_for(ctrl, gains.get(ctrl))[key]
+        else:
+            value = cfg.raw[section][key]
+        si = math.radians(value) if p.config_unit == "deg" else value
+        if p.min <= si <= p.max:
+            continue
+        if p.config_unit == "deg":
+            rng = f"{math.degrees(p.min):.4g} .. {math.degrees(p.max):.4g} deg"
+        else:
+            rng = f"{p.min:g} .. {p.max:g} {p.unit}"
+        nearest = p.max if si > p.max else p.min
+        raise ConfigError(
+            f"{cfg.source}: [{section}] {key} = {value:g} is beyond the firmware's parameter {p.name}, which holds "
+            f"{rng} (protocol/messages.toml): the device would clamp it to {nearest:g} {p.unit} and run with that; "
+            "give a value within that range")
+
+
 def _sum_cos2() -> float:
     """sum(cos^2 alpha) of the tendon azimuths: half_cos times it is |cos alpha|."""
     return float(sum(math.cos(TENDONS[t]) ** 2 for t in TENDON_ORDER))
@@ -267,6 +296,7 @@ def derive(
     sp = _gains(cfg, paper, gains.get(paper))
     s = _gains(cfg, "smc", gains.get("smc"))
     pid = _gains(cfg, "pid", gains.get("pid"))
+    _check_device_ranges(cfg, gains)
     spm = a.steps_per_m
     v: dict[str, float] = {
         "est_dt_m": DT_S / m,
