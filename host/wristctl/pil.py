@@ -9,8 +9,8 @@
     bench_avr()                       # the budgets of issue 5 as one dict (wristctl bench avr)
 
 `--port pil` (wristctl.link.transport) calls start_pil() and uses .port, .pose_socket, .close().
-The harness moves the C++ plant of sim/ (the default wrist config, no payload) with every STEP
-edge the firmware emits and serves its true pose exactly like `wristctl vdev`.
+The harness moves the C++ plant of sim/ (the given wrist config, by default the shipped one; no
+payload) with every STEP edge the firmware emits and serves its true pose exactly like `wristctl vdev`.
 
 The harness prints JSON lines on stdout (ready first, summary last) and takes commands on
 stdin ("pattern N L", "summary", "quit"); all figures are in CPU cycles at 16 MHz, measured
@@ -79,7 +79,7 @@ def plant_args(cfg=None, plant_options=None) -> list[str]:
     from . import sil
     from .config import load_config
 
-    cfg = cfg or load_config()
+    cfg = cfg if hasattr(cfg, "actuation") else load_config(cfg)
     p = sil.plant_struct(cfg, plant_options)
     vals = [p.m, p.c, p.k, p.fc, p.ws, p.r, p.L, p.n, p.kt, p.pre, p.payload, *p.grav, *p.cos_a, *p.sin_a]
     return ["--plant", ",".join(repr(float(v)) for v in vals), "--steps-per-m", repr(float(cfg.actuation.steps_per_m))]
@@ -252,12 +252,12 @@ class PilProcess:
 def _harness_args(elf: Path | str | None, *, ms: float | None, pattern: int, level: int,
                   realtime: bool, log: Path | str | None, stdin: bool, plant: bool = True,
                   pose_socket: str | None = None, measure: bool = True,
-                  no_overrun_fault: bool = False) -> list[str]:
+                  no_overrun_fault: bool = False, config=None) -> list[str]:
     exe = PIL_EXE if PIL_EXE.exists() else build_pil()
     elf = elf or build_avr()
     args = [str(exe)]
     if plant:
-        args += plant_args()
+        args += plant_args(config)
     if pose_socket:
         args += ["--pose-socket", pose_socket]
     if measure:
@@ -280,13 +280,15 @@ def _harness_args(elf: Path | str | None, *, ms: float | None, pattern: int, lev
 
 def start_pil(elf: Path | str | None = None, *, pattern: int = 0, level: int = 0, realtime: bool = True,
               ms: float | None = None, log: Path | str | None = None, pose: bool = True,
-              no_overrun_fault: bool = False) -> PilProcess:
+              no_overrun_fault: bool = False, config=None) -> PilProcess:
     """Starts the PIL twin on `elf` (default: the built image) and returns once its pty exists.
 
     realtime=True paces the simulated clock to wall time (for a host talking to it);
     realtime=False runs as fast as the simulator can. pose=True serves the plant's true pose on
     a Unix socket in a temporary folder (.pose_socket), removed on close(). no_overrun_fault
-    (benches only) grounds PK6: tick overruns are traced but not latched as a fault."""
+    (benches only) grounds PK6: tick overruns are traced but not latched as a fault. config: the
+    wrist (a WristConfig, a file or a shipped name; None: the shipped default) whose plant the harness
+    moves: the one the image's tables were generated from (`wristctl run --port pil --config`)."""
     if elf is None:
         elf = build_avr()
         build_pil()
@@ -295,7 +297,7 @@ def start_pil(elf: Path | str | None = None, *, pattern: int = 0, level: int = 0
     try:
         return PilProcess(_harness_args(elf, ms=ms, pattern=pattern, level=level, realtime=realtime,
                                         log=log, stdin=True, pose_socket=sock,
-                                        no_overrun_fault=no_overrun_fault), tmpdir=tmp)
+                                        no_overrun_fault=no_overrun_fault, config=config), tmpdir=tmp)
     except Exception:
         if tmp:
             shutil.rmtree(tmp, ignore_errors=True)

@@ -83,7 +83,9 @@ def start_twin(kind: str, **options: Any) -> Twin:
         start = getattr(pil, "start_pil", None)
         if start is None:
             raise LinkError("wristctl.pil has no start_pil(): the PIL twin is not available yet")
-        h = start()
+        # (the harness moves the plant of the run's --config: the wrist the image's tables are for,
+        # once the hello's config hash matches it)
+        h = start(config=options.get("config_file"))
         port = getattr(h, "port", None) or (h.get("port") if isinstance(h, dict) else None)
         if not port:
             raise LinkError("start_pil() returned no port")
@@ -210,7 +212,8 @@ def _open_reason(exc: Exception) -> str:
 
 def open_transport(spec: str, baud: int = DEFAULT_BAUD, exclusive: bool = True, **twin_options: Any) -> Transport:
     """Open a port by name or URL; `sim` / `pil` start the twin first (twin_options: speed, observer;
-    config_file, a wrist config the sim twin is built from: the PIL twin runs the AVR image's own)."""
+    config_file, a wrist config the sim twin is built from; the PIL twin runs the AVR image's own tables
+    and moves that config's plant)."""
     twin = None
     url = spec
     if spec in ("sim", "pil"):

@@ -1,0 +1,48 @@
+"""A wrist like the paper's but not the same: a user's own config through the commands that take it
+(the twins built from it, the firmware's tables for it, its mistakes named)."""
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from wristctl import pil
+from wristctl.config import builtin_config_path, load_config
+from wristctl.link.transport import open_transport
+
+
+def own_wrist(tmp_path: Path, **replace: str) -> Path:
+    """The shipped config with a user's changes (old text -> new text), as a file."""
+    text = builtin_config_path().read_text(encoding="utf-8")
+    for old, new in {'name = "prisma-wrist"': 'name = "my-wrist"', "spool_radius_m = 0.006": "spool_radius_m = 0.008",
+                     **replace}.items():
+        assert old in text, old
+        text = text.replace(old, new)
+    path = tmp_path / "mywrist.toml"
+    path.write_text(text, encoding="utf-8")
+    return path
+
+
+def test_pil_twin_moves_the_plant_of_the_config_it_is_given(tmp_path, monkeypatch):
+    # the harness moved the shipped wrist's plant whatever --config said: an image built for a wrist
+    # with an 8 mm spool then drove a 6 mm one (RMSE 1.7 x the virtual device's on ulnar-30)
+    path = own_wrist(tmp_path)
+    started = {}
+
+    class Started(Exception):
+        pass
+
+    def fake_process(args, tmpdir=None):
+        started["args"] = args
+        raise Started
+
+    monkeypatch.setattr(pil, "build_avr", lambda: tmp_path / "wristctl.elf")
+    monkeypatch.setattr(pil, "build_pil", lambda: tmp_path / "wristctl-pil")
+    monkeypatch.setattr(pil, "measure_args", lambda elf: [])
+    monkeypatch.setattr(pil, "PilProcess", fake_process)
+    with pytest.raises(Started):
+        open_transport("pil", config_file=str(path))
+    mine, shipped = pil.plant_args(load_config(path)), pil.plant_args()
+    assert mine != shipped
+    i = started["args"].index("--plant")
+    assert started["args"][i:i + 4] == mine
