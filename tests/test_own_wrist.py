@@ -2,6 +2,7 @@
 (the twins built from it, the firmware's tables for it, its mistakes named)."""
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 import pytest
@@ -46,3 +47,36 @@ def test_pil_twin_moves_the_plant_of_the_config_it_is_given(tmp_path, monkeypatc
     assert mine != shipped
     i = started["args"].index("--plant")
     assert started["args"][i:i + 4] == mine
+
+
+def test_params_commands_take_the_config_and_check_its_hash(tmp_path):
+    # a user with their own wrist could not ask `params` about it: no --config, and --port sim
+    # showed the shipped wrist's parameters (smc.lam 30 where theirs says 25)
+    from click.testing import CliRunner
+
+    from wristctl.cli import main
+
+    path = own_wrist(tmp_path, **{"lam = 30.0": "lam = 25.0"})
+    r = CliRunner().invoke(main, ["params", "get", "--port", "sim", "--config", str(path), "smc.lam", "--json"])
+    assert r.exit_code == 0 and json.loads(r.stdout) == {"smc.lam": 25.0}, r.output
+    r = CliRunner().invoke(main, ["params", "load", "--port", "sim", "--config", str(path), "--defaults"])
+    assert r.exit_code == 0 and "loaded defaults" in r.output, r.output
+    from wristctl import vdev
+
+    with vdev.spawn() as v:  # (the shipped wrist's device: refused, saying how to give it mine)
+        r = CliRunner().invoke(main, ["params", "get", "--port", v.port, "--config", str(path), "smc.lam"])
+        assert r.exit_code == 1 and "wristctl vdev --config" in r.output and "the shipped prisma-wrist's" in r.output, r.output
+
+
+class _Transport:
+    twin, url = None, "/dev/ttyACM0"
+
+
+def test_a_config_mismatch_says_how_to_put_the_config_into_the_firmware(tmp_path):
+    # it said "regenerate and flash": which command, with which file, was left to the user
+    from wristctl.link.client import config_mismatch
+
+    mine = load_config(own_wrist(tmp_path))
+    msg = config_mismatch({"config_hash": load_config().hash32, "board": "avr-mega2560"}, mine, _Transport())
+    assert f"wristctl firmware tables --config {mine.source}" in msg and "wristctl flash --port /dev/ttyACM0" in msg, msg
+    assert "(the shipped prisma-wrist's)" in msg and "or pass --config prisma-wrist" in msg, msg

@@ -868,6 +868,24 @@ def hello(port, baud, force, config_path, as_json):
         raise click.ClickException("; ".join(info["problems"]))
 
 
+def _params_config_option(f):
+    return click.option("--config", "config_path", default=None, metavar="PATH",
+                        help="wrist config (TOML file or shipped name): --port sim builds its virtual device from it, "
+                             "and the device's config hash is checked against it (--force talks to it anyway)")(f)
+
+
+def _open_params(port, baud, force, config_path) -> Client:
+    """The device of a params command; with --config, one whose config hash matches it (sim: built from it)."""
+    if config_path is None:
+        return _open(port, baud, force)
+    try:
+        cfg = load_config(config_path)
+    except ConfigError as exc:
+        raise click.ClickException(str(exc)) from None
+    warn_config(cfg)
+    return _open(port, baud, force, cfg, config_file=config_path)
+
+
 def _throwaway_note(c: Client, port: str) -> None:
     if c.twin is not None:
         keep = ("start one with `wristctl vdev` and use its port" if port == "sim" else
@@ -896,7 +914,8 @@ Examples:
 @_port_option
 @click.argument("names", nargs=-1)
 @click.option("--json", "as_json", is_flag=True)
-def params_get(port, baud, force, names, as_json):
+@_params_config_option
+def params_get(port, baud, force, config_path, names, as_json):
     """Print parameters (all when no NAME is given)."""
     from .link import params as P
 
@@ -904,7 +923,7 @@ def params_get(port, baud, force, names, as_json):
         sel = [P.param(n) for n in names] if names else list(P.PARAMS.values())
     except P.ParamError as exc:
         raise click.BadParameter(str(exc), param_hint="NAME") from None
-    c = _open(port, baud, force)
+    c = _open_params(port, baud, force, config_path)
     try:
         out = {p.name: c.get_param(p.name) for p in sel}
     except DeviceError as exc:
@@ -930,7 +949,8 @@ Examples:
 @click.option("--save", is_flag=True, help="then write them to EEPROM on the same connection (a Mega that resets "
                                            "when the next command opens its port keeps them; docs/real-wrist.md)")
 @click.option("--json", "as_json", is_flag=True, help="one JSON object on stdout (for scripts)")
-def params_set(port, baud, force, assignments, save, as_json):
+@_params_config_option
+def params_set(port, baud, force, config_path, assignments, save, as_json):
     """Set parameters in RAM: NAME=VALUE ... (wristctl params save writes them to EEPROM)."""
     from .link import params as P
 
@@ -947,7 +967,7 @@ def params_set(port, baud, force, assignments, save, as_json):
         except ValueError as exc:  # (ParamError is one)
             raise click.BadParameter(str(exc) if isinstance(exc, P.ParamError) else f"{k} = {v!r}: not a number") from None
         todo.append((k, x))
-    c = _open(port, baud, force)
+    c = _open_params(port, baud, force, config_path)
     done = []
     try:
         held = {}
@@ -978,9 +998,10 @@ Examples:
 """)
 @_port_option
 @click.option("--json", "as_json", is_flag=True, help="one JSON object on stdout (for scripts)")
-def params_save(port, baud, force, as_json):
+@_params_config_option
+def params_save(port, baud, force, config_path, as_json):
     """Write the parameters to EEPROM (versioned, CRC-checked, verified by read-back)."""
-    c = _open(port, baud, force)
+    c = _open_params(port, baud, force, config_path)
     try:
         c.command("param_save")
         click.echo(json.dumps({"port": port, "saved": True, "throwaway": c.twin is not None}) if as_json else "saved")
@@ -1001,9 +1022,10 @@ Examples:
 @click.option("--defaults", is_flag=True, help="the built-in defaults instead of the EEPROM block")
 @click.option("--save", is_flag=True, help="then write them to EEPROM on the same connection (see params set --save)")
 @click.option("--json", "as_json", is_flag=True, help="one JSON object on stdout (for scripts)")
-def params_load(port, baud, force, defaults, save, as_json):
+@_params_config_option
+def params_load(port, baud, force, config_path, defaults, save, as_json):
     """Replace the RAM parameters from EEPROM (or the built-in defaults)."""
-    c = _open(port, baud, force)
+    c = _open_params(port, baud, force, config_path)
     try:
         source = "defaults" if defaults else "eeprom"
         c.command("param_load", source=source)

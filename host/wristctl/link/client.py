@@ -49,6 +49,34 @@ class HelloMismatch(LinkError):
     """The firmware speaks another protocol or was built for another wrist config."""
 
 
+def config_mismatch(info: dict, config, transport) -> str:
+    """The hello's config hash is not `config`'s: which config the firmware has when it is a
+    shipped one, and how to give it the user's (a device's tables are generated and flashed,
+    a virtual device is started from the config)."""
+    from ..config import ConfigError, builtin_names, load_config
+
+    theirs, other = f"{info['config_hash']:08x}", "the --config the firmware was built from"
+    for name in builtin_names():
+        try:
+            if load_config(name).hash32 == info["config_hash"]:
+                theirs, other = f"{theirs} (the shipped {name}'s)", f"--config {name}"
+                break
+        except ConfigError:
+            continue
+    builtin = getattr(config, "label", config.name) == config.name
+    src = config.name if builtin else config.source
+    twin = getattr(transport.twin, "kind", None)
+    if twin == "pil":
+        fix = f"`wristctl firmware tables --config {src}` (writes firmware/core/tables_gen.h), then `make avr`"
+    elif info.get("board") == "native":
+        fix = f"start the virtual device from it: `wristctl vdev --config {src}`"
+    else:
+        fix = (f"`wristctl firmware tables --config {src}` (writes firmware/core/tables_gen.h), then `wristctl flash "
+               f"--port {transport.url}` (it builds the image: make avr)")
+    return (f"wrist config hash {theirs} != host config {getattr(config, 'label', config.name)} {config.hash32:08x}: "
+            f"the firmware's tables were generated from another config; to put yours in, {fix}; or pass {other}")
+
+
 def _describe_nack(req: str, error: str, detail: int, fields: dict) -> str:
     if error == "out_of_range" and req == "targets":
         pts = fields.get("points") or []
@@ -302,8 +330,7 @@ class Client:
         if info["protocol_version"] != PROTOCOL_VERSION or info["protocol_hash"] != PROTOCOL_HASH:
             problems.append(f"protocol {info['protocol_version']}/{info['protocol_hash']:08x} != host {PROTOCOL_VERSION}/{PROTOCOL_HASH:08x}")
         if config is not None and info["config_hash"] != config.hash32:
-            problems.append(f"wrist config hash {info['config_hash']:08x} != host config {getattr(config, 'label', config.name)} {config.hash32:08x} "
-                            "(the firmware's tables were generated from another config: regenerate and flash, or pass the matching --config)")
+            problems.append(config_mismatch(info, config, self.transport))
         info["problems"] = problems
         if problems and not force:
             raise HelloMismatch(f"refusing to run against {self.transport.name}: " + "; ".join(problems) + " (use --force to override)")
