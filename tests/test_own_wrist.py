@@ -80,3 +80,38 @@ def test_a_config_mismatch_says_how_to_put_the_config_into_the_firmware(tmp_path
     msg = config_mismatch({"config_hash": load_config().hash32, "board": "avr-mega2560"}, mine, _Transport())
     assert f"wristctl firmware tables --config {mine.source}" in msg and "wristctl flash --port /dev/ttyACM0" in msg, msg
     assert "(the shipped prisma-wrist's)" in msg and "or pass --config prisma-wrist" in msg, msg
+
+
+def test_firmware_tables_prints_the_configs_warnings(tmp_path):
+    # sim and run printed them; the command that makes the firmware for the config did not
+    from click.testing import CliRunner
+
+    from wristctl.cli import main
+
+    path = own_wrist(tmp_path, **{"microsteps = 16": "microsteps = 17"})
+    r = CliRunner().invoke(main, ["firmware", "tables", "--config", str(path), "--out", str(tmp_path / "t.h")])
+    assert r.exit_code == 0 and "warning: " in r.output and "microsteps = 17 is not a DM542 setting" in r.output, r.output
+
+
+@pytest.mark.parametrize("replace, needle, fits", [
+    # tendon holes 10 mm out, +-85 deg: the tendon-length table's int16 overflows
+    ({"tendon_radius_m = 0.008": "tendon_radius_m = 0.010", "angle_max_deg = 50.0": "angle_max_deg = 85.0"},
+     "[limits] angle_max_deg = 85 (both axes) reaches 21.5 mm with [geometry] tendon_radius_m = 0.01; the firmware's "
+     "tendon table holds 15.6 mm", ("angle_max_deg = 85.0", "angle_max_deg = 60.0")),
+    # a beam four times stiffer: the TMB table's +-2 N do not reach the angle limit
+    ({"youngs_modulus_pa = 7.4332e5": "youngs_modulus_pa = 3.0e6"},
+     "needs a tip force of 2.02 N to bend to [limits] angle_max_deg = 50; the firmware's TMB table holds +-2 N",
+     ("angle_max_deg = 50.0", "angle_max_deg = 49.0")),
+])
+def test_a_table_that_does_not_fit_names_the_keys_and_the_value_that_fits(tmp_path, replace, needle, fits):
+    # it said "does not fit the dl table format (int16, 2^-21 m)" or "needs more than 64 table cells":
+    # no key, no limit in the config's units, nothing to do
+    from wristctl.config import ConfigError
+    from wristctl.firmware import tables as fwt
+
+    path = own_wrist(tmp_path, **replace)
+    with pytest.raises(ConfigError) as exc:
+        fwt.derive(load_config(path))
+    assert needle in str(exc.value) and f"at most {fits[1].split()[-1].split('.')[0]}" in str(exc.value), str(exc.value)
+    path.write_text(path.read_text().replace(*fits))
+    fwt.derive(load_config(path))  # (the value it names fits)

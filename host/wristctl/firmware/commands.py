@@ -12,6 +12,7 @@ from pathlib import Path
 
 import click
 
+from ..cli_types import warn_config
 from ..config import ConfigError, load_config
 from . import tables as fwtables
 
@@ -43,6 +44,7 @@ def tables_cmd(config_path: str | None, out_path: Path | None, check: bool, as_j
     """Generate the firmware's tables_gen.h (tanh, TMB, tendon lengths, fixed-point parameters)."""
     try:
         cfg = load_config(config_path)
+        warn_config(cfg)
         text = fwtables.render_header(cfg)
     except ConfigError as exc:
         raise click.ClickException(str(exc)) from None

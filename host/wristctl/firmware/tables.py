@@ -251,7 +251,16 @@ def dl_table(cfg: WristConfig) -> np.ndarray:
     dl = tendon_length_change(tu, tf, 5, g.tendon_radius_m, g.section_length_m, g.disc_count)
     raw = np.floor(dl * 2.0**DL_FRAC_BITS + 0.5)
     if np.max(np.abs(raw)) >= 32767:
-        raise ConfigError("tendon length change over the angle range does not fit the dl table format (int16, 2^-21 m)")
+        worst = np.max(np.abs(raw), axis=None)
+        # the widest grid (from the centre out) whose entries still fit: the angle range that does
+        ring = np.maximum(np.abs(np.arange(-half, half + 1))[:, None], np.abs(np.arange(-half, half + 1))[None, :])
+        fits = [h for h in range(half + 1) if np.max(np.abs(raw[ring <= h])) < 32767]
+        most = math.degrees(fits[-1] / float(1 << DL_SHIFT)) if fits and fits[-1] > 0 else 0.0
+        raise ConfigError(
+            f"{cfg.source}: the tendons' path-length change over [limits] angle_max_deg = {cfg.limits.angle_max_deg:g} "
+            f"(both axes) reaches {worst / 2.0**DL_FRAC_BITS * 1e3:.1f} mm with [geometry] tendon_radius_m = "
+            f"{g.tendon_radius_m:g}; the firmware's tendon table holds {32766 / 2.0**DL_FRAC_BITS * 1e3:.1f} mm (int16, 2^-21 m): "
+            f"give angle_max_deg at most {math.floor(most)} (with this tendon radius) or a smaller tendon_radius_m")
     return raw.astype(np.int16)
 
 
@@ -260,7 +269,13 @@ def tmb_half(cfg: WristConfig) -> int:
     f_max = float(beam.tmb_force(cfg.limits.angle_max_rad))
     half = int(math.ceil(f_max * (1 << TMB_SHIFT) - 1e-9))
     if half > TMB_MAX_HALF:
-        raise ConfigError(f"the TMB force range +-{f_max:.3g} N needs more than {TMB_MAX_HALF} table cells of 2^-{TMB_SHIFT} N")
+        f_table = TMB_MAX_HALF / float(1 << TMB_SHIFT)
+        most = math.degrees(float(beam.tmb_angle(f_table)))
+        raise ConfigError(
+            f"{cfg.source}: the Timoshenko beam of [geometry] and [material] needs a tip force of {f_max:.3g} N to bend "
+            f"to [limits] angle_max_deg = {cfg.limits.angle_max_deg:g}; the firmware's TMB table holds +-{f_table:g} N "
+            f"({TMB_MAX_HALF} cells of 2^-{TMB_SHIFT} N): give angle_max_deg at most {math.floor(most)}, or a softer beam "
+            "(a smaller backbone_diameter_m or youngs_modulus_pa, a longer section_length_m)")
     return max(half, 1)
 
 
