@@ -115,3 +115,46 @@ def test_a_table_that_does_not_fit_names_the_keys_and_the_value_that_fits(tmp_pa
     assert needle in str(exc.value) and f"at most {fits[1].split()[-1].split('.')[0]}" in str(exc.value), str(exc.value)
     path.write_text(path.read_text().replace(*fits))
     fwt.derive(load_config(path))  # (the value it names fits)
+
+
+@pytest.mark.parametrize("replace, needle", [
+    # a unit given in the other one users often mean: the line names it
+    ({"angle_max_deg = 50.0": "angle_max_deg = 0.87"},
+     "[limits] angle_max_deg = 0.87: out of range, allowed 1 .. 89: disc 5's range of motion in degrees, not radians "
+     "(50 deg = 0.873 rad); the constant-curvature model holds below 90 deg (0.87 looks like radians: that is 49.85 deg)"),
+    ({"spool_radius_m = 0.008": "spool_radius_m = 8"},
+     "[actuation] spool_radius_m = 8: out of range, allowed 0.0005 .. 0.1: the spool's radius on the motor shaft, in "
+     "metres (8 looks like millimetres: that is 0.008 m)"),
+    # and why the range is what it is
+    ({"tendon_radius_m = 0.008": "tendon_radius_m = -0.008"},
+     "[geometry] tendon_radius_m = -0.008: out of range, allowed 0.0005 .. 0.1: the tendon holes' distance from the "
+     "central axis, in metres: a positive lever arm"),
+    ({"stiffness_n_per_rad = 0.615": "stiffness_n_per_rad = -1"},
+     "negative springs would push the wrist away from straight"),
+    ({"phi = 1.0": "phi = 0.0"}, "[controller.smc] phi = 0.0: out of range, allowed 0.07 .. 1000: the boundary layer "
+                                 "in rad/s: positive, and the firmware holds 1 / phi up to 14.3"),
+    ({"disc_count = 5": "disc_count = 6"}, "the discs are spread evenly over the section (disc_pitch_m = 0.01 for these two)"),
+])
+def test_a_bad_value_is_one_line_naming_the_key_its_range_and_why(tmp_path, replace, needle):
+    from click.testing import CliRunner
+
+    from wristctl.cli import main
+
+    path = own_wrist(tmp_path, **replace)
+    r = CliRunner().invoke(main, ["sim", "--config", str(path), "-t", "ulnar-30:duration_s=1", "--no-save"])
+    assert r.exit_code == 1 and needle in r.output and len(r.output.strip().splitlines()) == 1, r.output
+
+
+def test_a_stiffness_the_beam_does_not_have_is_a_warning(tmp_path):
+    # springs changed (or 0), beam left as shipped: the plant took one stiffness, the TMB another, silently
+    from wristctl.model import Beam
+
+    cfg = load_config(own_wrist(tmp_path))
+    assert cfg.warnings == ()
+    for k, share in ((0.9, "46%"), (0.0, "100%")):
+        other = cfg.with_overrides(dynamics={"stiffness_n_per_rad": k})
+        assert len(other.warnings) == 1, other.warnings
+        beam_k = 1.0 / Beam.from_config(other).compliance_rad_per_n
+        assert (f"[dynamics] stiffness_n_per_rad = {k:g} differs from the {beam_k:.4g} N/rad of the Timoshenko beam "
+                f"of [geometry] and [material] by {share}") in other.warnings[0]
+    assert cfg.with_overrides(dynamics={"stiffness_n_per_rad": 0.65}).warnings == ()  # (within 10 %)

@@ -9,7 +9,7 @@ import hashlib
 import json
 import math
 import tomllib
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from importlib import resources
 from pathlib import Path
 from typing import Any, Mapping
@@ -28,54 +28,62 @@ class ConfigError(ValueError):
 
 @dataclass(frozen=True)
 class Spec:
-    """One key: its type and its allowed closed range."""
+    """One key: its type, its allowed closed range, and what the key is (the why of its range,
+    quoted by the error message)."""
 
     kind: type
     lo: float | None = None
     hi: float | None = None
     required: bool = True
     default: Any = None
+    why: str = ""
 
 
 _POS = 1e-12  # "strictly positive" lower bound for physical quantities
 
 # section -> key -> Spec. This table is the schema; the error messages quote it.
 SCHEMA: dict[str, dict[str, Spec]] = {
-    "wrist": {"name": Spec(str)},
+    "wrist": {"name": Spec(str, why="the wrist's name, recorded with every run")},
     "geometry": {
-        "section_length_m": Spec(float, 0.005, 1.0),
-        "disc_count": Spec(int, 1, 50),
-        "disc_pitch_m": Spec(float, 0.0005, 0.5),
-        "tendon_radius_m": Spec(float, 0.0005, 0.1),
-        "backbone_diameter_m": Spec(float, 0.0005, 0.2),
+        "section_length_m": Spec(float, 0.005, 1.0, why="the bending section's length, in metres"),
+        "disc_count": Spec(int, 1, 50, why="the discs the tendons pass through, at least one"),
+        "disc_pitch_m": Spec(float, 0.0005, 0.5, why="the distance between discs, in metres: section_length_m / disc_count"),
+        "tendon_radius_m": Spec(float, 0.0005, 0.1,
+                                why="the tendon holes' distance from the central axis, in metres: a positive lever arm"),
+        "backbone_diameter_m": Spec(float, 0.0005, 0.2, why="the equivalent solid backbone's diameter, in metres"),
     },
     "material": {
-        "youngs_modulus_pa": Spec(float, 1e3, 1e12),
-        "shear_modulus_pa": Spec(float, 1e2, 1e12),
-        "shear_coefficient": Spec(float, 0.1, 1.0),
-        "density_kg_m3": Spec(float, 1.0, 30000.0),
+        "youngs_modulus_pa": Spec(float, 1e3, 1e12, why="the backbone's Young's modulus E in Pa (silicone about 1e6, steel 2e11)"),
+        "shear_modulus_pa": Spec(float, 1e2, 1e12, why="the backbone's shear modulus G in Pa, E / (2 (1 + nu)) if isotropic"),
+        "shear_coefficient": Spec(float, 0.1, 1.0, why="Timoshenko's shear coefficient, at most 1 (0.886 for a solid circle)"),
+        "density_kg_m3": Spec(float, 1.0, 30000.0, why="the backbone's density in kg/m^3"),
     },
     "dynamics": {
-        "effective_inertia_kg": Spec(float, 1e-6, 100.0),
-        "stiffness_n_per_rad": Spec(float, 0.0, 1e4),
-        "damping_n_s_per_rad": Spec(float, 0.0, 1e4),
-        "coulomb_friction_n": Spec(float, 0.0, 100.0, required=False, default=0.0),
-        "friction_smoothing_rad_s": Spec(float, 1e-6, 10.0, required=False, default=0.01),
+        "effective_inertia_kg": Spec(float, 1e-6, 100.0,
+                                     why="m of m theta'' + c theta' + k theta = u: positive, the dynamics divide by it"),
+        "stiffness_n_per_rad": Spec(float, 0.0, 1e4,
+                                    why="k of m theta'' + c theta' + k theta = u, in N/rad: negative springs would push the wrist away from straight"),
+        "damping_n_s_per_rad": Spec(float, 0.0, 1e4, why="c of m theta'' + c theta' + k theta = u, in N s/rad: negative damping would feed energy in"),
+        "coulomb_friction_n": Spec(float, 0.0, 100.0, required=False, default=0.0, why="dry friction in N, not negative"),
+        "friction_smoothing_rad_s": Spec(float, 1e-6, 10.0, required=False, default=0.01,
+                                         why="the speed below which the friction is smoothed, in rad/s: positive"),
     },
     "actuation": {
-        "spool_radius_m": Spec(float, 0.0005, 0.1),
-        "steps_per_rev": Spec(int, 1, 100000),
-        "microsteps": Spec(int, 1, 512),
-        "tendon_stiffness_n_per_m": Spec(float, 1.0, 1e8),
-        "pretension_n": Spec(float, 0.0, 1000.0),
-        "min_tension_n": Spec(float, 0.0, 1000.0),
+        "spool_radius_m": Spec(float, 0.0005, 0.1, why="the spool's radius on the motor shaft, in metres"),
+        "steps_per_rev": Spec(int, 1, 100000, why="the motor's full steps per turn (200 for a 1.8 deg motor)"),
+        "microsteps": Spec(int, 1, 512, why="the driver's microsteps per full step (the DM542's switch setting)"),
+        "tendon_stiffness_n_per_m": Spec(float, 1.0, 1e8, why="the tendon's series stiffness between spool and disc, in N/m"),
+        "pretension_n": Spec(float, 0.0, 1000.0, why="the tension every tendon is held at at rest, in N"),
+        "min_tension_n": Spec(float, 0.0, 1000.0, why="the tension below which a tendon counts as slack, in N"),
     },
     "limits": {
-        "angle_max_deg": Spec(float, 1.0, 89.0),
-        "force_max_n": Spec(float, _POS, 1e4),
-        "tension_max_n": Spec(float, _POS, 1e4),
-        "tendon_speed_max_m_s": Spec(float, _POS, 100.0),
-        "tendon_accel_max_m_s2": Spec(float, _POS, 1e5),
+        "angle_max_deg": Spec(float, 1.0, 89.0,
+                              why="disc 5's range of motion in degrees, not radians (50 deg = 0.873 rad); "
+                                  "the constant-curvature model holds below 90 deg"),
+        "force_max_n": Spec(float, _POS, 1e4, why="the control force's clip, in N: positive"),
+        "tension_max_n": Spec(float, _POS, 1e4, why="a tendon's tension limit, in N: positive"),
+        "tendon_speed_max_m_s": Spec(float, _POS, 100.0, why="the spools' speed limit, in m/s of tendon: positive"),
+        "tendon_accel_max_m_s2": Spec(float, _POS, 1e5, why="the spools' acceleration limit, in m/s^2 of tendon: positive"),
     },
 }
 
@@ -87,22 +95,28 @@ HOST_ONLY_CONTROLLERS = ("mpc",)
 
 # Controllers: gains per controller name. Unknown controller sections are refused.
 GAIN_SCHEMA: dict[str, dict[str, Spec]] = {
-    "smc-paper": {"p1": Spec(float, 0.0, 1e5), "p2": Spec(float, 1e-6, 1e5), "p3": Spec(float, 0.0, 1e5)},
-    "smc-sgn": {"p1": Spec(float, 0.0, 1e5), "p2": Spec(float, 1e-6, 1e5), "p3": Spec(float, 0.0, 1e5)},
+    "smc-paper": {"p1": Spec(float, 0.0, 1e5, why="P1 of sigma = P1 e + P2 theta', not negative"),
+                  "p2": Spec(float, 1e-6, 1e5, why="P2 of sigma = P1 e + P2 theta': positive, the law divides by it"),
+                  "p3": Spec(float, 0.0, 1e5, why="P3, the switching gain, not negative")},
+    "smc-sgn": {"p1": Spec(float, 0.0, 1e5, why="P1 of sigma = P1 e + P2 theta', not negative"),
+                "p2": Spec(float, 1e-6, 1e5, why="P2 of sigma = P1 e + P2 theta': positive, the law divides by it"),
+                "p3": Spec(float, 0.0, 1e5, why="P3, the switching gain, not negative")},
     # this project's default SMC (firmware/core/control.h): sigma = e' + lam e + ki int(e),
     # U = k theta + c theta' + m theta_r'' - m lam e' - m ki e - m eta tanh(sigma / phi).
     # Ranges: what the firmware's fixed-point formats hold (wristctl.firmware.tables.PARAMS).
     "smc": {
-        "lam": Spec(float, 0.0, 127.0, required=False, default=30.0),
-        "ki": Spec(float, 0.0, 2047.0, required=False, default=225.0),
-        "eta": Spec(float, 0.0, 300.0, required=False, default=40.0),
-        "phi": Spec(float, 0.07, 1e3, required=False, default=1.0),
+        "lam": Spec(float, 0.0, 127.0, required=False, default=30.0, why="in 1/s; the firmware's format holds up to 127"),
+        "ki": Spec(float, 0.0, 2047.0, required=False, default=225.0, why="in 1/s^2; the firmware's format holds up to 2047"),
+        "eta": Spec(float, 0.0, 300.0, required=False, default=40.0, why="in rad/s^2; the firmware's format holds up to 300"),
+        "phi": Spec(float, 0.07, 1e3, required=False, default=1.0,
+                    why="the boundary layer in rad/s: positive, and the firmware holds 1 / phi up to 14.3"),
     },
     "pid": {
-        "kp": Spec(float, 0.0, 1e5),
-        "ki": Spec(float, 0.0, 1e5),
-        "kd": Spec(float, 0.0, 1e5),
-        "derivative_filter_s": Spec(float, 1e-5, 1.0, required=False, default=0.005),
+        "kp": Spec(float, 0.0, 1e5, why="in N/rad, not negative"),
+        "ki": Spec(float, 0.0, 1e5, why="in N/(rad s), not negative"),
+        "kd": Spec(float, 0.0, 1e5, why="in N s/rad, not negative"),
+        "derivative_filter_s": Spec(float, 1e-5, 1.0, required=False, default=0.005,
+                                    why="the derivative filter's time constant in s: positive"),
     },
     # host-only MPC (wristctl.control.mpc): weights of its QP; defaults tuned on ulnar-30
     "mpc": {
@@ -270,8 +284,17 @@ def _check(section: str, key: str, value: Any, spec: Spec, source: str) -> Any:
         if not math.isfinite(value):
             raise ConfigError(f"{where}: must be finite")
     if (spec.lo is not None and value < spec.lo) or (spec.hi is not None and value > spec.hi):
-        raise ConfigError(f"{where}: out of range, allowed {spec.lo:g} .. {spec.hi:g}")
+        why = f": {spec.why}" if spec.why else ""
+        raise ConfigError(f"{where}: out of range, allowed {spec.lo:g} .. {spec.hi:g}{why}{_unit_hint(key, value, spec)}")
     return value
+
+
+def _unit_hint(key: str, value: float, spec: Spec) -> str:
+    """A value out of range that would be in range in the unit a user often means instead."""
+    for suffix, factor, given, meant in (("_deg", 180.0 / math.pi, "radians", "deg"), ("_m", 1e-3, "millimetres", "m")):
+        if key.endswith(suffix) and not key.endswith("_per" + suffix) and spec.lo <= value * factor <= spec.hi:
+            return f" ({value:g} looks like {given}: that is {value * factor:.4g} {meant})"
+    return ""
 
 
 def _section(raw: Mapping[str, Any], name: str, schema: Mapping[str, Spec], source: str,
@@ -311,7 +334,8 @@ def parse_config(raw: Mapping[str, Any], source: str = "<memory>") -> WristConfi
     if abs(g.disc_pitch_m * g.disc_count - g.section_length_m) > 1e-6 * g.section_length_m + 1e-9:
         raise ConfigError(
             f"{source}: [geometry] disc_pitch_m = {g.disc_pitch_m} times disc_count = {g.disc_count} "
-            f"must equal section_length_m = {g.section_length_m}"
+            f"must equal section_length_m = {g.section_length_m}: the discs are spread evenly over the section "
+            f"(disc_pitch_m = {g.section_length_m / g.disc_count:.6g} for these two)"
         )
     if g.tendon_radius_m >= g.section_length_m:
         raise ConfigError(f"{source}: [geometry] tendon_radius_m = {g.tendon_radius_m} must be below section_length_m")
@@ -329,7 +353,7 @@ def parse_config(raw: Mapping[str, Any], source: str = "<memory>") -> WristConfi
             f"{source}: [actuation] microsteps = {a.microsteps} is not a DM542 setting "
             f"({', '.join(str(m) for m in sorted(DM542_MICROSTEPS))}): with the driver at another setting, "
             "the spools turn by another angle than the firmware counts")
-    return WristConfig(
+    cfg = WristConfig(
         name=sec["wrist"]["name"],
         geometry=g,
         material=Material(**sec["material"]),
@@ -339,8 +363,29 @@ def parse_config(raw: Mapping[str, Any], source: str = "<memory>") -> WristConfi
         gains=gains,
         source=source,
         raw=canonical,
-        warnings=tuple(warnings),
     )
+    warnings += _beam_disagrees(cfg)
+    return replace(cfg, warnings=tuple(warnings))
+
+
+# how far [dynamics] stiffness may be from the beam's before the loader says so
+STIFFNESS_BEAM_TOLERANCE = 0.10
+
+
+def _beam_disagrees(cfg: WristConfig) -> list[str]:
+    """The stiffness the dynamics use and the Timoshenko beam's (geometry, material) are two values
+    of one fact: the plant and the controllers take the first, the TMB (force-ulnar, the force
+    plots, the firmware's TMB table) the second. The shipped config makes them agree."""
+    from .model import Beam
+
+    beam_k = 1.0 / Beam.from_config(cfg).compliance_rad_per_n
+    k = cfg.dynamics.stiffness_n_per_rad
+    if abs(k - beam_k) <= STIFFNESS_BEAM_TOLERANCE * beam_k:
+        return []
+    return [f"{cfg.source}: [dynamics] stiffness_n_per_rad = {k:g} differs from the {beam_k:.4g} N/rad of the Timoshenko "
+            f"beam of [geometry] and [material] by {abs(k - beam_k) / beam_k:.0%}: the plant and the controllers take the "
+            "first, the TMB (force-ulnar, the force plots, the firmware's TMB table) the second; make them agree "
+            "(backbone_diameter_m or youngs_modulus_pa, as the shipped config's comments do)"]
 
 
 def builtin_config_path(name: str = DEFAULT_CONFIG_NAME) -> Path:
