@@ -158,3 +158,25 @@ def test_a_stiffness_the_beam_does_not_have_is_a_warning(tmp_path):
         assert (f"[dynamics] stiffness_n_per_rad = {k:g} differs from the {beam_k:.4g} N/rad of the Timoshenko beam "
                 f"of [geometry] and [material] by {share}") in other.warnings[0]
     assert cfg.with_overrides(dynamics={"stiffness_n_per_rad": 0.65}).warnings == ()  # (within 10 %)
+
+
+def test_params_set_in_degrees_where_radians_are_expected_says_so():
+    from click.testing import CliRunner
+
+    from wristctl.cli import main
+
+    r = CliRunner().invoke(main, ["params", "set", "--port", "sim", "limit.angle_max=50"])
+    assert r.exit_code == 2 and "(50 looks like degrees: that is 0.8727 rad)" in r.output, r.output
+
+
+def test_tune_on_an_own_config_says_to_use_its_gains_with_that_config(tmp_path):
+    # it said "use: wristctl sim --gains FILE": on the shipped wrist, not the one they were tuned for
+    from click.testing import CliRunner
+
+    from wristctl.cli import main
+
+    path = own_wrist(tmp_path)
+    out = tmp_path / "tuned.json"
+    r = CliRunner().invoke(main, ["tune", "--config", str(path), "-t", "ulnar-30:duration_s=0.5", "--particles", "3",
+                                  "--iterations", "1", "--workers", "1", "--out", str(out), "--quiet"])
+    assert r.exit_code == 0 and f"--gains {out} --config {path}" in r.output, r.output

@@ -326,4 +326,5 @@ def tune(controller, method, particles, iterations, seed, start, bounds, traject
     click.echo(f"best cost {best_f:.6g} after {result['evaluations']} evaluations in {result['elapsed_s']:.1f} s"
                + (f" ({objective.evaluations} in this session)" if resumed else ""))
     click.echo("gains: " + gains_text(result["gains"]))
-    click.echo(f"result: {out_path}  (use: wristctl sim --controller {controller} --gains {out_path})")
+    with_config = "" if cfg.label == cfg.name else f" --config {shlex.quote(cfg.source)}"  # (gains for that wrist)
+    click.echo(f"result: {out_path}  (use: wristctl sim --controller {controller} --gains {out_path}{with_config})")

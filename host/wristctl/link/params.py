@@ -47,7 +47,9 @@ class Param:
             raise ParamError(f"{where}: expected an integer")
         raw = round_away(value * self.scale)
         if not self.min_raw <= raw <= self.max_raw:
-            raise ParamError(f"{where} {self.unit} is out of range {self.min:g} .. {self.max:g} {self.unit}")
+            hint = (f" ({value:g} looks like degrees: that is {math.radians(value):.4g} rad)"
+                    if self.unit == "rad" and self.min <= math.radians(value) <= self.max else "")
+            raise ParamError(f"{where} {self.unit} is out of range {self.min:g} .. {self.max:g} {self.unit}{hint}")
         return raw
 
     def from_raw(self, raw: int) -> float | int:
