@@ -87,9 +87,13 @@ def test_platformio_ini_names_only_existing_files_and_the_makefile_flags():
         assert (REPO / inc).is_dir(), inc
 
 
-@pytest.mark.skipif(shutil.which("pio") is None, reason="PlatformIO not installed")
+# (the venv's own pio first: `.venv/bin/python -m pytest` does not put .venv/bin on PATH)
+PIO = next((str(p) for p in (Path(sys.executable).parent / "pio",) if p.exists()), shutil.which("pio"))
+
+
+@pytest.mark.skipif(PIO is None, reason="PlatformIO not installed")
 def test_pio_project_config_parses():
-    r = subprocess.run(["pio", "project", "config", "--json-output"], cwd=REPO, capture_output=True,
+    r = subprocess.run([PIO, "project", "config", "--json-output"], cwd=REPO, capture_output=True,
                        text=True, timeout=60)
     assert r.returncode == 0, r.stderr
     assert "megaatmega2560" in r.stdout
@@ -157,3 +161,94 @@ def test_flash_says_what_to_do_when_avrdude_fails(tmp_path, monkeypatch):
     (tmp_path / "pio").chmod(0o755)
     r = CliRunner().invoke(flash, ["--pio", "--port", str(tmp_path / "ttyUSB9")])
     assert r.exit_code == 1 and f"pio run -t upload failed (exit 3) on {tmp_path / 'ttyUSB9'}" in r.output, r.output
+
+
+def _pio_project(tmp_path, ini: str) -> Path:
+    """A project folder laid out like this one (firmware/core, firmware/avr) with `ini` as its platformio.ini."""
+    for f in ("core/a.cpp", "core/a.h", "core/laws/b.cpp", "core/laws/notes.txt", "avr/main.cpp", "avr/start.S"):
+        (tmp_path / "firmware" / f).parent.mkdir(parents=True, exist_ok=True)
+        (tmp_path / "firmware" / f).write_text("")
+    (tmp_path / "platformio.ini").write_text(ini)
+    return tmp_path
+
+
+# what a contributor may well write: a comment after a value, a folder, a recursive pattern
+PIO_INI_AS_WRITTEN = """[platformio]
+src_dir = firmware
+[env:megaatmega2560]
+build_src_filter =
+    -<*>
+    +<core/>          # the whole core
+    ; the board layer:
+    +<avr/**/*.cpp>
+    -<core/laws/b.cpp>
+build_flags =
+    -Os
+    -Wshadow          # one more warning
+    -Ifirmware/core
+"""
+
+
+def test_the_makefile_reads_platformio_ini_as_platformio_does(tmp_path):
+    """A `#` comment went into the compiler's command line (the shell then cut the command at it) and a
+    folder pattern compiled nothing, where pio takes the comment off and the folder's every source."""
+    root = _pio_project(tmp_path, PIO_INI_AS_WRITTEN)
+    cp = pio_env.load(str(root))
+    assert pio_env.sources(cp, str(root)) == ["firmware/avr/main.cpp", "firmware/core/a.cpp"]
+    assert pio_env.flags(cp, str(root)) == ["-Os", "-Wshadow", "-Ifirmware/core"]
+
+
+def test_the_makefile_links_in_pio_order():
+    """pio compiles and links its sources sorted (platformio/fs.py match_src_files), whatever the filter's order."""
+    srcs = pio_env.sources()
+    assert srcs == sorted(srcs)
+    r = subprocess.run(["make", "-s", "-f", str(REPO / "firmware/avr/Makefile"), "print-OBJS"], cwd=REPO,
+                       capture_output=True, text=True)
+    objs = [o.split("/build/avr/obj/", 1)[1] for o in r.stdout.split()]
+    assert objs == [s[:-len(".cpp")] + ".o" for s in srcs], r.stdout + r.stderr
+
+
+@pytest.mark.parametrize("ini", ["repository", "as written"])
+def test_pio_env_agrees_with_platformio_itself(tmp_path, ini):
+    """The very same sources and flags as PlatformIO's own reading of platformio.ini (its config parser
+    and source matcher; skipped without PlatformIO in this Python)."""
+    pio_config = pytest.importorskip("platformio.project.config")
+    pio_fs = pytest.importorskip("platformio.fs")
+    root = REPO if ini == "repository" else _pio_project(tmp_path, PIO_INI_AS_WRITTEN)
+    cfg = pio_config.ProjectConfig(str(root / "platformio.ini"), parse_extra=False)
+    env = "env:megaatmega2560"
+    src_dir = root / "firmware"  # (pio resolves src_dir against the working directory's project)
+    assert pio_env.load(str(root)).get("platformio", "src_dir") == "firmware"
+    theirs = ["firmware/" + p for p in pio_fs.match_src_files(str(src_dir), cfg.get(env, "build_src_filter"),
+                                                              list(pio_env.BUILD_EXTS))]
+    assert pio_env.sources(root=str(root)) == theirs
+    assert pio_env.flags(root=str(root)) == " ".join(cfg.get(env, "build_flags")).split()
+
+
+def test_the_makefile_says_which_tools_are_missing(tmp_path):
+    """Without avr-g++ on PATH: one line naming the tool and the packages (it was make's own
+    "avr-g++: No such file or directory", Error 127)."""
+    (tmp_path / "python3").symlink_to(sys.executable)
+    env = {"PATH": str(tmp_path), "HOME": str(tmp_path)}
+    r = subprocess.run([shutil.which("make"), "-f", str(REPO / "firmware/avr/Makefile")],
+                       cwd=REPO, capture_output=True, text=True, env=env)
+    assert r.returncode != 0
+    assert "avr-g++ not found on PATH" in r.stderr and "gcc-avr" in r.stderr, r.stderr
+
+
+@needs_avr
+def test_the_rx_ring_starts_bss_in_any_link_order(tmp_path):
+    """pio links its objects in its own order: the ring's 256-byte alignment must not pad there
+    either (it had: 181 bytes more RAM than the Makefile's image, which linked uart.o first)."""
+    objs = sorted((REPO / "build/avr/obj").glob("firmware/**/*.o"))
+    if not objs:
+        pytest.skip("image not built")
+    for order in (objs, objs[::-1]):
+        elf = tmp_path / "order.elf"
+        subprocess.run(["avr-g++", "-mmcu=atmega2560", "-Os", "-Wl,--gc-sections", *map(str, order), "-o", str(elf)],
+                       check=True)
+        r = subprocess.run(["avr-nm", "-n", "-C", str(elf)], capture_output=True, text=True, check=True)
+        addr = {ln.split()[-1]: int(ln.split()[0], 16) for ln in r.stdout.splitlines() if len(ln.split()) >= 3}
+        start = addr["__bss_start"]
+        ring = next(a for s, a in addr.items() if s.endswith("rx_buf"))
+        assert ring == (start + 255) // 256 * 256, (hex(start), hex(ring))

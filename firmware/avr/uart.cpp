@@ -18,9 +18,10 @@ struct Uart {
 };
 Uart g_uart;
 // The ring is 256-byte aligned: the RX interrupt's assembly forms a slot's address as
-// (hi8(ring), index), with no 16-bit addition. (Defined after g_uart: avr-gcc then emits it
-// first, and firmware/avr/Makefile links uart.o first, so the ring starts .bss: no padding.)
-alignas(256) uint8_t rx_buf[kRxSize];
+// (hi8(ring), index), with no 16-bit addition. It is in the plain .bss section, which the
+// linker script places before every .bss.* section of -fdata-sections: the ring starts .bss
+// (no alignment padding) in any link order, the Makefile's or PlatformIO's.
+alignas(256) uint8_t rx_buf[kRxSize] __attribute__((section(".bss")));
 volatile uint8_t &rx_head = g_uart.rx_head, &rx_tail = g_uart.rx_tail;
 volatile uint16_t &rx_overflow = g_uart.rx_overflow, &rx_errors = g_uart.rx_errors, &tx_dropped = g_uart.tx_dropped;
 volatile uint16_t& rx_lost = g_uart.rx_lost;
