@@ -14,16 +14,22 @@ from .cmd_sim import sim
 from .cmd_tune import tune
 from .firmware.commands import firmware
 from .flash import flash
+from .pil import PilError
+from .sil import NativeLibraryError
 from .vision.commands import camera, markers, track
 
 
 class WristctlGroup(click.Group):
     """The main group: Ctrl-C in any command exits 130 with one line, as the shell's convention
-    (128 + SIGINT) and as run, compare and tune say what they kept; click's own is "Aborted!", exit 1."""
+    (128 + SIGINT) and as run, compare and tune say what they kept; click's own is "Aborted!", exit 1.
+    A native library or AVR toolchain that is missing is one line too, from whichever command
+    needed it (hello, run, bench, ...), not a traceback."""
 
     def invoke(self, ctx):
         try:
             return super().invoke(ctx)
+        except (NativeLibraryError, PilError) as exc:
+            raise click.ClickException(str(exc)) from None
         except KeyboardInterrupt:
             _interrupted(ctx)
         except click.Abort as exc:

@@ -14,6 +14,7 @@ from __future__ import annotations
 import ctypes
 import importlib.machinery
 import math
+import sys
 import time
 from dataclasses import dataclass, replace
 from pathlib import Path
@@ -133,12 +134,43 @@ def library_path() -> Path:
     )
 
 
+# What setup.py compiles into the library (the core, firmware/native's board layer, sim/'s plant),
+# under the checkout this package runs from (an editable install; an installed wheel has none)
+SOURCE_ROOT = Path(__file__).resolve().parents[2]
+NATIVE_SOURCES = ("firmware/core", "firmware/native", "sim")
+REBUILD = ".venv/bin/pip install -e . --no-deps (or make setup)"
+
+
+def stale_sources(library: Path, root: Path) -> list[Path]:
+    """The C++ sources under `root` (a source checkout) changed since `library` was built, newest
+    first; [] when the package is not run from a checkout (an installed wheel has none)."""
+    if not (root / "setup.py").is_file():
+        return []
+    built = library.stat().st_mtime
+    newer = [p for d in NATIVE_SOURCES for p in (root / d).glob("*") if p.suffix in (".cpp", ".h")
+             and p.stat().st_mtime > built]
+    return sorted(newer, key=lambda p: p.stat().st_mtime, reverse=True)
+
+
+def warn_if_stale(library: Path, root: Path) -> None:
+    """One line on stderr when the library is older than its sources: `wristctl sim` and `--port sim`
+    would run the firmware as it was, not as it is (`--port pil` rebuilds the AVR image itself)."""
+    newer = stale_sources(library, root)
+    if newer:
+        more = f" and {len(newer) - 1} more" if len(newer) > 1 else ""
+        sys.stderr.write(f"wristctl: warning: the native library {library.name} is older than "
+                         f"{newer[0].relative_to(root)}{more}: the simulated firmware is the one last built; "
+                         f"rebuild it: {REBUILD}\n")
+
+
 def lib() -> ctypes.CDLL:
     """The loaded native library, with its function signatures declared."""
     global _LIB
     if _LIB is not None:
         return _LIB
-    L = ctypes.CDLL(str(library_path()))
+    path = library_path()
+    warn_if_stale(path, SOURCE_ROOT)
+    L = ctypes.CDLL(str(path))
     i32, i16, u32, i64 = ctypes.c_int32, ctypes.c_int16, ctypes.c_uint32, ctypes.c_int64
     sig = {
         "wr_config_hash": ([], ctypes.c_char_p),

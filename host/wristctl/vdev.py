@@ -375,6 +375,9 @@ class SpawnedVdev:
 def spawn(speed: float = 1.0, observer: str = "realistic", timeout_s: float = 20.0,
           config: str | None = None) -> SpawnedVdev:
     """A virtual device in its own process; config: a wrist config file (None: the default)."""
+    from . import sil
+
+    sil.lib()  # (a missing or stale native library is said here, on the stderr the user sees)
     cmd = [sys.executable, "-m", "wristctl.vdev", "--json", "--speed", repr(float(speed)), "--observer", observer,
            "--exit-with-stdin"] + (["--config", str(config)] if config else [])
     # Its own session: a Ctrl-C at the terminal reaches only this process, which still needs the
