@@ -252,3 +252,13 @@ def test_the_rx_ring_starts_bss_in_any_link_order(tmp_path):
         start = addr["__bss_start"]
         ring = next(a for s, a in addr.items() if s.endswith("rx_buf"))
         assert ring == (start + 255) // 256 * 256, (hex(start), hex(ring))
+
+
+@pytest.mark.parametrize("args, named", [(["--hex", "my.hex"], "--hex does not"),
+                                         (["--baud", "57600", "--hex", "my.hex"], "--hex and --baud do not")])
+def test_flash_pio_refuses_the_options_it_would_ignore(args, named):
+    """pio builds and writes its own image at platformio.ini's speed: `--pio --hex my.hex` wrote that one, not my.hex."""
+    from wristctl.flash import flash
+
+    r = CliRunner().invoke(flash, ["--pio", "--dry-run", *args])
+    assert r.exit_code == 2 and f"{named} apply to --pio" in r.output, r.output

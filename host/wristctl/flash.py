@@ -2,11 +2,10 @@
 
 The Mega's stk500v2 bootloader is avrdude's "wiring" programmer at 115200 baud; -D keeps the
 bootloader (no chip erase). `--pio` hands over to PlatformIO (`pio run -t upload`), which
-builds the same sources (platformio.ini). Also exports `bench_avr` (wristctl bench avr).
+builds the same sources (platformio.ini).
 """
 from __future__ import annotations
 
-import json
 import shlex
 import shutil
 import subprocess
@@ -14,9 +13,9 @@ from pathlib import Path
 
 import click
 
-from .pil import AVR_HEX, REPO, PilError, bench_avr, build_avr
+from .pil import AVR_HEX, REPO, PilError, build_avr
 
-__all__ = ["flash", "bench_avr", "avrdude_command", "bench_avr_command"]
+__all__ = ["flash", "avrdude_command"]
 
 
 def avrdude_command(port: str, hex_path: Path | str = AVR_HEX, baud: int = 115200) -> list[str]:
@@ -54,9 +53,17 @@ Examples:
 @click.option("--baud", default=115200, show_default=True, help="bootloader baud rate")
 @click.option("--dry-run", is_flag=True, help="print the command, do not run it")
 @click.option("--pio", "use_pio", is_flag=True, help="use PlatformIO: pio run -t upload")
-def flash(port: str, hex_path: Path | None, baud: int, dry_run: bool, use_pio: bool) -> None:
+@click.pass_context
+def flash(ctx: click.Context, port: str, hex_path: Path | None, baud: int, dry_run: bool, use_pio: bool) -> None:
     """Write the firmware to an Arduino Mega 2560 (avrdude, wiring/stk500v2 bootloader)."""
     if use_pio:
+        # (pio builds and writes its own image at platformio.ini's upload_speed: both would be ignored)
+        given = [opt for opt, name in (("--hex", "hex_path"), ("--baud", "baud"))
+                 if ctx.get_parameter_source(name) == click.core.ParameterSource.COMMANDLINE]
+        if given:
+            raise click.UsageError(f"{' and '.join(given)} {'do' if len(given) > 1 else 'does'} not apply to --pio: pio "
+                                   "builds its own image and writes it at platformio.ini's upload_speed (flash without "
+                                   "--pio to write a given image)")
         cmd = ["pio", "run", "-e", "megaatmega2560", "-t", "upload", "--upload-port", port]
         if dry_run:
             click.echo(shlex.join(cmd))
@@ -106,18 +113,3 @@ def write_failed(tool: str, rc: int, port: str) -> str:
             "Close any program holding it (a wristctl run, a serial monitor), press the Mega's reset button and try "
             "again (the bootloader stays: a write that failed part way is redone by flashing again)")
 
-
-@click.command("avr")
-@click.option("--json", "as_json", is_flag=True, help="one JSON object on stdout")
-def bench_avr_command(as_json: bool) -> None:
-    """Cycle-exact budgets of the AVR image in the PIL twin (simavr)."""
-    try:
-        out = bench_avr()
-    except PilError as e:
-        raise click.ClickException(str(e)) from e
-    if as_json:
-        click.echo(json.dumps(out))
-        return
-    for k, v in out.items():
-        if k not in ("step_rate_levels", "budgets", "dm542"):
-            click.echo(f"{k:32s} {v}")
