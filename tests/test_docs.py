@@ -84,3 +84,95 @@ def test_the_main_help_names_the_commands_whose_port_wristctl_port_sets():
     assert follow == {"run", "hello", "params", "estop"}
     named = set(re.findall(r"\b[a-z]+\b", env.split("(unset")[0]))
     assert follow <= named and "flash" not in named, env
+
+
+def _code_block_lines(text: str):
+    block = False
+    for line in text.splitlines():
+        if line.startswith("```"):
+            block = not block
+        elif block:
+            yield line
+
+
+def _doc_pages():
+    return [REPO / "README.md", *sorted((REPO / "docs").glob("*.md"))]
+
+
+def test_every_wristctl_command_in_the_docs_code_blocks_parses():
+    """Each `wristctl ...` line a reader would copy from the README's and docs' code blocks names
+    options that exist, with values they accept (parsed by the CLI itself, not run: the run ones
+    need a device). Only the README's `wristctl sim` lines were checked before, by running them."""
+    import shlex
+
+    import click
+
+    from wristctl.cli import main
+
+    checked, bad = 0, []
+    for page in _doc_pages():
+        for line in _code_block_lines(page.read_text()):
+            for part in line.split(" #")[0].split("&&"):
+                words = shlex.split(part.split(">")[0])
+                if not words or words[0] not in ("wristctl", ".venv/bin/wristctl"):
+                    continue
+                cmd, args = main, words[1:]
+                while isinstance(cmd, click.Group) and args and args[0] in cmd.commands:
+                    cmd, args = cmd.commands[args[0]], args[1:]
+                try:
+                    cmd.make_context(" ".join(words[:len(words) - len(args)]), args)
+                    checked += 1
+                except click.ClickException as exc:
+                    bad.append(f"{page.name}: {part.strip()}: {exc.format_message()}")
+    assert not bad, "\n".join(bad)
+    assert checked >= 20, checked
+
+
+def test_every_file_the_docs_name_exists():
+    import glob as globmod
+
+    missing = []
+    for page in _doc_pages():
+        for path in re.findall(r"`((?:firmware|host|protocol|sim|tests|docs|scripts)/[^` ]+)`", page.read_text()):
+            path = path.split("::")[0].rstrip(".,:")
+            if not globmod.glob(str(REPO / path)):
+                missing.append(f"{page.name}: {path}")
+    assert not missing, missing
+
+
+def test_the_new_law_recipe_names_what_is_there():
+    """docs/contributing.md's steps for a new controller law name these places: each must still be one."""
+    page = (REPO / "docs/contributing.md").read_text()
+    places = {
+        "firmware/core/control.h": ["enum class ControllerKind", "control_step(", "struct AxisControl"],
+        "firmware/core/device.cpp": ["Device::cmd_start(", "proto::Controller::k", "case Param::k"],
+        "protocol/messages.toml": ["[enums.controller]", "[[param]]", 'config = "controller.'],
+        "host/wristctl/config.py": ["GAIN_SCHEMA"],
+        "host/wristctl/firmware/tables.py": ["CONTROLLER_IDS", "PARAMS:", "def derive("],
+        "host/wristctl/control/__init__.py": ["CONTROLLERS = {", "def make_controller("],
+        "host/wristctl/tuning/objective.py": ["TUNED:"],
+        "tests/test_fixed_controllers.py": ["list(fwt.CONTROLLER_IDS)", "def test_pid_matches_its_oracle_over_a_run"],
+    }
+    for path, names in places.items():
+        assert f"`{path}`" in page, path
+        src = (REPO / path).read_text()
+        assert all(n in src for n in names), (path, [n for n in names if n not in src])
+    assert "docs/contributing.md" in (REPO / "README.md").read_text()
+
+
+def test_the_firmware_controllers_are_the_protocols_and_the_cli_offers_them():
+    """One list: protocol/messages.toml's [enums.controller] numbers them, CONTROLLER_IDS must agree,
+    and the --controller choices of sim, run, tune and compare come from it (four copies by hand before)."""
+    import click
+
+    from wristctl.cli import main
+    from wristctl.config import HOST_ONLY_CONTROLLERS
+    from wristctl.firmware.tables import CONTROLLER_IDS
+    from wristctl.link.table_gen import TABLE
+
+    assert CONTROLLER_IDS == TABLE["enums"]["controller"]["values"]
+    firmware = list(CONTROLLER_IDS)
+    for command, expected in (("sim", firmware + list(HOST_ONLY_CONTROLLERS)), ("run", firmware), ("tune", firmware),
+                              ("compare", firmware + list(HOST_ONLY_CONTROLLERS))):
+        opt = next(p for p in main.commands[command].params if p.name in ("controller", "controllers"))
+        assert isinstance(opt.type, click.Choice) and list(opt.type.choices) == expected, command

@@ -13,6 +13,7 @@ import numpy as np
 
 from .cli_types import as_click_error, exit_interrupted, warn_config
 from .config import HOST_ONLY_CONTROLLERS, ConfigError, load_config
+from .firmware.tables import CONTROLLER_IDS
 from .progress import runs_progress
 from .metrics import (KEYS as METRIC_KEYS, KIND_KEYS, NOT_SETTLED, PAPER_TABLE_2, SS_WINDOW_S, mixed_sample_intervals,
                       never_settled)
@@ -22,7 +23,7 @@ from .cmd_sim import HOST_ONLY
 from .sweep import Job, Sweeper
 from .trajectories import TrajectoryError, get_trajectory
 
-CONTROLLERS = ("smc-paper", "smc-sgn", "smc", "pid", "mpc")  # mpc: host-only, reference engine
+CONTROLLERS = (*CONTROLLER_IDS, *HOST_ONLY_CONTROLLERS)  # the firmware's, then mpc: host-only, reference engine
 BENCHMARKS = ("ulnar-30", "radial-30", "ramp", "sine:freq_hz=0.5", "sine:freq_hz=1", "circle")
 COLUMNS = ("rmse_rad", "settling_time_s", "steady_state_error_rad", "chattering", "chattering_hf", "peak_force_n")
 HEADINGS = ("RMSE (rad)", "settling (s)", "sse (rad)", "chatter (N/s)", "chat>50Hz (N/s)", "peak F (N)")

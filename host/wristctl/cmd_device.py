@@ -19,6 +19,7 @@ import numpy as np
 
 from .cli_types import DURATION, FiniteRange, as_click_error, warn_config
 from .config import ConfigError, load_config
+from .firmware.tables import CONTROLLER_IDS
 from .link import messages
 from .link.client import Client, DeviceError, HelloMismatch, fault_names
 from .link.transport import LinkError
@@ -29,7 +30,7 @@ from .device_camera import LiveCamera, PoseCamera, RenderedCamera
 from .live import LiveView, Progress, live_view_unavailable
 from .vdev import vdev  # noqa: F401  (exported for cli.py)
 
-CONTROLLERS = ("smc-paper", "smc-sgn", "smc", "pid")
+CONTROLLERS = tuple(CONTROLLER_IDS)  # the firmware's (protocol/messages.toml [enums.controller])
 SIM_CAMERAS = ("ideal", "realistic", "sim")
 # the ports that start a device of their own for one command (and stop it after)
 TWIN_PORTS = {"sim": "virtual device", "pil": "simavr twin of the AVR image"}
@@ -423,7 +424,7 @@ The run folder keeps everything recorded up to then (see docs/real-wrist.md).
 
 
 # the device parameters that hold each controller's gains: "<prefix>.<gain>"
-GAIN_PARAM_PREFIX = {"smc-paper": "smc_paper", "smc-sgn": "smc_sgn", "smc": "smc", "pid": "pid"}
+GAIN_PARAM_PREFIX = {c: c.replace("-", "_") for c in CONTROLLERS}
 
 
 def device_params(client: Client) -> dict:

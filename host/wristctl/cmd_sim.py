@@ -12,6 +12,7 @@ import numpy as np
 from . import metrics as metrics_mod
 from .cli_types import DURATION, FiniteRange, as_click_error, exit_interrupted, gains_text, warn_config
 from .config import HOST_ONLY_CONTROLLERS, ConfigError, WristConfig, load_config
+from .firmware.tables import CONTROLLER_IDS
 from .runs import RecordError, RunRecorder, check_run_name, default_run_name, jsonable, trajectory_slug, unique_folder
 from .sim.engine import RunResult, run_reference
 from .sim.plant import PlantOptions
@@ -165,7 +166,7 @@ everything is printed and the run folder is written.
 @click.option("--trajectory", "-t", default="ulnar-30", show_default=True,
               help=f"NAME[:key=value,...], e.g. sine:freq_hz=1,amp_deg=10; the names and their parameters: {trajectory_help()}")
 @click.option("--controller", "-c", default="smc", show_default=True,
-              type=click.Choice(["smc-paper", "smc-sgn", "smc", "pid", "mpc"]),
+              type=click.Choice([*CONTROLLER_IDS, *HOST_ONLY_CONTROLLERS]),
               help="smc-paper: the paper's law; smc: this project's default; mpc: host-only, --engine reference")
 @click.option("--engine", default="firmware", show_default=True, type=click.Choice(["firmware", "reference"]),
               help="firmware: the fixed-point firmware core (native build) drives the plant through its motors; "

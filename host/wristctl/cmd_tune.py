@@ -14,6 +14,7 @@ from click.core import ParameterSource
 
 from .cli_types import FiniteRange, as_click_error, exit_interrupted, gains_text, warn_config
 from .config import GAIN_SCHEMA, ConfigError, load_config
+from .firmware.tables import CONTROLLER_IDS
 from .progress import generations_progress
 from .runs import write_json
 from .sim.plant import PlantOptions
@@ -163,7 +164,7 @@ def _check_out(out_path: Path, resume_path, overwrite: bool) -> None:
 
 @click.command("tune", epilog=EPILOG)
 @click.option("--controller", "-c", default="smc-paper", show_default=True,
-              type=click.Choice(["smc-paper", "smc-sgn", "smc", "pid"]))
+              type=click.Choice(list(CONTROLLER_IDS)))
 @click.option("--method", default="pso", show_default=True, type=click.Choice(["pso", "de"]),
               help="pso: particle swarm (numpy); de: scipy's differential evolution")
 @click.option("--particles", default=30, show_default=True, type=click.IntRange(2, 10000))
