@@ -205,3 +205,17 @@ def test_bench_text_rounds_its_floats_and_aligns_every_key(monkeypatch):
     assert len({line.rindex(" ") for line in lines}) == 1  # (the figures start in one column)
     r = CliRunner().invoke(main, ["bench", "sil", "--json"])
     assert json.loads(r.stdout)["realtime_factor"] == 5720.475162568387
+
+
+def test_bench_text_shows_nested_figures_as_key_value_not_python_reprs(monkeypatch):
+    from wristctl import cmd_bench
+
+    figures = {"bench": "avr", "estimate_cycles": {"min": 591, "median": 1269, "max": 1323.0},
+               "step_rate_levels": [{"level": 0, "ok": True}, {"level": 1, "ok": False}], "dm542": {"step_high": 0}}
+    monkeypatch.setattr(cmd_bench, "_run", lambda name: figures)
+    r = CliRunner().invoke(main, ["bench", "avr"])
+    assert r.exit_code == 0, r.output
+    assert "{" not in r.stdout and "'" not in r.stdout, r.stdout
+    lines = [" ".join(line.split()) for line in r.stdout.splitlines()]
+    assert "estimate_cycles min 591, median 1269, max 1323" in lines
+    assert lines[lines.index("step_rate_levels:") + 1:][:2] == ["level 0, ok True", "level 1, ok False"]

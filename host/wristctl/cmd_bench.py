@@ -39,12 +39,24 @@ def _show(n: str, result: dict, as_json: bool) -> None:
     figures = {k: v for k, v in result.items() if k != "bench"}
     width = max(map(len, figures), default=0)
     for k, v in figures.items():
-        click.echo(f"  {k:<{width}}  {_figure_text(v)}")
+        if isinstance(v, list) and v and all(isinstance(x, dict) for x in v):  # (e.g. the step-rate levels)
+            click.echo(f"  {k}:")
+            for x in v:
+                click.echo(f"    {_figure_text(x)}")
+        else:
+            click.echo(f"  {k:<{width}}  {_figure_text(v)}")
 
 
 def _figure_text(v) -> str:
-    """A float to 6 significant digits (the run-to-run spread is far wider; --json keeps every digit)."""
-    return f"{v:.6g}" if isinstance(v, float) else str(v)
+    """A float to 6 significant digits (the run-to-run spread is far wider; --json keeps every digit);
+    a nested object as `key value, ...` (min 591, median 1269, max 1323), a list comma-separated."""
+    if isinstance(v, float):
+        return f"{v:.6g}"
+    if isinstance(v, dict):
+        return ", ".join(f"{k} {_figure_text(x)}" for k, x in v.items())
+    if isinstance(v, (list, tuple)):
+        return ", ".join(_figure_text(x) for x in v)
+    return str(v)
 
 
 def _examples(n: str) -> str:

@@ -6,7 +6,8 @@ ROOT  := $(abspath $(dir $(lastword $(MAKEFILE_LIST)))/../..)
 OUT   := $(ROOT)/build/pil
 CC    ?= gcc
 CXX   ?= g++
-LIBDIR ?= /usr/lib/x86_64-linux-gnu
+# (Debian puts the static libraries in the compiler's multiarch folder: x86_64-linux-gnu, aarch64-linux-gnu, ...)
+LIBDIR ?= /usr/lib/$(shell $(CC) -print-multiarch 2>/dev/null || echo x86_64-linux-gnu)
 SIMAVR_CFLAGS := $(shell pkg-config --cflags simavr simavrparts 2>/dev/null || echo -I/usr/include/simavr -I/usr/include/simavr/parts)
 CFLAGS ?= -O2 -g
 CFLAGS += -std=gnu11 -Wall -Wextra -Werror -Wno-unused-parameter $(SIMAVR_CFLAGS)
