@@ -215,3 +215,22 @@ def test_json_names_the_camera_and_gives_its_model_in_one_shape(tmp_path):
     assert shapes[("--camera", "realistic")][1]["kind"] == "realistic"
     assert shapes[("--camera", "realistic", "--camera-rate", "30")] == ("realistic", {**shapes[("--camera", "realistic")][1],
                                                                                        "rate_hz": 30.0})
+
+
+def test_gains_tuned_on_another_config_are_a_warning(tmp_path):
+    from wristctl.config import load_config
+
+    own = load_config(None).hash
+    runner = CliRunner()
+    for tuned_on, warned in (("0" * 64, True), (own, False)):
+        f = tmp_path / "tune-smc.json"
+        f.write_text(json.dumps({"controller": "smc", "gains": {"lam": 28.0},
+                                 "settings": {"config_hash": tuned_on, "config": "/lab/other-wrist.toml"}}))
+        res = runner.invoke(main, ["sim", "-t", "ulnar-30:duration_s=0.2", "--gains", str(f), "--no-save"])
+        assert res.exit_code == 0, res.output
+        said = f"{f} was tuned on /lab/other-wrist.toml (hash 00000000), not on prisma-wrist" in res.stderr
+        assert said == warned, res.stderr
+        res = runner.invoke(main, ["compare", "-c", "smc", "-b", "ulnar-30:duration_s=0.2", "--condition", "nominal",
+                                   "--workers", "1", "--gains", str(f), "--json", "--quiet"])
+        assert res.exit_code == 0, res.output
+        assert ("was tuned on /lab/other-wrist.toml" in res.stderr) == warned, res.stderr

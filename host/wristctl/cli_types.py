@@ -36,6 +36,18 @@ def exit_interrupted(message: str) -> None:
     sys.exit(130)
 
 
+def warn_gains_config(path, result: dict, cfg) -> None:
+    """A tune result (`wristctl tune --out`) used on another wrist config than it was tuned on: a
+    warning naming both (its gains were the best for that wrist's model, not necessarily for this)."""
+    settings = result.get("settings")
+    tuned = settings.get("config_hash") if isinstance(settings, dict) else None
+    if isinstance(tuned, str) and tuned != cfg.hash:
+        on = settings.get("config") or "another config"
+        click.echo(f"wristctl: warning: {path} was tuned on {on} (hash {tuned[:8]}), not on {cfg.label} (hash "
+                   f"{cfg.hash[:8]}): its gains may not suit this wrist (tune again with --config, or pass the "
+                   "config it was tuned on)", err=True)
+
+
 def gains_text(gains: dict[str, float]) -> str:
     """'lam = 30, ki = 225, ...': a gain set as sim's first line and tune's result show it."""
     return ", ".join(f"{k} = {v:.6g}" for k, v in gains.items())

@@ -11,7 +11,7 @@ from pathlib import Path
 import click
 import numpy as np
 
-from .cli_types import as_click_error, exit_interrupted, warn_config
+from .cli_types import as_click_error, exit_interrupted, warn_config, warn_gains_config
 from .config import HOST_ONLY_CONTROLLERS, ConfigError, load_config
 from .firmware.tables import CONTROLLER_IDS
 from .progress import runs_progress
@@ -111,6 +111,7 @@ def _read_gains(path: Path, cfg) -> tuple[str, dict]:
         cfg.gains_for(data["controller"], gains)
     except (TypeError, ValueError) as exc:  # a ConfigError too: an unknown controller or gain
         raise click.BadParameter(f"{path}: {exc}", param_hint="--gains") from None
+    warn_gains_config(path, data, cfg)
     return data["controller"], gains
 
 

@@ -10,7 +10,7 @@ import click
 import numpy as np
 
 from . import metrics as metrics_mod
-from .cli_types import DURATION, FiniteRange, as_click_error, exit_interrupted, gains_text, warn_config
+from .cli_types import DURATION, FiniteRange, as_click_error, exit_interrupted, gains_text, warn_config, warn_gains_config
 from .config import HOST_ONLY_CONTROLLERS, ConfigError, WristConfig, load_config
 from .firmware.tables import CONTROLLER_IDS
 from .runs import RecordError, RunRecorder, check_run_name, default_run_name, jsonable, trajectory_slug, unique_folder
@@ -32,10 +32,11 @@ METRIC_ROWS = (
 )
 
 
-def parse_gains(items: tuple[str, ...]) -> tuple[dict[str, float], str | None]:
+def parse_gains(items: tuple[str, ...], cfg: WristConfig | None = None) -> tuple[dict[str, float], str | None]:
     """`--gains p1=50 --gains p3=40` or `--gains p1=50,p3=40` or a tune result JSON file.
 
-    Returns the gains and the controller a result file names (None if none does)."""
+    Returns the gains and the controller a result file names (None if none does); a result file
+    tuned on another config than `cfg` is a warning."""
     out: dict[str, float] = {}
     controller = None
     for item in items:
@@ -49,6 +50,8 @@ def parse_gains(items: tuple[str, ...]) -> tuple[dict[str, float], str | None]:
             except (json.JSONDecodeError, AttributeError, TypeError, ValueError) as exc:
                 raise click.BadParameter(f"{p}: not a gains file ({exc})", param_hint="--gains") from None
             controller = data.get("controller", controller)
+            if cfg is not None:
+                warn_gains_config(p, data, cfg)
             continue
         for part in filter(None, item.split(",")):
             key, eq, value = part.partition("=")
@@ -228,7 +231,7 @@ def _sim(written, trajectory, controller, engine, camera, camera_rate, latency_m
             camera_arg = camera_model("realistic", **changes)
         cfg = load_config(config_path)
         warn_config(cfg)
-        g, file_controller = parse_gains(gains)
+        g, file_controller = parse_gains(gains, cfg)
         if file_controller:
             explicit = click.get_current_context().get_parameter_source("controller") == click.core.ParameterSource.COMMANDLINE
             if explicit and file_controller != controller:
