@@ -222,7 +222,12 @@ def test_pio_env_agrees_with_platformio_itself(tmp_path, ini):
     theirs = ["firmware/" + p for p in pio_fs.match_src_files(str(src_dir), cfg.get(env, "build_src_filter"),
                                                               list(pio_env.BUILD_EXTS))]
     assert pio_env.sources(root=str(root)) == theirs
-    assert pio_env.flags(root=str(root)) == " ".join(cfg.get(env, "build_flags")).split()
+    # (a `!` value is a command whose output the builder takes, run in the project's folder)
+    raw = cfg.get(env, "build_flags")
+    ran = [subprocess.run(v[1:], shell=True, cwd=root, capture_output=True, text=True, check=True).stdout
+           if v.startswith("!") else v for v in raw]
+    assert pio_env.flags(root=str(root)) == " ".join(ran).split()
+    assert any(v.startswith("!") for v in raw) == (ini == "repository")  # (the build id's line)
 
 
 def test_the_makefile_says_which_tools_are_missing(tmp_path):
@@ -262,3 +267,42 @@ def test_flash_pio_refuses_the_options_it_would_ignore(args, named):
 
     r = CliRunner().invoke(flash, ["--pio", "--dry-run", *args])
     assert r.exit_code == 2 and f"{named} apply to --pio" in r.output, r.output
+
+
+def _git(*args: str) -> subprocess.CompletedProcess:
+    return subprocess.run(["git", *args], cwd=REPO, capture_output=True, text=True)
+
+
+@needs_avr
+def test_the_hello_names_the_commit_the_image_was_built_from():
+    """build_id is the first 32 bits of the git commit, build_flags bit 0 a tree whose firmware differs
+    from it (protocol/messages.toml); both were always 0."""
+    from wristctl import pil
+    from wristctl.link.client import Client
+    from wristctl.link.transport import Transport
+
+    head = _git("rev-parse", "HEAD")
+    if head.returncode != 0:
+        pytest.skip("not a git checkout")
+    dirty = _git("status", "--porcelain", "--", "firmware", "protocol", "platformio.ini").stdout.strip() != ""
+    elf = pil.build_avr()  # (make: with the build id of the tree as it is now)
+    pil.build_pil()
+    with pil.start_pil(elf, pose=False) as p:
+        t = Transport(p.port)
+        t.open()
+        c = Client(t)
+        try:
+            info = c.hello(force=True)
+        finally:
+            c.close()
+    assert info["build_id"] == int(head.stdout.strip()[:8], 16), hex(info["build_id"])
+    assert bool(info["build_flags"] & 1) == dirty
+
+
+def test_the_build_id_of_a_tree_without_git_is_zero(tmp_path):
+    """A tarball (no .git): 0 and 0, not a failed build."""
+    (tmp_path / "firmware" / "avr").mkdir(parents=True)
+    shutil.copy(REPO / "firmware/avr/build_id.py", tmp_path / "firmware/avr/build_id.py")
+    r = subprocess.run([sys.executable, "firmware/avr/build_id.py"], cwd=tmp_path, capture_output=True, text=True,
+                       env={"PATH": "/usr/bin:/bin", "GIT_CEILING_DIRECTORIES": str(tmp_path.parent)})
+    assert r.returncode == 0 and r.stdout.split() == ["-DWRIST_BUILD_ID=0x00000000UL", "-DWRIST_BUILD_FLAGS=0"], r

@@ -18,6 +18,10 @@ endif
 ifneq ($(filter-out %.cpp,$(SRCS)),)
 $(error platformio.ini's build_src_filter takes $(filter-out %.cpp,$(SRCS)): this Makefile compiles .cpp files only)
 endif
+# The flags in a file of their own, rewritten only when they change, on which every object depends:
+# the build id among them changes with each commit (the same rebuild pio does when its flags change).
+FLAGS_FILE := $(OUT)/flags.txt
+$(shell mkdir -p $(OUT) && { echo '$(FLAGS)' | cmp -s - $(FLAGS_FILE) || echo '$(FLAGS)' > $(FLAGS_FILE); })
 MCU    := -mmcu=atmega2560 -DF_CPU=16000000UL
 CXXFLAGS := $(MCU) $(subst -I,-I$(ROOT)/,$(FLAGS)) -MMD -MP
 LDFLAGS  := $(MCU) -Os -Wl,--gc-sections -Wl,-Map,$(OUT)/wristctl.map
@@ -35,7 +39,7 @@ toolchain:
 	  echo "$$t not found on PATH: the AVR image needs Debian's gcc-avr, binutils-avr and avr-libc (make setup installs them)" >&2; \
 	  exit 1; }; done
 
-$(OUT)/obj/%.o: $(ROOT)/%.cpp $(ROOT)/platformio.ini | toolchain
+$(OUT)/obj/%.o: $(ROOT)/%.cpp $(ROOT)/platformio.ini $(FLAGS_FILE) | toolchain
 	@mkdir -p $(dir $@)
 	$(CXX) $(CXXFLAGS) -c $< -o $@
 

@@ -24,6 +24,15 @@
 #include "stepper.h"
 #include "trace.h"
 
+// The git commit and dirty flag the hello reports: platformio.ini's build_flags define them
+// (firmware/avr/build_id.py); a build without them says 0, unknown.
+#ifndef WRIST_BUILD_ID
+#define WRIST_BUILD_ID 0
+#endif
+#ifndef WRIST_BUILD_FLAGS
+#define WRIST_BUILD_FLAGS 0
+#endif
+
 namespace {
 
 constexpr uint8_t kRxBudget = 32;  // bytes per main-loop pass (a frame is at most 64)
@@ -161,8 +170,8 @@ int main() {
   b.storage.write = ee_write;
   b.mcu_clock_hz = board::kCpuHz;
   b.board = static_cast<uint8_t>(wrist::proto::Board::kAvrMega2560);
-  b.build_id = 0;
-  b.build_flags = 0;
+  b.build_id = WRIST_BUILD_ID;
+  b.build_flags = WRIST_BUILD_FLAGS;
   b.params = nullptr;  // the generated defaults (tables_gen.h), overridden by the EEPROM block
   b.tables = nullptr;  // the generated tables, in flash
   b.actuation_delay = board::kPlanAhead;  // each tick's steps run kPlanAhead windows later

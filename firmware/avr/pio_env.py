@@ -14,6 +14,7 @@ import configparser
 import glob
 import os
 import re
+import subprocess
 import sys
 
 ROOT = os.path.abspath(os.path.join(os.path.dirname(__file__), "..", ".."))
@@ -56,8 +57,18 @@ def sources(cp: configparser.ConfigParser | None = None, root: str = ROOT) -> li
 
 
 def flags(cp: configparser.ConfigParser | None = None, root: str = ROOT) -> list[str]:
+    """The build flags; a value starting with `!` is a command whose output they take, run in the
+    project's folder (as PlatformIO's builder runs it: the build id, firmware/avr/build_id.py)."""
     cp = cp or load(root)
-    return " ".join(_values(cp, "build_flags")).split()
+    out: list[str] = []
+    for v in _values(cp, "build_flags"):
+        if v.startswith("!"):
+            r = subprocess.run(v[1:], shell=True, cwd=root, capture_output=True, text=True)
+            if r.returncode != 0:
+                sys.exit(f"platformio.ini's build_flags: `{v[1:]}` failed (exit {r.returncode}): {r.stderr.strip()}")
+            v = r.stdout
+        out += v.split()
+    return out
 
 
 if __name__ == "__main__":

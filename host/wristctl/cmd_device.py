@@ -860,7 +860,7 @@ def hello(port, baud, force, config_path, as_json):
             sys.exit(1)
         return
     click.echo(f"{port}: wristctl firmware {info.get('fw_major')}.{info.get('fw_minor')}.{info.get('fw_patch')} "
-               f"(build {info.get('build_id', 0):08x}{' dirty' if info.get('build_flags', 0) & 1 else ''}) on {info.get('board')}, "
+               f"({_build_text(info)}) on {info.get('board')}, "
                f"protocol {info.get('protocol_version')}, clock {info.get('mcu_clock_hz')} Hz, state {info.get('state')}"
                + (f" (latched: {', '.join(fault_names(info['faults']))})" if info.get("faults") else ""))
     click.echo(f"config hash {info.get('config_hash', 0):08x} ({'matches' if info['config_matches'] else 'DIFFERS from'} {cfg.label}), "
@@ -1131,3 +1131,12 @@ def _estop_without_hello(open_transport, port, baud, as_json=False, holder_reads
 
 
 params = params_group
+
+
+def _build_text(info: dict) -> str:
+    """The hello's build: the git commit the image was built from (its first 8 hex digits), `dirty` when
+    its firmware files differed from it; 0 is a build that did not record one (the native twin's)."""
+    bid = info.get("build_id", 0)
+    if not bid:
+        return "build not recorded"
+    return f"build {bid:08x}{' dirty' if info.get('build_flags', 0) & 1 else ''}"
