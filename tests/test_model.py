@@ -61,11 +61,6 @@ def test_shear_share_of_a_short_thick_beam():
         assert expected_min <= share <= expected_max
 
 
-def test_tendon_moment_deflection():
-    b = beam()
-    assert b.tip_deflection_moment(20.0, 0.008) == pytest.approx(20.0 * 0.008 * L**2 / (2 * E * I), rel=1e-12)
-
-
 def test_tmb_round_trip_and_default_stiffness(cfg):
     b = Beam.from_config(cfg)
     f = np.linspace(-1, 1, 21)

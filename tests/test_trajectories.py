@@ -48,7 +48,7 @@ def test_force_mode_goes_through_the_tmb(cfg):
 def test_parameters_and_errors(cfg):
     tr = get_trajectory("sine:freq_hz=1,amp_deg=10", cfg, duration_s=3)
     assert tr.duration_s == 3
-    assert tr.max_abs_angle() == pytest.approx(math.radians(10), rel=1e-3)
+    assert abs(tr.peak_angle()) == pytest.approx(math.radians(10), rel=1e-3)
     with pytest.raises(TrajectoryError, match="beyond the wrist's"):
         get_trajectory("ulnar-30:amp_deg=60", cfg)
     with pytest.raises(TrajectoryError, match="unknown trajectory"):

@@ -8,7 +8,7 @@ import pytest
 from wristctl.model.kinematics import rotation_from_angles, tip_position
 from wristctl.sim.camera import CameraRenderer
 from wristctl.vision.layout import default_layout, marker_object_points
-from wristctl.vision.pose import all_solutions, angles_from_markers, choose_solution, marker_pose, relative_tip_rotation
+from wristctl.vision.pose import all_solutions, angles_from_markers, relative_tip_rotation
 
 LAY = default_layout()
 
@@ -57,17 +57,6 @@ def test_decomposition_round_trip_many_bends_and_camera_poses():
         assert angles_from_markers(LAY, rb, rt) == pytest.approx((u, f), abs=1e-9)
 
 
-def test_choose_solution_takes_lower_error_and_skips_non_finite():
-    r1, r2 = np.array([0.1, 0, 0]), np.array([-0.1, 0, 0])
-    t = np.array([0, 0, 0.2])
-    r, tt, e, alt = choose_solution([r1, r2], [t, t], [0.8, 0.1])
-    assert np.allclose(r, r2) and e == 0.1 and alt == 0.8
-    r, _, e, alt = choose_solution([np.array([np.nan, 0, 0]), r1], [t, t], [0.01, 0.5])
-    assert np.allclose(r, r1) and e == 0.5 and alt == math.inf
-    assert choose_solution([r1], [np.array([0, 0, np.inf])], [0.1]) is None
-    assert choose_solution([r1], [np.array([0, 0, -0.2])], [0.1]) is None  # behind the camera
-
-
 def test_ippe_picks_the_true_pose_of_an_oblique_marker():
     k = np.array([[700.0, 0, 319.5], [0, 700.0, 239.5], [0, 0, 1]])
     obj = marker_object_points(0.016)
@@ -80,8 +69,6 @@ def test_ippe_picks_the_true_pose_of_an_oblique_marker():
     np.testing.assert_allclose(sols[0][0], r_true, atol=1e-6)
     # the rejected flip is a genuinely different tilt
     assert np.degrees(np.arccos(np.clip((np.trace(sols[1][0].T @ r_true) - 1) / 2, -1, 1))) > 5
-    p = marker_pose(img, 0.016, k)
-    assert p.reprojection_px == sols[0][2] and p.alternative_px == sols[1][2]
 
 
 def test_symmetric_trapezoid_gets_a_finite_pose():
@@ -89,5 +76,5 @@ def test_symmetric_trapezoid_gets_a_finite_pose():
     r = CameraRenderer()
     c = r.marker_corners(math.radians(20), 0.0)[LAY.tip_id]
     c = c + np.array([[0.0, -0.01], [0.0, -0.01], [0.0, 0.01], [0.0, 0.01]])
-    p = marker_pose(c, LAY.tip_size_m, r.calibration.camera_matrix)
-    assert p is not None and np.all(np.isfinite(p.rot)) and p.reprojection_px < 0.05
+    sols = all_solutions(c, LAY.tip_size_m, r.calibration.camera_matrix)
+    assert sols and np.all(np.isfinite(sols[0][0])) and sols[0][2] < 0.05

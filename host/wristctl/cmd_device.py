@@ -119,7 +119,6 @@ class StopSignals:
 @dataclass
 class DeviceRun:
     rows: list = field(default_factory=list)
-    t_start_us: int = 0
     status: str = "ok"
     faults: list = field(default_factory=list)
     stats: dict = field(default_factory=dict)
@@ -301,7 +300,6 @@ def run_trajectory(client: Client, cfg, traj, controller: str, camera=None, reco
         raise LinkError("no telemetry from the armed device")
     mcu_now = tel[-1]["t_us"]
     t0 = (mcu_now + 300_000) & 0xFFFFFFFF  # margin for a loaded host: the first targets must not arrive late
-    res.t_start_us = t0
     nxt = 0
     dt_us = int(round(point_dt_s * 1e6))
 

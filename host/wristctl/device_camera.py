@@ -260,7 +260,6 @@ class LiveCamera(Feed):
         self.tracker = Tracker(calibration, layout)
         self.offset_us: float | None = None  # MCU time = host monotonic us + offset
         self.frames = 0
-        self.first_frame_size: tuple[int, int] | None = None
 
     def set_clock_offset(self, offset_us: float) -> None:
         self.offset_us = offset_us
@@ -272,7 +271,6 @@ class LiveCamera(Feed):
             f = self.source.read()
             if f is not None:
                 h, w = f.image.shape[:2]
-                self.first_frame_size = (w, h)
                 return w, h
         raise LinkError(f"camera {self.device!r} delivered no frame in {timeout_s:g} s")
 

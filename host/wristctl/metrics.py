@@ -103,11 +103,6 @@ def settling(t, y, y_ref, band_frac: float = 0.02) -> tuple[float, str]:
     return (float("nan") if any(math.isnan(x) for x in times) else max(times)), kind
 
 
-def settling_time(t, y, y_ref, band_frac: float = 0.02) -> float:
-    """First time after which every moving axis stays inside its band (NaN if one never settles)."""
-    return settling(t, y, y_ref, band_frac)[0]
-
-
 def steady_state_kind(t, y_ref, window_s: float, band_frac: float = 0.02) -> str:
     """"tracking" when a moving axis' reference still moves in the last window_s, else "rest"."""
     t, y_ref = np.asarray(t, dtype=float), _as2(y_ref)

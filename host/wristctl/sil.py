@@ -171,7 +171,7 @@ def lib() -> ctypes.CDLL:
     path = library_path()
     warn_if_stale(path, SOURCE_ROOT)
     L = ctypes.CDLL(str(path))
-    i32, i16, u32, i64 = ctypes.c_int32, ctypes.c_int16, ctypes.c_uint32, ctypes.c_int64
+    i32, i16, u32 = ctypes.c_int32, ctypes.c_int16, ctypes.c_uint32
     sig = {
         "wr_config_hash": ([], ctypes.c_char_p),
         "wr_config_name": ([], ctypes.c_char_p),

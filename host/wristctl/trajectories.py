@@ -14,9 +14,6 @@ import numpy as np
 
 from .config import WristConfig
 
-AXES = ("ulnar_radial", "flexion_extension")
-
-
 class TrajectoryError(ValueError):
     pass
 
@@ -65,9 +62,6 @@ class Trajectory:
             sc = np.minimum(s, ts)
             pos[after, a] = end[a] + 0.5 * v * (sc + ts / math.pi * np.sin(math.pi * sc / ts))
         return pos
-
-    def max_abs_angle(self, n: int = 2001) -> float:
-        return abs(self.peak_angle(n))
 
     def peak_angle(self, n: int = 2001) -> float:
         """The angle of largest magnitude the trajectory reaches, with its sign (either axis)."""

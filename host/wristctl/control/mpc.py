@@ -62,9 +62,6 @@ class Mpc:
         self.hess = gam.T @ (self.qbar[:, None] * gam) + self.rho * np.eye(n)
         self.step = 1.0 / float(np.max(np.linalg.eigvalsh(self.hess)))
 
-    def reset(self) -> None:
-        self._u_plan, self._since, self._u, self._d, self._pred_omega = None, 0.0, 0.0, 0.0, None
-
     def _solve(self, x0: np.ndarray, ref_fn) -> np.ndarray:
         n, h = self.horizon, self.period
         r, rv, ra = ref_fn(np.arange(1, n + 1) * h)

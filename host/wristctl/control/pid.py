@@ -18,11 +18,6 @@ class Pid:
     prev_theta: float | None = None
     sigma: float = 0.0  # the error, reported like an SMC's sliding variable
 
-    def reset(self) -> None:
-        self.integral = 0.0
-        self.d_state = 0.0
-        self.prev_theta = None
-
     def update(self, ref: float, ref_vel: float, ref_acc: float, theta: float, omega: float, dt: float) -> float:
         e = ref - theta
         self.sigma = e

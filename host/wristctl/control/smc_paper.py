@@ -24,9 +24,6 @@ class SmcPaper:
     switching: str = "tanh"
     sigma: float = 0.0
 
-    def reset(self) -> None:
-        self.sigma = 0.0
-
     def update(self, ref: float, ref_vel: float, ref_acc: float, theta: float, omega: float, dt: float) -> float:
         e = theta - ref
         self.sigma = self.p1 * e + self.p2 * omega

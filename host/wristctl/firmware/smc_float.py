@@ -27,7 +27,6 @@ class Smc:
     stiffness: float
     damping: float
     force_max: float
-    dt_s: float = 1e-3
     z: float = 0.0
     sigma: float = 0.0
 
@@ -41,10 +40,6 @@ class Smc:
     @property
     def z_max(self) -> float:
         return min(7.9, self.force_max / (self.inertia * self.ki)) if self.ki > 0 else 0.0
-
-    def reset(self) -> None:
-        self.z = 0.0
-        self.sigma = 0.0
 
     def update(self, ref: float, ref_vel: float, ref_acc: float, theta: float, omega: float, dt: float) -> float:
         m = self.inertia

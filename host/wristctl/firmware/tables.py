@@ -467,13 +467,6 @@ def render_header(cfg: WristConfig) -> str:
     return "\n".join(out)
 
 
-def write_header(cfg: WristConfig, out: Path) -> Path:
-    out = Path(out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(render_header(cfg), encoding="utf-8")
-    return out
-
-
 def repo_header_path() -> Path:
     """firmware/core/tables_gen.h of the source tree this package lives in."""
     return Path(__file__).resolve().parents[3] / "firmware" / "core" / "tables_gen.h"

@@ -29,7 +29,6 @@ from .table_gen import PROTOCOL_HASH, PROTOCOL_VERSION
 from .transport import DEFAULT_BAUD, LinkError, Transport, open_transport
 
 QUERY_REPLIES = {"hello": "hello_reply", "ping": "pong", "get_param": "param_value", "get_counters": "error_counters"}
-COMMANDS = {s.name for s in messages.specs() if s.reply == "ack"}
 
 
 def fault_names(mask: int) -> list[str]:

@@ -13,7 +13,6 @@ from .table_gen import TABLE
 
 MAX_WIRE: int = TABLE["max_wire"]
 MAX_PAYLOAD: int = TABLE["max_payload"]
-MAX_RAW = MAX_PAYLOAD + 4  # id, seq, payload, crc
 OVERHEAD = 6  # wire bytes beyond the payload: id, seq, crc16, one COBS code byte, delimiter
 CRC_NAME: str = TABLE["crc"]
 CRC_INIT = 0xFFFF
@@ -122,9 +121,6 @@ class FrameDecoder:
         self._pending = bytearray()
         self._skipping = False
         self.counters: dict[str, int] = dict.fromkeys(COUNTERS, 0)
-
-    def reset_counters(self) -> None:
-        self.counters = dict.fromkeys(COUNTERS, 0)
 
     def resync(self) -> None:
         """Drop a partial frame and everything up to the next delimiter."""

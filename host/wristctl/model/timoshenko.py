@@ -42,10 +42,6 @@ class Beam:
     def tip_shear_share(self, force_n):
         return force_n * self.length_m / self.kag_n
 
-    def tip_deflection_moment(self, tension_n, arm_m):
-        """Tip deflection under the tendon moment M = F r: y = M L^2 / (2EI)."""
-        return tension_n * arm_m * self.length_m**2 / (2.0 * self.ei_n_m2)
-
     @property
     def compliance_rad_per_n(self) -> float:
         """d theta_b / d F of the TMB map (it is linear)."""

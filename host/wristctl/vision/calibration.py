@@ -56,10 +56,6 @@ class Calibration:
     def cy(self) -> float:
         return float(self.camera_matrix[1, 2])
 
-    @property
-    def has_distortion(self) -> bool:
-        return bool(np.any(np.asarray(self.dist_coeffs) != 0))
-
     def to_json(self) -> dict:
         return {
             "format": FORMAT,

@@ -32,29 +32,6 @@ from ..model.kinematics import angles_from_rotation, rotation_from_angles
 from .layout import MarkerLayout, marker_object_points
 
 
-@dataclass(frozen=True)
-class MarkerPose:
-    rot: np.ndarray  # marker frame -> camera frame
-    trans: np.ndarray  # marker centre in the camera frame (m)
-    reprojection_px: float  # RMS over the 4 corners
-    alternative_px: float  # RMS of the rejected IPPE solution (inf if none)
-
-
-def choose_solution(rvecs, tvecs, errors) -> tuple[np.ndarray, np.ndarray, float, float] | None:
-    """The finite (rvec, tvec) with the lowest reprojection error, its error and the next best's."""
-    cands = []
-    for r, t, e in zip(rvecs, tvecs, np.asarray(errors, dtype=float).ravel()):
-        r = np.asarray(r, dtype=float).ravel()
-        t = np.asarray(t, dtype=float).ravel()
-        if np.all(np.isfinite(r)) and np.all(np.isfinite(t)) and math.isfinite(float(e)) and t[2] > 0:
-            cands.append((float(e), r, t))
-    if not cands:
-        return None
-    cands.sort(key=lambda c: c[0])
-    alt = cands[1][0] if len(cands) > 1 else math.inf
-    return cands[0][1], cands[0][2], cands[0][0], alt
-
-
 def all_solutions(corners_px: np.ndarray, size_m: float, camera_matrix: np.ndarray) -> list[tuple[np.ndarray, np.ndarray, float]]:
     """Both IPPE_SQUARE solutions (R, t, rms px) for undistorted corners, finite ones only, best first."""
     obj = marker_object_points(size_m)
@@ -130,7 +107,7 @@ def ippe_square(corners_px: np.ndarray, size_m: float, camera_matrix: np.ndarray
         c0 = np.array([rt[0, 0], rt[1, 0], sgn * b0])
         c1 = np.array([rt[0, 1], rt[1, 1], sgn * b1])
         r = rv @ np.column_stack([c0, c1, np.cross(c0, c1)])
-        u_, s_, vt_ = np.linalg.svd(r)  # re-orthonormalise (the clamp can leave |c| = 1 - eps)
+        u_, _, vt_ = np.linalg.svd(r)  # re-orthonormalise (the clamp can leave |c| = 1 - eps)
         r = u_ @ vt_
         # translation by linear least squares: u (R X + t)_z = (R X + t)_x, likewise v
         rx = obj @ r.T
@@ -148,15 +125,6 @@ def ippe_square(corners_px: np.ndarray, size_m: float, camera_matrix: np.ndarray
         err = float(np.sqrt(np.mean((proj[:, :2] - px) ** 2)))
         out.append((r, t, err))
     return out
-
-
-def marker_pose(corners_px: np.ndarray, size_m: float, camera_matrix: np.ndarray) -> MarkerPose | None:
-    """Pose of one marker from its undistorted corners (ArUco order), or None if not finite."""
-    sols = all_solutions(corners_px, size_m, camera_matrix)
-    if not sols:
-        return None
-    alt = sols[1][2] if len(sols) > 1 else math.inf
-    return MarkerPose(sols[0][0], sols[0][1], sols[0][2], alt)
 
 
 def relative_tip_rotation(layout: MarkerLayout, r_cam_base_marker: np.ndarray, r_cam_tip_marker: np.ndarray) -> np.ndarray:

@@ -19,7 +19,7 @@ square-on view the wrist model cannot explain.
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 
 import cv2
 import numpy as np
@@ -47,9 +47,6 @@ class Measurement:
     fit_rms_px: float = math.nan  # residual of the joint kinematic fit over all 8 corners
     base_size_px: float = math.nan  # longest side of each marker in the image
     tip_size_px: float = math.nan
-
-    def as_dict(self) -> dict:
-        return asdict(self)
 
 
 @dataclass(frozen=True)
