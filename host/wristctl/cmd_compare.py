@@ -19,7 +19,6 @@ from .metrics import (KEYS as METRIC_KEYS, KIND_KEYS, NOT_SETTLED, PAPER_TABLE_2
                       never_settled)
 from .runs import jsonable
 from .sim.plant import PlantOptions
-from .cmd_sim import HOST_ONLY
 from .sweep import Job, Sweeper
 from .trajectories import TrajectoryError, get_trajectory
 
@@ -286,13 +285,13 @@ def compare(controllers, benchmarks, conditions, engine, mc, seed, gain_files, c
         return
     for cond in conds:
         click.echo(f"\n{main_bench}, {cond.name}" + (" (mean over draws)" if mc else ""))
-        table_rows = [(c + (" (host-only)" if c in HOST_ONLY else ""), summary[cond.name][c]) for c in controllers]
+        table_rows = [(c + (" (host-only)" if c in HOST_ONLY_CONTROLLERS else ""), summary[cond.name][c]) for c in controllers]
         if cond.name == "nominal" and main_bench == "ulnar-30":  # (the paper measured that benchmark only)
             table_rows += list(PAPER_TABLE_2.items())
         click.echo(_table(table_rows))
         if mc:
             click.echo(f"\n{main_bench}, {cond.name} (95th percentile over draws)")
-            click.echo(_table([(c + (" (host-only)" if c in HOST_ONLY else ""), summary[cond.name][c]["p95"])
+            click.echo(_table([(c + (" (host-only)" if c in HOST_ONLY_CONTROLLERS else ""), summary[cond.name][c]["p95"])
                                for c in controllers]))
     if len(benchmarks) > 1:
         nominal = conds[0].name

@@ -19,18 +19,6 @@ from .sim.plant import PlantOptions
 from .trajectories import TrajectoryError, get_trajectory
 from .trajectories import help_text as trajectory_help
 
-HOST_ONLY = HOST_ONLY_CONTROLLERS  # they run only in the reference engine (true state)
-
-METRIC_ROWS = (
-    ("rmse_rad", "RMSE (rad)"),
-    ("settling_time_s", "settling time (s)"),
-    ("steady_state_error_rad", "steady-state error (rad)"),
-    ("overshoot_rad", "overshoot (rad)"),
-    ("chattering", "chattering (N/s)"),
-    ("chattering_hf", "chattering, >50 Hz (N/s)"),
-    ("peak_force_n", "peak force (N)"),
-)
-
 
 def parse_gains(items: tuple[str, ...], cfg: WristConfig | None = None) -> tuple[dict[str, float], str | None]:
     """`--gains p1=50 --gains p3=40` or `--gains p1=50,p3=40` or a tune result JSON file.
@@ -74,7 +62,7 @@ def paper_reference(trajectory: str, duration: float | None) -> dict[str, float]
 
 
 def metric_rows(m: dict) -> list[tuple[str, str]]:
-    """METRIC_ROWS with the labels that say what these figures are: a settling time and a
+    """metrics.LABELS with the labels that say what these figures are: a settling time and a
     steady-state error of a reference still moving at the end are tracking figures; chattering
     (either) goes with the sample interval it was taken at."""
     at_interval = metrics_mod.sample_ms_text(m.get("chattering_sample_ms"))
@@ -82,7 +70,7 @@ def metric_rows(m: dict) -> list[tuple[str, str]]:
                "steady_state_error_rad": f"{metrics_mod.steady_state_label(m)} (rad)",
                "chattering": f"chattering{at_interval} (N/s)",
                "chattering_hf": f"chattering, >50 Hz{at_interval} (N/s)"}
-    return [(key, special.get(key, label)) for key, label in METRIC_ROWS]
+    return [(key, special.get(key, label)) for key, label in metrics_mod.LABELS.items()]
 
 
 def _ours(m: dict, key: str) -> str:
@@ -112,7 +100,7 @@ def format_table(m: dict[str, float], reference: dict[str, float], ref_label: st
 def simulate(cfg: WristConfig, trajectory: str, controller: str, engine: str, gains: dict[str, float],
              plant_options: PlantOptions, duration: float | None, camera: str = "ideal", timing: str = "ideal") -> RunResult:
     traj = get_trajectory(trajectory, cfg, duration)
-    if controller in HOST_ONLY and engine != "reference":
+    if controller in HOST_ONLY_CONTROLLERS and engine != "reference":
         raise click.UsageError(f"{controller} is host-only (it does not fit the MCU): use --engine reference")
     if engine == "reference":
         if camera != "ideal":

@@ -32,8 +32,16 @@ import math
 
 import numpy as np
 
-KEYS = ("rmse_rad", "settling_time_s", "steady_state_error_rad", "overshoot_rad", "chattering", "chattering_hf",
-        "peak_force_n")
+LABELS = {  # each figure's key and its label in the tables of sim and report
+    "rmse_rad": "RMSE (rad)",
+    "settling_time_s": "settling time (s)",
+    "steady_state_error_rad": "steady-state error (rad)",
+    "overshoot_rad": "overshoot (rad)",
+    "chattering": "chattering (N/s)",
+    "chattering_hf": "chattering, >50 Hz (N/s)",
+    "peak_force_n": "peak force (N)",
+}
+KEYS = tuple(LABELS)
 HF_WINDOW_S = 0.02
 SS_WINDOW_S = 0.5  # the steady-state error's window: the last 0.5 s
 KIND_KEYS = ("settling_kind", "steady_state_kind")  # their values: "rest" or "tracking"

@@ -327,23 +327,12 @@ def _cell(m: dict, key: str) -> str:
 
 
 def _metrics_table(rows: list[tuple[str, dict]]) -> str:
-    head = "".join(f"<th>{html.escape(label)}</th>" for _, label in _METRIC_LABELS)
+    head = "".join(f"<th>{html.escape(label)}</th>" for label in metrics_mod.LABELS.values())
     body = "".join(
-        f"<tr><td class='k'>{html.escape(name)}</td>" + "".join(f"<td>{_cell(m, k)}</td>" for k, _ in _METRIC_LABELS) + "</tr>"
+        f"<tr><td class='k'>{html.escape(name)}</td>" + "".join(f"<td>{_cell(m, k)}</td>" for k in metrics_mod.LABELS) + "</tr>"
         for name, m in rows
     )
     return f"<table><tr><th>run</th>{head}</tr>{body}</table>"
-
-
-_METRIC_LABELS = (
-    ("rmse_rad", "RMSE (rad)"),
-    ("settling_time_s", "settling time (s)"),
-    ("steady_state_error_rad", "steady-state error (rad)"),
-    ("overshoot_rad", "overshoot (rad)"),
-    ("chattering", "chattering (N/s)"),
-    ("chattering_hf", "chattering, >50 Hz (N/s)"),
-    ("peak_force_n", "peak force (N)"),
-)
 
 
 def _paper_rows(runs: list[Run]) -> list[tuple[str, dict]]:

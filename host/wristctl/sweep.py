@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 from typing import Callable, Sequence
 
 from . import metrics
-from .config import WristConfig
+from .config import HOST_ONLY_CONTROLLERS, WristConfig
 from .sim.plant import PlantOptions
 
 PR_SET_PDEATHSIG = 1  # <linux/prctl.h>
@@ -33,10 +33,10 @@ class Job:
 
 def run_job(cfg: WristConfig, job: Job) -> dict:
     """One run -> its metrics; a diverged or failed run gets infinite cost, never an exception."""
-    from .cmd_sim import HOST_ONLY, simulate
+    from .cmd_sim import simulate
 
     engine = job.engine
-    if job.controller in HOST_ONLY:
+    if job.controller in HOST_ONLY_CONTROLLERS:
         if job.camera != "ideal":
             # n/a by design, not a failure
             return {**{k: math.nan for k in metrics.KEYS}, "not_applicable": "host-only controller: no camera model",
