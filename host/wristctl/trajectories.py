@@ -1,8 +1,8 @@
 """Named reference trajectories for both axes, with analytic velocity and acceleration.
 
 A trajectory spec is a name with optional parameters: "sine:freq_hz=1,amp_deg=20".
-Every controller is measured on the same named work (PAPER.md: the paper's own trajectory
-is not printed exactly; `ulnar-30` is this project's reading of its figures).
+Every controller is measured on the same named work (the paper does not print its own
+trajectory; `ulnar-30` is this project's reading of its figures).
 """
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""The paper's sliding mode controller, exactly as PAPER.md works it out.
+"""The paper's sliding mode controller (Sulaiman et al.), as the paper states it.
 
 e = theta - theta_b, sigma = P1 e + P2 theta'; L_f sigma = P1 theta', L_g sigma = P2 / m;
 U = -(U_eq + U_sw) = -(m / P2) (P1 theta' + P3 s(sigma)), s = tanh or sgn; U clipped to

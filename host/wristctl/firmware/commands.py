@@ -1,9 +1,6 @@
 """`wristctl firmware ...`: the firmware's generated files.
 
     wristctl firmware tables --config PATH --out PATH
-
-The lead registers the group on the main CLI: `main.add_command(firmware)` with
-`from .firmware.commands import firmware`.
 """
 from __future__ import annotations
 

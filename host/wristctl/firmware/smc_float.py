@@ -5,9 +5,7 @@ U = k theta + c theta' + m theta_r'' - m lam e' - m ki e - m eta tanh(sigma / ph
 +-force_max; z holds while the output saturates in the direction the error drives it, and
 |z| <= force_max / (m ki). (U_eq makes sigma' = 0 on the nominal model; U_sw drives sigma
 into the boundary layer phi; the integral in the surface removes the offset model error leaves.)
-
-The lead can register it as the reference controller "smc" (wristctl.control.make_controller):
-    Smc.from_config(cfg, gains)
+The reference engine's "smc" (wristctl.control.make_controller).
 """
 from __future__ import annotations
 

@@ -36,7 +36,8 @@ TMB_SHIFT = 5  # TMB table step 2^-5 N of desired force
 TMB_MAX_HALF = 64
 
 # Observer gains per camera (per-sample corrections theta += L1 nu, omega += L2 nu,
-# bias += L3 nu, nu the innovation at the capture time; the bias is a force the model misses). Tuned in SIL (tests/test_sil_estimator.py shows convergence).
+# bias += L3 nu, nu the innovation at the capture time; the bias is a force the model misses).
+# Tuned in SIL (tests/test_sil_acceptance.py, test_estimator_*: convergence).
 OBSERVER_GAINS = {
     "ideal": {"l1": 1.0, "l2": 100.0, "l3": 0.0},  # every tick, no latency: take the angle, trim the rate
     "realistic": {"l1": 0.35, "l2": 3.0, "l3": 0.5},  # 60 Hz, 30 ms latency, 0.1 deg noise (the default)

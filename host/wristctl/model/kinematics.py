@@ -1,6 +1,6 @@
 """Constant-curvature kinematics of the bent section and tendon path lengths.
 
-Axes (DESIGN.md): the wrist axis is +z at the base; +x points ulnar, +y points flexion.
+Axes: the wrist axis is +z at the base; +x points ulnar, +y points flexion.
 A bend is the vector (theta_ulnar, theta_flexion): total angle theta = |vector|, bending
 plane at azimuth beta = atan2(theta_flexion, theta_ulnar). The tip frame is the base frame
 rotated by theta about the axis (-sin beta, cos beta, 0), so a positive ulnar angle tips the

@@ -2,7 +2,8 @@
 
 layout (marker IDs, sizes, mounts), calibration (intrinsics, ChArUco), edges and pose
 (corners -> marker poses -> angles), refine (optional joint kinematic fit), tracker
-(per-frame pipeline), sources (camera, video, folder, sim), sheet (printable markers),
+(per-frame pipeline), feedback (rendered images -> the tracker, for `run --camera sim`),
+sources (camera, video, folder, sim), sheet (printable markers),
 bench and commands (the CLI edge, in degrees).
 """
 from .calibration import Calibration, CalibrationError, calibrate, default_calibration

@@ -1,8 +1,7 @@
 """The vision CLI edge: `track`, `camera calibrate`, `markers`, and `bench vision`.
 
-Angles are radians inside; here they are printed in degrees, labelled. The lead registers
-these on the main group: main.add_command(track); main.add_command(camera);
-main.add_command(markers); and bench_vision_cmd (named "vision") on the `bench` group.
+Angles are radians inside; here they are printed in degrees, labelled. cli.py registers the
+commands; bench_vision_cmd is `bench vision` (cmd_bench.py).
 """
 from __future__ import annotations
 
