@@ -204,7 +204,7 @@ def test_a_twin_ports_note_says_what_was_started_and_what_stays(capsys):
     from types import SimpleNamespace
 
     from wristctl.cli import main
-    from wristctl.cmd_device import _throwaway_note
+    from wristctl.cmd_params import _throwaway_note
 
     r = CliRunner().invoke(main, ["params", "set", "--port", "sim", "smc.lam=25"])
     assert r.exit_code == 0 and "note: --port sim started a virtual device for this command only" in r.output, r.output

@@ -7,7 +7,8 @@ from . import __version__
 from .cli_types import exit_interrupted
 from .cmd_bench import bench
 from .cmd_compare import compare
-from .cmd_device import estop, hello, params, run, vdev
+from .cmd_device import estop, hello, run, vdev
+from .cmd_params import params
 from .cmd_ports import ports
 from .cmd_report import report
 from .cmd_sim import sim
