@@ -188,25 +188,35 @@ def bend_candidates(layout: MarkerLayout, base_sols, tip_sols) -> list[BendCandi
     return out
 
 
-def pose_rotation_covariance(rot: np.ndarray, trans: np.ndarray, size_m: float, camera_matrix: np.ndarray) -> np.ndarray:
-    """3x3 covariance of a marker's rotation (left perturbation, rad^2) per px^2 of independent
-    corner noise: the rotation block of (J^T J)^-1 with J the 8x6 Jacobian of the corners."""
+def projection_jacobian(pc: np.ndarray, camera_matrix: np.ndarray) -> np.ndarray:
+    """d(u, v)/dP of the pinhole projection of camera-frame points pc (n, 3): (n, 2, 3)."""
     k = np.asarray(camera_matrix, dtype=float)
-    rx = marker_object_points(size_m) @ np.asarray(rot, float).T
-    pc = rx + np.asarray(trans, float)
     x, y, z = pc[:, 0], pc[:, 1], pc[:, 2]
     iz = 1.0 / z
-    jp = np.zeros((4, 2, 3))
+    jp = np.zeros((len(pc), 2, 3))
     jp[:, 0, 0] = k[0, 0] * iz
     jp[:, 0, 2] = -k[0, 0] * x * iz * iz
     jp[:, 1, 1] = k[1, 1] * iz
     jp[:, 1, 2] = -k[1, 1] * y * iz * iz
-    skew = np.zeros((4, 3, 3))  # d(R X)/d(omega) = -[R X]x
-    skew[:, 0, 1], skew[:, 0, 2] = rx[:, 2], -rx[:, 1]
-    skew[:, 1, 0], skew[:, 1, 2] = -rx[:, 2], rx[:, 0]
-    skew[:, 2, 0], skew[:, 2, 1] = rx[:, 1], -rx[:, 0]
-    dpose = np.concatenate([skew, np.broadcast_to(np.eye(3), (4, 3, 3))], axis=2)
-    jac = np.einsum("nij,njk->nik", jp, dpose).reshape(8, 6)
+    return jp
+
+
+def pose_perturbation_jacobian(lever: np.ndarray) -> np.ndarray:
+    """dP/d(omega, v) = [-[lever]x | I], (n, 3, 6), for points moved by a left perturbation of a
+    pose, P + omega x lever + v; lever is the part of P the rotation turns."""
+    skew = np.zeros((len(lever), 3, 3))
+    skew[:, 0, 1], skew[:, 0, 2] = lever[:, 2], -lever[:, 1]
+    skew[:, 1, 0], skew[:, 1, 2] = -lever[:, 2], lever[:, 0]
+    skew[:, 2, 0], skew[:, 2, 1] = lever[:, 1], -lever[:, 0]
+    return np.concatenate([skew, np.broadcast_to(np.eye(3), (len(lever), 3, 3))], axis=2)
+
+
+def pose_rotation_covariance(rot: np.ndarray, trans: np.ndarray, size_m: float, camera_matrix: np.ndarray) -> np.ndarray:
+    """3x3 covariance of a marker's rotation (left perturbation, rad^2) per px^2 of independent
+    corner noise: the rotation block of (J^T J)^-1 with J the 8x6 Jacobian of the corners."""
+    rx = marker_object_points(size_m) @ np.asarray(rot, float).T  # R' = exp(omega) R turns R X
+    pc = rx + np.asarray(trans, float)
+    jac = np.einsum("nij,njk->nik", projection_jacobian(pc, camera_matrix), pose_perturbation_jacobian(rx)).reshape(8, 6)
     try:
         cov = np.linalg.inv(jac.T @ jac)
     except np.linalg.LinAlgError:

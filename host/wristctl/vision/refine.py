@@ -25,6 +25,7 @@ import numpy as np
 
 from ..model.kinematics import rotation_from_angles, tip_position
 from .layout import MarkerLayout, marker_object_points
+from .pose import pose_perturbation_jacobian, projection_jacobian
 
 
 @dataclass(frozen=True)
@@ -73,24 +74,12 @@ class KinematicFit:
             df = (self.tip_points(th[0], th[1] + h) - tip) / h
             pc = np.vstack([self.base_pts, tip]) @ rot.T + trans
             r = (self._project(pc) - obs).ravel()
-            x, y, z = pc[:, 0], pc[:, 1], pc[:, 2]
-            iz = 1.0 / z
-            # d(u, v)/dP, stacked as (8, 2, 3)
-            jp = np.zeros((8, 2, 3))
-            jp[:, 0, 0] = k[0, 0] * iz
-            jp[:, 0, 2] = -k[0, 0] * x * iz * iz
-            jp[:, 1, 1] = k[1, 1] * iz
-            jp[:, 1, 2] = -k[1, 1] * y * iz * iz
-            # dP/d(omega, v) = [-[P]x | I]
-            skew = np.zeros((8, 3, 3))
-            skew[:, 0, 1], skew[:, 0, 2] = z, -y
-            skew[:, 1, 0], skew[:, 1, 2] = -z, x
-            skew[:, 2, 0], skew[:, 2, 1] = y, -x
-            dpose = np.concatenate([skew, np.broadcast_to(np.eye(3), (8, 3, 3))], axis=2)
+            dpose = pose_perturbation_jacobian(pc)  # (the step turns trans too, trans = dr @ trans + v: all of P)
             dth = np.zeros((8, 3, 2))
             dth[4:, :, 0] = du @ rot.T
             dth[4:, :, 1] = df @ rot.T
-            jac = np.einsum("nij,njk->nik", jp, np.concatenate([dpose, dth], axis=2)).reshape(16, 8)
+            jac = np.einsum("nij,njk->nik", projection_jacobian(pc, k),
+                            np.concatenate([dpose, dth], axis=2)).reshape(16, 8)
             a = jac.T @ jac
             a[np.diag_indices(8)] *= 1.0 + 1e-9
             step = -np.linalg.solve(a, jac.T @ r)
