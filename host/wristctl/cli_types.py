@@ -7,7 +7,7 @@ import sys
 
 import click
 
-from .config import GainsError
+from .config import ConfigError, GainsError, WristConfig, load_config
 from .trajectories import TrajectorySpecError
 
 
@@ -25,6 +25,16 @@ def warn_config(cfg) -> None:
     """Print what the wrist config's loader found doubtful (WristConfig.warnings), on stderr."""
     for w in cfg.warnings:
         click.echo(f"wristctl: warning: {w}", err=True)
+
+
+def load_config_or_exit(path) -> WristConfig:
+    """A command's --config, its warnings printed; one that does not load is one line, exit 1."""
+    try:
+        cfg = load_config(path)
+    except ConfigError as exc:
+        raise click.ClickException(str(exc)) from None
+    warn_config(cfg)
+    return cfg
 
 
 def exit_interrupted(message: str) -> None:

@@ -11,8 +11,8 @@ from pathlib import Path
 import click
 import numpy as np
 
-from .cli_types import as_click_error, exit_interrupted, warn_config, warn_gains_config
-from .config import HOST_ONLY_CONTROLLERS, ConfigError, load_config
+from .cli_types import as_click_error, exit_interrupted, load_config_or_exit, warn_gains_config
+from .config import HOST_ONLY_CONTROLLERS, ConfigError
 from .firmware.tables import CONTROLLER_IDS
 from .progress import runs_progress
 from .metrics import (KEYS as METRIC_KEYS, KIND_KEYS, NOT_SETTLED, PAPER_TABLE_2, SS_WINDOW_S, mixed_sample_intervals,
@@ -183,11 +183,7 @@ Examples:
 def compare(controllers, benchmarks, conditions, engine, mc, seed, gain_files, config_path, workers, scheduler,
             chart_path, as_json, quiet):
     """Compare controllers on a benchmark set under nominal and disturbed conditions."""
-    try:
-        cfg = load_config(config_path)
-    except ConfigError as exc:
-        raise click.ClickException(str(exc)) from None
-    warn_config(cfg)
+    cfg = load_config_or_exit(config_path)
     controllers = list(controllers) or list(CONTROLLERS)
     benchmarks = list(benchmarks) or list(BENCHMARKS)
     for b in benchmarks:

@@ -17,7 +17,7 @@ from pathlib import Path
 import click
 import numpy as np
 
-from .cli_types import DURATION, FiniteRange, as_click_error, warn_config
+from .cli_types import DURATION, FiniteRange, as_click_error, load_config_or_exit, warn_config
 from .config import ConfigError, load_config
 from .firmware.tables import CONTROLLER_IDS
 from .link import messages
@@ -834,11 +834,7 @@ Examples:
               help="one JSON object (config_hash: the firmware's 8 hex digits; host_config_hash: the config's 16)")
 def hello(port, baud, force, config_path, as_json):
     """Who is on the other end: protocol, firmware, build, clock, config hash, state, link timing."""
-    try:
-        cfg = load_config(config_path)
-    except ConfigError as exc:
-        raise click.ClickException(str(exc)) from None
-    warn_config(cfg)
+    cfg = load_config_or_exit(config_path)
     c = _open(port, baud, True, cfg, config_file=config_path)  # (a diagnosis: it reports a mismatch rather than refusing)
     try:
         info = dict(c.hello_info or {})

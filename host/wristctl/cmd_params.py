@@ -7,9 +7,8 @@ from contextlib import contextmanager
 
 import click
 
-from .cli_types import warn_config
+from .cli_types import load_config_or_exit
 from .cmd_device import TWIN_PORTS, _open, _port_option
-from .config import ConfigError, load_config
 from .link import params as P
 from .link.client import Client, DeviceError
 
@@ -27,12 +26,7 @@ def _device(port, baud, force, config_path):
     if config_path is None:
         c = _open(port, baud, force)
     else:
-        try:
-            cfg = load_config(config_path)
-        except ConfigError as exc:
-            raise click.ClickException(str(exc)) from None
-        warn_config(cfg)
-        c = _open(port, baud, force, cfg, config_file=config_path)
+        c = _open(port, baud, force, load_config_or_exit(config_path), config_file=config_path)
     try:
         yield c
     except DeviceError as exc:

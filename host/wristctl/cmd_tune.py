@@ -12,7 +12,7 @@ import click
 import numpy as np
 from click.core import ParameterSource
 
-from .cli_types import FiniteRange, as_click_error, exit_interrupted, gains_text, warn_config
+from .cli_types import FiniteRange, as_click_error, exit_interrupted, gains_text, load_config_or_exit
 from .config import GAIN_SCHEMA, ConfigError, load_config
 from .firmware.tables import CONTROLLER_IDS
 from .progress import generations_progress
@@ -193,11 +193,7 @@ def _check_out(out_path: Path, resume_path, overwrite: bool) -> None:
 def tune(controller, method, particles, iterations, seed, start, bounds, trajectories, stiffness, payloads, camera,
          chatter_weight, engine, config_path, workers, scheduler, out_path, resume_path, overwrite, as_json, quiet):
     """Tune a controller's gains on the SIL engine (the firmware's fixed-point code)."""
-    try:
-        cfg = load_config(config_path)
-    except ConfigError as exc:
-        raise click.ClickException(str(exc)) from None
-    warn_config(cfg)
+    cfg = load_config_or_exit(config_path)
     resumed = None
     if resume_path:
         resumed = _load_resume(resume_path, {
