@@ -7,7 +7,7 @@ from . import __version__
 from .cli_types import exit_interrupted
 from .cmd_bench import bench
 from .cmd_compare import compare
-from .cmd_device import estop, hello, run, vdev
+from .cmd_device import estop, hello, run
 from .cmd_params import params
 from .cmd_ports import ports
 from .cmd_report import report
@@ -17,6 +17,7 @@ from .firmware.commands import firmware
 from .flash import flash
 from .pil import PilError
 from .sil import NativeLibraryError
+from .vdev import vdev
 from .vision.commands import camera, markers, track
 
 

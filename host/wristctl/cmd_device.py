@@ -28,7 +28,6 @@ from .trajectories import TrajectoryError, get_trajectory
 from .trajectories import help_text as trajectory_help
 from .device_camera import LiveCamera, PoseCamera, RenderedCamera
 from .live import LiveView, Progress, live_view_unavailable
-from .vdev import vdev  # noqa: F401  (exported for cli.py)
 
 CONTROLLERS = tuple(CONTROLLER_IDS)  # the firmware's (protocol/messages.toml [enums.controller])
 SIM_CAMERAS = ("ideal", "realistic", "sim")
