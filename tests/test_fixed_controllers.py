@@ -8,7 +8,7 @@ from wristctl import sil
 from wristctl.config import load_config
 from wristctl.control import make_controller
 from wristctl.firmware import tables as fwt
-from wristctl.firmware.smc_float import Smc
+from wristctl.control.smc import Smc
 
 CFG = load_config()
 L = sil.lib()

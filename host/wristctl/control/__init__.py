@@ -6,6 +6,7 @@ from __future__ import annotations
 
 from ..config import WristConfig
 from .pid import Pid
+from .smc import Smc
 from .smc_paper import SmcPaper
 
 CONTROLLERS = {
@@ -24,8 +25,6 @@ def make_controller(name: str, cfg: WristConfig, gains: dict[str, float] | None 
     if name in ("smc-paper", "smc-sgn"):
         return SmcPaper(p1=g["p1"], p2=g["p2"], p3=g["p3"], inertia=m, force_max=umax, switching="tanh" if name == "smc-paper" else "sgn")
     if name == "smc":
-        from ..firmware.smc_float import Smc
-
         return Smc.from_config(cfg, gains)
     if name == "pid":
         return Pid(kp=g["kp"], ki=g["ki"], kd=g["kd"], tf=g["derivative_filter_s"], force_max=umax)
