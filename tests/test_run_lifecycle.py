@@ -209,6 +209,9 @@ def test_a_twin_ports_note_says_what_was_started_and_what_stays(capsys):
     r = CliRunner().invoke(main, ["params", "set", "--port", "sim", "smc.lam=25"])
     assert r.exit_code == 0 and "note: --port sim started a virtual device for this command only" in r.output, r.output
     assert "start one with `wristctl vdev`" in r.output
+    r = CliRunner().invoke(main, ["params", "load", "--port", "sim", "--defaults", "--json"])
+    assert r.exit_code == 0 and json.loads(r.stdout)["throwaway"] is True, r.output
+    assert "note: --port sim started a virtual device for this command only" in r.stderr
     _throwaway_note(SimpleNamespace(twin=object()), "pil")  # (the note alone: no simavr run needed)
     err = capsys.readouterr().err
     assert "--port pil started a simavr twin of the AVR image" in err and "or a flashed Mega" in err
@@ -236,7 +239,8 @@ def test_device_commands_speak_json_for_scripts():
         assert out["set"] == pytest.approx({"smc.lam": 25.0, "limit.angle_max": 0.7}, rel=1e-3) and not out["throwaway"]
         assert out["saved"] is False
         assert call("params", "save") == {"port": v.port, "saved": True, "throwaway": False}
-        assert call("params", "load", "--defaults") == {"port": v.port, "loaded": "defaults", "saved": False}
+        assert call("params", "load", "--defaults") == {"port": v.port, "loaded": "defaults", "saved": False,
+                                                        "throwaway": False}
         assert call("estop") == {"port": v.port, "estop": "sent", "confirmed": True}
         assert call("estop", "--clear") == {"port": v.port, "cleared": True, "state_before": "fault"}
         assert call("estop", "--clear")["cleared"] is False  # (nothing latched the second time)

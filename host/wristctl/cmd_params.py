@@ -163,5 +163,6 @@ def params_load(port, baud, force, config_path, defaults, save, as_json):
         c.command("param_load", source=source)
         if save:
             c.command("param_save")
-        click.echo(json.dumps({"port": port, "loaded": source, "saved": save}) if as_json else
-                   "loaded " + ("defaults" if defaults else "from EEPROM") + (", saved" if save else ""))
+        click.echo(json.dumps({"port": port, "loaded": source, "saved": save, "throwaway": c.twin is not None})
+                   if as_json else "loaded " + ("defaults" if defaults else "from EEPROM") + (", saved" if save else ""))
+        _throwaway_note(c, port)
