@@ -15,6 +15,9 @@ FLAGS  := $(shell cd $(ROOT) && $(PY) firmware/avr/pio_env.py flags)
 ifeq ($(strip $(SRCS)),)
 $(error no sources: `$(PY) firmware/avr/pio_env.py sources` printed none (is platformio.ini's build_src_filter right?))
 endif
+ifeq ($(strip $(FLAGS)),)
+$(error no build flags: `$(PY) firmware/avr/pio_env.py flags` printed none (its message above))
+endif
 ifneq ($(filter-out %.cpp,$(SRCS)),)
 $(error platformio.ini's build_src_filter takes $(filter-out %.cpp,$(SRCS)): this Makefile compiles .cpp files only)
 endif
