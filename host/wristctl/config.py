@@ -56,7 +56,7 @@ SCHEMA: dict[str, dict[str, Spec]] = {
         "youngs_modulus_pa": Spec(float, 1e3, 1e12, why="the backbone's Young's modulus E in Pa (silicone about 1e6, steel 2e11)"),
         "shear_modulus_pa": Spec(float, 1e2, 1e12, why="the backbone's shear modulus G in Pa, E / (2 (1 + nu)) if isotropic"),
         "shear_coefficient": Spec(float, 0.1, 1.0, why="Timoshenko's shear coefficient, at most 1 (0.886 for a solid circle)"),
-        "density_kg_m3": Spec(float, 1.0, 30000.0, why="the backbone's density in kg/m^3"),
+        "density_kg_m3": Spec(float, 1.0, 30000.0, why="the backbone's density in kg/m^3 (recorded only: the dynamics take [dynamics] effective_inertia_kg)"),
     },
     "dynamics": {
         "effective_inertia_kg": Spec(float, 1e-6, 100.0,
