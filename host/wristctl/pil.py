@@ -25,7 +25,6 @@ import re
 import select
 import shutil
 import subprocess
-import tempfile
 import time
 from pathlib import Path
 from typing import Any
@@ -36,6 +35,7 @@ AVR_ELF = BUILD / "avr" / "wristctl.elf"
 AVR_HEX = BUILD / "avr" / "wristctl.hex"
 PIL_EXE = BUILD / "pil" / "wristctl-pil"
 F_CPU = 16_000_000
+POSE_DIR_PREFIX = "wristctl-pil-"  # (the harness's --pose-socket auto folder, in $TMPDIR)
 
 
 class PilError(RuntimeError):
@@ -130,8 +130,8 @@ class PilProcess:
     """A running harness: .port (= .pty) is the firmware's USART0, .pose_socket the plant's true
     pose (or None), .pid the harness's process id."""
 
-    def __init__(self, args: list[str], timeout: float = 20.0, tmpdir: str | None = None):
-        self._tmpdir = tmpdir
+    def __init__(self, args: list[str], timeout: float = 20.0):
+        self._tmpdir: str | None = None
         # Its own session: a Ctrl-C at the terminal reaches only the host, which still needs the
         # firmware to bring the wrist to its safe state. stdin is the lifeline: the harness stops
         # when this process ends, however it ends.
@@ -139,15 +139,23 @@ class PilProcess:
                                      stderr=subprocess.PIPE, cwd=REPO, start_new_session=True)
         self._buf = b""
         self.final: dict[str, Any] | None = None
-        ready = self._read_event(("ready",), timeout)
+        try:
+            ready = self._read_event(("ready",), timeout)
+        except BaseException:  # (a Ctrl-C while it starts: no harness left behind for a caller that goes on)
+            self._abandon()
+            raise
         if ready is None:
             err = self._stderr_tail()
-            self.kill()
-            raise PilError(f"the PIL harness did not start: {err}")
+            self._abandon()
+            raise PilError(f"the PIL harness did not start: {err.strip() or 'it printed nothing'}")
         self.pty: str = ready["pty"]
         self.port: str = self.pty
         self.pid: int = int(ready["pid"])
         self.pose_socket: str | None = ready.get("pose_socket")
+        if self.pose_socket and Path(self.pose_socket).parent.name.startswith(POSE_DIR_PREFIX):
+            # its own folder (--pose-socket auto): the harness removes it when it ends, this process
+            # when the harness could not (killed)
+            self._tmpdir = str(Path(self.pose_socket).parent)
         self.info: dict[str, Any] = {**ready, "board": "avr-mega2560 (simavr)", "port": self.pty}
 
     # -- JSON lines from the harness --
@@ -225,14 +233,7 @@ class PilProcess:
         else:
             if self.final is None:
                 self._read_event(("final",), 1.0)
-        for f in (self.proc.stdout, self.proc.stderr):
-            try:
-                f.close()
-            except OSError:
-                pass
-        if self._tmpdir:
-            shutil.rmtree(self._tmpdir, ignore_errors=True)
-            self._tmpdir = None
+        self._release()
         return self.final
 
     stop = close
@@ -241,6 +242,28 @@ class PilProcess:
         if self.proc.poll() is None:
             self.proc.kill()  # this process only (by its own handle)
             self.proc.wait(timeout=10)
+        self._release()
+
+    def _abandon(self) -> None:
+        """Stops a harness that has not said ready: its stdin closed (it then removes its pose
+        socket's folder, whose name this process does not know yet), killed if it does not end."""
+        try:
+            self.proc.stdin.close()
+            self.proc.wait(timeout=2.0)
+        except (OSError, subprocess.TimeoutExpired):
+            pass
+        self.kill()
+
+    def _release(self) -> None:
+        """The pipes, and the pose socket's folder should the harness have died without removing it."""
+        for f in (self.proc.stdin, self.proc.stdout, self.proc.stderr):
+            try:
+                f.close()
+            except (OSError, ValueError):
+                pass
+        if self._tmpdir:
+            shutil.rmtree(self._tmpdir, ignore_errors=True)
+            self._tmpdir = None
 
     def __enter__(self) -> "PilProcess":
         return self
@@ -285,23 +308,17 @@ def start_pil(elf: Path | str | None = None, *, pattern: int = 0, level: int = 0
 
     realtime=True paces the simulated clock to wall time (for a host talking to it);
     realtime=False runs as fast as the simulator can. pose=True serves the plant's true pose on
-    a Unix socket in a temporary folder (.pose_socket), removed on close(). no_overrun_fault
+    a Unix socket in a temporary folder of the harness's own (.pose_socket), removed when the
+    harness ends, however this process ends. no_overrun_fault
     (benches only) grounds PK6: tick overruns are traced but not latched as a fault. config: the
     wrist (a WristConfig, a file or a shipped name; None: the shipped default) whose plant the harness
     moves: the one the image's tables were generated from (`wristctl run --port pil --config`)."""
     if elf is None:
         elf = build_avr()
         build_pil()
-    tmp = tempfile.mkdtemp(prefix="wristctl-pil-") if pose else None
-    sock = os.path.join(tmp, "pose.sock") if tmp else None
-    try:
-        return PilProcess(_harness_args(elf, ms=ms, pattern=pattern, level=level, realtime=realtime,
-                                        log=log, stdin=True, pose_socket=sock,
-                                        no_overrun_fault=no_overrun_fault, config=config), tmpdir=tmp)
-    except Exception:
-        if tmp:
-            shutil.rmtree(tmp, ignore_errors=True)
-        raise
+    return PilProcess(_harness_args(elf, ms=ms, pattern=pattern, level=level, realtime=realtime,
+                                    log=log, stdin=True, pose_socket="auto" if pose else None,
+                                    no_overrun_fault=no_overrun_fault, config=config))
 
 
 def run_pil(ms: float, *, elf: Path | str | None = None, pattern: int = 0, level: int = 0,

@@ -31,6 +31,10 @@
  * Pose side channel (--pose-socket PATH), the virtual device's format (wristctl/vdev.py): a
  * Unix SOCK_SEQPACKET server; each packet is "WPOS" + u32 count + count records <I4d (MCU time
  * in us, theta_ulnar, theta_flexion, omega_ulnar, omega_flexion), one record per tick.
+ * --pose-socket auto: pose.sock in a folder of its own, $TMPDIR/wristctl-pil-XXXXXX (ready
+ * names it). The socket (and that folder) go at every exit the harness lives to see (the end,
+ * quit, stdin closed: its parent gone, SIGTERM/SIGINT, a start that fails): a host that dies,
+ * SIGKILL included, leaves nothing behind, since stdin closing stops the harness.
  * Function timing (--measure NAME=ADDR, byte address): cycles from the function's first
  * instruction to its return, minus the interrupts taken meanwhile (min/median/max).
  * Sleep: simavr 1.6 does not wake a sleeping core for an interrupt that became pending while
@@ -195,6 +199,15 @@ static uint64_t g_clock0;     /* cycle of MCU time 0 */
 static uint64_t g_plant_t;    /* cycle up to which the plant is integrated */
 static uint64_t g_plant_substeps;
 static int g_pose_srv = -1;
+static const char *g_pose_path;
+static char g_pose_dir[4096]; /* the folder of --pose-socket auto ("" otherwise) */
+static char g_pose_auto[sizeof g_pose_dir + 16];
+
+/* (atexit, and before the final _exit) */
+static void pose_remove(void) {
+  if (g_pose_path) unlink(g_pose_path);
+  if (g_pose_dir[0]) rmdir(g_pose_dir);
+}
 static int g_pose_cli[8];
 static int g_pose_ncli;
 static uint64_t g_pose_dropped, g_pose_sent;
@@ -728,6 +741,11 @@ int main(int argc, char **argv) {
     else elf = argv[i];
   }
   if (!elf) usage();
+  /* from here on a stop request only sets g_stop (the run loop then ends at once), so that the
+     pose socket is removed whenever it is asked to stop */
+  signal(SIGTERM, on_signal);
+  signal(SIGINT, on_signal);
+  signal(SIGPIPE, SIG_IGN);
   if (plant_arg) {
     double v[22];
     int n = 0;
@@ -746,11 +764,27 @@ int main(int argc, char **argv) {
     for (int j = 0; j < 4; ++j) g_plant.cos_a[j] = v[14 + j], g_plant.sin_a[j] = v[18 + j];
     g_have_plant = 1;
   }
+  if (pose_path && !strcmp(pose_path, "auto")) {
+    const char *tmp = getenv("TMPDIR");
+    snprintf(g_pose_dir, sizeof g_pose_dir, "%s/wristctl-pil-XXXXXX", tmp && *tmp ? tmp : "/tmp");
+    if (!mkdtemp(g_pose_dir)) {
+      fprintf(stderr, "cannot make a folder for the pose socket (%s): %s\n", g_pose_dir, strerror(errno));
+      return 1;
+    }
+    snprintf(g_pose_auto, sizeof g_pose_auto, "%s/pose.sock", g_pose_dir);
+    pose_path = g_pose_auto;
+  }
   if (pose_path) {
+    g_pose_path = pose_path;
+    atexit(pose_remove);
     struct sockaddr_un sa;
     memset(&sa, 0, sizeof sa);
     sa.sun_family = AF_UNIX;
-    if (strlen(pose_path) >= sizeof sa.sun_path) usage();
+    if (strlen(pose_path) >= sizeof sa.sun_path) {
+      fprintf(stderr, "the pose socket's path is too long (%zu bytes, at most %zu): %s\n", strlen(pose_path),
+              sizeof sa.sun_path - 1, pose_path);
+      return 1;
+    }
     strcpy(sa.sun_path, pose_path);
     unlink(pose_path);
     g_pose_srv = socket(AF_UNIX, SOCK_SEQPACKET | SOCK_NONBLOCK, 0);
@@ -848,9 +882,6 @@ int main(int argc, char **argv) {
   avr_irq_register_notify(avr_io_getirq(avr, AVR_IOCTL_UART_GETIRQ('0'), UART_IRQ_OUTPUT), on_uart_out, NULL);
   avr_irq_register_notify(avr_io_getirq(avr, AVR_IOCTL_UART_GETIRQ('0'), UART_IRQ_INPUT), on_uart_in, NULL);
 
-  signal(SIGTERM, on_signal);
-  signal(SIGINT, on_signal);
-  signal(SIGPIPE, SIG_IGN);
   if (use_stdin) {
     pthread_t th;
     pthread_create(&th, NULL, stdin_thread, NULL);
@@ -938,7 +969,7 @@ int main(int argc, char **argv) {
     }
   }
   if (g_logf) fclose(g_logf);
-  if (pose_path) unlink(pose_path);
+  pose_remove();
   fflush(NULL);
   _exit(state == cpu_Crashed ? 3 : 0); /* never uart_pty_stop(): it can hang in pthread_join */
 }

@@ -1,0 +1,107 @@
+"""The twins (`--port pil`: the simavr harness; `--port sim`: the virtual device) leave nothing
+behind, however the process that started them ends: no twin process, no pose socket, no
+temporary folder. Each twin runs with TMPDIR set to this test's own folder, so that what it
+leaves there is this test's alone."""
+from __future__ import annotations
+
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import pytest
+
+from wristctl import pil
+
+needs_simavr = pytest.mark.skipif(
+    shutil.which("avr-g++") is None or not Path("/usr/lib/x86_64-linux-gnu/libsimavr.a").exists(),
+    reason="needs gcc-avr and libsimavr-dev")
+
+
+def _gone(pid: int, within_s: float) -> bool:
+    deadline = time.monotonic() + within_s
+    while time.monotonic() < deadline:
+        try:
+            os.kill(pid, 0)
+        except ProcessLookupError:
+            return True
+        try:  # (a zombie of this process's own child counts as gone)
+            if os.waitpid(pid, os.WNOHANG)[0] == pid:
+                return True
+        except ChildProcessError:
+            pass
+        time.sleep(0.05)
+    return False
+
+
+def _empty_within(folder: Path, within_s: float) -> list[str]:
+    deadline = time.monotonic() + within_s
+    while time.monotonic() < deadline and any(folder.iterdir()):
+        time.sleep(0.05)
+    return sorted(p.name for p in folder.iterdir())
+
+
+@pytest.fixture
+def own_tmp(tmp_path, monkeypatch):
+    d = tmp_path / "t"
+    d.mkdir()
+    monkeypatch.setenv("TMPDIR", str(d))
+    monkeypatch.setattr(tempfile, "tempdir", str(d))  # (this process's own temporary files too)
+    return d
+
+
+@pytest.fixture(scope="module")
+def elf():
+    e = pil.build_avr()
+    pil.build_pil()
+    return e
+
+
+@needs_simavr
+def test_a_host_killed_by_sigkill_leaves_no_pil_twin_and_no_pose_folder(elf, own_tmp):
+    host = subprocess.Popen([sys.executable, "-c", "import time, wristctl.pil as p; h = p.start_pil(); "
+                             "print(h.proc.pid, h.pose_socket, flush=True); time.sleep(60)"],
+                            stdout=subprocess.PIPE, text=True)
+    try:
+        pid, sock = host.stdout.readline().split()
+        assert Path(sock).parent.parent == own_tmp and Path(sock).exists()
+        host.send_signal(signal.SIGKILL)
+        host.wait(10)
+        assert _gone(int(pid), 10.0), "the PIL harness outlived the process that started it"
+        assert _empty_within(own_tmp, 5.0) == [], "the harness left its pose socket's folder behind"
+    finally:
+        if host.poll() is None:
+            host.kill()
+
+
+@needs_simavr
+def test_a_pil_twin_killed_by_its_handle_leaves_no_pose_folder(elf, own_tmp):
+    p = pil.start_pil(elf)
+    assert Path(p.pose_socket).exists()
+    p.kill()  # (SIGKILL: the harness removes nothing itself; its handle does)
+    assert not Path(p.pose_socket).parent.exists() and _empty_within(own_tmp, 1.0) == []
+
+
+@needs_simavr
+def test_a_pil_twin_interrupted_while_it_starts_is_stopped_and_leaves_nothing(elf, own_tmp, monkeypatch):
+    started = []
+    popen = subprocess.Popen
+
+    def spy(*a, **kw):
+        started.append(popen(*a, **kw))
+        return started[-1]
+
+    def interrupted(self, events, timeout):  # (Ctrl-C while waiting for the harness's ready line)
+        time.sleep(0.3)  # (the harness has made its folder and socket by now)
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(subprocess, "Popen", spy)
+    monkeypatch.setattr(pil.PilProcess, "_read_event", interrupted)
+    with pytest.raises(KeyboardInterrupt):
+        pil.start_pil(elf)
+    assert started and started[0].poll() is not None, "the harness was left running"
+    assert _empty_within(own_tmp, 1.0) == []
