@@ -105,3 +105,28 @@ def test_a_pil_twin_interrupted_while_it_starts_is_stopped_and_leaves_nothing(el
         pil.start_pil(elf)
     assert started and started[0].poll() is not None, "the harness was left running"
     assert _empty_within(own_tmp, 1.0) == []
+
+
+def test_a_virtual_device_killed_by_sigkill_leaves_no_pose_folder_once_stopped(own_tmp):
+    from wristctl import vdev
+
+    v = vdev.spawn()
+    assert Path(v.pose_socket).parent.parent == own_tmp
+    os.kill(v.process.pid, signal.SIGKILL)  # (the twin crashed: `run` then stops it, as here)
+    v.process.wait(10)
+    v.stop()
+    assert _empty_within(own_tmp, 1.0) == []
+
+
+def test_a_host_killed_by_sigkill_leaves_no_virtual_device_and_no_pose_folder(own_tmp):
+    host = subprocess.Popen([sys.executable, "-c", "import time, wristctl.vdev as v; d = v.spawn(); "
+                             "print(d.process.pid, flush=True); time.sleep(60)"], stdout=subprocess.PIPE, text=True)
+    try:
+        pid = int(host.stdout.readline())
+        host.send_signal(signal.SIGKILL)
+        host.wait(10)
+        assert _gone(pid, 10.0), "the virtual device outlived the process that started it"
+        assert _empty_within(own_tmp, 5.0) == []
+    finally:
+        if host.poll() is None:
+            host.kill()

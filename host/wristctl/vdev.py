@@ -25,6 +25,7 @@ import errno
 import json
 import os
 import select
+import shutil
 import signal
 import socket
 import struct
@@ -44,6 +45,7 @@ POSE_MAGIC = b"WPOS"
 POSE_HEADER = struct.Struct("<4sI")
 POSE_RECORD = struct.Struct("<I4d")
 OBSERVERS = ("ideal", "realistic")
+POSE_DIR_PREFIX = "wristctl-vdev-"  # (the pose socket's temporary folder)
 
 _P = ctypes.c_void_p
 _DECLARED = False
@@ -243,7 +245,7 @@ class VirtualDevice:
         termios.tcsetattr(self._slave, termios.TCSANOW, attrs)
         os.set_blocking(self.master, False)
         self.port = os.ttyname(self._slave)
-        self._dir = tempfile.mkdtemp(prefix="wristctl-vdev-")
+        self._dir = tempfile.mkdtemp(prefix=POSE_DIR_PREFIX)
         self.pose_socket = str(Path(self._dir) / "pose.sock")
         self._srv = socket.socket(socket.AF_UNIX, socket.SOCK_SEQPACKET)
         self._srv.bind(self.pose_socket)
@@ -364,6 +366,10 @@ class SpawnedVdev:
             except subprocess.TimeoutExpired:
                 self.process.kill()
                 self.process.wait()
+        # a device that was killed (SIGKILL: it removed nothing) leaves its socket's folder to us
+        folder = Path(self.pose_socket).parent
+        if folder.name.startswith(POSE_DIR_PREFIX):
+            shutil.rmtree(folder, ignore_errors=True)
 
     def __enter__(self):
         return self
@@ -386,21 +392,35 @@ def spawn(speed: float = 1.0, observer: str = "realistic", timeout_s: float = 20
     p = subprocess.Popen(cmd, stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                          start_new_session=True)
     deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
-        r, _, _ = select.select([p.stdout], [], [], 0.1)
-        if r:
-            line = p.stdout.readline()
-            if line.strip().startswith("{"):
-                info = json.loads(line)
-                return SpawnedVdev(p, info["port"], info["pose_socket"], info)
-            if not line and p.poll() is not None:
+    try:
+        while time.monotonic() < deadline:
+            r, _, _ = select.select([p.stdout], [], [], 0.1)
+            if r:
+                line = p.stdout.readline()
+                if line.strip().startswith("{"):
+                    info = json.loads(line)
+                    return SpawnedVdev(p, info["port"], info["pose_socket"], info)
+                if not line and p.poll() is not None:
+                    break
+            if p.poll() is not None:
                 break
-        if p.poll() is not None:
-            break
+    except BaseException:  # (a Ctrl-C while it starts: its stdin closed, it stops and removes its folder)
+        _abandon(p)
+        raise
     err = p.stderr.read() if p.poll() is not None else ""
-    if p.poll() is None:
-        p.kill()
+    _abandon(p)
     raise RuntimeError(f"the virtual device did not start: {err.strip() or 'no port printed'}")
+
+
+def _abandon(p: subprocess.Popen) -> None:
+    """Stops a device that did not start (or whose start was interrupted): its stdin closed, then
+    killed if it does not end; no zombie left."""
+    try:
+        p.stdin.close()
+        p.wait(timeout=3.0)
+    except (OSError, subprocess.TimeoutExpired):
+        p.kill()
+        p.wait()
 
 
 def pose_client(path: str) -> socket.socket:
