@@ -130,3 +130,38 @@ def test_a_host_killed_by_sigkill_leaves_no_virtual_device_and_no_pose_folder(ow
     finally:
         if host.poll() is None:
             host.kill()
+
+
+# ---- `wristctl run` stopped before it arms ---------------------------------------------------------
+@pytest.mark.parametrize("port", ["sim", pytest.param("pil", marks=needs_simavr)])
+def test_sigterm_before_arming_exits_143_and_leaves_no_run_folder_and_no_twin(port, tmp_path, own_tmp):
+    # (SIGTERM where the home check runs: after the run folder is made, before the run's own stop
+    # handling; the default action killed the process there, leaving a folder saying 'running')
+    code = ("import os, signal, time\n"
+            "from wristctl import cmd_device\n"
+            "def terminated(*a, **kw):\n"
+            "    os.kill(os.getpid(), signal.SIGTERM)\n"
+            "    time.sleep(5)\n"
+            "cmd_device.Progress = terminated\n"
+            "from wristctl.cli import main\n"
+            f"main(['run', '--port', '{port}', '--yes', '--no-progress', '--out', {str(tmp_path / 'runs')!r}])\n")
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    assert r.returncode == 143, r.stderr
+    assert r.stderr.strip().splitlines()[-1] == "wristctl run: interrupted by SIGTERM before arming: nothing was armed"
+    assert "Traceback" not in r.stderr
+    assert list((tmp_path / "runs").iterdir()) == []
+    assert _empty_within(own_tmp, 5.0) == []  # (the twin stopped, its pose socket's folder gone)
+
+
+def test_ctrl_c_while_the_run_folder_is_made_leaves_no_folder(tmp_path, monkeypatch):
+    from click.testing import CliRunner
+
+    from wristctl import cmd_device
+
+    def interrupted(*a, **kw):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(cmd_device, "RunRecorder", interrupted)
+    r = CliRunner().invoke(cmd_device.run, ["--port", "sim", "--no-progress", "--out", str(tmp_path)])
+    assert r.exit_code == 130 and "interrupted before arming: nothing was armed" in r.output, r.output
+    assert list(tmp_path.iterdir()) == []

@@ -4,7 +4,7 @@ from __future__ import annotations
 import click
 
 from . import __version__
-from .cli_types import exit_interrupted
+from .cli_types import Terminated, exit_interrupted
 from .cmd_bench import bench
 from .cmd_compare import compare
 from .cmd_device import estop, hello, params, run, vdev
@@ -30,16 +30,17 @@ class WristctlGroup(click.Group):
             return super().invoke(ctx)
         except (NativeLibraryError, PilError) as exc:
             raise click.ClickException(str(exc)) from None
-        except KeyboardInterrupt:
-            _interrupted(ctx)
+        except KeyboardInterrupt as exc:
+            _interrupted(ctx, exc)
         except click.Abort as exc:
             if isinstance(exc.__context__, KeyboardInterrupt):  # (a prompt's Ctrl-C: click makes it an Abort)
-                _interrupted(ctx)
+                _interrupted(ctx, exc.__context__)
             raise
 
 
-def _interrupted(ctx) -> None:
-    exit_interrupted(f"\nwristctl {ctx.invoked_subcommand}: interrupted")
+def _interrupted(ctx, exc: KeyboardInterrupt) -> None:
+    how = " by SIGTERM" if isinstance(exc, Terminated) else ""
+    exit_interrupted(f"\nwristctl {ctx.invoked_subcommand}: interrupted{how}", exc)
 
 
 @click.group(cls=WristctlGroup, context_settings={"help_option_names": ["-h", "--help"]})

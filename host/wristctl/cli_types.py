@@ -1,9 +1,12 @@
 """Option types the commands share."""
 from __future__ import annotations
 
+import contextlib
+import functools
 import math
 import signal
 import sys
+import threading
 
 import click
 
@@ -27,13 +30,53 @@ def warn_config(cfg) -> None:
         click.echo(f"wristctl: warning: {w}", err=True)
 
 
-def exit_interrupted(message: str) -> None:
-    """After Ctrl-C: the message on stderr, exit 130 (128 + SIGINT, the shell's convention). A second
-    Ctrl-C is ignored from here on: it would interrupt the exit (threads joined, files closed) with a
-    traceback or leave by the signal instead of 130."""
+class Terminated(KeyboardInterrupt):
+    """SIGTERM, raised where Ctrl-C raises KeyboardInterrupt, so that the same cleanup runs (a
+    twin stopped, an empty run folder removed); the exit code is 143 (128 + SIGTERM)."""
+
+    exit_code = 128 + signal.SIGTERM
+
+
+def interrupted_exit_code(exc: BaseException | None) -> int:
+    return getattr(exc, "exit_code", 128 + signal.SIGINT)
+
+
+@contextlib.contextmanager
+def _sigterm_raises():
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def _raise(_signum, _frame):
+        raise Terminated
+
+    old = signal.signal(signal.SIGTERM, _raise)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, old)
+
+
+def sigterm_as_interrupt(command):
+    """A command function that SIGTERM stops as Ctrl-C does (Terminated), instead of the
+    default: the process gone at once, with no cleanup and no word (`run`: an empty run folder
+    left saying 'running')."""
+
+    @functools.wraps(command)
+    def wrapper(*args, **kwargs):
+        with _sigterm_raises():
+            return command(*args, **kwargs)
+
+    return wrapper
+
+
+def exit_interrupted(message: str, exc: BaseException | None = None) -> None:
+    """After Ctrl-C: the message on stderr, exit 130 (128 + SIGINT, the shell's convention; 143 for
+    `exc` Terminated, SIGTERM). A second Ctrl-C is ignored from here on: it would interrupt the exit
+    (threads joined, files closed) with a traceback or leave by the signal instead of 130."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     click.echo(message, err=True)
-    sys.exit(130)
+    sys.exit(interrupted_exit_code(exc))
 
 
 def warn_gains_config(path, result: dict, cfg) -> None:

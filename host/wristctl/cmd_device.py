@@ -17,7 +17,7 @@ from pathlib import Path
 import click
 import numpy as np
 
-from .cli_types import DURATION, FiniteRange, as_click_error, warn_config
+from .cli_types import DURATION, FiniteRange, Terminated, as_click_error, interrupted_exit_code, sigterm_as_interrupt, warn_config
 from .config import ConfigError, load_config
 from .firmware.tables import CONTROLLER_IDS
 from .link import messages
@@ -569,6 +569,7 @@ def confirm_arm(port: str, traj_name: str, traj, yes: bool, stream_in=None) -> N
 @click.option("--name", default=None, callback=check_run_name, help="run folder name (inside --out)")
 @click.option("--no-save", is_flag=True, help="do not write a run folder")
 @click.option("--json", "as_json", is_flag=True, help="print one JSON object: the keys of `wristctl sim --json` (timing: device), and the link's, the port's and the safe state's")
+@sigterm_as_interrupt
 def run(port, baud, force, trajectory, controller, camera, calibration_path, config_path, speed, pose_socket, duration,
         telemetry_divider, home_tol_deg, yes, force_confirm, live, no_progress, out_root, name, no_save, as_json):
     """Run a trajectory on a device over the serial protocol, record it, print its metrics."""
@@ -773,12 +774,15 @@ def run(port, baud, force, trajectory, controller, camera, calibration_path, con
                 write_run_plots(folder)
             except Exception as exc:
                 log(f"the run's plots were not written ({type(exc).__name__}: {exc}); `wristctl report {folder}` retries")
-    except KeyboardInterrupt:  # (outside StopSignals: before it, nothing was armed yet)
+    except KeyboardInterrupt as exc:  # (outside StopSignals: before it, nothing was armed yet)
+        signame = "SIGTERM" if isinstance(exc, Terminated) else "SIGINT"
         if rec is not None and rec.rows == 0:
-            rec.finish("interrupted: SIGINT")
+            rec.finish(f"interrupted: {signame}")
+        if folder is not None and (rec is None or rec.rows == 0):  # (rec None: stopped while it was being made)
             shutil.rmtree(folder, ignore_errors=True)
-        log("interrupted" + ("" if arming else " before arming: nothing was armed"))
-        sys.exit(130)
+        log("interrupted" + (" by SIGTERM" if signame == "SIGTERM" else "")
+            + ("" if arming else " before arming: nothing was armed"))
+        sys.exit(interrupted_exit_code(exc))
     finally:
         try:
             if view is not None:
