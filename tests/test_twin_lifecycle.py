@@ -165,3 +165,37 @@ def test_ctrl_c_while_the_run_folder_is_made_leaves_no_folder(tmp_path, monkeypa
     r = CliRunner().invoke(cmd_device.run, ["--port", "sim", "--no-progress", "--out", str(tmp_path)])
     assert r.exit_code == 130 and "interrupted before arming: nothing was armed" in r.output, r.output
     assert list(tmp_path.iterdir()) == []
+
+
+# ---- a twin that crashes mid-run ----------------------------------------------------------------
+@pytest.mark.parametrize("port", ["sim", pytest.param("pil", marks=needs_simavr)])
+def test_a_twin_killed_mid_run_is_one_error_line_and_its_run_folder_is_kept(port, tmp_path, own_tmp):
+    import json
+
+    from wristctl.runs import read_timeseries
+
+    host = subprocess.Popen([sys.executable, "-m", "wristctl.cli", "run", "--port", port, "--yes", "--no-progress",
+                             "--out", str(tmp_path), "--name", "r"], stderr=subprocess.PIPE, text=True)
+    try:
+        for line in host.stderr:
+            if "armed:" in line:
+                break
+        time.sleep(1.0)
+        name = "wristctl-pil" if port == "pil" else "wristctl.vdev"
+        kids = subprocess.run(["pgrep", "-P", str(host.pid), "-f", name], capture_output=True, text=True)
+        os.kill(int(kids.stdout.split()[0]), signal.SIGKILL)
+        err = host.stderr.read()
+        host.wait(30)
+    finally:
+        if host.poll() is None:
+            host.kill()
+    assert host.returncode == 1, err
+    said = [ln for ln in err.splitlines() if ln.strip()]
+    assert said[-1] == (f"Error: the {port} twin's process ended during the run (killed by SIGKILL); its port "
+                        f"{said[-1].split('its port ')[1].split(' ')[0]} went with it, nothing is left running; "
+                        f"run folder: {tmp_path / 'r'}"), err
+    assert not any("went silent" in ln or "NOT confirmed" in ln or "Traceback" in ln for ln in said), err
+    meta = json.loads((tmp_path / "r" / "meta.json").read_text())
+    assert meta["status"].startswith(f"link lost: the {port} twin's process ended during the run (killed by SIGKILL)")
+    assert meta["samples"] > 100 and len(read_timeseries(tmp_path / "r")["t_s"]) == meta["samples"]
+    assert _empty_within(own_tmp, 5.0) == []

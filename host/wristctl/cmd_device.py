@@ -733,15 +733,17 @@ def run(port, baud, force, trajectory, controller, camera, calibration_path, con
                         client.set_param("telemetry.divider", dev_params["telemetry.divider"])
                     except (LinkError, DeviceError):
                         pass
-        if failure and cam.error:  # (the device's fault says that the feedback stopped, not why)
+        twin_gone = client.twin is not None and not client.twin.alive
+        if failure and twin_gone:  # (what the link saw, a port gone silent, is its consequence: no wrist to stop)
+            failure = (f"the {client.twin.kind} twin's process ended during the run ({client.twin.ended}); its port "
+                       f"{client.twin.port} went with it, nothing is left running")
+            status = f"link lost: {failure}"
+        elif failure and cam.error:  # (the device's fault says that the feedback stopped, not why)
             status, failure = f"{status} ({cam.error})", f"{failure} ({cam.error})"
         if failure or not safe.get("confirmed"):
             if safe.get("confirmed"):
                 log(f"safe state: the device reports {safe['state']} ({safe['how']})")
-            elif client.twin is not None and not client.twin.alive:  # (no wrist to stop: its process is gone)
-                log(f"the {client.twin.kind} twin's process ended during the run ({client.twin.port}); nothing is left "
-                    "running")
-            else:
+            elif not twin_gone:
                 log(f"safe state NOT confirmed: {safe.get('error') or 'the device did not report idle'}; "
                     + watchdogs_note(port, dev_params))
         m, info = run_metrics(res, traj.duration_s)

@@ -10,6 +10,7 @@ The returned Transport owns the twin it started and stops it on close().
 from __future__ import annotations
 
 import errno
+import signal
 
 import importlib
 import time
@@ -59,10 +60,27 @@ class Twin:
             stop()
 
     @property
+    def _process(self):
+        return getattr(self.handle, "process", None) or getattr(self.handle, "proc", None)
+
+    @property
     def alive(self) -> bool:
         """Whether its process still runs (a vdev's .process, a PIL harness's .proc)."""
-        proc = getattr(self.handle, "process", None) or getattr(self.handle, "proc", None)
+        proc = self._process
         return proc is None or proc.poll() is None
+
+    @property
+    def ended(self) -> str:
+        """How its process ended ("killed by SIGKILL", "exit code 3"); "" while it runs."""
+        rc = self._process.poll() if self._process is not None else None
+        if rc is None:
+            return ""
+        if rc < 0:
+            try:
+                return f"killed by {signal.Signals(-rc).name}"
+            except ValueError:
+                return f"killed by signal {-rc}"
+        return f"exit code {rc}" + (" (the firmware crashed in simavr)" if self.kind == "pil" and rc == 3 else "")
 
 
 def start_twin(kind: str, **options: Any) -> Twin:
@@ -89,7 +107,7 @@ def start_twin(kind: str, **options: Any) -> Twin:
         port = getattr(h, "port", None) or (h.get("port") if isinstance(h, dict) else None)
         if not port:
             raise LinkError("start_pil() returned no port")
-        return Twin("pil", port, h, getattr(h, "pose_socket", None))
+        return Twin("pil", port, h, getattr(h, "pose_socket", None), dict(getattr(h, "info", None) or {}))
     raise LinkError(f"unknown twin {kind!r}")
 
 
