@@ -199,3 +199,37 @@ def test_a_twin_killed_mid_run_is_one_error_line_and_its_run_folder_is_kept(port
     assert meta["status"].startswith(f"link lost: the {port} twin's process ended during the run (killed by SIGKILL)")
     assert meta["samples"] > 100 and len(read_timeseries(tmp_path / "r")["t_s"]) == meta["samples"]
     assert _empty_within(own_tmp, 5.0) == []
+
+
+# ---- a twin that cannot start ------------------------------------------------------------------
+def test_a_build_that_fails_is_one_line_naming_its_cause(tmp_path, monkeypatch):
+    mk = tmp_path / "Makefile"
+    mk.write_text("all:\n\tnocc-xyz -c harness.c\n")  # (a compiler not on PATH)
+    with pytest.raises(pil.PilError) as e:
+        pil._make(str(mk), "the PIL harness")
+    msg = str(e.value)
+    assert "\n" not in msg and msg.startswith("building the PIL harness failed: make: nocc-xyz: No such file"), msg
+    assert pil.make_error("avr-objcopy:build/avr/wristctl.elf: File format not recognized\n"
+                          "make: *** [firmware/avr/Makefile:50: build/avr/wristctl.hex] Error 1\n") == \
+        "avr-objcopy:build/avr/wristctl.elf: File format not recognized"
+    monkeypatch.setenv("PATH", str(tmp_path))  # (no make at all)
+    with pytest.raises(pil.PilError, match="^building the PIL harness needs make, which is not on PATH"):
+        pil._make(str(mk), "the PIL harness")
+
+
+@needs_simavr
+def test_a_damaged_avr_image_is_one_line_and_starts_no_twin(elf, tmp_path, own_tmp, monkeypatch):
+    from click.testing import CliRunner
+
+    from wristctl.cli import main
+
+    bad = tmp_path / "wristctl.elf"
+    bad.write_bytes(Path(elf).read_bytes()[:5000])  # (simavr loads it, and its firmware crashes at once)
+    with pytest.raises(pil.PilError, match=f"^the AVR image {bad} cannot be read: File truncated$"):
+        pil.start_pil(bad)
+    with pytest.raises(pil.PilError, match="cannot be read: File format not recognized"):
+        pil.avr_size(bad)  # (bench avr: a traceback)
+    monkeypatch.setattr(pil, "build_avr", lambda: bad)
+    r = CliRunner().invoke(main, ["hello", "--port", "pil"])
+    assert r.exit_code == 1 and r.output.strip() == f"Error: the AVR image {bad} cannot be read: File truncated", r.output
+    assert _empty_within(own_tmp, 1.0) == []

@@ -44,11 +44,25 @@ class PilError(RuntimeError):
 
 def _make(makefile: str, what: str) -> str:
     if shutil.which("make") is None:
-        raise PilError("make not found")
+        raise PilError(f"building {what} needs make, which is not on PATH (Debian: make)")
     r = subprocess.run(["make", "-s", "-f", str(REPO / makefile)], cwd=REPO, capture_output=True, text=True)
     if r.returncode:
-        raise PilError(f"building {what} failed:\n{r.stdout}\n{r.stderr}")
+        raise PilError(f"building {what} failed: {make_error(r.stdout + r.stderr)} (all of its output: "
+                       f"make -f {makefile})")
     return r.stdout + r.stderr
+
+
+_ERROR_LINE = re.compile(r"error|no such file|not found|cannot|undefined reference", re.I)
+_MAKE_TRAILER = re.compile(r"^make(\[\d+\])?: \*\*\* ")  # (make's own "*** [target] Error 1": the cause came first)
+
+
+def make_error(output: str) -> str:
+    """The line of a failed build's output that says why: its first error, else the last line
+    before make's own trailer."""
+    lines = [ln.strip() for ln in output.splitlines() if ln.strip()]
+    said = [ln for ln in lines if not _MAKE_TRAILER.match(ln)]
+    causes = [ln for ln in said if _ERROR_LINE.search(ln)]
+    return causes[0] if causes else (said or lines or ["no output"])[-1]
 
 
 def build_avr() -> Path:
@@ -65,10 +79,23 @@ def build_pil() -> Path:
     return PIL_EXE
 
 
+def _avr_tool(tool: str, *args: str, elf: Path | str) -> str:
+    """The output of binutils-avr's `tool` on `elf`; a damaged or missing image is one PilError line
+    (the harness would run it anyway: simavr loads a truncated ELF, and its firmware crashes)."""
+    if shutil.which(tool) is None:
+        raise PilError(f"{tool} not found (Debian: binutils-avr)")
+    r = subprocess.run([tool, *args, str(elf)], capture_output=True, text=True)
+    if r.returncode:
+        why = make_error(r.stderr).replace(f"{tool}: ", "").replace(f"{elf}: ", "")
+        raise PilError(f"the AVR image {elf} cannot be read: {why}" +
+                       ("; rebuild it: rm -r build/avr, then make avr" if Path(elf) == AVR_ELF else ""))
+    return r.stdout
+
+
 def avr_size(elf: Path | str = AVR_ELF) -> dict[str, int]:
     """Flash and static RAM of an ELF, from avr-size -A."""
-    r = subprocess.run(["avr-size", "-A", str(elf)], capture_output=True, text=True, check=True)
-    sec = {m.group(1): int(m.group(2)) for m in re.finditer(r"^\.(\w+)\s+(\d+)", r.stdout, re.M)}
+    out = _avr_tool("avr-size", "-A", elf=elf)
+    sec = {m.group(1): int(m.group(2)) for m in re.finditer(r"^\.(\w+)\s+(\d+)", out, re.M)}
     flash = sec.get("text", 0) + sec.get("data", 0)
     ram = sec.get("data", 0) + sec.get("bss", 0) + sec.get("noinit", 0)
     return {"flash_bytes": flash, "ram_static_bytes": ram, "flash_total": 253952, "ram_total": 8192}
@@ -106,9 +133,8 @@ MEASURE_MAX = 16
 
 def function_addresses(elf: Path | str = AVR_ELF) -> dict[str, int]:
     """Byte addresses of the MEASURED functions in `elf` (avr-nm)."""
-    r = subprocess.run(["avr-nm", "-C", str(elf)], capture_output=True, text=True)
     out: dict[str, int] = {}
-    for ln in r.stdout.splitlines():
+    for ln in _avr_tool("avr-nm", "-C", elf=elf).splitlines():
         parts = ln.split(" ", 2)
         if len(parts) == 3 and parts[1] in ("T", "t", "W", "w"):
             for prefix, key in MEASURED.items():
