@@ -11,8 +11,6 @@ from __future__ import annotations
 
 import errno
 import signal
-
-import importlib
 import time
 from dataclasses import dataclass, field
 from typing import Any
@@ -94,13 +92,9 @@ def start_twin(kind: str, **options: Any) -> Twin:
             raise LinkError(str(exc)) from None
         return Twin("sim", v.port, v, v.pose_socket, v.info)
     if kind == "pil":
-        try:
-            pil = importlib.import_module("wristctl.pil")
-        except ImportError:
-            raise LinkError("--port pil needs wristctl.pil (the simavr twin), which this installation does not have") from None
-        start = getattr(pil, "start_pil", None)
-        if start is None:
-            raise LinkError("wristctl.pil has no start_pil(): the PIL twin is not available yet")
+        from .. import pil  # (here: the link needs it only for this port)
+
+        start = pil.start_pil
         # (the harness moves the plant of the run's --config: the wrist the image's tables are for,
         # once the hello's config hash matches it)
         h = start(config=options.get("config_file"))
