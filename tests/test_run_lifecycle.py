@@ -242,7 +242,8 @@ def test_device_commands_speak_json_for_scripts():
         assert call("params", "load", "--defaults") == {"port": v.port, "loaded": "defaults", "saved": False,
                                                         "throwaway": False}
         assert call("estop") == {"port": v.port, "estop": "sent", "confirmed": True}
-        assert call("estop", "--clear") == {"port": v.port, "cleared": True, "state_before": "fault"}
+        assert call("estop", "--clear") == {"port": v.port, "cleared": True, "state_before": "fault",
+                                            "faults_before": ["estop"]}
         assert call("estop", "--clear")["cleared"] is False  # (nothing latched the second time)
 
 

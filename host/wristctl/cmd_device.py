@@ -22,7 +22,7 @@ from .config import ConfigError, load_config
 from .firmware.tables import CONTROLLER_IDS
 from .link import messages
 from .link.client import Client, DeviceError, HelloMismatch, fault_names
-from .link.transport import LinkError
+from .link.transport import LinkError, resets_on_open
 from .runs import RecordError, RunRecorder, check_run_name, default_run_name, jsonable, trajectory_slug, unique_folder
 from .trajectories import TrajectoryError, get_trajectory
 from .trajectories import help_text as trajectory_help
@@ -512,10 +512,14 @@ def watchdogs_note(port: str, dev_params: dict) -> str:
     to see and clear what it latched (docs/real-wrist.md, section 5 step 8)."""
     feedback_ms = dev_params.get("watchdog.feedback_ms", 200)
     host_ms = dev_params.get("watchdog.host_ms", 500)
-    return (f"the device's own watchdogs stop the wrist: the feedback watchdog within {feedback_ms:g} ms "
-            f"(watchdog.feedback_ms) while it runs, the host watchdog within {host_ms:g} ms (watchdog.host_ms) while "
-            f"armed. Once the port is back, wristctl hello --port {port} shows the fault it latched and "
-            f"wristctl estop --clear --port {port} clears it")
+    stops = (f"the device's own watchdogs stop the wrist: the feedback watchdog within {feedback_ms:g} ms "
+             f"(watchdog.feedback_ms) while it runs, the host watchdog within {host_ms:g} ms (watchdog.host_ms) while "
+             "armed. ")
+    if resets_on_open(port):  # (the next command's open resets the board, and the latched fault with it)
+        return stops + (f"The fault stays latched until a command opens {port} again: that open resets the board, "
+                        "which boots idle with the fault cleared (the run folder keeps what was reported)")
+    return stops + (f"Once the port is back, wristctl hello --port {port} shows the fault it latched and "
+                    f"wristctl estop --clear --port {port} clears it")
 
 
 def confirm_arm(port: str, traj_name: str, traj, yes: bool, stream_in=None) -> None:
@@ -810,8 +814,11 @@ def run(port, baud, force, trajectory, controller, camera, calibration_path, con
             how = "the wrist is in its safe state" if safe.get("confirmed") else "the safe state was NOT confirmed"
             log(f"stopped ({failure}); {how}{where}")
             sys.exit(exit_code)
-        latched = (f"; the device holds the fault: see docs/real-wrist.md (Faults), then wristctl estop --clear "
-                   f"--port {port}" if safe.get("state") == "fault" else "")
+        latched = ("" if safe.get("state") != "fault" else
+                   f"; the device holds the fault until the next command opens {port} and so resets the board: see "
+                   "docs/real-wrist.md (Faults)" if resets_on_open(port) else
+                   f"; the device holds the fault: see docs/real-wrist.md (Faults), then wristctl estop --clear "
+                   f"--port {port}")
         raise click.ClickException(f"{failure}{where}{latched}")
 
 
@@ -904,9 +911,12 @@ def estop(port, baud, force, clear, as_json):
     try:
         if clear:
             was = (c.hello_info or {}).get("state")
+            latched = fault_names((c.hello_info or {}).get("faults", 0))  # (params_default latches in idle too)
             c.command("clear_fault", mask=0xFFFF)
-            click.echo(json.dumps({"port": port, "cleared": was == "fault", "state_before": was}) if as_json else
-                       "faults cleared" if was == "fault" else f"no fault was latched (state {was})")
+            click.echo(json.dumps({"port": port, "cleared": bool(latched), "state_before": was, "faults_before": latched})
+                       if as_json else f"cleared {', '.join(latched)} (state {was} -> idle)" if was == "fault" else
+                       f"cleared {', '.join(latched)}, a warning (state {was})" if latched else
+                       f"no fault was latched (state {was})")
         else:
             c.command("estop")
             click.echo(json.dumps({"port": port, "estop": "sent", "confirmed": True}) if as_json else _latched(port))

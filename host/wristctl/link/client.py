@@ -84,6 +84,12 @@ def _describe_nack(req: str, error: str, detail: int, fields: dict) -> str:
             return (f"target {detail} ({math.degrees(u):+.1f} deg ulnar, {math.degrees(f):+.1f} deg flexion) is beyond "
                     f"the firmware's angle limit (its parameter limit.angle_max; +-50 deg by default): refused, nothing applied")
         return f"a target is beyond the firmware's angle limit (point {detail}): refused"
+    if error == "bad_state" and req == "clear_fault" and detail:
+        # (the device refuses only while a cause persists: angle_limit's is the estimate that tripped
+        # it, which the device holds in the fault state, where its estimator does not run)
+        return (f"clear_fault refused: the cause of {', '.join(fault_names(detail))} persists: the device's angle "
+                "estimate, held since the fault, is beyond limit.angle_max; raise the limit above it (wristctl params "
+                "set --port PORT limit.angle_max=RAD), clear, then set it back (docs/real-wrist.md, Faults)")
     if error in ("fault_latched", "bad_state") and detail:
         names = fault_names(detail)
         if names:
