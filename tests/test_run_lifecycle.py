@@ -301,7 +301,7 @@ def test_a_stop_signal_during_the_home_check_arms_nothing():
     from wristctl.device_camera import CameraSample
 
     class AtRest:  # (a live camera that sees both markers at the rest pose: a new frame each look)
-        has_truth, error, last_ok = False, None, None
+        has_truth, error, last_ok, history = False, None, None, ()
 
         @property
         def last(self):

@@ -179,6 +179,57 @@ def not_idle(state: str, faults: int, port: str = "PORT") -> DeviceError | None:
     return None
 
 
+# The home check watches the wrist this long, and wants it still: a wrist swinging through its rest
+# pose (after a fault's relax it swings for a few seconds) passes a one-frame check and is armed moving.
+REST_WINDOW_S = 0.2
+REST_SPREAD_RAD = math.radians(1.0)
+
+
+def home_check(camera, when: str, tolerance_rad: float, wait_s: float = 3.0) -> dict | None:
+    """The wrist at its rest pose and at rest: the camera's new frames over REST_WINDOW_S all within
+    tolerance_rad of straight and within REST_SPREAD_RAD of each other on each axis. Returns the
+    last of them (for meta.json); raises DeviceError naming what is wrong. No camera: None."""
+    if camera is None:
+        return None
+    t_end = time.monotonic() + wait_s
+    seen = camera.last_ok
+    while time.monotonic() < t_end:
+        s = camera.last
+        if s is not None and s.ok and (seen is None or s is not seen):
+            break
+        time.sleep(0.02)
+    s = camera.last
+    if s is not None and s.ok and s is seen:  # (nothing new since: the pose it shows may be long gone)
+        raise DeviceError(f"{when}: no new camera frame in {wait_s:g} s ({camera.error or 'the camera stalled'}): "
+                          "check its cable, and that no other program uses it", "camera")
+    if s is None or not s.ok:
+        why = s.reason if s is not None else (camera.error or "no frame")
+        raise DeviceError(f"{when}: the camera does not see both markers ({why}): check the camera placement and "
+                          "lighting (docs/real-wrist.md)", "camera")
+    first = s
+    time.sleep(REST_WINDOW_S)
+
+    def since_first(x) -> int:  # (MCU microseconds, modulo 2^32)
+        return (x.capture_us - first.capture_us + 2**31) % 2**32 - 2**31
+
+    window = [x for x in list(camera.history) if since_first(x) >= 0] or [first]
+    last = window[-1]
+    worst = max(window, key=lambda x: max(abs(x.theta_u), abs(x.theta_f)))
+    if max(abs(worst.theta_u), abs(worst.theta_f)) > tolerance_rad:
+        raise DeviceError(f"{when}: the wrist is not at its rest pose: the camera reads "
+                          f"{math.degrees(worst.theta_u):+.1f} deg ulnar, {math.degrees(worst.theta_f):+.1f} deg flexion "
+                          f"(tolerance {math.degrees(tolerance_rad):.1f} deg); straighten it or check the marker "
+                          "mounts and the calibration", "camera")
+    spread = max(max(x.theta_u for x in window) - min(x.theta_u for x in window),
+                 max(x.theta_f for x in window) - min(x.theta_f for x in window))
+    if spread > REST_SPREAD_RAD:
+        raise DeviceError(f"{when}: the wrist is moving: the camera saw it move {math.degrees(spread):.1f} deg in "
+                          f"{REST_WINDOW_S:g} s (at rest: under {math.degrees(REST_SPREAD_RAD):g} deg); wait for it to "
+                          "settle (after a fault it swings for a few seconds) and try again", "camera")
+    return {"theta_u_rad": last.theta_u, "theta_f_rad": last.theta_f, "samples": len(window),
+            "spread_rad": spread}
+
+
 def prepare(client: Client, camera, telemetry_divider: int = 1, home_tolerance_rad: float = math.radians(5.0),
             wait_s: float = 3.0, log=None, out: dict | None = None, stop: StopSignals | None = None) -> dict:
     """Pretension and home: check the device is idle, the camera sees both markers at the rest
@@ -192,34 +243,11 @@ def prepare(client: Client, camera, telemetry_divider: int = 1, home_tolerance_r
         raise refusal
     out = out if out is not None else {}
 
-    def home_check(when: str) -> None:
-        if camera is None:
-            return
-        t_end = time.monotonic() + wait_s
-        seen = camera.last_ok
-        while time.monotonic() < t_end:
-            s = camera.last
-            if s is not None and s.ok and (seen is None or s is not seen):
-                break
-            time.sleep(0.02)
-        s = camera.last
-        if s is not None and s.ok and s is seen:  # (nothing new since: the pose it shows may be long gone)
-            raise DeviceError(f"{when}: no new camera frame in {wait_s:g} s ({camera.error or 'the camera stalled'}): "
-                              "check its cable, and that no other program uses it", "camera")
-        if s is None or not s.ok:
-            why = s.reason if s is not None else (camera.error or "no frame")
-            raise DeviceError(f"{when}: the camera does not see both markers ({why}): check the camera placement and "
-                              "lighting (docs/real-wrist.md)", "camera")
-        if max(abs(s.theta_u), abs(s.theta_f)) > home_tolerance_rad:
-            raise DeviceError(f"{when}: the wrist is not at its rest pose: the camera reads "
-                              f"{math.degrees(s.theta_u):+.1f} deg ulnar, {math.degrees(s.theta_f):+.1f} deg flexion "
-                              f"(tolerance {math.degrees(home_tolerance_rad):.1f} deg); straighten it or check the marker "
-                              "mounts and the calibration", "camera")
-        out[when.replace(" ", "_")] = {"theta_u_rad": s.theta_u, "theta_f_rad": s.theta_f}
-
     if camera is not None and camera.has_truth:
         pose_channel_check(client, camera)
-    home_check("home before arming")
+    home = home_check(camera, "home before arming", home_tolerance_rad, wait_s)
+    if home:
+        out["home_before_arming"] = home
     if stop:  # (a Ctrl-C during the home check: nothing is armed)
         stop.check()
     client.drain_telemetry()
@@ -237,7 +265,9 @@ def prepare(client: Client, camera, telemetry_divider: int = 1, home_tolerance_r
     if tel is None:
         raise LinkError("no telemetry in 2 s after arm: the device does not report its state")
     out["pretension_n"] = list(tel["tension"])
-    home_check("home after pretension")
+    home = home_check(camera, "home after pretension", home_tolerance_rad, wait_s)
+    if home:
+        out["home_after_pretension"] = home
     return out
 
 
