@@ -9,7 +9,7 @@ import time
 
 import pytest
 
-from wristctl.cmd_device import REST_SPREAD_RAD, REST_WINDOW_S, home_check
+from wristctl.device_run import REST_SPREAD_RAD, REST_WINDOW_S, home_check
 from wristctl.device_camera import CameraSample
 from wristctl.link.client import DeviceError
 

@@ -15,7 +15,7 @@ from wristctl.report import series_metrics, write_run_plots
 from wristctl.runs import read_timeseries
 
 pytest.importorskip("serial")
-from wristctl.cmd_device import COLUMNS, DeviceRun, run_metrics  # noqa: E402
+from wristctl.device_run import COLUMNS, DeviceRun, run_metrics  # noqa: E402
 
 # Real time against a twin paced by the wall clock (see tests/test_run_device.py)
 pytestmark = pytest.mark.flaky(reruns=1, reruns_delay=1)

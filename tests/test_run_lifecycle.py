@@ -297,7 +297,7 @@ def test_estop_to_a_device_that_does_not_answer_the_hello_still_sends_it_and_say
 
 
 def test_a_stop_signal_during_the_home_check_arms_nothing():
-    from wristctl.cmd_device import RunInterrupted, StopSignals, prepare
+    from wristctl.device_run import RunInterrupted, StopSignals, prepare
     from wristctl.device_camera import CameraSample
 
     class AtRest:  # (a live camera that sees both markers at the rest pose: a new frame each look)
@@ -317,7 +317,7 @@ def test_a_stop_signal_during_the_home_check_arms_nothing():
 
 
 def test_the_home_check_wants_a_new_frame_not_the_last_one_of_a_stalled_camera():
-    from wristctl.cmd_device import prepare
+    from wristctl.device_run import prepare
     from wristctl.device_camera import CameraSample
     from wristctl.link.client import DeviceError
 

@@ -445,7 +445,8 @@ def bench_controller_run(elf: Path | str | None = None, trajectory: str = "ulnar
     camera feedback, telemetry every `divider` ticks: None, the run's default for this board) as
     `wristctl run --port pil` does, with
     overruns traced but not latched so that a tick slower than 1 ms is still measured to the end."""
-    from .cmd_device import run_trajectory, telemetry_divider_for
+    from .cmd_device import telemetry_divider_for
+    from .device_run import run_trajectory
     from .config import load_config
     from .trajectories import get_trajectory
 
@@ -453,7 +454,7 @@ def bench_controller_run(elf: Path | str | None = None, trajectory: str = "ulnar
     traj = get_trajectory(trajectory, cfg)
     with _bench_link(elf, camera) as (p, c, cam):
         before = p.summary()
-        run_trajectory(c, cfg, traj, "smc", camera=cam, telemetry_divider=divider or telemetry_divider_for(c.hello_info))
+        run_trajectory(c, traj, "smc", camera=cam, telemetry_divider=divider or telemetry_divider_for(c.hello_info))
         s = p.summary()
     return {"before": before, "running": s}
 
