@@ -5,6 +5,7 @@ leaves there is this test's alone."""
 from __future__ import annotations
 
 import os
+import re
 import shutil
 import signal
 import subprocess
@@ -208,7 +209,8 @@ def test_a_build_that_fails_is_one_line_naming_its_cause(tmp_path, monkeypatch):
     with pytest.raises(pil.PilError) as e:
         pil._make(str(mk), "the PIL harness")
     msg = str(e.value)
-    assert "\n" not in msg and msg.startswith("building the PIL harness failed: make: nocc-xyz: No such file"), msg
+    # (make[1]: when the suite itself runs under make, as `make test` does)
+    assert "\n" not in msg and re.match(r"building the PIL harness failed: make(\[\d+\])?: nocc-xyz: No such file", msg), msg
     assert pil.make_error("avr-objcopy:build/avr/wristctl.elf: File format not recognized\n"
                           "make: *** [firmware/avr/Makefile:50: build/avr/wristctl.hex] Error 1\n") == \
         "avr-objcopy:build/avr/wristctl.elf: File format not recognized"
