@@ -99,3 +99,21 @@ def test_a_microstep_count_the_dm542_does_not_have_is_a_warning_not_an_error(cfg
     path.write_text(builtin_config_path().read_text().replace("microsteps = 16", "microsteps = 17"))
     res = CliRunner().invoke(main, ["sim", "--config", str(path), "--duration", "0.2", "--no-save"])
     assert res.exit_code == 0 and "warning:" in res.output and "DM542" in res.output, res.output  # (output: stdout and stderr)
+
+
+def test_more_microsteps_per_metre_than_the_mega_keeps_up_with_is_a_warning(cfg):
+    # (the limit is per metre of tendon: 32 microsteps on the 6 mm spool overran on --port pil, on a
+    # 9 mm spool they are 113,177 a metre, fewer than 25 on the 6 mm one, which ran)
+    from wristctl.config import STEPS_PER_M_MEGA
+
+    raw = _raw(cfg)
+    raw["actuation"]["microsteps"] = 32
+    many = parse_config(raw, source="m32.toml")
+    assert len(many.warnings) == 1 and many.actuation.steps_per_m > STEPS_PER_M_MEGA
+    assert "32 microsteps on a 6 mm spool are 169,765 microsteps per metre" in many.warnings[0]
+    assert "expect tick_overrun" in many.warnings[0] and many.warnings[0].endswith("on this spool: 25")
+    raw["actuation"]["spool_radius_m"] = 0.009
+    assert parse_config(raw).warnings == ()
+    raw["actuation"]["spool_radius_m"] = 0.006
+    raw["actuation"]["microsteps"] = 25
+    assert parse_config(raw).warnings == ()

@@ -90,6 +90,13 @@ SCHEMA: dict[str, dict[str, Spec]] = {
 # The DM542's microstep settings (its switches SW5-SW8: 400 to 25,600 pulses a turn of a 1.8 deg motor).
 DM542_MICROSTEPS = frozenset({2, 4, 5, 8, 10, 16, 20, 25, 32, 40, 50, 64, 100, 125, 128})
 
+# The most microsteps per metre of tendon the AVR image keeps up with at the start of a fast move (its
+# four motors and the controller at once: about 60,000 steps/s, `wristctl bench avr`'s
+# step_rate_max_controller_running). Measured on --port pil, ulnar-30 and flexion-30 with the shipped
+# gains: 132,629 (25 microsteps, 6 mm spool) runs at any tendon speed limit; 169,765 (32) latches
+# tick_overrun (4 x 15,500 steps/s at the move's start), also at a 0.125 m/s limit.
+STEPS_PER_M_MEGA = 135_000
+
 # Controllers that do not fit the MCU: no firmware parameters, reference engine only.
 HOST_ONLY_CONTROLLERS = ("mpc",)
 
@@ -353,6 +360,15 @@ def parse_config(raw: Mapping[str, Any], source: str = "<memory>") -> WristConfi
             f"{source}: [actuation] microsteps = {a.microsteps} is not a DM542 setting "
             f"({', '.join(str(m) for m in sorted(DM542_MICROSTEPS))}): with the driver at another setting, "
             "the spools turn by another angle than the firmware counts")
+    if a.steps_per_m > STEPS_PER_M_MEGA:
+        fits = sorted(m for m in DM542_MICROSTEPS if a.steps_per_rev * m / (2.0 * math.pi * a.spool_radius_m)
+                      <= STEPS_PER_M_MEGA)
+        warnings.append(
+            f"{source}: [actuation] {a.microsteps} microsteps on a {a.spool_radius_m * 1e3:g} mm spool are "
+            f"{a.steps_per_m:,.0f} microsteps per metre of tendon, more than the {STEPS_PER_M_MEGA:,} the Mega keeps "
+            "up with at a fast move's start (its four motors and the controller at once): expect tick_overrun there "
+            "on the Mega and --port pil; "
+            + (f"the largest DM542 setting within it on this spool: {fits[-1]}" if fits else "a larger spool"))
     cfg = WristConfig(
         name=sec["wrist"]["name"],
         geometry=g,
