@@ -521,3 +521,17 @@ def test_confirmation_on_a_terminal(tmp_path):
                 assert json.loads((out / "r" / "meta.json").read_text())["status"] == "ok"
     finally:
         t.stop()
+
+
+def test_a_fault_on_a_twin_port_does_not_send_the_user_to_clear_a_twin_that_is_gone(tmp_path):
+    # (--port sim starts a virtual device for the run and stops it after: no estop --clear to give)
+    from wristctl.config import builtin_config_path
+
+    cfg = tmp_path / "narrow.toml"
+    cfg.write_text(builtin_config_path().read_text().replace("angle_max_deg = 50.0", "angle_max_deg = 10.1"))
+    r = CliRunner().invoke(run, ["--port", "sim", "--config", str(cfg), "-c", "pid", "-t", "ulnar-30:amp_deg=10,tau_s=0.05",
+                                 "--yes", "--no-save", "--no-progress"])
+    assert r.exit_code == 1, r.output
+    assert r.output.rstrip().endswith("angle_limit; the virtual device that held the fault is gone with the run (what "
+                                      "it means: docs/real-wrist.md, Faults)"), r.output
+    assert "estop --clear" not in r.output

@@ -464,6 +464,8 @@ def run(port, baud, force, trajectory, controller, camera, calibration_path, con
             log(f"stopped ({failure}); {how}{where}")
             sys.exit(exit_code)
         latched = ("" if safe.get("state") != "fault" else
+                   f"; the {TWIN_PORTS[port]} that held the fault is gone with the run (what it means: "
+                   "docs/real-wrist.md, Faults)" if port in TWIN_PORTS else
                    f"; the device holds the fault until the next command opens {port} and so resets the board: see "
                    "docs/real-wrist.md (Faults)" if resets_on_open(port) else
                    f"; the device holds the fault: see docs/real-wrist.md (Faults), then wristctl estop --clear "
