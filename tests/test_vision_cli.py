@@ -167,9 +167,17 @@ def test_outputs_go_into_new_folders_or_fail_in_one_line(tmp_path):
     assert r.exit_code == 1 and r.output.startswith("Error: --out") and "Traceback" not in r.output, r.output
 
 
-def test_calibrate_refuses_the_sim_source_that_never_shows_the_board(tmp_path):
-    r = CliRunner().invoke(camera, ["calibrate", "-s", "sim", "-o", str(tmp_path / "c.json")])
-    assert r.exit_code == 1 and "not the ChArUco board" in r.output and not (tmp_path / "c.json").exists(), r.output
+def test_calibrate_on_the_sim_camera_recovers_its_intrinsics(tmp_path):
+    # (-s sim: the simulated camera shown the board; OpenCV's calibration of its views must give back
+    # the intrinsics it was rendered with, the track's default sim calibration)
+    from wristctl.vision.calibration import Calibration, default_calibration
+
+    r = CliRunner().invoke(camera, ["calibrate", "-s", "sim", "--views", "12", "-o", str(tmp_path / "c.json"), "--json"])
+    assert r.exit_code == 0, r.output
+    got, truth = Calibration.load(str(tmp_path / "c.json")), default_calibration()
+    assert tuple(got.image_size) == tuple(truth.image_size) and got.n_views == 12 and got.rms_px < 0.3
+    for a in ("fx", "fy", "cx", "cy"):
+        assert getattr(got, a) == pytest.approx(getattr(truth, a), abs=2.0), a
 
 
 def test_the_sheets_rectangles_are_exactly_the_black_pixels():

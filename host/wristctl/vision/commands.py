@@ -173,9 +173,12 @@ Examples:
   wristctl camera calibrate -s shots/ -o camera.json      from a folder of board photos
   wristctl camera calibrate -s 0 --views 20 -o camera.json   live: a view every second
   wristctl camera calibrate -s shots/ --json              one JSON object on stdout (progress on stderr)
+  wristctl camera calibrate -s sim -o sim-camera.json     no camera: the simulated one shown the board
 The board is on the sheet from 'wristctl markers'.
 """)
-@click.option("--source", "-s", required=True, help="An image folder, a video file, or a camera index / device path (live).")
+@click.option("--source", "-s", required=True,
+              help="An image folder, a video file, a camera index / device path (live), or sim (the simulated camera "
+                   "shown the board: its own calibration, to try the command without a camera).")
 @click.option("--out", "-o", default="camera.json", show_default=True, type=click.Path(dir_okay=False), help="Calibration file to write.")
 @click.option("--views", type=click.IntRange(min=3), default=20, show_default=True, help="Live/video: board views to collect.")
 @click.option("--interval", type=FiniteRange(min=0.0), default=1.0, show_default=True,
@@ -192,16 +195,13 @@ def calibrate_cmd(source, out, views, interval, min_views, max_rms, timeout_s, a
     RMS reprojection error; a bad calibration is refused and nothing is written."""
     from .calibration import CalibrationError, calibrate
     from .layout import CharucoSpec
-    from .sources import SourceError, open_source
+    from .sources import SimBoardSource, SourceError, open_source
 
     spec = CharucoSpec()
     if views < min_views:
         raise click.UsageError(f"--views {views} is below --min-views {min_views}: the calibration would be refused")
-    if source == "sim":  # (its frames show the wrist's two markers, never the board)
-        raise click.ClickException("the sim source renders the wrist's markers, not the ChArUco board: calibrate from "
-                                   "a folder of board photos, a video or a live camera")
-    try:
-        src = open_source(source)
+    try:  # (sim: the simulated camera shown the board, where track's sim source shows the wrist's markers)
+        src = SimBoardSource(views, interval) if source == "sim" else open_source(source)
     except SourceError as exc:
         raise click.ClickException(str(exc)) from None
     images, names = _collect_board_views(src, spec, views, interval, timeout_s, progress_to_stderr=as_json)

@@ -181,6 +181,28 @@ class SimSource(FrameSource):
         return Frame(img, t, self.index - 1, (u, f))
 
 
+class SimBoardSource(FrameSource):
+    """The simulated camera (the default sim intrinsics) shown the ChArUco board of the marker sheet at
+    random tilts and distances, a view every `interval_s` of capture time: what `camera calibrate`
+    gets from a live camera, without one (its result is the sim camera's own calibration)."""
+
+    def __init__(self, views: int, interval_s: float = 1.0, seed: int = 0):
+        self.name = "sim (the board)"
+        self.views, self.interval_s, self.seed = views, interval_s, seed
+        self.index = 0
+
+    def read(self) -> Frame | None:
+        from ..sim.camera import charuco_views
+        from .calibration import default_calibration
+
+        if self.index >= self.views:
+            return None
+        # (one view a call, each from its own seed: the same views whatever is asked for)
+        img = charuco_views(default_calibration(), 1, seed=self.seed * 100_003 + self.index)[0]
+        self.index += 1
+        return Frame(img, (self.index - 1) * max(self.interval_s, 1e-3), self.index - 1)
+
+
 def open_source(spec: str, fps: float = 30.0, n_frames: int | None = None, seed: int = 0) -> FrameSource:
     """'sim', a camera index ('0'), a device path ('/dev/video0'), an image folder or a video file."""
     if spec == "sim":
