@@ -18,24 +18,9 @@ pytest.importorskip("serial")
 vdev = pytest.importorskip("wristctl.vdev")
 from wristctl.cmd_device import gains_run, run  # noqa: E402
 from wristctl.link.client import Client  # noqa: E402
+from processes import gone  # tests/processes.py  # noqa: E402
 
 pytestmark = pytest.mark.flaky(reruns=1, reruns_delay=1)  # real time against a twin (test_run_device)
-
-
-def _gone(pid: int, within_s: float) -> bool:
-    deadline = time.monotonic() + within_s
-    while time.monotonic() < deadline:
-        try:
-            os.kill(pid, 0)
-        except ProcessLookupError:
-            return True
-        try:  # (a zombie of this process's own child counts as gone)
-            if os.waitpid(pid, os.WNOHANG)[0] == pid:
-                return True
-        except ChildProcessError:
-            pass
-        time.sleep(0.05)
-    return False
 
 
 def test_the_run_records_the_gains_the_device_holds(tmp_path):
@@ -76,7 +61,7 @@ def test_a_run_refused_before_arming_is_one_line_and_leaves_no_device(tmp_path, 
     r = CliRunner().invoke(run, ["--port", "sim", "--no-progress", "--out", str(tmp_path / "file" / "sub")])
     assert r.exit_code == 1 and "Traceback" not in r.output, r.output
     assert "cannot write the run folder" in r.output and "nothing was armed" in r.output
-    assert started and _gone(started[0].process.pid, 5.0)
+    assert started and gone(started[0].process.pid, 5.0)
 
 
 def test_a_killed_host_takes_its_virtual_device_with_it(tmp_path):
@@ -84,10 +69,10 @@ def test_a_killed_host_takes_its_virtual_device_with_it(tmp_path):
                              "print(d.process.pid, flush=True); time.sleep(60)"], stdout=subprocess.PIPE, text=True)
     try:
         child = int(host.stdout.readline())
-        assert not _gone(child, 0.5)
+        assert not gone(child, 0.5)
         host.send_signal(signal.SIGKILL)
         host.wait(10)
-        assert _gone(child, 10.0), "the virtual device outlived the process that started it"
+        assert gone(child, 10.0), "the virtual device outlived the process that started it"
     finally:
         if host.poll() is None:
             host.kill()
@@ -121,25 +106,6 @@ def test_one_program_at_a_time_on_a_port_but_estop_gets_through(tmp_path):
         assert r.exit_code == 1 and "fault state (latched: estop)" in r.output, r.output
         # (refused from the hello, before a run folder is made)
         assert "recording to" not in r.output and list(tmp_path.iterdir()) == [], r.output
-
-
-def test_a_twin_that_dies_mid_run_is_said_as_such(tmp_path):
-    host = subprocess.Popen([sys.executable, "-m", "wristctl.cli", "run", "--port", "sim", "--no-save", "--no-progress"],
-                            stderr=subprocess.PIPE, text=True, cwd=tmp_path)
-    try:
-        for line in host.stderr:
-            if "armed:" in line:
-                break
-        time.sleep(1.0)
-        kids = subprocess.run(["pgrep", "-P", str(host.pid), "-f", "wristctl.vdev"], capture_output=True, text=True)
-        os.kill(int(kids.stdout.split()[0]), signal.SIGKILL)
-        err = host.stderr.read()
-        host.wait(30)
-    finally:
-        if host.poll() is None:
-            host.kill()
-    assert host.returncode == 1 and "the sim twin's process ended during the run" in err, err
-    assert "host watchdog stops the wrist" not in err
 
 
 def test_ctrl_c_before_arming_exits_130_and_leaves_nothing(tmp_path, monkeypatch):

@@ -17,26 +17,11 @@ from pathlib import Path
 import pytest
 
 from wristctl import pil
+from processes import gone  # tests/processes.py  # noqa: E402
 
 needs_simavr = pytest.mark.skipif(
     shutil.which("avr-g++") is None or not Path("/usr/lib/x86_64-linux-gnu/libsimavr.a").exists(),
     reason="needs gcc-avr and libsimavr-dev")
-
-
-def _gone(pid: int, within_s: float) -> bool:
-    deadline = time.monotonic() + within_s
-    while time.monotonic() < deadline:
-        try:
-            os.kill(pid, 0)
-        except ProcessLookupError:
-            return True
-        try:  # (a zombie of this process's own child counts as gone)
-            if os.waitpid(pid, os.WNOHANG)[0] == pid:
-                return True
-        except ChildProcessError:
-            pass
-        time.sleep(0.05)
-    return False
 
 
 def _empty_within(folder: Path, within_s: float) -> list[str]:
@@ -72,7 +57,7 @@ def test_a_host_killed_by_sigkill_leaves_no_pil_twin_and_no_pose_folder(elf, own
         assert Path(sock).parent.parent == own_tmp and Path(sock).exists()
         host.send_signal(signal.SIGKILL)
         host.wait(10)
-        assert _gone(int(pid), 10.0), "the PIL harness outlived the process that started it"
+        assert gone(int(pid), 10.0), "the PIL harness outlived the process that started it"
         assert _empty_within(own_tmp, 5.0) == [], "the harness left its pose socket's folder behind"
     finally:
         if host.poll() is None:
@@ -126,7 +111,7 @@ def test_a_host_killed_by_sigkill_leaves_no_virtual_device_and_no_pose_folder(ow
         pid = int(host.stdout.readline())
         host.send_signal(signal.SIGKILL)
         host.wait(10)
-        assert _gone(pid, 10.0), "the virtual device outlived the process that started it"
+        assert gone(pid, 10.0), "the virtual device outlived the process that started it"
         assert _empty_within(own_tmp, 5.0) == []
     finally:
         if host.poll() is None:
@@ -195,7 +180,8 @@ def test_a_twin_killed_mid_run_is_one_error_line_and_its_run_folder_is_kept(port
     assert said[-1] == (f"Error: the {port} twin's process ended during the run (killed by SIGKILL); its port "
                         f"{said[-1].split('its port ')[1].split(' ')[0]} went with it, nothing is left running; "
                         f"run folder: {tmp_path / 'r'}"), err
-    assert not any("went silent" in ln or "NOT confirmed" in ln or "Traceback" in ln for ln in said), err
+    assert not any("went silent" in ln or "NOT confirmed" in ln or "Traceback" in ln or "host watchdog stops the wrist" in ln
+                   for ln in said), err
     meta = json.loads((tmp_path / "r" / "meta.json").read_text())
     assert meta["status"].startswith(f"link lost: the {port} twin's process ended during the run (killed by SIGKILL)")
     assert meta["samples"] > 100 and len(read_timeseries(tmp_path / "r")["t_s"]) == meta["samples"]
