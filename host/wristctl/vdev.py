@@ -233,11 +233,22 @@ def unpack_poses(packet: bytes) -> list[tuple[int, float, float, float, float]]:
 class VirtualDevice:
     """A NativeDevice served on a pty, paced to speed x real time, with the pose side channel."""
 
-    def __init__(self, speed: float = 1.0, observer: str = "realistic", cfg=None, plant_options=None):
+    def __init__(self, speed: float = 1.0, observer: str = "realistic", cfg=None, plant_options=None,
+                 eeprom_path: str | Path | None = None):
         if not (0.01 <= speed <= 100.0):
             raise ValueError(f"speed {speed} out of range 0.01 .. 100")
         self.speed = speed
         self.dev = NativeDevice(cfg, observer=observer, plant_options=plant_options)
+        # the EEPROM kept in a file, as a Mega keeps its own: booted from it, written when it changes
+        self.eeprom_path = Path(eeprom_path) if eeprom_path else None
+        if self.eeprom_path is not None and self.eeprom_path.exists():
+            image, size = self.eeprom_path.read_bytes(), len(self.dev.eeprom())
+            if len(image) != size:
+                raise ValueError(f"--eeprom {self.eeprom_path}: {len(image)} bytes, not an EEPROM image of this device "
+                                 f"({size} bytes; wristctl vdev --eeprom writes one)")
+            self.dev.eeprom_write(0, image)
+            self.dev.reset()  # (a boot: the parameters from the saved block, params_default if it is not valid)
+        self._eeprom_kept = self.dev.eeprom() if self.eeprom_path is not None else None
         self.master, self._slave = os.openpty()
         tty.setraw(self._slave)
         attrs = termios.tcgetattr(self._slave)
@@ -262,6 +273,23 @@ class VirtualDevice:
 
     def stop(self) -> None:
         self._stop = True
+
+    def keep_eeprom(self) -> None:
+        """With an EEPROM file: write the device's EEPROM to it when it changed (whole, through a
+        temporary file: a crash leaves the old image or the new one, never half of one)."""
+        if self.eeprom_path is None:
+            return
+        image = self.dev.eeprom()
+        if image == self._eeprom_kept:
+            return
+        tmp = self.eeprom_path.with_name(self.eeprom_path.name + ".tmp")
+        try:
+            tmp.write_bytes(image)
+            os.replace(tmp, self.eeprom_path)
+        except OSError as exc:  # (the device goes on with its EEPROM in memory; said once a change)
+            sys.stderr.write(f"wristctl vdev: cannot write the EEPROM file {self.eeprom_path} "
+                             f"({exc.strerror or exc}): the saved parameters live only until this device stops\n")
+        self._eeprom_kept = image
 
     def _write_out(self, data: bytes) -> None:
         while data:
@@ -318,6 +346,7 @@ class VirtualDevice:
                 out = self.dev.read()
                 if out:
                     self._write_out(out)
+                self.keep_eeprom()  # (only commands write it: param_save)
             target = int((time.monotonic() - t0) * 1000.0 * self.speed)
             n = min(target - ticks, chunk)
             if n <= 0:
@@ -430,8 +459,8 @@ def pose_client(path: str) -> socket.socket:
 
 
 def run_vdev(speed: float, observer: str, as_json: bool, duration: float | None = None,
-             exit_with_stdin: bool = False, cfg=None) -> None:
-    vd = VirtualDevice(speed=speed, observer=observer, cfg=cfg)
+             exit_with_stdin: bool = False, cfg=None, eeprom: str | None = None) -> None:
+    vd = VirtualDevice(speed=speed, observer=observer, cfg=cfg, eeprom_path=eeprom)
 
     def _term(*_):
         vd.stop()
@@ -473,7 +502,10 @@ def _click_command():
     @click.option("--config", "config_path", default=None,
                   help="wrist config the device is built from: its tables, parameter defaults, config hash and plant "
                        "(default: the embedded prisma-wrist)")
-    def vdev(speed, observer, duration, as_json, exit_with_stdin, config_path):
+    @click.option("--eeprom", "eeprom_path", default=None, type=click.Path(dir_okay=False),
+                  help="keep the device's EEPROM in this file, as a Mega keeps its own: it boots from it (the "
+                       "parameters `params save` wrote) and writes it when it changes (default: a fresh EEPROM each start)")
+    def vdev(speed, observer, duration, as_json, exit_with_stdin, config_path, eeprom_path):
         """Serve the native firmware + simulated wrist on a pseudo-terminal (a virtual board).
 
         \b
@@ -481,6 +513,7 @@ def _click_command():
           wristctl vdev                        # prints its port; Ctrl-C stops
           wristctl vdev --json --speed 2       # one JSON line (port, pose side channel), twice real time
           wristctl vdev --config my-wrist.toml # a device built from another wrist config
+          wristctl vdev --eeprom bench.eep     # its saved parameters kept from one start to the next
           wristctl hello --port /dev/pts/5     # from another terminal, with the port it printed
         """
         from .cli_types import warn_config
@@ -489,8 +522,8 @@ def _click_command():
         try:
             cfg = load_config(config_path)
             warn_config(cfg)
-            run_vdev(speed, observer, as_json, duration, exit_with_stdin, cfg)
-        except (ValueError, ConfigError) as exc:
+            run_vdev(speed, observer, as_json, duration, exit_with_stdin, cfg, eeprom_path)
+        except (ValueError, ConfigError, OSError) as exc:
             raise click.ClickException(str(exc)) from None
 
     return vdev
