@@ -284,7 +284,10 @@ def test_the_hello_names_the_commit_the_image_was_built_from():
     head = _git("rev-parse", "HEAD")
     if head.returncode != 0:
         pytest.skip("not a git checkout")
-    dirty = _git("status", "--porcelain", "--", "firmware", "protocol", "platformio.ini").stdout.strip() != ""
+    sys.path.insert(0, str(REPO / "firmware" / "avr"))
+    from build_id import SOURCES  # (the files the image is built from)
+
+    dirty = _git("status", "--porcelain", "--", *SOURCES).stdout.strip() != ""
     elf = pil.build_avr()  # (make: with the build id of the tree as it is now)
     pil.build_pil()
     with pil.start_pil(elf, pose=False) as p:

@@ -11,7 +11,7 @@ import threading
 import click
 
 from .config import ConfigError, GainsError, WristConfig, load_config
-from .trajectories import TrajectorySpecError
+from .trajectories import DURATION_MAX_S, TrajectorySpecError
 
 
 class FiniteRange(click.FloatRange):
@@ -116,5 +116,6 @@ def as_click_error(exc: Exception, trajectory_hint: str = "--trajectory", prefix
     return click.ClickException(f"{prefix}{exc}")
 
 
-# --duration's range (trajectories.get_trajectory refuses the same in a spec's duration_s)
-DURATION = FiniteRange(min=0, min_open=True, max=3600)
+# --duration's range: a trajectory's (trajectories.DURATION_MAX_S)
+DURATION = FiniteRange(min=0, min_open=True, max=DURATION_MAX_S)
+DURATION_HELP = f"override the trajectory's duration (s, up to {DURATION_MAX_S:g})"

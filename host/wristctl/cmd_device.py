@@ -14,7 +14,7 @@ from pathlib import Path
 import click
 import numpy as np
 
-from .cli_types import (DURATION, FiniteRange, Terminated, as_click_error, interrupted_exit_code,
+from .cli_types import (DURATION, DURATION_HELP, FiniteRange, Terminated, as_click_error, interrupted_exit_code,
                         load_config_or_exit, sigterm_as_interrupt, warn_config)
 from .config import ConfigError, load_config
 from .firmware.tables import CONTROLLER_IDS
@@ -199,7 +199,7 @@ def confirm_arm(port: str, traj_name: str, traj, yes: bool, stream_in=None) -> N
                    "feedback inside the firmware's watchdog; above 2 a busy machine may not either, and the run "
                    "ends in feedback_watchdog)")
 @click.option("--pose-socket", default=None, help="pose side channel of a virtual device started elsewhere (wristctl vdev --json)")
-@click.option("--duration", default=None, type=DURATION, help="override the trajectory's duration (s, up to 3600)")
+@click.option("--duration", default=None, type=DURATION, help=DURATION_HELP)
 @click.option("--telemetry-divider", default=None, type=click.IntRange(1, 255),
               help="telemetry (and the recorded time series) every N ticks; default 1 (1 kHz) on the virtual device, "
                    "2 (500 Hz) on the ATmega2560 or its PIL twin")

@@ -10,7 +10,7 @@ import click
 import numpy as np
 
 from . import metrics as metrics_mod
-from .cli_types import DURATION, FiniteRange, as_click_error, exit_interrupted, gains_text, warn_config, warn_gains_config
+from .cli_types import DURATION, DURATION_HELP, FiniteRange, as_click_error, exit_interrupted, gains_text, warn_config, warn_gains_config
 from .config import HOST_ONLY_CONTROLLERS, ConfigError, WristConfig, load_config
 from .firmware.tables import CONTROLLER_IDS
 from .runs import RecordError, RunRecorder, check_run_name, default_run_name, jsonable, trajectory_slug, unique_folder
@@ -175,7 +175,7 @@ everything is printed and the run folder is written.
 @click.option("--stiffness-scale", default=1.0, show_default=True, type=FiniteRange(min=0, min_open=True),
               help="multiply the springs' stiffness in the plant only (the controller is not told)")
 @click.option("--payload", "payload_kg", default=0.0, show_default=True, type=FiniteRange(min=0), help="tip payload (kg)")
-@click.option("--duration", default=None, type=DURATION, help="override the trajectory's duration (s, up to 3600)")
+@click.option("--duration", default=None, type=DURATION, help=DURATION_HELP)
 @click.option("--out", "out_root", default="runs", show_default=True, type=click.Path(file_okay=False, path_type=Path),
               help="folder that receives the run folder")
 @click.option("--name", default=None, callback=check_run_name,

@@ -206,6 +206,8 @@ def parse_spec(spec: str) -> tuple[str, dict[str, float]]:
     return name.strip(), params
 
 
+DURATION_MAX_S = 3600.0  # a trajectory's longest duration (its spec's duration_s, the commands' --duration)
+
 # A 10 ms target stream holds 10 points a period at 10 Hz (and the wrist follows a few Hz):
 # faster is aliased, not followed.
 FREQ_MAX_HZ = 10.0
@@ -232,8 +234,8 @@ def get_trajectory(spec: str, cfg: WristConfig, duration_s: float | None = None)
     p = {**defaults, **params}
     if duration_s is not None:
         p["duration_s"] = duration_s
-    if not (0.0 < p["duration_s"] <= 3600.0):
-        raise TrajectorySpecError(f"duration {p['duration_s']} s is out of range (0, 3600]")
+    if not (0.0 < p["duration_s"] <= DURATION_MAX_S):
+        raise TrajectorySpecError(f"duration {p['duration_s']} s is out of range (0, {DURATION_MAX_S:g}]")
     _check_params(name, p)
     fn, duration = build(p, cfg)
     traj = Trajectory(name=spec, duration_s=float(duration), _fn=fn, description=desc)

@@ -249,6 +249,7 @@ class VirtualDevice:
             self.dev.eeprom_write(0, image)
             self.dev.reset()  # (a boot: the parameters from the saved block, params_default if it is not valid)
         self._eeprom_kept = self.dev.eeprom() if self.eeprom_path is not None else None
+        self._eeprom_due = 0.0
         self.master, self._slave = os.openpty()
         tty.setraw(self._slave)
         attrs = termios.tcgetattr(self._slave)
@@ -322,6 +323,12 @@ class VirtualDevice:
 
     def serve(self, duration_s: float | None = None) -> None:
         """Serve until stop() (or SIGTERM/SIGINT), or for duration_s of simulated time."""
+        try:
+            self._serve(duration_s)
+        finally:
+            self.keep_eeprom()  # (a save in its last 0.2 s)
+
+    def _serve(self, duration_s: float | None) -> None:
         t0 = time.monotonic()
         ticks = 0
         chunk = max(1, int(round(self.speed)))
@@ -346,7 +353,9 @@ class VirtualDevice:
                 out = self.dev.read()
                 if out:
                     self._write_out(out)
-                self.keep_eeprom()  # (only commands write it: param_save)
+                if time.monotonic() >= self._eeprom_due:  # (only commands write it, param_save: a look every 0.2 s)
+                    self._eeprom_due = time.monotonic() + 0.2
+                    self.keep_eeprom()
             target = int((time.monotonic() - t0) * 1000.0 * self.speed)
             n = min(target - ticks, chunk)
             if n <= 0:
